@@ -1,0 +1,81 @@
+"""Steps per second of ``env.unwrapped.step`` with collisions on, and memory over 10^6 steps.
+
+    .venv/bin/python benchmarks/env_step.py            # full run (about 3 minutes)
+    .venv/bin/python benchmarks/env_step.py --quick    # smoke run
+
+Random actions are drawn up front so that only the env is timed.  Each swarm
+lives in a square arena at the density of the paper's 5 robots in 20 x 20, with
+two circular obstacles, in ``collision="stop"`` mode.  Goal (issue #2):
+>= 20,000 steps/s at n = 6 and >= 1,000 at n = 254 on the 2-core reference
+machine, with flat memory.  Medians over repeats (the machines are noisy).
+"""
+
+from __future__ import annotations
+
+import argparse
+import resource
+import statistics
+import time
+
+import numpy as np
+
+from stressbot_gym.envs import StressBotEnv
+
+
+def make_env(n: int) -> StressBotEnv:
+    side = float(np.sqrt(80.0 * n))
+    obstacles = [(0.3 * side, 0.6 * side, 0.1 * side), (0.7 * side, 0.3 * side, 0.05 * side)]
+    # turning_radius 1 keeps robots wandering rather than spinning on the spot
+    return StressBotEnv(
+        n_robots=n, arena_size=(side, side), obstacles=obstacles, collision="stop", turning_radius=1.0
+    )
+
+
+def run(env: StressBotEnv, n_steps: int, seed: int) -> float:
+    rng = np.random.default_rng(seed)
+    groups = rng.integers(0, env.scenario.n_groups, n_steps)
+    us = rng.uniform(0.0, env.scenario.u_max, (n_steps, 1))
+    env.reset(seed=seed)
+    step = env.step
+    t0 = time.perf_counter()
+    for g, u in zip(groups.tolist(), us, strict=True):
+        if step((g, u))[2]:
+            env.reset()
+    return n_steps / (time.perf_counter() - t0)
+
+
+def rss_mib() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="few steps, for a smoke run")
+    ap.add_argument("--repeats", type=int, default=5)
+    args = ap.parse_args()
+    sizes = (6, 30, 62, 254)
+    goal = {6: 20_000, 254: 1_000}
+    print(f"{'n':>5} {'steps/s (median)':>17} {'min':>9} {'max':>9} {'goal':>8}")
+    for n in sizes:
+        env = make_env(n)
+        steps = (200 if args.quick else 20_000) // max(1, n // 30)
+        run(env, min(steps, 500), seed=0)  # warm-up
+        rates = [run(env, steps, seed=s) for s in range(1 if args.quick else args.repeats)]
+        g = goal.get(n)
+        print(
+            f"{n:>5} {statistics.median(rates):>17,.0f} {min(rates):>9,.0f} {max(rates):>9,.0f} "
+            f"{(f'>={g:,}' if g else '-'):>8}"
+        )
+    total = 10_000 if args.quick else 1_000_000
+    env = make_env(6)
+    checkpoints = {}
+    chunk = total // 10
+    for i in range(10):
+        run(env, chunk, seed=100 + i)
+        checkpoints[(i + 1) * chunk] = rss_mib()
+    first, last = checkpoints[chunk], checkpoints[total]
+    print(f"\nmax RSS after {chunk:,} steps: {first:.1f} MiB; after {total:,} steps: {last:.1f} MiB (n = 6)")
+
+
+if __name__ == "__main__":
+    main()

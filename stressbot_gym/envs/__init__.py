@@ -1,0 +1,5 @@
+"""Gymnasium environments of stressbot-gym."""
+
+from stressbot_gym.envs.stressbot import StressBotEnv
+
+__all__ = ["StressBotEnv"]

@@ -1,0 +1,314 @@
+"""The StressBot Gymnasium environment: a MicroStressBot swarm steered by one global signal."""
+
+from __future__ import annotations
+
+from collections import deque
+from typing import Any, SupportsFloat
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from stressbot_gym.scenarios import REWARD_PARTS, Scenario, ScenarioConfig, build_scenario
+from stressbot_gym.sim import dynamics
+from stressbot_gym.sim.geometry import CollisionWorld, SweepResult
+from stressbot_gym.types import FloatArray
+
+OBS_FEATURES = ("x", "y", "cos_theta", "sin_theta", "goal_x", "goal_y", "dx", "dy")
+
+
+def make_world(scenario: Scenario) -> CollisionWorld:
+    """The pymunk collision world of a scenario (arena walls, obstacles, footprint radius)."""
+    return CollisionWorld(
+        scenario.arena_size, scenario.robot_radius, obstacles=scenario.obstacles, polygons=scenario.polygons
+    )
+
+
+class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
+    r"""A swarm of MicroStressBots under group-based control (Li, Žefran, Paprotny).
+
+    ## Description
+
+    ``n`` robots share one global control signal.  Each robot carries on-board
+    physical finite-state machines that make it a member of a fixed subset of
+    ``m`` groups (Table I of the paper: robot j gets the m-bit pattern of j).  At
+    every step the controller activates one group with an input ``u >= 0``: the
+    group's members drive forward by ``u`` along their headings, and every other
+    robot turns in place (counter-clockwise) by ``u / r_j`` (eq. 2).  The robots
+    cannot reverse or counter-turn.  The task is to bring every robot onto its
+    own goal.  Footprints are discs; walls, obstacles and other robots are
+    handled by a pymunk collision world with swept (continuous) detection, so a
+    long step never tunnels through anything.
+
+    ## Action space
+
+    ``Tuple(Discrete(m), Box(0, u_max, (1,), float64))``
+
+    | Index | Action | Range | Unit |
+    |-------|--------|-------|------|
+    | 0 | group g (g selects G(g+1)) | ``{0, ..., m-1}`` | - |
+    | 1 | input u (members drive u, others turn u / r) | ``[0, u_max]`` | length units |
+
+    ``u`` may also be passed as a plain float.  Anything else (a group outside
+    ``[0, m)``, a negative, NaN, infinite or too large ``u``, a wrong shape)
+    raises ``ValueError`` and leaves the state unchanged.
+
+    ## Observation space
+
+    ``Box(-1, 1, (8 n,), float32)``, robot-major: entries ``8j .. 8j+7`` describe robot j.
+
+    | Offset | Observation | Normalisation |
+    |--------|-------------|---------------|
+    | 0, 1 | pivot position x, y | ``2 x / w - 1``, ``2 y / h - 1`` |
+    | 2, 3 | heading | ``cos theta``, ``sin theta`` |
+    | 4, 5 | goal position | as the position |
+    | 6, 7 | goal minus position | divided by ``(w, h)`` |
+
+    Values are clipped to ``[-1, 1]`` (only relevant in ``"pass"`` mode, where
+    robots may leave the arena).  The exact float64 state is in ``info`` and in
+    ``env.unwrapped.positions / headings / goals``.
+
+    ## Rewards
+
+    A sum of named parts, each multiplied by its weight from ``reward_weights``
+    and reported in ``info["reward_parts"]``:
+
+    | Part | Value before weighting | Default weight |
+    |------|------------------------|----------------|
+    | progress | decrease this step of the summed robot-goal distances | 1.0 |
+    | effort | minus the distance driven this step, summed over robots | 0.1 |
+    | collision | minus the number of contact events this step | 1.0 |
+    | success | 1 on the step that reaches every goal, else 0 | 10.0 |
+
+    ## Starting state
+
+    Fixed or sampled from the env's seeded generator ``self.np_random`` (see
+    ``starts``, ``goals``, ``headings`` below): sampled footprints keep
+    ``sample_clearance`` from each other, from obstacles and from the walls.
+
+    ## Episode end
+
+    * Terminated: every robot is within ``goal_tolerance`` of its goal, or
+      (``collision="terminate"`` only) a collision happened.
+    * Truncated: only by the time limit of the registered id
+      (``register(max_episode_steps=...)``, i.e. gymnasium's ``TimeLimit``).
+
+    ## Info
+
+    At reset and every step: ``positions`` (n, 2), ``headings`` (n,), ``goals``
+    (n, 2), all float64; ``collisions`` (contact events this step) and
+    ``contacts`` (their details); ``travel`` (cumulative distance driven by all
+    robots); ``step_travel``; ``distances`` to goals; ``at_goal`` (n,);
+    ``is_success``; ``reward_parts``.
+
+    ## Arguments
+
+    Every option of :class:`stressbot_gym.scenarios.ScenarioConfig` is a keyword
+    argument (unknown keywords raise ``TypeError``), plus ``render_mode``
+    (``"rgb_array"`` or ``"human"``):
+
+    ```python
+    gym.make("stressbot_gym:StressBot-v0", n_robots=14, collision="pass", turning_radius=1.0)
+    ```
+
+    Main options: ``n_robots``, ``n_groups``, ``groups``, ``arena_size``
+    [length units], ``obstacles`` ((x, y, radius) circles), ``polygons``,
+    ``robot_radius`` [length units], ``turning_radius`` (r, scalar or per robot),
+    ``u_max``, ``goal_tolerance``, ``collision`` (``"stop"`` | ``"terminate"`` |
+    ``"pass"``), ``starts`` / ``goals`` / ``headings`` (fixed, or ``None`` to
+    sample), ``start_region`` / ``goal_region``, ``sample_clearance``,
+    ``reward_weights``, ``trail_length``.
+
+    ## Registered ids
+
+    ``StressBot-v0`` (generic), ``StressBot-Paper6-v0`` (Sec. V-A),
+    ``StressBot-Random5-v0`` (Sec. V-B, Table II), ``StressBot-ObstaclesA-v0``
+    and ``StressBot-ObstaclesB-v0`` (Table III).  See the README for their
+    parameters and episode limits.
+
+    ## Version history
+
+    * v0: initial release.
+    """
+
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 10}  # noqa: RUF012
+
+    def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}"
+            )
+        self.render_mode = render_mode
+        self.config = ScenarioConfig.from_kwargs(**kwargs)
+        self.scenario: Scenario = build_scenario(self.config, world_factory=make_world)
+        self.world = make_world(self.scenario)
+        sc = self.scenario
+        n = sc.n_robots
+        self._members = sc.members
+        self._scale = np.asarray(sc.arena_size, dtype=np.float64)
+        self._weights = np.array([sc.reward_weights[p] for p in REWARD_PARTS], dtype=np.float64)
+        self.action_space = spaces.Tuple(
+            (spaces.Discrete(sc.n_groups), spaces.Box(0.0, sc.u_max, shape=(1,), dtype=np.float64))
+        )
+        self.observation_space = spaces.Box(-1.0, 1.0, shape=(len(OBS_FEATURES) * n,), dtype=np.float32)
+
+        self.positions: FloatArray | None = None
+        self.headings: FloatArray | None = None
+        self.goals: FloatArray | None = None
+        self.travel = 0.0
+        self.steps = 0
+        self._trail: deque[FloatArray] = deque(maxlen=max(sc.trail_length, 1))
+        self._renderer: Any = None
+
+    # ------------------------------------------------------------------ gymnasium API
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict]:
+        super().reset(seed=seed)
+        if options:
+            raise ValueError(f"reset takes no options, got {sorted(options)}")
+        self.positions, self.headings, self.goals = self.scenario.sample(self.np_random, self.world)
+        self.travel = 0.0
+        self.steps = 0
+        self._dist = self._distances()
+        self._trail.clear()
+        self._trail.append(self.positions.copy())
+        info = self._info(None, np.zeros(len(REWARD_PARTS)))
+        if self.render_mode == "human":
+            self.render()
+        return self._observation(), info
+
+    def step(self, action: Any) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict]:
+        group, u = self.check_action(action)
+        sweep, step_travel = self._simulate(group, u)
+        obs = self._observation()
+        parts = self._reward_parts(sweep, step_travel)
+        terminated = bool(parts[3] > 0) or (self.scenario.collision == "terminate" and sweep.n_collisions > 0)
+        truncated = False
+        info = self._info(sweep, parts, step_travel)
+        if self.render_mode == "human":
+            self.render()
+        return obs, float(self._weights @ parts), terminated, truncated, info
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' or 'human'")
+            return None
+        if self.positions is None:
+            raise RuntimeError("call reset() before render()")
+        if self._renderer is None:
+            from stressbot_gym.rendering import Renderer
+
+            self._renderer = Renderer(self.scenario, self.render_mode)
+        return self._renderer.draw(
+            self.positions, self.headings, self.goals, self._trail, self.steps, self.travel
+        )
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    # ------------------------------------------------------------------ public helpers
+    def check_action(self, action: Any) -> tuple[int, float]:
+        """Validate a native action and return ``(group, u)``.
+
+        Raises ``ValueError`` saying what was expected; nothing is changed.
+        """
+        if self.positions is None:
+            raise ValueError("step() called before reset(); call env.reset() first")
+        m, u_max = self.scenario.n_groups, self.scenario.u_max
+        expected = (
+            f"a (group, u) pair with group an integer in [0, {m}) "
+            f"and u a float or shape-(1,) array in [0, {u_max}]"
+        )
+        if not isinstance(action, tuple | list) or len(action) != 2:
+            raise ValueError(f"action must be {expected}, got {action!r}")
+        g, u = action
+        if isinstance(g, bool) or not isinstance(g, int | np.integer):
+            if isinstance(g, np.ndarray) and g.shape in ((), (1,)) and np.issubdtype(g.dtype, np.integer):
+                g = g.reshape(())[()]
+            else:
+                raise ValueError(f"action group must be an integer in [0, {m}), got {g!r}")
+        if not 0 <= g < m:
+            raise ValueError(f"action group must be in [0, {m}), got {g}")
+        u_arr = np.asarray(u)
+        if u_arr.shape not in ((), (1,)) or not np.issubdtype(u_arr.dtype, np.number):
+            raise ValueError(f"action u must be a float or a shape-(1,) array, got {u!r}")
+        uf = float(u_arr.reshape(()))
+        if not np.isfinite(uf) or uf < 0 or uf > u_max:
+            raise ValueError(f"action u must be finite and in [0, {u_max}], got {uf!r}")
+        return int(g), uf
+
+    @property
+    def distances(self) -> FloatArray:
+        """``(n,)`` current robot-goal distances [length units]."""
+        return self._distances()
+
+    # ------------------------------------------------------------------ step stages
+    def _simulate(self, group: int, u: float) -> tuple[SweepResult, float]:
+        assert self.positions is not None and self.headings is not None
+        members = self._members[group]
+        drive, dtheta = dynamics.actuation(members, u, self.scenario.turning_radius)
+        disp = dynamics.displacements(self.headings, drive)
+        sweep = self.world.sweep(self.positions, disp, self.scenario.collision)
+        # A disc turning in place sweeps nothing, so turning robots always complete their turn.
+        self.positions = sweep.positions
+        self.headings = np.mod(self.headings + dtheta, dynamics.TWO_PI)
+        step_travel = float(drive @ sweep.fraction)
+        self.travel += step_travel
+        self.steps += 1
+        self._trail.append(self.positions.copy())
+        return sweep, step_travel
+
+    def _observation(self) -> np.ndarray:
+        assert self.positions is not None and self.headings is not None and self.goals is not None
+        s = self._scale
+        obs = np.concatenate(
+            (
+                2.0 * self.positions / s - 1.0,
+                np.cos(self.headings)[:, None],
+                np.sin(self.headings)[:, None],
+                2.0 * self.goals / s - 1.0,
+                (self.goals - self.positions) / s,
+            ),
+            axis=1,
+        )
+        return np.clip(obs.ravel(), -1.0, 1.0).astype(np.float32)
+
+    def _reward_parts(self, sweep: SweepResult, step_travel: float) -> np.ndarray:
+        dist = self._distances()
+        progress = float(self._dist.sum() - dist.sum())
+        self._dist = dist
+        success = float(bool((dist <= self.scenario.goal_tolerance).all()))
+        return np.array([progress, -step_travel, -float(sweep.n_collisions), success])
+
+    def _info(self, sweep: SweepResult | None, parts: np.ndarray, step_travel: float = 0.0) -> dict[str, Any]:
+        assert self.positions is not None and self.headings is not None and self.goals is not None
+        at_goal = self._dist <= self.scenario.goal_tolerance
+        return {
+            "positions": self.positions.copy(),
+            "headings": self.headings.copy(),
+            "goals": self.goals.copy(),
+            "collisions": 0 if sweep is None else sweep.n_collisions,
+            "contacts": () if sweep is None else sweep.contacts,
+            "travel": self.travel,
+            "step_travel": step_travel,
+            "distances": self._dist.copy(),
+            "at_goal": at_goal,
+            "is_success": bool(at_goal.all()),
+            "reward_parts": {
+                p: float(w * v) for p, w, v in zip(REWARD_PARTS, self._weights, parts, strict=True)
+            },
+        }
+
+    def _distances(self) -> FloatArray:
+        assert self.positions is not None and self.goals is not None
+        d = self.goals - self.positions
+        return np.hypot(d[:, 0], d[:, 1])
+
+    # ------------------------------------------------------------------ pickling
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state["_renderer"] = None  # matplotlib figures do not pickle; a new one is made on demand
+        return state

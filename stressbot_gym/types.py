@@ -1,0 +1,25 @@
+"""Shared types of stressbot-gym (one module, as in SB3's ``common/type_aliases``)."""
+
+from __future__ import annotations
+
+from typing import Literal, TypeAlias
+
+import numpy as np
+import numpy.typing as npt
+
+FloatArray: TypeAlias = npt.NDArray[np.float64]
+"""A float64 array; every simulator quantity is float64."""
+
+IntArray: TypeAlias = npt.NDArray[np.int64]
+BoolArray: TypeAlias = npt.NDArray[np.bool_]
+
+GroupMatrix: TypeAlias = npt.NDArray[np.int8]
+"""``(n_groups, n_robots)`` 0/1 matrix: ``groups[g, j] == 1`` iff robot j belongs to group g."""
+
+CollisionMode: TypeAlias = Literal["stop", "terminate", "pass"]
+
+Circle: TypeAlias = tuple[float, float, float]
+"""A circular obstacle ``(x, y, radius)`` in [length units]."""
+
+Action: TypeAlias = tuple[int, "FloatArray | float"]
+"""A native env action ``(group, u)``: group index g selects G(g+1), u in [0, u_max]."""
