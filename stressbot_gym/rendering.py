@@ -68,7 +68,7 @@ class Renderer:
             from matplotlib.backends.backend_agg import FigureCanvasAgg
 
             FigureCanvasAgg(self.fig)
-        self.ax = self.fig.add_axes((0.06, 0.06, 0.9, 0.9))
+        self.ax = self.fig.add_axes((0.09, 0.07, 0.87, 0.86))
 
     def draw(
         self,
@@ -106,6 +106,7 @@ class Renderer:
             ax.plot([positions[j, 0], tip[0]], [positions[j, 1], tip[1]], "-", color="k", lw=1.2)
             if sc.n_robots <= 30:
                 ax.annotate(f"R{j + 1}", positions[j], fontsize=6, ha="center", va="center")
+        ax.tick_params(labelsize=7)
         ax.set_title(f"step {step}   travel {travel:.2f}", fontsize=9)
         if self._human is not None:
             self.fig.canvas.draw_idle()

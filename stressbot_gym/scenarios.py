@@ -25,6 +25,7 @@ import numpy as np
 
 from stressbot_gym.sim.dynamics import TWO_PI, as_radii
 from stressbot_gym.sim.groups import group_matrix, min_groups, validate_groups
+from stressbot_gym.sim.uncertainty import Actuation
 from stressbot_gym.types import Circle, CollisionMode, FloatArray, GroupMatrix
 
 REWARD_PARTS = ("progress", "effort", "collision", "success")
@@ -86,6 +87,19 @@ class ScenarioConfig:
     """Weights of the reward parts ``progress, effort, collision, success`` (unit-less multipliers)."""
     trail_length: int = 200
     """Steps of trajectory drawn by the renderer."""
+    control: str = "abstract"
+    """``"abstract"``: each step applies eq. (2) to the selected group; ``"pfsm"``: each step is
+    compiled to a voltage waveform and decoded by every robot's on-board PFSMs (docs/pfsm.md)."""
+    pfsm_error_rate: float = 0.0
+    """Chance per robot and step that its PFSM misreads the selection (drives instead of turning or
+    the reverse), in [0, 1]."""
+    drive_noise: float = 0.0
+    """Relative standard deviation of each robot's driven distance (mean-one lognormal factor)."""
+    turn_noise: float = 0.0
+    """Relative standard deviation of each robot's turned angle (mean-one lognormal factor)."""
+    turning_radius_spread: float = 0.0
+    """Relative standard deviation of the robots' true turning radii, drawn once per episode and
+    hidden from the policy (``scenario.turning_radius`` stays nominal)."""
 
     @classmethod
     def from_kwargs(cls, **kwargs: Any) -> ScenarioConfig:
@@ -134,6 +148,8 @@ class Scenario:
     sample_clearance: float
     reward_weights: dict[str, float]
     trail_length: int
+    actuation: Actuation
+    """The robots' imperfections (all off by default: exact eq. 2)."""
 
     @property
     def members(self) -> np.ndarray:
@@ -272,6 +288,13 @@ def build_scenario(config: ScenarioConfig, world_factory: Any = None) -> Scenari
             raise ValueError(f"reward_weights[{name!r}] must be finite, got {weight!r}")
     if int(c.trail_length) != c.trail_length or c.trail_length < 0:
         raise ValueError(f"trail_length must be a non-negative integer, got {c.trail_length!r}")
+    actuation = Actuation(
+        pfsm_error_rate=c.pfsm_error_rate,
+        drive_noise=c.drive_noise,
+        turn_noise=c.turn_noise,
+        turning_radius_spread=c.turning_radius_spread,
+        control=c.control,  # type: ignore[arg-type]
+    )
     try:
         radii = as_radii(c.turning_radius, n)
     except ValueError as e:
@@ -314,6 +337,7 @@ def build_scenario(config: ScenarioConfig, world_factory: Any = None) -> Scenari
         sample_clearance=float(c.sample_clearance),
         reward_weights=dict(c.reward_weights),
         trail_length=int(c.trail_length),
+        actuation=actuation,
     )
     if world_factory is not None:
         world = world_factory(scenario)

@@ -99,7 +99,10 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
     (n, 2), all float64; ``collisions`` (contact events this step) and
     ``contacts`` (their details); ``travel`` (cumulative distance driven by all
     robots); ``step_travel``; ``distances`` to goals; ``at_goal`` (n,);
-    ``is_success``; ``reward_parts``.
+    ``is_success``; ``reward_parts``; what the robots actually did this step:
+    ``misfires`` (n,) bool (PFSM misreads), ``realised_drive`` (n,) distance
+    each robot drove (after noise and collision stops) and ``realised_turn`` (n,)
+    angle each turned [rad].
 
     ## Arguments
 
@@ -118,6 +121,15 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
     ``"pass"``), ``starts`` / ``goals`` / ``headings`` (fixed, or ``None`` to
     sample), ``start_region`` / ``goal_region``, ``sample_clearance``,
     ``reward_weights``, ``trail_length``.
+
+    Robot uncertainty (all off by default, so the paper scenarios stay exact;
+    every draw comes from ``self.np_random``): ``control="pfsm"`` delivers each
+    step as a voltage waveform decoded by the robots' on-board PFSMs
+    (``stressbot_gym.sim.pfsm``), ``pfsm_error_rate`` (per robot and step chance
+    of misreading the selection), ``drive_noise`` and ``turn_noise`` (relative
+    std of driven distance and turned angle), ``turning_radius_spread``
+    (relative std of the true radii, drawn per episode and hidden from the
+    policy: ``env.unwrapped.true_turning_radius``).
 
     ## Registered ids
 
@@ -146,6 +158,16 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
         n = sc.n_robots
         self._members = sc.members
         self._scale = np.asarray(sc.arena_size, dtype=np.float64)
+        self._obs_scale = 2.0 / self._scale
+        self._obs_buf = np.zeros((n, len(OBS_FEATURES)))
+        self._cos_sin = np.zeros((n, 2))
+        # "pfsm" control always goes through the waveform path, even with every error off
+        self._exact = sc.actuation.exact and sc.actuation.control == "abstract"
+        self._no_misfire = np.zeros(n, dtype=bool)
+        self._no_misfire.flags.writeable = False
+        self._misfire = self._no_misfire
+        self._realised = (np.zeros(n), np.zeros(n))
+        self.true_turning_radius = sc.turning_radius
         self._weights = np.array([sc.reward_weights[p] for p in REWARD_PARTS], dtype=np.float64)
         self.action_space = spaces.Tuple(
             (spaces.Discrete(sc.n_groups), spaces.Box(0.0, sc.u_max, shape=(1,), dtype=np.float64))
@@ -167,12 +189,22 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
         super().reset(seed=seed)
         if options:
             raise ValueError(f"reset takes no options, got {sorted(options)}")
-        self.positions, self.headings, self.goals = self.scenario.sample(self.np_random, self.world)
+        self.positions, headings, self.goals = self.scenario.sample(self.np_random, self.world)
+        self.positions.flags.writeable = False
+        self._set_headings(headings)
+        # True radii are drawn after the episode's layout so that the layout of a seed does not
+        # depend on the uncertainty options.
+        self.true_turning_radius = self.scenario.actuation.sample_radii(
+            self.np_random, self.scenario.turning_radius, self.scenario.n_robots
+        )
+        self._obs_buf[:, 4:6] = self.goals * self._obs_scale - 1.0
         self.travel = 0.0
         self.steps = 0
         self._dist = self._distances()
+        self._misfire = self._no_misfire
+        self._realised = (np.zeros(self.scenario.n_robots), np.zeros(self.scenario.n_robots))
         self._trail.clear()
-        self._trail.append(self.positions.copy())
+        self._trail.append(self.positions)
         info = self._info(None, np.zeros(len(REWARD_PARTS)))
         if self.render_mode == "human":
             self.render()
@@ -218,6 +250,13 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
         if self.positions is None:
             raise ValueError("step() called before reset(); call env.reset() first")
         m, u_max = self.scenario.n_groups, self.scenario.u_max
+        if type(action) is tuple and len(action) == 2:
+            g, u = action
+            # fast path for what action_space.sample() and the adapters produce
+            if type(g) in (int, np.int64) and type(u) is np.ndarray and u.shape == (1,):
+                uf = float(u[0])
+                if 0 <= g < m and 0.0 <= uf <= u_max:
+                    return int(g), uf
         expected = (
             f"a (group, u) pair with group an integer in [0, {m}) "
             f"and u a float or shape-(1,) array in [0, {u_max}]"
@@ -225,11 +264,10 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
         if not isinstance(action, tuple | list) or len(action) != 2:
             raise ValueError(f"action must be {expected}, got {action!r}")
         g, u = action
-        if isinstance(g, bool) or not isinstance(g, int | np.integer):
-            if isinstance(g, np.ndarray) and g.shape in ((), (1,)) and np.issubdtype(g.dtype, np.integer):
-                g = g.reshape(())[()]
-            else:
-                raise ValueError(f"action group must be an integer in [0, {m}), got {g!r}")
+        if isinstance(g, np.ndarray) and g.shape in ((), (1,)) and np.issubdtype(g.dtype, np.integer):
+            g = g.reshape(())[()]
+        if isinstance(g, bool | np.bool_) or not isinstance(g, int | np.integer):
+            raise ValueError(f"action group must be an integer in [0, {m}), got {g!r}")
         if not 0 <= g < m:
             raise ValueError(f"action group must be in [0, {m}), got {g}")
         u_arr = np.asarray(u)
@@ -248,33 +286,48 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
     # ------------------------------------------------------------------ step stages
     def _simulate(self, group: int, u: float) -> tuple[SweepResult, float]:
         assert self.positions is not None and self.headings is not None
+        sc = self.scenario
         members = self._members[group]
-        drive, dtheta = dynamics.actuation(members, u, self.scenario.turning_radius)
-        disp = dynamics.displacements(self.headings, drive)
+        if self._exact:
+            drive, dtheta = dynamics.actuation(members, u, sc.turning_radius)
+            self._misfire = self._no_misfire
+        else:
+            act = sc.actuation(
+                self.np_random, members, u, self.true_turning_radius, group=group, groups=sc.groups
+            )
+            drive, dtheta, self._misfire = act.drive, act.dtheta, act.misfire
+        disp = drive[:, None] * self._cos_sin
         sweep = self.world.sweep(self.positions, disp, self.scenario.collision)
         # A disc turning in place sweeps nothing, so turning robots always complete their turn.
+        # State arrays are replaced, never written in place, so info and the trail may share them.
         self.positions = sweep.positions
-        self.headings = np.mod(self.headings + dtheta, dynamics.TWO_PI)
-        step_travel = float(drive @ sweep.fraction)
+        self.positions.flags.writeable = False
+        self._set_headings(np.mod(self.headings + dtheta, dynamics.TWO_PI))
+        self._realised = (drive * sweep.fraction, dtheta)
+        step_travel = float(self._realised[0].sum())
         self.travel += step_travel
         self.steps += 1
-        self._trail.append(self.positions.copy())
+        self._trail.append(self.positions)
         return sweep, step_travel
 
+    def _set_headings(self, headings: FloatArray) -> None:
+        headings.flags.writeable = False
+        self.headings = headings
+        self._cos_sin = np.empty((headings.shape[0], 2))
+        np.cos(headings, out=self._cos_sin[:, 0])
+        np.sin(headings, out=self._cos_sin[:, 1])
+
     def _observation(self) -> np.ndarray:
-        assert self.positions is not None and self.headings is not None and self.goals is not None
-        s = self._scale
-        obs = np.concatenate(
-            (
-                2.0 * self.positions / s - 1.0,
-                np.cos(self.headings)[:, None],
-                np.sin(self.headings)[:, None],
-                2.0 * self.goals / s - 1.0,
-                (self.goals - self.positions) / s,
-            ),
-            axis=1,
-        )
-        return np.clip(obs.ravel(), -1.0, 1.0).astype(np.float32)
+        assert self.positions is not None and self.goals is not None
+        obs = self._obs_buf
+        obs[:, 0:2] = self.positions
+        obs[:, 0:2] *= self._obs_scale
+        obs[:, 0:2] -= 1.0
+        obs[:, 2:4] = self._cos_sin
+        # columns 4:6 (the goals) are written once per episode in reset()
+        np.subtract(self.goals, self.positions, out=obs[:, 6:8])
+        obs[:, 6:8] /= self._scale
+        return np.clip(obs.reshape(-1), -1.0, 1.0).astype(np.float32)
 
     def _reward_parts(self, sweep: SweepResult, step_travel: float) -> np.ndarray:
         dist = self._distances()
@@ -287,8 +340,8 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
         assert self.positions is not None and self.headings is not None and self.goals is not None
         at_goal = self._dist <= self.scenario.goal_tolerance
         return {
-            "positions": self.positions.copy(),
-            "headings": self.headings.copy(),
+            "positions": self.positions,
+            "headings": self.headings,
             "goals": self.goals.copy(),
             "collisions": 0 if sweep is None else sweep.n_collisions,
             "contacts": () if sweep is None else sweep.contacts,
@@ -297,6 +350,9 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
             "distances": self._dist.copy(),
             "at_goal": at_goal,
             "is_success": bool(at_goal.all()),
+            "misfires": self._misfire.copy(),
+            "realised_drive": self._realised[0].copy(),
+            "realised_turn": self._realised[1].copy(),
             "reward_parts": {
                 p: float(w * v) for p, w, v in zip(REWARD_PARTS, self._weights, parts, strict=True)
             },

@@ -86,10 +86,13 @@ def test_info_contract(env_id):
     _, info = env.reset(seed=0)
     sc = env.unwrapped.scenario
     n = sc.n_robots
+    for key in ("misfires", "realised_drive", "realised_turn", "at_goal", "distances"):
+        assert info[key].shape == (n,)
     for key, shape in (("positions", (n, 2)), ("headings", (n,)), ("goals", (n, 2))):
         assert info[key].shape == shape and info[key].dtype == np.float64
     assert info["collisions"] == 0 and info["travel"] == 0.0
-    _, _, _, _, info = env.step((0, 1.0))
+    g = int(np.argmax(sc.groups.sum(axis=1)))
+    _, _, _, _, info = env.step((g, 1.0))
     assert set(info["reward_parts"]) == {"progress", "effort", "collision", "success"}
     assert info["travel"] > 0 or info["collisions"] > 0
     assert sc.groups.shape == (sc.n_groups, n)
