@@ -168,7 +168,7 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
         self._misfire = self._no_misfire
         self._realised = (np.zeros(n), np.zeros(n))
         self.true_turning_radius = sc.turning_radius
-        self._weights = np.array([sc.reward_weights[p] for p in REWARD_PARTS], dtype=np.float64)
+        self._weights = tuple(float(sc.reward_weights[p]) for p in REWARD_PARTS)
         self.action_space = spaces.Tuple(
             (spaces.Discrete(sc.n_groups), spaces.Box(0.0, sc.u_max, shape=(1,), dtype=np.float64))
         )
@@ -201,11 +201,12 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
         self.travel = 0.0
         self.steps = 0
         self._dist = self._distances()
+        self._dist_sum = float(self._dist.sum())
         self._misfire = self._no_misfire
         self._realised = (np.zeros(self.scenario.n_robots), np.zeros(self.scenario.n_robots))
         self._trail.clear()
         self._trail.append(self.positions)
-        info = self._info(None, np.zeros(len(REWARD_PARTS)))
+        info = self._info(None, (0.0,) * len(REWARD_PARTS))
         if self.render_mode == "human":
             self.render()
         return self._observation(), info
@@ -214,13 +215,14 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
         group, u = self.check_action(action)
         sweep, step_travel = self._simulate(group, u)
         obs = self._observation()
-        parts = self._reward_parts(sweep, step_travel)
-        terminated = bool(parts[3] > 0) or (self.scenario.collision == "terminate" and sweep.n_collisions > 0)
+        raw = self._reward_parts(sweep, step_travel)
+        parts = tuple(w * v for w, v in zip(self._weights, raw, strict=True))
+        terminated = raw[3] > 0 or (self.scenario.collision == "terminate" and sweep.n_collisions > 0)
         truncated = False
         info = self._info(sweep, parts, step_travel)
         if self.render_mode == "human":
             self.render()
-        return obs, float(self._weights @ parts), terminated, truncated, info
+        return obs, sum(parts), terminated, truncated, info
 
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:
@@ -327,16 +329,20 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
         # columns 4:6 (the goals) are written once per episode in reset()
         np.subtract(self.goals, self.positions, out=obs[:, 6:8])
         obs[:, 6:8] /= self._scale
-        return np.clip(obs.reshape(-1), -1.0, 1.0).astype(np.float32)
+        out = obs.reshape(-1).astype(np.float32)
+        return np.clip(out, -1.0, 1.0, out=out)
 
-    def _reward_parts(self, sweep: SweepResult, step_travel: float) -> np.ndarray:
+    def _reward_parts(self, sweep: SweepResult, step_travel: float) -> tuple[float, float, float, float]:
         dist = self._distances()
-        progress = float(self._dist.sum() - dist.sum())
-        self._dist = dist
-        success = float(bool((dist <= self.scenario.goal_tolerance).all()))
-        return np.array([progress, -step_travel, -float(sweep.n_collisions), success])
+        dist_sum = float(dist.sum())
+        progress = self._dist_sum - dist_sum
+        self._dist, self._dist_sum = dist, dist_sum
+        success = float(dist.max() <= self.scenario.goal_tolerance)
+        return (progress, -step_travel, -float(sweep.n_collisions), success)
 
-    def _info(self, sweep: SweepResult | None, parts: np.ndarray, step_travel: float = 0.0) -> dict[str, Any]:
+    def _info(
+        self, sweep: SweepResult | None, parts: tuple[float, ...], step_travel: float = 0.0
+    ) -> dict[str, Any]:
         assert self.positions is not None and self.headings is not None and self.goals is not None
         at_goal = self._dist <= self.scenario.goal_tolerance
         return {
@@ -347,15 +353,14 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
             "contacts": () if sweep is None else sweep.contacts,
             "travel": self.travel,
             "step_travel": step_travel,
-            "distances": self._dist.copy(),
+            "distances": self._dist,
             "at_goal": at_goal,
             "is_success": bool(at_goal.all()),
             "misfires": self._misfire.copy(),
-            "realised_drive": self._realised[0].copy(),
-            "realised_turn": self._realised[1].copy(),
-            "reward_parts": {
-                p: float(w * v) for p, w, v in zip(REWARD_PARTS, self._weights, parts, strict=True)
-            },
+            # every array below is new each step, so infos never share data
+            "realised_drive": self._realised[0],
+            "realised_turn": self._realised[1],
+            "reward_parts": dict(zip(REWARD_PARTS, parts, strict=True)),
         }
 
     def _distances(self) -> FloatArray:
