@@ -1,0 +1,121 @@
+"""Policy names and model paths -> constructed :class:`agents.base.Policy` objects.
+
+``evaluate.py`` accepts the names below or paths to model files:
+
+| name | policy | module |
+|------|--------|--------|
+| ``ncca`` | NC-CA, the paper's Algorithm 1 (NC with group-based random walks) | ``agents.ncca.NCCAPolicy`` |
+| ``nc`` | open-loop minimum-effort NC plan, collision-unaware | ``agents.open_loop.OpenLoopNCPolicy`` |
+| ``random`` | uniformly random native actions | ``agents.random_policy.RandomPolicy`` |
+| ``rrt`` | composition RRT (paper Sec. V-C; slow) | ``agents.rrt.CompositionRRTPolicy`` |
+| ``default-model`` | the shipped model, :data:`DEFAULT_MODEL` | :class:`agents.sb3_policy.SB3Policy` |
+| ``PATH.zip`` | any SB3 model file from ``train.py`` or rl-zoo3 | :class:`agents.sb3_policy.SB3Policy` |
+
+A spec that ends in ``.zip`` or contains a path separator is a model path; any
+other spec must be one of the names, else ``ValueError`` lists them.
+"""
+
+from __future__ import annotations
+
+import difflib
+import importlib
+import os
+from pathlib import Path
+from typing import Any
+
+from agents.base import Policy
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+DEFAULT_MODEL = REPO_ROOT / "models" / "ppo_StressBot-TwoRobots-v0.zip"
+"""The model shipped in the repository, made by ``python train.py`` on its defaults."""
+
+SCRIPTED: dict[str, tuple[str, str]] = {
+    "ncca": ("agents.ncca", "NCCAPolicy"),
+    "nc": ("agents.open_loop", "OpenLoopNCPolicy"),
+    "random": ("agents.random_policy", "RandomPolicy"),
+    "rrt": ("agents.rrt", "CompositionRRTPolicy"),
+}
+"""Name -> (module, class) of the scripted policies, imported on first use."""
+
+NAMES: tuple[str, ...] = (*SCRIPTED, "default-model")
+
+
+def is_model_path(spec: str) -> bool:
+    """Whether ``spec`` names a model file rather than a policy name."""
+    s = str(spec)
+    return s.endswith(".zip") or os.sep in s or (os.altsep is not None and os.altsep in s)
+
+
+def resolve(spec: str) -> str:
+    """Check a policy spec and return it in canonical form (a name, or the model path as given).
+
+    Raises ``ValueError`` for an unknown name and ``FileNotFoundError`` for a missing model file.
+    """
+    s = str(spec)
+    if s == "default-model":
+        s = str(DEFAULT_MODEL)
+    if is_model_path(s):
+        if not Path(s).is_file():
+            raise FileNotFoundError(f"model file {s!r} does not exist")
+        return s
+    key = s.lower()
+    if key not in SCRIPTED:
+        close = difflib.get_close_matches(key, NAMES, n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise ValueError(
+            f"unknown policy {spec!r}{hint}; use one of {', '.join(NAMES)} or the path of a model .zip file"
+        )
+    return key
+
+
+GENERIC_STEMS = ("best_model", "model")
+"""Model file names that say nothing alone (train.py and rl-zoo3 write them in every run folder)."""
+
+
+def label(spec: str) -> str:
+    """A short display name: the policy name, or the model file's stem.
+
+    ``runs/train/ppo_X_s0/best_model.zip`` is labelled ``ppo_X_s0/best_model``,
+    since every run folder has a ``best_model.zip``.
+    """
+    s = resolve(spec)
+    if not is_model_path(s):
+        return s
+    p = Path(s)
+    return f"{p.parent.name}/{p.stem}" if p.stem in GENERIC_STEMS and p.parent.name else p.stem
+
+
+def policy_class(name: str) -> type[Policy]:
+    """Import the scripted policy class of ``name``; ``ImportError`` says which module is missing."""
+    module, cls = SCRIPTED[name]
+    try:
+        mod = importlib.import_module(module)
+    except ModuleNotFoundError as e:
+        if e.name != module:  # a dependency of the module is missing: a real error
+            raise
+        raise ImportError(f"policy {name!r} is not available: module {module} does not exist yet") from None
+    return getattr(mod, cls)
+
+
+def available(spec: str) -> bool:
+    """Whether ``spec`` can be constructed here (its module imports, or its model file exists)."""
+    try:
+        s = resolve(spec)
+        if not is_model_path(s):
+            policy_class(s)
+    except (ImportError, ValueError, FileNotFoundError):
+        return False
+    return True
+
+
+def make_policy(spec: str, env: Any, seed: int | None = None, **options: Any) -> Policy:
+    """Construct the policy ``spec`` (a name or a model path) for the native ``env``.
+
+    ``options`` go to the policy's constructor (e.g. ``deterministic=False`` for a model).
+    """
+    s = resolve(spec)
+    if is_model_path(s):
+        from agents.sb3_policy import SB3Policy
+
+        return SB3Policy(env, s, seed=seed, **options)
+    return policy_class(s)(env, seed=seed, **options)

@@ -1,0 +1,42 @@
+# SAC hyperparameters, rl-zoo3 layout (see ppo.yml).  SAC takes the box adapter only.
+default: &default
+  n_envs: 4
+  n_timesteps: !!float 5e5
+  policy: 'MlpPolicy'
+  buffer_size: 100000
+  learning_starts: 5000
+  batch_size: 256
+  learning_rate: !!float 3e-4
+  gamma: 0.99
+  tau: 0.005
+  train_freq: 1
+  gradient_steps: 1
+  ent_coef: 'auto'
+  policy_kwargs: "dict(net_arch=[64, 64])"
+
+StressBot-OneRobot-Box-v0:
+  <<: *default
+
+StressBot-TwoRobots-Box-v0:
+  <<: *default
+
+StressBot-ThreeRobots-Box-v0:
+  <<: *default
+
+StressBot-Random5Easy-Box-v0:
+  <<: *default
+
+StressBot-ObstaclesEasy-Box-v0:
+  <<: *default
+
+StressBot-Random5-Box-v0:
+  <<: *default
+
+StressBot-ObstaclesA-Box-v0:
+  <<: *default
+
+StressBot-ObstaclesB-Box-v0:
+  <<: *default
+
+StressBot-Paper6-Box-v0:
+  <<: *default
