@@ -1,0 +1,135 @@
+"""Numerical evidence for global controllability (paper Sec. III-C and Sec. V-C, Fig. 2b-2d).
+
+* :func:`solve_primitive`: inputs of a control primitive ``[g1, g2, ..., gm]^p`` such that one robot
+  moves by a given displacement while every other robot comes back to where it started.
+* :func:`repeat_primitive`: the trajectory of playing those inputs again and again; the robots then
+  travel along closed, roughly circular paths (Fig. 2b with p = 3, Fig. 2c with p = 4).
+* :func:`move_behind`: the 6-robot move of Fig. 2d, to goals behind robots that only drive forward.
+
+All solving goes through :func:`agents.nc.solve_min_effort`.  This module imports no gymnasium.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from stressbot_gym.sim.dynamics import rollout
+from stressbot_gym.sim.groups import group_matrix
+from stressbot_gym.types import FloatArray, GroupMatrix, IntArray
+
+__all__ = [
+    "FIG2D_GOALS",
+    "FIG2D_STARTS",
+    "move_behind",
+    "primitive_sequence",
+    "repeat_primitive",
+    "solve_primitive",
+]
+
+FIG2D_STARTS = np.array([[0.0, float(j)] for j in range(6)])
+"""Fig. 2d starts ``(0,0) ... (0,5)``, all headings 0 (facing +x)."""
+FIG2D_GOALS = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0], [2.0, 0.0], [0.0, 3.0]])
+"""Fig. 2d goals; four of them lie behind or beside robots that can only drive forward."""
+
+
+def primitive_sequence(n_groups: int, repeats: int) -> IntArray:
+    """The activation sequence ``[g1, ..., gm]^repeats`` (0-based groups)."""
+    if n_groups < 1 or repeats < 1:
+        raise ValueError(f"need n_groups >= 1 and repeats >= 1, got {n_groups} and {repeats}")
+    return np.tile(np.arange(n_groups, dtype=np.int64), repeats)
+
+
+def solve_primitive(
+    starts: FloatArray,
+    headings: FloatArray,
+    groups: GroupMatrix,
+    mover: int,
+    displacement: tuple[float, float] | FloatArray,
+    *,
+    repeats: int = 3,
+    u_max: float = 3.5,
+    turning_radius: float | FloatArray = 0.05,
+    seed: int | None = None,
+    **options: Any,
+) -> Any:
+    """Inputs of ``[g1..gm]^repeats`` that move robot ``mover`` by ``displacement``, the others nowhere.
+
+    Returns the :class:`agents.nc.NCResult` of ``solve_min_effort`` with ``goals = starts`` except
+    ``goals[mover] = starts[mover] + displacement``.  The sequence has ``m * repeats`` steps and
+    must have at least ``2 n`` (e.g. 4 robots in 3 groups with ``repeats = 3`` as in Fig. 2b).
+    """
+    from agents.nc import solve_min_effort
+
+    starts = np.asarray(starts, dtype=np.float64)
+    n = starts.shape[0]
+    if not 0 <= mover < n:
+        raise ValueError(f"mover must be a robot index in [0, {n}), got {mover}")
+    goals = starts.copy()
+    goals[mover] += np.asarray(displacement, dtype=np.float64)
+    seq = primitive_sequence(np.asarray(groups).shape[0], repeats)
+    return solve_min_effort(
+        starts,
+        headings,
+        goals,
+        groups,
+        sequence=seq,
+        u_max=u_max,
+        turning_radius=turning_radius,
+        seed=seed,
+        **options,
+    )
+
+
+def repeat_primitive(
+    starts: FloatArray,
+    headings: FloatArray,
+    groups: GroupMatrix,
+    sequence: IntArray,
+    u: FloatArray,
+    times: int,
+    turning_radius: float | FloatArray = 0.05,
+) -> tuple[FloatArray, FloatArray]:
+    """Trajectory ``(P, H)`` of playing ``(sequence, u)`` ``times`` times in a row (eq. 2, no collisions).
+
+    ``P`` has shape ``(times * k + 1, n, 2)``.  The headings do not return after one primitive, so
+    each repetition moves the robots a little differently; over many repetitions they sweep closed
+    loops.
+    """
+    if times < 1:
+        raise ValueError(f"times must be >= 1, got {times}")
+    seq = np.tile(np.asarray(sequence, dtype=np.int64), times)
+    uu = np.tile(np.asarray(u, dtype=np.float64), times)
+    return rollout(
+        np.asarray(starts, dtype=np.float64),
+        np.asarray(headings, dtype=np.float64),
+        groups,
+        seq,
+        uu,
+        turning_radius,
+    )
+
+
+def move_behind(
+    *,
+    n_steps: int = 60,
+    u_max: float = 3.5,
+    turning_radius: float = 0.05,
+    seed: int | None = 0,
+    **options: Any,
+) -> Any:
+    """Fig. 2d: drive 6 robots (3 groups, headings 0) from ``FIG2D_STARTS`` to ``FIG2D_GOALS``."""
+    from agents.nc import solve_min_effort
+
+    return solve_min_effort(
+        FIG2D_STARTS,
+        np.zeros(6),
+        FIG2D_GOALS,
+        group_matrix(6),
+        n_steps=n_steps,
+        u_max=u_max,
+        turning_radius=turning_radius,
+        seed=seed,
+        **options,
+    )
