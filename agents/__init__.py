@@ -1,8 +1,28 @@
 """Agents for stressbot-gym: the paper's planners as scripted policies, and RL agents.
 
-Every agent implements :class:`agents.base.Policy`.
+Every agent implements :class:`agents.base.Policy`.  The scripted policies are imported on first
+use (``from agents import NCCAPolicy``), so that ``import agents`` stays light.
 """
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
 
 from agents.base import Policy
 
-__all__ = ["Policy"]
+_LAZY = {
+    "NCCAPolicy": "agents.ncca",
+    "OpenLoopNCPolicy": "agents.open_loop",
+    "ScriptedPolicy": "agents.open_loop",
+    "RandomPolicy": "agents.random_policy",
+    "CompositionRRTPolicy": "agents.rrt",
+}
+
+__all__ = ["Policy", *_LAZY]
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'agents' has no attribute {name!r}")

@@ -1,11 +1,14 @@
 """PFSM size and waveform length: group-based control vs individual addressing (paper Sec. I, III-A).
 
-    .venv/bin/python benchmarks/pfsm_scaling.py                  # n = 6, 14, 30, 62, 126, 254
+    .venv/bin/python benchmarks/pfsm_scaling.py                  # n = 6, 14, 30, 62, 126, 254 (~5-8 min)
+    .venv/bin/python benchmarks/pfsm_scaling.py --quick          # n = 6, 14 (seconds)
     .venv/bin/python benchmarks/pfsm_scaling.py --n 6 14         # a subset
+    .venv/bin/python benchmarks/pfsm_scaling.py -r 1             # the same tasks with r = 1
     .venv/bin/python benchmarks/pfsm_scaling.py --plans DIR      # group-based plans solved elsewhere
 
-Prints a table and writes ``results/pfsm/scaling.csv`` (and the task instances,
-``results/pfsm/task_n{n}.npz``).
+Prints a table and a group-vs-individual summary and writes ``results/pfsm/scaling.csv``
+(``scaling_r{r}.csv`` for another ``-r``), the solved group plans ``plan_n{n}.npz`` (reusable
+with ``--plans``) and the task instances ``task_n{n}.npz``.
 
 Task, the same for both schemes: ``n`` robots with headings 0 (as in the
 paper) start and goal uniformly at random in a square of side ``sqrt(80 n)``
@@ -16,10 +19,14 @@ Schemes
     group-based: the Table I allocation, ``m = ceil(log2(n + 2))`` groups, one
     PFSM module per group a robot belongs to, ``k = ceil(log2 m)`` bits per
     selection.  Its plan is the paper's minimum-effort NC solution (eq. 8),
-    taken from ``agents.nc.solve_min_effort`` when that exists, or from
-    ``--plans DIR`` (files ``plan_n{n}.npz`` with arrays ``sequence`` and
+    ``agents.nc.solve_min_effort`` with its defaults (``k = 8 n`` steps, one
+    seeded random activation sequence, ``u <= 3.5``) and a per-solve
+    ``--time-limit`` (default 300 s, a safety cap that does not bind on the
+    default tasks: n = 254 takes about 2-3 minutes on a loaded 2-core machine),
+    or ``--plans DIR`` (files ``plan_n{n}.npz`` with arrays ``sequence`` and
     ``u`` for the saved task).  A plan that does not reach the goals is
-    refused; without a plan the plan-dependent columns are left empty.
+    reported as failed (``plan`` column) with its solve time, and the
+    plan-dependent columns are left empty.
     individual: each robot has its own code of ``ceil(log2 n)`` bits, one
     module (the PFSMs of Paprotny & Zefran 2017).  The selected robot drives,
     *all others turn*: the drive pulses power every robot's USDA and a PFSM
@@ -41,37 +48,58 @@ Schemes
     drive).  Drive time about ``sum_j (|g_j - p_j| + r dtheta_j)``, within a
     fraction of a percent of the straight-line lower bound ``sum_j |g_j - p_j|``.
 
-Columns: distinct module designs to fabricate (one per group, or per robot),
-bits per selection ``k``, symbols per selection (``RESET`` + bits),
-modules per robot (mean / max), states per robot with separate modules
-(mean / max) and with modules merged into one minimal automaton (max),
-selections, selection symbols, drive pulses (quantum ``2**-10``), total
-symbols, drive time ``sum u`` and travel ``sum |group| u`` (eq. 8's objective).
+Columns: scheme, ``n``, turning radius ``r``, plan status (``solved`` / ``failed`` / ``none``),
+planning time [s] and whether NC's time limit cut the solve short (``capped``), distinct
+module designs to fabricate (one per group, or per robot), bits per selection ``k``, symbols
+per selection (``RESET`` + bits), modules per robot (mean / max), states per robot with
+separate modules (mean / max) and with modules merged into one minimal automaton (max),
+selections, selection symbols, drive pulses (quantum ``2**-10``), total symbols, drive time
+``sum u`` and travel ``sum |group| u`` (eq. 8's objective), and the
+largest final distance of a robot from its goal.
+
+BLAS threads are pinned to 1 before numpy loads (the problems are small; on a shared machine
+spinning OpenBLAS threads only slow the solver down).
 """
 
 from __future__ import annotations
 
-import argparse
-import csv
-import math
-import sys
-from collections.abc import Callable
-from dataclasses import dataclass
-from pathlib import Path
+import os
 
-import numpy as np
-from scipy.optimize import brentq
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
-from stressbot_gym.sim import dynamics, pfsm
-from stressbot_gym.sim.groups import group_matrix
-from stressbot_gym.types import FloatArray, GroupMatrix, IntArray
+import argparse  # noqa: E402
+import csv  # noqa: E402
+import math  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from collections.abc import Callable  # noqa: E402
+from dataclasses import dataclass  # noqa: E402
+from pathlib import Path  # noqa: E402
+from typing import Any  # noqa: E402
+
+import numpy as np  # noqa: E402
+from scipy.optimize import brentq  # noqa: E402
+
+# Run as a script, the repository root is not on sys.path, but agents/ lives there.
+_ROOT = str(Path(__file__).resolve().parent.parent)
+if _ROOT not in sys.path:
+    sys.path.insert(0, _ROOT)
+
+from stressbot_gym.sim import dynamics, pfsm  # noqa: E402
+from stressbot_gym.sim.groups import group_matrix  # noqa: E402
+from stressbot_gym.types import FloatArray, GroupMatrix, IntArray  # noqa: E402
 
 NS = (6, 14, 30, 62, 126, 254)
+QUICK_NS = (6, 14)
 R = 0.05
 U_MAX = 3.5
 SEED = 2024
 GOAL_TOL = 1e-6
 OUT = Path("results/pfsm")
+NC_SEED = 0
+NC_TIME_LIMIT = 300.0
+WAVEFORM_CHECK_MAX_N = 30
 
 
 @dataclass(frozen=True)
@@ -84,11 +112,15 @@ class Task:
     turning_radius: float
 
 
-def make_task(n: int, seed: int = SEED) -> Task:
-    """The benchmark's instance for ``n`` robots (see the module docstring)."""
+def make_task(n: int, seed: int = SEED, turning_radius: float = R) -> Task:
+    """The benchmark's instance for ``n`` robots (see the module docstring).
+
+    The positions depend on ``n`` and ``seed`` only, so tasks with another ``turning_radius`` have
+    the same starts and goals.
+    """
     rng = np.random.default_rng([seed, n])
     side = math.sqrt(80.0 * n)
-    return Task(rng.uniform(0, side, (n, 2)), np.zeros(n), rng.uniform(0, side, (n, 2)), R)
+    return Task(rng.uniform(0, side, (n, 2)), np.zeros(n), rng.uniform(0, side, (n, 2)), turning_radius)
 
 
 def _unit(a: float) -> FloatArray:
@@ -195,24 +227,54 @@ def individual_plan(task: Task) -> tuple[IntArray, FloatArray]:
     return np.array(seq, dtype=np.int64), np.array(us)
 
 
+@dataclass(frozen=True)
+class Plan:
+    """One scheme's plan for one task, solved or not.
+
+    Attributes:
+        sequence: ``(k,)`` 0-based selected group (or robot) of every step.
+        u: ``(k,)`` drive input of every step.
+        status: ``"solved"`` (reaches every goal within ``GOAL_TOL``) or ``"failed"``.
+        time: planning wall-clock time [s]; NaN for plans loaded with ``--plans``.
+        note: why a plan failed, or where it came from.
+        capped: the solver's ``time_limit`` ran out (the plan may be less optimal than without it).
+    """
+
+    sequence: IntArray
+    u: FloatArray
+    status: str
+    time: float
+    note: str = ""
+    capped: bool = False
+
+
 def reaches_goal(task: Task, groups: GroupMatrix, sequence: np.ndarray, u: np.ndarray) -> float:
     """Largest distance of a robot from its goal at the end of the plan."""
     P, _ = dynamics.rollout(task.start, task.heading, groups, sequence, u, task.turning_radius)
     return float(np.max(np.linalg.norm(P[-1] - task.goal, axis=1)))
 
 
-def scheme_row(
-    scheme: str, n: int, groups: GroupMatrix, plan: tuple[np.ndarray, np.ndarray] | None, task: Task
-) -> dict[str, object]:
-    """One table row for any allocation and any solved plan (``None``: PFSM columns only).
+PLAN_KEYS = ("selections", "sel_symbols", "drive_symbols", "symbols", "drive_time", "travel", "goal_err")
 
-    A plan that leaves a robot more than ``GOAL_TOL`` from its goal is refused.
+
+def scheme_row(scheme: str, n: int, groups: GroupMatrix, plan: Plan | None, task: Task) -> dict[str, object]:
+    """One table row for any allocation and any plan.
+
+    Without a plan (``None``) or with a failed one only the PFSM columns are filled (and, for a
+    failed plan, its status and planning time).
+
+    Raises:
+        ValueError: a plan marked ``"solved"`` leaves a robot more than ``GOAL_TOL`` from its goal.
     """
     size = pfsm.robot_pfsm_size(groups)
     m = groups.shape[0]
     row: dict[str, object] = {
         "scheme": scheme,
         "n": n,
+        "r": task.turning_radius,
+        "plan": "none" if plan is None else plan.status,
+        "plan_time": "" if plan is None or not math.isfinite(plan.time) else round(plan.time, 2),
+        "capped": "" if plan is None else int(plan.capped),
         # distinct module designs to fabricate: one per group, or one per robot
         "designs": m,
         "bits": size.bits,
@@ -223,11 +285,10 @@ def scheme_row(
         "states_max": int(size.states.max()),
         "merged_states_max": int(size.minimal_states.max()),
     }
-    keys = ("selections", "sel_symbols", "drive_symbols", "symbols", "drive_time", "travel", "goal_err")
-    if plan is None:
-        row.update(dict.fromkeys(keys, ""))
+    if plan is None or plan.status != "solved":
+        row.update(dict.fromkeys(PLAN_KEYS, ""))
         return row
-    seq, u = np.asarray(plan[0], dtype=np.int64), np.asarray(plan[1], dtype=np.float64)
+    seq, u = np.asarray(plan.sequence, dtype=np.int64), np.asarray(plan.u, dtype=np.float64)
     err = reaches_goal(task, groups, seq, u)
     if not err <= GOAL_TOL:
         raise ValueError(
@@ -246,73 +307,205 @@ def scheme_row(
     return row
 
 
-def _nc_solver() -> Callable[..., tuple[np.ndarray, np.ndarray]] | None:
+def _nc_solver() -> Callable[..., Any] | None:
     try:
-        from agents.nc import solve_min_effort  # type: ignore[import-not-found]
+        from agents.nc import solve_min_effort
     except ImportError:
         return None
     return solve_min_effort
 
 
+def _suffix(turning_radius: float) -> str:
+    """File-name suffix of a task's radius: none for the default ``R``."""
+    return "" if turning_radius == R else f"_r{turning_radius:g}"
+
+
 def group_plan(
-    task: Task, groups: GroupMatrix, plans_dir: Path | None
-) -> tuple[np.ndarray, np.ndarray] | None:
-    """The group-based NC plan for ``task``: from ``plans_dir`` if given, else ``agents.nc``, else None."""
+    task: Task,
+    groups: GroupMatrix,
+    plans_dir: Path | None,
+    *,
+    seed: int = NC_SEED,
+    time_limit: float | None = NC_TIME_LIMIT,
+) -> Plan | None:
+    """The group-based NC plan for ``task``: from ``plans_dir`` if given, else ``agents.nc``, else None.
+
+    ``plans_dir`` holds ``plan_n{n}.npz`` (``plan_n{n}_r{r}.npz`` for a radius other than 0.05) with
+    arrays ``sequence`` and ``u``; a missing file gives ``None``.  Otherwise the minimum-effort solver
+    runs with its defaults, the given ``seed`` and the per-solve ``time_limit`` [s]; a solve that
+    does not reach every goal within ``GOAL_TOL`` comes back with status ``"failed"``.
+    """
     n = task.start.shape[0]
     if plans_dir is not None:
-        path = plans_dir / f"plan_n{n}.npz"
+        path = plans_dir / f"plan_n{n}{_suffix(task.turning_radius)}.npz"
         if not path.exists():
             return None
         with np.load(path) as f:
-            return f["sequence"], f["u"]
+            return Plan(f["sequence"], f["u"], "solved", math.nan, f"loaded from {path}")
     solve = _nc_solver()
     if solve is None:
         return None
-    # Written before agents.nc existed: adapt this call to its signature; it must return (sequence, u).
+    options: dict[str, Any] = {} if time_limit is None else {"time_limit": time_limit}
+    t0 = time.perf_counter()
+    res = solve(
+        task.start,
+        task.heading,
+        task.goal,
+        groups,
+        u_max=U_MAX,
+        turning_radius=task.turning_radius,
+        seed=seed,
+        **options,
+    )
+    elapsed = time.perf_counter() - t0
+    seq, u = np.asarray(res.sequence, dtype=np.int64), np.asarray(res.u, dtype=np.float64)
+    # The solver judges success by the largest coordinate error; the table by the Euclidean one.
+    ok = bool(res.success) and reaches_goal(task, groups, seq, u) <= GOAL_TOL
+    capped = time_limit is not None and res.solve_time >= time_limit
+    return Plan(seq, u, "solved" if ok else "failed", elapsed, str(res.message), capped)
+
+
+def timed_individual_plan(task: Task) -> Plan:
+    """:func:`individual_plan` with its wall-clock time, as a :class:`Plan`."""
+    t0 = time.perf_counter()
+    seq, u = individual_plan(task)
+    return Plan(seq, u, "solved", time.perf_counter() - t0, "constructive")
+
+
+def check_waveform(task: Task, groups: GroupMatrix, plan: Plan) -> None:
+    """Assert that the compiled waveform, run through every robot's PFSMs, lands where eq. (2) does."""
+    w = pfsm.compile_waveform(plan.sequence, plan.u, groups.shape[0])
+    P, H = pfsm.simulate_waveform(w, groups, task.start, task.heading, task.turning_radius)
+    P0, H0 = dynamics.rollout(task.start, task.heading, groups, plan.sequence, plan.u, task.turning_radius)
+    assert np.array_equal(P, P0) and np.array_equal(H, H0), "waveform and eq. (2) disagree"
+
+
+def _ratio(num: object, den: object) -> str:
+    """``num / den`` to two decimals, or "" when either is not a positive number."""
     try:
-        return solve(task.start, task.heading, task.goal, groups, turning_radius=task.turning_radius)
-    except TypeError as exc:
-        raise RuntimeError(
-            "adapt benchmarks/pfsm_scaling.py:group_plan to agents.nc.solve_min_effort"
-        ) from exc
+        a, b = float(num), float(den)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        return ""
+    return f"{a / b:.2f}" if a > 0 and b > 0 else ""
+
+
+def summary_rows(rows: list[dict[str, object]]) -> list[dict[str, object]]:
+    """Group vs individual per ``n``: PFSM size and waveform length side by side (``group / individual``).
+
+    The ratios are individual over group, so a ratio above 1 is what group-based control saves.
+    """
+    out: list[dict[str, object]] = []
+    by = {(str(r["scheme"]), str(r["n"])): r for r in rows}
+    for key in dict.fromkeys(str(r["n"]) for r in rows):
+        g, i = by.get(("group", key)), by.get(("individual", key))
+        if g is None or i is None:
+            continue
+
+        def pair(col: str, g: dict[str, object] = g, i: dict[str, object] = i) -> str:
+            return f"{g[col] if g[col] != '' else '-'} / {i[col]}"
+
+        out.append(
+            {
+                "n": g["n"],
+                "r": g["r"],
+                "group_plan": g["plan"],
+                "group_plan_time": g["plan_time"],
+                "capped": g["capped"],
+                "designs": pair("designs"),
+                "modules_max": pair("modules_max"),
+                "states_max": pair("states_max"),
+                "merged_max": pair("merged_states_max"),
+                "sym_per_sel": pair("sym_per_sel"),
+                "selections": pair("selections"),
+                "symbols": pair("symbols"),
+                "symbols_ratio": _ratio(i["symbols"], g["symbols"]),
+                "drive_time": pair("drive_time"),
+                "drive_time_ratio": _ratio(i["drive_time"], g["drive_time"]),
+            }
+        )
+    return out
+
+
+def print_table(rows: list[dict[str, object]], file: Any = None) -> None:
+    """Print ``rows`` (dicts with equal keys) as right-aligned columns."""
+    if not rows:
+        return
+    header = list(rows[0])
+    widths = [max(len(h), *(len(str(r[h])) for r in rows)) for h in header]
+    print("  ".join(h.rjust(w) for h, w in zip(header, widths, strict=True)), file=file)
+    for r in rows:
+        print("  ".join(str(r[h]).rjust(w) for h, w in zip(header, widths, strict=True)), file=file)
+
+
+def write_csv(path: Path, rows: list[dict[str, object]]) -> None:
+    """Write ``rows`` (dicts with equal keys) to ``path``."""
+    with open(path, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Command-line entry point (see the module docstring); returns the exit status."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--n", type=int, nargs="+", default=list(NS))
+    parser.add_argument("--n", type=int, nargs="+", default=None, help=f"swarm sizes (default {NS})")
+    parser.add_argument("--quick", action="store_true", help=f"n = {QUICK_NS} only (seconds)")
+    parser.add_argument("-r", "--turning-radius", type=float, default=R, help=f"turning radius (default {R})")
     parser.add_argument("--plans", type=Path, default=None, help="directory of plan_n{n}.npz group plans")
+    parser.add_argument("--seed", type=int, default=NC_SEED, help="seed of the NC solver")
+    parser.add_argument(
+        "--time-limit", type=float, default=NC_TIME_LIMIT, help="per-solve NC budget [s]; 0 = none"
+    )
     parser.add_argument("--out", type=Path, default=OUT)
     args = parser.parse_args(argv)
+    if not (math.isfinite(args.turning_radius) and args.turning_radius > 0):
+        parser.error(f"--turning-radius must be > 0, got {args.turning_radius}")
+    ns = args.n if args.n is not None else list(QUICK_NS if args.quick else NS)
+    if any(n < 2 for n in ns):
+        parser.error("every --n must be >= 2 (the individual baseline places robots in pairs)")
+    r = float(args.turning_radius)
+    time_limit = args.time_limit if args.time_limit > 0 else None
     args.out.mkdir(parents=True, exist_ok=True)
-    rows = []
-    for n in args.n:
-        task = make_task(n)
-        np.savez(args.out / f"task_n{n}.npz", start=task.start, heading=task.heading, goal=task.goal, r=R)
+    suffix = _suffix(r)
+    csv_path = args.out / f"scaling{suffix}.csv"
+    rows: list[dict[str, object]] = []
+    for n in ns:
+        task = make_task(n, turning_radius=r)
+        task_path = args.out / f"task_n{n}{suffix}.npz"
+        np.savez(task_path, start=task.start, heading=task.heading, goal=task.goal, r=r)
         groups = group_matrix(n)
-        rows.append(scheme_row("group", n, groups, group_plan(task, groups, args.plans), task))
-        seq, u = individual_plan(task)
+        gp = group_plan(task, groups, args.plans, seed=args.seed, time_limit=time_limit)
+        if gp is not None and gp.status == "solved" and args.plans is None:
+            np.savez(args.out / f"plan_n{n}{suffix}.npz", sequence=gp.sequence, u=gp.u)
         eye = np.eye(n, dtype=np.int8)
-        if n <= 30:  # the waveform itself, through every robot's PFSM, lands on the same positions
-            P, H = pfsm.simulate_waveform(pfsm.compile_waveform(seq, u, n), eye, task.start, task.heading, R)
-            P0, H0 = dynamics.rollout(task.start, task.heading, eye, seq, u, R)
-            assert np.array_equal(P, P0) and np.array_equal(H, H0)
-        rows.append(scheme_row("individual", n, eye, (seq, u), task))
-    header = list(rows[0])
-    with open(args.out / "scaling.csv", "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=header)
-        writer.writeheader()
-        writer.writerows(rows)
-    widths = [max(len(h), *(len(str(r[h])) for r in rows)) for h in header]
-    print("  ".join(h.rjust(w) for h, w in zip(header, widths, strict=True)))
-    for r in rows:
-        print("  ".join(str(r[h]).rjust(w) for h, w in zip(header, widths, strict=True)))
-    if all(r["selections"] == "" for r in rows if r["scheme"] == "group"):
+        ip = timed_individual_plan(task)
+        # The compiled waveform itself, through every robot's PFSMs, lands on the same positions.
+        if n <= WAVEFORM_CHECK_MAX_N:
+            check_waveform(task, eye, ip)
+            if gp is not None and gp.status == "solved":
+                check_waveform(task, groups, gp)
+        rows.append(scheme_row("group", n, groups, gp, task))
+        rows.append(scheme_row("individual", n, eye, ip, task))
+        status = "no plan" if gp is None else f"{gp.status} in {gp.time:.1f} s"
+        if gp is not None and gp.capped:
+            status += f" (time limit {time_limit:g} s reached)"
+        print(f"n={n} r={r:g}: group plan {status}; individual plan in {ip.time:.2f} s", file=sys.stderr)
+        if gp is not None and gp.status == "failed":
+            print(f"  NC: {gp.note}", file=sys.stderr)
+        write_csv(csv_path, rows)  # after every n, so that an interrupted run keeps what it finished
+    print_table(rows)
+    summary = summary_rows(rows)
+    if summary:
+        print("\ngroup / individual (ratios: individual over group)")
+        print_table(summary)
+        write_csv(args.out / f"summary{suffix}.csv", summary)
+    if any(row["plan"] == "none" for row in rows if row["scheme"] == "group"):
         print(
-            "\ngroup-based plan columns are empty: no agents.nc.solve_min_effort and no --plans; "
-            f"tasks saved as {args.out}/task_n{{n}}.npz",
+            "\ngroup-based plan columns are empty where no plan was found: no agents.nc.solve_min_effort "
+            f"and no --plans file; tasks saved as {args.out}/task_n{{n}}{suffix}.npz",
             file=sys.stderr,
         )
-    print(f"wrote {args.out / 'scaling.csv'}", file=sys.stderr)
+    print(f"wrote {csv_path}", file=sys.stderr)
     return 0
 
 
