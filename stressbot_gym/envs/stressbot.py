@@ -135,8 +135,11 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
 
     ``StressBot-v0`` (generic), ``StressBot-Paper6-v0`` (Sec. V-A),
     ``StressBot-Random5-v0`` (Sec. V-B, Table II), ``StressBot-ObstaclesA-v0``
-    and ``StressBot-ObstaclesB-v0`` (Table III).  See the README for their
-    parameters and episode limits.
+    and ``StressBot-ObstaclesB-v0`` (Table III); the RL ladder
+    ``StressBot-OneRobot-v0``, ``-TwoRobots-``, ``-ThreeRobots-``,
+    ``-Random5Easy-``, ``-ObstaclesEasy-v0``; and for every native id the
+    action-adapter variants ``-Discrete-v0``, ``-MultiDiscrete-v0`` and
+    ``-Box-v0``.  See the README for their parameters and episode limits.
 
     ## Version history
 
