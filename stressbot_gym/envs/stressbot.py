@@ -160,6 +160,12 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
         sc = self.scenario
         n = sc.n_robots
         self._members = sc.members
+        # Exact eq. (2) per group, precomputed so a step is two array operations, bit for bit equal
+        # to dynamics.actuation: drive = u * 1.0 or u * 0.0, dtheta = u / r or u / inf = 0.0.
+        self._drive_unit = self._members.astype(np.float64)
+        self._turn_radius = np.where(self._members, np.inf, sc.turning_radius)
+        # Positions stay in the arena except in "pass" mode, so only then can features leave [-1, 1].
+        self._clip_obs = sc.collision == "pass"
         self._scale = np.asarray(sc.arena_size, dtype=np.float64)
         self._obs_scale = 2.0 / self._scale
         self._obs_buf = np.zeros((n, len(OBS_FEATURES)))
@@ -205,6 +211,7 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
         self.steps = 0
         self._dist = self._distances()
         self._dist_sum = float(self._dist.sum())
+        self._at_goal = self._dist <= self.scenario.goal_tolerance
         self._misfire = self._no_misfire
         self._realised = (np.zeros(self.scenario.n_robots), np.zeros(self.scenario.n_robots))
         self._trail.clear()
@@ -294,7 +301,7 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
         sc = self.scenario
         members = self._members[group]
         if self._exact:
-            drive, dtheta = dynamics.actuation(members, u, sc.turning_radius)
+            drive, dtheta = u * self._drive_unit[group], u / self._turn_radius[group]
             self._misfire = self._no_misfire
         else:
             act = sc.actuation(
@@ -333,21 +340,22 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
         np.subtract(self.goals, self.positions, out=obs[:, 6:8])
         obs[:, 6:8] /= self._scale
         out = obs.reshape(-1).astype(np.float32)
-        return np.clip(out, -1.0, 1.0, out=out)
+        return np.clip(out, -1.0, 1.0, out=out) if self._clip_obs else out
 
     def _reward_parts(self, sweep: SweepResult, step_travel: float) -> tuple[float, float, float, float]:
         dist = self._distances()
         dist_sum = float(dist.sum())
         progress = self._dist_sum - dist_sum
         self._dist, self._dist_sum = dist, dist_sum
-        success = float(dist.max() <= self.scenario.goal_tolerance)
+        self._at_goal = dist <= self.scenario.goal_tolerance
+        success = float(self._at_goal.all())
         return (progress, -step_travel, -float(sweep.n_collisions), success)
 
     def _info(
         self, sweep: SweepResult | None, parts: tuple[float, ...], step_travel: float = 0.0
     ) -> dict[str, Any]:
         assert self.positions is not None and self.headings is not None and self.goals is not None
-        at_goal = self._dist <= self.scenario.goal_tolerance
+        at_goal = self._at_goal
         return {
             "positions": self.positions,
             "headings": self.headings,
@@ -358,7 +366,7 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
             "step_travel": step_travel,
             "distances": self._dist,
             "at_goal": at_goal,
-            "is_success": bool(at_goal.all()),
+            "is_success": bool(at_goal.all()),  # == the success part; kept for SB3's Monitor
             "misfires": self._misfire.copy(),
             # every array below is new each step, so infos never share data
             "realised_drive": self._realised[0],
