@@ -125,6 +125,28 @@ class ScriptedPolicy(Policy):
                 return int(limit)
         return None
 
+    def _call_nc(self, P: FloatArray, H: FloatArray, G: FloatArray) -> tuple[Any, np.ndarray, FloatArray]:
+        """Run the subclass's NC ``solver`` from ``(P, H)`` to ``G``: ``(result, sequence, clipped u)``.
+
+        Uses the attributes ``solver``, ``n_steps``, ``nc_options`` and ``_turning_radius`` that the
+        planning subclasses set; draws the solver's seed from the policy's generator.  Raises whatever
+        the solver raises.
+        """
+        res = self.solver(  # type: ignore[attr-defined]
+            P.copy(),
+            H.copy(),
+            G.copy(),
+            self.scenario.groups,
+            n_steps=self.n_steps,  # type: ignore[attr-defined]
+            u_max=float(self.scenario.u_max),
+            turning_radius=self._turning_radius,  # type: ignore[attr-defined]
+            seed=int(self.np_random.integers(2**31 - 1)),
+            **self.nc_options,  # type: ignore[attr-defined]
+        )
+        seq = np.asarray(res.sequence, dtype=np.int64).reshape(-1)
+        u = np.clip(np.asarray(res.u, dtype=np.float64).reshape(-1), 0.0, float(self.scenario.u_max))
+        return res, seq, u
+
     # -- predict ----------------------------------------------------------------------------------------
 
     def predict(
@@ -328,19 +350,7 @@ class _NCPolicyBase(ScriptedPolicy):
         self.info["n_nc_calls"] += 1
         t0 = time.perf_counter()
         try:
-            res = self.solver(
-                P.copy(),
-                H.copy(),
-                G.copy(),
-                self.scenario.groups,
-                n_steps=self.n_steps,
-                u_max=float(self.scenario.u_max),
-                turning_radius=self._turning_radius,
-                seed=int(self.np_random.integers(2**31 - 1)),
-                **self.nc_options,
-            )
-            seq = np.asarray(res.sequence, dtype=np.int64).reshape(-1)
-            u = np.clip(np.asarray(res.u, dtype=np.float64).reshape(-1), 0.0, float(self.scenario.u_max))
+            res, seq, u = self._call_nc(P, H, G)
             if (
                 seq.shape != u.shape
                 or seq.size == 0

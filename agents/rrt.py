@@ -362,19 +362,7 @@ class CompositionRRTPolicy(ScriptedPolicy):
         self.info["n_connect_tries"] += 1
         assert self.solver is not None
         try:
-            res = self.solver(
-                P.copy(),
-                H.copy(),
-                G.copy(),
-                self.scenario.groups,
-                n_steps=self.n_steps,
-                u_max=float(self.scenario.u_max),
-                turning_radius=self._turning_radius,
-                seed=int(self.np_random.integers(2**31 - 1)),
-                **self.nc_options,
-            )
-            seq = np.asarray(res.sequence, dtype=np.int64).reshape(-1)
-            u = np.clip(np.asarray(res.u, dtype=np.float64).reshape(-1), 0.0, float(self.scenario.u_max))
+            _, seq, u = self._call_nc(P, H, G)
         except Exception:  # a failed solve only means no connection from this node
             return None
         if seq.shape != u.shape or seq.size == 0:
