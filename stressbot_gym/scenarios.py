@@ -17,13 +17,15 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from stressbot_gym.sim.dynamics import TWO_PI, as_radii
+from stressbot_gym import validation
+from stressbot_gym.sim.dynamics import TWO_PI
 from stressbot_gym.sim.groups import group_matrix, min_groups, validate_groups
 from stressbot_gym.sim.uncertainty import Actuation
 from stressbot_gym.types import Circle, CollisionMode, FloatArray, GroupMatrix
@@ -115,6 +117,11 @@ class ScenarioConfig:
                 f"unknown StressBot option(s) {', '.join(hints)}; valid options: {', '.join(known)}"
             )
         weights = kwargs.get("reward_weights")
+        if "reward_weights" in kwargs and not isinstance(weights, Mapping):
+            raise TypeError(
+                f"reward_weights must be a mapping of reward part -> weight with parts from "
+                f"{list(REWARD_PARTS)}, got {validation.show(weights)}"
+            )
         if weights is not None:
             bad = [k for k in weights if k not in REWARD_PARTS]
             if bad:
@@ -167,16 +174,24 @@ class Scenario:
         """
         n = self.n_robots
         starts = (
-            self.starts if self.starts is not None else self._sample_points(rng, self.start_region, world)
+            self.starts
+            if self.starts is not None
+            else self._sample_points(rng, self.start_region, world, "start_region")
         )
         if self.headings is not None:
             headings = self.headings
         else:
             headings = rng.uniform(0.0, TWO_PI, size=n)
-        goals = self.goals if self.goals is not None else self._sample_points(rng, self.goal_region, world)
+        goals = (
+            self.goals
+            if self.goals is not None
+            else self._sample_points(rng, self.goal_region, world, "goal_region")
+        )
         return starts.copy(), headings.copy(), goals.copy()
 
-    def _sample_points(self, rng: np.random.Generator, region: Region, world: Any) -> FloatArray:
+    def _sample_points(
+        self, rng: np.random.Generator, region: Region, world: Any, name: str = "region"
+    ) -> FloatArray:
         # Rejection sampling one point at a time: cheap at the densities used here, and the
         # draw order (hence the episode for a seed) does not depend on n beyond the prefix.
         n, gap = self.n_robots, self.sample_clearance
@@ -195,30 +210,45 @@ class Scenario:
                 break
             else:
                 raise RuntimeError(
-                    f"could not place {n} robots with clearance {gap} in region {region}: "
-                    "the region is too crowded; enlarge it or lower sample_clearance"
+                    f"could not place n_robots={n} robots of robot_radius={self.robot_radius} with "
+                    f"sample_clearance={gap} in {name} {region}: it is too crowded (or covered by "
+                    f"obstacles); enlarge {name} or arena_size, or lower n_robots, robot_radius or "
+                    "sample_clearance"
                 )
         return pts
 
 
+MAX_ROBOTS = 10_000
+"""Sanity limit on ``n_robots`` (the paper's largest swarm is 254); far above it the per-episode
+sampling and the observation vector grow without bound."""
+MAX_GROUPS = 63
+"""Largest ``n_groups`` of the default allocation: Table I's patterns are int64 bit patterns."""
+MAX_TRAIL = 10**9
+MAX_RELATIVE_STD = 100.0
+"""Largest ``drive_noise`` / ``turn_noise`` / ``turning_radius_spread``: far beyond any robot, and
+well inside the range where the lognormal factors stay finite."""
+MAX_WEIGHT = 1e6
+"""Largest magnitude of a reward weight, so every weighted reward part stays finite."""
+
+
 def _points(value: Any, n: int, name: str) -> FloatArray:
-    arr = np.asarray(value, dtype=np.float64)
+    arr = validation.real_array(value, name, f"an ({n}, 2) array of (x, y) positions [length units]")
     if arr.shape != (n, 2):
         raise ValueError(f"{name} must have shape ({n}, 2) for {n} robots, got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be finite, got {arr.tolist()}")
     return arr
 
 
 def _region(value: Region | None, arena: tuple[float, float], name: str) -> Region:
     if value is None:
         return (0.0, 0.0, arena[0], arena[1])
-    r = tuple(float(v) for v in value)
+    expected = (
+        f"(x_min, y_min, x_max, y_max) inside the arena [0, {arena[0]}] x [0, {arena[1]}] "
+        "with x_min < x_max and y_min < y_max"
+    )
+    arr = validation.real_array(value, name, expected)
+    r = tuple(arr.tolist()) if arr.shape == (4,) else ()
     if len(r) != 4 or not (0 <= r[0] < r[2] <= arena[0] and 0 <= r[1] < r[3] <= arena[1]):
-        raise ValueError(
-            f"{name} must be (x_min, y_min, x_max, y_max) inside the arena "
-            f"[0, {arena[0]}] x [0, {arena[1]}], got {value!r}"
-        )
+        raise ValueError(f"{name} must be {expected}, got {validation.show(value)}")
     return r  # type: ignore[return-value]
 
 
@@ -231,133 +261,259 @@ def _check_inside(points: FloatArray, arena: tuple[float, float], name: str) -> 
         )
 
 
+def _groups(c: ScenarioConfig, n: int) -> GroupMatrix:
+    n_groups = None if c.n_groups is None else validation.integer(c.n_groups, "n_groups", lo=1, hi=MAX_GROUPS)
+    if c.groups is None:
+        if n_groups is not None and n > 2**n_groups - 2:
+            raise ValueError(
+                f"n_robots={n} needs n_robots <= 2**n_groups - 2, but n_groups={n_groups} allows at most "
+                f"{2**n_groups - 2}; use n_groups >= {min_groups(n)}"
+            )
+        return group_matrix(n, n_groups)
+    if isinstance(c.groups, str | bytes):
+        raise ValueError(
+            f"groups must be an (n_groups, n_robots) 0/1 matrix, got {validation.show(c.groups)}"
+        )
+    try:
+        groups = validate_groups(c.groups)
+    except (ValueError, TypeError) as e:  # numpy's own message for ragged or odd input names no option
+        raise ValueError(f"groups must be an (n_groups, n_robots) 0/1 matrix: {e}") from None
+    if groups.shape[1] != n:
+        raise ValueError(f"groups must have {n} columns (one per robot), got shape {groups.shape}")
+    if n_groups is not None and groups.shape[0] != n_groups:
+        raise ValueError(f"groups has {groups.shape[0]} rows but n_groups={n_groups}")
+    cols = {tuple(col) for col in groups.T.tolist()}
+    if len(cols) != n:
+        raise ValueError("groups must give every robot a distinct pattern (two columns are equal)")
+    if (groups.sum(axis=0) == 0).any() or (groups.sum(axis=0) == groups.shape[0]).any():
+        raise ValueError("every robot must belong to at least one group and not to all of them")
+    return groups
+
+
+def _obstacles(value: Any) -> list[Circle]:
+    expected = "a sequence of (x, y, radius) circles [length units]"
+    if isinstance(value, list | tuple) and len(value) == 0:
+        return []
+    arr = validation.real_array(value, "obstacles", expected)
+    if arr.ndim != 2 or arr.shape[1] != 3:
+        raise ValueError(f"obstacles must be {expected}, got {validation.show(value)}")
+    for k, (_, _, radius) in enumerate(arr.tolist()):
+        if radius <= 0:
+            raise ValueError(f"obstacles[{k}] must be (x, y, radius) with radius > 0, got {arr[k].tolist()}")
+    return [tuple(o) for o in arr.tolist()]  # type: ignore[misc]
+
+
+def _polygons(value: Any) -> list[tuple[tuple[float, float], ...]]:
+    if value is None or isinstance(value, str | bytes) or not isinstance(value, Sequence | np.ndarray):
+        raise ValueError(
+            f"polygons must be a sequence of polygons, each at least 3 (x, y) vertices, got "
+            f"{validation.show(value)}"
+        )
+    polygons = []
+    for k, poly in enumerate(value):
+        expected = "a sequence of at least 3 (x, y) vertices [length units]"
+        arr = validation.real_array(poly, f"polygons[{k}]", expected)
+        if arr.ndim != 2 or arr.shape[0] < 3 or arr.shape[1] != 2:
+            raise ValueError(f"polygons[{k}] must be {expected}, got {validation.show(poly)}")
+        polygons.append(tuple((x, y) for x, y in arr.tolist()))
+    return polygons
+
+
+def _headings(value: Any, n: int) -> FloatArray:
+    expected = f"a heading [rad] or an ({n},) array of headings"
+    h = validation.real_array(value, "headings", expected, max_abs=None)
+    if h.ndim == 0:
+        h = np.broadcast_to(h, (n,))
+    if h.shape != (n,):
+        raise ValueError(f"headings must be {expected}, got shape {h.shape}")
+    return np.mod(h, TWO_PI)
+
+
+def _reward_weights(value: Any) -> dict[str, float]:
+    if not isinstance(value, Mapping):
+        raise ValueError(
+            f"reward_weights must be a mapping of reward part -> weight, got {validation.show(value)}"
+        )
+    bad = [k for k in value if k not in REWARD_PARTS]
+    if bad:
+        raise ValueError(f"unknown reward part(s) {bad} in reward_weights; valid parts: {list(REWARD_PARTS)}")
+    weights = {**DEFAULT_REWARD_WEIGHTS, **value}
+    return {
+        k: validation.real(weights[k], f"reward_weights[{k!r}]", lo=-MAX_WEIGHT, hi=MAX_WEIGHT)
+        for k in REWARD_PARTS
+    }
+
+
 def build_scenario(config: ScenarioConfig, world_factory: Any = None) -> Scenario:
     """Validate ``config`` and resolve it into a :class:`Scenario`.
 
     ``world_factory(scenario)`` builds the collision world used to check that
-    fixed starts and goals are clear of obstacles (and starts of each other).
+    fixed starts and goals are clear of obstacles (and starts of each other),
+    and that sampled starts and goals can be placed (see :func:`_check_layout`).
     Every problem is a ``ValueError`` naming the option and what was expected.
     """
     c = config
-    if int(c.n_robots) != c.n_robots or c.n_robots < 1:
-        raise ValueError(f"n_robots must be a positive integer, got {c.n_robots!r}")
-    n = int(c.n_robots)
-    if c.groups is not None:
-        groups = validate_groups(c.groups)
-        if groups.shape[1] != n:
-            raise ValueError(f"groups must have {n} columns (one per robot), got shape {groups.shape}")
-        if c.n_groups is not None and groups.shape[0] != c.n_groups:
-            raise ValueError(f"groups has {groups.shape[0]} rows but n_groups={c.n_groups}")
-        cols = {tuple(col) for col in groups.T.tolist()}
-        if len(cols) != n:
-            raise ValueError("groups must give every robot a distinct pattern (two columns are equal)")
-        if (groups.sum(axis=0) == 0).any() or (groups.sum(axis=0) == groups.shape[0]).any():
-            raise ValueError("every robot must belong to at least one group and not to all of them")
-    else:
-        if c.n_groups is not None and n > 2**c.n_groups - 2:
-            raise ValueError(
-                f"n_robots={n} needs n_robots <= 2**n_groups - 2, but n_groups={c.n_groups} allows at most "
-                f"{2**c.n_groups - 2}; use n_groups >= {min_groups(n)}"
-            )
-        groups = group_matrix(n, c.n_groups)
-    arena = tuple(float(v) for v in c.arena_size)
-    if len(arena) != 2 or not all(np.isfinite(arena)) or min(arena) <= 0:
-        raise ValueError(f"arena_size must be (w, h) with w, h > 0, got {c.arena_size!r}")
-    for name in ("robot_radius", "u_max", "goal_tolerance"):
-        v = getattr(c, name)
-        if not (isinstance(v, int | float) and np.isfinite(v) and v > 0):
-            raise ValueError(f"{name} must be a finite number > 0, got {v!r}")
-    if not (np.isfinite(c.sample_clearance) and c.sample_clearance >= 0):
-        raise ValueError(f"sample_clearance must be >= 0, got {c.sample_clearance!r}")
-    if c.collision not in COLLISION_MODES:
-        raise ValueError(f"collision must be one of {COLLISION_MODES}, got {c.collision!r}")
-    obstacles = []
-    for k, ob in enumerate(c.obstacles):
-        o = tuple(float(v) for v in ob)
-        if len(o) != 3 or not all(np.isfinite(o)) or o[2] <= 0:
-            raise ValueError(f"obstacles[{k}] must be (x, y, radius) with radius > 0, got {ob!r}")
-        obstacles.append(o)
-    polygons = []
-    for k, poly in enumerate(c.polygons):
-        vs = tuple((float(x), float(y)) for x, y in poly)
-        if len(vs) < 3 or not np.all(np.isfinite(vs)):
-            raise ValueError(f"polygons[{k}] needs at least 3 finite (x, y) vertices, got {poly!r}")
-        polygons.append(vs)
-    for name, weight in c.reward_weights.items():
-        if not np.isfinite(weight):
-            raise ValueError(f"reward_weights[{name!r}] must be finite, got {weight!r}")
-    if int(c.trail_length) != c.trail_length or c.trail_length < 0:
-        raise ValueError(f"trail_length must be a non-negative integer, got {c.trail_length!r}")
+    n = validation.integer(c.n_robots, "n_robots", lo=1, hi=MAX_ROBOTS)
+    groups = _groups(c, n)
+    arena_arr = validation.real_array(c.arena_size, "arena_size", "(w, h) with w, h > 0 [length units]")
+    if arena_arr.shape != (2,) or arena_arr.min() <= 0:
+        raise ValueError(
+            f"arena_size must be (w, h) with 0 < w, h <= {validation.MAX_LENGTH:g} [length units], "
+            f"got {validation.show(c.arena_size)}"
+        )
+    arena = (float(arena_arr[0]), float(arena_arr[1]))
+    lengths = {
+        name: validation.real(getattr(c, name), name, lo=0.0, lo_open=True, hi=validation.MAX_LENGTH)
+        for name in ("robot_radius", "u_max", "goal_tolerance")
+    }
+    clearance = validation.real(c.sample_clearance, "sample_clearance", lo=0.0, hi=validation.MAX_LENGTH)
+    collision = validation.choice(c.collision, "collision", COLLISION_MODES)
+    obstacles = _obstacles(c.obstacles)
+    polygons = _polygons(c.polygons)
+    reward_weights = _reward_weights(c.reward_weights)
+    trail_length = validation.integer(c.trail_length, "trail_length", lo=0, hi=MAX_TRAIL)
+    for name in ("drive_noise", "turn_noise", "turning_radius_spread"):
+        validation.real(getattr(c, name), name, lo=0.0, hi=MAX_RELATIVE_STD)
     actuation = Actuation(
         pfsm_error_rate=c.pfsm_error_rate,
         drive_noise=c.drive_noise,
         turn_noise=c.turn_noise,
         turning_radius_spread=c.turning_radius_spread,
-        control=c.control,  # type: ignore[arg-type]
+        control=validation.choice(c.control, "control", ("abstract", "pfsm")),  # type: ignore[arg-type]
     )
-    try:
-        radii = as_radii(c.turning_radius, n)
-    except ValueError as e:
-        raise ValueError(f"turning_radius must be > 0 and scalar or of length {n}: {e}") from None
+    r_expected = f"a turning radius > 0 [length units / rad] or an ({n},) array of them"
+    r_arr = validation.real_array(c.turning_radius, "turning_radius", r_expected)
+    if r_arr.shape not in ((), (n,)) or r_arr.min() <= 0 or not math.isfinite(lengths["u_max"] / r_arr.min()):
+        raise ValueError(
+            f"turning_radius must be {r_expected} (with u_max / turning_radius finite), "
+            f"got {validation.show(c.turning_radius)}"
+        )
+    radii = np.broadcast_to(r_arr, (n,)).copy()
 
     starts = None if c.starts is None else _points(c.starts, n, "starts")
     goals = None if c.goals is None else _points(c.goals, n, "goals")
-    headings = None
-    if c.headings is not None:
-        h = (
-            np.broadcast_to(np.asarray(c.headings, dtype=np.float64), (n,))
-            if np.ndim(c.headings) == 0
-            else None
-        )
-        h = np.asarray(c.headings, dtype=np.float64) if h is None else h
-        if h.shape != (n,) or not np.all(np.isfinite(h)):
-            raise ValueError(f"headings must be a finite scalar or of shape ({n},), got {c.headings!r}")
-        headings = np.mod(h, TWO_PI)
+    headings = None if c.headings is None else _headings(c.headings, n)
     for name, pts in (("starts", starts), ("goals", goals)):
         if pts is not None:
-            _check_inside(pts, arena, name)  # type: ignore[arg-type]
+            _check_inside(pts, arena, name)
 
     scenario = Scenario(
         n_robots=n,
         n_groups=int(groups.shape[0]),
         groups=groups,
-        arena_size=arena,  # type: ignore[arg-type]
-        robot_radius=float(c.robot_radius),
+        arena_size=arena,
+        robot_radius=lengths["robot_radius"],
         turning_radius=radii,
-        u_max=float(c.u_max),
-        obstacles=tuple(obstacles),  # type: ignore[arg-type]
+        u_max=lengths["u_max"],
+        obstacles=tuple(obstacles),
         polygons=tuple(polygons),
-        goal_tolerance=float(c.goal_tolerance),
-        collision=c.collision,
+        goal_tolerance=lengths["goal_tolerance"],
+        collision=collision,  # type: ignore[arg-type]
         starts=starts,
         goals=goals,
         headings=headings,
-        start_region=_region(c.start_region, arena, "start_region"),  # type: ignore[arg-type]
-        goal_region=_region(c.goal_region, arena, "goal_region"),  # type: ignore[arg-type]
-        sample_clearance=float(c.sample_clearance),
-        reward_weights=dict(c.reward_weights),
-        trail_length=int(c.trail_length),
+        start_region=_region(c.start_region, arena, "start_region"),
+        goal_region=_region(c.goal_region, arena, "goal_region"),
+        sample_clearance=clearance,
+        reward_weights=reward_weights,
+        trail_length=trail_length,
         actuation=actuation,
     )
-    if world_factory is not None:
-        world = world_factory(scenario)
-        for name, pts in (("starts", starts), ("goals", goals)):
-            if pts is None:
-                continue
-            gaps = world.point_clearance(pts)
-            if (gaps < 0).any():
-                j = int(np.argmin(gaps))
-                raise ValueError(f"{name}[{j}] = {pts[j].tolist()} lies inside an obstacle")
-        if starts is not None:
-            d = np.hypot(*(starts[:, None, :] - starts[None, :, :]).transpose(2, 0, 1))
-            np.fill_diagonal(d, np.inf)
-            if d.min() < 2 * scenario.robot_radius:
-                i, j = np.unravel_index(np.argmin(d), d.shape)
-                raise ValueError(
-                    f"starts[{i}] and starts[{j}] overlap: their distance {d[i, j]:.4g} is less than two "
-                    f"footprint radii ({2 * scenario.robot_radius})"
-                )
+    _check_layout(scenario, world_factory)
     return scenario
+
+
+def _check_layout(scenario: Scenario, world_factory: Any) -> None:
+    """Refuse layouts in which no episode can start or end, so they fail at construction, not at reset.
+
+    Checks, in order: no circular obstacle covers the arena; fixed starts and goals are clear of
+    obstacles, starts do not overlap, and (unless robots pass through each other) no two goals are
+    too close for both robots to be within ``goal_tolerance``; sampled starts and goals fit by area
+    (a necessary bound), and one actual draw succeeds.  That draw uses the generator
+    ``reset(seed=0)`` starts from, so that episode is known to work; a region crowded near the
+    limit of the rejection sampler may still fail for other seeds (``RuntimeError`` at reset).
+    """
+    sc = scenario
+    n, r, (w, h) = sc.n_robots, sc.robot_radius, sc.arena_size
+    corners = np.array([(0.0, 0.0), (w, 0.0), (0.0, h), (w, h)])
+    for k, (cx, cy, cr) in enumerate(sc.obstacles):
+        # The farthest arena point from a disc's centre is a corner: all corners blocked, all blocked.
+        if (np.hypot(corners[:, 0] - cx, corners[:, 1] - cy) < cr + r).all():
+            raise ValueError(
+                f"obstacles[{k}] = {(cx, cy, cr)} covers the whole arena [0, {w}] x [0, {h}]: no robot "
+                f"of robot_radius={r} fits anywhere"
+            )
+    if sc.goals is not None and sc.collision != "pass" and n > 1:
+        # Two robots within goal_tolerance of goals closer than 2 (r - tol) would overlap.
+        need = 2.0 * (r - sc.goal_tolerance)
+        d = np.hypot(*(sc.goals[:, None, :] - sc.goals[None, :, :]).transpose(2, 0, 1))
+        np.fill_diagonal(d, np.inf)
+        if d.min() < need:
+            i, j = np.unravel_index(np.argmin(d), d.shape)
+            raise ValueError(
+                f"goals[{i}] and goals[{j}] are {d[i, j]:.4g} apart, but two robots of robot_radius={r} "
+                f"can only both be within goal_tolerance={sc.goal_tolerance} of them if they are at least "
+                f"{need:.4g} apart: the episode could never end (use distinct goals, or collision='pass')"
+            )
+    for name, fixed, region in (
+        ("start_region", sc.starts, sc.start_region),
+        ("goal_region", sc.goals, sc.goal_region),
+    ):
+        if fixed is None:
+            _check_room(sc, region, name)
+    if world_factory is None:
+        return
+    try:
+        world = world_factory(sc)
+    except ValueError as e:
+        raise ValueError(f"obstacles / polygons: {e}") from None
+    for name, pts in (("starts", sc.starts), ("goals", sc.goals)):
+        if pts is None:
+            continue
+        gaps = world.point_clearance(pts)
+        if (gaps < 0).any():
+            j = int(np.argmin(gaps))
+            raise ValueError(f"{name}[{j}] = {pts[j].tolist()} lies inside an obstacle")
+    if sc.starts is not None and n > 1:
+        d = np.hypot(*(sc.starts[:, None, :] - sc.starts[None, :, :]).transpose(2, 0, 1))
+        np.fill_diagonal(d, np.inf)
+        if d.min() < 2 * r:
+            i, j = np.unravel_index(np.argmin(d), d.shape)
+            raise ValueError(
+                f"starts[{i}] and starts[{j}] overlap: their distance {d[i, j]:.4g} is less than two "
+                f"footprint radii ({2 * r})"
+            )
+    if sc.starts is None or sc.goals is None:
+        try:
+            sc.sample(np.random.default_rng(0), world)  # == the env's np_random after reset(seed=0)
+        except RuntimeError as e:
+            raise ValueError(str(e)) from None
+
+
+def _check_room(sc: Scenario, region: Region, name: str) -> None:
+    """Necessary condition for sampling: the region, less the wall clearance, holds the footprints."""
+    n, r, gap, (w, h) = sc.n_robots, sc.robot_radius, sc.sample_clearance, sc.arena_size
+    # A sampled pivot keeps sample_clearance from the walls, which stand at the arena's edge.
+    x0, y0 = max(region[0], gap), max(region[1], gap)
+    x1, y1 = min(region[2], w - gap), min(region[3], h - gap)
+    if x0 > x1 or y0 > y1:
+        raise ValueError(
+            f"{name} {region} leaves no room for a robot: sampled pivots keep sample_clearance={gap} "
+            f"from the walls of the {w} x {h} arena_size; enlarge {name} or lower sample_clearance"
+        )
+    if n == 1:
+        return
+    # Sampled pivots are >= 2 rho apart, so discs of radius rho about them are disjoint and lie in the
+    # rho-neighbourhood of the usable rectangle: their total area bounds n (Steiner's formula).
+    rho = r + 0.5 * gap
+    a, b = x1 - x0, y1 - y0
+    n_max = int((a * b + 2.0 * (a + b) * rho + math.pi * rho**2) // (math.pi * rho**2))
+    if n > n_max:
+        raise ValueError(
+            f"n_robots={n} robots of robot_radius={r} kept sample_clearance={gap} apart cannot fit in "
+            f"{name} {region} of arena_size {(w, h)}: at most {n_max} fit; enlarge {name} or arena_size, "
+            "or lower n_robots, robot_radius or sample_clearance"
+        )
 
 
 # --------------------------------------------------------------------------- named scenarios

@@ -52,6 +52,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from stressbot_gym import validation
+
 DEFAULT_N_BINS = 7
 """Bins of ``u`` in the discrete adapters: ``u in {0.5, 1.0, ..., 3.5}`` at ``u_max = 3.5``."""
 
@@ -92,23 +94,19 @@ class _BinnedAction(gym.ActionWrapper):
 
     def _bin(self, u: float) -> int:
         """The bin whose ``u`` is nearest to ``u`` (ties to the lower bin)."""
-        uf = float(np.asarray(u, dtype=np.float64).reshape(()))
-        if not (np.isfinite(uf) and 0.0 <= uf <= self.u_max):
-            raise ValueError(f"u must be finite and in [0, {self.u_max}], got {u!r}")
+        uf = validation.action_u(u, self.u_max)
         return int(np.argmin(np.abs(self.u_values - uf)))
 
     def _group(self, group: Any) -> int:
-        g = int(group)
-        if not 0 <= g < self.n_groups:
-            raise ValueError(f"group must be in [0, {self.n_groups}), got {group!r}")
-        return g
+        return validation.action_group(group, self.n_groups)
 
 
 class DiscreteAction(_BinnedAction):
     """Expose ``(group, u)`` as ``Discrete(m * n_bins)``: index ``i`` is group ``i // n_bins``
     with ``u = u_max * (i % n_bins + 1) / n_bins``.
 
-    For DQN, PPO and A2C.  A non-integer or out-of-range index raises ``ValueError``.
+    For DQN, PPO and A2C.  A non-integer (a bool, a float even if integral, a string) or
+    out-of-range index raises ``ValueError``.
     """
 
     def __init__(self, env: gym.Env, n_bins: int = DEFAULT_N_BINS) -> None:
@@ -117,11 +115,8 @@ class DiscreteAction(_BinnedAction):
 
     def action(self, action: Any) -> tuple[int, np.ndarray]:
         """Decode an index to the native ``(group, u)``."""
-        a = np.asarray(action)
         n = int(self.action_space.n)
-        if a.shape not in ((), (1,)) or not np.issubdtype(a.dtype, np.integer):
-            raise ValueError(f"expected an integer action in [0, {n}), got {action!r}")
-        i = int(a.reshape(()))
+        i = int(validation.integer_array(action, f"a Discrete({n}) action", ()))
         if not 0 <= i < n:
             raise ValueError(f"expected an integer action in [0, {n}), got {i}")
         g, b = divmod(i, self.n_bins)
@@ -146,9 +141,7 @@ class MultiDiscreteAction(_BinnedAction):
 
     def action(self, action: Any) -> tuple[int, np.ndarray]:
         """Decode ``(g, b)`` to the native ``(group, u)``."""
-        a = np.asarray(action)
-        if a.shape != (2,) or not np.issubdtype(a.dtype, np.integer):
-            raise ValueError(f"expected an integer pair (group, bin), got {action!r}")
+        a = validation.integer_array(action, "a MultiDiscrete action (group, bin)", (2,))
         g, b = int(a[0]), int(a[1])
         if not (0 <= g < self.n_groups and 0 <= b < self.n_bins):
             raise ValueError(
@@ -165,7 +158,8 @@ class BoxAction(gym.ActionWrapper):
     """Expose ``(group, u)`` as ``Box(-1, 1, (m + 1,), float32)``: the group is the argmax of
     the first ``m`` scores (ties to the lowest index) and ``u = u_max * (clip(a[m], -1, 1) + 1) / 2``.
 
-    For SAC, TD3 and PPO.  A wrong shape or a non-finite entry raises ``ValueError``.
+    For SAC, TD3 and PPO.  A wrong shape, a non-finite entry or a non-real one (complex, bool,
+    string) raises ``ValueError``.
     """
 
     def __init__(self, env: gym.Env) -> None:
@@ -175,9 +169,7 @@ class BoxAction(gym.ActionWrapper):
 
     def action(self, action: Any) -> tuple[int, np.ndarray]:
         """Decode scores and input to the native ``(group, u)``."""
-        a = np.asarray(action, dtype=np.float64)
-        if a.shape != self.action_space.shape or not np.all(np.isfinite(a)):
-            raise ValueError(f"expected a finite action of shape {self.action_space.shape}, got {action!r}")
+        a = validation.float_array(action, "a Box action", self.action_space.shape)
         g = int(np.argmax(a[: self.n_groups]))
         u = self.u_max * (min(max(a[-1], -1.0), 1.0) + 1.0) / 2.0
         # The affine map can overshoot u_max by one ulp; the env rejects u > u_max.
@@ -185,12 +177,8 @@ class BoxAction(gym.ActionWrapper):
 
     def encode(self, group: int, u: float) -> np.ndarray:
         """A float64 action that decodes to ``(group, u)``: score 1 for ``group``, -1 elsewhere."""
-        g = int(group)
-        uf = float(np.asarray(u, dtype=np.float64).reshape(()))
-        if not 0 <= g < self.n_groups:
-            raise ValueError(f"group must be in [0, {self.n_groups}), got {group!r}")
-        if not (np.isfinite(uf) and 0.0 <= uf <= self.u_max):
-            raise ValueError(f"u must be finite and in [0, {self.u_max}], got {u!r}")
+        g = validation.action_group(group, self.n_groups)
+        uf = validation.action_u(u, self.u_max)
         a = -np.ones(self.n_groups + 1)
         a[g] = 1.0
         a[-1] = 2.0 * uf / self.u_max - 1.0

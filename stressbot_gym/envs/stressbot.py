@@ -9,6 +9,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from stressbot_gym import validation
 from stressbot_gym.scenarios import REWARD_PARTS, Scenario, ScenarioConfig, build_scenario
 from stressbot_gym.sim import dynamics
 from stressbot_gym.sim.geometry import CollisionWorld, SweepResult
@@ -49,9 +50,13 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
     | 0 | group g (g selects G(g+1)) | ``{0, ..., m-1}`` | - |
     | 1 | input u (members drive u, others turn u / r) | ``[0, u_max]`` | length units |
 
-    ``u`` may also be passed as a plain float.  Anything else (a group outside
-    ``[0, m)``, a negative, NaN, infinite or too large ``u``, a wrong shape)
-    raises ``ValueError`` and leaves the state unchanged.
+    ``group`` is an integer (Python or numpy, not a bool); ``u`` is a real
+    number (Python int/float or numpy integer/floating scalar) or a real array
+    of shape ``()`` or ``(1,)``.  Anything else (a group outside ``[0, m)``, a
+    bool, a float group; a string, bytes, bool, complex or object ``u``; a
+    negative, NaN, infinite or too large ``u``; a wrong shape) raises
+    ``ValueError`` saying what was expected, and leaves the state (positions,
+    headings, step count, random generator, episode statistics) unchanged.
 
     ## Observation space
 
@@ -92,6 +97,11 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
       (``collision="terminate"`` only) a collision happened.
     * Truncated: only by the time limit of the registered id
       (``register(max_episode_steps=...)``, i.e. gymnasium's ``TimeLimit``).
+    * After ``terminated=True``, ``step`` raises ``RuntimeError`` until
+      ``reset()`` is called (so the success reward is paid exactly once, on the
+      step that reaches every goal).  Truncation belongs to ``TimeLimit``, which
+      does not stop further steps; reset after ``terminated or truncated``, as
+      SB3's vector envs and gymnasium's autoreset do.
 
     ## Info
 
@@ -144,6 +154,10 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
     ## Version history
 
     * v0: initial release.
+    * v0 (issue 10, no change to any episode): ``step`` after termination raises
+      ``RuntimeError`` instead of paying the success reward again; actions and
+      options are checked strictly (no strings, bools or complex numbers as
+      numbers); impossible layouts fail at construction with ``ValueError``.
     """
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 10}  # noqa: RUF012
@@ -188,6 +202,7 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
         self.goals: FloatArray | None = None
         self.travel = 0.0
         self.steps = 0
+        self._terminated = False
         self._trail: deque[FloatArray] = deque(maxlen=max(sc.trail_length, 1))
         self._renderer: Any = None
 
@@ -209,6 +224,7 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
         self._obs_buf[:, 4:6] = self.goals * self._obs_scale - 1.0
         self.travel = 0.0
         self.steps = 0
+        self._terminated = False
         self._dist = self._distances()
         self._dist_sum = float(self._dist.sum())
         self._at_goal = self._dist <= self.scenario.goal_tolerance
@@ -222,6 +238,12 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
         return self._observation(), info
 
     def step(self, action: Any) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict]:
+        if self._terminated:
+            # Stepping on would pay the success reward (or the collision end) again every step.
+            raise RuntimeError(
+                "step() called after the episode terminated (terminated=True was returned); "
+                "call reset() to start a new episode"
+            )
         group, u = self.check_action(action)
         sweep, step_travel = self._simulate(group, u)
         obs = self._observation()
@@ -229,6 +251,7 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
         parts = tuple(w * v for w, v in zip(self._weights, raw, strict=True))
         terminated = raw[3] > 0 or (self.scenario.collision == "terminate" and sweep.n_collisions > 0)
         truncated = False
+        self._terminated = terminated
         info = self._info(sweep, parts, step_travel)
         if self.render_mode == "human":
             self.render()
@@ -265,30 +288,21 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
         if type(action) is tuple and len(action) == 2:
             g, u = action
             # fast path for what action_space.sample() and the adapters produce
-            if type(g) in (int, np.int64) and type(u) is np.ndarray and u.shape == (1,):
+            if (
+                type(g) in (int, np.int64)
+                and type(u) is np.ndarray
+                and u.shape == (1,)
+                and u.dtype.kind == "f"
+            ):
                 uf = float(u[0])
                 if 0 <= g < m and 0.0 <= uf <= u_max:
                     return int(g), uf
-        expected = (
-            f"a (group, u) pair with group an integer in [0, {m}) "
-            f"and u a float or shape-(1,) array in [0, {u_max}]"
-        )
         if not isinstance(action, tuple | list) or len(action) != 2:
-            raise ValueError(f"action must be {expected}, got {action!r}")
-        g, u = action
-        if isinstance(g, np.ndarray) and g.shape in ((), (1,)) and np.issubdtype(g.dtype, np.integer):
-            g = g.reshape(())[()]
-        if isinstance(g, bool | np.bool_) or not isinstance(g, int | np.integer):
-            raise ValueError(f"action group must be an integer in [0, {m}), got {g!r}")
-        if not 0 <= g < m:
-            raise ValueError(f"action group must be in [0, {m}), got {g}")
-        u_arr = np.asarray(u)
-        if u_arr.shape not in ((), (1,)) or not np.issubdtype(u_arr.dtype, np.number):
-            raise ValueError(f"action u must be a float or a shape-(1,) array, got {u!r}")
-        uf = float(u_arr.reshape(()))
-        if not np.isfinite(uf) or uf < 0 or uf > u_max:
-            raise ValueError(f"action u must be finite and in [0, {u_max}], got {uf!r}")
-        return int(g), uf
+            raise ValueError(
+                f"action must be a (group, u) pair with group an integer in [0, {m}) "
+                f"and u a real number or shape-(1,) real array in [0, {u_max}], got {validation.show(action)}"
+            )
+        return validation.action_group(action[0], m), validation.action_u(action[1], u_max)
 
     @property
     def distances(self) -> FloatArray:
