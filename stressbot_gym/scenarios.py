@@ -212,8 +212,8 @@ class Scenario:
                 raise RuntimeError(
                     f"could not place n_robots={n} robots of robot_radius={self.robot_radius} with "
                     f"sample_clearance={gap} in {name} {region}: it is too crowded (or covered by "
-                    f"obstacles); enlarge {name} or arena_size, or lower n_robots, robot_radius or "
-                    "sample_clearance"
+                    f"obstacles or polygons); enlarge {name} or arena_size, or lower n_robots, "
+                    "robot_radius or sample_clearance"
                 )
         return pts
 
@@ -232,7 +232,7 @@ MAX_WEIGHT = 1e6
 
 
 def _points(value: Any, n: int, name: str) -> FloatArray:
-    arr = validation.real_array(value, name, f"an ({n}, 2) array of (x, y) positions [length units]")
+    arr = validation.real_array(value, name, f"an array of shape ({n}, 2) of (x, y) positions [length units]")
     if arr.shape != (n, 2):
         raise ValueError(f"{name} must have shape ({n}, 2) for {n} robots, got {arr.shape}")
     return arr
@@ -320,7 +320,7 @@ def _polygons(value: Any) -> list[tuple[tuple[float, float], ...]]:
 
 
 def _headings(value: Any, n: int) -> FloatArray:
-    expected = f"a heading [rad] or an ({n},) array of headings"
+    expected = f"a heading [rad] or an array of shape ({n},) of headings"
     h = validation.real_array(value, "headings", expected, max_abs=None)
     if h.ndim == 0:
         h = np.broadcast_to(h, (n,))
@@ -381,9 +381,11 @@ def build_scenario(config: ScenarioConfig, world_factory: Any = None) -> Scenari
         turning_radius_spread=c.turning_radius_spread,
         control=validation.choice(c.control, "control", ("abstract", "pfsm")),  # type: ignore[arg-type]
     )
-    r_expected = f"a turning radius > 0 [length units / rad] or an ({n},) array of them"
+    r_expected = f"a turning radius > 0 [length units / rad] or an array of shape ({n},) of them"
     r_arr = validation.real_array(c.turning_radius, "turning_radius", r_expected)
-    if r_arr.shape not in ((), (n,)) or r_arr.min() <= 0 or not math.isfinite(lengths["u_max"] / r_arr.min()):
+    with np.errstate(over="ignore"):  # a subnormal radius overflows u_max / r: refused below
+        turn_max = lengths["u_max"] / r_arr.min() if r_arr.size and r_arr.min() > 0 else math.inf
+    if r_arr.shape not in ((), (n,)) or not math.isfinite(turn_max):
         raise ValueError(
             f"turning_radius must be {r_expected} (with u_max / turning_radius finite), "
             f"got {validation.show(c.turning_radius)}"

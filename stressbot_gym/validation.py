@@ -107,13 +107,13 @@ def real_array(value: Any, name: str, expected: str, *, max_abs: float | None = 
     ``expected`` describes the wanted form (e.g. ``"(n, 2) positions"``) for the message.
     """
     if value is None or isinstance(value, str | bytes) or _has_non_real(value):
-        raise ValueError(f"{name} must be {expected} of real numbers, got {show(value)}")
+        raise ValueError(f"{name} must be {expected} (real numbers only), got {show(value)}")
     try:
         arr = np.asarray(value, dtype=np.float64)
     except (ValueError, TypeError, OverflowError):  # ragged nesting, huge ints
-        raise ValueError(f"{name} must be {expected} of real numbers, got {show(value)}") from None
+        raise ValueError(f"{name} must be {expected} (real numbers only), got {show(value)}") from None
     if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be {expected} of finite numbers, got {show(value)}")
+        raise ValueError(f"{name} must be {expected} (finite numbers only), got {show(value)}")
     if max_abs is not None and arr.size and np.abs(arr).max() > max_abs:
         raise ValueError(
             f"{name} must be {expected} with every entry within +-{max_abs:g}, got {show(value)}"
