@@ -48,6 +48,11 @@ class ScenarioConfig:
 
     Starts, goals and headings are fixed when given and sampled per episode
     (from the env's seeded generator) when ``None``.
+
+    Numbers may be Python or numpy scalars, never bools or strings (see
+    :mod:`stressbot_gym.validation`); lengths and coordinates are at most
+    ``validation.MAX_LENGTH`` in magnitude, ``n_robots <= MAX_ROBOTS``.  A layout
+    in which the robots cannot be placed is refused by :func:`build_scenario`.
     """
 
     n_robots: int = 6

@@ -123,27 +123,59 @@ def _adapted(cls, **kw):
     return env
 
 
-@pytest.mark.parametrize(
-    "bad",
-    [
-        np.array([1 + 0j, 0, 0, 0]),
-        [1.0, 0.0, 0.0, 1j],
-        np.array([True, False, False, True]),
-        [True, 0.0, 0.0, 0.5],
-        np.array(["1", "0", "0", "0"]),
-        np.array([1.0, 0, 0, 0], dtype=object),
-        np.array([np.nan, 0, 0, 0]),
-        np.zeros(3),
-        None,
-    ],
-    ids=repr,
+BAD_BOX = [
+    np.array([1 + 0j, 0, 0, 0]),
+    [1.0, 0.0, 0.0, 1j],
+    np.array([True, False, False, True]),
+    [True, 0.0, 0.0, 0.5],
+    np.array(["1", "0", "0", "0"]),
+    np.array([1.0, 0, 0, 0], dtype=object),
+    np.array([np.nan, 0, 0, 0]),
+    np.zeros(3),
+    None,
+]
+BAD_DISCRETE = [
+    True,
+    np.bool_(True),
+    1.0,
+    2.5,
+    np.float32(2.0),
+    "1",
+    [True],
+    np.array(True),
+    -1,
+    21,
+    [1, 2],
+    None,
+]
+BAD_MULTI = [
+    [True, 1],
+    [0, True],
+    [0, 1.0],
+    np.array([0.0, 1.0]),
+    ["0", "1"],
+    [0, 7],
+    [3, 0],
+    [-1, 0],
+    [0],
+    None,
+]
+BAD_ADAPTED = (
+    [(BoxAction, a, "Box action") for a in BAD_BOX]
+    + [(DiscreteAction, a, r"Discrete\(21\) action|\[0, 21\)") for a in BAD_DISCRETE]
+    + [(MultiDiscreteAction, a, "MultiDiscrete action|expected group") for a in BAD_MULTI]
 )
-def test_box_adapter_refuses_non_real_actions(bad):
-    env = _adapted(BoxAction)
+
+
+@pytest.mark.parametrize(
+    ("cls", "bad", "match"), BAD_ADAPTED, ids=[f"{c.__name__}-{a!r}" for c, a, _ in BAD_ADAPTED]
+)
+def test_adapters_refuse_non_real_bool_float_and_out_of_range_actions(cls, bad, match):
+    env = _adapted(cls)
     before = _snapshot(env)
     with warnings.catch_warnings():
-        warnings.simplefilter("error")  # no ComplexWarning on the way to the error
-        with pytest.raises(ValueError, match="Box action"):
+        warnings.simplefilter("error")  # no ComplexWarning (or any other) on the way to the error
+        with pytest.raises(ValueError, match=match):
             env.step(bad)
     _assert_same(before, _snapshot(env))
 
@@ -152,32 +184,6 @@ def test_box_adapter_accepts_real_forms():
     env = _adapted(BoxAction)
     for a in ([1.0, 0, 0, 0.5], np.array([1, 0, 0, 0]), np.array([1, 0, 0, 0.5], dtype=np.float32)):
         assert env.action(a)[0] == 0
-
-
-@pytest.mark.parametrize(
-    "bad",
-    [True, np.bool_(True), 1.0, 2.5, np.float32(2.0), "1", [True], np.array(True), -1, 21, [1, 2], None],
-    ids=repr,
-)
-def test_discrete_adapter_refuses_bools_floats_and_out_of_range(bad):
-    env = _adapted(DiscreteAction)
-    before = _snapshot(env)
-    with pytest.raises(ValueError, match=r"Discrete\(21\) action|\[0, 21\)"):
-        env.step(bad)
-    _assert_same(before, _snapshot(env))
-
-
-@pytest.mark.parametrize(
-    "bad",
-    [[True, 1], [0, True], [0, 1.0], np.array([0.0, 1.0]), ["0", "1"], [0, 7], [3, 0], [-1, 0], [0], None],
-    ids=repr,
-)
-def test_multidiscrete_adapter_refuses_bools_floats_and_out_of_range(bad):
-    env = _adapted(MultiDiscreteAction)
-    before = _snapshot(env)
-    with pytest.raises(ValueError, match=r"MultiDiscrete action|expected group"):
-        env.step(bad)
-    _assert_same(before, _snapshot(env))
 
 
 def test_discrete_adapters_accept_integer_forms():
