@@ -226,8 +226,9 @@ class Scenario:
 MAX_ROBOTS = 10_000
 """Sanity limit on ``n_robots`` (the paper's largest swarm is 254); far above it the per-episode
 sampling and the observation vector grow without bound."""
-MAX_GROUPS = 63
-"""Largest ``n_groups`` of the default allocation: Table I's patterns are int64 bit patterns."""
+MAX_GROUPS = 256
+"""Sanity limit on ``n_groups`` (Table I needs 8 groups for 254 robots; groups beyond the
+patterns' bits are empty and only turn every robot)."""
 MAX_TRAIL = 10**9
 MAX_RELATIVE_STD = 100.0
 """Largest ``drive_noise`` / ``turn_noise`` / ``turning_radius_spread``: far beyond any robot, and
