@@ -130,7 +130,9 @@ class ScenarioConfig:
         if weights is not None:
             bad = [k for k in weights if k not in REWARD_PARTS]
             if bad:
-                raise TypeError(f"unknown reward part(s) {bad}; valid parts: {list(REWARD_PARTS)}")
+                raise TypeError(
+                    f"unknown reward part(s) {bad} in reward_weights; valid parts: {list(REWARD_PARTS)}"
+                )
             kwargs["reward_weights"] = {**DEFAULT_REWARD_WEIGHTS, **weights}
         return cls(**kwargs)
 

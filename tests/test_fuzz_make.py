@@ -98,7 +98,8 @@ def test_make_gives_a_clear_error_or_a_working_env(kw):
         try:
             env = gym.make("stressbot_gym:StressBot-v0", **kw)
         except (ValueError, TypeError) as e:
-            msg = str(e)
+            # gymnasium appends the kwargs to a TypeError from the creator: judge our message alone
+            msg = str(e).split(" was raised from the environment creator")[0]
             assert any(k in msg for k in kw), f"error names none of {sorted(kw)}: {msg}"
             event("refused at construction")
             return
