@@ -68,6 +68,8 @@ from typing import Any
 import numpy as np
 import yaml
 
+from stressbot_gym.cli import UsageError, parse_key_values
+
 REPO_ROOT = Path(__file__).resolve().parent
 DEFAULT_ALGO = "ppo"
 DEFAULT_ENV = "StressBot-TwoRobots-v0"
@@ -92,29 +94,6 @@ ZOO_KEYS = ("n_timesteps", "n_envs", "policy", "normalize", "noise_type", "noise
 ZOO_UNSUPPORTED = ("env_wrapper", "frame_stack", "callback", "vec_env_wrapper", "eval_env_wrapper")
 OWNED_KWARGS = ("env", "seed", "device", "verbose", "tensorboard_log", "_init_setup_model")
 SCHEDULE_KEYS = ("learning_rate", "clip_range", "clip_range_vf")
-
-
-class UsageError(Exception):
-    """Bad input: printed as one line, exit status 2, nothing written."""
-
-
-# --------------------------------------------------------------------------- small helpers
-def parse_key_values(items: Sequence[str] | None, what: str) -> dict[str, Any]:
-    """``["a:1", "b:[1,2]"]`` -> ``{"a": 1, "b": [1, 2]}``; values are YAML (so ``1e-3`` is a float)."""
-    out: dict[str, Any] = {}
-    for item in items or ():
-        key, sep, raw = str(item).partition(":")
-        if not sep or not key:
-            raise UsageError(f"{what} must be given as key:value, got {item!r}")
-        try:
-            value = yaml.safe_load(raw) if raw.strip() else None
-        except yaml.YAMLError as e:
-            raise UsageError(f"{what} {key}: cannot parse value {raw!r}: {e}") from None
-        if isinstance(value, str):  # YAML reads 3e-4 as a string; numbers are meant here
-            with contextlib.suppress(ValueError):
-                value = float(value)
-        out[key] = value
-    return out
 
 
 def jsonable(value: Any) -> Any:

@@ -1,0 +1,64 @@
+"""What the command-line tools share: the bad-input error, ``key:value`` parsing, did-you-mean hints.
+
+``train.py`` and ``evaluate.py`` are argument parsing over library code; both report bad input the same
+way (one line ``<tool>: error: <what was wrong, what was expected>``, exit status 2, nothing written),
+and both read ``--env-kwargs`` / ``--hyperparams`` with :func:`parse_key_values`.
+
+Nothing here imports gymnasium, torch or the policies.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import difflib
+import sys
+from collections.abc import Iterable, Sequence
+from typing import Any, TextIO
+
+import yaml
+
+USAGE_EXIT = 2
+"""The exit status of bad input (argparse's own)."""
+
+
+class UsageError(Exception):
+    """Bad input: printed as one line, exit status 2, nothing written."""
+
+
+def did_you_mean(word: str, options: Iterable[str]) -> str:
+    """``" (did you mean 'x'?)"`` for the option closest to ``word``, or ``""`` when none is close."""
+    close = difflib.get_close_matches(str(word), list(options), n=1)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+def one_line(message: object) -> str:
+    """``message`` with every run of whitespace (newlines of YAML / numpy errors) made one space."""
+    return " ".join(str(message).split())
+
+
+def report_usage_error(prog: str, error: object, stream: TextIO | None = None) -> int:
+    """Print ``<prog>: error: <error>`` as one line on stderr and return :data:`USAGE_EXIT`."""
+    print(f"{prog}: error: {one_line(error)}", file=sys.stderr if stream is None else stream)
+    return USAGE_EXIT
+
+
+def parse_key_values(items: Sequence[str] | None, what: str) -> dict[str, Any]:
+    """``["a:1", "b:[1,2]"]`` -> ``{"a": 1, "b": [1, 2]}``; values are YAML (so ``1e-3`` is a float).
+
+    ``what`` names the option in error messages (``"--env-kwargs"``). A malformed item or value is a
+    :class:`UsageError`. Values are parsed with ``yaml.safe_load``: data only, never code.
+    """
+    out: dict[str, Any] = {}
+    for item in items or ():
+        key, sep, raw = str(item).partition(":")
+        if not sep or not key:
+            raise UsageError(f"{what} must be given as key:value, got {item!r}")
+        try:
+            value = yaml.safe_load(raw) if raw.strip() else None
+        except yaml.YAMLError as e:
+            raise UsageError(f"{what} {key}: cannot parse value {raw!r}: {one_line(e)}") from None
+        if isinstance(value, str):  # YAML reads 3e-4 as a string; numbers are meant here
+            with contextlib.suppress(ValueError):
+                value = float(value)
+        out[key] = value
+    return out
