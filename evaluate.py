@@ -680,7 +680,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             policies = [tuple(p) for p in config["policies"]]
             skipped = config.get("skipped", [])
         else:
-            from train import parse_key_values
+            from stressbot_gym.cli import parse_key_values
 
             try:
                 env_kwargs = parse_key_values(args.env_kwargs, "--env-kwargs")

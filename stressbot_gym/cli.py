@@ -9,6 +9,7 @@ Nothing here imports gymnasium, torch or the policies.
 
 from __future__ import annotations
 
+import argparse
 import contextlib
 import difflib
 import sys
@@ -40,6 +41,18 @@ def report_usage_error(prog: str, error: object, stream: TextIO | None = None) -
     """Print ``<prog>: error: <error>`` as one line on stderr and return :data:`USAGE_EXIT`."""
     print(f"{prog}: error: {one_line(error)}", file=sys.stderr if stream is None else stream)
     return USAGE_EXIT
+
+
+class ArgumentParser(argparse.ArgumentParser):
+    """``argparse.ArgumentParser`` whose errors are one line (``<prog>: error: ...``, exit status 2).
+
+    argparse prints the usage block before its error; a tool's bad input is one line here, like
+    every :class:`UsageError`, so that scripts calling the tools can show it as it is.
+    """
+
+    def error(self, message: str) -> Any:  # argparse's hook; never returns
+        report_usage_error(self.prog, message)
+        raise SystemExit(USAGE_EXIT)
 
 
 def parse_key_values(items: Sequence[str] | None, what: str) -> dict[str, Any]:

@@ -1,4 +1,4 @@
-"""train.py: a smoke run per algorithm, save/load, resume (also after Ctrl-C), and every bad input."""
+"""train.py (`train.main` over stressbot_gym.training): smoke runs, save/load, resume, every bad input."""
 
 from __future__ import annotations
 
@@ -14,11 +14,13 @@ from pathlib import Path
 import gymnasium as gym
 import pytest
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
+import train
+from agents.sb3_policy import SB3Policy, load_model, read_metadata
+from stressbot_gym.training.config import DEFAULT_ADAPTER, DEFAULT_ALGO, DEFAULT_ENV, OFF_POLICY, build_config
+from stressbot_gym.training.hyperparams import build_model_kwargs, hyperparams_file, normalize_kwargs
+from stressbot_gym.training.runs import default_run_dir, latest_checkpoint
 
-import train  # noqa: E402
-from agents.sb3_policy import SB3Policy, load_model, read_metadata  # noqa: E402
+ROOT = Path(__file__).resolve().parent.parent
 
 ENV = "StressBot-OneRobot-v0"
 # Tiny runs: a few hundred steps, one env, evaluations and checkpoints every 128 steps.
@@ -60,12 +62,12 @@ def test_smoke_run_per_algorithm(algo, tmp_path):
     for name in ("config.json", "model.zip", "best_model.zip", "evaluations.csv"):
         assert (run / name).is_file(), name
     assert list((run / "tb").rglob("events.out.tfevents*")), "TensorBoard logs"
-    ckpt = train.latest_checkpoint(run)
+    ckpt = latest_checkpoint(run)
     assert ckpt is not None and (ckpt / "model.zip").is_file()
-    assert (ckpt / "replay_buffer.pkl").is_file() == (algo in train.OFF_POLICY)
+    assert (ckpt / "replay_buffer.pkl").is_file() == (algo in OFF_POLICY)
     meta = read_metadata(run / "model.zip")
     assert meta["algo"] == algo and meta["env_id"] == ENV and meta["num_timesteps"] >= 300
-    assert meta["adapter"] == train.DEFAULT_ADAPTER[algo]
+    assert meta["adapter"] == DEFAULT_ADAPTER[algo]
     # the saved model runs on the native env through the policy interface
     env = gym.make(ENV)
     policy = SB3Policy(env, run / "best_model.zip")
@@ -82,7 +84,7 @@ def test_save_load_round_trip(tmp_path):
     assert model.num_timesteps == meta["num_timesteps"] == 128
     env = gym.make(ENV)
     a = SB3Policy(env, run / "model.zip")
-    b = SB3Policy(env, train.latest_checkpoint(run) / "model.zip")
+    b = SB3Policy(env, latest_checkpoint(run) / "model.zip")
     obs, _ = env.reset(seed=4)
     for _ in range(5):
         (g1, u1), _ = a.predict(obs)
@@ -115,7 +117,7 @@ def test_resume_continues_the_step_count(algo, tmp_path):
     if algo == "sac":  # the replay buffer holds the transitions of both segments
         import pickle
 
-        ckpt = train.latest_checkpoint(run)
+        ckpt = latest_checkpoint(run)
         assert ckpt.name.endswith("512")
         with open(ckpt / "replay_buffer.pkl", "rb") as f:
             assert pickle.load(f).size() == 512
@@ -128,14 +130,14 @@ def test_resume_after_ctrl_c_keeps_the_checkpoint(tmp_path):
     cmd += ["--hyperparams", *SMALL["ppo"]]
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 90
-    while train.latest_checkpoint(run) is None and time.monotonic() < deadline and proc.poll() is None:
+    while latest_checkpoint(run) is None and time.monotonic() < deadline and proc.poll() is None:
         time.sleep(0.2)
-    assert train.latest_checkpoint(run) is not None, proc.communicate()
+    assert latest_checkpoint(run) is not None, proc.communicate()
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
     assert "python train.py --resume" in err
-    done = json.loads((train.latest_checkpoint(run) / "state.json").read_text())["num_timesteps"]
+    done = json.loads((latest_checkpoint(run) / "state.json").read_text())["num_timesteps"]
     assert done >= 128
     target = done + 128
     assert train.main(["--resume", str(run), "-n", str(target), "--no-progress"]) == 0
@@ -200,19 +202,16 @@ def test_yaml_entry_lookup_and_zoo_conventions(tmp_path):
         '  policy_kwargs: "dict(net_arch=[16])"\n'
         "  normalize: \"{'norm_obs': True, 'norm_reward': False}\"\n"
     )
-    args = train.build_parser().parse_args(["--env", ENV, "--conf-file", str(conf)])
-    cfg = train.build_config(args)
-    assert cfg["n_envs"] == 3 and cfg["total_steps"] == 2000
-    assert cfg["hyperparams_source"].endswith("StressBot-OneRobot-Discrete-v0")
-    kwargs = train.build_model_kwargs("ppo", cfg["hyperparams"], 1)
+    cfg = build_config(env=ENV, conf_file=str(conf))
+    assert cfg.n_envs == 3 and cfg.total_steps == 2000
+    assert cfg.hyperparams_source.endswith("StressBot-OneRobot-Discrete-v0")
+    kwargs = build_model_kwargs("ppo", cfg.hyperparams, 1)
     assert kwargs["policy_kwargs"] == {"net_arch": [16]} and kwargs["learning_rate"](0.5) == pytest.approx(
         5e-4
     )
-    assert train.normalize_kwargs(cfg["hyperparams"]) == {"norm_obs": True, "norm_reward": False}
-    cfg2 = train.build_config(
-        train.build_parser().parse_args(["--env", "StressBot-TwoRobots-v0", "--conf-file", str(conf)])
-    )
-    assert cfg2["hyperparams_source"].endswith(":default")
+    assert normalize_kwargs(cfg.hyperparams) == {"norm_obs": True, "norm_reward": False}
+    cfg2 = build_config(env="StressBot-TwoRobots-v0", conf_file=str(conf))
+    assert cfg2.hyperparams_source.endswith(":default")
 
 
 def test_existing_output_folder_is_refused_and_untouched(tmp_path, capsys):
@@ -226,7 +225,7 @@ def test_existing_output_folder_is_refused_and_untouched(tmp_path, capsys):
     other = tmp_path / "precious"
     other.mkdir()
     (other / "thesis.tex").write_text("do not delete")
-    _fails(capsys, [*FAST, "--out", str(other), "--overwrite"], "not a train.py run folder")
+    _fails(capsys, [*FAST, "--out", str(other), "--overwrite"], "was not made by train.py")
     assert (other / "thesis.tex").read_text() == "do not delete"
 
 
@@ -239,8 +238,8 @@ def test_bad_resume(tmp_path, capsys):
 
 
 def test_default_rung_and_algorithm_are_registered():
-    assert train.DEFAULT_ENV in gym.registry and train.DEFAULT_ALGO == "ppo"
-    cfg = train.build_config(train.build_parser().parse_args([]))
-    assert cfg["vec_env"] == "dummy" and cfg["train_env_id"] == "StressBot-TwoRobots-Discrete-v0"
-    assert train.default_run_dir(cfg) == Path("runs/train/ppo_StressBot-TwoRobots-Discrete-v0_s0")
-    assert os.path.basename(train.hyperparams_file("ppo", None)) == "ppo.yml"
+    assert DEFAULT_ENV in gym.registry and DEFAULT_ALGO == "ppo"
+    cfg = build_config()
+    assert cfg.vec_env == "dummy" and cfg.train_env_id == "StressBot-TwoRobots-Discrete-v0"
+    assert default_run_dir(cfg) == Path("runs/train/ppo_StressBot-TwoRobots-Discrete-v0_s0")
+    assert os.path.basename(hyperparams_file("ppo", None)) == "ppo.yml"

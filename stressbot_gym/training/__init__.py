@@ -1,0 +1,12 @@
+"""Training SB3 agents on StressBot envs: the library behind ``train.py``.
+
+- :mod:`.config`: :class:`~.config.TrainConfig`, the typed, checked settings of one run;
+- :mod:`.hyperparams`: rl-zoo3 YAML files, zoo keys, schedules, the check of every value;
+- :mod:`.policy_kwargs`: ``policy_kwargs`` read as data (never ``eval``);
+- :mod:`.runs`: run folders (claimed, marked, locked), config.json, checkpoints, evaluations.csv;
+- :mod:`.trainer`: the :class:`~.trainer.Trainer`, its callback, training-time evaluation, and
+  :func:`~.trainer.start_run` / :func:`~.trainer.resume_run`.
+
+``config``, ``hyperparams``, ``policy_kwargs`` and ``runs`` import neither torch nor SB3 at import time;
+``trainer`` does.
+"""

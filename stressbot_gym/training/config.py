@@ -1,0 +1,339 @@
+"""The typed configuration of one training run (:class:`TrainConfig`) and how it is built and checked.
+
+In the spirit of CleanRL's ``Args``: one frozen dataclass whose fields are every resolved setting of a
+run, documented with their meaning and units. :func:`build_config` makes one from the command-line
+choices and the rl-zoo3 hyperparameter file, checking *everything* (algorithm, env id and options,
+adapter, every hyperparameter value, device, counts) before anything is written; ``config.json`` is
+:meth:`TrainConfig.to_dict`, read back by :meth:`TrainConfig.from_dict` (which refuses an incomplete
+or foreign file) for ``--resume``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from stressbot_gym.cli import UsageError, did_you_mean, one_line, parse_key_values
+from stressbot_gym.training.hyperparams import check_hyperparams, load_hyperparams
+
+DEFAULT_ALGO = "ppo"
+DEFAULT_ENV = "StressBot-TwoRobots-v0"
+DEFAULT_RUNS = Path("runs") / "train"
+DEFAULT_N_BINS = 7
+DEFAULT_N_ENVS = 8
+DEFAULT_TOTAL_STEPS = 1_000_000
+DEFAULT_ADAPTER = {"ppo": "discrete", "a2c": "discrete", "dqn": "discrete", "sac": "box", "td3": "box"}
+ALLOWED_ADAPTERS = {
+    "ppo": ("discrete", "multidiscrete", "box"),
+    "a2c": ("discrete", "multidiscrete", "box"),
+    "dqn": ("discrete",),
+    "sac": ("box",),
+    "td3": ("box",),
+}
+OFF_POLICY = ("dqn", "sac", "td3")
+VEC_ENVS = ("dummy", "subproc")
+DEVICE_TYPES = ("auto", "cpu", "cuda", "mps")
+MAX_SEED = 2**32 - 1  # numpy's legacy seeding (SB3's set_random_seed) takes 32-bit seeds
+TRAIN_SEED_BASE = 100_000
+"""Training env k of seed s first resets with ``TRAIN_SEED_BASE + 10_000 * s + 100 * resumes + k``."""
+EVAL_SEED_BASE = 900_000_000
+"""Periodic evaluation episode k is ``reset(seed=EVAL_SEED_BASE + k)``."""
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Every resolved setting of a training run (what ``config.json`` holds and ``--resume`` reuses)."""
+
+    algo: str
+    """SB3 algorithm: ppo | a2c | dqn | sac | td3."""
+    env_id: str
+    """The native StressBot id (``StressBot-TwoRobots-v0``); models are evaluated on it."""
+    adapter: str
+    """Action adapter trained through: discrete | multidiscrete | box (:mod:`stressbot_gym.wrappers`)."""
+    n_bins: int
+    """Levels of u in [0, u_max] for the discrete adapters [count]."""
+    train_env_id: str
+    """The adapter id trained on (``StressBot-TwoRobots-Discrete-v0``); keys the hyperparameter file."""
+    env_kwargs: dict[str, Any]
+    """``gym.make`` options of the env (``--env-kwargs``), as given."""
+    hyperparams: dict[str, Any]
+    """Checked hyperparameters (rl-zoo3 keys included), plain data; see :mod:`.hyperparams`."""
+    hyperparams_source: str
+    """Where they came from (``ppo.yml:StressBot-TwoRobots-Discrete-v0 + --hyperparams``)."""
+    total_steps: int
+    """Env steps to train in all, over every resume [env steps]."""
+    n_envs: int
+    """Parallel training envs [count]."""
+    vec_env: str
+    """dummy (one process) | subproc (one process per env)."""
+    seed: int
+    """Seed of the model and of the training envs (see :data:`TRAIN_SEED_BASE`)."""
+    eval_freq: int
+    """Env steps between periodic evaluations [env steps]."""
+    eval_episodes: int
+    """Episodes per periodic evaluation (0: none) [episodes]."""
+    checkpoint_freq: int
+    """Env steps between checkpoints [env steps]."""
+    threads: int
+    """torch threads [count]."""
+    device: str = "cpu"
+    """torch device: cpu | cuda | cuda:N | mps | auto."""
+    extra: dict[str, Any] = field(default_factory=dict, compare=False, repr=False)
+    """Unknown keys of an older / newer config.json, kept so that rewriting it loses nothing."""
+
+    def to_dict(self) -> dict[str, Any]:
+        """The ``config.json`` content."""
+        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "extra"}
+        return {**self.extra, **out}
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], where: str = "config.json") -> TrainConfig:
+        """The config stored in ``data``; ``UsageError`` naming what is missing or of the wrong type."""
+        names = {f.name: f for f in dataclasses.fields(cls) if f.name != "extra"}
+        required = [n for n, f in names.items() if f.default is dataclasses.MISSING]
+        missing = [n for n in required if n not in data]
+        if missing:
+            raise UsageError(f"{where} is incomplete: it lacks {', '.join(missing)}; is it a train.py run?")
+        kinds = {"env_kwargs": dict, "hyperparams": dict}
+        values: dict[str, Any] = {}
+        for name in names:
+            if name not in data:
+                continue
+            value = data[name]
+            f = names[name]
+            kind = kinds.get(name) or (int if f.type == "int" else str)
+            if not isinstance(value, kind) or isinstance(value, bool):
+                raise UsageError(f"{where}: {name} must be a {kind.__name__}, got {value!r}")
+            values[name] = value
+        extra = {k: v for k, v in data.items() if k not in names}
+        return cls(**values, extra=extra)
+
+    def replace(self, **changes: Any) -> TrainConfig:
+        """A copy with ``changes`` (the settings ``--resume`` may change)."""
+        return dataclasses.replace(self, **changes)
+
+
+# --------------------------------------------------------------------------- env ids
+def resolve_env(env_id: str, algo: str, adapter: str | None) -> tuple[str, str, str]:
+    """``(native id, adapter, adapter id)`` for ``--env`` and ``--adapter``; ``UsageError`` if invalid."""
+    from stressbot_gym.registration import ADAPTED, adapter_id, adapter_ids, registered_ids
+
+    known = registered_ids() + adapter_ids()
+    if env_id not in known:
+        raise UsageError(
+            f"unknown env id {env_id!r}{did_you_mean(env_id, known)}; use a StressBot id, "
+            f"e.g. {', '.join(registered_ids()[1:4])} (list: python -c "
+            '"import stressbot_gym; print(stressbot_gym.registered_ids())")'
+        )
+    if env_id in ADAPTED:
+        native, id_adapter = ADAPTED[env_id]
+        if adapter is not None and adapter.lower() != id_adapter:
+            raise UsageError(f"--adapter {adapter} contradicts the adapter id {env_id} ({id_adapter})")
+        adapter = id_adapter
+    else:
+        native = env_id
+        adapter = (adapter or DEFAULT_ADAPTER[algo]).lower()
+    if adapter not in ALLOWED_ADAPTERS[algo]:
+        raise UsageError(
+            f"{algo.upper()} cannot use the {adapter!r} action adapter; it takes "
+            f"{' or '.join(ALLOWED_ADAPTERS[algo])}"
+        )
+    return native, adapter, adapter_id(native, adapter)
+
+
+def env_make_kwargs(config: TrainConfig) -> dict[str, Any]:
+    """The ``gym.make`` keywords of the training env of ``config``."""
+    kwargs = dict(config.env_kwargs)
+    if config.adapter != "box":
+        kwargs["n_bins"] = config.n_bins
+    return kwargs
+
+
+def make_env(config: TrainConfig) -> Any:
+    """One training env (adapter id + kwargs), in a ``Monitor`` for episode statistics."""
+    import gymnasium as gym
+    from stable_baselines3.common.monitor import Monitor
+
+    import stressbot_gym  # noqa: F401  (registers the ids in subprocesses too)
+
+    return Monitor(gym.make(config.train_env_id, **env_make_kwargs(config)))
+
+
+def check_env_kwargs(config: TrainConfig) -> None:
+    """Build and reset the training env once; any failure is a ``UsageError`` naming the options."""
+    try:
+        env = make_env(config)
+        try:
+            env.reset(seed=0)
+        finally:
+            env.close()
+    except Exception as e:  # the env validates its options; whatever it raises is bad input here
+        raise UsageError(f"bad --env-kwargs for {config.env_id}: {one_line(e)}") from None
+
+
+# --------------------------------------------------------------------------- checks
+def check_device(device: Any) -> str:
+    """``device`` if torch (and SB3's ``auto``) understands it; ``UsageError`` otherwise."""
+    accepted = "cpu, cuda, cuda:N, mps or auto"
+    if not isinstance(device, str) or not device:
+        raise UsageError(f"--device must be {accepted}, got {device!r}")
+    if device == "auto":
+        return device
+    import torch
+
+    try:
+        kind = torch.device(device).type
+    except (RuntimeError, ValueError, TypeError):
+        raise UsageError(f"--device {device!r} is not a torch device; use {accepted}") from None
+    if kind not in DEVICE_TYPES:
+        raise UsageError(f"--device {device!r} is not a training device; use {accepted}")
+    return device
+
+
+def check_storable(value: Any, where: str) -> None:
+    """``UsageError`` unless ``value`` is plain JSON data (what config.json can hold exactly)."""
+    if value is None or isinstance(value, bool | int | str):
+        return
+    if isinstance(value, float):
+        if not math.isfinite(value):
+            raise UsageError(f"{where} is {value!r}; only finite numbers are accepted")
+        return
+    if isinstance(value, list | tuple):
+        for i, v in enumerate(value):
+            check_storable(v, f"{where}[{i}]")
+        return
+    if isinstance(value, dict):
+        for k, v in value.items():
+            if not isinstance(k, str):
+                raise UsageError(f"{where}: key {k!r} must be a string")
+            check_storable(v, f"{where}.{k}")
+        return
+    raise UsageError(f"{where} is a {type(value).__name__} ({value!r}); expected numbers, strings, lists")
+
+
+def _at_least(name: str, value: int, low: int) -> int:
+    if value < low:
+        raise UsageError(f"{name} must be >= {low}, got {value}")
+    return value
+
+
+def build_config(
+    *,
+    algo: str | None = None,
+    env: str | None = None,
+    adapter: str | None = None,
+    n_bins: int | None = None,
+    env_kwargs: Sequence[str] | None = None,
+    total_steps: int | None = None,
+    n_envs: int | None = None,
+    vec_env: str | None = None,
+    seed: int | None = None,
+    conf_file: str | None = None,
+    hyperparams: Sequence[str] | None = None,
+    eval_freq: int = 50_000,
+    eval_episodes: int = 100,
+    checkpoint_freq: int = 50_000,
+    threads: int = 1,
+    device: str = "cpu",
+) -> TrainConfig:
+    """Check the command-line choices (``None``: the default) into a :class:`TrainConfig`.
+
+    ``env_kwargs`` and ``hyperparams`` are ``key:value`` strings as on the command line. Reads the
+    hyperparameter file and builds / resets the env once; writes nothing. Raises :class:`UsageError`.
+    """
+    from agents.sb3_policy import ALGOS
+
+    name = (algo or DEFAULT_ALGO).lower()
+    if name not in ALGOS:
+        raise UsageError(
+            f"unknown algorithm {algo!r}{did_you_mean(name, ALGOS)}; choose one of {', '.join(ALGOS)}"
+        )
+    native, adapter_name, train_env_id = resolve_env(env or DEFAULT_ENV, name, adapter)
+    if n_bins is not None and adapter_name == "box":
+        raise UsageError("--n-bins applies to the discrete adapters only, not to 'box'")
+    bins = _at_least("--n-bins", DEFAULT_N_BINS if n_bins is None else int(n_bins), 1)
+    hp, source = load_hyperparams(name, train_env_id, native, conf_file)
+    hp = check_hyperparams(name, hp, source)
+    overrides = parse_key_values(hyperparams, "--hyperparams")
+    if overrides:
+        hp.update(check_hyperparams(name, overrides, "--hyperparams"))
+        source += " + --hyperparams"
+        hp = check_hyperparams(name, hp, source)  # together: an overridden policy changes its kwargs' keys
+    options = parse_key_values(env_kwargs, "--env-kwargs")
+    if "n_bins" in options or "adapter" in options:
+        raise UsageError("set the adapter with --adapter / --n-bins, not in --env-kwargs")
+    check_storable(options, "--env-kwargs")
+    if vec_env is not None and vec_env not in VEC_ENVS:
+        raise UsageError(f"--vec-env must be one of {', '.join(VEC_ENVS)}, got {vec_env!r}")
+    seed = 0 if seed is None else int(seed)
+    if not 0 <= seed <= MAX_SEED:
+        raise UsageError(f"--seed must be in 0..{MAX_SEED}, got {seed}")
+    config = TrainConfig(
+        algo=name,
+        env_id=native,
+        adapter=adapter_name,
+        n_bins=bins,
+        train_env_id=train_env_id,
+        env_kwargs=options,
+        hyperparams=hp,
+        hyperparams_source=source,
+        total_steps=_at_least(
+            "--total-steps",
+            int(total_steps) if total_steps is not None else hp.get("n_timesteps", DEFAULT_TOTAL_STEPS),
+            1,
+        ),
+        n_envs=_at_least(
+            "--n-envs", int(n_envs) if n_envs is not None else hp.get("n_envs", DEFAULT_N_ENVS), 1
+        ),
+        vec_env=vec_env or "dummy",
+        seed=seed,
+        eval_freq=_at_least("--eval-freq", int(eval_freq), 1),
+        eval_episodes=_at_least("--eval-episodes", int(eval_episodes), 0),
+        checkpoint_freq=_at_least("--checkpoint-freq", int(checkpoint_freq), 1),
+        threads=_at_least("--threads", int(threads), 1),
+        device=check_device(device),
+    )
+    check_env_kwargs(config)
+    return config
+
+
+RESUME_FIXED = (
+    "algo",
+    "env",
+    "adapter",
+    "n_bins",
+    "env_kwargs",
+    "n_envs",
+    "seed",
+    "conf_file",
+    "hyperparams",
+)
+"""Command-line choices a resumed run takes from its config.json (giving one is an error)."""
+RESUME_CHANGEABLE = ("total_steps", "vec_env", "threads", "eval_freq", "eval_episodes", "checkpoint_freq")
+
+
+def resume_changes(saved: TrainConfig, **given: Any) -> TrainConfig:
+    """``saved`` with the settings a resume may change (``None`` keeps the saved one), checked."""
+    changes = {k: v for k, v in given.items() if v is not None}
+    unknown = [k for k in changes if k not in RESUME_CHANGEABLE]
+    if unknown:
+        raise UsageError(f"--resume cannot change {', '.join(unknown)}")
+    if "vec_env" in changes and changes["vec_env"] not in VEC_ENVS:
+        raise UsageError(f"--vec-env must be one of {', '.join(VEC_ENVS)}, got {changes['vec_env']!r}")
+    for key, low in (
+        ("total_steps", 1),
+        ("eval_freq", 1),
+        ("eval_episodes", 0),
+        ("checkpoint_freq", 1),
+        ("threads", 1),
+    ):
+        if key in changes:
+            changes[key] = _at_least("--" + key.replace("_", "-"), int(changes[key]), low)
+    hyperparams = check_hyperparams(saved.algo, saved.hyperparams, "config.json")  # a file: check it again
+    config = saved.replace(hyperparams=hyperparams, **changes)
+    check_device(config.device)
+    return config

@@ -1,0 +1,198 @@
+"""Run folders of train.py: claiming and locking them, config.json, checkpoints, evaluations.csv.
+
+A run folder (``runs/train/<algo>_<adapter id>_s<seed>`` by default) holds::
+
+    .stressbot-output.json  marker: train.py made this folder (only then may --overwrite empty it)
+    .stressbot.lock         held (flock) by the process training in it
+    config.json             every resolved setting (:class:`~.config.TrainConfig`; what --resume reuses)
+    model.zip, best_model.zip, evaluations.csv, checkpoints/step_N/, tb/
+
+Every write goes through :mod:`stressbot_gym.io` (atomic files; a checkpoint appears as a whole
+folder), so an interruption never leaves a half-written file. ``--overwrite`` removes only the entries
+in :data:`OWNED` and only in a folder whose marker names train.py: a user's ``thesis.tex`` beside a run
+makes ``--overwrite`` refuse instead of deleting it.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import os
+import shutil
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any
+
+from stressbot_gym.cli import UsageError
+from stressbot_gym.io import (
+    DirLock,
+    OutputDirError,
+    atomic_write_bytes,
+    check_own_dir,
+    check_writable_dir,
+    claim_output_dir,
+    read_json,
+    write_json_atomic,
+)
+from stressbot_gym.training.config import DEFAULT_RUNS, TrainConfig
+
+TOOL = "train.py"
+OWNED = ("config.json", "model.zip", "best_model.zip", "evaluations.csv", "checkpoints", "tb", ".*.tmp")
+"""The entries train.py writes in a run folder (glob patterns; ``.*.tmp``: atomic writes cut short)."""
+EVAL_FIELDS = ("step", "success_rate", "mean_reward", "mean_length", "train_time_s")
+KEEP_CHECKPOINTS = 2
+
+
+def default_run_dir(config: TrainConfig) -> Path:
+    """``runs/train/<algo>_<adapter id>_s<seed>``: where a run goes without ``--out``."""
+    return DEFAULT_RUNS / f"{config.algo}_{config.train_env_id}_s{config.seed}"
+
+
+def _usage(e: OutputDirError) -> UsageError:
+    return UsageError(str(e))
+
+
+def check_run_dir_writable(run_dir: Path) -> None:
+    """``UsageError`` unless ``run_dir`` is (or can be made) a writable folder; writes nothing."""
+    try:
+        check_writable_dir(run_dir, "run folder")
+    except OutputDirError as e:
+        raise _usage(e) from None
+
+
+def claim_run_dir(run_dir: Path, overwrite: bool) -> Path:
+    """Make ``run_dir`` an empty, marked run folder (see :func:`stressbot_gym.io.claim_output_dir`)."""
+    try:
+        return claim_output_dir(run_dir, TOOL, overwrite, OWNED)
+    except OutputDirError as e:
+        raise _usage(e) from None
+    except OSError as e:
+        raise UsageError(f"cannot create run folder {str(run_dir)!r}: {e.strerror or e}") from None
+
+
+def is_legacy_run(path: Path) -> bool:
+    """Whether ``path`` looks like a run folder made before markers existed."""
+    return (path / "config.json").is_file() and (path / "checkpoints").is_dir()
+
+
+def lock_run_dir(run_dir: Path) -> DirLock:
+    """Lock ``run_dir`` for this process (released by ``DirLock.release`` or at exit)."""
+    try:
+        return DirLock(run_dir).acquire()
+    except OutputDirError as e:
+        raise _usage(e) from None
+    except OSError as e:
+        raise UsageError(f"cannot lock run folder {str(run_dir)!r}: {e.strerror or e}") from None
+
+
+def read_config(run_dir: Path) -> TrainConfig:
+    """The :class:`TrainConfig` of a run folder; ``UsageError`` if it is not one (or is damaged)."""
+    if not (run_dir / "config.json").is_file():
+        raise UsageError(f"cannot resume: {str(run_dir)!r} is not a train.py run folder (no config.json)")
+    try:
+        data = read_json(run_dir / "config.json", "run config")
+    except OutputDirError as e:
+        raise UsageError(f"cannot resume: {e}") from None
+    return TrainConfig.from_dict(data, str(run_dir / "config.json"))
+
+
+def check_resumable(run_dir: Path) -> None:
+    """``UsageError`` unless train.py made ``run_dir`` (a legacy run folder counts; it gets a marker)."""
+    try:
+        check_own_dir(run_dir, TOOL, legacy=is_legacy_run)
+    except OutputDirError as e:
+        raise UsageError(f"cannot resume: {e}") from None
+
+
+def write_config(run_dir: Path, config: TrainConfig) -> None:
+    write_json_atomic(run_dir / "config.json", config.to_dict())
+
+
+# --------------------------------------------------------------------------- checkpoints
+def checkpoint_dirs(run_dir: Path) -> list[tuple[int, Path]]:
+    """``(step, folder)`` of every complete checkpoint (one with ``state.json``), oldest first."""
+    out = []
+    for d in (run_dir / "checkpoints").glob("step_*"):
+        if (d / "state.json").is_file() and d.name[5:].isdigit():
+            out.append((int(d.name[5:]), d))
+    return sorted(out)
+
+
+def latest_checkpoint(run_dir: Path) -> Path | None:
+    """The newest complete checkpoint folder of a run (complete = it has ``state.json``)."""
+    dirs = checkpoint_dirs(run_dir)
+    return dirs[-1][1] if dirs else None
+
+
+def read_checkpoint_state(checkpoint: Path) -> dict[str, Any]:
+    """The ``state.json`` of a checkpoint (step count, best score, resumes, train time)."""
+    try:
+        state = read_json(checkpoint / "state.json", "checkpoint state")
+    except OutputDirError as e:
+        raise UsageError(f"cannot resume: {e}") from None
+    if not isinstance(state.get("num_timesteps"), int):
+        raise UsageError(f"cannot resume: {str(checkpoint / 'state.json')!r} has no step count")
+    return state
+
+
+def remove_stale_checkpoints(run_dir: Path) -> None:
+    """Remove the temporary checkpoint folders a kill mid-save left (call with the run locked)."""
+    for stale in (run_dir / "checkpoints").glob(".*_step_*"):
+        shutil.rmtree(stale, ignore_errors=True)
+
+
+def write_checkpoint(
+    run_dir: Path, step: int, write_files: Callable[[Path], None], state: Mapping[str, Any]
+) -> Path:
+    """Write ``checkpoints/step_N`` as a whole (temporary folder + rename) and prune older ones.
+
+    ``write_files(folder)`` writes the model files into the temporary folder; ``state.json`` goes
+    last, marking the folder complete.
+    """
+    root = run_dir / "checkpoints"
+    final = root / f"step_{step:012d}"
+    tmp = root / f".tmp_step_{step:012d}_{os.getpid()}"
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir(parents=True)
+    write_files(tmp)
+    write_json_atomic(tmp / "state.json", dict(state))
+    if final.exists():  # same step saved before (e.g. the end of a segment): replace it whole
+        trash = root / f".old_step_{step:012d}_{os.getpid()}"
+        os.replace(final, trash)
+        os.replace(tmp, final)
+        shutil.rmtree(trash, ignore_errors=True)
+    else:
+        os.replace(tmp, final)
+    for old_step, d in checkpoint_dirs(run_dir)[:-KEEP_CHECKPOINTS]:
+        if old_step != step:
+            shutil.rmtree(d, ignore_errors=True)
+    return final
+
+
+# --------------------------------------------------------------------------- evaluations.csv
+def read_evaluations(run_dir: Path) -> list[dict[str, str]]:
+    path = run_dir / "evaluations.csv"
+    if not path.is_file():
+        return []
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def write_evaluations(run_dir: Path, rows: list[Mapping[str, Any]]) -> None:
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=list(EVAL_FIELDS), extrasaction="ignore", lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(rows)
+    atomic_write_bytes(run_dir / "evaluations.csv", buf.getvalue().encode())
+
+
+def append_evaluation(run_dir: Path, row: Mapping[str, Any]) -> None:
+    write_evaluations(run_dir, [*read_evaluations(run_dir), row])
+
+
+def trim_evaluations(run_dir: Path, step: int) -> None:
+    """Drop the rows after ``step`` (evaluations of a segment whose checkpoint was lost)."""
+    rows = read_evaluations(run_dir)
+    kept = [r for r in rows if int(r["step"]) <= step]
+    if len(kept) != len(rows):
+        write_evaluations(run_dir, kept)
