@@ -203,10 +203,12 @@ def scalar_mapping(key: str, v: Any) -> dict[str, Any]:
     if v is None:
         return {}
     if isinstance(v, Mapping) and all(isinstance(k, str) for k in v):
-        return {
-            k: boolean(f"{key}.{k}", x) if isinstance(x, bool) else real()(f"{key}.{k}", x)
-            for k, x in v.items()
-        }
+        out: dict[str, Any] = {}
+        for k, x in v.items():
+            if not isinstance(x, bool) and _number(x) is None:
+                raise UsageError(f"hyperparameter {key}.{k} must be a number or true or false, got {x!r}")
+            out[k] = x if isinstance(x, bool) else _number(x)
+        return out
     raise UsageError(
         f"hyperparameter {key} must be a mapping of option names to numbers or booleans, got {v!r}"
     )

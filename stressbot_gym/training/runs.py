@@ -32,6 +32,7 @@ from stressbot_gym.io import (
     check_writable_dir,
     claim_output_dir,
     read_json,
+    read_marker,
     write_json_atomic,
 )
 from stressbot_gym.training.config import DEFAULT_RUNS, TrainConfig
@@ -87,13 +88,18 @@ def lock_run_dir(run_dir: Path) -> DirLock:
 
 def read_config(run_dir: Path) -> TrainConfig:
     """The :class:`TrainConfig` of a run folder; ``UsageError`` if it is not one (or is damaged)."""
+    marker = read_marker(run_dir)
+    if marker is not None and marker["tool"] != TOOL:
+        raise UsageError(f"cannot resume: {str(run_dir)!r} was made by {marker['tool']}, not {TOOL}")
     if not (run_dir / "config.json").is_file():
         raise UsageError(f"cannot resume: {str(run_dir)!r} is not a train.py run folder (no config.json)")
     try:
         data = read_json(run_dir / "config.json", "run config")
+        return TrainConfig.from_dict(data, str(run_dir / "config.json"))
     except OutputDirError as e:
         raise UsageError(f"cannot resume: {e}") from None
-    return TrainConfig.from_dict(data, str(run_dir / "config.json"))
+    except UsageError as e:
+        raise UsageError(f"cannot resume: {e}") from None
 
 
 def check_resumable(run_dir: Path) -> None:
