@@ -23,12 +23,18 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from stressbot_gym.cli import ArgumentParser, UsageError, report_usage_error
-from stressbot_gym.training.config import DEFAULT_ALGO, DEFAULT_ENV, RESUME_FIXED, build_config
+from stressbot_gym.training.config import (
+    DEFAULT_ALGO,
+    DEFAULT_ENV,
+    RESUME_CHANGEABLE,
+    RESUME_FIXED,
+    build_config,
+)
 from stressbot_gym.training.runs import default_run_dir
+from stressbot_gym.training.trainer import Trainer, dry_run, resume_run, start_run
 
 PROG = "train.py"
-CONFIG_OPTIONS = (*RESUME_FIXED, "total_steps", "vec_env", "eval_freq", "eval_episodes", "checkpoint_freq")
-CONFIG_OPTIONS += ("threads", "device")
+CONFIG_OPTIONS = (*RESUME_FIXED, *RESUME_CHANGEABLE, "device")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -75,30 +81,23 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def open_trainer(args: argparse.Namespace):  # -> stressbot_gym.training.trainer.Trainer
-    """The trainer of a new or resumed run, everything checked and the folder locked (or None: dry run)."""
-    from stressbot_gym.training.trainer import Trainer, resume_run, start_run
-
+def open_trainer(args: argparse.Namespace) -> Trainer | None:
+    """The trainer of a new or resumed run, everything checked and the folder locked (None: dry run)."""
     if args.resume is None:
         config = build_config(**{k: getattr(args, k) for k in CONFIG_OPTIONS})
         run_dir = Path(args.out) if args.out else default_run_dir(config)
         if args.dry_run:
-            with Trainer(config, run_dir, progress=False) as trainer:
-                trainer.build_new()
-            print(f"dry run: {config.to_dict()} -> {run_dir} (nothing written)")
+            dry_run(config, run_dir)
+            print(f"dry run, nothing written: {config.summary()} -> {run_dir}\n{config.to_dict()}")
             return None
         trainer = start_run(config, run_dir, overwrite=args.overwrite, progress=not args.no_progress)
-        print(
-            f"training {config.algo.upper()} on {config.train_env_id} for {config.total_steps:,} steps "
-            f"({config.n_envs} {config.vec_env} envs, seed {config.seed}, "
-            f"hyperparameters: {config.hyperparams_source}) -> {run_dir}",
-            flush=True,
-        )
+        print(f"training {config.summary()} -> {run_dir}", flush=True)
         return trainer
     # A plain --resume finds the folder from --algo/--env/--adapter/--seed, so those may be given.
     locating = ("algo", "env", "adapter", "seed") if not (args.resume or args.out) else ()
-    given = [k for k in RESUME_FIXED if getattr(args, k) is not None and k not in locating]
-    dropped = ["--" + k.replace("_", "-") for k in given]
+    dropped = [
+        "--" + k.replace("_", "-") for k in RESUME_FIXED if getattr(args, k) is not None and k not in locating
+    ]
     dropped += [flag for flag, on in (("--overwrite", args.overwrite), ("--dry-run", args.dry_run)) if on]
     if dropped:
         raise UsageError(
@@ -108,13 +107,9 @@ def open_trainer(args: argparse.Namespace):  # -> stressbot_gym.training.trainer
     if args.resume or args.out:
         run_dir = Path(args.resume or args.out)
     else:  # plain --resume: the run that the same command line without --resume would start
-        run_dir = default_run_dir(
-            build_config(**{k: getattr(args, k) for k in ("algo", "env", "adapter", "seed")})
-        )
-    changes = {
-        k: getattr(args, k) for k in ("total_steps", "vec_env", "threads", "eval_freq", "eval_episodes")
-    }
-    trainer = resume_run(run_dir, not args.no_progress, checkpoint_freq=args.checkpoint_freq, **changes)
+        run_dir = default_run_dir(build_config(**{k: getattr(args, k) for k in locating}))
+    changes = {k: getattr(args, k) for k in RESUME_CHANGEABLE}
+    trainer = resume_run(run_dir, not args.no_progress, **changes)
     done, total = int(trainer.model.num_timesteps), trainer.config.total_steps
     print(f"resuming {run_dir} at step {done:,} of {total:,}", flush=True)
     return trainer

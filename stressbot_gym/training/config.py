@@ -112,6 +112,13 @@ class TrainConfig:
         extra = {k: v for k, v in data.items() if k not in names}
         return cls(**values, extra=extra)
 
+    def summary(self) -> str:
+        """One line saying what is trained, how long, on what (for the start-of-run message)."""
+        return (
+            f"{self.algo.upper()} on {self.train_env_id} for {self.total_steps:,} steps ({self.n_envs} "
+            f"{self.vec_env} envs, seed {self.seed}, hyperparameters: {self.hyperparams_source})"
+        )
+
     def replace(self, **changes: Any) -> TrainConfig:
         """A copy with ``changes`` (the settings ``--resume`` may change)."""
         return dataclasses.replace(self, **changes)

@@ -400,6 +400,13 @@ def start_run(config: TrainConfig, run_dir: Path, overwrite: bool = False, progr
     return trainer
 
 
+def dry_run(config: TrainConfig, run_dir: Path) -> None:
+    """Check everything a new run in ``run_dir`` would check (the model is built), writing nothing."""
+    runs.check_run_dir_writable(Path(run_dir))
+    with Trainer(config, Path(run_dir), progress=False) as trainer:
+        trainer.build_new()
+
+
 def resume_run(run_dir: Path, progress: bool = True, **changes: Any) -> Trainer:
     """A :class:`Trainer` continuing the run in ``run_dir`` from its newest checkpoint, folder locked.
 
