@@ -2,6 +2,8 @@
 # train.py reads this file (default: the `default` entry for ids listed nowhere); rl-zoo3 reads it with
 #   python -m rl_zoo3.train --algo ppo --env StressBot-TwoRobots-Discrete-v0 --gym-packages stressbot_gym \
 #       -conf hyperparams/ppo.yml
+# policy_kwargs may be a mapping or rl-zoo3's string form; train.py parses the string as data (literals,
+# dict(...), whitelisted nn.* / optim.* names; see stressbot_gym/training/policy_kwargs.py), never eval.
 # The defaults favour wall-clock speed on 2 CPU cores: 8 envs in one process, 2048-step rollouts,
 # 4 epochs of 256-sample minibatches, a 64x64 MLP and one torch thread (see benchmarks/train_throughput.py).
 default: &default
