@@ -431,7 +431,14 @@ def resume_run(run_dir: Path, progress: bool = True, **changes: Any) -> Trainer:
         if latest != checkpoint:
             raise UsageError(f"{str(run_dir)!r} changed while being opened; try again")
         runs.remove_stale_checkpoints(run_dir)
-        trainer.build_resumed(checkpoint, state)
+        try:
+            trainer.build_resumed(checkpoint, state)
+        except UsageError:
+            raise
+        except Exception as e:  # a damaged checkpoint or evaluations.csv: say which, keep the folder
+            raise UsageError(
+                f"cannot resume from {str(checkpoint)!r}: {type(e).__name__}: {one_line(e)}"
+            ) from None
         runs.write_config(run_dir, config)
     except BaseException:
         trainer.close()

@@ -126,3 +126,11 @@ def test_config_round_trip(made_run):
     assert config == build_config(env=ENV, hyperparams=hp, **options)
     assert type(config).from_dict(config.to_dict()) == config
     assert config.replace(total_steps=5).total_steps == 5 and config.total_steps == 64
+
+
+def test_resume_from_a_damaged_checkpoint_is_one_line(made_run, tmp_path, capsys):
+    run = _copy(made_run, tmp_path / "run")
+    (latest_checkpoint(run) / "model.zip").write_bytes(b"not a zip")
+    config_before = (run / "config.json").read_bytes()
+    _refused(capsys, ["--resume", str(run), "-n", "128", "--no-progress"], "cannot resume from")
+    assert (run / "config.json").read_bytes() == config_before
