@@ -1,0 +1,467 @@
+"""The resumable evaluation sweep: every policy on the same seeded episodes, saved as each one ends.
+
+Owns the run folder of ``evaluate.py`` and its rules:
+
+- everything is checked before the first byte is written (env id and kwargs by building the env and
+  resetting it, every policy by constructing it, the output folder by :func:`stressbot_gym.io.
+  check_writable_dir`); bad input is a :class:`stressbot_gym.cli.UsageError` (one line, exit 2);
+- the folder carries evaluate.py's marker; ``--overwrite`` removes only evaluate.py's own entries of
+  a folder evaluate.py made (:func:`stressbot_gym.io.claim_output_dir`), so a training run or a
+  user's files are never deleted;
+- the folder is locked (:class:`stressbot_gym.io.DirLock`) for the whole sweep: a second
+  ``--overwrite`` or ``--resume`` on a running folder refuses instead of mixing rows;
+- ``episodes.jsonl`` is appended one flushed line per episode; on loading, a torn last line is cut off
+  before the next append and ``(policy, episode)`` duplicates are dropped;
+- with ``workers > 1`` episodes run in spawned processes that die with their parent (Linux
+  ``PR_SET_PDEATHSIG`` plus a parent-pid watch), so a kill -9 of evaluate.py leaves nothing behind.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import datetime as _dt
+import io
+import json
+import math
+import multiprocessing as mp
+import os
+import signal
+import sys
+import threading
+import warnings
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from stressbot_gym.cli import UsageError, did_you_mean, one_line
+from stressbot_gym.evaluation.runner import ROW_FIELDS, make_env, run_episode
+from stressbot_gym.evaluation.stats import SUMMARY_FIELDS, load_rows, summarize, write_csv
+from stressbot_gym.io import (
+    DirLock,
+    JsonlWriter,
+    OutputDirError,
+    atomic_write_bytes,
+    check_own_dir,
+    check_writable_dir,
+    claim_output_dir,
+    read_json,
+    write_json_atomic,
+)
+
+TOOL = "evaluate.py"
+DEFAULT_POLICIES = ("ncca", "nc", "random", "default-model")
+DEFAULT_ENV = "StressBot-TwoRobots-v0"
+DEFAULT_EPISODES = 100
+DEFAULT_SEED = 0
+DEFAULT_RESULTS = Path("results") / "evaluate"
+OWNED = (
+    "config.json",
+    "episodes.jsonl",
+    "episodes.csv",
+    "summary.csv",
+    "summary.json",
+    "metrics.png",
+    "trajectory_*.png",
+    "trajectories",
+    ".*.tmp",
+)
+"""The entries evaluate.py writes in its folder (all that ``--overwrite`` may remove)."""
+RUNTIME_KEYS = ("trust_model",)
+"""Settings of one invocation, not of the sweep: never saved, given again on ``--resume``."""
+
+
+# --------------------------------------------------------------------------- checking input
+def check_env(config: dict[str, Any]) -> None:
+    """``UsageError`` unless the env id is a native StressBot id and its kwargs build and reset an env."""
+    import stressbot_gym
+    from stressbot_gym.registration import adapter_ids
+
+    env_id = config["env_id"]
+    if env_id in adapter_ids():
+        raise UsageError(
+            f"{env_id} is an adapter id; evaluate on its native id (policies take native actions)"
+        )
+    if env_id not in stressbot_gym.registered_ids():
+        raise UsageError(
+            f"unknown env id {env_id!r}{did_you_mean(env_id, stressbot_gym.registered_ids())}; "
+            f"valid ids: {', '.join(stressbot_gym.registered_ids())}"
+        )
+    try:
+        env = make_env(config)
+        try:
+            env.reset(seed=config["seed"])
+        finally:
+            env.close()
+    except Exception as e:  # any failure to build this env is the user's settings, said in one line
+        raise UsageError(f"bad --env-kwargs for {env_id}: {type(e).__name__}: {one_line(e)}") from None
+
+
+def resolve_policies(
+    specs: Sequence[str], explicit: bool, config: dict[str, Any]
+) -> tuple[list[tuple[str, str]], list[dict[str, str]]]:
+    """``([(spec, label)], skipped)``; builds each policy once on the env so bad input fails up front.
+
+    A default policy whose module does not exist is skipped with a warning; one named on the command
+    line is an error. Model files are checked as data before any of their content is loaded.
+    """
+    from agents import registry
+
+    env = make_env(config)
+    out: list[tuple[str, str]] = []
+    skipped: list[dict[str, str]] = []
+    labels: set[str] = set()
+    try:
+        for spec in specs:
+            try:
+                s = registry.resolve(spec)
+                with warnings.catch_warnings(record=True) as caught:
+                    warnings.simplefilter("always")
+                    _make_policy(s, env, config)
+                for w in caught:
+                    print(f"{TOOL}: warning: {one_line(w.message)}", file=sys.stderr)
+            except ImportError as e:
+                if explicit:
+                    raise UsageError(str(e)) from None
+                print(f"{TOOL}: warning: skipping {spec}: {e}", file=sys.stderr)
+                skipped.append({"policy": spec, "reason": str(e)})
+                continue
+            except (ValueError, FileNotFoundError, TypeError, OSError) as e:
+                raise UsageError(str(e)) from None
+            label = registry.label(s)
+            base, k = label, 2
+            while label in labels:
+                label, k = f"{base}#{k}", k + 1
+            labels.add(label)
+            out.append((s, label))
+    finally:
+        env.close()
+    if not out:
+        raise UsageError("no policy to evaluate")
+    return out, skipped
+
+
+def _make_policy(spec: str, env: Any, config: dict[str, Any]) -> Any:
+    from agents import registry
+
+    options = {"trust_model": True} if registry.is_model_path(spec) and config.get("trust_model") else {}
+    return registry.make_policy(spec, env, seed=config["seed"], **options)
+
+
+def _int(value: Any, what: str, low: int | None = None, none: bool = False) -> int | None:
+    if value is None and none:
+        return None
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise UsageError(f"{what} must be an integer, got {value!r}")
+    if low is not None and value < low:
+        raise UsageError(f"{what} must be >= {low}, got {value}")
+    return value
+
+
+def check_config(config: Any, where: str) -> dict[str, Any]:
+    """A sweep config (as in ``config.json``) with every field checked; ``UsageError`` names the bad one."""
+    if not isinstance(config, dict):
+        raise UsageError(f"{where} holds a {type(config).__name__}, expected a JSON object")
+    need = ("env_id", "env_kwargs", "episodes", "seed", "policies")
+    missing = [k for k in need if k not in config]
+    if missing:
+        raise UsageError(f"{where} is incomplete: it lacks {', '.join(missing)}")
+    if not isinstance(config["env_id"], str):
+        raise UsageError(f"{where}: env_id must be a string, got {config['env_id']!r}")
+    if not isinstance(config["env_kwargs"], dict):
+        raise UsageError(f"{where}: env_kwargs must be an object, got {config['env_kwargs']!r}")
+    _int(config["episodes"], f"{where}: episodes", 1)
+    _int(config["seed"], f"{where}: seed", 0)
+    _int(config.get("max_steps"), f"{where}: max_steps", 1, none=True)
+    _int(config.get("plot_episode", 0), f"{where}: plot_episode")
+    pols = config["policies"]
+    if (
+        not isinstance(pols, list)
+        or not pols
+        or not all(isinstance(p, list) and len(p) == 2 and all(isinstance(x, str) for x in p) for p in pols)
+    ):
+        raise UsageError(f"{where}: policies must be a non-empty list of [spec, label] pairs, got {pols!r}")
+    return config
+
+
+# --------------------------------------------------------------------------- the run folder
+def _usage(exc: Exception) -> UsageError:
+    return UsageError(one_line(exc))
+
+
+def claim_folder(out: Path, overwrite: bool) -> Path:
+    """Create (or, with ``overwrite``, empty) evaluate.py's folder ``out``; refusals are ``UsageError``."""
+    try:
+        return claim_output_dir(out, TOOL, overwrite, OWNED)
+    except OutputDirError as e:
+        raise _usage(e) from None
+    except OSError as e:  # a read-only file system, a full disk: the OS has the last word
+        raise UsageError(f"cannot create output folder {str(out)!r}: {e.strerror or e}") from None
+
+
+def check_out(out: Path) -> None:
+    """``UsageError`` unless ``out`` could be created / written (called before anything is written)."""
+    try:
+        check_writable_dir(out)
+    except OutputDirError as e:
+        raise _usage(e) from None
+
+
+def lock_folder(out: Path) -> DirLock:
+    """The held lock of ``out`` (``UsageError`` when another run holds it)."""
+    try:
+        return DirLock(out).acquire()
+    except OutputDirError as e:
+        raise _usage(e) from None
+    except OSError as e:
+        raise UsageError(f"cannot lock {str(out)!r}: {e.strerror or e}") from None
+
+
+def _looks_like_ours(path: Path) -> bool:
+    """A folder from before markers: its config.json says evaluate.py made it."""
+    try:
+        cfg = json.loads((path / "config.json").read_text())
+    except (OSError, ValueError):
+        return False
+    return isinstance(cfg, dict) and cfg.get("tool") == TOOL
+
+
+def open_resume(out: Path) -> tuple[dict[str, Any], DirLock]:
+    """Lock a folder to resume and read its checked config; ``UsageError`` for anything wrong."""
+    try:
+        check_own_dir(out, TOOL, legacy=_looks_like_ours)
+    except OutputDirError as e:
+        raise UsageError(f"cannot resume: {one_line(e)}") from None
+    lock = lock_folder(out)
+    try:
+        try:
+            config = read_json(out / "config.json", "config", expect=object)
+        except OutputDirError as e:
+            raise UsageError(f"cannot resume: {one_line(e)}") from None
+        return check_config(config, f"cannot resume: {str(out / 'config.json')!r}"), lock
+    except BaseException:
+        lock.release()
+        raise
+
+
+def saved_config(config: dict[str, Any]) -> dict[str, Any]:
+    """``config`` without the settings of one invocation (what ``config.json`` holds)."""
+    return {k: v for k, v in config.items() if k not in RUNTIME_KEYS}
+
+
+def default_out(config: dict[str, Any]) -> Path:
+    """``results/evaluate/<env>_<time>``."""
+    stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+    return DEFAULT_RESULTS / f"{config['env_id']}_{stamp}"
+
+
+def safe_name(label: str) -> str:
+    """A label as a file name."""
+    return "".join(c if c.isalnum() or c in "-_." else "_" for c in label)
+
+
+# --------------------------------------------------------------------------- workers
+PR_SET_PDEATHSIG = 1
+
+
+def die_with_parent(parent_pid: int) -> None:
+    """End this process when ``parent_pid`` dies (kill -9 included).
+
+    Linux delivers SIGKILL through ``PR_SET_PDEATHSIG``; everywhere a daemon thread also watches the
+    parent pid (a dead parent makes the worker an orphan, re-parented to another pid).
+    """
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+        except (OSError, AttributeError):
+            pass
+    if os.getppid() != parent_pid:  # it died before the call above
+        os._exit(1)
+
+    def watch() -> None:
+        while True:
+            if os.getppid() != parent_pid:
+                os._exit(1)
+            threading.Event().wait(0.5)
+
+    threading.Thread(target=watch, name="parent-watch", daemon=True).start()
+
+
+def _init_worker(parent_pid: int) -> None:
+    import torch
+
+    die_with_parent(parent_pid)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle (see sweep)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    torch.set_num_threads(1)  # the workers already use every core
+    warnings.filterwarnings("ignore", category=UserWarning)
+
+
+def run_chunk(
+    config: dict[str, Any], spec: str, label: str, episodes: Sequence[int]
+) -> list[tuple[dict[str, Any], Any]]:
+    """Run ``episodes`` of one policy in a fresh env (the unit of work of ``workers > 1``)."""
+    env = make_env(config)
+    try:
+        policy = _make_policy(spec, env, config)
+        out = []
+        for i in episodes:
+            row, traj = run_episode(
+                policy, env, config["seed"] + i, record=i == config.get("plot_episode", 0)
+            )
+            out.append(({"policy": label, "episode": i, **row}, traj))
+    finally:
+        env.close()
+    return out
+
+
+_CACHE: dict[str, tuple[Any, Any]] = {}
+
+
+def _clear_cache() -> None:
+    for env, _ in _CACHE.values():
+        env.close()
+    _CACHE.clear()
+
+
+def _run_one(config: dict[str, Any], spec: str, label: str, i: int) -> list[tuple[dict[str, Any], Any]]:
+    # In-process runs keep one env and policy per spec instead of rebuilding them every episode.
+    key = json.dumps([spec, config["env_id"], config["env_kwargs"], config.get("max_steps"), config["seed"]])
+    if key not in _CACHE:
+        _clear_cache()
+        env = make_env(config)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)  # already shown by resolve_policies
+            _CACHE[key] = (env, _make_policy(spec, env, config))
+    env, policy = _CACHE[key]
+    row, traj = run_episode(policy, env, config["seed"] + i, record=i == config.get("plot_episode", 0))
+    return [({"policy": label, "episode": i, **row}, traj)]
+
+
+# --------------------------------------------------------------------------- the sweep
+def _write_npz(path: Path, arrays: dict[str, Any]) -> None:
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **arrays)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def sweep(
+    config: dict[str, Any], policies: Sequence[tuple[str, str]], out: Path, progress: bool
+) -> tuple[list[dict[str, Any]], bool]:
+    """Run every missing (policy, episode) pair, appending each row to ``episodes.jsonl``.
+
+    The caller holds the folder's lock. Returns ``(rows, interrupted)``.
+    """
+    log_path = out / "episodes.jsonl"
+    rows, bad = load_rows(log_path)
+    if bad:
+        print(
+            f"{TOOL}: dropped {bad} unreadable or duplicate line(s) of episodes.jsonl (an interrupted write)"
+        )
+    done = {(r["policy"], r["episode"]) for r in rows}
+    todo = [(s, lab, [i for i in range(config["episodes"]) if (lab, i) not in done]) for s, lab in policies]
+    todo = [(s, lab, eps) for s, lab, eps in todo if eps]
+    n_todo = sum(len(eps) for _, _, eps in todo)
+    (out / "trajectories").mkdir(exist_ok=True)
+    pbar = None
+    if progress and n_todo:
+        from tqdm import tqdm
+
+        pbar = tqdm(total=n_todo, unit="ep", dynamic_ncols=True, desc="episodes")
+    errors_shown: set[str] = set()
+    interrupted = False
+    log = JsonlWriter(log_path)  # cuts a torn last line off before appending
+
+    def record(results: list[tuple[dict[str, Any], Any]]) -> None:
+        for row, traj in results:
+            tb = row.pop("traceback", None)
+            if tb and row["policy"] not in errors_shown:
+                errors_shown.add(row["policy"])
+                (pbar.write if pbar else print)(
+                    f"{TOOL}: {row['policy']} failed episode {row['episode']}:\n{tb}"
+                )
+            if traj is not None and "positions" in traj:
+                _write_npz(
+                    out / "trajectories" / f"{safe_name(row['policy'])}.npz",
+                    {"positions": traj["positions"], "goals": traj["goals"]},
+                )
+            log.write(row)
+            rows.append(row)
+            if pbar is not None:
+                pbar.set_postfix_str(row["policy"], refresh=False)
+                pbar.update(1)
+
+    try:
+        if config["workers"] <= 1:
+            for spec, label, eps in todo:
+                for i in eps:  # one episode per call so that each is saved as soon as it ends
+                    record(_run_one(config, spec, label, i))
+        else:
+            _sweep_parallel(config, todo, n_todo, record)
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        log.close()
+        _clear_cache()
+        if pbar is not None:
+            pbar.close()
+    return rows, interrupted
+
+
+def _sweep_parallel(config: dict[str, Any], todo: list, n_todo: int, record: Any) -> None:
+    chunks = []
+    size = max(1, math.ceil(n_todo / (config["workers"] * 4)))
+    for spec, label, eps in todo:
+        for k in range(0, len(eps), size):
+            chunks.append((spec, label, eps[k : k + size]))
+    ctx = mp.get_context("spawn")  # fork after torch has started its threads can deadlock
+    pool = cf.ProcessPoolExecutor(
+        config["workers"], mp_context=ctx, initializer=_init_worker, initargs=(os.getpid(),)
+    )
+    try:
+        futures = [pool.submit(run_chunk, config, s, lab, eps) for s, lab, eps in chunks]
+        for fut in cf.as_completed(futures):
+            record(fut.result())
+    except KeyboardInterrupt:
+        # The workers ignore SIGINT; stop them now rather than wait for their chunks.
+        procs = list(getattr(pool, "_processes", {}).values())
+        pool.shutdown(wait=False, cancel_futures=True)
+        for proc in procs:
+            proc.terminate()
+        raise
+    pool.shutdown()
+
+
+def write_outputs(
+    out: Path,
+    config: dict[str, Any],
+    labels: Sequence[str],
+    rows: list[dict[str, Any]],
+    plots: bool,
+    extra: dict[str, Any],
+) -> list[dict[str, Any]]:
+    """Write episodes.csv, summary.csv/json and the plots from ``rows``; returns the summary."""
+    order = {lab: k for k, lab in enumerate(labels)}
+    rows = sorted(rows, key=lambda r: (order.get(r["policy"], 99), r["episode"]))
+    summary = summarize(rows, labels)
+    write_csv(out / "episodes.csv", rows, ROW_FIELDS)
+    write_csv(out / "summary.csv", summary, SUMMARY_FIELDS)
+    write_json_atomic(out / "summary.json", {"config": saved_config(config), "summary": summary, **extra})
+    if plots and rows:
+        from stressbot_gym.evaluation.plots import plot_metrics, plot_trajectory
+
+        n = max(s["episodes"] for s in summary)
+        plot_metrics(summary, out / "metrics.png", f"{config['env_id']}: {n} episodes")
+        for label in labels:
+            tpath = out / "trajectories" / f"{safe_name(label)}.npz"
+            row = next(
+                (r for r in rows if r["policy"] == label and r["episode"] == config["plot_episode"]), None
+            )
+            if tpath.is_file() and row is not None:
+                with np.load(tpath) as z:
+                    traj = {"positions": z["positions"], "goals": z["goals"]}
+                plot_trajectory(config, label, traj, row, out / f"trajectory_{safe_name(label)}.png")
+    return summary
