@@ -64,6 +64,7 @@ FIXED_BY_RESUME = ("policies", "env", "env_kwargs", "episodes", "seed", "max_ste
 def build_parser() -> argparse.ArgumentParser:
     """The command line of evaluate.py (see the module docstring)."""
     p = argparse.ArgumentParser(
+        prog="evaluate.py",
         description="Compare policies on the same seeded episodes of a StressBot env.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )

@@ -466,11 +466,10 @@ def inspect_model(path: str | os.PathLike[str], trust_model: bool = False) -> Mo
             f"no data-only {META_MEMBER} (format {META_FORMAT}); it is not a stressbot-gym model file"
         )
     algo = str(meta.get("algo") or "").lower()
-    if reasons:
-        if not trust_model:
-            raise UnsafeModelError(
-                f"refusing to load {str(p)!r}: it holds {'; '.join(reasons)}; {TRUST_HINT}"
-            )
+    data_only = not found and int(meta.get("format", 0) or 0) >= META_FORMAT and "sb3" in meta
+    if reasons and not trust_model:
+        raise UnsafeModelError(f"refusing to load {str(p)!r}: it holds {'; '.join(reasons)}; {TRUST_HINT}")
+    if not data_only:
         return ModelFile(p, meta, algo or _guess_algo(data, p), True, data=data, legacy_reasons=reasons)
     algo_class(algo)  # ValueError for an unknown one
     sec = meta["sb3"]
@@ -478,7 +477,7 @@ def inspect_model(path: str | os.PathLike[str], trust_model: bool = False) -> Mo
         raise ValueError(f"{str(p)!r}: {META_MEMBER}'s 'sb3' is not a JSON object")
     obs_space = space_from_json(sec.get("observation_space"))
     act_space = space_from_json(sec.get("action_space"))
-    return ModelFile(p, meta, algo, False, obs_space, act_space, data)
+    return ModelFile(p, meta, algo, bool(reasons), obs_space, act_space, data, reasons)
 
 
 def _load_tensors(zf: zipfile.ZipFile, device: str) -> tuple[dict[str, Any], dict[str, Any]]:
@@ -543,16 +542,18 @@ def _build_safe(mf: ModelFile, device: str) -> tuple[Any, Any]:
 def _build_trusted(mf: ModelFile, device: str) -> tuple[Any, Any]:
     import pickle
 
-    # The run-time state of the saving process: not needed to act or to continue training.
-    custom = {k: None for k in (*_RUNTIME, "ep_info_buffer", "ep_success_buffer")}
-    model = algo_class(mf.algo).load(mf.path, device=device, custom_objects=custom)
-    with zipfile.ZipFile(mf.path) as zf:
-        names = zf.namelist()
-        if VECNORM_MEMBER in names:
-            return model, vecnormalize_from_json(_read_json_member(zf, VECNORM_MEMBER, mf.path))
-        if LEGACY_VECNORM_MEMBER in names:
-            return model, pickle.loads(zf.read(LEGACY_VECNORM_MEMBER))  # trusted by the caller
-    return model, None
+    if mf.observation_space is not None:  # data-only settings: only the statistics are pickled
+        model, vn = _build_safe(mf, device)
+    else:
+        # The run-time state of the saving process: not needed to act or to continue training.
+        custom = {k: None for k in (*_RUNTIME, "ep_info_buffer", "ep_success_buffer")}
+        model = algo_class(mf.algo).load(mf.path, device=device, custom_objects=custom)
+        vn = None
+    if vn is None:
+        with zipfile.ZipFile(mf.path) as zf:
+            if LEGACY_VECNORM_MEMBER in zf.namelist():
+                vn = pickle.loads(zf.read(LEGACY_VECNORM_MEMBER))  # trusted by the caller
+    return model, vn
 
 
 def load_model(

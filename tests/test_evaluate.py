@@ -1,9 +1,15 @@
-"""evaluate.py: every policy kind on 2 episodes -> table, CSV, JSON, plots; honest counting; bad input."""
+"""evaluate.py: every policy kind on 2 episodes -> table, CSV, JSON, plots; resume; output folders; bad input.
+
+The library underneath is tested in tests/evaluation/ (runner, statistics, model files, sweep).
+"""
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import io
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -11,15 +17,17 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 from stable_baselines3 import PPO
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
+import evaluate
+from agents import registry
+from stressbot_gym.evaluation.stats import SUMMARY_FIELDS
+from stressbot_gym.io import MARKER, DirLock, claim_output_dir
+from stressbot_gym.model_files import save_model
 
-import evaluate  # noqa: E402
-from agents import registry  # noqa: E402
-from agents.base import Policy  # noqa: E402
-from agents.sb3_policy import save_model  # noqa: E402
+ROOT = Path(__file__).resolve().parent.parent
 
 ENV = "StressBot-OneRobot-v0"
 SCRIPTED = [name for name in registry.SCRIPTED if registry.available(name)]
@@ -76,7 +84,7 @@ def test_every_policy_kind_gives_table_csv_json_and_plots(sweep):
     with open(out / "summary.csv", newline="") as f:
         summary = list(csv.DictReader(f))
     assert [s["policy"] for s in summary] == labels
-    assert set(evaluate.SUMMARY_FIELDS) <= set(summary[0])
+    assert set(SUMMARY_FIELDS) <= set(summary[0])
     data = json.loads((out / "summary.json").read_text())
     assert [s["policy"] for s in data["summary"]] == labels and data["config"]["episodes"] == 2
     rows = _rows(out)
@@ -118,75 +126,29 @@ def test_resume_runs_only_the_missing_episodes(model_file, tmp_path, capsys):
     (out / "episodes.jsonl").write_text("\n".join(lines[:2]) + '\n{"policy": "tiny_p')
     r = _main(capsys, ["--resume", str(out), "--no-progress"])
     assert r.returncode == 0, r.stderr
-    assert "dropped 1 unreadable line" in r.stdout
+    assert "dropped 1 unreadable" in r.stdout
     rows = _rows(out)
     assert [int(x["episode"]) for x in rows] == [0, 1, 2]
     assert r.stdout.count("episodes in") == 1 and "3 episodes in" in r.stdout
+    # the torn fragment was cut off before the append: every line is a whole row
+    lines = (out / "episodes.jsonl").read_text().splitlines()
+    assert [json.loads(x)["episode"] for x in lines] == [0, 1, 2]
+    # a second resume has nothing left to run
+    r = _main(capsys, ["--resume", str(out), "--no-progress"])
+    assert r.returncode == 0 and "dropped" not in r.stdout and "3 episodes in" in r.stdout
 
 
-# --------------------------------------------------------------------------- honest counting
-class _Idle(Policy):
-    """Turns everyone in place forever: never succeeds, always hits the step limit."""
-
-    def predict(self, observation, state=None, episode_start=None, deterministic=True):
-        return (0, np.array([0.1])), state
-
-
-class _GivesUp(_Idle):
-    def predict(self, observation, state=None, episode_start=None, deterministic=True):
-        self.info["timed_out"] = True
-        self.info["planning_time"] = 0.25
-        return super().predict(observation, state, episode_start, deterministic)
-
-
-class _Crashes(_Idle):
-    def predict(self, observation, state=None, episode_start=None, deterministic=True):
-        raise RuntimeError("solver exploded")
-
-
-def test_time_outs_and_failures_are_counted_from_the_env():
-    env = gym.make(ENV)
-    row, _ = evaluate.run_episode(_Idle(env), env, seed=0)
-    assert not row["success"] and row["truncated"] and row["timed_out"] and not row["policy_timed_out"]
-    assert row["steps"] == env.spec.max_episode_steps
-    row, _ = evaluate.run_episode(_GivesUp(env), env, seed=0)
-    assert row["policy_timed_out"] and row["timed_out"] and row["planning_time_s"] == 0.25
-    row, _ = evaluate.run_episode(_Crashes(env), env, seed=0)
-    assert not row["success"] and "solver exploded" in row["error"] and row["steps"] == 0
-
-
-def test_success_needs_terminated_and_is_success():
-    class Oracle(Policy):
-        """Drives straight at the goal: turn (G1) until facing it, then drive (G2)."""
-
-        def predict(self, observation, state=None, episode_start=None, deterministic=True):
-            u = self.env.unwrapped
-            d = u.goals[0] - u.positions[0]
-            err = (np.arctan2(d[1], d[0]) - u.headings[0]) % (2 * np.pi)
-            if err > 1e-9 and abs(err - 2 * np.pi) > 1e-9:
-                return (0, np.array([err * u.scenario.turning_radius[0]])), state
-            return (1, np.array([min(np.hypot(*d), u.scenario.u_max)])), state
-
-    env = gym.make(ENV)
-    row, traj = evaluate.run_episode(Oracle(env), env, seed=0, record=True)
-    assert row["success"] and row["terminated"] and not row["timed_out"] and row["collisions"] == 0
-    assert traj["positions"].shape == (row["steps"] + 1, 1, 2)
-    s = evaluate.summarize([{"policy": "o", "episode": 0, **row}], ["o"])[0]
-    assert s["success_rate"] == 1.0 and s["travel_mean"] == pytest.approx(row["travel"])
-
-
-def test_summary_of_known_rows():
-    common = {"policy": "p", "policy_time_s": 0.5, "planning_time_s": 0.1, "error": ""}
-    rows = [
-        {**common, "episode": i, "success": i < 3, "travel": float(i), "steps": 10 * i, "collisions": i % 2,
-         "timed_out": i == 3}
-        for i in range(4)
-    ]  # fmt: skip
-    s = evaluate.summarize(rows, ["p"])[0]
-    assert s["success_rate"] == 0.75 and s["travel_mean"] == 1.5 and s["travel_median"] == 1.5
-    assert s["travel_success_mean"] == 1.0 and s["steps_mean"] == 15 and s["timeouts"] == 1
-    assert s["collisions_mean"] == 0.5 and s["collision_episode_rate"] == 0.5
-    assert "75.0%" in evaluate.format_table([s])
+def test_duplicate_rows_count_once(model_file, tmp_path, capsys):
+    """Two runs that once shared a folder wrote the same episodes twice: summaries count them once."""
+    out = tmp_path / "run"
+    args = ["--env", ENV, "--episodes", "2", "--policies", str(model_file), "--no-plots", "--no-progress"]
+    assert _main(capsys, [*args, "--out", str(out)]).returncode == 0
+    log = out / "episodes.jsonl"
+    log.write_text(log.read_text() * 2)
+    r = _main(capsys, ["--resume", str(out), "--no-progress"])
+    assert r.returncode == 0 and "dropped 2" in r.stdout
+    assert len(_rows(out)) == 2
+    assert json.loads((out / "summary.json").read_text())["summary"][0]["episodes"] == 2
 
 
 # --------------------------------------------------------------------------- bad input
@@ -230,10 +192,47 @@ def test_existing_output_folder_is_refused_and_untouched(tmp_path, model_file, c
     r = _main(capsys, [*args, "--out", str(out)])
     assert r.returncode == 2 and "already exists" in r.stderr
     r = _main(capsys, [*args, "--out", str(out), "--overwrite"])
-    assert r.returncode == 2 and "not an evaluate.py folder" in r.stderr
+    assert r.returncode == 2 and "--overwrite refused" in r.stderr and "nothing was deleted" in r.stderr
     assert (out / "keep.txt").read_text() == "mine"
     r = _main(capsys, ["--resume", str(out)])
     assert r.returncode == 2 and "cannot resume" in r.stderr
+    assert sorted(p.name for p in out.iterdir()) == ["keep.txt"]
+
+
+def test_overwrite_never_deletes_a_training_run(tmp_path, model_file, capsys):
+    run = claim_output_dir(tmp_path / "run", "train.py", overwrite=False, owned=["model.zip"])
+    (run / "model.zip").write_bytes(model_file.read_bytes())
+    (run / "config.json").write_text("{}")
+    before = sorted(p.name for p in run.iterdir())
+    args = ["--env", ENV, "--episodes", "1", "--policies", "random", "--out", str(run), "--overwrite"]
+    r = _main(capsys, args)
+    assert r.returncode == 2 and "made by train.py, not evaluate.py" in r.stderr
+    assert sorted(p.name for p in run.iterdir()) == before
+
+
+def test_overwrite_replaces_only_its_own_folder(tmp_path, capsys):
+    out = tmp_path / "run"
+    args = ["--env", ENV, "--episodes", "1", "--policies", "random", "--no-progress", "--out", str(out)]
+    assert _main(capsys, args).returncode == 0
+    assert (out / MARKER).is_file() and (out / "metrics.png").is_file()
+    assert _main(capsys, [*args, "--overwrite", "--no-plots"]).returncode == 0
+    assert not (out / "metrics.png").exists() and len(_rows(out)) == 1
+    (out / "notes.txt").write_text("mine")  # a user's file: --overwrite must now refuse
+    r = _main(capsys, [*args, "--overwrite"])
+    assert r.returncode == 2 and "notes.txt" in r.stderr and (out / "notes.txt").read_text() == "mine"
+
+
+def test_a_running_folder_is_locked(tmp_path, capsys):
+    out = tmp_path / "run"
+    args = ["--env", ENV, "--episodes", "2", "--policies", "random", "--no-plots", "--no-progress"]
+    assert _main(capsys, [*args, "--out", str(out)]).returncode == 0
+    before = (out / "episodes.jsonl").read_bytes()
+    with DirLock(out):  # as a sweep running in another process holds it
+        r = _main(capsys, [*args, "--out", str(out), "--overwrite"])
+        assert r.returncode == 2 and "in use by another run" in r.stderr
+        r = _main(capsys, ["--resume", str(out), "--no-progress"])
+        assert r.returncode == 2 and "in use by another run" in r.stderr
+    assert (out / "episodes.jsonl").read_bytes() == before
 
 
 def test_shipped_default_model_on_the_default_rung(tmp_path, capsys):
@@ -260,3 +259,137 @@ def test_scripted_policy_is_available(name):
     policy.reset(seed=0)
     action, _ = policy.predict(obs)
     env.unwrapped.check_action(action)
+
+
+# --------------------------------------------------------------------------- issue 10 (13): one line, exit 2
+def _one_line_error(r: subprocess.CompletedProcess) -> None:
+    assert r.returncode == 2, (r.returncode, r.stderr)
+    assert r.stderr.startswith("evaluate.py: error:") and r.stderr.count("\n") == 1, r.stderr
+    assert "Traceback" not in r.stderr
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (["n_robots:1e400"], "n_robots"),
+        (["obstacles:[[5, 5, 100]]"], "could not place"),  # an obstacle covering the arena
+        (["n_robots:abc"], "--env-kwargs"),
+        (["bogus"], "key:value"),
+    ],
+)
+def test_env_kwargs_that_build_no_env(kwargs, match, tmp_path, capsys):
+    out = tmp_path / "out"
+    r = _main(capsys, ["--policies", "random", "--episodes", "1", "--env-kwargs", *kwargs, "--out", str(out)])
+    _one_line_error(r)
+    assert match in r.stderr and not out.exists()
+
+
+def test_unusable_output_folders(tmp_path, capsys):
+    args = ["--env", ENV, "--policies", "random", "--episodes", "1", "--no-progress"]
+    (tmp_path / "file").write_text("x")
+    r = _main(capsys, [*args, "--out", str(tmp_path / "file" / "sub")])
+    _one_line_error(r)
+    assert "is a file, not a folder" in r.stderr
+    if os.geteuid() == 0:
+        return  # root writes anywhere: permission refusals cannot be provoked
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o500)
+    try:
+        r = _main(capsys, [*args, "--out", str(ro / "sub")])
+        _one_line_error(r)
+        assert "not writable" in r.stderr and not (ro / "sub").exists()
+    finally:
+        ro.chmod(0o700)
+
+
+@pytest.mark.parametrize(
+    "text, match",
+    [
+        ('{"tool": "evaluate.py", "env_id": "StressBot-One', "not readable JSON"),  # truncated
+        ('{"tool": "evaluate.py", "env_id": "StressBot-OneRobot-v0"}', "incomplete"),
+        ('["evaluate.py"]', "expected a JSON object"),
+        ('{"tool": "evaluate.py", "env_id": "StressBot-OneRobot-v0", "env_kwargs": {}, "episodes": "x", '
+         '"seed": 0, "policies": [["random", "random"]]}', "episodes must be an integer"),
+    ],
+)  # fmt: skip
+def test_resume_with_a_broken_config(text, match, tmp_path, capsys):
+    out = tmp_path / "run"
+    args = ["--env", ENV, "--episodes", "1", "--policies", "random", "--no-plots", "--no-progress"]
+    assert _main(capsys, [*args, "--out", str(out)]).returncode == 0
+    (out / "config.json").write_text(text)
+    before = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
+    r = _main(capsys, ["--resume", str(out), "--no-progress"])
+    _one_line_error(r)
+    assert match in r.stderr
+    assert {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()} == before
+
+
+def test_model_whose_metadata_is_a_list(model_file, tmp_path, capsys):
+    import zipfile
+
+    bad = tmp_path / "bad.zip"
+    with zipfile.ZipFile(model_file) as src, zipfile.ZipFile(bad, "w") as dst:
+        for name in src.namelist():
+            dst.writestr(name, b"[]" if name == "stressbot.json" else src.read(name))
+    r = _main(capsys, ["--env", ENV, "--policies", str(bad), "--out", str(tmp_path / "out")])
+    _one_line_error(r)
+    assert "holds a list" in r.stderr and not (tmp_path / "out").exists()
+
+
+_VALUES = st.one_of(
+    st.integers(-3, 3).map(str),
+    st.sampled_from(
+        ["1e400", "nan", "-inf", "abc", "", "[1,2]", "{a: 1}", "0.5", "True", "null", "[[5,5,100]]"]
+    ),
+)
+_KEYS = st.sampled_from(["n_robots", "n_groups", "arena_size", "u_max", "obstacles", "seed", "nope"])
+
+
+@settings(max_examples=15, deadline=None, suppress_health_check=list(HealthCheck))
+@given(
+    episodes=st.sampled_from(["1", "0", "-1", "x", "1.5"]),
+    seed=st.sampled_from(["0", "-5", "7", "q"]),
+    max_steps=st.sampled_from([None, "1", "0", "3", "z"]),
+    workers=st.sampled_from(["1", "0", "-2"]),
+    env=st.sampled_from(["StressBot-OneRobot-v0", "StressBot-Nope-v0", "StressBot-OneRobot-Box-v0"]),
+    kwargs=st.lists(st.tuples(_KEYS, _VALUES).map(":".join), max_size=2),
+    plot_episode=st.sampled_from(["0", "-1", "5"]),
+)
+def test_fuzzed_arguments_give_a_clear_error_or_a_whole_folder(
+    tmp_path_factory, episodes, seed, max_steps, workers, env, kwargs, plot_episode
+):
+    out = tmp_path_factory.mktemp("fuzz") / "out"
+    argv = ["--env", env, "--policies", "random", "--episodes", episodes, "--seed", seed]
+    argv += [
+        "--workers",
+        workers,
+        "--plot-episode",
+        plot_episode,
+        "--out",
+        str(out),
+        "--no-plots",
+        "--no-progress",
+    ]
+    if max_steps is not None:
+        argv += ["--max-steps", max_steps]
+    if kwargs:
+        argv += ["--env-kwargs", *kwargs]
+    err, sink = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(sink):
+        try:
+            rc = evaluate.main(argv)
+        except SystemExit as e:  # argparse's own refusals (a non-integer --episodes)
+            rc = e.code
+    text = err.getvalue()
+    assert "Traceback" not in text, text
+    if rc == 0:
+        made = {p.name for p in out.iterdir()}
+        assert {"config.json", "episodes.jsonl", "episodes.csv", "summary.csv", "summary.json"} <= made
+        return
+    assert rc == 2, text
+    lines = [x for x in text.splitlines() if x.strip() and ": warning:" not in x]
+    assert lines[-1].startswith("evaluate.py: error:"), text
+    if not lines[0].startswith("usage:"):  # ours: exactly one line
+        assert len(lines) == 1, text
+    assert not out.exists(), sorted(p.name for p in out.iterdir())

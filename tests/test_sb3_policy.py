@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import sys
 import warnings
 import zipfile
 from pathlib import Path
@@ -15,11 +14,11 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
 import stressbot_gym  # noqa: F401
 from agents import registry
-from agents.sb3_policy import SB3Policy, algo_class, load_model, read_metadata, save_model
+from agents.sb3_policy import SB3Policy
+from stressbot_gym.model_files import UnsafeModelError, algo_class, load_model, read_metadata, save_model
 from stressbot_gym.wrappers import unwrap_adapter
 
 ENV = "StressBot-OneRobot-v0"
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # train.py, evaluate.py
 
 
 def _meta(algo: str, adapter: str, env_id: str = ENV, n_bins: int = 7) -> dict:
@@ -78,7 +77,7 @@ def test_save_load_round_trip_gives_the_same_actions(ppo_file, tmp_path):
 
 
 def test_plain_sb3_files_load_with_inferred_adapter(tmp_path):
-    """Files without stressbot.json (rl-zoo3's) are read via the policy class and action space."""
+    """Files without stressbot.json (rl-zoo3's) are pickled: refused, then read with trust_model."""
     cases = [
         (DQN, "StressBot-OneRobot-Discrete-v0", {"learning_starts": 10, "buffer_size": 500}),
         (PPO, "StressBot-OneRobot-MultiDiscrete-v0", {"n_steps": 32, "batch_size": 32}),
@@ -88,7 +87,9 @@ def test_plain_sb3_files_load_with_inferred_adapter(tmp_path):
         model = cls("MlpPolicy", gym.make(env_id), seed=0, device="cpu", **kw)
         path = tmp_path / f"{cls.__name__}.zip"
         model.save(path)
-        policy = SB3Policy(gym.make(ENV), path)
+        with pytest.raises(UnsafeModelError, match="--trust-model"):
+            SB3Policy(gym.make(ENV), path)
+        policy = SB3Policy(gym.make(ENV), path, trust_model=True)
         assert policy.algo == cls.__name__.lower()
         assert policy.adapter.action_space == model.action_space
         assert len(_rollout(policy, steps=3)) > 0
@@ -102,7 +103,10 @@ def test_vecnormalize_statistics_are_embedded_and_used(tmp_path):
     save_model(model, path, _meta("ppo", "box"), vecnormalize=venv)
     policy = SB3Policy(gym.make(ENV), path)
     assert policy.vecnormalize is not None
-    np.testing.assert_allclose(policy.vecnormalize.obs_rms.mean, venv.obs_rms.mean)
+    with zipfile.ZipFile(path) as zf:  # statistics as data, never a pickle
+        assert "vecnormalize.json" in zf.namelist() and "vecnormalize.pkl" not in zf.namelist()
+    np.testing.assert_array_equal(policy.vecnormalize.obs_rms.mean, venv.obs_rms.mean)
+    np.testing.assert_array_equal(policy.vecnormalize.obs_rms.var, venv.obs_rms.var)
     obs, _ = gym.make(ENV).reset(seed=2)
     raw, _ = model.predict(venv.normalize_obs(obs[None])[0], deterministic=True)
     (g, u), _ = policy.predict(obs)
@@ -178,6 +182,7 @@ def test_shipped_default_model_matches_the_default_rung():
     meta = read_metadata(registry.DEFAULT_MODEL)
     assert meta["env_id"] == train.DEFAULT_ENV == evaluate.DEFAULT_ENV
     assert meta["algo"] == train.DEFAULT_ALGO
+    assert meta["format"] == 2  # data only: loads without trust_model
     assert (
         len(_rollout(SB3Policy(gym.make(train.DEFAULT_ENV), registry.DEFAULT_MODEL), train.DEFAULT_ENV)) > 0
     )

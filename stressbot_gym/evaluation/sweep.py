@@ -95,7 +95,10 @@ def check_env(config: dict[str, Any]) -> None:
         finally:
             env.close()
     except Exception as e:  # any failure to build this env is the user's settings, said in one line
-        raise UsageError(f"bad --env-kwargs for {env_id}: {type(e).__name__}: {one_line(e)}") from None
+        given = ", ".join(f"{k}={v!r}" for k, v in config["env_kwargs"].items()) or "none"
+        raise UsageError(
+            f"bad --env-kwargs for {env_id} ({given}): {type(e).__name__}: {one_line(e)}"
+        ) from None
 
 
 def resolve_policies(
