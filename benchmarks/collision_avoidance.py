@@ -59,8 +59,9 @@ from tqdm import tqdm  # noqa: E402
 import stressbot_gym  # noqa: E402, F401  (registers the ids)
 from agents.ncca import NCCAPolicy  # noqa: E402
 from agents.open_loop import OpenLoopNCPolicy  # noqa: E402
-from agents.replay import EpisodeRecord, record_episode, replay  # noqa: E402
+from agents.replay import EpisodeRecord, replay  # noqa: E402
 from agents.rrt import CompositionRRTPolicy  # noqa: E402
+from stressbot_gym.evaluation.runner import run_episode  # noqa: E402
 
 RANDOM5 = "StressBot-Random5-v0"
 OBSTACLES = ("StressBot-ObstaclesA-v0", "StressBot-ObstaclesB-v0")
@@ -88,8 +89,8 @@ FIELDS = (
 )
 
 PAPER_TABLE2 = {
-    "min_effort": {"travel": 154.1513, "time": 9.7456, "timeout": 0.0},
-    "nc_ca": {"travel": 344.7541, "time": 73.5157, "timeout": 0.01},
+    "nc": {"travel": 154.1513, "time": 9.7456, "timeout": 0.0},
+    "ncca": {"travel": 344.7541, "time": 73.5157, "timeout": 0.01},
 }
 PAPER_TABLE3 = {
     "StressBot-ObstaclesA-v0": {"travel": 491.6381, "min_travel": 405.3294, "timeout": 0.0},
@@ -114,9 +115,9 @@ class Task:
 
 def make_policy(name: str, env: Any, seed: int, rrt_budget: float) -> Any:
     """The policy of a task, seeded by the case."""
-    if name == "min_effort":
+    if name == "nc":
         return OpenLoopNCPolicy(env, seed=seed)
-    if name == "nc_ca":
+    if name == "ncca":
         return NCCAPolicy(env, seed=seed)
     if name == "rrt":
         return CompositionRRTPolicy(env, seed=seed, time_budget=rrt_budget)
@@ -127,10 +128,10 @@ def make_policy(name: str, env: Any, seed: int, rrt_budget: float) -> Any:
 
 def run_task(task: Task) -> dict[str, Any]:
     """Run, replay-check and summarise one task (also the worker function of ``--workers``)."""
-    kwargs = {"collision": "pass"} if task.policy == "min_effort" else {}
+    kwargs = {"collision": "pass"} if task.policy == "nc" else {}
     env = gym.make(task.env_id, **kwargs)
     policy = make_policy(task.policy, env, task.case, task.rrt_budget)
-    rec = record_episode(env, policy, seed=task.case, policy_seed=task.case)
+    rec = record_episode(env, policy, task.case)
     res = replay(env.unwrapped.scenario, rec.starts, rec.headings, rec.goals, rec.actions)
     env.close()
     info = rec.policy_info
@@ -168,6 +169,27 @@ def run_task(task: Task) -> dict[str, Any]:
 
 
 # -------------------------------------------------------------------------------------------- CSV
+
+
+def record_episode(env: Any, policy: Any, seed: int) -> EpisodeRecord:
+    """One episode through the shared runner, kept as the replay checker's record."""
+    row, traj = run_episode(policy, env, seed, record=True)
+    if row["error"]:
+        raise RuntimeError(f"episode {seed} failed: {row['error']}")
+    return EpisodeRecord(
+        starts=traj["positions"][0],
+        headings=traj["headings"],
+        goals=traj["goals"],
+        actions=traj["actions"],
+        env_positions=traj["positions"][-1],
+        env_collisions=int(row["collisions"]),
+        travel=float(row["travel"]),
+        terminated=bool(row["terminated"]),
+        truncated=bool(row["truncated"]),
+        is_success=bool(row["success"]),
+        wall_time=float(row["wall_time_s"]),
+        policy_info=dict(getattr(policy, "info", {}) or {}),
+    )
 
 
 def read_rows(path: Path) -> list[dict[str, str]]:
@@ -227,19 +249,19 @@ def _select(rows: list[dict[str, str]], section: str, env_id: str, policy: str) 
 
 
 def table2(rows: list[dict[str, str]]) -> str:
-    me = _stats(_select(rows, "table2", RANDOM5, "min_effort"))
-    ca = _stats(_select(rows, "table2", RANDOM5, "nc_ca"))
+    me = _stats(_select(rows, "table2", RANDOM5, "nc"))
+    ca = _stats(_select(rows, "table2", RANDOM5, "ncca"))
     p = PAPER_TABLE2
     lines = [
         f"Table II: {RANDOM5}, {ca['n']} cases (paper: 200)",
         f"{'':34}{'min effort':>12}{'paper':>10}{'NC-CA':>12}{'paper':>10}",
-        f"{'mean travel length':34}{me['travel']:>12.2f}{p['min_effort']['travel']:>10.2f}"
-        f"{ca['travel']:>12.2f}{p['nc_ca']['travel']:>10.2f}",
-        f"{'mean execution (planning) time [s]':34}{me['time']:>12.3f}{p['min_effort']['time']:>10.2f}"
-        f"{ca['time']:>12.3f}{p['nc_ca']['time']:>10.2f}",
+        f"{'mean travel length':34}{me['travel']:>12.2f}{p['nc']['travel']:>10.2f}"
+        f"{ca['travel']:>12.2f}{p['ncca']['travel']:>10.2f}",
+        f"{'mean execution (planning) time [s]':34}{me['time']:>12.3f}{p['nc']['time']:>10.2f}"
+        f"{ca['time']:>12.3f}{p['ncca']['time']:>10.2f}",
         f"{'median time [s]':34}{me['median_time']:>12.3f}{'':>10}{ca['median_time']:>12.3f}{'':>10}",
-        f"{'time-out rate (> 15x mean time)':34}{me['timeout_15x']:>12.3f}{p['min_effort']['timeout']:>10.2f}"
-        f"{ca['timeout_15x']:>12.3f}{p['nc_ca']['timeout']:>10.2f}",
+        f"{'time-out rate (> 15x mean time)':34}{me['timeout_15x']:>12.3f}{p['nc']['timeout']:>10.2f}"
+        f"{ca['timeout_15x']:>12.3f}{p['ncca']['timeout']:>10.2f}",
         f"{'not finished (budget / failure)':34}{me['timeout']:>12.3f}{'':>10}{ca['timeout']:>12.3f}{'':>10}",
         f"{'collision-free (replay)':34}{me['collision_free']:>12.3f}{'':>10}"
         f"{ca['collision_free']:>12.3f}{'':>10}",
@@ -262,8 +284,8 @@ def table3(rows: list[dict[str, str]]) -> str:
         "Table III: NC-CA in the obstacle environments (paper: a / b)",
         f"{'':28}" + "".join(f"{e.split('-')[1]:>12}{'paper':>10}" for e in OBSTACLES),
     ]
-    st = {e: _stats(_select(rows, "table3", e, "nc_ca")) for e in OBSTACLES}
-    me = {e: _stats(_select(rows, "table3", e, "min_effort")) for e in OBSTACLES}
+    st = {e: _stats(_select(rows, "table3", e, "ncca")) for e in OBSTACLES}
+    me = {e: _stats(_select(rows, "table3", e, "nc")) for e in OBSTACLES}
     for label, key, fmt in (
         ("cases", "n", ">12.0f"),
         ("ave travel length", "travel", ">12.2f"),
@@ -308,7 +330,7 @@ def table_rrt(rows: list[dict[str, str]], budget: float) -> str:
     ]
     rrt_rows = _select(rows, "rrt", RANDOM5, "rrt")
     cases = {r["case"] for r in rrt_rows} | {r["case"] for r in _select(rows, "rrt", RANDOM5, "rrt_nc")}
-    ca = [r for r in _select(rows, "table2", RANDOM5, "nc_ca") if r["case"] in cases]
+    ca = [r for r in _select(rows, "table2", RANDOM5, "ncca") if r["case"] in cases]
     for label, sel in (
         ("composition RRT", rrt_rows),
         ("RRT + NC connect", _select(rows, "rrt", RANDOM5, "rrt_nc")),
@@ -340,7 +362,7 @@ def _trajectory(
 ) -> tuple[Any, np.ndarray, EpisodeRecord]:
     env = gym.make(env_id)
     pol = make_policy(policy_name, env, case, budget)
-    rec = record_episode(env, pol, seed=case, policy_seed=case)
+    rec = record_episode(env, pol, case)
     res = replay(env.unwrapped.scenario, rec.starts, rec.headings, rec.goals, rec.actions)
     return env.unwrapped.scenario, res.positions, rec
 
@@ -373,11 +395,11 @@ def figures(out: Path, rrt_budget: float, case: int = 0) -> list[Path]:
     paths = []
     fig, axes = plt.subplots(1, 2, figsize=(9, 4.6))
     for ax, (name, label) in zip(
-        axes, (("rrt_nc", "composition RRT (+NC connect)"), ("nc_ca", "Algorithm 1 (NC-CA)")), strict=True
+        axes, (("rrt_nc", "composition RRT (+NC connect)"), ("ncca", "Algorithm 1 (NC-CA)")), strict=True
     ):
         sc, P, rec = _trajectory(RANDOM5, name, case, rrt_budget)
         status = "at goals" if rec.is_success else "timed out"
-        _draw(ax, sc, P, rec.goals, f"({'ab'[name == 'nc_ca']}) {label}: travel {rec.travel:.1f}, {status}")
+        _draw(ax, sc, P, rec.goals, f"({'ab'[name == 'ncca']}) {label}: travel {rec.travel:.1f}, {status}")
     fig.suptitle(f"Fig. 3: collision-free trajectories, {RANDOM5} case {case} (o start, * goal)", fontsize=10)
     fig.tight_layout()
     paths.append(out / "fig3_rrt_vs_ncca.png")
@@ -386,7 +408,7 @@ def figures(out: Path, rrt_budget: float, case: int = 0) -> list[Path]:
 
     fig, axes = plt.subplots(1, 2, figsize=(9, 4.6))
     for ax, env_id, tag in zip(axes, OBSTACLES, "ab", strict=True):
-        sc, P, rec = _trajectory(env_id, "nc_ca", case, rrt_budget)
+        sc, P, rec = _trajectory(env_id, "ncca", case, rrt_budget)
         _draw(ax, sc, P, rec.goals, f"({tag}) {env_id}: travel {rec.travel:.1f}, {rec.n_steps} steps")
     fig.suptitle(f"Fig. 4: NC-CA in the obstacle environments, case {case}", fontsize=10)
     fig.tight_layout()
@@ -403,11 +425,11 @@ def build_tasks(args: argparse.Namespace) -> list[Task]:
     tasks: list[Task] = []
     if "table2" in args.sections:
         for c in range(args.cases):
-            tasks += [Task("table2", RANDOM5, c, "min_effort"), Task("table2", RANDOM5, c, "nc_ca")]
+            tasks += [Task("table2", RANDOM5, c, "nc"), Task("table2", RANDOM5, c, "ncca")]
     if "table3" in args.sections:
         for e in OBSTACLES:
             for c in range(args.obstacle_cases):
-                tasks += [Task("table3", e, c, "min_effort"), Task("table3", e, c, "nc_ca")]
+                tasks += [Task("table3", e, c, "nc"), Task("table3", e, c, "ncca")]
     if "rrt" in args.sections:
         for c in range(args.rrt_cases):
             tasks += [

@@ -21,14 +21,14 @@ and shared by every sweep.  Default levels: 0, 0.01, 0.05, 0.25, 1 (the suggeste
 are all past the point where every policy fails, see below).
 
 Policies (``--policies``)
-    ``open_loop``: :class:`agents.open_loop.OpenLoopNCPolicy` with ``replan_on_deviation=False`` on
+    ``nc``: :class:`agents.open_loop.OpenLoopNCPolicy` with ``replan_on_deviation=False`` on
     ``collision="pass"``: the paper's collision-unaware minimum-effort plan, solved once from the
     start and played blindly.  The episode ends when the plan is used up (or at the goals); its
     final error is where the imperfect robots end up.
-    ``nc_ca``: :class:`agents.ncca.NCCAPolicy` with its defaults on the default ``collision="stop"``
+    ``ncca``: :class:`agents.ncca.NCCAPolicy` with its defaults on the default ``collision="stop"``
     (Algorithm 1; it re-plans from the actual state whenever the state deviates from the plan by
     more than ``replan_tolerance = 1e-6``).
-    ``nc_ca_tol``: the same with ``replan_tolerance = --replan-tolerance`` (default 0.05, half the
+    ``ncca_tol``: the same with ``replan_tolerance = --replan-tolerance`` (default 0.05, half the
     goal tolerance): it keeps following its plan through small deviations.
 
 NC-CA's episodes end at the goals, at the env's 1000-step limit, or when the policy's own budget
@@ -67,11 +67,9 @@ import gymnasium as gym  # noqa: E402
 import numpy as np  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
-# Run as a script, the repository root is not on sys.path, but agents/ lives there.
-_ROOT = str(Path(__file__).resolve().parent.parent)
-if _ROOT not in sys.path:
-    sys.path.insert(0, _ROOT)
+from stressbot_gym.evaluation.runner import run_episode as play_episode  # noqa: E402
 
+_ROOT = str(Path(__file__).resolve().parent.parent)  # whose sources code_version() hashes
 from stressbot_gym.sim.uncertainty import Actuation  # noqa: E402
 
 ENV_ID = "stressbot_gym:StressBot-Random5-v0"
@@ -86,7 +84,7 @@ SWEEPS: dict[str, tuple[str, ...]] = {
 }
 LEVELS = (0.0, 0.01, 0.05, 0.25, 1.0)
 QUICK_LEVELS = (0.0, 1.0)
-POLICIES = ("open_loop", "nc_ca", "nc_ca_tol")
+POLICIES = ("nc", "ncca", "ncca_tol")
 CASES = 20
 QUICK_CASES = 2
 TIME_BUDGET = 10.0
@@ -175,28 +173,28 @@ class PolicySpec:
     single_plan: bool = False
 
 
-def _open_loop(env: Any, seed: int, time_budget: float, replan_tolerance: float) -> Any:
+def _nc(env: Any, seed: int, time_budget: float, replan_tolerance: float) -> Any:
     from agents.open_loop import OpenLoopNCPolicy
 
     return OpenLoopNCPolicy(env, seed=seed, replan_on_deviation=False, time_budget=time_budget)
 
 
-def _nc_ca(env: Any, seed: int, time_budget: float, replan_tolerance: float) -> Any:
+def _ncca(env: Any, seed: int, time_budget: float, replan_tolerance: float) -> Any:
     from agents.ncca import NCCAPolicy
 
     return NCCAPolicy(env, seed=seed, time_budget=time_budget)
 
 
-def _nc_ca_tol(env: Any, seed: int, time_budget: float, replan_tolerance: float) -> Any:
+def _ncca_tol(env: Any, seed: int, time_budget: float, replan_tolerance: float) -> Any:
     from agents.ncca import NCCAPolicy
 
     return NCCAPolicy(env, seed=seed, time_budget=time_budget, replan_tolerance=replan_tolerance)
 
 
 SPECS: dict[str, PolicySpec] = {
-    "open_loop": PolicySpec("open_loop", "pass", _open_loop, single_plan=True),
-    "nc_ca": PolicySpec("nc_ca", "stop", _nc_ca),
-    "nc_ca_tol": PolicySpec("nc_ca_tol", "stop", _nc_ca_tol),
+    "nc": PolicySpec("nc", "pass", _nc, single_plan=True),
+    "ncca": PolicySpec("ncca", "stop", _ncca),
+    "ncca_tol": PolicySpec("ncca_tol", "stop", _ncca_tol),
 }
 
 
@@ -250,36 +248,32 @@ def run_episode(
     env = gym.make(ENV_ID, **env_kwargs(job.act, spec.collision))
     seed = job.case
     t0 = time.perf_counter()
-    steps = collisions = misfires = 0
+    misfires = 0
     errors: list[float] = []
     end = ""
     policy: Any = None
-    try:
-        obs, info = env.reset(seed=seed)
-        policy = spec.build(env, seed, time_budget, replan_tolerance)
-        policy.reset(seed=seed)
+    row: dict[str, Any] = {"steps": 0, "collisions": 0}
+
+    def on_step(step: int, action: Any, obs: Any, reward: float, info: dict[str, Any]) -> None:
+        nonlocal misfires
         sim = env.unwrapped
-        while True:
-            action, _ = policy.predict(obs, episode_start=np.array([steps == 0]))
-            obs, _, terminated, truncated, info = env.step(action)
-            steps += 1
-            collisions += int(info["collisions"])
-            misfires += int(np.count_nonzero(info["misfires"]))
-            errors.append(float(np.max(np.linalg.norm(sim.positions - sim.goals, axis=1))))
-            if terminated:
-                end = "goals" if info["is_success"] else "terminated"
-                break
-            if truncated:
-                end = "step_limit"
-                break
-            if policy.info.get("timed_out"):
-                end = "timed_out"  # the policy only holds from here on: the state stays as it is
-                break
-            if spec.single_plan and (policy.plan is None or policy.plan.remaining == 0):
-                end = "plan_used_up" if policy.plan is not None else "no_plan"
-                break
-    except Exception as e:  # one broken episode must not end a long sweep
+        misfires += int(np.count_nonzero(info["misfires"]))
+        errors.append(float(np.max(np.linalg.norm(sim.positions - sim.goals, axis=1))))
+
+    def stop(policy: Any, info: dict[str, Any]) -> str | None:
+        if policy.info.get("timed_out"):
+            return "timed_out"  # the policy only holds from here on: the state stays as it is
+        if spec.single_plan and (policy.plan is None or policy.plan.remaining == 0):
+            return "plan_used_up" if policy.plan is not None else "no_plan"
+        return None
+
+    try:
+        policy = spec.build(env, seed, time_budget, replan_tolerance)
+        row, _ = play_episode(policy, env, seed, on_step=on_step, stop=stop)
+        end = f"error: {row['error']}" if row["error"] else row["end"]
+    except Exception as e:  # one broken episode (here: the policy's constructor) must not end a long sweep
         end = f"error: {type(e).__name__}: {e}"
+    steps, collisions = int(row["steps"]), int(row["collisions"])
     sim = env.unwrapped
     final = (
         float(np.max(np.linalg.norm(sim.positions - sim.goals, axis=1)))
@@ -488,7 +482,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--control", choices=("abstract", "pfsm"), default="abstract", help="how steps reach robots"
     )
     ap.add_argument("--time-budget", type=float, default=None, help=f"planning s per episode ({TIME_BUDGET})")
-    ap.add_argument("--replan-tolerance", type=float, default=REPLAN_TOLERANCE, help="of nc_ca_tol")
+    ap.add_argument("--replan-tolerance", type=float, default=REPLAN_TOLERANCE, help="of ncca_tol")
     ap.add_argument("--quick", action="store_true", help="2 cases, levels 0 and 1, 5 s budget")
     ap.add_argument("--resume", action="store_true", help="keep finished episodes of --out and run the rest")
     ap.add_argument("--out", type=Path, default=OUT)
@@ -522,7 +516,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(
         f"{len(jobs)} episodes ({len(jobs) - len(todo)} already in {path}"
         + (f", {stale} recorded with other sources are rerun" if stale else "")
-        + f"), code {code}, time budget {budget:g} s, nc_ca_tol replan_tolerance {args.replan_tolerance:g}",
+        + f"), code {code}, time budget {budget:g} s, ncca_tol replan_tolerance {args.replan_tolerance:g}",
         file=sys.stderr,
     )
     mode = "a" if args.resume and path.exists() else "w"

@@ -3,32 +3,14 @@
 from __future__ import annotations
 
 import csv
-import importlib.util
-import sys
 from pathlib import Path
-from types import ModuleType
 
 import gymnasium as gym
 import numpy as np
 import pytest
 
+from benchmarks import pfsm_scaling, robustness
 from stressbot_gym.sim.uncertainty import Actuation
-
-ROOT = Path(__file__).resolve().parent.parent
-
-
-def _load(name: str) -> ModuleType:
-    # benchmarks/ is not a package; load by path so that its other scripts do not shadow modules.
-    spec = importlib.util.spec_from_file_location(f"_bench_{name}", ROOT / "benchmarks" / f"{name}.py")
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # dataclasses look their module up while the class is built
-    spec.loader.exec_module(module)
-    return module
-
-
-pfsm_scaling = _load("pfsm_scaling")
-robustness = _load("robustness")
 
 
 def _rows(path: Path) -> list[dict[str, str]]:
@@ -40,7 +22,7 @@ def _rows(path: Path) -> list[dict[str, str]]:
 def quick_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     # One case, levels 0 and 1: open-loop NC and NC-CA (the tolerant variant costs another time-out).
     out = tmp_path_factory.mktemp("robustness")
-    argv = ["--quick", "--cases", "1", "--policies", "open_loop,nc_ca", "--time-budget", "8"]
+    argv = ["--quick", "--cases", "1", "--policies", "nc,ncca", "--time-budget", "8"]
     assert robustness.main([*argv, "--out", str(out)]) == 0
     return out
 
@@ -50,7 +32,7 @@ def test_quick_run_writes_csv_and_png(quick_run: Path) -> None:
     assert len(episodes) == 4  # 2 levels x 2 policies x 1 case
     assert set(episodes[0]) == set(robustness.EPISODE_FIELDS)
     assert {(e["policy"], float(e["level"])) for e in episodes} == {
-        (p, lv) for p in ("open_loop", "nc_ca") for lv in (0.0, 1.0)
+        (p, lv) for p in ("nc", "ncca") for lv in (0.0, 1.0)
     }
     summary = _rows(quick_run / "summary.csv")
     assert len(summary) == 4
@@ -60,18 +42,18 @@ def test_quick_run_writes_csv_and_png(quick_run: Path) -> None:
 
 def test_level_zero_reaches_the_goals(quick_run: Path) -> None:
     rows = {(e["policy"], float(e["level"])): e for e in _rows(quick_run / "episodes.csv")}
-    for policy in ("open_loop", "nc_ca"):
+    for policy in ("nc", "ncca"):
         e = rows[(policy, 0.0)]
         assert e["success"] == "1" and e["end"] == "goals", e
         assert float(e["final_error"]) <= 0.1 and e["timed_out"] == "0" and e["misfires"] == "0"
-    noisy = rows[("open_loop", 1.0)]
+    noisy = rows[("nc", 1.0)]
     assert float(noisy["pfsm_error_rate"]) == 0.02 and float(noisy["turn_noise"]) == 0.05
 
 
 def test_level_zero_is_the_exact_environment() -> None:
     # Same case, same policy: the env with every option at 0 must replay the exact env bit for bit.
-    job = robustness.make_jobs(["nc_ca"], ["combined"], [0.0], 1, "abstract")[0]
-    spec = robustness.SPECS["nc_ca"]
+    job = robustness.make_jobs(["ncca"], ["combined"], [0.0], 1, "abstract")[0]
+    spec = robustness.SPECS["ncca"]
     finals = []
     for kwargs in (robustness.env_kwargs(job.act, spec.collision), {"collision": spec.collision}):
         env = gym.make(robustness.ENV_ID, **kwargs)
@@ -89,13 +71,13 @@ def test_resume_skips_finished_episodes(quick_run: Path, tmp_path: Path) -> None
     out = tmp_path / "r"
     out.mkdir()
     # Only the cheap open-loop episodes, copied from the quick run: --resume must not rerun them.
-    src = [e for e in _rows(quick_run / "episodes.csv") if e["policy"] == "open_loop"]
+    src = [e for e in _rows(quick_run / "episodes.csv") if e["policy"] == "nc"]
     with open(out / "episodes.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(robustness.EPISODE_FIELDS))
         w.writeheader()
         w.writerows(src)
     before = (out / "episodes.csv").read_text()
-    argv = ["--quick", "--cases", "1", "--policies", "open_loop", "--resume", "--no-plot", "--out", str(out)]
+    argv = ["--quick", "--cases", "1", "--policies", "nc", "--resume", "--no-plot", "--out", str(out)]
     assert robustness.main(argv) == 0
     assert (out / "episodes.csv").read_text() == before
     assert len(_rows(out / "summary.csv")) == 2
@@ -118,7 +100,7 @@ def test_actuation_of_sweeps() -> None:
     with pytest.raises(ValueError, match="unknown sweep"):
         robustness.actuation("wind", 1.0)
     # Level 0 is shared by every sweep: one episode per policy and case, not one per sweep.
-    jobs = robustness.make_jobs(["open_loop"], ["combined", "turn"], [0.0, 1.0], 2, "abstract")
+    jobs = robustness.make_jobs(["nc"], ["combined", "turn"], [0.0, 1.0], 2, "abstract")
     assert len(jobs) == 2 * (1 + 2)
 
 
