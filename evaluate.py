@@ -11,22 +11,16 @@ Episode ``i`` is ``env.reset(seed=seed + i)`` for every policy, and the policy i
 reset with the same seed, so all policies face identical episodes and every
 episode is reproducible on its own, whatever ``--workers`` is.
 
-Per episode, counted honestly from the env:
-
-* success: the episode ended with ``terminated`` and ``info["is_success"]``;
-* time-out: ``truncated`` (the id's step limit) or the policy's own
-  ``info["timed_out"]`` (a planner's time budget);
-* travel: the env's ``info["travel"]`` (distance driven by all robots);
-  collisions: the sum of ``info["collisions"]`` (contact events);
-* policy time: wall time spent in ``predict`` (planning or network inference);
-  planning time: the policy's own ``info["planning_time"]`` where it reports one.
+Success, time-outs, travel, collisions and times are counted from the env as
+:mod:`stressbot_gym.evaluation.runner` says.
 
 Outputs, in the run folder (default ``results/evaluate/<env>_<time>/``)::
 
     config.json                    the settings (what --resume reuses)
     episodes.jsonl                 one line per finished episode, appended as it finishes
     episodes.csv                   the same as a table
-    summary.csv, summary.json      per policy: success rate, travel mean/median, steps,
+    summary.csv, summary.json      per policy: success rate (95 % Wilson interval), travel
+                                   mean (seeded bootstrap interval) / median, steps,
                                    collisions, time-outs, time per episode
     metrics.png                    bar charts of the summary
     trajectory_<policy>.png        each policy on the shared episode --plot-episode

@@ -9,7 +9,7 @@
 | ``random`` | uniformly random native actions | ``agents.random_policy.RandomPolicy`` |
 | ``rrt`` | composition RRT (paper Sec. V-C; slow) | ``agents.rrt.CompositionRRTPolicy`` |
 | ``default-model`` | the shipped model, :data:`DEFAULT_MODEL` | :class:`agents.sb3_policy.SB3Policy` |
-| ``PATH.zip`` | any SB3 model file from ``train.py`` or rl-zoo3 | :class:`agents.sb3_policy.SB3Policy` |
+| ``PATH.zip`` | a model file (rl-zoo3 / legacy: ``trust_model``) | :class:`agents.sb3_policy.SB3Policy` |
 
 A spec that ends in ``.zip`` or contains a path separator is a model path; any
 other spec must be one of the names, else ``ValueError`` lists them.
@@ -111,7 +111,8 @@ def available(spec: str) -> bool:
 def make_policy(spec: str, env: Any, seed: int | None = None, **options: Any) -> Policy:
     """Construct the policy ``spec`` (a name or a model path) for the native ``env``.
 
-    ``options`` go to the policy's constructor (e.g. ``deterministic=False`` for a model).
+    ``options`` go to the policy's constructor (e.g. ``deterministic=False`` or ``trust_model=True``
+    for a model; see :mod:`stressbot_gym.model_files`).
     """
     s = resolve(spec)
     if is_model_path(s):

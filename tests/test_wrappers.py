@@ -278,6 +278,7 @@ def test_rl_zoo3_trains_on_an_adapter_id_with_the_repo_hyperparams(tmp_path):
     assert result.returncode == 0, result.stderr[-2000:]
     model = next(tmp_path.glob(f"ppo/{env_id}_*/{env_id}.zip"))
     env = gym.make("StressBot-OneRobot-v0")
-    policy = SB3Policy(env, model)  # no stressbot.json: algorithm and adapter are inferred
+    # no stressbot.json: algorithm and adapter are inferred; its pickled entries need explicit trust
+    policy = SB3Policy(env, model, trust_model=True)
     obs, _ = env.reset(seed=0)
     env.unwrapped.check_action(policy.predict(obs)[0])
