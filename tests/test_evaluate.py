@@ -393,3 +393,14 @@ def test_fuzzed_arguments_give_a_clear_error_or_a_whole_folder(
     if not lines[0].startswith("usage:"):  # ours: exactly one line
         assert len(lines) == 1, text
     assert not out.exists(), sorted(p.name for p in out.iterdir())
+
+
+def test_folders_from_before_markers_resume_but_are_never_overwritten(tmp_path, capsys):
+    out = tmp_path / "run"
+    args = ["--env", ENV, "--episodes", "2", "--policies", "random", "--no-plots", "--no-progress"]
+    assert _main(capsys, [*args, "--out", str(out)]).returncode == 0
+    (out / MARKER).unlink()  # as evaluate.py wrote folders before this version
+    r = _main(capsys, [*args, "--out", str(out), "--overwrite"])
+    assert r.returncode == 2 and "--overwrite refused" in r.stderr and len(_rows(out)) == 2
+    r = _main(capsys, ["--resume", str(out), "--no-progress"])  # its config.json says evaluate.py made it
+    assert r.returncode == 0 and (out / MARKER).is_file() and "2 episodes in" in r.stdout
