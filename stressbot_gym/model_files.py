@@ -364,6 +364,54 @@ def save_model(
     atomic_write_bytes(path, model_bytes(model, metadata, vecnormalize))
 
 
+# The arrays of an SB3 ``ReplayBuffer`` that hold its contents; everything else is rebuilt by the model.
+_BUFFER_ARRAYS = ("observations", "next_observations", "actions", "rewards", "dones", "timeouts")
+
+
+def save_replay_buffer(model: Any, path: str | os.PathLike[str]) -> None:
+    """Save an off-policy ``model``'s replay buffer as a plain ``.npz`` (no pickle), atomically.
+
+    SB3's own ``save_replay_buffer`` pickles the buffer object, so loading one from a folder someone
+    sent would run code; this format holds only arrays and two integers.
+    """
+    buf = model.replay_buffer
+    arrays = {name: getattr(buf, name) for name in _BUFFER_ARRAYS if getattr(buf, name, None) is not None}
+    arrays["pos_full"] = np.array([buf.pos, int(buf.full)], dtype=np.int64)
+    out = io.BytesIO()
+    np.savez(out, **arrays)
+    atomic_write_bytes(path, out.getvalue())
+
+
+def load_replay_buffer(model: Any, path: str | os.PathLike[str]) -> None:
+    """Fill ``model``'s replay buffer from :func:`save_replay_buffer`'s file (``allow_pickle=False``).
+
+    Refuses, with ``ValueError``, a file whose arrays do not fit the model's buffer (another env,
+    another buffer size).
+    """
+    buf = model.replay_buffer
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            data = {k: z[k] for k in z.files}
+    except (OSError, ValueError, zipfile.BadZipFile) as exc:
+        raise ValueError(f"replay buffer {str(path)!r} is not readable ({exc})") from None
+    for name in _BUFFER_ARRAYS:
+        have = getattr(buf, name, None)
+        if have is None:
+            continue
+        if name not in data or data[name].shape != have.shape:
+            got = data[name].shape if name in data else "missing"
+            raise ValueError(
+                f"replay buffer {str(path)!r}: {name} has shape {got}, the model's buffer needs {have.shape}"
+            )
+    pos_full = data.get("pos_full")
+    if pos_full is None or pos_full.shape != (2,) or not 0 <= int(pos_full[0]) <= buf.buffer_size:
+        raise ValueError(f"replay buffer {str(path)!r}: missing or invalid position")
+    for name in _BUFFER_ARRAYS:
+        if getattr(buf, name, None) is not None:
+            getattr(buf, name)[...] = data[name]
+    buf.pos, buf.full = int(pos_full[0]), bool(pos_full[1])
+
+
 # --------------------------------------------------------------------------- reading
 def _open_zip(path: Path) -> zipfile.ZipFile:
     if not path.is_file():

@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 
 import gymnasium as gym
+import numpy as np
 import pytest
 
 import train
@@ -64,7 +65,7 @@ def test_smoke_run_per_algorithm(algo, tmp_path):
     assert list((run / "tb").rglob("events.out.tfevents*")), "TensorBoard logs"
     ckpt = latest_checkpoint(run)
     assert ckpt is not None and (ckpt / "model.zip").is_file()
-    assert (ckpt / "replay_buffer.pkl").is_file() == (algo in OFF_POLICY)
+    assert (ckpt / "replay_buffer.npz").is_file() == (algo in OFF_POLICY)
     meta = read_metadata(run / "model.zip")
     assert meta["algo"] == algo and meta["env_id"] == ENV and meta["num_timesteps"] >= 300
     assert meta["adapter"] == DEFAULT_ADAPTER[algo]
@@ -115,12 +116,11 @@ def test_resume_continues_the_step_count(algo, tmp_path):
     assert json.loads((run / "config.json").read_text())["total_steps"] == 512
     assert len(list((run / "tb").iterdir())) == 1, "resumed run logs into the same TensorBoard folder"
     if algo == "sac":  # the replay buffer holds the transitions of both segments
-        import pickle
-
         ckpt = latest_checkpoint(run)
         assert ckpt.name.endswith("512")
-        with open(ckpt / "replay_buffer.pkl", "rb") as f:
-            assert pickle.load(f).size() == 512
+        with np.load(ckpt / "replay_buffer.npz", allow_pickle=False) as z:  # plain arrays, no pickle
+            assert int(z["pos_full"][0]) == 512 % len(z["rewards"]) or bool(z["pos_full"][1])
+            assert np.count_nonzero(z["actions"].reshape(len(z["actions"]), -1).any(axis=1)) > 0
 
 
 def test_resume_after_ctrl_c_keeps_the_checkpoint(tmp_path):

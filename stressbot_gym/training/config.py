@@ -252,7 +252,7 @@ def build_config(
     ``env_kwargs`` and ``hyperparams`` are ``key:value`` strings as on the command line. Reads the
     hyperparameter file and builds / resets the env once; writes nothing. Raises :class:`UsageError`.
     """
-    from agents.sb3_policy import ALGOS
+    from stressbot_gym.model_files import ALGOS
 
     name = (algo or DEFAULT_ALGO).lower()
     if name not in ALGOS:

@@ -74,7 +74,7 @@ def load_hyperparams(
 
 def check_keys(algo: str, hyperparams: Mapping[Any, Any], source: str) -> None:
     """``UsageError`` naming the nearest valid key for any key the algorithm does not take."""
-    from agents.sb3_policy import algo_class
+    from stressbot_gym.model_files import algo_class
 
     params = inspect.signature(algo_class(algo).__init__).parameters
     valid = sorted({*params, *ZOO_KEYS} - {"self", *OWNED_KWARGS})
@@ -308,7 +308,7 @@ CHECKS: dict[str, Check] = {
 
 def policy_class(algo: str, name: Any) -> type:
     """The SB3 policy class of alias ``name`` (``MlpPolicy``...) for ``algo``; ``UsageError`` if unknown."""
-    from agents.sb3_policy import algo_class
+    from stressbot_gym.model_files import algo_class
 
     aliases = algo_class(algo).policy_aliases
     if not isinstance(name, str) or name not in aliases:

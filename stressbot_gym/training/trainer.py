@@ -35,9 +35,12 @@ from stressbot_gym.training.config import (
 )
 from stressbot_gym.training.hyperparams import build_model_kwargs, normalize_kwargs
 
+REPLAY_BUFFER = "replay_buffer.npz"
+"""An off-policy checkpoint's replay buffer, as plain arrays (see ``model_files.save_replay_buffer``)."""
+
 
 def model_metadata(config: TrainConfig, model: Any, **extra: Any) -> dict[str, Any]:
-    """The ``stressbot.json`` of a model file: what it was trained on and how (see agents/sb3_policy.py)."""
+    """The ``stressbot.json`` of a model file: what it was trained on and how (see ``model_files``)."""
     import stable_baselines3
 
     import stressbot_gym
@@ -197,7 +200,7 @@ class Trainer:
         import torch
         from stable_baselines3.common.utils import set_random_seed
 
-        from agents.sb3_policy import algo_class
+        from stressbot_gym.model_files import algo_class
 
         cfg = self.config
         torch.set_num_threads(cfg.threads)
@@ -226,7 +229,7 @@ class Trainer:
         """Model, optimiser, ``VecNormalize`` statistics and replay buffer from ``checkpoint``."""
         import torch
 
-        from agents.sb3_policy import load_model, read_metadata
+        from stressbot_gym.model_files import load_model, load_replay_buffer, read_metadata
 
         cfg = self.config
         torch.set_num_threads(cfg.threads)
@@ -239,8 +242,8 @@ class Trainer:
         model.tensorboard_log = str(self.run_dir / "tb")
         # The saved last observation belongs to envs that no longer exist: start fresh episodes.
         model._last_obs = None
-        if cfg.algo in OFF_POLICY and (checkpoint / "replay_buffer.pkl").is_file():
-            model.load_replay_buffer(checkpoint / "replay_buffer.pkl")
+        if cfg.algo in OFF_POLICY and (checkpoint / REPLAY_BUFFER).is_file():
+            load_replay_buffer(model, checkpoint / REPLAY_BUFFER)
         self.model = model
         best = self.run_dir / "best_model.zip"
         if best.is_file():  # an evaluation after the checkpoint still counts: its model was saved
@@ -267,7 +270,7 @@ class Trainer:
     # ---------------------------------------------------------------- saving
     def save_checkpoint(self) -> Path:
         """Write ``checkpoints/step_N`` as a whole and prune older ones (:func:`runs.write_checkpoint`)."""
-        from agents.sb3_policy import save_model
+        from stressbot_gym.model_files import save_model, save_replay_buffer
 
         step = int(self.model.num_timesteps)
 
@@ -275,7 +278,7 @@ class Trainer:
             meta = model_metadata(self.config, self.model)
             save_model(self.model, folder / "model.zip", meta, self.vecnormalize)
             if self.config.algo in OFF_POLICY:
-                self.model.save_replay_buffer(folder / "replay_buffer.pkl")
+                save_replay_buffer(self.model, folder / REPLAY_BUFFER)
 
         state = {
             **self.state,
@@ -285,7 +288,7 @@ class Trainer:
         return runs.write_checkpoint(self.run_dir, step, write_files, state)
 
     def save_model_file(self, name: str, **extra: Any) -> Path:
-        from agents.sb3_policy import save_model
+        from stressbot_gym.model_files import save_model
 
         path = self.run_dir / name
         save_model(self.model, path, model_metadata(self.config, self.model, **extra), self.vecnormalize)
