@@ -14,7 +14,7 @@ from agents.base import Policy
 _LAZY = {
     "NCCAPolicy": "agents.ncca",
     "OpenLoopNCPolicy": "agents.open_loop",
-    "ScriptedPolicy": "agents.open_loop",
+    "ScriptedPolicy": "agents.scripted",
     "RandomPolicy": "agents.random_policy",
     "CompositionRRTPolicy": "agents.rrt",
 }

@@ -34,8 +34,9 @@ from typing import Any
 
 import numpy as np
 
-from agents.open_loop import NCPlan, _check_positive, _NCPolicyBase
-from stressbot_gym.sim import dynamics
+from agents.scripted import NCPolicyBase, check_positive
+from stressbot_gym.planning.plan import NCPlan
+from stressbot_gym.planning.sweep import SweepChecker
 from stressbot_gym.sim.geometry import CollisionWorld
 from stressbot_gym.types import FloatArray
 
@@ -45,83 +46,7 @@ DEFAULT_NC_OPTIONS: dict[str, Any] = {"max_iter": 20}
 """Solver keywords NC-CA passes unless overridden (see ``nc_options``)."""
 
 
-class SweepChecker:
-    """Collision prediction with the environment's swept geometry, with a safety margin.
-
-    A :class:`~stressbot_gym.sim.geometry.CollisionWorld` of the scenario's arena, obstacles and
-    walls whose footprint radius is ``robot_radius + margin / 2``: a step it passes keeps every robot
-    pair at least ``margin`` apart and every robot ``margin / 2`` from every obstacle, for the whole
-    continuous motion.  Steps are swept in ``"stop"`` mode, which also flags a robot already within
-    the contact skin that drives further in.  The walls of a ``CollisionWorld`` stand one footprint
-    radius outside the arena whatever that radius is, so the wall margin is checked here in closed
-    form: a driving pivot may not come closer than ``margin / 2`` to the arena's edge (a pivot that
-    already is closer may only move away from it).
-
-    Args:
-        scenario: ``env.unwrapped.scenario``.
-        margin: extra surface gap kept between robots [length units], ``>= 0``.
-    """
-
-    def __init__(self, scenario: Any, margin: float = 0.0) -> None:
-        _check_positive("margin", margin, allow_zero=True)
-        self.margin = float(margin)
-        self.world = CollisionWorld(
-            scenario.arena_size,
-            float(scenario.robot_radius) + 0.5 * self.margin,
-            obstacles=scenario.obstacles,
-            polygons=getattr(scenario, "polygons", ()),
-        )
-        self.arena = tuple(float(v) for v in scenario.arena_size)
-        self.members = np.asarray(scenario.groups, dtype=np.int64) != 0
-        self.radii = np.asarray(scenario.turning_radius, dtype=np.float64)
-        self.n_sweeps = 0
-
-    def displacements(self, headings: FloatArray, group: int, u: float) -> FloatArray:
-        """``(n, 2)`` displacements of a step ``(group, u)``."""
-        drive, _ = dynamics.actuation(self.members[group], u, self.radii)
-        return dynamics.displacements(headings, drive)
-
-    def _wall_room(self, positions: FloatArray, headings: FloatArray, group: int) -> float:
-        """Largest drive the members of ``group`` can take before the wall margin is reached."""
-        wm = 0.5 * self.margin
-        if wm == 0.0:
-            return math.inf
-        w, h = self.arena
-        mem = self.members[group]
-        x, y = positions[mem, 0], positions[mem, 1]
-        c, s = np.cos(headings[mem]), np.sin(headings[mem])
-        room = math.inf
-        for dist, comp in ((x, -c), (w - x, c), (y, -s), (h - y, s)):
-            toward = comp > 0.0
-            if toward.any():
-                room = min(room, float((np.maximum(dist[toward] - wm, 0.0) / comp[toward]).min()))
-        return room
-
-    def is_free(self, positions: FloatArray, headings: FloatArray, group: int, u: float) -> bool:
-        """The step ``(group, u)`` from ``(positions, headings)`` has no contact (with the margin)."""
-        if u > self._wall_room(positions, headings, group):
-            return False
-        self.n_sweeps += 1
-        res = self.world.sweep(positions, self.displacements(headings, group, u), "stop")
-        return not res.contacts
-
-    def free_length(self, positions: FloatArray, headings: FloatArray, group: int, u_cap: float) -> float:
-        """The largest ``u <= u_cap`` up to which the step ``(group, u)`` is collision-free (approximately).
-
-        Every ``u`` strictly below the returned value is free: the members move along the same
-        straight lines for any ``u``, so the free inputs of a group form an interval ``[0, u_free)``.
-        """
-        room = min(u_cap, self._wall_room(positions, headings, group))
-        if room <= 0.0:
-            return 0.0
-        self.n_sweeps += 1
-        res = self.world.sweep(positions, self.displacements(headings, group, room), "stop")
-        if not res.contacts:
-            return room
-        return room * res.contacts[0].time
-
-
-class NCCAPolicy(_NCPolicyBase):
+class NCCAPolicy(NCPolicyBase):
     """Algorithm 1 of the paper (NC-CA) as a :class:`agents.base.Policy`.
 
     Construct with the environment, ``NCCAPolicy(env, seed=0, **options)``, then call
@@ -179,7 +104,7 @@ class NCCAPolicy(_NCPolicyBase):
         time_budget: wall-time budget of an episode's ``predict`` calls [s] (default 30, about
             40 times NC-CA's mean on the Table II cases; the paper's time-out is "15 times the
             average").  When it is used up the policy reports ``timed_out`` and holds.
-        check_values: see :class:`agents.open_loop.ScriptedPolicy`.
+        check_values: see :class:`agents.scripted.ScriptedPolicy`.
 
     ``info`` after an episode: ``planning_time`` (s in ``predict``), ``timed_out``, ``status``
     (``"running" | "done" | "timed_out"``), ``timeout_reason``, ``n_steps``, ``n_replans``
@@ -231,17 +156,17 @@ class NCCAPolicy(_NCPolicyBase):
             check_values=check_values,
         )
         sc = self.scenario
-        _check_positive("d", d, allow_zero=True)
-        _check_positive("d_wall", d_wall, allow_zero=True)
+        check_positive("d", d, allow_zero=True)
+        check_positive("d_wall", d_wall, allow_zero=True)
         if lookahead is not None:
-            _check_positive("lookahead", lookahead, integer=True)
-        _check_positive("walk_buffer", walk_buffer, allow_zero=True)
-        _check_positive("walk_tries", walk_tries, integer=True)
-        _check_positive("walk_candidates", walk_candidates, integer=True)
-        _check_positive("walk_min_steps", walk_min_steps, allow_zero=True, integer=True)
-        _check_positive("nc_retries", nc_retries, integer=True)
+            check_positive("lookahead", lookahead, integer=True)
+        check_positive("walk_buffer", walk_buffer, allow_zero=True)
+        check_positive("walk_tries", walk_tries, integer=True)
+        check_positive("walk_candidates", walk_candidates, integer=True)
+        check_positive("walk_min_steps", walk_min_steps, allow_zero=True, integer=True)
+        check_positive("nc_retries", nc_retries, integer=True)
         if walk_u is not None:
-            _check_positive("walk_u", walk_u)
+            check_positive("walk_u", walk_u)
             if walk_u > sc.u_max:
                 raise ValueError(f"walk_u must be <= u_max = {sc.u_max}, got {walk_u!r}")
         w, h = sc.arena_size
@@ -265,8 +190,10 @@ class NCCAPolicy(_NCPolicyBase):
         self.nc_retries = int(nc_retries)
         self.checker = SweepChecker(sc, margin)
         self.margin = self.checker.margin
-        self._circles = np.array(sc.obstacles, dtype=np.float64).reshape(-1, 3)
-        self._polygons = [np.array(p, dtype=np.float64) for p in getattr(sc, "polygons", ())]
+        # The true footprints (no margin), for the separation test that ends a walk.
+        self._world = CollisionWorld(
+            sc.arena_size, sc.robot_radius, obstacles=sc.obstacles, polygons=getattr(sc, "polygons", ())
+        )
         self._mode = "plan"
         self._walked = 0
         self._collision_at: int | None = None
@@ -355,12 +282,7 @@ class NCCAPolicy(_NCPolicyBase):
 
     def _first_collision(self, plan: NCPlan) -> int | None:
         """Index of the plan's first step predicted to collide, or ``None`` (swept from predicted states)."""
-        for j in range(plan.index, len(plan.u)):
-            if not self.checker.is_free(
-                plan.positions[j], plan.headings[j], int(plan.sequence[j]), float(plan.u[j])
-            ):
-                return j
-        return None
+        return self.checker.first_collision(plan.positions, plan.headings, plan.sequence, plan.u, plan.index)
 
     def _start_walk(self, P: FloatArray, H: FloatArray) -> tuple[int, float]:
         self._mode = "walk"
@@ -426,7 +348,7 @@ class NCCAPolicy(_NCPolicyBase):
                 u = float(free[g] * frac * (1.0 - 1e-6))
                 if u <= 0.0 or not self.checker.is_free(P, H, g, u):
                     continue
-                P2, H2 = dynamics.step(P, H, self.checker.members[g], u, self.checker.radii)
+                P2, H2 = self.robot.step(P, H, g, u)
                 after = [self.checker.free_length(P2, H2, k, self.walk_buffer) for k in range(m)]
                 score = float(np.sum(after))
                 if score > best_score:
@@ -441,32 +363,13 @@ class NCCAPolicy(_NCPolicyBase):
 
     def _separation(self, P: FloatArray) -> float:
         """``min(gap - d)`` over robots and obstacles (and walls, with ``d_wall``); ``>= 0`` ends a walk."""
-        R = float(self.scenario.robot_radius)
-        diff = P[:, None, :] - P[None, :, :]
-        dist = np.sqrt((diff**2).sum(-1))
-        np.fill_diagonal(dist, np.inf)
-        sep = float(dist.min()) - 2.0 * R - self.d if P.shape[0] > 1 else math.inf
-        if self._circles.size:
-            gaps = np.hypot(*(P[:, None, :] - self._circles[None, :, :2]).transpose(2, 0, 1))
-            sep = min(sep, float((gaps - self._circles[None, :, 2]).min()) - R - self.d)
-        for poly in self._polygons:
-            sep = min(sep, float(_polygon_distance(P, poly).min()) - R - self.d)
+        world = self._world
+        sep = float(world.robot_gaps(P).min()) - self.d if P.shape[0] > 1 else math.inf
+        if world.n_obstacles:
+            sep = min(sep, float(world.obstacle_gaps(P).min()) - self.d)
         if self.d_wall > 0.0:
-            w, h = self.scenario.arena_size
-            wall = np.minimum(np.minimum(P[:, 0], w - P[:, 0]), np.minimum(P[:, 1], h - P[:, 1]))
-            sep = min(sep, float(wall.min()) - self.d_wall)
+            sep = min(sep, float(world.wall_gaps(P).min()) - self.d_wall)
         return sep
 
     def _separated(self, P: FloatArray) -> bool:
         return self._separation(P) >= 0.0
-
-
-def _polygon_distance(P: FloatArray, poly: FloatArray) -> FloatArray:
-    """Signed distance of points to a convex polygon (negative inside), for the separation test."""
-    e = np.roll(poly, -1, axis=0) - poly
-    rel = P[:, None, :] - poly[None, :, :]
-    s = np.clip((rel * e).sum(-1) / (e * e).sum(-1), 0.0, 1.0)
-    dist = np.sqrt(((rel - s[..., None] * e) ** 2).sum(-1)).min(axis=1)
-    cross = e[None, :, 0] * rel[..., 1] - e[None, :, 1] * rel[..., 0]
-    inside = (cross >= 0.0).all(axis=1) | (cross <= 0.0).all(axis=1)
-    return np.where(inside, -dist, dist)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from agents.open_loop import ScriptedPolicy, _check_positive
+from agents.scripted import ScriptedPolicy, check_positive
 from stressbot_gym.types import FloatArray
 
 __all__ = ["RandomPolicy"]
@@ -22,7 +22,7 @@ class RandomPolicy(ScriptedPolicy):
         seed: seed of the policy's generator; equal seeds give equal action sequences.
         u_low: smallest input drawn [length units] (default 0).
         u_high: largest input drawn [length units]; default the environment's ``u_max``.
-        check_values: see :class:`agents.open_loop.ScriptedPolicy`.
+        check_values: see :class:`agents.scripted.ScriptedPolicy`.
 
     Raises:
         ValueError: ``u_low < 0``, ``u_high > u_max`` or ``u_low > u_high``.
@@ -40,10 +40,10 @@ class RandomPolicy(ScriptedPolicy):
         check_values: bool = True,
     ) -> None:
         super().__init__(env, seed, check_values=check_values)
-        u_max = float(self.scenario.u_max)
+        u_max = float(self.robot.u_max)
         hi = u_max if u_high is None else u_high
-        _check_positive("u_low", u_low, allow_zero=True)
-        _check_positive("u_high", hi, allow_zero=True)
+        check_positive("u_low", u_low, allow_zero=True)
+        check_positive("u_high", hi, allow_zero=True)
         if hi > u_max or u_low > hi:
             raise ValueError(f"need 0 <= u_low <= u_high <= u_max = {u_max}, got u_low={u_low}, u_high={hi}")
         self.u_low = float(u_low)

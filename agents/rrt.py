@@ -12,7 +12,7 @@ Euclidean in the ``2n``-dimensional composite position space ``[0, w]^n x [0, h]
    input).  Of ``steer_candidates`` stratified draws of ``u`` the one is kept that best moves the
    members towards their sampled points and aims the others at theirs; it is shortened to stop
    ``buffer`` short of the first contact (swept with the environment's geometry, as in
-   :class:`agents.ncca.SweepChecker`).
+   :class:`stressbot_gym.planning.sweep.SweepChecker`).
 4. Add the new state as a child of the nearest node.  The search ends when a node has every robot
    within ``goal_tolerance`` of its goal.
 
@@ -35,9 +35,9 @@ from typing import Any, Literal
 import numpy as np
 from scipy.spatial import cKDTree
 
-from agents.ncca import SweepChecker
-from agents.open_loop import ScriptedPolicy, _check_positive, _default_solver
-from stressbot_gym.sim import dynamics
+from agents.scripted import ScriptedPolicy, check_positive, default_solver
+from stressbot_gym.planning.plan import state_matches
+from stressbot_gym.planning.sweep import SweepChecker
 from stressbot_gym.types import FloatArray
 
 __all__ = ["CompositionRRTPolicy"]
@@ -128,7 +128,7 @@ class CompositionRRTPolicy(ScriptedPolicy):
         max_nodes: node budget of the tree (default 500,000).
         n_steps, solver, nc_options: NC settings for ``connect="nc"`` (as in :class:`agents.ncca.NCCAPolicy`).
         replan_tolerance: deviation from the predicted path that triggers a new search.
-        check_values: see :class:`agents.open_loop.ScriptedPolicy`.
+        check_values: see :class:`agents.scripted.ScriptedPolicy`.
 
     ``info``: ``planning_time, timed_out, status, n_steps, n_replans, n_nodes, n_iterations,
     n_extensions_blocked, n_connect_tries, best_distance`` (composite distance of the closest node
@@ -163,21 +163,21 @@ class CompositionRRTPolicy(ScriptedPolicy):
         if not (isinstance(goal_bias, int | float) and 0.0 <= goal_bias <= 1.0):
             raise ValueError(f"goal_bias must be a probability in [0, 1], got {goal_bias!r}")
         if step_u is not None:
-            _check_positive("step_u", step_u)
+            check_positive("step_u", step_u)
             if step_u > sc.u_max:
                 raise ValueError(f"step_u must be <= u_max = {sc.u_max}, got {step_u!r}")
-        _check_positive("buffer", buffer, allow_zero=True)
-        _check_positive("steer_candidates", steer_candidates, integer=True)
+        check_positive("buffer", buffer, allow_zero=True)
+        check_positive("steer_candidates", steer_candidates, integer=True)
         if goal_tolerance is not None:
-            _check_positive("goal_tolerance", goal_tolerance)
+            check_positive("goal_tolerance", goal_tolerance)
         if connect not in ("none", "nc"):
             raise ValueError(f"connect must be 'none' or 'nc', got {connect!r}")
-        _check_positive("connect_radius", connect_radius)
-        _check_positive("time_budget", time_budget)
-        _check_positive("max_nodes", max_nodes, integer=True)
-        _check_positive("replan_tolerance", replan_tolerance)
+        check_positive("connect_radius", connect_radius)
+        check_positive("time_budget", time_budget)
+        check_positive("max_nodes", max_nodes, integer=True)
+        check_positive("replan_tolerance", replan_tolerance)
         if n_steps is not None:
-            _check_positive("n_steps", n_steps, integer=True)
+            check_positive("n_steps", n_steps, integer=True)
         self.goal_bias = float(goal_bias)
         self.step_u = float(sc.u_max if step_u is None else step_u)
         self.buffer = float(buffer)
@@ -190,11 +190,9 @@ class CompositionRRTPolicy(ScriptedPolicy):
         self.time_budget = float(time_budget)
         self.max_nodes = int(max_nodes)
         self.n_steps = None if n_steps is None else int(n_steps)
-        self.solver = solver if solver is not None or connect == "none" else _default_solver()
+        self.solver = solver if solver is not None or connect == "none" else default_solver()
         self.nc_options = dict(nc_options or {})
         self.replan_tolerance = float(replan_tolerance)
-        radii = self._radii
-        self._turning_radius: float | FloatArray = float(radii[0]) if np.all(radii == radii[0]) else radii
         self._path: list[tuple[int, float]] = []
         self._pred_P: FloatArray | None = None
         self._pred_H: FloatArray | None = None
@@ -239,18 +237,13 @@ class CompositionRRTPolicy(ScriptedPolicy):
         g, u = self._path[self._index]
         self._index += 1
         assert self._pred_P is not None and self._pred_H is not None
-        self._pred_P, self._pred_H = dynamics.step(
-            self._pred_P, self._pred_H, self._members[g], u, self._radii
-        )
+        self._pred_P, self._pred_H = self.robot.step(self._pred_P, self._pred_H, g, u)
         return g, u
 
     def _on_path(self, P: FloatArray, H: FloatArray) -> bool:
         if self._pred_P is None or self._pred_H is None:
             return False
-        if np.abs(self._pred_P - P).max() > self.replan_tolerance:
-            return False
-        dh = np.abs(np.mod(self._pred_H - H + np.pi, 2.0 * np.pi) - np.pi)
-        return bool(dh.max() <= self.replan_tolerance)
+        return state_matches(self._pred_P, self._pred_H, P, H, self.replan_tolerance)
 
     # -- search -----------------------------------------------------------------------------------------
 
@@ -281,7 +274,7 @@ class CompositionRRTPolicy(ScriptedPolicy):
             if u <= 0.0:
                 self.info["n_extensions_blocked"] += 1
                 continue
-            P2, H2 = dynamics.step(Pn, Hn, self._members[g], u, self._radii)
+            P2, H2 = self.robot.step(Pn, Hn, g, u)
             i = tree.add(P2, H2, near, g, u)
             d_goal = np.hypot(*(P2 - G).T)
             if (d_goal <= self.goal_tolerance).all():
@@ -322,7 +315,8 @@ class CompositionRRTPolicy(ScriptedPolicy):
         distance from its sampled point to the ray along its new heading (how well the turn aims
         it).  The best is shortened to stop ``buffer`` short of the first contact.
         """
-        mem = self._members[g]
+        mem = self.robot.members[g]
+        radii = self.robot.turning_radius
         k = self.steer_candidates
         d = target - P  # (n, 2)
         c, s = np.cos(H), np.sin(H)
@@ -330,7 +324,7 @@ class CompositionRRTPolicy(ScriptedPolicy):
         # input u*, spread over one whole turn 2 pi r, which sweeps every heading of the others
         # while barely changing the members' move.
         u_star = float((c[mem] * d[mem, 0] + s[mem] * d[mem, 1]).mean()) if mem.any() else 0.0
-        turn = 2.0 * np.pi * float(self._radii.min())
+        turn = 2.0 * np.pi * float(radii.min())
         k1 = k - k // 2
         us = np.concatenate(
             (
@@ -345,7 +339,7 @@ class CompositionRRTPolicy(ScriptedPolicy):
         cost = (dd[mem][None, :] - 2.0 * us[:, None] * along[mem][None, :] + us[:, None] ** 2).sum(axis=1)
         other = ~mem
         if other.any():
-            th = H[other][None, :] + us[:, None] / self._radii[other][None, :]
+            th = H[other][None, :] + us[:, None] / radii[other][None, :]
             proj = np.cos(th) * d[other, 0] + np.sin(th) * d[other, 1]
             # Squared distance from the point to the forward ray: all of it when behind the robot.
             cost += (dd[other][None, :] - np.maximum(proj, 0.0) ** 2).sum(axis=1)
@@ -367,10 +361,9 @@ class CompositionRRTPolicy(ScriptedPolicy):
             return None
         if seq.shape != u.shape or seq.size == 0:
             return None
-        Pk, Hk = dynamics.rollout(P, H, self.scenario.groups, seq, u, self._radii)
+        Pk, Hk = self.robot.rollout(P, H, seq, u)
         if not (np.hypot(*(Pk[-1] - G).T) <= self.goal_tolerance).all():
             return None
-        for j in range(seq.size):
-            if not self.checker.is_free(Pk[j], Hk[j], int(seq[j]), float(u[j])):
-                return None
+        if self.checker.first_collision(Pk, Hk, seq, u) is not None:
+            return None
         return [(int(a), float(b)) for a, b in zip(seq, u, strict=True)]

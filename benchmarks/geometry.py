@@ -17,11 +17,11 @@ import time
 
 import numpy as np
 
+from stressbot_gym.sim.constants import FOOTPRINT_RADIUS, U_MAX
 from stressbot_gym.sim.geometry import CollisionWorld
 from stressbot_gym.types import CollisionMode, FloatArray
 
-ROBOT_RADIUS = 0.3
-U_MAX = 3.5
+ROBOT_RADIUS = FOOTPRINT_RADIUS
 
 
 def make_world(n: int) -> CollisionWorld:

@@ -54,7 +54,9 @@ from typing import Any  # noqa: E402
 import numpy as np  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
-from agents.nc import NCResult, random_sequence, solve_min_effort  # noqa: E402
+from stressbot_gym.drawing import draw_trails  # noqa: E402
+from stressbot_gym.planning.nc import NCResult, random_sequence, solve_min_effort  # noqa: E402
+from stressbot_gym.sim.constants import FOOTPRINT_RADIUS, TURNING_RADIUS, U_MAX  # noqa: E402
 from stressbot_gym.sim.groups import group_matrix  # noqa: E402
 from stressbot_gym.types import FloatArray  # noqa: E402
 
@@ -66,7 +68,7 @@ TABLE2_PAPER = {"travel": 154.1513, "time_s": 9.7456}
 
 # ---------------------------------------------------------------------------------- cases
 def sample_random_case(
-    rng: np.random.Generator, n: int = 5, side: float = 20.0, radius: float = 0.3
+    rng: np.random.Generator, n: int = 5, side: float = 20.0, radius: float = FOOTPRINT_RADIUS
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """A Random5-style case: starts and goals in ``[0, side]^2`` (discs of ``radius`` not overlapping
     among starts, nor among goals), headings uniform in ``[0, 2 pi)``.
@@ -408,7 +410,7 @@ def section_baseline(out: pathlib.Path, n_seq: int) -> list[dict[str, Any]]:
     """
     from scipy.optimize import minimize
 
-    from agents._nc_core import SwarmModel
+    from stressbot_gym.planning._nc_core import SwarmModel
     from stressbot_gym.sim.dynamics import as_radii, rollout
 
     G = group_matrix(6)
@@ -416,26 +418,28 @@ def section_baseline(out: pathlib.Path, n_seq: int) -> list[dict[str, Any]]:
         out / "baseline_runs.csv", ["solver", "u0", "seq", "success", "travel", "violation", "time_s"]
     )
     table: list[dict[str, Any]] = []
-    for u0_hi in (1.0, 3.5):
+    for u0_hi in (1.0, U_MAX):
         for sv in ("SLSQP", "trust-constr"):
             ok_t, times = [], []
             for i in tqdm(range(n_seq), desc=f"baseline {sv} u0~U[0,{u0_hi}]", leave=False):
                 seq = random_sequence(3, 40, np.random.default_rng([40, i]))
-                model = SwarmModel(PAPER_STARTS, np.zeros(6), PAPER_GOALS, G, seq, 3.5, as_radii(0.05, 6))
+                model = SwarmModel(
+                    PAPER_STARTS, np.zeros(6), PAPER_GOALS, G, seq, U_MAX, as_radii(TURNING_RADIUS, 6)
+                )
                 u0 = np.random.default_rng(i).uniform(0.0, u0_hi, 40)
                 t = time.perf_counter()
                 res = minimize(
                     lambda u, m=model: float(m.cost @ u),
                     u0,
                     jac=lambda u, m=model: m.cost,
-                    bounds=[(0.0, 3.5)] * 40,
+                    bounds=[(0.0, U_MAX)] * 40,
                     constraints=[{"type": "eq", "fun": model.residual, "jac": model.jacobian}],
                     method=sv,
                     options={"maxiter": 500},
                 )
                 dt = time.perf_counter() - t
-                u = np.clip(res.x, 0.0, 3.5)
-                P, _ = rollout(PAPER_STARTS, np.zeros(6), G, seq, u, 0.05)
+                u = np.clip(res.x, 0.0, U_MAX)
+                P, _ = rollout(PAPER_STARTS, np.zeros(6), G, seq, u, TURNING_RADIUS)
                 viol = float(np.max(np.abs(P[-1] - PAPER_GOALS)))
                 times.append(dt)
                 if viol <= 1e-6:
@@ -494,11 +498,7 @@ def _plot_fig2a(out: pathlib.Path, table: list[dict[str, Any]]) -> None:
 
 def _plot_plan(ax: Any, P: FloatArray, goals: FloatArray | None, title: str) -> None:
     lw = 0.9 if P.shape[0] < 500 else 0.3
-    for j in range(P.shape[1]):
-        ax.plot(P[:, j, 0], P[:, j, 1], "-", lw=lw, label=f"R{j + 1}")
-        ax.plot(*P[0, j], "o", color=ax.lines[-1].get_color(), ms=4)
-        if goals is not None:
-            ax.plot(*goals[j], "x", color=ax.lines[-2].get_color(), ms=7, mew=2)
+    draw_trails(ax, P, lw=lw, alpha=1.0, starts=True, goals=goals, labels=True)
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_title(title, fontsize=9)
 
@@ -579,7 +579,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--cases", type=int, default=None, help="Table II cases (default 200)")
     ap.add_argument("--table2-sequences", type=int, default=1, help="sequences per Table II case")
     ap.add_argument("--scale-n", default="14,30,62,126", help="swarm sizes of the scale section")
-    ap.add_argument("--scale-r", default="1,0.05", help="turning radii of the scale section")
+    ap.add_argument("--scale-r", default=f"1,{TURNING_RADIUS:g}", help="turning radii of the scale section")
     ap.add_argument("--scale-cases", type=int, default=None, help="cases per size (default by size)")
     ap.add_argument("--scale-time-limit", type=float, default=300.0, help="per-solve budget [s]")
     ap.add_argument("--threads", default="1", help="BLAS threads (set before numpy loads)")

@@ -19,7 +19,7 @@ Schemes
     group-based: the Table I allocation, ``m = ceil(log2(n + 2))`` groups, one
     PFSM module per group a robot belongs to, ``k = ceil(log2 m)`` bits per
     selection.  Its plan is the paper's minimum-effort NC solution (eq. 8),
-    ``agents.nc.solve_min_effort`` with its defaults (``k = 8 n`` steps, one
+    ``stressbot_gym.planning.nc.solve_min_effort`` with its defaults (``k = 8 n`` steps, one
     seeded random activation sequence, ``u <= 3.5``) and a per-solve
     ``--time-limit`` (default 300 s, a safety cap that does not bind on the
     default tasks: n = 254 takes about 2-3 minutes on a loaded 2-core machine),
@@ -81,19 +81,14 @@ from typing import Any  # noqa: E402
 import numpy as np  # noqa: E402
 from scipy.optimize import brentq  # noqa: E402
 
-# Run as a script, the repository root is not on sys.path, but agents/ lives there.
-_ROOT = str(Path(__file__).resolve().parent.parent)
-if _ROOT not in sys.path:
-    sys.path.insert(0, _ROOT)
-
 from stressbot_gym.sim import dynamics, pfsm  # noqa: E402
+from stressbot_gym.sim.constants import TURNING_RADIUS, U_MAX  # noqa: E402
 from stressbot_gym.sim.groups import group_matrix  # noqa: E402
 from stressbot_gym.types import FloatArray, GroupMatrix, IntArray  # noqa: E402
 
 NS = (6, 14, 30, 62, 126, 254)
 QUICK_NS = (6, 14)
-R = 0.05
-U_MAX = 3.5
+R = TURNING_RADIUS
 SEED = 2024
 GOAL_TOL = 1e-6
 OUT = Path("results/pfsm")
@@ -309,7 +304,7 @@ def scheme_row(scheme: str, n: int, groups: GroupMatrix, plan: Plan | None, task
 
 def _nc_solver() -> Callable[..., Any] | None:
     try:
-        from agents.nc import solve_min_effort
+        from stressbot_gym.planning.nc import solve_min_effort
     except ImportError:
         return None
     return solve_min_effort
@@ -328,7 +323,7 @@ def group_plan(
     seed: int = NC_SEED,
     time_limit: float | None = NC_TIME_LIMIT,
 ) -> Plan | None:
-    """The group-based NC plan for ``task``: from ``plans_dir`` if given, else ``agents.nc``, else None.
+    """The group-based NC plan for ``task``: from ``plans_dir`` if given, else the NC solver.
 
     ``plans_dir`` holds ``plan_n{n}.npz`` (``plan_n{n}_r{r}.npz`` for a radius other than 0.05) with
     arrays ``sequence`` and ``u``; a missing file gives ``None``.  Otherwise the minimum-effort solver
@@ -501,7 +496,7 @@ def main(argv: list[str] | None = None) -> int:
         write_csv(args.out / f"summary{suffix}.csv", summary)
     if any(row["plan"] == "none" for row in rows if row["scheme"] == "group"):
         print(
-            "\ngroup-based plan columns are empty where no plan was found: no agents.nc.solve_min_effort "
+            "\ngroup-based plan columns are empty where no plan was found: no NC solution "
             f"and no --plans file; tasks saved as {args.out}/task_n{{n}}{suffix}.npz",
             file=sys.stderr,
         )

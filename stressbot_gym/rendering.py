@@ -1,4 +1,6 @@
-"""Rendering of a swarm with matplotlib (imported lazily; headless-safe).
+"""Rendering of a swarm with matplotlib (imported lazily; headless-safe): figures and frames.
+
+The scene is drawn by :mod:`stressbot_gym.drawing`, shared with the benchmark and evaluation figures.
 
 ``rgb_array`` draws on an off-screen Agg canvas and returns an ``(H, W, 3)``
 uint8 array, so it works without a display and with
@@ -13,32 +15,19 @@ from typing import Any
 
 import numpy as np
 
+from stressbot_gym.drawing import draw_scene, pattern_colors, require_matplotlib
 from stressbot_gym.scenarios import Scenario
 from stressbot_gym.types import FloatArray
 
 
-def _require_matplotlib() -> Any:
-    try:
-        import matplotlib
-    except ImportError as e:  # pragma: no cover - matplotlib is a dependency
-        raise ImportError("rendering needs matplotlib: pip install matplotlib") from e
-    return matplotlib
-
-
-def pattern_colors(groups: np.ndarray) -> np.ndarray:
-    """One RGB colour per robot, a function of its group pattern (robots with equal patterns share one)."""
-    matplotlib = _require_matplotlib()
-    m, _n = groups.shape
-    codes = (groups.astype(np.int64) * (1 << np.arange(m - 1, -1, -1))[:, None]).sum(axis=0)
-    cmap = matplotlib.colormaps["hsv"]
-    return np.array([cmap((c - 1) / max(2**m - 2, 1) * 0.9)[:3] for c in codes])
-
-
 class Renderer:
-    """Draws arena, obstacles, robots (disc + heading tick, coloured by group pattern), goals and trails."""
+    """Draws arena, obstacles, robots (disc + heading tick, coloured by group pattern), goals and trails.
+
+    The scene itself is :func:`stressbot_gym.drawing.draw_scene`; this class owns the figure and the frames.
+    """
 
     def __init__(self, scenario: Scenario, mode: str, size_px: int = 512) -> None:
-        matplotlib = _require_matplotlib()
+        matplotlib = require_matplotlib()
         self.scenario = scenario
         self.mode = mode
         self.colors = pattern_colors(scenario.groups)
@@ -79,33 +68,10 @@ class Renderer:
         step: int,
         travel: float,
     ) -> np.ndarray | None:
-        from matplotlib.patches import Circle, Polygon, Rectangle
-
-        sc, ax = self.scenario, self.ax
+        ax = self.ax
         ax.clear()
-        w, h = sc.arena_size
-        R = sc.robot_radius
-        pad = 2 * R
-        ax.set_xlim(-pad, w + pad)
-        ax.set_ylim(-pad, h + pad)
-        ax.set_aspect("equal")
-        ax.add_patch(Rectangle((0, 0), w, h, fill=False, lw=1.5, ec="0.2"))
-        for x, y, r in sc.obstacles:
-            ax.add_patch(Circle((x, y), r, fc="0.55", ec="0.3"))
-        for poly in sc.polygons:
-            ax.add_patch(Polygon(poly, closed=True, fc="0.55", ec="0.3"))
         tr = np.asarray(list(trail))
-        if len(tr) > 1:
-            for j in range(sc.n_robots):
-                ax.plot(tr[:, j, 0], tr[:, j, 1], "-", color=self.colors[j], lw=0.8, alpha=0.6)
-        for j in range(sc.n_robots):
-            c = self.colors[j]
-            ax.plot(*goals[j], marker="x", color=c, ms=7, mew=2)
-            ax.add_patch(Circle(positions[j], R, fc=(*c, 0.5), ec=c, lw=1))
-            tip = positions[j] + 1.6 * R * np.array([np.cos(headings[j]), np.sin(headings[j])])
-            ax.plot([positions[j, 0], tip[0]], [positions[j, 1], tip[1]], "-", color="k", lw=1.2)
-            if sc.n_robots <= 30:
-                ax.annotate(f"R{j + 1}", positions[j], fontsize=6, ha="center", va="center")
+        draw_scene(ax, self.scenario, positions, headings, goals, tr, self.colors)
         ax.tick_params(labelsize=7)
         ax.set_title(f"step {step}   travel {travel:.2f}", fontsize=9)
         if self._human is not None:

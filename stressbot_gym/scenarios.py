@@ -19,12 +19,15 @@ import dataclasses
 import difflib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any
 
 import numpy as np
 
+from stressbot_gym.sim.constants import FOOTPRINT_RADIUS, TURNING_RADIUS, U_MAX
 from stressbot_gym.sim.dynamics import TWO_PI, as_radii
 from stressbot_gym.sim.groups import group_matrix, min_groups, validate_groups
+from stressbot_gym.sim.robot import RobotModel
 from stressbot_gym.sim.uncertainty import Actuation
 from stressbot_gym.types import Circle, CollisionMode, FloatArray, GroupMatrix
 
@@ -60,11 +63,11 @@ class ScenarioConfig:
     """Circular obstacles ``(x, y, radius)`` [length units]."""
     polygons: Sequence[Sequence[tuple[float, float]]] = ()
     """Convex polygonal obstacles, each a sequence of ``(x, y)`` vertices [length units]."""
-    robot_radius: float = 0.3
+    robot_radius: float = FOOTPRINT_RADIUS
     """Footprint disc radius [length units] (0.3 = 120 µm, see module docstring)."""
-    turning_radius: float | Sequence[float] = 0.05
+    turning_radius: float | Sequence[float] = TURNING_RADIUS
     """r in eq. (2), scalar or per robot [length units / rad]: a non-member turns by u / r [rad]."""
-    u_max: float = 3.5
+    u_max: float = U_MAX
     """Largest input u per step [length units]."""
     goal_tolerance: float = 0.1
     """A robot is at its goal within this distance [length units]."""
@@ -155,6 +158,17 @@ class Scenario:
     def members(self) -> np.ndarray:
         """Boolean ``(n_groups, n_robots)`` view of :attr:`groups`."""
         return self.groups.astype(bool)
+
+    @cached_property
+    def robot(self) -> RobotModel:
+        """The robots of this scenario as one value (allocation, radii, ``u_max``, footprint, actuation)."""
+        return RobotModel(
+            self.groups,
+            self.turning_radius,
+            u_max=self.u_max,
+            footprint_radius=self.robot_radius,
+            actuation=self.actuation,
+        )
 
     def sample(
         self, rng: np.random.Generator, world: Any = None
@@ -370,8 +384,8 @@ PAPER6: dict[str, Any] = {
     "starts": [(0.0, float(j)) for j in range(6)],
     "goals": [(7.0, 4.0), (7.0, 17.0), (7.0, 13.0), (7.0, 12.0), (7.0, 7.0), (7.0, 15.0)],
     "headings": 0.0,
-    "u_max": 3.5,
-    "turning_radius": 0.05,
+    "u_max": U_MAX,
+    "turning_radius": TURNING_RADIUS,
 }
 
 RANDOM5: dict[str, Any] = {
@@ -379,8 +393,8 @@ RANDOM5: dict[str, Any] = {
     "n_robots": 5,
     "n_groups": 3,
     "arena_size": (20.0, 20.0),
-    "u_max": 3.5,
-    "turning_radius": 0.05,
+    "u_max": U_MAX,
+    "turning_radius": TURNING_RADIUS,
 }
 
 # Table III.  The paper gives no positions.  Starts are sampled in the left third and goals in

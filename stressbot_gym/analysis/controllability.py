@@ -6,7 +6,8 @@
   travel along closed, roughly circular paths (Fig. 2b with p = 3, Fig. 2c with p = 4).
 * :func:`move_behind`: the 6-robot move of Fig. 2d, to goals behind robots that only drive forward.
 
-All solving goes through :func:`agents.nc.solve_min_effort`.  This module imports no gymnasium.
+All solving goes through :func:`stressbot_gym.planning.nc.solve_min_effort` (imported downward: the
+analysis never imports :mod:`agents`).  This module imports no gymnasium.
 """
 
 from __future__ import annotations
@@ -15,6 +16,8 @@ from typing import Any
 
 import numpy as np
 
+from stressbot_gym.planning.nc import NCResult, solve_min_effort
+from stressbot_gym.sim.constants import TURNING_RADIUS, U_MAX
 from stressbot_gym.sim.dynamics import rollout
 from stressbot_gym.sim.groups import group_matrix
 from stressbot_gym.types import FloatArray, GroupMatrix, IntArray
@@ -49,19 +52,18 @@ def solve_primitive(
     displacement: tuple[float, float] | FloatArray,
     *,
     repeats: int = 3,
-    u_max: float = 3.5,
-    turning_radius: float | FloatArray = 0.05,
+    u_max: float = U_MAX,
+    turning_radius: float | FloatArray = TURNING_RADIUS,
     seed: int | None = None,
     **options: Any,
-) -> Any:
+) -> NCResult:
     """Inputs of ``[g1..gm]^repeats`` that move robot ``mover`` by ``displacement``, the others nowhere.
 
-    Returns the :class:`agents.nc.NCResult` of ``solve_min_effort`` with ``goals = starts`` except
-    ``goals[mover] = starts[mover] + displacement``.  The sequence has ``m * repeats`` steps and
-    must have at least ``2 n`` (e.g. 4 robots in 3 groups with ``repeats = 3`` as in Fig. 2b).
+    Returns the :class:`~stressbot_gym.planning.nc.NCResult` of ``solve_min_effort`` with
+    ``goals = starts`` except ``goals[mover] = starts[mover] + displacement``.  The sequence has
+    ``m * repeats`` steps and must have at least ``2 n`` (e.g. 4 robots in 3 groups with
+    ``repeats = 3`` as in Fig. 2b).
     """
-    from agents.nc import solve_min_effort
-
     starts = np.asarray(starts, dtype=np.float64)
     n = starts.shape[0]
     if not 0 <= mover < n:
@@ -89,7 +91,7 @@ def repeat_primitive(
     sequence: IntArray,
     u: FloatArray,
     times: int,
-    turning_radius: float | FloatArray = 0.05,
+    turning_radius: float | FloatArray = TURNING_RADIUS,
 ) -> tuple[FloatArray, FloatArray]:
     """Trajectory ``(P, H)`` of playing ``(sequence, u)`` ``times`` times in a row (eq. 2, no collisions).
 
@@ -114,14 +116,12 @@ def repeat_primitive(
 def move_behind(
     *,
     n_steps: int = 60,
-    u_max: float = 3.5,
-    turning_radius: float = 0.05,
+    u_max: float = U_MAX,
+    turning_radius: float = TURNING_RADIUS,
     seed: int | None = 0,
     **options: Any,
-) -> Any:
+) -> NCResult:
     """Fig. 2d: drive 6 robots (3 groups, headings 0) from ``FIG2D_STARTS`` to ``FIG2D_GOALS``."""
-    from agents.nc import solve_min_effort
-
     return solve_min_effort(
         FIG2D_STARTS,
         np.zeros(6),

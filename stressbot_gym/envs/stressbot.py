@@ -9,12 +9,14 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from stressbot_gym.envs.observation import OBS_FEATURES, encode_observation
+from stressbot_gym.envs.state import EnvState
 from stressbot_gym.scenarios import REWARD_PARTS, Scenario, ScenarioConfig, build_scenario
 from stressbot_gym.sim import dynamics
 from stressbot_gym.sim.geometry import CollisionWorld, SweepResult
 from stressbot_gym.types import FloatArray
 
-OBS_FEATURES = ("x", "y", "cos_theta", "sin_theta", "goal_x", "goal_y", "dx", "dy")
+__all__ = ["OBS_FEATURES", "StressBotEnv", "make_world"]
 
 
 def make_world(scenario: Scenario) -> CollisionWorld:
@@ -166,9 +168,6 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
         self._turn_radius = np.where(self._members, np.inf, sc.turning_radius)
         # Positions stay in the arena except in "pass" mode, so only then can features leave [-1, 1].
         self._clip_obs = sc.collision == "pass"
-        self._scale = np.asarray(sc.arena_size, dtype=np.float64)
-        self._obs_scale = 2.0 / self._scale
-        self._obs_buf = np.zeros((n, len(OBS_FEATURES)))
         self._cos_sin = np.zeros((n, 2))
         # "pfsm" control always goes through the waveform path, even with every error off
         self._exact = sc.actuation.exact and sc.actuation.control == "abstract"
@@ -206,7 +205,6 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
         self.true_turning_radius = self.scenario.actuation.sample_radii(
             self.np_random, self.scenario.turning_radius, self.scenario.n_robots
         )
-        self._obs_buf[:, 4:6] = self.goals * self._obs_scale - 1.0
         self.travel = 0.0
         self.steps = 0
         self._dist = self._distances()
@@ -290,6 +288,17 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
             raise ValueError(f"action u must be finite and in [0, {u_max}], got {uf!r}")
         return int(g), uf
 
+    def snapshot(self) -> EnvState:
+        """The current exact state as a frozen :class:`~stressbot_gym.envs.state.EnvState`.
+
+        Raises ``ValueError`` before the first ``reset``.
+        """
+        if self.positions is None or self.headings is None or self.goals is None:
+            raise ValueError("snapshot() called before reset(); call env.reset() first")
+        goals = self.goals.view()
+        goals.flags.writeable = False
+        return EnvState(self.positions, self.headings, goals, self.steps, self.travel, self.scenario)
+
     @property
     def distances(self) -> FloatArray:
         """``(n,)`` current robot-goal distances [length units]."""
@@ -331,16 +340,14 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
 
     def _observation(self) -> np.ndarray:
         assert self.positions is not None and self.goals is not None
-        obs = self._obs_buf
-        obs[:, 0:2] = self.positions
-        obs[:, 0:2] *= self._obs_scale
-        obs[:, 0:2] -= 1.0
-        obs[:, 2:4] = self._cos_sin
-        # columns 4:6 (the goals) are written once per episode in reset()
-        np.subtract(self.goals, self.positions, out=obs[:, 6:8])
-        obs[:, 6:8] /= self._scale
-        out = obs.reshape(-1).astype(np.float32)
-        return np.clip(out, -1.0, 1.0, out=out) if self._clip_obs else out
+        return encode_observation(
+            self.positions,
+            self.headings,
+            self.goals,
+            self.scenario.arena_size,
+            clip=self._clip_obs,
+            cos_sin=self._cos_sin,
+        )
 
     def _reward_parts(self, sweep: SweepResult, step_travel: float) -> tuple[float, float, float, float]:
         dist = self._distances()

@@ -710,6 +710,30 @@ class CollisionWorld:
             found.extend(Contact(0.0, i, j) for i, j in zip(ii.tolist(), jj.tolist(), strict=True))
         return tuple(sorted(found, key=lambda c: (c.robot, c.other)))
 
+    def robot_gaps(self, positions: FloatArray) -> FloatArray:
+        """``(n,)`` surface gap from each footprint to the nearest other footprint (``inf`` for one robot).
+
+        Negative where two footprints overlap, 0 where they touch.
+        """
+        X = self._points(positions, "positions")
+        if X.shape[0] < 2:
+            return np.full(X.shape[0], _INF)
+        return _nearest_distance(X) - 2.0 * self._r
+
+    def obstacle_gaps(self, positions: FloatArray) -> FloatArray:
+        """``(n, n_obstacles)`` signed surface gap from each footprint to each obstacle (circles first).
+
+        Negative where a footprint overlaps the obstacle.
+        """
+        return self._obstacle_gaps(self._points(positions, "positions"))
+
+    def wall_gaps(self, positions: FloatArray) -> FloatArray:
+        """``(n,)`` surface gap from each footprint to the walls: its pivot's distance to the arena's edge.
+
+        Negative where the pivot has left the arena (the footprint overlaps a wall).
+        """
+        return self._wall_gaps(self._points(positions, "positions"))
+
     def clearance(self, positions: FloatArray) -> FloatArray:
         """``(n,)`` surface gap from each footprint to the nearest other footprint, obstacle or wall.
 

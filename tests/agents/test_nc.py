@@ -10,8 +10,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from agents._nc_core import SwarmModel
-from agents.nc import NCResult, default_n_steps, random_sequence, solve_min_effort
+from stressbot_gym.planning._nc_core import SwarmModel
+from stressbot_gym.planning.nc import NCResult, default_n_steps, random_sequence, solve_min_effort
 from stressbot_gym.sim.dynamics import as_radii, rollout
 from stressbot_gym.sim.groups import group_matrix
 
@@ -272,7 +272,7 @@ def test_bad_input_raises_before_solving(kwargs: dict, match: str) -> None:
 
 
 def test_blas_thread_cap_is_restored_and_optional() -> None:
-    from agents._nc_threads import _openblas_libs, blas_threads
+    from stressbot_gym.planning._nc_threads import _openblas_libs, blas_threads
 
     libs = [lib for lib in _openblas_libs() if lib.get is not None]
     before = [lib.get() for lib in libs]

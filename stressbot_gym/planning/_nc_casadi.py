@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from agents._nc_core import SwarmModel
+from stressbot_gym.planning._nc_core import SwarmModel
 from stressbot_gym.types import FloatArray
 
 

@@ -1,6 +1,6 @@
 """Numerical core of the NC solver (paper eq. 8): models, exact Jacobians, local solvers.
 
-Nothing here validates input or talks to the user; :mod:`agents.nc` does that.
+Nothing here validates input or talks to the user; :mod:`stressbot_gym.planning.nc` does that.
 
 Two models of the same swarm are used.
 

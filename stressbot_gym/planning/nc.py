@@ -1,0 +1,656 @@
+"""Minimum-effort numerical control (NC), paper Sec. IV-A, eq. (8): the solver's public entry point.
+
+This module owns the NC solver's interface (options, validation, the multi-sequence search and the
+verdict); the numerics live in :mod:`stressbot_gym.planning._nc_core`.  ``agents.nc`` re-exports it.
+
+Given the swarm's start positions and headings, the goals, the group allocation and an activation
+sequence ``nu`` of length k, :func:`solve_min_effort` finds ``u`` in ``[0, u_max]^k`` that brings
+every robot exactly onto its goal with minimum total travel ``sum_k |G_nu_k| * u_k``.  Without a
+sequence it draws seeded random ones and keeps the best plan.
+
+>>> import numpy as np
+>>> from stressbot_gym.sim.groups import group_matrix
+>>> starts = np.array([[0.0, j] for j in range(6)])
+>>> goals = np.array([[7, 4], [7, 17], [7, 13], [7, 12], [7, 7], [7, 15]], dtype=float)
+>>> res = solve_min_effort(starts, np.zeros(6), goals, group_matrix(6), n_steps=40, seed=0)
+>>> bool(res.success), res.violation < 1e-6
+(True, True)
+
+How it works (details in :mod:`stressbot_gym.planning._nc_core`):
+
+* ``method="lattice"`` (chosen automatically when the turning radius is uniform and a whole turn
+  ``2*pi*r`` fits into ``u_max``, as the paper's ``r = 0.05``): one extra whole turn ``2*pi*r`` of
+  ``u_k`` leaves every heading unchanged and only moves the step's members, exactly and linearly.
+  Splitting ``u_k`` into a heading change and a (relaxed, real) number of whole turns gives a smooth
+  problem that a local solver handles well; its solution is rounded back to whole turns by an exact
+  integer search and polished with a bounded Gauss-Newton on the true dynamics.
+* ``method="direct"`` (large radii such as ``r = 1``, or per-robot radii): a feasibility phase
+  (bounded Levenberg-Marquardt from a random large ``u``, which keeps every robot moving and is
+  feasible almost always) followed by an effort phase on the true dynamics, then the same polish.
+
+Every candidate plan is replayed through :func:`stressbot_gym.sim.dynamics.rollout`; the result's
+``violation`` is the largest final-position error of that replay, and ``success`` means
+``violation <= tol`` with ``u`` inside its bounds.  A failed solve is returned with
+``success=False`` and its violation, never as a plan.
+
+Plans are exact for the exact dynamics only.  With ``r = 0.05`` the final positions move up to
+~1800 times faster than ``u`` (largest singular value of ``dP/du`` at a paper-scenario plan), so
+executing every step with an error of 1e-6 already shifts the goals by ~3e-3 and 1e-3 by ~0.5;
+under actuation noise, re-plan from the observed state (NC-CA does).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import time
+from dataclasses import dataclass, field, fields
+from typing import Any, Literal
+
+import numpy as np
+
+from stressbot_gym.planning._nc_core import (
+    EffortProblem,
+    SwarmModel,
+    bounded_newton,
+    diffuse_round,
+    effort_alm,
+    effort_slsqp,
+    effort_trust_constr,
+    levenberg_marquardt,
+    refine_lattice,
+)
+from stressbot_gym.planning._nc_threads import blas_threads
+from stressbot_gym.sim.constants import TURNING_RADIUS, U_MAX
+from stressbot_gym.sim.dynamics import as_radii, rollout
+from stressbot_gym.sim.groups import validate_groups
+from stressbot_gym.types import FloatArray, GroupMatrix, IntArray
+
+__all__ = ["NCOptions", "NCResult", "default_n_steps", "random_sequence", "solve_min_effort"]
+
+Method = Literal["auto", "lattice", "direct"]
+Solver = Literal["auto", "slsqp", "alm", "trust-constr", "ipopt"]
+
+# SLSQP's dense quasi-Newton QP costs O(N^3) per iteration; past this many variables the O(N k)
+# augmented Lagrangian is faster (n = 14: 0.65 s vs 0.99 s at 2% more travel; n = 30: 2.6 s where
+# SLSQP needs ~5 s), measured with benchmarks/nc.py --sections solvers,scale.
+_SLSQP_MAX_VARS = 160
+_POLISH_TOL = 1e-10
+
+
+@dataclass(frozen=True)
+class NCOptions:
+    """Tuning knobs of :func:`solve_min_effort` (pass them as keyword arguments).
+
+    Attributes:
+        method: ``"lattice"``, ``"direct"`` or ``"auto"`` (lattice when the turning radius is uniform
+            and a whole turn ``2*pi*r`` fits in ``u_max``, e.g. the paper's r = 0.05; direct for r = 1).
+        solver: effort-phase NLP solver: ``"slsqp"`` (SciPy), ``"alm"`` (augmented Lagrangian over
+            SciPy's L-BFGS-B), ``"trust-constr"`` (SciPy), ``"ipopt"`` (CasADi, optional dependency)
+            or ``"auto"`` (direct: SLSQP; lattice: SLSQP up to 160 variables, ALM beyond).
+        tol: largest accepted final-position error of the replayed plan [length units].
+        n_sequences: sequences solved when none is given; the plan of least travel is kept.
+        max_sequences: when no sequence reached the goals, new ones are drawn until this many
+            (or ``n_sequences``, if larger) have been tried.
+        n_restarts: attempts per sequence (fresh random starting points) before giving up on it.
+        n_roundings: lattice roundings tried per relaxed solution.
+        max_iter: iteration cap of the effort solver (inner iterations for ALM); ``None`` = default.
+        time_limit: soft wall-clock budget in seconds for the whole call (``None``: no limit).
+            Results then depend on machine speed, so a seed no longer makes them reproducible.
+        warm_start: ``(k,)`` controls tried as the first starting point (e.g. the tail of an earlier
+            plan when re-planning); only with an explicit ``sequence``.
+        blas_threads: OpenBLAS threads while solving (``None``: leave NumPy/SciPy's setting).  The
+            matrices are small; with one thread per core, SLSQP ran 55x slower on a loaded 2-core
+            machine, so the default is 1 (restored afterwards).
+    """
+
+    method: Method = "auto"
+    solver: Solver = "auto"
+    tol: float = 1e-6
+    n_sequences: int = 1
+    max_sequences: int = 6
+    n_restarts: int = 3
+    n_roundings: int = 4
+    max_iter: int | None = None
+    time_limit: float | None = None
+    warm_start: FloatArray | None = field(default=None, repr=False)
+    blas_threads: int | None = 1
+
+
+@dataclass(frozen=True)
+class NCResult:
+    """Outcome of :func:`solve_min_effort`.  Arrays are read-only.
+
+    Attributes:
+        success: the replayed plan reaches every goal within ``tol`` and ``0 <= u <= u_max``.
+        u: ``(k,)`` control inputs (the best attempt's, also when ``success`` is False).
+        sequence: ``(k,)`` 0-based group index of every step.
+        travel: ``sum_k |G_nu_k| * u_k`` [length units].
+        violation: largest final-position error of the replay through ``dynamics.rollout``.
+        positions: ``(k+1, n, 2)`` replayed trajectory (row 0 is the start).
+        headings: ``(k+1, n)`` replayed headings in ``[0, 2*pi)``.
+        solve_time: wall-clock seconds of the whole call.
+        n_attempts: local solves started (over all sequences).
+        n_sequences: activation sequences tried.
+        method: ``"lattice"``, ``"direct"`` or ``"trivial"`` (goals already reached).
+        solver: effort solver used.
+        tol: the tolerance ``success`` was judged with.
+        message: human-readable summary.
+    """
+
+    success: bool
+    u: FloatArray
+    sequence: IntArray
+    travel: float
+    violation: float
+    positions: FloatArray
+    headings: FloatArray
+    solve_time: float
+    n_attempts: int
+    n_sequences: int
+    method: str
+    solver: str
+    tol: float
+    message: str
+
+
+def default_n_steps(n_robots: int) -> int:
+    """Default sequence length ``8 n``: 40 steps for the paper's 5-robot cases, 4x the 2n equations."""
+    return 8 * int(n_robots)
+
+
+def random_sequence(n_groups: int, n_steps: int, rng: np.random.Generator) -> IntArray:
+    """A uniformly random activation sequence without immediate repeats (0-based groups).
+
+    Two consecutive steps of the same group merge into one (same members drive straight on, the
+    others keep turning), so repeats only waste degrees of freedom.
+    """
+    if n_groups < 1 or n_steps < 1:
+        raise ValueError(f"need n_groups >= 1 and n_steps >= 1, got {n_groups} and {n_steps}")
+    if n_groups == 1:
+        return np.zeros(n_steps, dtype=np.int64)
+    seq = np.empty(n_steps, dtype=np.int64)
+    seq[0] = rng.integers(n_groups)
+    # A shift of 1..m-1 (mod m) picks uniformly among the other groups.
+    shifts = rng.integers(1, n_groups, size=n_steps - 1)
+    for i in range(1, n_steps):
+        seq[i] = (seq[i - 1] + shifts[i - 1]) % n_groups
+    return seq
+
+
+# ----------------------------------------------------------------------------------------------
+# validation
+# ----------------------------------------------------------------------------------------------
+def _as_float_array(name: str, value: Any, shape: tuple[int, ...]) -> FloatArray:
+    arr = np.asarray(value, dtype=np.float64)
+    if arr.shape != shape:
+        raise ValueError(f"{name} must have shape {shape}, got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite, got non-finite entries")
+    return arr
+
+
+def _parse_options(options: dict[str, Any]) -> NCOptions:
+    known = {f.name for f in fields(NCOptions)}
+    unknown = sorted(set(options) - known)
+    if unknown:
+        raise TypeError(f"solve_min_effort got unknown option(s) {unknown}; known options: {sorted(known)}")
+    opts = NCOptions(**options)
+    if opts.method not in ("auto", "lattice", "direct"):
+        raise ValueError(f"method must be 'auto', 'lattice' or 'direct', got {opts.method!r}")
+    if opts.solver not in ("auto", "slsqp", "alm", "trust-constr", "ipopt"):
+        raise ValueError(f"solver must be one of auto, slsqp, alm, trust-constr, ipopt; got {opts.solver!r}")
+    if opts.solver == "ipopt" and importlib.util.find_spec("casadi") is None:
+        raise ImportError(
+            "solver='ipopt' needs CasADi, an optional dependency: pip install 'stressbot-gym[casadi]' "
+            "(the default solvers need only SciPy)"
+        )
+    if not (np.isfinite(opts.tol) and opts.tol > 0):
+        raise ValueError(f"tol must be finite and > 0, got {opts.tol!r}")
+    for name in ("n_sequences", "max_sequences", "n_restarts", "n_roundings"):
+        v = getattr(opts, name)
+        if int(v) != v or v < 1:
+            raise ValueError(f"{name} must be a positive integer, got {v!r}")
+    if opts.max_iter is not None and (int(opts.max_iter) != opts.max_iter or opts.max_iter < 1):
+        raise ValueError(f"max_iter must be a positive integer or None, got {opts.max_iter!r}")
+    if opts.blas_threads is not None and (
+        int(opts.blas_threads) != opts.blas_threads or opts.blas_threads < 1
+    ):
+        raise ValueError(f"blas_threads must be a positive integer or None, got {opts.blas_threads!r}")
+    if opts.time_limit is not None and not (np.isfinite(opts.time_limit) and opts.time_limit > 0):
+        raise ValueError(f"time_limit must be > 0 seconds or None, got {opts.time_limit!r}")
+    return opts
+
+
+def _validate(
+    starts: Any,
+    headings: Any,
+    goals: Any,
+    groups: Any,
+    sequence: Any,
+    n_steps: int | None,
+    u_max: float,
+    turning_radius: Any,
+) -> tuple[FloatArray, FloatArray, FloatArray, GroupMatrix, IntArray | None, int, float, FloatArray]:
+    p0 = np.asarray(starts, dtype=np.float64)
+    if p0.ndim != 2 or p0.shape[1] != 2 or p0.shape[0] < 1:
+        raise ValueError(f"starts must be an (n, 2) array of robot positions, got shape {p0.shape}")
+    n = p0.shape[0]
+    p0 = _as_float_array("starts", p0, (n, 2))
+    g = np.asarray(goals, dtype=np.float64)
+    if g.ndim != 2 or g.shape[1] != 2:
+        raise ValueError(f"goals must be an (n, 2) array, got shape {g.shape}")
+    if g.shape[0] != n:
+        raise ValueError(f"got {g.shape[0]} goals for {n} robots; expected one goal per robot")
+    g = _as_float_array("goals", g, (n, 2))
+    th = _as_float_array("headings", headings, (n,))
+    grp = validate_groups(groups)
+    if grp.shape[1] != n:
+        raise ValueError(f"groups must be (n_groups, {n}) for {n} robots, got shape {grp.shape}")
+    m = grp.shape[0]
+    if not (isinstance(u_max, (int, float, np.integer, np.floating)) and np.isfinite(u_max) and u_max > 0):
+        raise ValueError(f"u_max must be a finite number > 0, got {u_max!r}")
+    radii = as_radii(turning_radius, n)
+    seq: IntArray | None = None
+    if sequence is not None:
+        s = np.asarray(sequence)
+        if s.ndim != 1 or s.size == 0:
+            raise ValueError(f"sequence must be a non-empty 1-D array of group indices, got shape {s.shape}")
+        if not np.issubdtype(s.dtype, np.integer):
+            if not (np.all(np.isfinite(s)) and np.all(s == np.round(s))):
+                raise ValueError("sequence must hold integer group indices")
+        seq = s.astype(np.int64)
+        bad = (seq < 0) | (seq >= m)
+        if bad.any():
+            raise ValueError(
+                f"sequence holds group {int(seq[bad][0])} at step {int(np.argmax(bad))}; "
+                f"expected 0-based groups in [0, {m})"
+            )
+        if n_steps is not None and int(n_steps) != seq.size:
+            raise ValueError(f"n_steps={n_steps} disagrees with the sequence length {seq.size}")
+        k = seq.size
+    else:
+        k = default_n_steps(n) if n_steps is None else n_steps
+        if int(k) != k or k < 1:
+            raise ValueError(f"n_steps must be a positive integer, got {n_steps!r}")
+        k = int(k)
+    if k < 2 * n:
+        raise ValueError(
+            f"a sequence of {k} steps cannot place {n} robots: the goals are {2 * n} equations, "
+            f"so at least 2n = {2 * n} steps are needed (default {default_n_steps(n)})"
+        )
+    return p0, th, g, grp, seq, k, float(u_max), radii
+
+
+# ----------------------------------------------------------------------------------------------
+# solving
+# ----------------------------------------------------------------------------------------------
+@dataclass
+class _Candidate:
+    u: FloatArray
+    error: float
+    travel: float
+
+
+def _polish_tol(opts: NCOptions) -> float:
+    """Residual the polish aims for: far below ``tol`` so the replay's round-off cannot matter."""
+    return min(_POLISH_TOL, opts.tol)
+
+
+def _accept_tol(opts: NCOptions) -> float:
+    """Residual at which a candidate counts as solved internally (1% of ``tol``).
+
+    Large swarms cannot always reach the polish target: headings summed over thousands of steps
+    carry ~1e-12 rad of round-off, which long paths turn into ~1e-10 of position error.
+    """
+    return max(_polish_tol(opts), 1e-2 * opts.tol)
+
+
+def _choose_method(opts: NCOptions, model: SwarmModel) -> str:
+    if opts.method != "auto":
+        if opts.method == "lattice" and not model.uniform_radius:
+            raise ValueError("method='lattice' needs one turning radius shared by all robots")
+        return opts.method
+    # Measured (benchmarks/nc.py): the lattice relaxation beats the direct method on travel as long as
+    # a whole turn 2*pi*r fits into u_max (r <= 0.557 for u_max = 3.5) and ties at the edge.
+    if model.uniform_radius and model.lattice <= model.u_max:
+        return "lattice"
+    return "direct"
+
+
+def _choose_solver(opts: NCOptions, method: str, n_vars: int) -> str:
+    if opts.solver != "auto":
+        return opts.solver
+    # From a feasible start on the true dynamics (direct), the augmented Lagrangian stalls on the
+    # ill-conditioned long-path Jacobian while SLSQP keeps improving, so direct always uses SLSQP.
+    if method == "direct":
+        return "slsqp"
+    return "slsqp" if n_vars <= _SLSQP_MAX_VARS else "alm"
+
+
+def _run_effort(
+    solver: str,
+    problem: EffortProblem,
+    x0: FloatArray,
+    opts: NCOptions,
+    deadline: float | None,
+    feas_tol: float,
+    casadi_builder: Any,
+) -> FloatArray:
+    if solver == "slsqp":
+        return effort_slsqp(problem, x0, max_iter=opts.max_iter or 50, deadline=deadline)
+    if solver == "alm":
+        return effort_alm(problem, x0, max_iter=opts.max_iter or 200, feas_tol=feas_tol, deadline=deadline)
+    if solver == "trust-constr":
+        return effort_trust_constr(problem, x0, max_iter=opts.max_iter or 300, deadline=deadline)
+    if solver == "ipopt":
+        return casadi_builder(x0, opts.max_iter or 500)
+    raise ValueError(f"unknown solver {solver!r}")
+
+
+def _lattice_attempt(
+    model: SwarmModel,
+    rng: np.random.Generator,
+    opts: NCOptions,
+    solver: str,
+    deadline: float | None,
+    x0: FloatArray | None,
+) -> _Candidate | None:
+    k = model.k
+    lo, hi = model.relaxed_bounds()
+    if x0 is None:
+        x0 = np.concatenate((rng.uniform(0.0, 2.0 * np.pi, k), rng.uniform(0.0, min(1.0, model.w_max), k)))
+    problem = EffortProblem(model.relaxed_cost(), model.relaxed_residual_jacobian, lo, hi)
+
+    def ipopt(x_init: FloatArray, max_iter: int) -> FloatArray:
+        from stressbot_gym.planning._nc_casadi import solve_relaxed_ipopt
+
+        return solve_relaxed_ipopt(model, x_init, max_iter=max_iter)
+
+    # The rounding adds an error of about L/2 per step anyway, so 1e-2 is as good as exact here.
+    x = _run_effort(solver, problem, x0, opts, deadline, 1e-2, ipopt)
+    if not np.all(np.isfinite(x)):
+        return None
+    phi = np.clip(x[:k], 0.0, 2.0 * np.pi)
+    w = x[k:]
+    best: _Candidate | None = None
+    ulo, uhi = np.zeros(k), np.full(k, model.u_max)
+    for v in range(opts.n_roundings):
+        order = None if v == 0 else rng.permutation(k)
+        N = refine_lattice(model, phi, diffuse_round(model, phi, w, order))
+        u, ok = bounded_newton(
+            model.residual_jacobian, model.r * phi + model.lattice * N, ulo, uhi, tol=_polish_tol(opts)
+        )
+        cand = _Candidate(u, float(np.max(np.abs(model.residual(u)))), model.travel(u))
+        if best is None or cand.error < best.error:
+            best = cand
+        if ok or cand.error <= _accept_tol(opts):
+            return cand
+    return best
+
+
+def _direct_attempt(
+    model: SwarmModel,
+    rng: np.random.Generator,
+    opts: NCOptions,
+    solver: str,
+    deadline: float | None,
+    u0: FloatArray | None,
+) -> _Candidate | None:
+    k = model.k
+    lo, hi = np.zeros(k), np.full(k, model.u_max)
+    if u0 is None:
+        # Large random inputs keep every robot driving and turning: from there the feasibility
+        # problem is well conditioned, while small ones leave "dead" robots the solver cannot revive.
+        u0 = rng.uniform(0.0, model.u_max, k)
+    u, ok = levenberg_marquardt(model.residual_jacobian, u0, lo, hi, tol=_polish_tol(opts))
+    feasible = _Candidate(u, float(np.max(np.abs(model.residual(u)))), model.travel(u))
+    if not ok and feasible.error > _accept_tol(opts):
+        return feasible
+    problem = EffortProblem(model.cost, model.residual_jacobian, lo, hi)
+
+    def ipopt(x_init: FloatArray, max_iter: int) -> FloatArray:
+        from stressbot_gym.planning._nc_casadi import solve_true_ipopt
+
+        return solve_true_ipopt(model, x_init, max_iter=max_iter)
+
+    u_eff = _run_effort(solver, problem, u, opts, deadline, 1e-4, ipopt)
+    if not np.all(np.isfinite(u_eff)):
+        return feasible
+    u2, _ = bounded_newton(model.residual_jacobian, u_eff, lo, hi, tol=_polish_tol(opts))
+    polished = _Candidate(u2, float(np.max(np.abs(model.residual(u2)))), model.travel(u2))
+    if polished.error <= max(_accept_tol(opts), feasible.error) and polished.travel < feasible.travel:
+        return polished
+    return feasible
+
+
+def _better(a: _Candidate | None, b: _Candidate | None, tol: float) -> bool:
+    """Whether ``a`` beats ``b``: feasible first, then less travel; among failures, less error."""
+    if a is None:
+        return False
+    if b is None:
+        return True
+    fa, fb = a.error <= tol, b.error <= tol
+    if fa != fb:
+        return fa
+    return a.travel < b.travel if fa else a.error < b.error
+
+
+def _solve_sequence(
+    model: SwarmModel,
+    rng: np.random.Generator,
+    opts: NCOptions,
+    method: str,
+    deadline: float | None,
+    warm_start: FloatArray | None,
+) -> tuple[_Candidate | None, int, str]:
+    """Best candidate for one sequence, the number of attempts made and the solver used."""
+    k = model.k
+    best: _Candidate | None = None
+    attempts = 0
+    n_vars = 2 * k if method == "lattice" else k
+    solver = _choose_solver(opts, method, n_vars)
+    for attempt in range(opts.n_restarts):
+        if deadline is not None and attempts > 0 and time.perf_counter() > deadline:
+            break
+        attempts += 1
+        if method == "lattice":
+            x0 = None
+            if attempt == 0 and warm_start is not None:
+                from stressbot_gym.planning._nc_core import relaxed_to_lattice
+
+                x0 = relaxed_to_lattice(model, warm_start)
+            cand = _lattice_attempt(model, rng, opts, solver, deadline, x0)
+        else:
+            u0 = warm_start if attempt == 0 else None
+            cand = _direct_attempt(model, rng, opts, solver, deadline, u0)
+        if _better(cand, best, _accept_tol(opts)):
+            best = cand
+        if best is not None and best.error <= _accept_tol(opts):
+            return best, attempts, solver
+    if method == "lattice" and (deadline is None or time.perf_counter() <= deadline):
+        # Last resort: feasibility first on the true dynamics, effort phase in the direct way.
+        attempts += 1
+        cand = _direct_attempt(model, rng, opts, _choose_solver(opts, "direct", k), deadline, None)
+        if _better(cand, best, _accept_tol(opts)):
+            best = cand
+    return best, attempts, solver
+
+
+def solve_min_effort(
+    starts: FloatArray,
+    headings: FloatArray,
+    goals: FloatArray,
+    groups: GroupMatrix,
+    *,
+    sequence: IntArray | None = None,
+    n_steps: int | None = None,
+    u_max: float = U_MAX,
+    turning_radius: float | FloatArray = TURNING_RADIUS,
+    seed: int | np.random.SeedSequence | None = None,
+    **options: Any,
+) -> NCResult:
+    """Minimum-travel controls that bring every robot exactly onto its goal (paper eq. 8).
+
+    Args:
+        starts: ``(n, 2)`` start positions.
+        headings: ``(n,)`` start headings [rad], any real value.
+        goals: ``(n, 2)`` goal positions, one per robot.
+        groups: ``(m, n)`` 0/1 allocation (``groups[g, j] == 1``: robot j is in group g), e.g.
+            :func:`stressbot_gym.sim.groups.group_matrix`.
+        sequence: ``(k,)`` 0-based active group of every step.  ``None``: the solver draws
+            ``n_sequences`` seeded random sequences of ``n_steps`` steps (more after failures, up to
+            ``max_sequences``) and keeps the plan of least travel.
+        n_steps: sequence length when ``sequence`` is None (default ``8 n``).  At least ``2 n``.
+        u_max: upper bound of every ``u_k`` (lower bound 0: robots cannot reverse).
+        turning_radius: scalar or ``(n,)``; a non-member turns ``u / r`` per step (eq. 2).
+        seed: seeds the random sequences and starting points; equal seeds give equal results
+            (unless ``time_limit`` cuts a run short).
+        **options: see :class:`NCOptions` (``method``, ``solver``, ``tol``, ``n_sequences``,
+            ``max_sequences``, ``n_restarts``, ``n_roundings``, ``max_iter``, ``time_limit``,
+            ``warm_start``, ``blas_threads``).
+
+    Returns:
+        An :class:`NCResult`.  ``success`` is judged on the replay through
+        :func:`stressbot_gym.sim.dynamics.rollout`, never on the solver's own model.
+
+    Raises:
+        ValueError: inconsistent shapes, a goal count that is not the robot count, non-finite
+            values, ``u_max <= 0``, a sequence with a group outside ``[0, m)``, fewer than ``2 n``
+            steps, or an invalid option value.
+        TypeError: an unknown option name.
+        ImportError: ``solver="ipopt"`` without CasADi installed.
+    """
+    t_start = time.perf_counter()
+    opts = _parse_options(options)
+    p0, th0, g, grp, seq, k, umax, radii = _validate(
+        starts, headings, goals, groups, sequence, n_steps, u_max, turning_radius
+    )
+    warm = None
+    if opts.warm_start is not None:
+        if seq is None:
+            raise ValueError("warm_start needs an explicit sequence")
+        warm = np.clip(_as_float_array("warm_start", opts.warm_start, (k,)), 0.0, umax)
+    with blas_threads(opts.blas_threads):
+        return _solve(p0, th0, g, grp, seq, k, umax, radii, warm, opts, seed, t_start)
+
+
+def _solve(
+    p0: FloatArray,
+    th0: FloatArray,
+    g: FloatArray,
+    grp: GroupMatrix,
+    seq: IntArray | None,
+    k: int,
+    umax: float,
+    radii: FloatArray,
+    warm: FloatArray | None,
+    opts: NCOptions,
+    seed: int | np.random.SeedSequence | None,
+    t_start: float,
+) -> NCResult:
+    m = grp.shape[0]
+    deadline = None if opts.time_limit is None else t_start + opts.time_limit
+    root = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
+    seq_rng = np.random.default_rng(root.spawn(1)[0])
+
+    if np.max(np.abs(g - p0)) <= opts.tol:
+        s = seq if seq is not None else random_sequence(m, k, seq_rng)
+        return _finish(
+            p0,
+            th0,
+            g,
+            grp,
+            s,
+            np.zeros(k),
+            radii,
+            umax,
+            opts,
+            t_start,
+            0,
+            1,
+            "trivial",
+            "none",
+            "goals already reached: u = 0",
+        )
+
+    sequences = (
+        [seq] if seq is not None else [random_sequence(m, k, seq_rng) for _ in range(opts.n_sequences)]
+    )
+    best: tuple[_Candidate, IntArray] | None = None
+    attempts = 0
+    tried = 0
+    method = solver = ""
+    while sequences:
+        s = sequences.pop(0)
+        tried += 1
+        model = SwarmModel(p0, th0, g, grp, s, umax, radii)
+        method = _choose_method(opts, model)
+        rng = np.random.default_rng(root.spawn(1)[0])
+        cand, a, solver = _solve_sequence(model, rng, opts, method, deadline, warm)
+        attempts += a
+        if cand is not None and (best is None or _better(cand, best[0], _accept_tol(opts))):
+            best = (cand, s)
+        out_of_time = deadline is not None and time.perf_counter() > deadline
+        solved = best is not None and best[0].error <= _accept_tol(opts)
+        cap = max(opts.max_sequences, opts.n_sequences)
+        if not sequences and seq is None and not solved and tried < cap and not out_of_time:
+            sequences.append(random_sequence(m, k, seq_rng))
+        if out_of_time:
+            break
+    assert best is not None
+    cand, s = best
+    return _finish(
+        p0, th0, g, grp, s, cand.u, radii, umax, opts, t_start, attempts, tried, method, solver, None
+    )
+
+
+def _finish(
+    p0: FloatArray,
+    th0: FloatArray,
+    goals: FloatArray,
+    groups: GroupMatrix,
+    sequence: IntArray,
+    u: FloatArray,
+    radii: FloatArray,
+    u_max: float,
+    opts: NCOptions,
+    t_start: float,
+    attempts: int,
+    tried: int,
+    method: str,
+    solver: str,
+    message: str | None,
+) -> NCResult:
+    """Replay ``u`` through the environment's dynamics and package the verdict."""
+    # The solvers keep u inside the box already; the clip only guards the replay against round-off.
+    u = np.clip(np.asarray(u, dtype=np.float64), 0.0, u_max)
+    P, H = rollout(p0, th0, groups, sequence, u, radii)
+    violation = float(np.max(np.abs(P[-1] - goals)))
+    success = violation <= opts.tol
+    travel = float(groups.astype(np.float64).sum(axis=1)[sequence] @ u)
+    if message is None:
+        message = (
+            f"reached all goals (max error {violation:.2e} <= tol {opts.tol:.1e})"
+            if success
+            else f"failed: max final-position error {violation:.3g} > tol {opts.tol:.1e} "
+            f"after {attempts} attempts"
+        )
+    arrays = [a.copy() for a in (u, sequence, P, H)]
+    for a in arrays:
+        a.setflags(write=False)
+    return NCResult(
+        success=bool(success),
+        u=arrays[0],
+        sequence=arrays[1],
+        travel=travel,
+        violation=violation,
+        positions=arrays[2],
+        headings=arrays[3],
+        solve_time=time.perf_counter() - t_start,
+        n_attempts=attempts,
+        n_sequences=tried,
+        method=method,
+        solver=solver,
+        tol=float(opts.tol),
+        message=message,
+    )
