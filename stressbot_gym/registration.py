@@ -2,9 +2,9 @@
 
 Three families, all registered by :func:`register_envs`:
 
-* the paper's scenarios (:data:`SCENARIOS`, unchanged since v0: Paper6, Random5,
+* the paper's scenarios (family ``"paper"``, unchanged since v0: Paper6, Random5,
   ObstaclesA/B and the generic ``StressBot-v0``);
-* the RL ladder (:data:`LADDER`): easier tasks, from one robot up to the paper's
+* the RL ladder (family ``"ladder"``): easier tasks, from one robot up to the paper's
   Random5 and obstacle scenarios, with coarser goal tolerances, a turning radius
   that makes one full turn cost ``u_max``, and short episodes;
 * adapter ids (:data:`ADAPTED`): for every native id ``StressBot-X-v0`` above,
@@ -12,35 +12,29 @@ Three families, all registered by :func:`register_envs`:
   ``StressBot-X-Box-v0`` expose the action through the adapters of
   :mod:`stressbot_gym.wrappers`, so SB3 and rl-zoo3 can train on them as they are.
 
-Time limits come from ``max_episode_steps`` here, never from ``terminated``.
+Native ids, their options and time limits are one table, :data:`SPECS` (:class:`ScenarioSpec`);
+:data:`SCENARIOS`, :data:`LADDER` and :data:`LADDER_ORDER` are views of it.  Time limits come from
+``max_episode_steps`` there, never from ``terminated``.
 Other libraries can call :func:`register_envs` from their own hooks (e.g.
 rl-zoo3's ``--gym-packages stressbot_gym`` simply imports the package).
 """
 
 from __future__ import annotations
 
-from typing import Any
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any, Literal
 
 import gymnasium as gym
 import numpy as np
 
 from stressbot_gym.scenarios import OBSTACLES_A, OBSTACLES_B, PAPER6, RANDOM5
+from stressbot_gym.sim.constants import U_MAX
 from stressbot_gym.wrappers import ID_SUFFIXES
 
 ENTRY_POINT = "stressbot_gym.envs.stressbot:StressBotEnv"
 ADAPTED_ENTRY_POINT = "stressbot_gym.wrappers:make_adapted"
 
-# id -> (kwargs, max_episode_steps).  Limits leave NC-CA room to finish (its random walks
-# and re-planning take many more steps than one open-loop NC plan).
-SCENARIOS: dict[str, tuple[dict[str, Any], int]] = {
-    "StressBot-v0": ({}, 1000),
-    "StressBot-Paper6-v0": (PAPER6, 1000),
-    "StressBot-Random5-v0": (RANDOM5, 1000),
-    "StressBot-ObstaclesA-v0": (OBSTACLES_A, 3000),
-    "StressBot-ObstaclesB-v0": (OBSTACLES_B, 3000),
-}
-
-U_MAX = 3.5
 LADDER_TURNING_RADIUS = U_MAX / (2.0 * np.pi)
 """r = u_max / (2 pi) ~ 0.557: the largest input turns a non-member exactly once around, so
 every heading change in (0, 2 pi] is one step and the 7 bins of the discrete adapter turn by
@@ -49,26 +43,97 @@ on u modulo 0.31, which no coarse discretisation (and little RL) can use."""
 
 _EASY: dict[str, Any] = {"u_max": U_MAX, "turning_radius": LADDER_TURNING_RADIUS, "goal_tolerance": 1.0}
 
-# The RL ladder, easiest first.  Each rung changes one or two things from the one below.
-LADDER: dict[str, tuple[dict[str, Any], int]] = {
-    # One robot in G2 only: G1 turns it, G2 drives it.  A pure steer-and-drive task.
-    "StressBot-OneRobot-v0": ({**_EASY, "n_robots": 1, "n_groups": 2, "arena_size": (10.0, 10.0)}, 50),
-    # Two robots, two groups: each robot drives exactly when the other turns.
-    "StressBot-TwoRobots-v0": ({**_EASY, "n_robots": 2, "n_groups": 2, "arena_size": (10.0, 10.0)}, 100),
-    # Three robots need three groups (Table I); G1 has no member and turns everyone.
-    "StressBot-ThreeRobots-v0": ({**_EASY, "n_robots": 3, "n_groups": 3, "arena_size": (10.0, 10.0)}, 150),
-    # The paper's Random5 (5 robots / 3 groups, 20 x 20), with the ladder's r and tolerance.
-    "StressBot-Random5Easy-v0": ({**RANDOM5, **_EASY}, 200),
-    # ObstaclesA (two circular obstacles mid-field), with the ladder's r and tolerance.
-    "StressBot-ObstaclesEasy-v0": ({**OBSTACLES_A, **_EASY}, 300),
-}
 
-LADDER_ORDER: tuple[str, ...] = (
-    *LADDER,
-    "StressBot-Random5-v0",
-    "StressBot-ObstaclesA-v0",
-    "StressBot-ObstaclesB-v0",
-    "StressBot-Paper6-v0",
+@dataclass(frozen=True)
+class ScenarioSpec:
+    """One registered native id: its scenario options, episode limit, family and place on the ladder.
+
+    Attributes:
+        id: the gymnasium id, ``Name-vN``.
+        kwargs: :class:`~stressbot_gym.scenarios.ScenarioConfig` overrides.
+        max_episode_steps: the ``TimeLimit`` of the id (the only truncation).
+        family: ``"paper"`` (the paper's scenarios, unchanged since v0) or ``"ladder"`` (RL rungs).
+        rung: position on the RL ladder, easiest first (``None``: not on it).
+        description: what the task is, in one line.
+    """
+
+    id: str
+    kwargs: Mapping[str, Any]
+    max_episode_steps: int
+    family: Literal["paper", "ladder"]
+    rung: int | None = None
+    description: str = ""
+
+
+# The one table of native ids.  Paper limits leave NC-CA room to finish (its random walks and
+# re-planning take many more steps than one open-loop NC plan); ladder rungs are short, and each
+# changes one or two things from the one below.
+SPECS: tuple[ScenarioSpec, ...] = (
+    ScenarioSpec("StressBot-v0", {}, 1000, "paper", None, "generic: every option at its default"),
+    ScenarioSpec(
+        "StressBot-Paper6-v0", PAPER6, 1000, "paper", 8, "Sec. V-A: 6 robots, fixed starts and goals"
+    ),
+    ScenarioSpec("StressBot-Random5-v0", RANDOM5, 1000, "paper", 5, "Sec. V-B, Table II: 5 robots sampled"),
+    ScenarioSpec("StressBot-ObstaclesA-v0", OBSTACLES_A, 3000, "paper", 6, "Table III: obstacles mid-field"),
+    ScenarioSpec(
+        "StressBot-ObstaclesB-v0", OBSTACLES_B, 3000, "paper", 7, "Table III: obstacles by the goals"
+    ),
+    ScenarioSpec(
+        "StressBot-OneRobot-v0",
+        {**_EASY, "n_robots": 1, "n_groups": 2, "arena_size": (10.0, 10.0)},
+        50,
+        "ladder",
+        0,
+        "one robot in G2 only: G1 turns it, G2 drives it (pure steer-and-drive)",
+    ),
+    ScenarioSpec(
+        "StressBot-TwoRobots-v0",
+        {**_EASY, "n_robots": 2, "n_groups": 2, "arena_size": (10.0, 10.0)},
+        100,
+        "ladder",
+        1,
+        "two robots, two groups: each robot drives exactly when the other turns",
+    ),
+    ScenarioSpec(
+        "StressBot-ThreeRobots-v0",
+        {**_EASY, "n_robots": 3, "n_groups": 3, "arena_size": (10.0, 10.0)},
+        150,
+        "ladder",
+        2,
+        "three robots need three groups (Table I); G1 has no member and turns everyone",
+    ),
+    ScenarioSpec(
+        "StressBot-Random5Easy-v0",
+        {**RANDOM5, **_EASY},
+        200,
+        "ladder",
+        3,
+        "the paper's Random5 with the ladder's r and tolerance",
+    ),
+    ScenarioSpec(
+        "StressBot-ObstaclesEasy-v0",
+        {**OBSTACLES_A, **_EASY},
+        300,
+        "ladder",
+        4,
+        "ObstaclesA (two circular obstacles mid-field) with the ladder's r and tolerance",
+    ),
+)
+
+SPEC_BY_ID: dict[str, ScenarioSpec] = {s.id: s for s in SPECS}
+
+SCENARIOS: dict[str, tuple[dict[str, Any], int]] = {
+    s.id: (s.kwargs, s.max_episode_steps) for s in SPECS if s.family == "paper"
+}
+"""The paper's ids: id -> (kwargs, max_episode_steps) (a view of :data:`SPECS`)."""
+
+LADDER: dict[str, tuple[dict[str, Any], int]] = {
+    s.id: (s.kwargs, s.max_episode_steps) for s in SPECS if s.family == "ladder"
+}
+"""The RL rungs, easiest first: id -> (kwargs, max_episode_steps) (a view of :data:`SPECS`)."""
+
+LADDER_ORDER: tuple[str, ...] = tuple(
+    s.id for s in sorted((s for s in SPECS if s.rung is not None), key=lambda s: s.rung or 0)
 )
 """The ladder from the easiest rung up to the paper's own scenarios (which stay as they are)."""
 
@@ -85,32 +150,29 @@ def adapter_id(env_id: str, adapter: str) -> str:
 
 
 ADAPTED: dict[str, tuple[str, str]] = {
-    adapter_id(base, adapter): (base, adapter) for base in (*SCENARIOS, *LADDER) for adapter in ID_SUFFIXES
+    adapter_id(base, adapter): (base, adapter) for base in SPEC_BY_ID for adapter in ID_SUFFIXES
 }
 """Adapter id -> ``(native id, adapter name)``; same scenario kwargs and time limit as the native id."""
 
 
-def _native(env_id: str) -> tuple[dict[str, Any], int]:
-    return SCENARIOS[env_id] if env_id in SCENARIOS else LADDER[env_id]
+def _register(env_id: str, spec: ScenarioSpec, entry_point: str, extra: Mapping[str, Any]) -> None:
+    # The one gym.register call: every id, native or adapted, goes through here.
+    if env_id in gym.registry:
+        return
+    gym.register(
+        id=env_id,
+        entry_point=entry_point,
+        kwargs={**extra, **spec.kwargs},
+        max_episode_steps=spec.max_episode_steps,
+    )
 
 
 def register_envs() -> None:
-    """Register every stressbot-gym id with gymnasium; calling it again is a no-op."""
-    for env_id in (*SCENARIOS, *LADDER):
-        if env_id in gym.registry:
-            continue
-        kwargs, limit = _native(env_id)
-        gym.register(id=env_id, entry_point=ENTRY_POINT, kwargs=dict(kwargs), max_episode_steps=limit)
+    """Register every stressbot-gym id of :data:`SPECS` (and its adapter ids); again, a no-op."""
+    for spec in SPECS:
+        _register(spec.id, spec, ENTRY_POINT, {})
     for env_id, (base, adapter) in ADAPTED.items():
-        if env_id in gym.registry:
-            continue
-        kwargs, limit = _native(base)
-        gym.register(
-            id=env_id,
-            entry_point=ADAPTED_ENTRY_POINT,
-            kwargs={"adapter": adapter, **kwargs},
-            max_episode_steps=limit,
-        )
+        _register(env_id, SPEC_BY_ID[base], ADAPTED_ENTRY_POINT, {"adapter": adapter})
 
 
 def registered_ids() -> list[str]:
@@ -118,7 +180,7 @@ def registered_ids() -> list[str]:
 
     The adapter ids, whose actions SB3 accepts, are listed by :func:`adapter_ids`.
     """
-    return [*SCENARIOS, *LADDER]
+    return [s.id for s in SPECS]
 
 
 def adapter_ids() -> list[str]:

@@ -11,7 +11,6 @@ interactive backend is available and otherwise warns once and draws off-screen.
 from __future__ import annotations
 
 from collections.abc import Iterable
-from typing import Any
 
 import numpy as np
 

@@ -29,3 +29,20 @@ def test_make_without_prior_import():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "(48,)"
+
+
+def test_one_table_drives_registration():
+    from stressbot_gym.registration import ADAPTED, LADDER, LADDER_ORDER, SPECS, adapter_id
+
+    ids = [s.id for s in SPECS]
+    assert len(ids) == len(set(ids)) and stressbot_gym.registered_ids() == ids
+    for s in SPECS:
+        spec = gym.spec(s.id)
+        assert spec.kwargs == dict(s.kwargs) and spec.max_episode_steps == s.max_episode_steps
+        for adapter in ("discrete", "multidiscrete", "box"):
+            aid = adapter_id(s.id, adapter)
+            assert ADAPTED[aid] == (s.id, adapter)
+            assert gym.spec(aid).max_episode_steps == s.max_episode_steps
+    assert set(SCENARIOS) | set(LADDER) == set(ids)
+    rungs = [s for s in SPECS if s.rung is not None]
+    assert LADDER_ORDER == tuple(s.id for s in sorted(rungs, key=lambda s: s.rung))

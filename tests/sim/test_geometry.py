@@ -725,3 +725,24 @@ def test_validation() -> None:
     assert empty.positions.shape == (0, 2) and empty.contacts == ()
     # Clockwise polygons are fine too.
     CollisionWorld((5.0, 5.0), 0.3, polygons=[[(0, 0), (0, 2), (2, 2), (2, 0)]])
+
+
+def test_public_gap_queries_agree_with_clearance_and_brute_force() -> None:
+    rng = np.random.default_rng(7)
+    world = CollisionWorld(
+        (12.0, 9.0), 0.3, obstacles=[(4.0, 4.0, 1.0), (9.0, 2.0, 0.5)], polygons=[[(7, 6), (9, 6), (8, 8)]]
+    )
+    X = rng.uniform(-0.5, 12.5, (9, 2))
+    robots, obstacles, walls = world.robot_gaps(X), world.obstacle_gaps(X), world.wall_gaps(X)
+    assert robots.shape == (9,) and obstacles.shape == (9, 3) and walls.shape == (9,)
+    d = np.linalg.norm(X[:, None] - X[None], axis=-1)
+    np.fill_diagonal(d, np.inf)
+    np.testing.assert_allclose(robots, d.min(axis=1) - 0.6, atol=1e-12)
+    np.testing.assert_allclose(obstacles[:, 0], np.linalg.norm(X - (4.0, 4.0), axis=1) - 1.3, atol=1e-12)
+    np.testing.assert_allclose(walls, np.minimum.reduce([X[:, 0], 12.0 - X[:, 0], X[:, 1], 9.0 - X[:, 1]]))
+    inside = np.array([[8.0, 6.5]])
+    assert world.obstacle_gaps(inside)[0, 2] < -0.3  # signed: negative inside the polygon
+    np.testing.assert_array_equal(
+        world.clearance(X), np.minimum(np.minimum(walls, obstacles.min(axis=1)), robots)
+    )
+    assert world.robot_gaps(X[:1]).tolist() == [np.inf]

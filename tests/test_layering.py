@@ -1,0 +1,187 @@
+"""The house rules of the package layout: import edges run downward, public paths keep working.
+
+Layers, top to bottom: the CLIs (``train.py``, ``evaluate.py``) and ``benchmarks/``; the policies in
+``agents/``; the environment (``stressbot_gym.envs``, registration, wrappers, rendering); the
+planning maths (``stressbot_gym.planning``) and the analysis; the simulator (``stressbot_gym.sim``).
+The independent checker (``stressbot_gym.verification``) stands apart from all of them.
+"""
+
+from __future__ import annotations
+
+import ast
+import importlib
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import gymnasium as gym
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+PKG = ROOT / "stressbot_gym"
+
+
+def _modules(folder: Path) -> list[Path]:
+    return sorted(p for p in folder.rglob("*.py") if "__pycache__" not in p.parts)
+
+
+def _imports(path: Path) -> set[str]:
+    """Every module ``path`` imports, at any depth of its code (absolute names)."""
+    tree = ast.parse(path.read_text(), filename=str(path))
+    out: set[str] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            out.update(a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            assert node.level == 0, f"{path}: relative import; use absolute imports"
+            if node.module is not None:
+                out.add(node.module)
+                out.update(f"{node.module}.{a.name}" for a in node.names)
+    return out
+
+
+def _hits(path: Path, banned: tuple[str, ...]) -> list[str]:
+    return sorted(m for m in _imports(path) if any(m == b or m.startswith(b + ".") for b in banned))
+
+
+@pytest.mark.parametrize("path", _modules(PKG), ids=lambda p: str(p.relative_to(ROOT)))
+def test_library_never_imports_policies_or_scripts(path: Path) -> None:
+    assert not _hits(path, ("agents", "train", "evaluate", "benchmarks"))
+
+
+LOWER = ("sim", "planning", "verification")
+
+
+@pytest.mark.parametrize(
+    "path",
+    [p for layer in LOWER for p in _modules(PKG / layer)],
+    ids=lambda p: str(p.relative_to(ROOT)),
+)
+def test_simulator_planning_and_checker_import_no_gymnasium_nor_env(path: Path) -> None:
+    assert not _hits(path, ("gymnasium", "stressbot_gym.envs", "stressbot_gym.registration"))
+    assert not _hits(path, ("stressbot_gym.wrappers", "stressbot_gym.rendering", "stressbot_gym.scenarios"))
+
+
+@pytest.mark.parametrize("path", _modules(PKG / "sim"), ids=lambda p: str(p.relative_to(ROOT)))
+def test_simulator_imports_nothing_above_it(path: Path) -> None:
+    assert not _hits(path, ("stressbot_gym.planning", "stressbot_gym.analysis", "stressbot_gym.verification"))
+
+
+@pytest.mark.parametrize("path", _modules(PKG / "analysis"), ids=lambda p: str(p.relative_to(ROOT)))
+def test_analysis_imports_planning_not_policies(path: Path) -> None:
+    assert not _hits(path, ("agents", "gymnasium", "stressbot_gym.envs"))
+
+
+def test_checker_imports_only_numpy_and_shared_types() -> None:
+    for path in _modules(PKG / "verification"):
+        project = {m for m in _imports(path) if m.startswith("stressbot_gym")}
+        extra = {
+            m for m in project if not m.startswith(("stressbot_gym.types", "stressbot_gym.verification"))
+        }
+        assert not extra, f"{path.name} imports {sorted(extra)}"
+    # The shared types module itself needs nothing of the simulator.
+    assert not _hits(PKG / "types.py", ("stressbot_gym",))
+
+
+def test_checker_runs_without_the_simulator_loaded() -> None:
+    # Load the checker with the package's __init__ (which registers the env ids) skipped, replay a
+    # tiny episode, and check that no simulator, planning or environment module was ever imported.
+    code = textwrap.dedent(
+        f"""
+        import sys, types
+        pkg = types.ModuleType("stressbot_gym")
+        pkg.__path__ = [{str(PKG)!r}]
+        sys.modules["stressbot_gym"] = pkg
+        from types import SimpleNamespace
+        import numpy as np
+        from stressbot_gym.verification.replay import replay
+        sc = SimpleNamespace(groups=np.array([[0, 1], [1, 0]], dtype=np.int8), turning_radius=0.05,
+                             arena_size=(10.0, 10.0), robot_radius=0.3, obstacles=[(5.0, 5.0, 1.0)],
+                             polygons=(), goal_tolerance=0.1, u_max=3.5)
+        res = replay(sc, np.array([[1.0, 1.0], [1.0, 3.0]]), np.zeros(2), np.array([[2.0, 1.0], [1.0, 3.0]]),
+                     [(1, 1.0)])
+        assert res.collision_free and res.success, res
+        bad = sorted(m for m in sys.modules if m.split(".")[0] in ("gymnasium", "pymunk", "scipy")
+                     or m.startswith(("stressbot_gym.sim", "stressbot_gym.planning", "stressbot_gym.envs")))
+        print("LOADED", bad)
+        """
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT)
+    assert out.stdout.strip() == "LOADED []", out.stdout + out.stderr
+
+
+@pytest.mark.parametrize(
+    "path", [*_modules(PKG), *_modules(ROOT / "agents")], ids=lambda p: str(p.relative_to(ROOT))
+)
+def test_every_module_says_what_it_owns(path: Path) -> None:
+    doc = ast.get_docstring(ast.parse(path.read_text()))
+    assert doc and len(doc.split()) >= 5, f"{path} has no opening docstring"
+
+
+@pytest.mark.parametrize("path", _modules(ROOT / "agents"), ids=lambda p: str(p.relative_to(ROOT)))
+def test_no_policy_imports_another_modules_private_helpers(path: Path) -> None:
+    tree = ast.parse(path.read_text())
+    for node in ast.walk(tree):
+        if not isinstance(node, ast.ImportFrom) or not node.module or node.module == "__future__":
+            continue
+        if node.module.startswith(("agents", "stressbot_gym")):
+            private = [a.name for a in node.names if a.name.startswith("_")]
+            assert not private, f"{path.name} imports private {private} from {node.module}"
+            hidden = [part for part in node.module.split(".") if part.startswith("_")]
+            assert not hidden, f"{path.name} imports the private module {node.module}"
+
+
+PUBLIC = [
+    ("agents.nc", "solve_min_effort"),
+    ("agents.nc", "NCResult"),
+    ("agents.ncca", "NCCAPolicy"),
+    ("agents.ncca", "SweepChecker"),
+    ("agents.rrt", "CompositionRRTPolicy"),
+    ("agents.open_loop", "OpenLoopNCPolicy"),
+    ("agents.open_loop", "ScriptedPolicy"),
+    ("agents.scripted", "ScriptedPolicy"),
+    ("agents.random_policy", "RandomPolicy"),
+    ("agents.replay", "replay"),
+    ("agents.replay", "record_episode"),
+    ("agents", "NCCAPolicy"),
+    ("agents", "ScriptedPolicy"),
+    ("stressbot_gym", "group_matrix"),
+    ("stressbot_gym.analysis", "accessibility_rank"),
+    ("stressbot_gym.sim", "pfsm"),
+    ("stressbot_gym.planning", "solve_min_effort"),
+    ("stressbot_gym.planning", "SweepChecker"),
+    ("stressbot_gym.verification", "replay"),
+    ("stressbot_gym.sim.robot", "RobotModel"),
+    ("stressbot_gym.envs.observation", "encode_observation"),
+    ("stressbot_gym.envs.state", "EnvState"),
+    ("stressbot_gym.drawing", "draw_scene"),
+]
+
+
+@pytest.mark.parametrize(("module", "name"), PUBLIC, ids=lambda x: str(x))
+def test_public_import_paths_work(module: str, name: str) -> None:
+    assert hasattr(importlib.import_module(module), name)
+
+
+def test_moved_names_are_the_same_objects() -> None:
+    import agents.nc
+    import agents.ncca
+    import agents.open_loop
+    import agents.replay
+    import agents.scripted
+    import stressbot_gym.planning as planning
+    import stressbot_gym.verification as verification
+
+    assert agents.nc.solve_min_effort is planning.solve_min_effort
+    assert agents.ncca.SweepChecker is planning.SweepChecker
+    assert agents.replay.replay is verification.replay
+    assert agents.open_loop.ScriptedPolicy is agents.scripted.ScriptedPolicy
+
+
+def test_registered_ids_are_registered() -> None:
+    import stressbot_gym
+    from stressbot_gym.registration import adapter_ids
+
+    for env_id in [*stressbot_gym.registered_ids(), *adapter_ids()]:
+        assert gym.spec(env_id) is not None
