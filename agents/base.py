@@ -4,8 +4,8 @@ Modelled on SB3's ``BasePolicy.predict``: ``evaluate.py`` calls
 ``predict(observation, state, episode_start, deterministic)`` on every agent
 alike and gets back a native ``(group, u)`` action.  Scripted planners are
 constructed with the environment, ``Policy(env, seed=..., **options)``, and read
-the exact float64 simulator state from ``env.unwrapped`` rather than the
-normalised observation.
+the exact float64 simulator state from ``env.unwrapped.snapshot()`` rather than
+the normalised observation (see :mod:`agents.scripted`).
 """
 
 from __future__ import annotations

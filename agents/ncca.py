@@ -2,15 +2,16 @@
 
 The policy alternates two phases until every robot is on its goal.
 
-*Numerical control (NC).*  Solve the minimum-effort problem (eq. 8) from the exact current state
-with :func:`agents.nc.solve_min_effort` and execute the plan one step per :meth:`~NCCAPolicy.predict`.
-Right after planning, the whole plan is swept with the environment's own swept-disc geometry
-(:meth:`stressbot_gym.sim.geometry.CollisionWorld.sweep`, footprints grown by ``margin / 2``, see
-:class:`SweepChecker`) from its predicted states, which equal the actual ones bit for bit: this
-predicts the first step that would collide with a robot, an obstacle or a wall (sweeping a whole
-40-step plan costs about a millisecond, far less than one NC solve).  The policy follows the plan
-until ``lookahead`` steps before that collision (line 6 of Algorithm 1: "future collision from q"),
-and also stops where a step would end within ``walk_buffer`` of a contact.
+*Numerical control (NC).* Solve the minimum-effort problem (eq. 8) from the exact current state with
+:func:`stressbot_gym.planning.nc.solve_min_effort` and execute the plan one step per
+:meth:`~NCCAPolicy.predict`. Right after planning, the whole plan is swept with the environment's own
+swept-disc geometry (:meth:`stressbot_gym.sim.geometry.CollisionWorld.sweep`, footprints grown by
+``margin / 2``, see :class:`stressbot_gym.planning.sweep.SweepChecker`) from its predicted states, which
+equal the actual ones bit for bit: this predicts the first step that would collide with a robot, an
+obstacle or a wall (sweeping a whole 40-step plan costs about a millisecond, far less than one NC
+solve). The policy follows the plan until ``lookahead`` steps before that collision (line 6 of Algorithm
+1: "future collision from q"), and also stops where a step would end within ``walk_buffer`` of a
+contact.
 
 *Group-based random walk* (line 7).  Then it takes random steps, each itself swept collision-free
 before it is taken, until every robot is at least ``d`` from every other robot and obstacle (and
@@ -23,7 +24,9 @@ constraints put every robot on its goal to solver precision (1e-6), far inside t
 ``goal_tolerance``, so the environment's ``terminated`` fires on the plan's last step.
 
 Every step the policy takes has been swept collision-free from the actual state, so no step
-collides; :mod:`agents.replay` re-checks whole episodes independently by fine sub-stepping.
+collides; :mod:`stressbot_gym.verification.replay` re-checks whole episodes independently by fine
+sub-stepping.  The walk's separation test uses the public gap queries of
+:class:`~stressbot_gym.sim.geometry.CollisionWorld`.
 """
 
 from __future__ import annotations
@@ -50,8 +53,8 @@ class NCCAPolicy(NCPolicyBase):
     """Algorithm 1 of the paper (NC-CA) as a :class:`agents.base.Policy`.
 
     Construct with the environment, ``NCCAPolicy(env, seed=0, **options)``, then call
-    :meth:`predict` once per step; the policy reads the exact state from ``env.unwrapped`` each time
-    and never modifies the environment.  ``info`` holds the episode's diagnostics (below).
+    :meth:`predict` once per step; the policy reads the exact state from ``env.unwrapped.snapshot()``
+    each time and never modifies the environment.  ``info`` holds the episode's diagnostics (below).
 
     Args:
         env: a StressBot environment (any arena, obstacles, swarm size, collision mode).
@@ -93,7 +96,7 @@ class NCCAPolicy(NCPolicyBase):
         nc_retries: NC solves tried in one re-plan before falling back to a random walk when none
             reaches the goals (default 3; each draws a new seed, hence a new activation sequence).
         n_steps: NC plan length k; ``None`` uses the solver's default (8 n).
-        solver: the NC solver, default :func:`agents.nc.solve_min_effort` (same signature).
+        solver: the NC solver, default :func:`stressbot_gym.planning.nc.solve_min_effort` (same signature).
         nc_options: extra keywords for the solver, over the default ``{"max_iter": 20}``: most plans
             are left at a predicted collision, so a coarser effort optimisation (20 SLSQP
             iterations instead of 50) halves the time per case for about 3% more travel.

@@ -24,18 +24,18 @@ class OpenLoopNCPolicy(NCPolicyBase):
     """The collision-unaware minimum-effort plan (paper Sec. IV-A, eq. 8), executed step by step.
 
     At the first :meth:`predict` of an episode the policy solves eq. (8) with
-    :func:`agents.nc.solve_min_effort` from the exact current state, then plays the plan one step per
-    call.  Collisions are ignored: on ``collision="pass"`` the robots follow the plan exactly and the
-    environment counts the contacts (the paper's "minimum effort" column).  If the state ever differs
-    from the plan's prediction by more than ``replan_tolerance`` (e.g. robots halted by a collision in
-    ``"stop"`` mode, or noise) it re-plans from the actual state, as it does when a plan ends short of
-    the goals.  Once at the goals, or when a budget is used up, it holds (``u = 0``).
+    :func:`stressbot_gym.planning.nc.solve_min_effort` from the exact current state, then plays the plan
+    one step per call. Collisions are ignored: on ``collision="pass"`` the robots follow the plan exactly
+    and the environment counts the contacts (the paper's "minimum effort" column). If the state ever
+    differs from the plan's prediction by more than ``replan_tolerance`` (e.g. robots halted by a
+    collision in ``"stop"`` mode, or noise) it re-plans from the actual state, as it does when a plan ends
+    short of the goals. Once at the goals, or when a budget is used up, it holds (``u = 0``).
 
     Args:
         env: a StressBot environment.
         seed: seed of the policy's generator (it seeds each NC solve).
         n_steps: plan length k passed to the solver; ``None`` uses the solver's default.
-        solver: the NC solver, default :func:`agents.nc.solve_min_effort` (same signature).
+        solver: the NC solver, default :func:`stressbot_gym.planning.nc.solve_min_effort` (same signature).
         nc_options: extra keywords for the solver.
         replan_tolerance: largest position [length units] or heading [rad] deviation from the plan
             tolerated before re-planning (default 1e-6: the plan is re-rolled with the environment's
