@@ -16,6 +16,7 @@ import numpy as np
 
 from stressbot_gym.checks import check_positive
 from stressbot_gym.sim.geometry import CollisionWorld
+from stressbot_gym.sim.robot import RobotModel
 from stressbot_gym.types import FloatArray
 
 __all__ = ["SweepChecker"]
@@ -34,14 +35,21 @@ class SweepChecker:
     already is closer may only move away from it).
 
     Args:
-        scenario: ``env.unwrapped.scenario`` (its arena, obstacles and ``robot`` model are read).
+        scenario: ``env.unwrapped.scenario`` (its arena, obstacles and ``robot`` model are read; an
+            object without ``robot`` needs ``groups``, ``turning_radius`` and ``u_max``).
         margin: extra surface gap kept between robots [length units], ``>= 0``.
     """
 
     def __init__(self, scenario: Any, margin: float = 0.0) -> None:
         check_positive("margin", margin, allow_zero=True)
         self.margin = float(margin)
-        self.robot = scenario.robot
+        robot = getattr(scenario, "robot", None)
+        # Duck-typed scenarios (anything with the numbers of a Scenario) get their model built here.
+        self.robot: RobotModel = (
+            robot
+            if isinstance(robot, RobotModel)
+            else RobotModel.uniform(scenario.groups, scenario.turning_radius, u_max=scenario.u_max)
+        )
         self.world = CollisionWorld(
             scenario.arena_size,
             float(scenario.robot_radius) + 0.5 * self.margin,
