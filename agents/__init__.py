@@ -1,7 +1,10 @@
-"""Agents for stressbot-gym: the paper's planners as scripted policies, and RL agents.
+"""Agents for stressbot-gym: policies only (the paper's planners as scripted policies, and RL agents).
 
-Every agent implements :class:`agents.base.Policy`.  The scripted policies are imported on first
-use (``from agents import NCCAPolicy``), so that ``import agents`` stays light.
+Every agent implements :class:`agents.base.Policy`; the scripted planners share
+:class:`agents.scripted.ScriptedPolicy`.  The maths they plan with (NC solver, swept checker) lives
+in :mod:`stressbot_gym.planning`, the independent checker in :mod:`stressbot_gym.verification`.
+The policies are imported on first use (``from agents import NCCAPolicy``), so that
+``import agents`` stays light.
 """
 
 from __future__ import annotations
