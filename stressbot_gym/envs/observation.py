@@ -1,6 +1,7 @@
 """The observation encoder: one definition of the observation layout, shared by every reader.
 
-:func:`encode_observation` maps exact states to the ``Box(-1, 1, (8 n,), float32)`` observation of
+:func:`encode_observation` (and :class:`ObservationEncoder`, which keeps the per-episode goal
+features) maps exact states to the ``Box(-1, 1, (8 n,), float32)`` observation of
 :class:`stressbot_gym.envs.StressBotEnv` (robot-major, features :data:`OBS_FEATURES`).  The
 environment encodes its observations with it, the scripted policies check observations against it,
 and it works over any leading batch dimensions (positions ``(..., n, 2)``, headings ``(..., n)``,
@@ -14,11 +15,60 @@ import numpy as np
 
 from stressbot_gym.types import FloatArray
 
-__all__ = ["OBS_FEATURES", "encode_observation"]
+__all__ = ["OBS_FEATURES", "ObservationEncoder", "encode_observation"]
 
 OBS_FEATURES = ("x", "y", "cos_theta", "sin_theta", "goal_x", "goal_y", "dx", "dy")
 """Per-robot features: position and goal scaled to ``[-1, 1]`` by ``2 p / (w, h) - 1``, heading as
 ``cos, sin``, and goal minus position divided by ``(w, h)``."""
+
+
+class ObservationEncoder:
+    """Encodes states of one arena; the goal features are computed once per set of goals.
+
+    ``set_goals(goals)`` (at every reset) writes the goal columns; ``encode(positions, headings)``
+    then fills the state columns of the same buffer, so an environment step costs only what changed.
+    Shapes may carry leading batch dimensions, as in :func:`encode_observation`.
+
+    Args:
+        arena_size: ``(w, h)`` [length units].
+        clip: clip to ``[-1, 1]`` (values leave it only when robots leave the arena, in ``"pass"`` mode).
+    """
+
+    def __init__(self, arena_size: tuple[float, float] | FloatArray, *, clip: bool = True) -> None:
+        self.scale = np.asarray(arena_size, dtype=np.float64)
+        self.obs_scale = 2.0 / self.scale
+        self.clip = bool(clip)
+        self._goals: FloatArray | None = None
+        self._buf: FloatArray | None = None
+
+    def set_goals(self, goals: FloatArray) -> None:
+        """Fix the goals ``(..., n, 2)`` of the states encoded next."""
+        G = np.array(goals, dtype=np.float64)
+        buf = np.empty((*G.shape[:-1], len(OBS_FEATURES)))
+        np.multiply(G, self.obs_scale, out=buf[..., 4:6])
+        buf[..., 4:6] -= 1.0
+        self._goals, self._buf = G, buf
+
+    def encode(
+        self, positions: FloatArray, headings: FloatArray | None = None, *, cos_sin: FloatArray | None = None
+    ) -> np.ndarray:
+        """The float32 observation ``(..., 8 n)`` of ``positions`` and ``headings`` (or their ``cos_sin``)."""
+        buf, G = self._buf, self._goals
+        if buf is None or G is None:
+            raise ValueError("ObservationEncoder.encode called before set_goals()")
+        P = np.asarray(positions, dtype=np.float64)
+        np.multiply(P, self.obs_scale, out=buf[..., 0:2])
+        buf[..., 0:2] -= 1.0
+        if cos_sin is None:
+            H = np.asarray(headings, dtype=np.float64)
+            np.cos(H, out=buf[..., 2])
+            np.sin(H, out=buf[..., 3])
+        else:
+            buf[..., 2:4] = cos_sin
+        np.subtract(G, P, out=buf[..., 6:8])
+        buf[..., 6:8] /= self.scale
+        out = buf.reshape((*buf.shape[:-2], -1)).astype(np.float32)
+        return np.clip(out, -1.0, 1.0, out=out) if self.clip else out
 
 
 def encode_observation(
@@ -40,22 +90,6 @@ def encode_observation(
         clip: clip to ``[-1, 1]`` (values leave it only when robots leave the arena, in ``"pass"`` mode).
         cos_sin: ``(..., n, 2)`` precomputed ``cos, sin`` of ``headings`` (the environment keeps them).
     """
-    P = np.asarray(positions, dtype=np.float64)
-    G = np.asarray(goals, dtype=np.float64)
-    scale = np.asarray(arena_size, dtype=np.float64)
-    obs_scale = 2.0 / scale
-    obs = np.empty((*P.shape[:-1], len(OBS_FEATURES)))
-    np.multiply(P, obs_scale, out=obs[..., 0:2])
-    obs[..., 0:2] -= 1.0
-    if cos_sin is None:
-        H = np.asarray(headings, dtype=np.float64)
-        np.cos(H, out=obs[..., 2])
-        np.sin(H, out=obs[..., 3])
-    else:
-        obs[..., 2:4] = cos_sin
-    np.multiply(G, obs_scale, out=obs[..., 4:6])
-    obs[..., 4:6] -= 1.0
-    np.subtract(G, P, out=obs[..., 6:8])
-    obs[..., 6:8] /= scale
-    out = obs.reshape(*obs.shape[:-2], -1).astype(np.float32)
-    return np.clip(out, -1.0, 1.0, out=out) if clip else out
+    enc = ObservationEncoder(arena_size, clip=clip)
+    enc.set_goals(goals)
+    return enc.encode(positions, headings, cos_sin=cos_sin)

@@ -9,7 +9,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from stressbot_gym.envs.observation import OBS_FEATURES, encode_observation
+from stressbot_gym.envs.observation import OBS_FEATURES, ObservationEncoder
 from stressbot_gym.envs.state import EnvState
 from stressbot_gym.scenarios import REWARD_PARTS, Scenario, ScenarioConfig, build_scenario
 from stressbot_gym.sim import dynamics
@@ -167,7 +167,7 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
         self._drive_unit = self._members.astype(np.float64)
         self._turn_radius = np.where(self._members, np.inf, sc.turning_radius)
         # Positions stay in the arena except in "pass" mode, so only then can features leave [-1, 1].
-        self._clip_obs = sc.collision == "pass"
+        self._encoder = ObservationEncoder(sc.arena_size, clip=sc.collision == "pass")
         self._cos_sin = np.zeros((n, 2))
         # "pfsm" control always goes through the waveform path, even with every error off
         self._exact = sc.actuation.exact and sc.actuation.control == "abstract"
@@ -200,6 +200,7 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
         self.positions, headings, self.goals = self.scenario.sample(self.np_random, self.world)
         self.positions.flags.writeable = False
         self._set_headings(headings)
+        self._encoder.set_goals(self.goals)
         # True radii are drawn after the episode's layout so that the layout of a seed does not
         # depend on the uncertainty options.
         self.true_turning_radius = self.scenario.actuation.sample_radii(
@@ -340,14 +341,7 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
 
     def _observation(self) -> np.ndarray:
         assert self.positions is not None and self.goals is not None
-        return encode_observation(
-            self.positions,
-            self.headings,
-            self.goals,
-            self.scenario.arena_size,
-            clip=self._clip_obs,
-            cos_sin=self._cos_sin,
-        )
+        return self._encoder.encode(self.positions, cos_sin=self._cos_sin)
 
     def _reward_parts(self, sweep: SweepResult, step_travel: float) -> tuple[float, float, float, float]:
         dist = self._distances()

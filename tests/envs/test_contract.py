@@ -63,3 +63,17 @@ def test_snapshot_is_frozen_read_only_and_stays_valid() -> None:
     assert s1.steps == 1 and s1.travel == info["travel"]
     np.testing.assert_array_equal(s1.positions, info["positions"])
     assert np.array_equal(s0.positions, before[0]) and np.array_equal(s0.headings, before[1])
+
+
+def test_encoder_keeps_goal_features_between_states() -> None:
+    from stressbot_gym.envs.observation import ObservationEncoder
+
+    rng = np.random.default_rng(2)
+    G = rng.uniform(0, 10, (2, 4, 2))
+    enc = ObservationEncoder((10.0, 12.0))
+    with pytest.raises(ValueError, match="set_goals"):
+        enc.encode(G, np.zeros((2, 4)))
+    enc.set_goals(G)
+    for _ in range(3):
+        P, H = rng.uniform(0, 10, (2, 4, 2)), rng.uniform(0, 6, (2, 4))
+        assert np.array_equal(enc.encode(P, H), encode_observation(P, H, G, (10.0, 12.0)))
