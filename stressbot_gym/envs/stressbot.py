@@ -161,11 +161,12 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
         self.world = make_world(self.scenario)
         sc = self.scenario
         n = sc.n_robots
-        self._members = sc.members
+        robot = sc.robot
+        self._members = robot.members
         # Exact eq. (2) per group, precomputed so a step is two array operations, bit for bit equal
         # to dynamics.actuation: drive = u * 1.0 or u * 0.0, dtheta = u / r or u / inf = 0.0.
         self._drive_unit = self._members.astype(np.float64)
-        self._turn_radius = np.where(self._members, np.inf, sc.turning_radius)
+        self._turn_radius = np.where(self._members, np.inf, robot.turning_radius)
         # Positions stay in the arena except in "pass" mode, so only then can features leave [-1, 1].
         self._encoder = ObservationEncoder(sc.arena_size, clip=sc.collision == "pass")
         self._cos_sin = np.zeros((n, 2))
@@ -175,7 +176,7 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
         self._no_misfire.flags.writeable = False
         self._misfire = self._no_misfire
         self._realised = (np.zeros(n), np.zeros(n))
-        self.true_turning_radius = sc.turning_radius
+        self.true_turning_radius = robot.turning_radius
         self._weights = tuple(float(sc.reward_weights[p]) for p in REWARD_PARTS)
         self.action_space = spaces.Tuple(
             (spaces.Discrete(sc.n_groups), spaces.Box(0.0, sc.u_max, shape=(1,), dtype=np.float64))
@@ -204,7 +205,7 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
         # True radii are drawn after the episode's layout so that the layout of a seed does not
         # depend on the uncertainty options.
         self.true_turning_radius = self.scenario.actuation.sample_radii(
-            self.np_random, self.scenario.turning_radius, self.scenario.n_robots
+            self.np_random, self.scenario.robot.turning_radius, self.scenario.n_robots
         )
         self.travel = 0.0
         self.steps = 0
