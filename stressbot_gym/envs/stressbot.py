@@ -10,12 +10,14 @@ import numpy as np
 from gymnasium import spaces
 
 from stressbot_gym import validation
+from stressbot_gym.envs.observation import OBS_FEATURES, ObservationEncoder
+from stressbot_gym.envs.state import EnvState
 from stressbot_gym.scenarios import REWARD_PARTS, Scenario, ScenarioConfig, build_scenario
 from stressbot_gym.sim import dynamics
 from stressbot_gym.sim.geometry import CollisionWorld, SweepResult
 from stressbot_gym.types import FloatArray
 
-OBS_FEATURES = ("x", "y", "cos_theta", "sin_theta", "goal_x", "goal_y", "dx", "dy")
+__all__ = ["OBS_FEATURES", "StressBotEnv", "make_world"]
 
 
 def make_world(scenario: Scenario) -> CollisionWorld:
@@ -173,16 +175,14 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
         self.world = make_world(self.scenario)
         sc = self.scenario
         n = sc.n_robots
-        self._members = sc.members
+        robot = sc.robot
+        self._members = robot.members
         # Exact eq. (2) per group, precomputed so a step is two array operations, bit for bit equal
         # to dynamics.actuation: drive = u * 1.0 or u * 0.0, dtheta = u / r or u / inf = 0.0.
         self._drive_unit = self._members.astype(np.float64)
-        self._turn_radius = np.where(self._members, np.inf, sc.turning_radius)
+        self._turn_radius = np.where(self._members, np.inf, robot.turning_radius)
         # Positions stay in the arena except in "pass" mode, so only then can features leave [-1, 1].
-        self._clip_obs = sc.collision == "pass"
-        self._scale = np.asarray(sc.arena_size, dtype=np.float64)
-        self._obs_scale = 2.0 / self._scale
-        self._obs_buf = np.zeros((n, len(OBS_FEATURES)))
+        self._encoder = ObservationEncoder(sc.arena_size, clip=sc.collision == "pass")
         self._cos_sin = np.zeros((n, 2))
         # "pfsm" control always goes through the waveform path, even with every error off
         self._exact = sc.actuation.exact and sc.actuation.control == "abstract"
@@ -190,7 +190,7 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
         self._no_misfire.flags.writeable = False
         self._misfire = self._no_misfire
         self._realised = (np.zeros(n), np.zeros(n))
-        self.true_turning_radius = sc.turning_radius
+        self.true_turning_radius = robot.turning_radius
         self._weights = tuple(float(sc.reward_weights[p]) for p in REWARD_PARTS)
         self.action_space = spaces.Tuple(
             (spaces.Discrete(sc.n_groups), spaces.Box(0.0, sc.u_max, shape=(1,), dtype=np.float64))
@@ -216,12 +216,12 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
         self.positions, headings, self.goals = self.scenario.sample(self.np_random, self.world)
         self.positions.flags.writeable = False
         self._set_headings(headings)
+        self._encoder.set_goals(self.goals)
         # True radii are drawn after the episode's layout so that the layout of a seed does not
         # depend on the uncertainty options.
         self.true_turning_radius = self.scenario.actuation.sample_radii(
-            self.np_random, self.scenario.turning_radius, self.scenario.n_robots
+            self.np_random, self.scenario.robot.turning_radius, self.scenario.n_robots
         )
-        self._obs_buf[:, 4:6] = self.goals * self._obs_scale - 1.0
         self.travel = 0.0
         self.steps = 0
         self._terminated = False
@@ -304,6 +304,17 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
             )
         return validation.action_group(action[0], m), validation.action_u(action[1], u_max)
 
+    def snapshot(self) -> EnvState:
+        """The current exact state as a frozen :class:`~stressbot_gym.envs.state.EnvState`.
+
+        Raises ``ValueError`` before the first ``reset``.
+        """
+        if self.positions is None or self.headings is None or self.goals is None:
+            raise ValueError("snapshot() called before reset(); call env.reset() first")
+        goals = self.goals.view()
+        goals.flags.writeable = False
+        return EnvState(self.positions, self.headings, goals, self.steps, self.travel, self.scenario)
+
     @property
     def distances(self) -> FloatArray:
         """``(n,)`` current robot-goal distances [length units]."""
@@ -345,16 +356,7 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
 
     def _observation(self) -> np.ndarray:
         assert self.positions is not None and self.goals is not None
-        obs = self._obs_buf
-        obs[:, 0:2] = self.positions
-        obs[:, 0:2] *= self._obs_scale
-        obs[:, 0:2] -= 1.0
-        obs[:, 2:4] = self._cos_sin
-        # columns 4:6 (the goals) are written once per episode in reset()
-        np.subtract(self.goals, self.positions, out=obs[:, 6:8])
-        obs[:, 6:8] /= self._scale
-        out = obs.reshape(-1).astype(np.float32)
-        return np.clip(out, -1.0, 1.0, out=out) if self._clip_obs else out
+        return self._encoder.encode(self.positions, cos_sin=self._cos_sin)
 
     def _reward_parts(self, sweep: SweepResult, step_travel: float) -> tuple[float, float, float, float]:
         dist = self._distances()
