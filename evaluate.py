@@ -46,6 +46,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from agents.registry import REGISTRY
 from stressbot_gym.cli import UsageError, parse_key_values, report_usage_error
 from stressbot_gym.evaluation import sweep as ev
 from stressbot_gym.evaluation.stats import format_table
@@ -116,7 +117,7 @@ def _prepare(args: argparse.Namespace) -> tuple[dict[str, Any], list, list, Path
             config.update(workers=args.workers, trust_model=args.trust_model)
             config.setdefault("plot_episode", 0)
             ev.check_env(config)
-            policies, _ = ev.resolve_policies([p[0] for p in config["policies"]], True, config)
+            policies, _ = ev.resolve_policies([p[0] for p in config["policies"]], True, config, REGISTRY)
             if [lab for _, lab in policies] != [p[1] for p in config["policies"]]:
                 raise UsageError(f"cannot resume: the policies of {str(out)!r} no longer resolve as they did")
         except BaseException:
@@ -128,7 +129,9 @@ def _prepare(args: argparse.Namespace) -> tuple[dict[str, Any], list, list, Path
     out = Path(args.out) if args.out else ev.default_out(config)
     ev.check_out(out)
     ev.check_env(config)
-    policies, skipped = ev.resolve_policies(args.policies or DEFAULT_POLICIES, bool(args.policies), config)
+    policies, skipped = ev.resolve_policies(
+        args.policies or DEFAULT_POLICIES, bool(args.policies), config, REGISTRY
+    )
     config.update(policies=[list(p) for p in policies], skipped=skipped)
     ev.claim_folder(out, args.overwrite)
     lock = ev.lock_folder(out)
@@ -158,7 +161,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         t0 = time.perf_counter()
         previous = signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)  # SIGTERM stops as Ctrl-C does
         try:
-            rows, interrupted = ev.sweep(config, policies, out, progress=not args.no_progress)
+            rows, interrupted = ev.sweep(config, policies, out, not args.no_progress, REGISTRY)
         finally:
             signal.signal(signal.SIGTERM, previous)
         extra = {"skipped": skipped, "interrupted": interrupted}

@@ -120,3 +120,16 @@ def make_policy(spec: str, env: Any, seed: int | None = None, **options: Any) ->
 
         return SB3Policy(env, s, seed=seed, **options)
     return policy_class(s)(env, seed=seed, **options)
+
+
+class PolicyRegistry:
+    """This module as a :class:`stressbot_gym.types.PolicySource` (an object that pickles by reference)."""
+
+    resolve = staticmethod(resolve)
+    label = staticmethod(label)
+    is_model_path = staticmethod(is_model_path)
+    make_policy = staticmethod(make_policy)
+
+
+REGISTRY = PolicyRegistry()
+"""What ``evaluate.py`` hands the evaluation library to build policies by name."""

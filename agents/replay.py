@@ -14,12 +14,10 @@ Typical use::
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass, field
 from typing import Any
 
-import numpy as np
-
+from stressbot_gym.evaluation.runner import run_episode
 from stressbot_gym.types import FloatArray
 from stressbot_gym.verification.replay import ReplayCollision, ReplayResult, replay
 
@@ -83,29 +81,23 @@ def record_episode(
     Returns:
         The episode's initial state, actions and final environment statistics.
     """
-    t0 = time.perf_counter()
-    obs, info = env.reset(seed=seed)
-    policy.reset(policy_seed)
-    rec = EpisodeRecord(
-        starts=np.array(info["positions"], dtype=np.float64),
-        headings=np.array(info["headings"], dtype=np.float64),
-        goals=np.array(info["goals"], dtype=np.float64),
+    row, traj = run_episode(policy, env, seed, record=True, policy_seed=policy_seed, max_steps=max_steps)
+    if row["error"]:  # the recorder is for tests and benchmarks: a crashing policy is a bug, say so
+        raise RuntimeError(
+            f"policy failed during the recorded episode:\n{row.get('traceback', row['error'])}"
+        )
+    assert traj is not None and "positions" in traj, "record_episode needs a native StressBot env"
+    return EpisodeRecord(
+        starts=traj["positions"][0].copy(),
+        headings=traj["headings"],
+        goals=traj["goals"],
+        actions=list(traj["actions"]),
+        env_positions=traj["positions"][-1].copy(),
+        env_collisions=int(row["collisions"]),
+        travel=float(row["travel"]),
+        terminated=bool(row["terminated"]),
+        truncated=bool(row["truncated"]),
+        is_success=bool(row["success"]),
+        wall_time=float(row["wall_time_s"]),
+        policy_info=dict(getattr(policy, "info", None) or {}),
     )
-    state: Any = None
-    start = np.ones((1,), dtype=bool)
-    while max_steps is None or rec.n_steps < max_steps:
-        action, state = policy.predict(obs, state=state, episode_start=start, deterministic=True)
-        start = np.zeros((1,), dtype=bool)
-        g, u = action
-        rec.actions.append((int(g), float(np.asarray(u, dtype=np.float64).reshape(()))))
-        obs, _, terminated, truncated, info = env.step(action)
-        rec.env_collisions += int(info["collisions"])
-        if terminated or truncated:
-            rec.terminated, rec.truncated = bool(terminated), bool(truncated)
-            break
-    rec.env_positions = np.array(info["positions"], dtype=np.float64)
-    rec.travel = float(info["travel"])
-    rec.is_success = bool(info["is_success"])
-    rec.wall_time = time.perf_counter() - t0
-    rec.policy_info = dict(policy.info)
-    return rec

@@ -23,11 +23,11 @@ from typing import Any
 import numpy as np
 
 from agents.base import Policy
-from stressbot_gym.checks import check_positive
 from stressbot_gym.envs.observation import encode_observation
 from stressbot_gym.envs.state import EnvState
 from stressbot_gym.planning.plan import NCPlan, at_goals, call_nc
 from stressbot_gym.types import Action, FloatArray
+from stressbot_gym.validation import check_positive
 
 __all__ = ["NCPolicyBase", "ScriptedPolicy", "check_positive", "default_solver"]
 

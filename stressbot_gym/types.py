@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Literal, TypeAlias
+from typing import Any, Literal, Protocol, TypeAlias
 
 import numpy as np
 import numpy.typing as npt
@@ -23,3 +23,27 @@ Circle: TypeAlias = tuple[float, float, float]
 
 Action: TypeAlias = tuple[int, "FloatArray | float"]
 """A native env action ``(group, u)``: group index g selects G(g+1), u in [0, u_max]."""
+
+
+class PolicySource(Protocol):
+    """Turns policy names into policies: what the evaluation library asks of ``agents.registry``.
+
+    The library takes one as an argument instead of importing the policies, so that imports run
+    downward (``stressbot_gym`` never imports ``agents``). It must pickle (worker processes get it).
+    """
+
+    def resolve(self, spec: str) -> str:
+        """The canonical spec of a name or model path (``ValueError`` / ``ImportError`` if unknown)."""
+        ...
+
+    def label(self, spec: str) -> str:
+        """The row label of a resolved spec."""
+        ...
+
+    def is_model_path(self, spec: str) -> bool:
+        """Whether ``spec`` names a model file rather than a registered policy."""
+        ...
+
+    def make_policy(self, spec: str, env: Any, seed: int | None = None, **options: Any) -> Any:
+        """A fresh policy for ``env``."""
+        ...

@@ -1,8 +1,9 @@
 """What counts as a number in stressbot-gym's inputs, and the one clear error when something is not.
 
 Owns the checks shared by the scenario builder (:func:`stressbot_gym.scenarios.build_scenario`),
-the env's action check (:meth:`stressbot_gym.envs.stressbot.StressBotEnv.check_action`) and the
-action adapters (:mod:`stressbot_gym.wrappers`).  No gymnasium here.
+the env's action check (:meth:`stressbot_gym.envs.stressbot.StressBotEnv.check_action`), the
+action adapters (:mod:`stressbot_gym.wrappers`) and the options of the planners and policies
+(:func:`check_positive`).  No gymnasium here, so the simulator and planning layers may use it.
 
 The rules, everywhere:
 
@@ -185,3 +186,19 @@ def float_array(action: Any, name: str, shape: tuple[int, ...]) -> FloatArray:
     if not np.all(np.isfinite(a)):
         raise ValueError(f"{name} must be finite, got {show(action)}")
     return a
+
+
+def check_positive(name: str, value: float, *, allow_zero: bool = False, integer: bool = False) -> None:
+    """Raise ``ValueError`` unless ``value`` is a finite number ``> 0`` (``>= 0`` with ``allow_zero``).
+
+    With ``integer`` it must also be integral.  Booleans are refused (``True`` is not a count).
+    """
+    ok = isinstance(value, int | float | np.integer | np.floating) and not isinstance(value, bool)
+    if ok:
+        ok = math.isfinite(float(value)) and (value >= 0 if allow_zero else value > 0)
+    if ok and integer:
+        ok = int(value) == value
+    if not ok:
+        kind = "an integer" if integer else "a finite number"
+        bound = ">= 0" if allow_zero else "> 0"
+        raise ValueError(f"{name} must be {kind} {bound}, got {value!r}")

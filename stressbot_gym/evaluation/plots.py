@@ -72,7 +72,9 @@ def plot_trajectory(
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from matplotlib.patches import Circle, Polygon, Rectangle
+    from matplotlib.patches import Circle
+
+    from stressbot_gym.drawing import draw_arena, draw_trails, pattern_colors
 
     env = make_env(config)
     try:
@@ -81,23 +83,11 @@ def plot_trajectory(
         env.close()
     pos, goals = traj["positions"], traj["goals"]
     fig, ax = plt.subplots(figsize=(6, 6))
-    w, h = sc.arena_size
-    ax.add_patch(Rectangle((0, 0), w, h, fill=False, ec="k", lw=1))
-    for x, y, r in sc.obstacles:
-        ax.add_patch(Circle((x, y), r, color="0.6"))
-    for poly in sc.polygons:
-        ax.add_patch(Polygon(poly, color="0.6"))
-    colors = plt.get_cmap("tab10")(np.arange(sc.n_robots) % 10)
-    for j in range(sc.n_robots):
-        c = colors[j]
-        ax.plot(pos[:, j, 0], pos[:, j, 1], "-", color=c, lw=1, alpha=0.8)
-        ax.plot(*pos[0, j], "o", color=c, ms=6, mfc="none")
+    draw_arena(ax, sc.arena_size, sc.obstacles, sc.polygons, pad=0.5)
+    colors = draw_trails(ax, pos, pattern_colors(sc.groups), lw=1, alpha=0.8, starts=True, goals=goals)
+    for j, c in enumerate(colors):  # final footprints and the goal tolerance the episode had to meet
         ax.add_patch(Circle(tuple(pos[-1, j]), sc.robot_radius, color=c, alpha=0.5))
         ax.add_patch(Circle(tuple(goals[j]), sc.goal_tolerance, fill=False, ec=c, ls="--", lw=1))
-        ax.plot(*goals[j], "x", color=c, ms=7)
-    ax.set_xlim(-0.5, w + 0.5)
-    ax.set_ylim(-0.5, h + 0.5)
-    ax.set_aspect("equal")
     outcome = "success" if row["success"] else ("time-out" if row["timed_out"] else "failure")
     ax.set_title(
         f"{label} on {config['env_id']}, episode {row['episode']} (seed {row['seed']})\n"

@@ -49,6 +49,7 @@ from stressbot_gym.io import (
     read_json,
     write_json_atomic,
 )
+from stressbot_gym.types import PolicySource
 
 TOOL = "evaluate.py"
 DEFAULT_POLICIES = ("ncca", "nc", "random", "default-model")
@@ -102,15 +103,15 @@ def check_env(config: dict[str, Any]) -> None:
 
 
 def resolve_policies(
-    specs: Sequence[str], explicit: bool, config: dict[str, Any]
+    specs: Sequence[str], explicit: bool, config: dict[str, Any], registry: PolicySource
 ) -> tuple[list[tuple[str, str]], list[dict[str, str]]]:
     """``([(spec, label)], skipped)``; builds each policy once on the env so bad input fails up front.
 
     A default policy whose module does not exist is skipped with a warning; one named on the command
     line is an error. Model files are checked as data before any of their content is loaded.
+    ``registry`` turns names into policies (``agents.registry.REGISTRY``; the library never imports
+    the policies itself).
     """
-    from agents import registry
-
     env = make_env(config)
     out: list[tuple[str, str]] = []
     skipped: list[dict[str, str]] = []
@@ -121,7 +122,7 @@ def resolve_policies(
                 s = registry.resolve(spec)
                 with warnings.catch_warnings(record=True) as caught:
                     warnings.simplefilter("always")
-                    _make_policy(s, env, config)
+                    _make_policy(s, env, config, registry)
                 for w in caught:
                     print(f"{TOOL}: warning: {one_line(w.message)}", file=sys.stderr)
             except ImportError as e:
@@ -145,9 +146,7 @@ def resolve_policies(
     return out, skipped
 
 
-def _make_policy(spec: str, env: Any, config: dict[str, Any]) -> Any:
-    from agents import registry
-
+def _make_policy(spec: str, env: Any, config: dict[str, Any], registry: PolicySource) -> Any:
     options = {"trust_model": True} if registry.is_model_path(spec) and config.get("trust_model") else {}
     return registry.make_policy(spec, env, seed=config["seed"], **options)
 
@@ -304,12 +303,12 @@ def _init_worker(parent_pid: int) -> None:
 
 
 def run_chunk(
-    config: dict[str, Any], spec: str, label: str, episodes: Sequence[int]
+    config: dict[str, Any], registry: PolicySource, spec: str, label: str, episodes: Sequence[int]
 ) -> list[tuple[dict[str, Any], Any]]:
     """Run ``episodes`` of one policy in a fresh env (the unit of work of ``workers > 1``)."""
     env = make_env(config)
     try:
-        policy = _make_policy(spec, env, config)
+        policy = _make_policy(spec, env, config, registry)
         out = []
         for i in episodes:
             row, traj = run_episode(
@@ -330,7 +329,9 @@ def _clear_cache() -> None:
     _CACHE.clear()
 
 
-def _run_one(config: dict[str, Any], spec: str, label: str, i: int) -> list[tuple[dict[str, Any], Any]]:
+def _run_one(
+    config: dict[str, Any], registry: PolicySource, spec: str, label: str, i: int
+) -> list[tuple[dict[str, Any], Any]]:
     # In-process runs keep one env and policy per spec instead of rebuilding them every episode.
     key = json.dumps([spec, config["env_id"], config["env_kwargs"], config.get("max_steps"), config["seed"]])
     if key not in _CACHE:
@@ -338,7 +339,7 @@ def _run_one(config: dict[str, Any], spec: str, label: str, i: int) -> list[tupl
         env = make_env(config)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)  # already shown by resolve_policies
-            _CACHE[key] = (env, _make_policy(spec, env, config))
+            _CACHE[key] = (env, _make_policy(spec, env, config, registry))
     env, policy = _CACHE[key]
     row, traj = run_episode(policy, env, config["seed"] + i, record=i == config.get("plot_episode", 0))
     return [({"policy": label, "episode": i, **row}, traj)]
@@ -352,7 +353,11 @@ def _write_npz(path: Path, arrays: dict[str, Any]) -> None:
 
 
 def sweep(
-    config: dict[str, Any], policies: Sequence[tuple[str, str]], out: Path, progress: bool
+    config: dict[str, Any],
+    policies: Sequence[tuple[str, str]],
+    out: Path,
+    progress: bool,
+    registry: PolicySource,
 ) -> tuple[list[dict[str, Any]], bool]:
     """Run every missing (policy, episode) pair, appending each row to ``episodes.jsonl``.
 
@@ -401,9 +406,9 @@ def sweep(
         if config["workers"] <= 1:
             for spec, label, eps in todo:
                 for i in eps:  # one episode per call so that each is saved as soon as it ends
-                    record(_run_one(config, spec, label, i))
+                    record(_run_one(config, registry, spec, label, i))
         else:
-            _sweep_parallel(config, todo, n_todo, record)
+            _sweep_parallel(config, registry, todo, n_todo, record)
     except KeyboardInterrupt:
         interrupted = True
     finally:
@@ -414,7 +419,9 @@ def sweep(
     return rows, interrupted
 
 
-def _sweep_parallel(config: dict[str, Any], todo: list, n_todo: int, record: Any) -> None:
+def _sweep_parallel(
+    config: dict[str, Any], registry: PolicySource, todo: list, n_todo: int, record: Any
+) -> None:
     chunks = []
     size = max(1, math.ceil(n_todo / (config["workers"] * 4)))
     for spec, label, eps in todo:
@@ -425,7 +432,7 @@ def _sweep_parallel(config: dict[str, Any], todo: list, n_todo: int, record: Any
         config["workers"], mp_context=ctx, initializer=_init_worker, initargs=(os.getpid(),)
     )
     try:
-        futures = [pool.submit(run_chunk, config, s, lab, eps) for s, lab, eps in chunks]
+        futures = [pool.submit(run_chunk, config, registry, s, lab, eps) for s, lab, eps in chunks]
         for fut in cf.as_completed(futures):
             record(fut.result())
     except KeyboardInterrupt:

@@ -14,10 +14,10 @@ from typing import Any
 
 import numpy as np
 
-from stressbot_gym.checks import check_positive
 from stressbot_gym.sim.geometry import CollisionWorld
 from stressbot_gym.sim.robot import RobotModel
 from stressbot_gym.types import FloatArray
+from stressbot_gym.validation import check_positive
 
 __all__ = ["SweepChecker"]
 

@@ -23,6 +23,7 @@ import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
 from stressbot_gym.cli import UsageError, one_line
+from stressbot_gym.evaluation.runner import run_episode
 from stressbot_gym.io import DirLock
 from stressbot_gym.training import runs
 from stressbot_gym.training.config import (
@@ -64,41 +65,44 @@ def model_metadata(config: TrainConfig, model: Any, **extra: Any) -> dict[str, A
 
 
 # --------------------------------------------------------------------------- training-time evaluation
-def run_eval_episode(env: Any, act: Callable[[Any], Any], seed: int) -> tuple[bool, float, int]:
-    """One episode ``reset(seed=seed)`` acting with ``act(obs)``: (success, total reward, length).
+class _NormalizedModel:
+    """An SB3 model seen through its run's ``VecNormalize`` statistics, with SB3's ``predict``."""
 
-    The one episode loop of training-time evaluation, kept apart so that it can become the shared
-    episode runner.
-    """
-    obs, _ = env.reset(seed=seed)
-    done, total, steps, info, terminated = False, 0.0, 0, {}, False
-    while not done:
-        obs, reward, terminated, truncated, info = env.step(act(obs))
-        total += float(reward)
-        steps += 1
-        done = terminated or truncated
-    return bool(terminated and info.get("is_success", False)), total, steps
+    def __init__(self, model: Any, vecnormalize: Any) -> None:
+        self.model, self.vecnormalize = model, vecnormalize
+
+    def predict(
+        self, observation: Any, state: Any = None, episode_start: Any = None, deterministic: bool = True
+    ) -> tuple[Any, Any]:
+        obs = (
+            observation
+            if self.vecnormalize is None
+            else self.vecnormalize.normalize_obs(observation[None])[0]
+        )
+        return self.model.predict(obs, state, episode_start, deterministic)
 
 
 def evaluate_model(model: Any, vecnormalize: Any, config: TrainConfig, n_episodes: int) -> dict[str, float]:
-    """Deterministic episodes ``EVAL_SEED_BASE + k`` on a fresh env: success rate, mean reward, length."""
+    """Deterministic episodes ``EVAL_SEED_BASE + k`` on a fresh env: success rate, mean reward, length.
 
-    def act(obs: Any) -> Any:
-        o = obs if vecnormalize is None else vecnormalize.normalize_obs(obs[None])[0]
-        return model.predict(o, deterministic=True)[0]
-
+    Played by the shared episode runner (:func:`stressbot_gym.evaluation.runner.run_episode`), so a
+    training-time success is exactly what ``evaluate.py`` counts as one.
+    """
+    policy = _NormalizedModel(model, vecnormalize)
     env = make_env(config)
     try:
-        results = [run_eval_episode(env, act, EVAL_SEED_BASE + k) for k in range(n_episodes)]
+        rows = [run_episode(policy, env, EVAL_SEED_BASE + k)[0] for k in range(n_episodes)]
     finally:
         env.close()
-    if not results:
+    for row in rows:
+        if row["error"]:
+            raise RuntimeError(f"evaluation episode {row['seed']} failed: {row['error']}")
+    if not rows:
         return {"success_rate": float("nan"), "mean_reward": float("nan"), "mean_length": float("nan")}
-    success, reward, length = (np.asarray(col, dtype=float) for col in zip(*results, strict=True))
     return {
-        "success_rate": float(success.mean()),
-        "mean_reward": float(reward.mean()),
-        "mean_length": float(length.mean()),
+        "success_rate": float(np.mean([r["success"] for r in rows])),
+        "mean_reward": float(np.mean([r["return"] for r in rows])),
+        "mean_length": float(np.mean([r["steps"] for r in rows])),
     }
 
 
