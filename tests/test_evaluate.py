@@ -272,7 +272,7 @@ def _one_line_error(r: subprocess.CompletedProcess) -> None:
     "kwargs, match",
     [
         (["n_robots:1e400"], "n_robots"),
-        (["obstacles:[[5, 5, 100]]"], "could not place"),  # an obstacle covering the arena
+        (["obstacles:[[5, 5, 100]]"], "covers the whole arena"),  # refused at make(), named
         (["n_robots:abc"], "--env-kwargs"),
         (["bogus"], "key:value"),
     ],
