@@ -60,8 +60,8 @@ import stressbot_gym  # noqa: E402, F401  (registers the ids)
 from agents.ncca import NCCAPolicy  # noqa: E402
 from agents.open_loop import OpenLoopNCPolicy  # noqa: E402
 from agents.replay import EpisodeRecord, replay  # noqa: E402
+from agents.replay import record_episode as replay_record  # noqa: E402
 from agents.rrt import CompositionRRTPolicy  # noqa: E402
-from stressbot_gym.evaluation.runner import run_episode  # noqa: E402
 
 RANDOM5 = "StressBot-Random5-v0"
 OBSTACLES = ("StressBot-ObstaclesA-v0", "StressBot-ObstaclesB-v0")
@@ -172,24 +172,8 @@ def run_task(task: Task) -> dict[str, Any]:
 
 
 def record_episode(env: Any, policy: Any, seed: int) -> EpisodeRecord:
-    """One episode through the shared runner, kept as the replay checker's record."""
-    row, traj = run_episode(policy, env, seed, record=True)
-    if row["error"]:
-        raise RuntimeError(f"episode {seed} failed: {row['error']}")
-    return EpisodeRecord(
-        starts=traj["positions"][0],
-        headings=traj["headings"],
-        goals=traj["goals"],
-        actions=traj["actions"],
-        env_positions=traj["positions"][-1],
-        env_collisions=int(row["collisions"]),
-        travel=float(row["travel"]),
-        terminated=bool(row["terminated"]),
-        truncated=bool(row["truncated"]),
-        is_success=bool(row["success"]),
-        wall_time=float(row["wall_time_s"]),
-        policy_info=dict(getattr(policy, "info", {}) or {}),
-    )
+    """One episode through the shared runner, with the policy reseeded by the episode's seed."""
+    return replay_record(env, policy, seed=seed, policy_seed=seed)
 
 
 def read_rows(path: Path) -> list[dict[str, str]]:
