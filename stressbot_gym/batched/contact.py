@@ -1,0 +1,548 @@
+"""Batched swept collision detection: the contacts of ``N`` swarms' steps in one compiled pass.
+
+Semantics are exactly those of :meth:`stressbot_gym.sim.geometry.CollisionWorld.sweep` (read its module
+docstring): walls one footprint radius outside the arena, circle and convex-polygon obstacles,
+robot-robot times of impact, the ``"pass"`` / ``"stop"`` modes (``"terminate"`` moves like
+``"stop"``), the same event order in the stop loop (events pop by ``(time, mover, other,
+other_was_moving)``), contacts reported once per pair per step.
+
+Obstacle times of impact come, in the single env, from pymunk's ``segment_query`` / ``point_query``.
+Here they are computed by a transcription of the Chipmunk2D routines pymunk calls
+(``cpShapeSegmentQuery``, ``CircleSegmentQuery``, ``cpPolyShapeSegmentQuery`` and the circle and
+polygon point queries, same operation order), so the answers agree bit for bit; the tests check this
+against pymunk query by query.  Polygons use the vertices in the order pymunk stores them
+(``Poly.get_vertices()``, after Chipmunk's convex hull), since the face loop's order matters.
+
+Only IEEE ``+ - * /`` and ``sqrt`` are used (no ``fastmath``, so no FMA contraction): the kernels give
+the same doubles as the python code of ``geometry.py``.  The same functions run uncompiled through
+``.py_func`` (the pure-python reference path, ``jit=False`` in :class:`~stressbot_gym.batched.core.BatchedSwarms`).
+
+This module does not import gymnasium.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from stressbot_gym.sim.geometry import _HALT_GAP, SKIN, WALL, CollisionWorld
+from stressbot_gym.types import FloatArray
+
+__all__ = ["StaticWorld", "static_world", "sweep_batch"]
+
+_MAGIC_EPSILON = 1e-5  # chipmunk_private.h MAGIC_EPSILON
+_DBL_MIN = 2.2250738585072014e-308  # CPFLOAT_MIN, added in cpvnormalize against division by zero
+_SMALL_N = 24  # below this the all-pairs narrow phase beats the sort-and-sweep broad phase
+
+StaticWorld = tuple[float, float, float, FloatArray, FloatArray, FloatArray, FloatArray, np.ndarray]
+"""``(w, h, R, boxes (k, 4), circles (c, 3), poly_v0 (v, 2), poly_n (v, 2), poly_start (p + 1,))``."""
+
+
+def static_world(world: CollisionWorld) -> StaticWorld:
+    """The kernel's flat arrays for ``world``: arena, footprint, obstacle boxes, circles, polygon planes."""
+    w, h = world.arena_size
+    # The grown broad-phase boxes of the single env, obstacle k in row k (circles first, then polygons).
+    boxes = np.array(world._boxes, dtype=np.float64).reshape(-1, 4)
+    circles = np.array(world.obstacles, dtype=np.float64).reshape(-1, 3)
+    v0: list[tuple[float, float]] = []
+    normals: list[tuple[float, float]] = []
+    start = [0]
+    for shape in world.obstacle_shapes[len(world.obstacles) :]:
+        # Chipmunk's SetVerts: plane i has v0 = verts[i] and n = normalize(rperp(verts[i] - verts[i-1])).
+        verts = [(float(p.x), float(p.y)) for p in shape.get_vertices()]
+        c = len(verts)
+        for i in range(c):
+            ax, ay = verts[(i - 1 + c) % c]
+            bx, by = verts[i]
+            nx, ny = by - ay, -(bx - ax)
+            s = 1.0 / (math.sqrt(nx * nx + ny * ny) + _DBL_MIN)
+            v0.append((bx, by))
+            normals.append((nx * s, ny * s))
+        start.append(start[-1] + c)
+    return (
+        float(w),
+        float(h),
+        float(world.robot_radius),
+        boxes,
+        circles,
+        np.array(v0, dtype=np.float64).reshape(-1, 2),
+        np.array(normals, dtype=np.float64).reshape(-1, 2),
+        np.array(start, dtype=np.int64),
+    )
+
+
+_jit = nb.njit(cache=True, nogil=True)
+
+
+@_jit
+def _circle_seg(cx: float, cy: float, r1: float, ax: float, ay: float, bx: float, by: float, r2: float) -> float:
+    """Chipmunk's ``CircleSegmentQuery``: alpha of the hit, or -1."""
+    dax = ax - cx
+    day = ay - cy
+    dbx = bx - cx
+    dby = by - cy
+    rsum = r1 + r2
+    dada = dax * dax + day * day
+    dadb = dax * dbx + day * dby
+    dbdb = dbx * dbx + dby * dby
+    qa = dada - 2.0 * dadb + dbdb
+    qb = dadb - dada
+    det = qb * qb - qa * (dada - rsum * rsum)
+    if det >= 0.0:
+        t = (-qb - math.sqrt(det)) / qa
+        if 0.0 <= t and t <= 1.0:
+            return t
+    return -1.0
+
+
+@_jit
+def _circle_point(cx: float, cy: float, r: float, px: float, py: float) -> tuple[float, float, float]:
+    """Chipmunk's circle point query: ``(distance, gradient x, gradient y)``."""
+    dx = px - cx
+    dy = py - cy
+    d = math.sqrt(dx * dx + dy * dy)
+    if d > _MAGIC_EPSILON:
+        inv = 1.0 / d
+        return d - r, dx * inv, dy * inv
+    return d - r, 0.0, 1.0
+
+
+@_jit
+def _poly_point(V: FloatArray, N: FloatArray, s: int, e: int, px: float, py: float) -> tuple[float, float, float]:
+    """Chipmunk's ``cpPolyShapePointQuery`` (poly radius 0): ``(distance, gradient x, gradient y)``."""
+    v0x = V[e - 1, 0]
+    v0y = V[e - 1, 1]
+    min_dist = math.inf
+    clx = 0.0
+    cly = 0.0
+    cnx = 0.0
+    cny = 0.0
+    outside = False
+    for i in range(s, e):
+        v1x = V[i, 0]
+        v1y = V[i, 1]
+        outside = outside or (N[i, 0] * (px - v1x) + N[i, 1] * (py - v1y) > 0.0)
+        dlx = v0x - v1x
+        dly = v0y - v1y
+        t = (dlx * (px - v1x) + dly * (py - v1y)) / (dlx * dlx + dly * dly)
+        t = 1.0 if not t < 1.0 else t  # cpfmin(t, 1) then cpfmax(0, .)
+        t = 0.0 if 0.0 > t else t
+        qx = v1x + dlx * t
+        qy = v1y + dly * t
+        ex = px - qx
+        ey = py - qy
+        dist = math.sqrt(ex * ex + ey * ey)
+        if dist < min_dist:
+            min_dist = dist
+            clx = qx
+            cly = qy
+            cnx = N[i, 0]
+            cny = N[i, 1]
+        v0x = v1x
+        v0y = v1y
+    dist = min_dist if outside else -min_dist
+    if min_dist > _MAGIC_EPSILON:
+        inv = 1.0 / dist
+        return dist - 0.0, (px - clx) * inv, (py - cly) * inv
+    return dist - 0.0, cnx, cny
+
+
+@_jit
+def _poly_seg(V: FloatArray, N: FloatArray, s: int, e: int, ax: float, ay: float, bx: float, by: float, r2: float) -> float:
+    """Chipmunk's ``cpPolyShapeSegmentQuery`` (poly radius 0): alpha of the hit, or -1."""
+    count = e - s
+    rsum = 0.0 + r2
+    alpha = 1.0
+    hit = False
+    for i in range(s, e):
+        nx = N[i, 0]
+        ny = N[i, 1]
+        an = ax * nx + ay * ny
+        d = an - (V[i, 0] * nx + V[i, 1] * ny) - rsum
+        if d < 0.0:
+            continue
+        bn = bx * nx + by * ny
+        if an - bn < 10e-6 and an - bn > -10e-6:
+            continue
+        t = d / (an - bn)
+        if t < 0.0 or 1.0 < t:
+            continue
+        qx = ax * (1.0 - t) + bx * t
+        qy = ay * (1.0 - t) + by * t
+        dt = nx * qy - ny * qx
+        j = s + (i - s - 1 + count) % count
+        dt_min = nx * V[j, 1] - ny * V[j, 0]
+        dt_max = nx * V[i, 1] - ny * V[i, 0]
+        if dt_min <= dt and dt <= dt_max:
+            hit = True
+            alpha = t
+    if rsum > 0.0:
+        for i in range(s, e):
+            t = _circle_seg(V[i, 0], V[i, 1], 0.0, ax, ay, bx, by, r2)
+            if t >= 0.0 and t < alpha:
+                alpha = t
+                hit = True
+    return alpha if hit else -1.0
+
+
+@_jit
+def _shape_point(k: int, C: FloatArray, V: FloatArray, N: FloatArray, S: np.ndarray, px: float, py: float) -> tuple[float, float, float]:
+    nc = C.shape[0]
+    if k < nc:
+        return _circle_point(C[k, 0], C[k, 1], C[k, 2], px, py)
+    j = k - nc
+    return _poly_point(V, N, S[j], S[j + 1], px, py)
+
+
+@_jit
+def _shape_seg(k: int, C: FloatArray, V: FloatArray, N: FloatArray, S: np.ndarray, ax: float, ay: float, bx: float, by: float, radius: float) -> float:
+    """Chipmunk's ``cpShapeSegmentQuery``: alpha 0 if ``a`` starts within ``radius``, else the shape's query."""
+    dist, _gx, _gy = _shape_point(k, C, V, N, S, ax, ay)
+    if dist <= radius:
+        return 0.0
+    nc = C.shape[0]
+    if k < nc:
+        return _circle_seg(C[k, 0], C[k, 1], C[k, 2], ax, ay, bx, by, radius)
+    j = k - nc
+    return _poly_seg(V, N, S[j], S[j + 1], ax, ay, bx, by, radius)
+
+
+@_jit
+def _static_time(k: int, C: FloatArray, V: FloatArray, N: FloatArray, S: np.ndarray, x: float, y: float, dx: float, dy: float, stop: bool, r: float) -> float:
+    """``CollisionWorld._static_time``: contact time with obstacle ``k``, or -1 for none."""
+    bx = x + dx
+    by = y + dy
+    if stop:
+        hit = _shape_seg(k, C, V, N, S, x, y, bx, by, r + SKIN)
+        if hit < 0.0:
+            return -1.0
+        if hit > 0.0:
+            hit = _shape_seg(k, C, V, N, S, x, y, bx, by, r + _HALT_GAP)
+            return -1.0 if hit < 0.0 or hit >= 1.0 else hit
+        _d, gx, gy = _shape_point(k, C, V, N, S, x, y)
+        return 0.0 if gx * dx + gy * dy < 0.0 else -1.0
+    hit = _shape_seg(k, C, V, N, S, x, y, bx, by, r)
+    if hit < 0.0 or hit >= 1.0:
+        return -1.0
+    if hit > 0.0:
+        return hit
+    d, gx, gy = _shape_point(k, C, V, N, S, x, y)
+    if d < r:
+        return -1.0
+    return 0.0 if gx * dx + gy * dy < 0.0 else -1.0
+
+
+@_jit
+def _wall_time(x: float, y: float, dx: float, dy: float, stop: bool, w: float, h: float) -> float:
+    """``CollisionWorld._wall_time``, or -1 for none (Python's ``min(t, v)`` keeps ``t`` on ties)."""
+    t = math.inf
+    if stop:
+        g = _HALT_GAP
+        if dx < 0.0:
+            t = 0.0 if x < SKIN else (g - x) / dx
+        elif dx > 0.0:
+            t = 0.0 if x > w - SKIN else (w - g - x) / dx
+        if dy < 0.0:
+            v = 0.0 if y < SKIN else (g - y) / dy
+            t = v if v < t else t
+        elif dy > 0.0:
+            v = 0.0 if y > h - SKIN else (h - g - y) / dy
+            t = v if v < t else t
+    else:
+        if x < 0.0 or x > w or y < 0.0 or y > h:
+            return -1.0
+        if dx < 0.0:
+            t = -x / dx
+        elif dx > 0.0:
+            t = (w - x) / dx
+        if dy < 0.0:
+            v = -y / dy
+            t = v if v < t else t
+        elif dy > 0.0:
+            v = (h - y) / dy
+            t = v if v < t else t
+    return t if t < 1.0 else -1.0
+
+
+@_jit
+def _pair_time(rx: float, ry: float, vx: float, vy: float, t0: float, zone2: float, hit2: float, zone_hits: bool) -> float:
+    """``geometry._pair_time``, or -1 for none."""
+    ux = rx + t0 * vx
+    uy = ry + t0 * vy
+    b = ux * vx + uy * vy
+    if b >= 0.0:
+        return -1.0
+    d2 = ux * ux + uy * uy
+    if d2 < zone2:
+        return t0 if zone_hits else -1.0
+    c = d2 - hit2
+    disc = b * b - (vx * vx + vy * vy) * c
+    if disc <= 0.0:
+        return -1.0
+    t = t0 + c / (math.sqrt(disc) - b)
+    return t if t < 1.0 else -1.0
+
+
+@_jit
+def _less(t1: float, a1: int, b1: int, m1: bool, t2: float, a2: int, b2: int, m2: bool) -> bool:
+    """Python's tuple order on ``(time, mover, other, other_was_moving)``."""
+    if t1 != t2:
+        return t1 < t2
+    if a1 != a2:
+        return a1 < a2
+    if b1 != b2:
+        return b1 < b2
+    return (not m1) and m2
+
+
+@_jit
+def _push(ht: FloatArray, ha: np.ndarray, hb: np.ndarray, hm: np.ndarray, size: int, t: float, a: int, b: int, m: bool) -> int:
+    i = size
+    ht[i] = t
+    ha[i] = a
+    hb[i] = b
+    hm[i] = m
+    while i > 0:
+        p = (i - 1) // 2
+        if _less(ht[i], ha[i], hb[i], hm[i], ht[p], ha[p], hb[p], hm[p]):
+            ht[i], ht[p] = ht[p], ht[i]
+            ha[i], ha[p] = ha[p], ha[i]
+            hb[i], hb[p] = hb[p], hb[i]
+            hm[i], hm[p] = hm[p], hm[i]
+            i = p
+        else:
+            break
+    return size + 1
+
+
+@_jit
+def _pop(ht: FloatArray, ha: np.ndarray, hb: np.ndarray, hm: np.ndarray, size: int) -> int:
+    """Remove the smallest entry (it is read from index 0 before the call); returns the new size."""
+    size -= 1
+    ht[0] = ht[size]
+    ha[0] = ha[size]
+    hb[0] = hb[size]
+    hm[0] = hm[size]
+    i = 0
+    while True:
+        lo = i
+        c1 = 2 * i + 1
+        c2 = c1 + 1
+        if c1 < size and _less(ht[c1], ha[c1], hb[c1], hm[c1], ht[lo], ha[lo], hb[lo], hm[lo]):
+            lo = c1
+        if c2 < size and _less(ht[c2], ha[c2], hb[c2], hm[c2], ht[lo], ha[lo], hb[lo], hm[lo]):
+            lo = c2
+        if lo == i:
+            return size
+        ht[i], ht[lo] = ht[lo], ht[i]
+        ha[i], ha[lo] = ha[lo], ha[i]
+        hb[i], hb[lo] = hb[lo], hb[i]
+        hm[i], hm[lo] = hm[lo], hm[i]
+        i = lo
+
+
+@_jit
+def sweep_batch(
+    P: FloatArray,
+    D: FloatArray,
+    stop: bool,
+    w: float,
+    h: float,
+    r: float,
+    boxes: FloatArray,
+    C: FloatArray,
+    V: FloatArray,
+    N: FloatArray,
+    S: np.ndarray,
+    end: FloatArray,
+    frac: FloatArray,
+    ncoll: np.ndarray,
+    rec_t: FloatArray,
+    rec_a: np.ndarray,
+    rec_b: np.ndarray,
+) -> None:
+    """Sweep every swarm ``e``: robots move from ``P[e]`` by ``D[e]`` (``(N, n, 2)``), contacts resolved.
+
+    Writes ``end`` (``(N, n, 2)`` end positions), ``frac`` (``(N, n)`` completed fractions) and ``ncoll``
+    (``(N,)`` contact events).  If ``rec_t`` has ``N`` rows, the contacts of swarm ``e`` (unsorted; sort
+    by ``(time, robot, other)`` to get ``SweepResult.contacts``) go to ``rec_t/a/b[e, :ncoll[e]]``.
+    """
+    n_env, n = P.shape[0], P.shape[1]
+    n_obs = boxes.shape[0]
+    two_r = 2.0 * r
+    if stop:
+        zone2 = (two_r + SKIN) ** 2
+        hit2 = (two_r + _HALT_GAP) ** 2
+    else:
+        zone2 = two_r * two_r
+        hit2 = two_r * two_r
+    grow2 = 2.0 * (r + SKIN)
+    cap = n * (n + n_obs + 1) + n * n + 1
+    ht = np.empty(cap)
+    ha = np.empty(cap, dtype=np.int64)
+    hb = np.empty(cap, dtype=np.int64)
+    hm = np.empty(cap, dtype=np.bool_)
+    ct = np.empty(cap)
+    ca = np.empty(cap, dtype=np.int64)
+    cb = np.empty(cap, dtype=np.int64)
+    moving = np.empty(n, dtype=np.bool_)
+    active = np.empty(n, dtype=np.bool_)
+    halt = np.empty(n)
+    lox = np.empty(n)
+    hix = np.empty(n)
+    loy = np.empty(n)
+    hiy = np.empty(n)
+    record = rec_t.shape[0] == n_env
+    for e in range(n_env):
+        any_move = False
+        for i in range(n):
+            dx = D[e, i, 0]
+            dy = D[e, i, 1]
+            moving[i] = dx != 0.0 or dy != 0.0
+            any_move = any_move or moving[i]
+            end[e, i, 0] = P[e, i, 0] + dx
+            end[e, i, 1] = P[e, i, 1] + dy
+            frac[e, i] = 1.0
+        if not any_move:
+            ncoll[e] = 0
+            continue
+        # -- events of the unobstructed motion
+        size = 0
+        for a in range(n):
+            if not moving[a]:
+                continue
+            ax = P[e, a, 0]
+            ay = P[e, a, 1]
+            adx = D[e, a, 0]
+            ady = D[e, a, 1]
+            t = _wall_time(ax, ay, adx, ady, stop, w, h)
+            if t >= 0.0:
+                size = _push(ht, ha, hb, hm, size, t, a, WALL, False)
+            if n_obs:
+                ex = ax + adx
+                ey = ay + ady
+                x0, x1 = (ax, ex) if ax <= ex else (ex, ax)
+                y0, y1 = (ay, ey) if ay <= ey else (ey, ay)
+                for k in range(n_obs):
+                    if x0 <= boxes[k, 2] and boxes[k, 0] <= x1 and y0 <= boxes[k, 3] and boxes[k, 1] <= y1:
+                        t = _static_time(k, C, V, N, S, ax, ay, adx, ady, stop, r)
+                        if t >= 0.0:
+                            size = _push(ht, ha, hb, hm, size, t, a, -2 - k, False)
+        if n > _SMALL_N:
+            for i in range(n):
+                px = P[e, i, 0]
+                py = P[e, i, 1]
+                qx = px + D[e, i, 0]
+                qy = py + D[e, i, 1]
+                lox[i] = min(px, qx)
+                hix[i] = max(px, qx)
+                loy[i] = min(py, qy)
+                hiy[i] = max(py, qy)
+            order = np.argsort(lox)
+        else:
+            order = np.arange(n)
+        for oi in range(n):
+            i = order[oi]
+            for oj in range(oi + 1, n):
+                j = order[oj]
+                if n > _SMALL_N:
+                    if lox[j] > hix[i] + grow2:
+                        break
+                    if loy[i] > hiy[j] + grow2 or loy[j] > hiy[i] + grow2:
+                        continue
+                mi = moving[i]
+                mj = moving[j]
+                if not (mi or mj):
+                    continue
+                # (mover, other), the lower index first when both move
+                if mi and (not mj or i < j):
+                    a, b, bm = i, j, mj
+                else:
+                    a, b, bm = j, i, mi
+                rx = P[e, a, 0] - P[e, b, 0]
+                ry = P[e, a, 1] - P[e, b, 1]
+                vx = D[e, a, 0] - D[e, b, 0]
+                vy = D[e, a, 1] - D[e, b, 1]
+                bb = rx * vx + ry * vy
+                if bb >= 0.0:
+                    continue
+                d2 = rx * rx + ry * ry
+                if d2 < zone2:
+                    if stop:
+                        size = _push(ht, ha, hb, hm, size, 0.0, a, b, bm)
+                    continue
+                c = d2 - hit2
+                disc = bb * bb - (vx * vx + vy * vy) * c
+                if disc <= 0.0:
+                    continue
+                t = c / (math.sqrt(disc) - bb)
+                if t < 1.0:
+                    size = _push(ht, ha, hb, hm, size, t, a, b, bm)
+        nc = 0
+        if not stop:
+            while size > 0:
+                ct[nc] = ht[0]
+                ca[nc] = ha[0]
+                cb[nc] = hb[0]
+                nc += 1
+                size = _pop(ht, ha, hb, hm, size)
+        else:
+            # -- CollisionWorld._stop_loop
+            for i in range(n):
+                active[i] = moving[i]
+                halt[i] = math.nan
+            while size > 0:
+                t = ht[0]
+                a = ha[0]
+                b = hb[0]
+                bm = hm[0]
+                size = _pop(ht, ha, hb, hm, size)
+                if not (active[a] or halt[a] == t) or (bm and not (active[b] or halt[b] == t)):
+                    continue
+                p0, p1 = (b, a) if 0 <= b < a else (a, b)
+                seen = False
+                for q in range(nc):
+                    q0, q1 = (cb[q], ca[q]) if 0 <= cb[q] < ca[q] else (ca[q], cb[q])
+                    if q0 == p0 and q1 == p1:
+                        seen = True
+                        break
+                if seen:
+                    continue
+                ct[nc] = t
+                ca[nc] = a
+                cb[nc] = b
+                nc += 1
+                ka = active[a]
+                kb = bm and active[b]
+                if ka:
+                    active[a] = False
+                    halt[a] = t
+                if kb:
+                    active[b] = False
+                    halt[b] = t
+                for s_ in range(2):
+                    k = a if s_ == 0 else b
+                    if not (ka if s_ == 0 else kb):
+                        continue
+                    qx = P[e, k, 0] + t * D[e, k, 0]
+                    qy = P[e, k, 1] + t * D[e, k, 1]
+                    for m in range(n):
+                        if not active[m]:
+                            continue
+                        tm = _pair_time(P[e, m, 0] - qx, P[e, m, 1] - qy, D[e, m, 0], D[e, m, 1], t, zone2, hit2, True)
+                        if tm >= 0.0:
+                            size = _push(ht, ha, hb, hm, size, tm, m, k, False)
+            for i in range(n):
+                if moving[i] and not active[i]:
+                    t = halt[i]
+                    end[e, i, 0] = P[e, i, 0] + t * D[e, i, 0]
+                    end[e, i, 1] = P[e, i, 1] + t * D[e, i, 1]
+                    frac[e, i] = t
+        ncoll[e] = nc
+        if record:
+            for q in range(nc):
+                rec_t[e, q] = ct[q]
+                rec_a[e, q] = ca[q]
+                rec_b[e, q] = cb[q]

@@ -1,0 +1,283 @@
+"""The batched simulator: ``N`` swarms of one scenario as arrays, stepped all at once (no gymnasium).
+
+:class:`BatchedSwarms` owns the state of ``N`` independent episodes of one
+:class:`~stressbot_gym.scenarios.Scenario` — ``(N, n, 2)`` positions and goals, ``(N, n)`` headings,
+step counts, travel, per-robot distances and ``at_goal``, the true turning radii — and advances all
+of them by eq. (2) with the batched swept collision detection of :mod:`stressbot_gym.batched.contact`.
+
+Equality contract: swarm ``i`` evolves exactly as one :class:`~stressbot_gym.envs.stressbot.StressBotEnv`
+whose ``np_random`` is ``rngs[i]``: the same float64 state (bit for bit), the same reward parts,
+the same random draws in the same order.  To get this, every quantity is computed with the same
+floating-point operations as the single env, in the same order (elementwise numpy over a leading
+batch axis gives the same doubles), the reward's sum of parts follows Python's ``sum``, and
+everything that draws random numbers (sampling an episode, the uncertainty options, the PFSM
+control path) calls the single env's own code per swarm with that swarm's generator.  The exact
+(``control="abstract"``, no uncertainty) path draws nothing and is fully vectorised.
+
+This module does not import gymnasium.
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass
+
+import numpy as np
+
+from stressbot_gym.batched import contact
+from stressbot_gym.scenarios import REWARD_PARTS, Scenario
+from stressbot_gym.sim import dynamics
+from stressbot_gym.sim.geometry import CollisionWorld
+from stressbot_gym.types import BoolArray, FloatArray, IntArray
+
+__all__ = ["BatchStep", "BatchedSwarms", "python_sum"]
+
+N_FEATURES = 8  # per robot, as stressbot_gym.envs.stressbot.OBS_FEATURES
+
+_COMPENSATED_SUM = sys.version_info >= (3, 12)
+
+
+def python_sum(terms: list[FloatArray]) -> FloatArray:
+    """Elementwise ``sum(terms)`` exactly as Python's built-in ``sum`` of floats adds them.
+
+    Python 3.12 added Neumaier-compensated float summation to ``sum``; earlier versions add left to
+    right.  The single env's reward is ``sum(parts)``, so the batched reward follows the interpreter.
+    """
+    f = terms[0] + 0.0  # sum() starts from the int 0: 0 + x
+    if not _COMPENSATED_SUM:
+        for x in terms[1:]:
+            f = f + x
+        return f
+    c = np.zeros_like(f)
+    for x in terms[1:]:
+        t = f + x
+        c = c + np.where(np.abs(f) >= np.abs(x), (f - t) + x, (x - t) + f)
+        f = t
+    return np.where((c != 0.0) & np.isfinite(c), f + c, f)
+
+
+@dataclass(frozen=True, eq=False)
+class BatchStep:
+    """What one batched step produced (arrays over the ``N`` swarms)."""
+
+    reward: FloatArray
+    """``(N,)`` sum of the weighted parts."""
+    parts: dict[str, FloatArray]
+    """Weighted reward parts, ``(N,)`` each, keyed by :data:`~stressbot_gym.scenarios.REWARD_PARTS`."""
+    terminated: BoolArray
+    """``(N,)`` every goal reached, or a contact with ``collision="terminate"``."""
+    collisions: IntArray
+    """``(N,)`` contact events this step."""
+    step_travel: FloatArray
+    """``(N,)`` distance driven this step, summed over robots."""
+
+
+class BatchedSwarms:
+    """``N`` swarms of one scenario, stepped together.
+
+    Args:
+        scenario: the resolved scenario (``StressBotEnv(...).scenario``).
+        world: its collision world (the single env's ``world``; supplies obstacle clearances when
+            sampling episodes and the static geometry of the sweep).
+        num_envs: ``N``.
+        jit: run the contact kernel compiled by numba (default) or as plain python (the slow reference
+            path; both give identical results).
+
+    ``rngs[i]`` is swarm ``i``'s generator; the owner sets it before :meth:`reset` (the vector env
+    seeds it as the single env's ``reset(seed=...)`` would).  State arrays are replaced, never
+    written in place, so arrays handed out (e.g. in infos) stay valid.
+    """
+
+    def __init__(self, scenario: Scenario, world: CollisionWorld, num_envs: int, *, jit: bool = True) -> None:
+        if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer) or num_envs < 1:
+            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+        self.scenario = scenario
+        self.world = world
+        self.num_envs = N = int(num_envs)
+        sc = scenario
+        n = sc.n_robots
+        self.n_robots = n
+        self._members = sc.members
+        # as StressBotEnv.__init__: eq. (2) per group is u * 1.0 / u * 0.0 and u / r / u / inf
+        self._drive_unit = self._members.astype(np.float64)
+        self._turn_radius = np.where(self._members, np.inf, sc.turning_radius)
+        self._exact = sc.actuation.exact and sc.actuation.control == "abstract"
+        self._stop = sc.collision != "pass"
+        self._clip_obs = sc.collision == "pass"
+        self._scale = np.asarray(sc.arena_size, dtype=np.float64)
+        self._obs_scale = 2.0 / self._scale
+        self._weights = tuple(float(sc.reward_weights[p]) for p in REWARD_PARTS)
+        self._static = contact.static_world(world)
+        self._sweep = contact.sweep_batch if jit else contact.sweep_batch.py_func
+        self._no_record = (np.empty((0, 0)), np.empty((0, 0), dtype=np.int64), np.empty((0, 0), dtype=np.int64))
+        self.rngs: list[np.random.Generator | None] = [None] * N
+        self.positions: FloatArray = np.zeros((N, n, 2))
+        self.headings: FloatArray = np.zeros((N, n))
+        self.cos_sin: FloatArray = np.zeros((N, n, 2))
+        self.goals: FloatArray = np.zeros((N, n, 2))
+        self._goal_obs: FloatArray = np.zeros((N, n, 2))
+        self.true_turning_radius: FloatArray = np.broadcast_to(sc.turning_radius, (N, n)).copy()
+        self.steps: IntArray = np.zeros(N, dtype=np.int64)
+        self.travel: FloatArray = np.zeros(N)
+        self.distances: FloatArray = np.zeros((N, n))
+        self.dist_sum: FloatArray = np.zeros(N)
+        self.at_goal: BoolArray = np.zeros((N, n), dtype=bool)
+        self.misfires: BoolArray = np.zeros((N, n), dtype=bool)
+        self.realised_drive: FloatArray = np.zeros((N, n))
+        self.realised_turn: FloatArray = np.zeros((N, n))
+        self.collisions: IntArray = np.zeros(N, dtype=np.int64)
+        self.step_travel: FloatArray = np.zeros(N)
+        self.parts: dict[str, FloatArray] = {p: np.zeros(N) for p in REWARD_PARTS}
+        self.last_contacts: tuple[FloatArray, IntArray, IntArray] | None = None
+
+    # ------------------------------------------------------------------ reset
+    def reset(self, envs: IntArray) -> None:
+        """Start a new episode in each swarm of ``envs`` (indices), drawing from its generator."""
+        idx = np.asarray(envs, dtype=np.int64)
+        if idx.size == 0:
+            return
+        sc, n = self.scenario, self.n_robots
+        P = np.empty((idx.size, n, 2))
+        H = np.empty((idx.size, n))
+        G = np.empty((idx.size, n, 2))
+        R = np.empty((idx.size, n))
+        for j, i in enumerate(idx.tolist()):
+            rng = self.rngs[i]
+            if rng is None:
+                raise RuntimeError(f"sub-env {i} has no generator; seed it before reset")
+            # the single env's reset: the episode's layout first, then the true radii
+            P[j], H[j], G[j] = sc.sample(rng, self.world)
+            R[j] = sc.actuation.sample_radii(rng, sc.turning_radius, n)
+        cs = np.empty((idx.size, n, 2))
+        self._set_cos_sin(H, cs)
+        self.positions = _put(self.positions, idx, P)
+        self.headings = _put(self.headings, idx, H)
+        self.cos_sin = _put(self.cos_sin, idx, cs)
+        self.goals = _put(self.goals, idx, G)
+        self._goal_obs = _put(self._goal_obs, idx, G * self._obs_scale - 1.0)
+        self.true_turning_radius = _put(self.true_turning_radius, idx, R)
+        dist = self._distances(P, G)
+        self.distances = _put(self.distances, idx, dist)
+        self.dist_sum = _put(self.dist_sum, idx, dist.sum(axis=1))
+        self.at_goal = _put(self.at_goal, idx, dist <= sc.goal_tolerance)
+        self.steps = _put(self.steps, idx, 0)
+        self.travel = _put(self.travel, idx, 0.0)
+        self.step_travel = _put(self.step_travel, idx, 0.0)
+        self.collisions = _put(self.collisions, idx, 0)
+        self.misfires = _put(self.misfires, idx, False)
+        self.realised_drive = _put(self.realised_drive, idx, 0.0)
+        self.realised_turn = _put(self.realised_turn, idx, 0.0)
+        self.parts = {p: _put(v, idx, 0.0) for p, v in self.parts.items()}
+
+    # ------------------------------------------------------------------ step
+    def step(
+        self, group: IntArray, u: FloatArray, live: BoolArray | None = None, *, record: bool = False
+    ) -> BatchStep:
+        """Advance every swarm by one validated action ``(group[i], u[i])``.
+
+        Swarms with ``live[i] == False`` do not move and draw nothing (the vector env resets them right
+        after).  ``record=True`` keeps the contacts in :attr:`last_contacts` ``(time, robot, other)``
+        arrays of shape ``(N, capacity)``, the first ``collisions[i]`` entries of row ``i`` valid.
+        """
+        sc = self.scenario
+        N, n = self.num_envs, self.n_robots
+        if live is not None and not live.all():
+            u = np.where(live, u, 0.0)
+        if self._exact:
+            drive = u[:, None] * self._drive_unit[group]
+            dtheta = u[:, None] / self._turn_radius[group]
+            misfire = np.zeros((N, n), dtype=bool)
+        else:
+            drive = np.zeros((N, n))
+            dtheta = np.zeros((N, n))
+            misfire = np.zeros((N, n), dtype=bool)
+            envs = range(N) if live is None else np.flatnonzero(live).tolist()
+            for i in envs:
+                g = int(group[i])
+                act = sc.actuation(
+                    self.rngs[i], self._members[g], float(u[i]), self.true_turning_radius[i], group=g, groups=sc.groups
+                )
+                drive[i], dtheta[i], misfire[i] = act.drive, act.dtheta, act.misfire
+        disp = drive[:, :, None] * self.cos_sin
+        end = np.empty((N, n, 2))
+        frac = np.empty((N, n))
+        ncoll = np.empty(N, dtype=np.int64)
+        if record:
+            s = self._static
+            cap = n * (n + s[3].shape[0] + 1) + n * n + 1
+            rec = (np.empty((N, cap)), np.empty((N, cap), dtype=np.int64), np.empty((N, cap), dtype=np.int64))
+        else:
+            rec = self._no_record
+        w, h, r, boxes, C, V, Nrm, S = self._static
+        self._sweep(self.positions, disp, self._stop, w, h, r, boxes, C, V, Nrm, S, end, frac, ncoll, *rec)
+        self.last_contacts = rec if record else None
+        self.positions = end
+        headings = np.mod(self.headings + dtheta, dynamics.TWO_PI)
+        cs = np.empty((N, n, 2))
+        self._set_cos_sin(headings, cs)
+        self.headings, self.cos_sin = headings, cs
+        self.misfires = misfire
+        self.realised_drive = drive * frac
+        self.realised_turn = dtheta
+        step_travel = self.realised_drive.sum(axis=1)
+        self.step_travel = step_travel
+        self.travel = self.travel + step_travel
+        self.steps = self.steps + 1
+        self.collisions = ncoll
+        # reward parts, as StressBotEnv._reward_parts
+        dist = self._distances(end, self.goals)
+        dist_sum = dist.sum(axis=1)
+        progress = self.dist_sum - dist_sum
+        self.distances, self.dist_sum = dist, dist_sum
+        self.at_goal = dist <= sc.goal_tolerance
+        success = self.at_goal.all(axis=1).astype(np.float64)
+        raw = (progress, -step_travel, -ncoll.astype(np.float64), success)
+        weighted = [wk * v for wk, v in zip(self._weights, raw, strict=True)]
+        self.parts = dict(zip(REWARD_PARTS, weighted, strict=True))
+        terminated = success > 0
+        if sc.collision == "terminate":
+            terminated |= ncoll > 0
+        return BatchStep(python_sum(weighted), self.parts, terminated, ncoll, step_travel)
+
+    # ------------------------------------------------------------------ observation
+    def observation(self) -> np.ndarray:
+        """``(N, 8 n)`` float32 observations, robot-major, as ``StressBotEnv``'s (see its docstring)."""
+        N, n = self.num_envs, self.n_robots
+        obs = np.empty((N, n, N_FEATURES))
+        obs[:, :, 0:2] = self.positions
+        obs[:, :, 0:2] *= self._obs_scale
+        obs[:, :, 0:2] -= 1.0
+        obs[:, :, 2:4] = self.cos_sin
+        obs[:, :, 4:6] = self._goal_obs
+        np.subtract(self.goals, self.positions, out=obs[:, :, 6:8])
+        obs[:, :, 6:8] /= self._scale
+        out = obs.reshape(N, -1).astype(np.float32)
+        return np.clip(out, -1.0, 1.0, out=out) if self._clip_obs else out
+
+    # ------------------------------------------------------------------ helpers
+    @staticmethod
+    def _set_cos_sin(headings: FloatArray, out: FloatArray) -> None:
+        # Written through strided views like StressBotEnv._set_headings, so numpy runs the same loops.
+        np.cos(headings, out=out[..., 0])
+        np.sin(headings, out=out[..., 1])
+
+    @staticmethod
+    def _distances(P: FloatArray, G: FloatArray) -> FloatArray:
+        d = G - P
+        return np.hypot(d[..., 0], d[..., 1])
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes held by the state arrays (generators not included)."""
+        total = 0
+        for v in vars(self).values():
+            if isinstance(v, np.ndarray):
+                total += v.nbytes
+        return total + sum(v.nbytes for v in self.parts.values())
+
+
+def _put(arr: np.ndarray, idx: IntArray, values: object) -> np.ndarray:
+    """A copy of ``arr`` with rows ``idx`` set (state arrays are never written in place)."""
+    out = arr.copy()
+    out[idx] = values
+    return out
