@@ -29,6 +29,8 @@ from stressbot_gym.wrappers import ID_SUFFIXES
 
 ENTRY_POINT = "stressbot_gym.envs.stressbot:StressBotEnv"
 ADAPTED_ENTRY_POINT = "stressbot_gym.wrappers:make_adapted"
+VECTOR_ENTRY_POINT = "stressbot_gym.envs.vector:StressBotVectorEnv"
+"""``gym.make_vec(id, N, vectorization_mode="vector_entry_point")`` of every id (native and adapter)."""
 
 # id -> (kwargs, max_episode_steps).  Limits leave NC-CA room to finish (its random walks
 # and re-planning take many more steps than one open-loop NC plan).
@@ -100,7 +102,13 @@ def register_envs() -> None:
         if env_id in gym.registry:
             continue
         kwargs, limit = _native(env_id)
-        gym.register(id=env_id, entry_point=ENTRY_POINT, kwargs=dict(kwargs), max_episode_steps=limit)
+        gym.register(
+            id=env_id,
+            entry_point=ENTRY_POINT,
+            vector_entry_point=VECTOR_ENTRY_POINT,
+            kwargs=dict(kwargs),
+            max_episode_steps=limit,
+        )
     for env_id, (base, adapter) in ADAPTED.items():
         if env_id in gym.registry:
             continue
@@ -108,6 +116,7 @@ def register_envs() -> None:
         gym.register(
             id=env_id,
             entry_point=ADAPTED_ENTRY_POINT,
+            vector_entry_point=VECTOR_ENTRY_POINT,
             kwargs={"adapter": adapter, **kwargs},
             max_episode_steps=limit,
         )

@@ -1,0 +1,67 @@
+"""Side-by-side runner of the batched vector env and gymnasium's SyncVectorEnv (shared by the tests)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+STATE_KEYS = ("positions", "headings", "goals", "travel", "step_travel", "distances", "realised_drive", "realised_turn")
+EXACT_KEYS = ("collisions", "at_goal", "is_success", "misfires")
+
+
+def compare_infos(ours: dict[str, Any], ref: dict[str, Any], where: str) -> None:
+    for key in (*STATE_KEYS, *EXACT_KEYS):
+        assert key in ours, f"{where}: info lacks {key}"
+        np.testing.assert_array_equal(ours["_" + key], ref["_" + key], err_msg=f"{where}: mask of {key}")
+        mask = ref["_" + key]
+        a, b = np.asarray(ours[key])[mask], np.asarray(ref[key])[mask]
+        assert a.dtype == b.dtype or key in STATE_KEYS, f"{where}: dtype of {key}: {a.dtype} vs {b.dtype}"
+        if key in STATE_KEYS:
+            np.testing.assert_allclose(a, b, rtol=0, atol=1e-12, err_msg=f"{where}: {key}")
+        else:
+            np.testing.assert_array_equal(a, b, err_msg=f"{where}: {key}")
+    for part, v in ref["reward_parts"].items():
+        if not part.startswith("_"):
+            m = ref["reward_parts"]["_" + part]
+            np.testing.assert_array_equal(ours["reward_parts"][part][m], v[m], err_msg=f"{where}: part {part}")
+
+
+def run_side_by_side(
+    env_id: str, num_envs: int, steps: int, seed: int = 0, action_seed: int = 1, **kwargs: Any
+) -> dict[str, int]:
+    """Run both vector envs on the same seeds and actions, asserting the equality contract each step.
+
+    Returns counters (contacts, episode ends) so callers can check the run exercised what it should.
+    """
+    ours = gym.make_vec(env_id, num_envs, vectorization_mode="vector_entry_point", **kwargs)
+    ref = gym.make_vec(env_id, num_envs, vectorization_mode="sync", **kwargs)
+    try:
+        assert ours.single_observation_space == ref.single_observation_space
+        assert ours.single_action_space == ref.single_action_space
+        assert ours.observation_space == ref.observation_space
+        assert ours.action_space == ref.action_space
+        o1, i1 = ours.reset(seed=seed)
+        o2, i2 = ref.reset(seed=seed)
+        assert o1.dtype == o2.dtype == np.float32
+        np.testing.assert_array_equal(o1, o2, err_msg="reset obs")
+        compare_infos(i1, i2, "reset")
+        ours.action_space.seed(action_seed)
+        counts = {"contacts": 0, "ends": 0}
+        for t in range(steps):
+            a = ours.action_space.sample()
+            r1 = ours.step(a)
+            r2 = ref.step(a)
+            where = f"{env_id} step {t}"
+            np.testing.assert_array_equal(r1[0], r2[0], err_msg=f"{where}: obs")
+            np.testing.assert_array_equal(r1[1], r2[1], err_msg=f"{where}: reward")
+            np.testing.assert_array_equal(r1[2], r2[2], err_msg=f"{where}: terminated")
+            np.testing.assert_array_equal(r1[3], r2[3], err_msg=f"{where}: truncated")
+            compare_infos(r1[4], r2[4], where)
+            counts["contacts"] += int(np.asarray(r2[4]["collisions"]).sum())
+            counts["ends"] += int((r2[2] | r2[3]).sum())
+        return counts
+    finally:
+        ours.close()
+        ref.close()
