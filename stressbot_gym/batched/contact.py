@@ -395,6 +395,7 @@ def sweep_batch(
     loy = np.empty(n)
     hiy = np.empty(n)
     record = rec_t.shape[0] == n_env
+    identity = np.arange(n)
     for e in range(n_env):
         any_move = False
         for i in range(n):
@@ -442,7 +443,7 @@ def sweep_batch(
                 hiy[i] = max(py, qy)
             order = np.argsort(lox)
         else:
-            order = np.arange(n)
+            order = identity
         for oi in range(n):
             i = order[oi]
             for oj in range(oi + 1, n):
@@ -546,3 +547,105 @@ def sweep_batch(
                 rec_t[e, q] = ct[q]
                 rec_a[e, q] = ca[q]
                 rec_b[e, q] = cb[q]
+
+
+@_jit
+def _pairwise_sum(a: FloatArray, lo: int, n: int) -> float:
+    """numpy's pairwise summation of ``a[lo:lo + n]`` (``np.add.reduce`` of a contiguous row)."""
+    if n < 8:
+        res = -0.0
+        for i in range(lo, lo + n):
+            res += a[i]
+        return res
+    if n <= 128:
+        r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
+        r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
+        i = 8
+        while i < n - (n % 8):
+            r0 += a[lo + i]
+            r1 += a[lo + i + 1]
+            r2 += a[lo + i + 2]
+            r3 += a[lo + i + 3]
+            r4 += a[lo + i + 4]
+            r5 += a[lo + i + 5]
+            r6 += a[lo + i + 6]
+            r7 += a[lo + i + 7]
+            i += 8
+        res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+        while i < n:
+            res += a[lo + i]
+            i += 1
+        return res
+    n2 = n // 2
+    n2 -= n2 % 8
+    return _pairwise_sum(a, lo, n2) + _pairwise_sum(a, lo + n2, n - n2)
+
+
+@_jit
+def row_sums(a: FloatArray) -> FloatArray:
+    """``a.sum(axis=1)`` of a C-contiguous ``(N, n)`` array, the same doubles as numpy."""
+    out = np.empty(a.shape[0])
+    flat = a.reshape(-1)
+    n = a.shape[1]
+    for e in range(a.shape[0]):
+        out[e] = _pairwise_sum(flat, e * n, n)
+    return out
+
+
+@_jit
+def post_step(
+    end: FloatArray,
+    frac: FloatArray,
+    drive: FloatArray,
+    dtheta: FloatArray,
+    headings: FloatArray,
+    cos_sin: FloatArray,
+    goals: FloatArray,
+    goal_obs: FloatArray,
+    obs_scale: FloatArray,
+    scale: FloatArray,
+    clip: bool,
+    tol: float,
+    out_headings: FloatArray,
+    out_cos_sin: FloatArray,
+    out_drive: FloatArray,
+    out_dist: FloatArray,
+    out_obs: np.ndarray,
+) -> None:
+    """Everything of a step after the sweep that is per robot, fused (same doubles as the numpy path).
+
+    Headings ``mod(h + dtheta, 2 pi)`` (numba's float ``%`` is numpy's ``mod``), their cosines and sines
+    (recomputed only where the robot turned: ``mod(h + 0, 2 pi) == h``), realised drives, goal
+    distances (``hypot``) and the float32 observation rows.
+    """
+    two_pi = 2.0 * np.pi
+    n_env, n = end.shape[0], end.shape[1]
+    sx, sy = obs_scale[0], obs_scale[1]
+    wx, wy = scale[0], scale[1]
+    for e in range(n_env):
+        for j in range(n):
+            dth = dtheta[e, j]
+            h = (headings[e, j] + dth) % two_pi
+            out_headings[e, j] = h
+            if dth != 0.0:
+                c = math.cos(h)
+                s = math.sin(h)
+            else:
+                c = cos_sin[e, j, 0]
+                s = cos_sin[e, j, 1]
+            out_cos_sin[e, j, 0] = c
+            out_cos_sin[e, j, 1] = s
+            out_drive[e, j] = drive[e, j] * frac[e, j]
+            px = end[e, j, 0]
+            py = end[e, j, 1]
+            gx = goals[e, j, 0] - px
+            gy = goals[e, j, 1] - py
+            out_dist[e, j] = math.hypot(gx, gy)
+            k = 8 * j
+            vals = (px * sx - 1.0, py * sy - 1.0, c, s, goal_obs[e, j, 0], goal_obs[e, j, 1], gx / wx, gy / wy)
+            for q in range(8):
+                v = np.float32(vals[q])
+                if clip:
+                    v = np.float32(-1.0) if v < -1.0 else v
+                    v = np.float32(1.0) if v > 1.0 else v
+                out_obs[e, k + q] = v

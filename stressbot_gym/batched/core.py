@@ -108,6 +108,7 @@ class BatchedSwarms:
         self._obs_scale = 2.0 / self._scale
         self._weights = tuple(float(sc.reward_weights[p]) for p in REWARD_PARTS)
         self._static = contact.static_world(world)
+        self._jit = bool(jit)
         self._sweep = contact.sweep_batch if jit else contact.sweep_batch.py_func
         self._no_record = (np.empty((0, 0)), np.empty((0, 0), dtype=np.int64), np.empty((0, 0), dtype=np.int64))
         self.rngs: list[np.random.Generator | None] = [None] * N
@@ -128,6 +129,7 @@ class BatchedSwarms:
         self.collisions: IntArray = np.zeros(N, dtype=np.int64)
         self.step_travel: FloatArray = np.zeros(N)
         self.parts: dict[str, FloatArray] = {p: np.zeros(N) for p in REWARD_PARTS}
+        self._obs = np.zeros((N, n * N_FEATURES), dtype=np.float32)
         self.last_contacts: tuple[FloatArray, IntArray, IntArray] | None = None
 
     # ------------------------------------------------------------------ reset
@@ -154,7 +156,9 @@ class BatchedSwarms:
         self.headings = _put(self.headings, idx, H)
         self.cos_sin = _put(self.cos_sin, idx, cs)
         self.goals = _put(self.goals, idx, G)
-        self._goal_obs = _put(self._goal_obs, idx, G * self._obs_scale - 1.0)
+        goal_obs = G * self._obs_scale - 1.0
+        self._goal_obs = _put(self._goal_obs, idx, goal_obs)
+        self._obs = _put(self._obs, idx, self._observe(P, cs, G, goal_obs))
         self.true_turning_radius = _put(self.true_turning_radius, idx, R)
         dist = self._distances(P, G)
         self.distances = _put(self.distances, idx, dist)
@@ -211,22 +215,39 @@ class BatchedSwarms:
         w, h, r, boxes, C, V, Nrm, S = self._static
         self._sweep(self.positions, disp, self._stop, w, h, r, boxes, C, V, Nrm, S, end, frac, ncoll, *rec)
         self.last_contacts = rec if record else None
+        if self._jit:
+            headings = np.empty((N, n))
+            cs = np.empty((N, n, 2))
+            realised = np.empty((N, n))
+            dist = np.empty((N, n))
+            obs = np.empty((N, n * N_FEATURES), dtype=np.float32)
+            contact.post_step(
+                end, frac, drive, dtheta, self.headings, self.cos_sin, self.goals, self._goal_obs,
+                self._obs_scale, self._scale, self._clip_obs, sc.goal_tolerance,
+                headings, cs, realised, dist, obs,
+            )  # fmt: skip
+            step_travel = contact.row_sums(realised)
+            dist_sum = contact.row_sums(dist)
+        else:
+            headings = np.mod(self.headings + dtheta, dynamics.TWO_PI)
+            cs = np.empty((N, n, 2))
+            self._set_cos_sin(headings, cs)
+            realised = drive * frac
+            dist = self._distances(end, self.goals)
+            obs = self._observe(end, cs, self.goals, self._goal_obs)
+            step_travel = realised.sum(axis=1)
+            dist_sum = dist.sum(axis=1)
         self.positions = end
-        headings = np.mod(self.headings + dtheta, dynamics.TWO_PI)
-        cs = np.empty((N, n, 2))
-        self._set_cos_sin(headings, cs)
         self.headings, self.cos_sin = headings, cs
         self.misfires = misfire
-        self.realised_drive = drive * frac
+        self.realised_drive = realised
         self.realised_turn = dtheta
-        step_travel = self.realised_drive.sum(axis=1)
         self.step_travel = step_travel
         self.travel = self.travel + step_travel
         self.steps = self.steps + 1
         self.collisions = ncoll
+        self._obs = obs
         # reward parts, as StressBotEnv._reward_parts
-        dist = self._distances(end, self.goals)
-        dist_sum = dist.sum(axis=1)
         progress = self.dist_sum - dist_sum
         self.distances, self.dist_sum = dist, dist_sum
         self.at_goal = dist <= sc.goal_tolerance
@@ -241,17 +262,24 @@ class BatchedSwarms:
 
     # ------------------------------------------------------------------ observation
     def observation(self) -> np.ndarray:
-        """``(N, 8 n)`` float32 observations, robot-major, as ``StressBotEnv``'s (see its docstring)."""
-        N, n = self.num_envs, self.n_robots
-        obs = np.empty((N, n, N_FEATURES))
-        obs[:, :, 0:2] = self.positions
+        """``(N, 8 n)`` float32 observations, robot-major, as ``StressBotEnv``'s (see its docstring).
+
+        The array is new after every step and reset, so it may be handed out without a copy.
+        """
+        return self._obs
+
+    def _observe(self, P: FloatArray, cs: FloatArray, G: FloatArray, goal_obs: FloatArray) -> np.ndarray:
+        # StressBotEnv._observation over a leading batch axis, operation for operation
+        k, n = P.shape[0], self.n_robots
+        obs = np.empty((k, n, N_FEATURES))
+        obs[:, :, 0:2] = P
         obs[:, :, 0:2] *= self._obs_scale
         obs[:, :, 0:2] -= 1.0
-        obs[:, :, 2:4] = self.cos_sin
-        obs[:, :, 4:6] = self._goal_obs
-        np.subtract(self.goals, self.positions, out=obs[:, :, 6:8])
+        obs[:, :, 2:4] = cs
+        obs[:, :, 4:6] = goal_obs
+        np.subtract(G, P, out=obs[:, :, 6:8])
         obs[:, :, 6:8] /= self._scale
-        out = obs.reshape(N, -1).astype(np.float32)
+        out = obs.reshape(k, -1).astype(np.float32)
         return np.clip(out, -1.0, 1.0, out=out) if self._clip_obs else out
 
     # ------------------------------------------------------------------ helpers
