@@ -46,7 +46,7 @@ from stressbot_gym.wrappers import DEFAULT_N_BINS, ADAPTERS, wrap
 
 __all__ = ["StressBotVectorEnv"]
 
-_MODES = {m.value: m for m in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP)}
+_MODES = {"next_step": AutoresetMode.NEXT_STEP, "same_step": AutoresetMode.SAME_STEP}
 
 
 class StressBotVectorEnv(VectorEnv):
@@ -82,8 +82,9 @@ class StressBotVectorEnv(VectorEnv):
         jit: bool = True,
         **kwargs: Any,
     ) -> None:
+        modes = {**_MODES, **{m.value: m for m in _MODES.values()}}
         mode = autoreset_mode.value if isinstance(autoreset_mode, AutoresetMode) else autoreset_mode
-        if mode not in _MODES:
+        if mode not in modes:
             raise ValueError(f"autoreset_mode must be one of {sorted(_MODES)}, got {autoreset_mode!r}")
         if max_episode_steps is not None and (
             isinstance(max_episode_steps, bool) or not isinstance(max_episode_steps, int) or max_episode_steps < 1
@@ -98,8 +99,8 @@ class StressBotVectorEnv(VectorEnv):
         self._template = template
         self._adapter = None if adapter is None else str(adapter).lower()
         self._n_bins = int(n_bins)
-        self.metadata = {**self.metadata, "autoreset_mode": _MODES[mode]}
-        self.autoreset_mode = _MODES[mode]
+        self.metadata = {**self.metadata, "autoreset_mode": modes[mode]}
+        self.autoreset_mode = modes[mode]
         if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
         self.num_envs = int(num_envs)

@@ -6,6 +6,7 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from gymnasium.vector import AutoresetMode
 
 STATE_KEYS = ("positions", "headings", "goals", "travel", "step_travel", "distances", "realised_drive", "realised_turn")
 EXACT_KEYS = ("collisions", "at_goal", "is_success", "misfires")
@@ -29,14 +30,25 @@ def compare_infos(ours: dict[str, Any], ref: dict[str, Any], where: str) -> None
 
 
 def run_side_by_side(
-    env_id: str, num_envs: int, steps: int, seed: int = 0, action_seed: int = 1, **kwargs: Any
+    env_id: str,
+    num_envs: int,
+    steps: int,
+    seed: int = 0,
+    action_seed: int = 1,
+    same_step: bool = False,
+    **kwargs: Any,
 ) -> dict[str, int]:
     """Run both vector envs on the same seeds and actions, asserting the equality contract each step.
 
     Returns counters (contacts, episode ends) so callers can check the run exercised what it should.
     """
-    ours = gym.make_vec(env_id, num_envs, vectorization_mode="vector_entry_point", **kwargs)
-    ref = gym.make_vec(env_id, num_envs, vectorization_mode="sync", **kwargs)
+    mode = AutoresetMode.SAME_STEP if same_step else AutoresetMode.NEXT_STEP
+    ours = gym.make_vec(
+        env_id, num_envs, vectorization_mode="vector_entry_point", autoreset_mode=mode, **kwargs
+    )
+    ref = gym.make_vec(
+        env_id, num_envs, vectorization_mode="sync", vector_kwargs={"autoreset_mode": mode}, **kwargs
+    )
     try:
         assert ours.single_observation_space == ref.single_observation_space
         assert ours.single_action_space == ref.single_action_space
@@ -59,6 +71,12 @@ def run_side_by_side(
             np.testing.assert_array_equal(r1[2], r2[2], err_msg=f"{where}: terminated")
             np.testing.assert_array_equal(r1[3], r2[3], err_msg=f"{where}: truncated")
             compare_infos(r1[4], r2[4], where)
+            if same_step and "final_obs" in r2[4]:
+                done = r2[4]["_final_obs"]
+                np.testing.assert_array_equal(r1[4]["_final_obs"], done)
+                for i in np.flatnonzero(done):
+                    np.testing.assert_array_equal(r1[4]["final_obs"][i], r2[4]["final_obs"][i])
+                compare_infos(r1[4]["final_info"], r2[4]["final_info"], where + " final_info")
             counts["contacts"] += int(np.asarray(r2[4]["collisions"]).sum())
             counts["ends"] += int((r2[2] | r2[3]).sum())
         return counts
