@@ -1,0 +1,138 @@
+"""The batched contact kernel against pymunk and CollisionWorld: query by query, event by event."""
+
+from __future__ import annotations
+
+import math
+import sys
+
+import numpy as np
+import pytest
+
+from stressbot_gym.batched import contact
+from stressbot_gym.batched.core import python_sum
+from stressbot_gym.sim.geometry import SKIN, CollisionWorld
+
+POLYS = [[(3.0, 3.0), (5.0, 3.2), (4.4, 5.0), (3.1, 4.6)], [(7.0, 1.0), (8.5, 1.5), (7.5, 2.5)]]
+CIRCLES = [(2.0, 7.5, 1.2), (7.5, 6.5, 0.5)]
+
+
+def world() -> CollisionWorld:
+    return CollisionWorld((10.0, 10.0), 0.3, obstacles=CIRCLES, polygons=POLYS)
+
+
+def test_chipmunk_queries_match_pymunk_bit_for_bit() -> None:
+    w = world()
+    _w, _h, _r, _boxes, C, V, N, S = contact.static_world(w)
+    rng = np.random.default_rng(0)
+    hits = 0
+    for k, shape in enumerate(w.obstacle_shapes):
+        for _ in range(1500):
+            a = rng.uniform(0.0, 10.0, 2)
+            b = a + rng.normal(0.0, 2.0, 2)
+            radius = float(rng.choice([0.3, 0.3 + SKIN, 0.3 + 0.5 * SKIN, rng.uniform(0.0, 1.0)]))
+            ax, ay, bx, by = (float(v) for v in (*a, *b))
+            ref = shape.segment_query((ax, ay), (bx, by), radius)
+            got = contact._shape_seg(k, C, V, N, S, ax, ay, bx, by, radius)
+            assert (ref is None and got == -1.0) or (ref is not None and ref.alpha == got), (k, a, b, radius)
+            hits += ref is not None
+            info = shape.point_query((ax, ay))
+            d, gx, gy = contact._shape_point(k, C, V, N, S, ax, ay)
+            assert (info.distance, info.gradient.x, info.gradient.y) == (d, gx, gy)
+    assert hits > 500
+
+
+def _dense(rng: np.random.Generator, w: CollisionWorld, n: int) -> np.ndarray:
+    """n footprints that do not overlap each other, the obstacles or the walls (some touch)."""
+    pts: list[np.ndarray] = []
+    while len(pts) < n:
+        p = rng.uniform(0.0, 10.0, 2)
+        if rng.random() < 0.1:
+            p[rng.integers(2)] = rng.choice([0.0, 10.0])  # pivots on the edge
+        if w.point_clearance(p[None])[0] < 0 or any(np.hypot(*(p - q)) < 0.6 for q in pts):
+            continue
+        pts.append(p)
+    return np.array(pts)
+
+
+@pytest.mark.parametrize("n", [2, 6, 20, 40])
+@pytest.mark.parametrize("mode", ["stop", "pass"])
+def test_sweep_batch_matches_collision_world_event_by_event(n: int, mode: str) -> None:
+    w = world()
+    s = contact.static_world(w)
+    rng = np.random.default_rng(n)
+    E = 12
+    P = np.stack([_dense(rng, w, n) for _ in range(E)])
+    D = rng.normal(0.0, 1.5, (E, n, 2)) * (rng.random((E, n, 1)) < 0.6)
+    # later steps start from the earlier stops: robots in contact (gap below SKIN)
+    events = 0
+    for _ in range(4):
+        end = np.empty_like(P)
+        frac = np.empty(P.shape[:2])
+        ncoll = np.empty(E, dtype=np.int64)
+        cap = n * (n + len(CIRCLES) + len(POLYS) + 1) + n * n + 1
+        rec = (np.empty((E, cap)), np.empty((E, cap), dtype=np.int64), np.empty((E, cap), dtype=np.int64))
+        contact.sweep_batch(P, D, mode != "pass", *s, end, frac, ncoll, *rec)
+        for e in range(E):
+            ref = w.sweep(P[e], D[e], mode)
+            np.testing.assert_array_equal(end[e], ref.positions)
+            np.testing.assert_array_equal(frac[e], ref.fraction)
+            got = sorted(zip(rec[0][e, : ncoll[e]].tolist(), rec[1][e, : ncoll[e]].tolist(), rec[2][e, : ncoll[e]].tolist(), strict=True))
+            assert got == [(c.time, c.robot, c.other) for c in ref.contacts]
+            events += ncoll[e]
+        P = end
+        D = rng.normal(0.0, 1.5, (E, n, 2)) * (rng.random((E, n, 1)) < 0.6)
+    assert events >= E  # the configurations do collide
+
+
+def test_pure_python_reference_path_equals_compiled() -> None:
+    w = world()
+    s = contact.static_world(w)
+    rng = np.random.default_rng(5)
+    P = np.stack([_dense(rng, w, 8) for _ in range(3)])
+    D = rng.normal(0.0, 2.0, P.shape)
+    outs = []
+    for fn in (contact.sweep_batch, contact.sweep_batch.py_func):
+        end, frac, nc = np.empty_like(P), np.empty(P.shape[:2]), np.empty(3, dtype=np.int64)
+        empty = (np.empty((0, 0)), np.empty((0, 0), dtype=np.int64), np.empty((0, 0), dtype=np.int64))
+        fn(P, D, True, *s, end, frac, nc, *empty)
+        outs.append((end, frac, nc))
+    for a, b in zip(*outs, strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("n", [1, 2, 5, 7, 8, 9, 15, 16, 17, 128, 129, 254, 300])
+def test_row_sums_equal_numpy(n: int) -> None:
+    rng = np.random.default_rng(n)
+    # mixed magnitudes make the association order visible in the last bits
+    a = rng.normal(size=(50, n)) * 10.0 ** rng.integers(-8, 9, (50, n))
+    np.testing.assert_array_equal(contact.row_sums(a), a.sum(axis=1))
+    for row in a[:5]:
+        assert contact.row_sums(row[None])[0] == row.sum()
+
+
+def test_python_sum_matches_builtin_sum() -> None:
+    rng = np.random.default_rng(0)
+    terms = [rng.normal(size=2000) * 10.0 ** rng.integers(-12, 12, 2000) for _ in range(4)]
+    got = python_sum(terms)
+    want = [sum(float(t[i]) for t in terms) for i in range(2000)]
+    assert got.tolist() == want, sys.version_info
+
+
+def test_libm_functions_in_kernel_equal_numpy() -> None:
+    # post_step uses math.cos/sin/hypot and float % inside numba; they must be numpy's doubles.
+    rng = np.random.default_rng(1)
+    N, n = 64, 7
+    end = rng.uniform(-1.0, 21.0, (N, n, 2))
+    h = rng.uniform(0.0, 2.0 * math.pi, (N, n))
+    dth = rng.uniform(0.0, 80.0, (N, n)) * (rng.random((N, n)) < 0.5)
+    cs = np.stack((np.cos(h), np.sin(h)), axis=-1)
+    goals = rng.uniform(0.0, 20.0, (N, n, 2))
+    scale = np.array([20.0, 20.0])
+    outs = [np.empty((N, n)), np.empty((N, n, 2)), np.empty((N, n)), np.empty((N, n)), np.empty((N, 8 * n), dtype=np.float32)]
+    contact.post_step(end, np.ones((N, n)), np.ones((N, n)), dth, h, cs, goals, goals * 0.1 - 1.0, 2.0 / scale, scale, True, 0.1, *outs)
+    hh = np.mod(h + dth, 2.0 * math.pi)
+    np.testing.assert_array_equal(outs[0], hh)
+    np.testing.assert_array_equal(outs[1][..., 0], np.cos(hh))
+    np.testing.assert_array_equal(outs[1][..., 1], np.sin(hh))
+    d = goals - end
+    np.testing.assert_array_equal(outs[3], np.hypot(d[..., 0], d[..., 1]))
