@@ -362,12 +362,16 @@ def sweep_batch(
     rec_t: FloatArray,
     rec_a: np.ndarray,
     rec_b: np.ndarray,
+    order_state: np.ndarray,
 ) -> None:
     """Sweep every swarm ``e``: robots move from ``P[e]`` by ``D[e]`` (``(N, n, 2)``), contacts resolved.
 
     Writes ``end`` (``(N, n, 2)`` end positions), ``frac`` (``(N, n)`` completed fractions) and ``ncoll``
     (``(N,)`` contact events).  If ``rec_t`` has ``N`` rows, the contacts of swarm ``e`` (unsorted; sort
     by ``(time, robot, other)`` to get ``SweepResult.contacts``) go to ``rec_t/a/b[e, :ncoll[e]]``.
+    ``order_state`` (``(N, n)`` int64, any permutations) keeps each swarm's broad-phase order between
+    calls: robots move little per step, so re-sorting it by insertion is nearly linear.  The order
+    only decides which pairs are tested first, never the result.
     """
     n_env, n = P.shape[0], P.shape[1]
     n_obs = boxes.shape[0]
@@ -441,7 +445,15 @@ def sweep_batch(
                 hix[i] = max(px, qx)
                 loy[i] = min(py, qy)
                 hiy[i] = max(py, qy)
-            order = np.argsort(lox)
+            order = order_state[e]
+            for q in range(1, n):
+                x = order[q]
+                key = lox[x]
+                p = q - 1
+                while p >= 0 and lox[order[p]] > key:
+                    order[p + 1] = order[p]
+                    p -= 1
+                order[p + 1] = x
         else:
             order = identity
         for oi in range(n):

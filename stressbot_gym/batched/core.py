@@ -130,6 +130,7 @@ class BatchedSwarms:
         self.step_travel: FloatArray = np.zeros(N)
         self.parts: dict[str, FloatArray] = {p: np.zeros(N) for p in REWARD_PARTS}
         self._obs = np.zeros((N, n * N_FEATURES), dtype=np.float32)
+        self._order = np.tile(np.arange(n, dtype=np.int64), (N, 1))  # the kernel's broad-phase order
         self.last_contacts: tuple[FloatArray, IntArray, IntArray] | None = None
 
     # ------------------------------------------------------------------ reset
@@ -213,7 +214,9 @@ class BatchedSwarms:
         else:
             rec = self._no_record
         w, h, r, boxes, C, V, Nrm, S = self._static
-        self._sweep(self.positions, disp, self._stop, w, h, r, boxes, C, V, Nrm, S, end, frac, ncoll, *rec)
+        self._sweep(
+            self.positions, disp, self._stop, w, h, r, boxes, C, V, Nrm, S, end, frac, ncoll, *rec, self._order
+        )
         self.last_contacts = rec if record else None
         if self._jit:
             headings = np.empty((N, n))

@@ -65,13 +65,14 @@ def test_sweep_batch_matches_collision_world_event_by_event(n: int, mode: str) -
     D = rng.normal(0.0, 1.5, (E, n, 2)) * (rng.random((E, n, 1)) < 0.6)
     # later steps start from the earlier stops: robots in contact (gap below SKIN)
     events = 0
+    order = np.tile(np.arange(n), (E, 1))
     for _ in range(4):
         end = np.empty_like(P)
         frac = np.empty(P.shape[:2])
         ncoll = np.empty(E, dtype=np.int64)
         cap = n * (n + len(CIRCLES) + len(POLYS) + 1) + n * n + 1
         rec = (np.empty((E, cap)), np.empty((E, cap), dtype=np.int64), np.empty((E, cap), dtype=np.int64))
-        contact.sweep_batch(P, D, mode != "pass", *s, end, frac, ncoll, *rec)
+        contact.sweep_batch(P, D, mode != "pass", *s, end, frac, ncoll, *rec, order)
         for e in range(E):
             ref = w.sweep(P[e], D[e], mode)
             np.testing.assert_array_equal(end[e], ref.positions)
@@ -94,7 +95,7 @@ def test_pure_python_reference_path_equals_compiled() -> None:
     for fn in (contact.sweep_batch, contact.sweep_batch.py_func):
         end, frac, nc = np.empty_like(P), np.empty(P.shape[:2]), np.empty(3, dtype=np.int64)
         empty = (np.empty((0, 0)), np.empty((0, 0), dtype=np.int64), np.empty((0, 0), dtype=np.int64))
-        fn(P, D, True, *s, end, frac, nc, *empty)
+        fn(P, D, True, *s, end, frac, nc, *empty, np.tile(np.arange(8), (3, 1)))
         outs.append((end, frac, nc))
     for a, b in zip(*outs, strict=True):
         np.testing.assert_array_equal(a, b)
