@@ -123,6 +123,7 @@ class BatchedSwarms:
         self.distances: FloatArray = np.zeros((N, n))
         self.dist_sum: FloatArray = np.zeros(N)
         self.at_goal: BoolArray = np.zeros((N, n), dtype=bool)
+        self.is_success: BoolArray = np.zeros(N, dtype=bool)
         self.misfires: BoolArray = np.zeros((N, n), dtype=bool)
         self.realised_drive: FloatArray = np.zeros((N, n))
         self.realised_turn: FloatArray = np.zeros((N, n))
@@ -165,6 +166,7 @@ class BatchedSwarms:
         self.distances = _put(self.distances, idx, dist)
         self.dist_sum = _put(self.dist_sum, idx, dist.sum(axis=1))
         self.at_goal = _put(self.at_goal, idx, dist <= sc.goal_tolerance)
+        self.is_success = self.at_goal.all(axis=1)
         self.steps = _put(self.steps, idx, 0)
         self.travel = _put(self.travel, idx, 0.0)
         self.step_travel = _put(self.step_travel, idx, 0.0)
@@ -186,7 +188,7 @@ class BatchedSwarms:
         """
         sc = self.scenario
         N, n = self.num_envs, self.n_robots
-        if live is not None and not live.all():
+        if live is not None:
             u = np.where(live, u, 0.0)
         if self._exact:
             drive = u[:, None] * self._drive_unit[group]
@@ -254,7 +256,8 @@ class BatchedSwarms:
         progress = self.dist_sum - dist_sum
         self.distances, self.dist_sum = dist, dist_sum
         self.at_goal = dist <= sc.goal_tolerance
-        success = self.at_goal.all(axis=1).astype(np.float64)
+        self.is_success = self.at_goal.all(axis=1)
+        success = self.is_success.astype(np.float64)
         raw = (progress, -step_travel, -ncoll.astype(np.float64), success)
         weighted = [wk * v for wk, v in zip(self._weights, raw, strict=True)]
         self.parts = dict(zip(REWARD_PARTS, weighted, strict=True))

@@ -180,14 +180,17 @@ class StressBotVectorEnv(VectorEnv):
         sim = self.sim
         N = self.num_envs
         if self.autoreset_mode == AutoresetMode.NEXT_STEP:
-            resetting = self._autoreset
-            live = ~resetting
-            out = sim.step(group, u, live if resetting.any() else None)
-            terminated = out.terminated & live
-            truncated = self._truncated() & live
-            reward = np.where(live, out.reward, 0.0) if resetting.any() else out.reward
-            if resetting.any():
-                sim.reset(np.flatnonzero(resetting))
+            resetting = np.flatnonzero(self._autoreset)
+            if resetting.size:
+                live = ~self._autoreset
+                out = sim.step(group, u, live)
+                terminated = out.terminated & live
+                truncated = self._truncated() & live
+                reward = np.where(live, out.reward, 0.0)
+                sim.reset(resetting)
+            else:
+                out = sim.step(group, u)
+                terminated, truncated, reward = out.terminated, self._truncated(), out.reward
             self._autoreset = terminated | truncated
             info = self._info(np.ones(N, dtype=bool))
             obs = sim.observation()
@@ -270,23 +273,25 @@ class StressBotVectorEnv(VectorEnv):
             "step_travel": sim.step_travel,
             "distances": sim.distances,
             "at_goal": at_goal,
-            "is_success": at_goal.all(axis=1),
+            "is_success": sim.is_success,
             "misfires": sim.misfires,
             "realised_drive": sim.realised_drive,
             "realised_turn": sim.realised_turn,
         }
-        if not mask.all():
+        full = bool(mask.all())
+        if not full:
             values = {k: np.where(mask.reshape(-1, *([1] * (v.ndim - 1))), v, 0) .astype(v.dtype) for k, v in values.items()}
+        # One fresh mask per call, shared by every key (all keys are present for the same sub-envs).
+        mask = mask.copy()
         info: dict[str, Any] = {}
         for key, v in values.items():
             info[key] = v
-            info["_" + key] = mask.copy()
-        parts = {p: (sim.parts[p] if mask.all() else np.where(mask, sim.parts[p], 0.0)) for p in REWARD_PARTS}
+            info["_" + key] = mask
         rp: dict[str, Any] = {}
-        for p, v in parts.items():
-            rp[p] = v
-            rp["_" + p] = mask.copy()
-        info["reward_parts"], info["_reward_parts"] = rp, mask.copy()
+        for p in REWARD_PARTS:
+            rp[p] = sim.parts[p] if full else np.where(mask, sim.parts[p], 0.0)
+            rp["_" + p] = mask
+        info["reward_parts"], info["_reward_parts"] = rp, mask
         return info
 
     # ------------------------------------------------------------------ actions
