@@ -36,7 +36,7 @@ from stressbot_gym.envs.vector import StressBotVectorEnv
 from stressbot_gym.registration import SCENARIOS
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from env_step import make_env  # noqa: E402  (the n = 254 scenario of the single-env benchmark)
+from env_step import make_env
 
 
 def rate_vector(envs: Any, steps: int, seed: int) -> float:
@@ -93,7 +93,8 @@ def main() -> None:
         "ObstaclesA, single StressBotEnv": median_rate(lambda s: rate_single(single, 20 * k, s), reps),
     }
     big_kwargs = {
-        f: getattr(make_env(254).config, f) for f in ("n_robots", "arena_size", "obstacles", "collision", "turning_radius")
+        f: getattr(make_env(254).config, f)
+        for f in ("n_robots", "arena_size", "obstacles", "collision", "turning_radius")
     }
     big = StressBotVectorEnv(64, **big_kwargs)
     rate_vector(big, 2, seed=99)

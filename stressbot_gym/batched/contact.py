@@ -15,7 +15,8 @@ against pymunk query by query.  Polygons use the vertices in the order pymunk st
 
 Only IEEE ``+ - * /`` and ``sqrt`` are used (no ``fastmath``, so no FMA contraction): the kernels give
 the same doubles as the python code of ``geometry.py``.  The same functions run uncompiled through
-``.py_func`` (the pure-python reference path, ``jit=False`` in :class:`~stressbot_gym.batched.core.BatchedSwarms`).
+``.py_func`` (the pure-python reference path, ``jit=False`` in
+:class:`~stressbot_gym.batched.core.BatchedSwarms`).
 
 This module does not import gymnasium.
 """
@@ -77,7 +78,9 @@ _jit = nb.njit(cache=True, nogil=True)
 
 
 @_jit
-def _circle_seg(cx: float, cy: float, r1: float, ax: float, ay: float, bx: float, by: float, r2: float) -> float:
+def _circle_seg(
+    cx: float, cy: float, r1: float, ax: float, ay: float, bx: float, by: float, r2: float
+) -> float:
     """Chipmunk's ``CircleSegmentQuery``: alpha of the hit, or -1."""
     dax = ax - cx
     day = ay - cy
@@ -110,7 +113,9 @@ def _circle_point(cx: float, cy: float, r: float, px: float, py: float) -> tuple
 
 
 @_jit
-def _poly_point(V: FloatArray, N: FloatArray, s: int, e: int, px: float, py: float) -> tuple[float, float, float]:
+def _poly_point(
+    V: FloatArray, N: FloatArray, s: int, e: int, px: float, py: float
+) -> tuple[float, float, float]:
     """Chipmunk's ``cpPolyShapePointQuery`` (poly radius 0): ``(distance, gradient x, gradient y)``."""
     v0x = V[e - 1, 0]
     v0y = V[e - 1, 1]
@@ -150,7 +155,9 @@ def _poly_point(V: FloatArray, N: FloatArray, s: int, e: int, px: float, py: flo
 
 
 @_jit
-def _poly_seg(V: FloatArray, N: FloatArray, s: int, e: int, ax: float, ay: float, bx: float, by: float, r2: float) -> float:
+def _poly_seg(
+    V: FloatArray, N: FloatArray, s: int, e: int, ax: float, ay: float, bx: float, by: float, r2: float
+) -> float:
     """Chipmunk's ``cpPolyShapeSegmentQuery`` (poly radius 0): alpha of the hit, or -1."""
     count = e - s
     rsum = 0.0 + r2
@@ -188,7 +195,9 @@ def _poly_seg(V: FloatArray, N: FloatArray, s: int, e: int, ax: float, ay: float
 
 
 @_jit
-def _shape_point(k: int, C: FloatArray, V: FloatArray, N: FloatArray, S: np.ndarray, px: float, py: float) -> tuple[float, float, float]:
+def _shape_point(
+    k: int, C: FloatArray, V: FloatArray, N: FloatArray, S: np.ndarray, px: float, py: float
+) -> tuple[float, float, float]:
     nc = C.shape[0]
     if k < nc:
         return _circle_point(C[k, 0], C[k, 1], C[k, 2], px, py)
@@ -197,8 +206,19 @@ def _shape_point(k: int, C: FloatArray, V: FloatArray, N: FloatArray, S: np.ndar
 
 
 @_jit
-def _shape_seg(k: int, C: FloatArray, V: FloatArray, N: FloatArray, S: np.ndarray, ax: float, ay: float, bx: float, by: float, radius: float) -> float:
-    """Chipmunk's ``cpShapeSegmentQuery``: alpha 0 if ``a`` starts within ``radius``, else the shape's query."""
+def _shape_seg(
+    k: int,
+    C: FloatArray,
+    V: FloatArray,
+    N: FloatArray,
+    S: np.ndarray,
+    ax: float,
+    ay: float,
+    bx: float,
+    by: float,
+    radius: float,
+) -> float:
+    """Chipmunk's ``cpShapeSegmentQuery``: alpha 0 if ``a`` starts within ``radius``, else the shape's."""
     dist, _gx, _gy = _shape_point(k, C, V, N, S, ax, ay)
     if dist <= radius:
         return 0.0
@@ -210,7 +230,19 @@ def _shape_seg(k: int, C: FloatArray, V: FloatArray, N: FloatArray, S: np.ndarra
 
 
 @_jit
-def _static_time(k: int, C: FloatArray, V: FloatArray, N: FloatArray, S: np.ndarray, x: float, y: float, dx: float, dy: float, stop: bool, r: float) -> float:
+def _static_time(
+    k: int,
+    C: FloatArray,
+    V: FloatArray,
+    N: FloatArray,
+    S: np.ndarray,
+    x: float,
+    y: float,
+    dx: float,
+    dy: float,
+    stop: bool,
+    r: float,
+) -> float:
     """``CollisionWorld._static_time``: contact time with obstacle ``k``, or -1 for none."""
     bx = x + dx
     by = y + dy
@@ -267,7 +299,9 @@ def _wall_time(x: float, y: float, dx: float, dy: float, stop: bool, w: float, h
 
 
 @_jit
-def _pair_time(rx: float, ry: float, vx: float, vy: float, t0: float, zone2: float, hit2: float, zone_hits: bool) -> float:
+def _pair_time(
+    rx: float, ry: float, vx: float, vy: float, t0: float, zone2: float, hit2: float, zone_hits: bool
+) -> float:
     """``geometry._pair_time``, or -1 for none."""
     ux = rx + t0 * vx
     uy = ry + t0 * vy
@@ -298,7 +332,17 @@ def _less(t1: float, a1: int, b1: int, m1: bool, t2: float, a2: int, b2: int, m2
 
 
 @_jit
-def _push(ht: FloatArray, ha: np.ndarray, hb: np.ndarray, hm: np.ndarray, size: int, t: float, a: int, b: int, m: bool) -> int:
+def _push(
+    ht: FloatArray,
+    ha: np.ndarray,
+    hb: np.ndarray,
+    hm: np.ndarray,
+    size: int,
+    t: float,
+    a: int,
+    b: int,
+    m: bool,
+) -> int:
     i = size
     ht[i] = t
     ha[i] = a
@@ -544,7 +588,9 @@ def sweep_batch(
                     for m in range(n):
                         if not active[m]:
                             continue
-                        tm = _pair_time(P[e, m, 0] - qx, P[e, m, 1] - qy, D[e, m, 0], D[e, m, 1], t, zone2, hit2, True)
+                        tm = _pair_time(
+                            P[e, m, 0] - qx, P[e, m, 1] - qy, D[e, m, 0], D[e, m, 1], t, zone2, hit2, True
+                        )
                         if tm >= 0.0:
                             size = _push(ht, ha, hb, hm, size, tm, m, k, False)
             for i in range(n):
@@ -654,7 +700,16 @@ def post_step(
             gy = goals[e, j, 1] - py
             out_dist[e, j] = math.hypot(gx, gy)
             k = 8 * j
-            vals = (px * sx - 1.0, py * sy - 1.0, c, s, goal_obs[e, j, 0], goal_obs[e, j, 1], gx / wx, gy / wy)
+            vals = (
+                px * sx - 1.0,
+                py * sy - 1.0,
+                c,
+                s,
+                goal_obs[e, j, 0],
+                goal_obs[e, j, 1],
+                gx / wx,
+                gy / wy,
+            )
             for q in range(8):
                 v = np.float32(vals[q])
                 if clip:

@@ -110,7 +110,11 @@ class BatchedSwarms:
         self._static = contact.static_world(world)
         self._jit = bool(jit)
         self._sweep = contact.sweep_batch if jit else contact.sweep_batch.py_func
-        self._no_record = (np.empty((0, 0)), np.empty((0, 0), dtype=np.int64), np.empty((0, 0), dtype=np.int64))
+        self._no_record = (
+            np.empty((0, 0)),
+            np.empty((0, 0), dtype=np.int64),
+            np.empty((0, 0), dtype=np.int64),
+        )
         self.rngs: list[np.random.Generator | None] = [None] * N
         self.positions: FloatArray = np.zeros((N, n, 2))
         self.headings: FloatArray = np.zeros((N, n))
@@ -202,7 +206,12 @@ class BatchedSwarms:
             for i in envs:
                 g = int(group[i])
                 act = sc.actuation(
-                    self.rngs[i], self._members[g], float(u[i]), self.true_turning_radius[i], group=g, groups=sc.groups
+                    self.rngs[i],
+                    self._members[g],
+                    float(u[i]),
+                    self.true_turning_radius[i],
+                    group=g,
+                    groups=sc.groups,
                 )
                 drive[i], dtheta[i], misfire[i] = act.drive, act.dtheta, act.misfire
         disp = drive[:, :, None] * self.cos_sin
@@ -217,7 +226,22 @@ class BatchedSwarms:
             rec = self._no_record
         w, h, r, boxes, C, V, Nrm, S = self._static
         self._sweep(
-            self.positions, disp, self._stop, w, h, r, boxes, C, V, Nrm, S, end, frac, ncoll, *rec, self._order
+            self.positions,
+            disp,
+            self._stop,
+            w,
+            h,
+            r,
+            boxes,
+            C,
+            V,
+            Nrm,
+            S,
+            end,
+            frac,
+            ncoll,
+            *rec,
+            self._order,
         )
         self.last_contacts = rec if record else None
         if self._jit:

@@ -2,7 +2,9 @@
 
 The vector entry point of every registered id::
 
-    envs = gym.make_vec("stressbot_gym:StressBot-Random5-v0", num_envs=1024, vectorization_mode="vector_entry_point")
+    envs = gym.make_vec(
+        "stressbot_gym:StressBot-Random5-v0", num_envs=1024, vectorization_mode="vector_entry_point"
+    )
 
 Equality contract: for the same seeds and actions it returns what
 ``gym.make_vec(id, N, vectorization_mode="sync")`` returns — observations bit for bit, rewards,
@@ -42,7 +44,7 @@ from stressbot_gym.batched.core import BatchedSwarms
 from stressbot_gym.envs.stressbot import StressBotEnv
 from stressbot_gym.scenarios import REWARD_PARTS
 from stressbot_gym.types import FloatArray, IntArray
-from stressbot_gym.wrappers import DEFAULT_N_BINS, ADAPTERS, wrap
+from stressbot_gym.wrappers import ADAPTERS, DEFAULT_N_BINS, wrap
 
 __all__ = ["StressBotVectorEnv"]
 
@@ -87,9 +89,13 @@ class StressBotVectorEnv(VectorEnv):
         if mode not in modes:
             raise ValueError(f"autoreset_mode must be one of {sorted(_MODES)}, got {autoreset_mode!r}")
         if max_episode_steps is not None and (
-            isinstance(max_episode_steps, bool) or not isinstance(max_episode_steps, int) or max_episode_steps < 1
+            isinstance(max_episode_steps, bool)
+            or not isinstance(max_episode_steps, int)
+            or max_episode_steps < 1
         ):
-            raise ValueError(f"max_episode_steps must be a positive integer or None, got {max_episode_steps!r}")
+            raise ValueError(
+                f"max_episode_steps must be a positive integer or None, got {max_episode_steps!r}"
+            )
         if adapter is not None and str(adapter).lower() not in ADAPTERS:
             raise ValueError(f"unknown action adapter {adapter!r}; choose one of {sorted(ADAPTERS)}")
         # One single env validates the options exactly as gym.make would and supplies the spaces,
@@ -133,7 +139,9 @@ class StressBotVectorEnv(VectorEnv):
             if "reset_mask" in options:
                 mask = options["reset_mask"]
                 if not isinstance(mask, np.ndarray) or mask.shape != (N,) or mask.dtype != np.bool_:
-                    raise ValueError(f"options['reset_mask'] must be a bool numpy array of shape ({N},), got {mask!r}")
+                    raise ValueError(
+                        f"options['reset_mask'] must be a bool numpy array of shape ({N},), got {mask!r}"
+                    )
                 if not mask.any():
                     raise ValueError("options['reset_mask'] must have at least one True entry")
                 if not self._has_reset and not mask.all():
@@ -171,9 +179,7 @@ class StressBotVectorEnv(VectorEnv):
             self.render()
         return self.sim.observation(), info
 
-    def step(
-        self, actions: Any
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+    def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         if not self._has_reset:
             raise ValueError("step() called before reset(); call envs.reset() first")
         group, u = self._decode(actions)
@@ -233,7 +239,12 @@ class StressBotVectorEnv(VectorEnv):
             self._renderer = Renderer(self.scenario, self.render_mode)
         k, sim = self._render_env, self.sim
         return self._renderer.draw(
-            sim.positions[k], sim.headings[k], sim.goals[k], self._trail, int(sim.steps[k]), float(sim.travel[k])
+            sim.positions[k],
+            sim.headings[k],
+            sim.goals[k],
+            self._trail,
+            int(sim.steps[k]),
+            float(sim.travel[k]),
         )
 
     @property
@@ -243,7 +254,11 @@ class StressBotVectorEnv(VectorEnv):
 
     @render_env.setter
     def render_env(self, index: int) -> None:
-        if isinstance(index, bool) or not isinstance(index, int | np.integer) or not 0 <= index < self.num_envs:
+        if (
+            isinstance(index, bool)
+            or not isinstance(index, int | np.integer)
+            or not 0 <= index < self.num_envs
+        ):
             raise ValueError(f"render_env must be an index in [0, {self.num_envs}), got {index!r}")
         self._render_env = int(index)
         self._trail.clear()
@@ -280,7 +295,10 @@ class StressBotVectorEnv(VectorEnv):
         }
         full = bool(mask.all())
         if not full:
-            values = {k: np.where(mask.reshape(-1, *([1] * (v.ndim - 1))), v, 0) .astype(v.dtype) for k, v in values.items()}
+            values = {
+                k: np.where(mask.reshape(-1, *([1] * (v.ndim - 1))), v, 0).astype(v.dtype)
+                for k, v in values.items()
+            }
         # One fresh mask per call, shared by every key (all keys are present for the same sub-envs).
         mask = mask.copy()
         info: dict[str, Any] = {}
@@ -296,18 +314,25 @@ class StressBotVectorEnv(VectorEnv):
 
     # ------------------------------------------------------------------ actions
     def _decode(self, actions: Any) -> tuple[IntArray, FloatArray]:
-        """Validate a batched action and return ``(group (N,) int64, u (N,) float64)``; raises ``ValueError``."""
+        """Validate a batched action: ``(group (N,) int64, u (N,) float64)``, else ``ValueError``."""
         N, m, u_max = self.num_envs, self._m, self._u_max
         ad = self._adapter
         if ad is None:
             if not isinstance(actions, tuple | list) or len(actions) != 2:
                 raise ValueError(
-                    f"actions must be a pair (groups of shape ({N},), u of shape ({N},) or ({N}, 1)), got {type(actions).__name__}"
+                    f"actions must be a pair (groups of shape ({N},), u of shape ({N},) or ({N}, 1)), "
+                    f"got {type(actions).__name__}"
                 )
             g = _int_array(actions[0], (N,), "groups")
             uu = np.asarray(actions[1])
-            if uu.shape not in ((N,), (N, 1)) or uu.dtype == np.bool_ or not np.issubdtype(uu.dtype, np.number):
-                raise ValueError(f"u must be a real array of shape ({N},) or ({N}, 1), got {uu.dtype} {uu.shape}")
+            if (
+                uu.shape not in ((N,), (N, 1))
+                or uu.dtype == np.bool_
+                or not np.issubdtype(uu.dtype, np.number)
+            ):
+                raise ValueError(
+                    f"u must be a real array of shape ({N},) or ({N}, 1), got {uu.dtype} {uu.shape}"
+                )
             uu = uu.reshape(N).astype(np.float64)
             _check_range(g, 0, m, "group")
             bad = ~(np.isfinite(uu) & (uu >= 0.0) & (uu <= u_max))
@@ -364,4 +389,3 @@ def _masked(info: dict[str, Any], mask: np.ndarray) -> dict[str, Any]:
         else:
             out[k] = np.where(mask.reshape(-1, *([1] * (v.ndim - 1))), v, 0).astype(v.dtype)
     return out
-

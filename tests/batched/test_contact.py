@@ -77,7 +77,14 @@ def test_sweep_batch_matches_collision_world_event_by_event(n: int, mode: str) -
             ref = w.sweep(P[e], D[e], mode)
             np.testing.assert_array_equal(end[e], ref.positions)
             np.testing.assert_array_equal(frac[e], ref.fraction)
-            got = sorted(zip(rec[0][e, : ncoll[e]].tolist(), rec[1][e, : ncoll[e]].tolist(), rec[2][e, : ncoll[e]].tolist(), strict=True))
+            got = sorted(
+                zip(
+                    rec[0][e, : ncoll[e]].tolist(),
+                    rec[1][e, : ncoll[e]].tolist(),
+                    rec[2][e, : ncoll[e]].tolist(),
+                    strict=True,
+                )
+            )
             assert got == [(c.time, c.robot, c.other) for c in ref.contacts]
             events += ncoll[e]
         P = end
@@ -129,8 +136,28 @@ def test_libm_functions_in_kernel_equal_numpy() -> None:
     cs = np.stack((np.cos(h), np.sin(h)), axis=-1)
     goals = rng.uniform(0.0, 20.0, (N, n, 2))
     scale = np.array([20.0, 20.0])
-    outs = [np.empty((N, n)), np.empty((N, n, 2)), np.empty((N, n)), np.empty((N, n)), np.empty((N, 8 * n), dtype=np.float32)]
-    contact.post_step(end, np.ones((N, n)), np.ones((N, n)), dth, h, cs, goals, goals * 0.1 - 1.0, 2.0 / scale, scale, True, 0.1, *outs)
+    outs = [
+        np.empty((N, n)),
+        np.empty((N, n, 2)),
+        np.empty((N, n)),
+        np.empty((N, n)),
+        np.empty((N, 8 * n), dtype=np.float32),
+    ]
+    contact.post_step(
+        end,
+        np.ones((N, n)),
+        np.ones((N, n)),
+        dth,
+        h,
+        cs,
+        goals,
+        goals * 0.1 - 1.0,
+        2.0 / scale,
+        scale,
+        True,
+        0.1,
+        *outs,
+    )
     hh = np.mod(h + dth, 2.0 * math.pi)
     np.testing.assert_array_equal(outs[0], hh)
     np.testing.assert_array_equal(outs[1][..., 0], np.cos(hh))

@@ -6,10 +6,10 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.vector import AutoresetMode
+from vector_harness import compare_infos, run_side_by_side
 
 from stressbot_gym.envs.vector import StressBotVectorEnv
 from stressbot_gym.registration import adapter_ids, registered_ids
-from vector_harness import compare_infos, run_side_by_side
 
 # A small, crowded arena: robots hit each other, the walls, a circle and a polygon within a few steps.
 CROWDED = {
@@ -32,7 +32,9 @@ def test_every_id_equals_sync(env_id: str) -> None:
 
 @pytest.mark.parametrize("collision", ["stop", "pass", "terminate"])
 def test_collisions_obstacles_polygons_equal_sync(collision: str) -> None:
-    counts = run_side_by_side("StressBot-v0", 4, 40, seed=3, max_episode_steps=15, collision=collision, **CROWDED)
+    counts = run_side_by_side(
+        "StressBot-v0", 4, 40, seed=3, max_episode_steps=15, collision=collision, **CROWDED
+    )
     assert counts["contacts"] > 20
 
 
@@ -132,14 +134,22 @@ def _state(envs: gym.vector.VectorEnv) -> tuple:
     [
         ("StressBot-Random5-v0", lambda a: (a[0][:-1], a[1]), "shape"),
         ("StressBot-Random5-v0", lambda a: (a[0].astype(float), a[1]), "integer"),
-        ("StressBot-Random5-v0", lambda a: (a[0], np.where(np.arange(4)[:, None] == 2, np.nan, a[1])), "sub-env 2"),
+        (
+            "StressBot-Random5-v0",
+            lambda a: (a[0], np.where(np.arange(4)[:, None] == 2, np.nan, a[1])),
+            "sub-env 2",
+        ),
         ("StressBot-Random5-v0", lambda a: (np.where(np.arange(4) == 1, 9, a[0]), a[1]), "sub-env 1"),
         ("StressBot-Random5-v0", lambda a: (a[0], -a[1] - 1.0), "sub-env 0"),
         ("StressBot-Random5-v0", lambda a: a[0], "pair"),
         ("StressBot-Random5-Discrete-v0", lambda a: np.where(np.arange(4) == 3, 10_000, a), "sub-env 3"),
         ("StressBot-Random5-Discrete-v0", lambda a: a.astype(np.float32), "integer"),
         ("StressBot-Random5-MultiDiscrete-v0", lambda a: a[:, :1], "shape"),
-        ("StressBot-Random5-MultiDiscrete-v0", lambda a: np.where(np.arange(4)[:, None] == 2, -1, a), "sub-env 2"),
+        (
+            "StressBot-Random5-MultiDiscrete-v0",
+            lambda a: np.where(np.arange(4)[:, None] == 2, -1, a),
+            "sub-env 2",
+        ),
         ("StressBot-Random5-Box-v0", lambda a: np.where(np.arange(4)[:, None] == 1, np.nan, a), "sub-env 1"),
         ("StressBot-Random5-Box-v0", lambda a: a[None], "shape"),
         ("StressBot-Random5-Box-v0", lambda a: a.astype(bool), "real"),

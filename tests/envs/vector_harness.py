@@ -8,7 +8,16 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AutoresetMode
 
-STATE_KEYS = ("positions", "headings", "goals", "travel", "step_travel", "distances", "realised_drive", "realised_turn")
+STATE_KEYS = (
+    "positions",
+    "headings",
+    "goals",
+    "travel",
+    "step_travel",
+    "distances",
+    "realised_drive",
+    "realised_turn",
+)
 EXACT_KEYS = ("collisions", "at_goal", "is_success", "misfires")
 
 
@@ -26,7 +35,9 @@ def compare_infos(ours: dict[str, Any], ref: dict[str, Any], where: str) -> None
     for part, v in ref["reward_parts"].items():
         if not part.startswith("_"):
             m = ref["reward_parts"]["_" + part]
-            np.testing.assert_array_equal(ours["reward_parts"][part][m], v[m], err_msg=f"{where}: part {part}")
+            np.testing.assert_array_equal(
+                ours["reward_parts"][part][m], v[m], err_msg=f"{where}: part {part}"
+            )
 
 
 def run_side_by_side(
