@@ -75,6 +75,9 @@ def static_world(world: CollisionWorld) -> StaticWorld:
 
 
 _jit = nb.njit(cache=True, nogil=True)
+# Helpers that take arrays are inlined into the kernel: a real call would pay numba's atomic
+# reference counting of every array argument, which costs more than their arithmetic.
+_inline = nb.njit(cache=True, nogil=True, inline="always")
 
 
 @_jit
@@ -112,7 +115,7 @@ def _circle_point(cx: float, cy: float, r: float, px: float, py: float) -> tuple
     return d - r, 0.0, 1.0
 
 
-@_jit
+@_inline
 def _poly_point(
     V: FloatArray, N: FloatArray, s: int, e: int, px: float, py: float
 ) -> tuple[float, float, float]:
@@ -154,7 +157,7 @@ def _poly_point(
     return dist - 0.0, cnx, cny
 
 
-@_jit
+@_inline
 def _poly_seg(
     V: FloatArray, N: FloatArray, s: int, e: int, ax: float, ay: float, bx: float, by: float, r2: float
 ) -> float:
@@ -194,7 +197,7 @@ def _poly_seg(
     return alpha if hit else -1.0
 
 
-@_jit
+@_inline
 def _shape_point(
     k: int, C: FloatArray, V: FloatArray, N: FloatArray, S: np.ndarray, px: float, py: float
 ) -> tuple[float, float, float]:
@@ -205,7 +208,7 @@ def _shape_point(
     return _poly_point(V, N, S[j], S[j + 1], px, py)
 
 
-@_jit
+@_inline
 def _shape_seg(
     k: int,
     C: FloatArray,
@@ -229,7 +232,7 @@ def _shape_seg(
     return _poly_seg(V, N, S[j], S[j + 1], ax, ay, bx, by, radius)
 
 
-@_jit
+@_inline
 def _static_time(
     k: int,
     C: FloatArray,
@@ -331,7 +334,7 @@ def _less(t1: float, a1: int, b1: int, m1: bool, t2: float, a2: int, b2: int, m2
     return (not m1) and m2
 
 
-@_jit
+@_inline
 def _push(
     ht: FloatArray,
     ha: np.ndarray,
@@ -361,7 +364,7 @@ def _push(
     return size + 1
 
 
-@_jit
+@_inline
 def _pop(ht: FloatArray, ha: np.ndarray, hb: np.ndarray, hm: np.ndarray, size: int) -> int:
     """Remove the smallest entry (it is read from index 0 before the call); returns the new size."""
     size -= 1
@@ -672,9 +675,9 @@ def post_step(
 ) -> None:
     """Everything of a step after the sweep that is per robot, fused (same doubles as the numpy path).
 
-    Headings ``mod(h + dtheta, 2 pi)`` (numba's float ``%`` is numpy's ``mod``), their cosines and sines
-    (recomputed only where the robot turned: ``mod(h + 0, 2 pi) == h``), realised drives, goal
-    distances (``hypot``) and the float32 observation rows.
+    Headings ``mod(h + dtheta, 2 pi)`` (numba's float ``%`` is numpy's ``mod``) and their cosines and
+    sines, recomputed only where the robot turned (for ``h`` in ``[0, 2 pi)``, ``mod(h + 0, 2 pi) == h``);
+    realised drives, goal distances (``hypot``) and the float32 observation rows.
     """
     two_pi = 2.0 * np.pi
     n_env, n = end.shape[0], end.shape[1]
@@ -683,14 +686,16 @@ def post_step(
     for e in range(n_env):
         for j in range(n):
             dth = dtheta[e, j]
-            h = (headings[e, j] + dth) % two_pi
-            out_headings[e, j] = h
             if dth != 0.0:
+                h = (headings[e, j] + dth) % two_pi
                 c = math.cos(h)
                 s = math.sin(h)
             else:
+                # headings stay in [0, 2 pi), where mod(h + 0, 2 pi) == h exactly
+                h = headings[e, j]
                 c = cos_sin[e, j, 0]
                 s = cos_sin[e, j, 1]
+            out_headings[e, j] = h
             out_cos_sin[e, j, 0] = c
             out_cos_sin[e, j, 1] = s
             out_drive[e, j] = drive[e, j] * frac[e, j]

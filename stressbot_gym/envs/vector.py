@@ -266,7 +266,8 @@ class StressBotVectorEnv(VectorEnv):
             self._trail.append(self.sim.positions[self._render_env])
 
     def close_extras(self, **kwargs: Any) -> None:
-        if self._renderer is not None:
+        # getattr: also called from __del__ of an env whose __init__ raised
+        if getattr(self, "_renderer", None) is not None:
             self._renderer.close()
             self._renderer = None
 
