@@ -721,3 +721,82 @@ def post_step(
                     v = np.float32(-1.0) if v < -1.0 else v
                     v = np.float32(1.0) if v > 1.0 else v
                 out_obs[e, k + q] = v
+
+
+@_jit
+def actuate_exact(
+    group: np.ndarray,
+    u: FloatArray,
+    drive_unit: FloatArray,
+    turn_radius: FloatArray,
+    cos_sin: FloatArray,
+    drive: FloatArray,
+    dtheta: FloatArray,
+    disp: FloatArray,
+) -> None:
+    """Eq. (2) of the exact path for every swarm, as ``StressBotEnv._simulate``: ``drive = u * unit[g]``,
+    ``dtheta = u / radius[g]`` (``u / inf == 0`` for members), ``disp = drive * (cos, sin)``."""
+    for e in range(u.shape[0]):
+        g = group[e]
+        ue = u[e]
+        for j in range(drive.shape[1]):
+            d = ue * drive_unit[g, j]
+            drive[e, j] = d
+            dtheta[e, j] = ue / turn_radius[g, j]
+            disp[e, j, 0] = d * cos_sin[e, j, 0]
+            disp[e, j, 1] = d * cos_sin[e, j, 1]
+
+
+@_jit
+def rewards(
+    dist: FloatArray,
+    tol: float,
+    old_dist_sum: FloatArray,
+    dist_sum: FloatArray,
+    step_travel: FloatArray,
+    ncoll: np.ndarray,
+    weights: FloatArray,
+    compensated: bool,
+    terminate_on_contact: bool,
+    at_goal: np.ndarray,
+    is_success: np.ndarray,
+    parts: FloatArray,
+    reward: FloatArray,
+    terminated: np.ndarray,
+) -> None:
+    """``StressBotEnv._reward_parts`` and ``sum(parts)`` for every swarm (``parts`` is ``(4, N)``).
+
+    ``compensated`` selects Python 3.12's Neumaier summation in ``sum`` (earlier: left to right).
+    """
+    for e in range(dist.shape[0]):
+        ok = True
+        for j in range(dist.shape[1]):
+            a = dist[e, j] <= tol
+            at_goal[e, j] = a
+            ok = ok and a
+        is_success[e] = ok
+        success = 1.0 if ok else 0.0
+        p0 = weights[0] * (old_dist_sum[e] - dist_sum[e])
+        p1 = weights[1] * (-step_travel[e])
+        p2 = weights[2] * (-float(ncoll[e]))
+        p3 = weights[3] * success
+        parts[0, e] = p0
+        parts[1, e] = p1
+        parts[2, e] = p2
+        parts[3, e] = p3
+        f = 0.0 + p0
+        if compensated:
+            c = 0.0
+            for x in (p1, p2, p3):
+                t = f + x
+                if abs(f) >= abs(x):
+                    c += (f - t) + x
+                else:
+                    c += (x - t) + f
+                f = t
+            if c != 0.0 and math.isfinite(c):
+                f += c
+        else:
+            f = ((f + p1) + p2) + p3
+        reward[e] = f
+        terminated[e] = success > 0.0 or (terminate_on_contact and ncoll[e] > 0)

@@ -107,6 +107,7 @@ class BatchedSwarms:
         self._scale = np.asarray(sc.arena_size, dtype=np.float64)
         self._obs_scale = 2.0 / self._scale
         self._weights = tuple(float(sc.reward_weights[p]) for p in REWARD_PARTS)
+        self._weight_arr = np.array(self._weights)
         self._static = contact.static_world(world)
         self._jit = bool(jit)
         self._sweep = contact.sweep_batch if jit else contact.sweep_batch.py_func
@@ -116,6 +117,8 @@ class BatchedSwarms:
             np.empty((0, 0), dtype=np.int64),
         )
         self.rngs: list[np.random.Generator | None] = [None] * N
+        self._no_misfire = np.zeros((N, n), dtype=bool)
+        self._no_misfire.flags.writeable = False  # shared by every exact step's info
         self.positions: FloatArray = np.zeros((N, n, 2))
         self.headings: FloatArray = np.zeros((N, n))
         self.cos_sin: FloatArray = np.zeros((N, n, 2))
@@ -194,10 +197,19 @@ class BatchedSwarms:
         N, n = self.num_envs, self.n_robots
         if live is not None:
             u = np.where(live, u, 0.0)
-        if self._exact:
+        if self._exact and self._jit:
+            drive = np.empty((N, n))
+            dtheta = np.empty((N, n))
+            disp = np.empty((N, n, 2))
+            contact.actuate_exact(
+                group, u, self._drive_unit, self._turn_radius, self.cos_sin, drive, dtheta, disp
+            )
+            misfire = self._no_misfire
+        elif self._exact:
             drive = u[:, None] * self._drive_unit[group]
             dtheta = u[:, None] / self._turn_radius[group]
-            misfire = np.zeros((N, n), dtype=bool)
+            misfire = self._no_misfire
+            disp = drive[:, :, None] * self.cos_sin
         else:
             drive = np.zeros((N, n))
             dtheta = np.zeros((N, n))
@@ -214,7 +226,7 @@ class BatchedSwarms:
                     groups=sc.groups,
                 )
                 drive[i], dtheta[i], misfire[i] = act.drive, act.dtheta, act.misfire
-        disp = drive[:, :, None] * self.cos_sin
+            disp = drive[:, :, None] * self.cos_sin
         end = np.empty((N, n, 2))
         frac = np.empty((N, n))
         ncoll = np.empty(N, dtype=np.int64)
@@ -277,8 +289,22 @@ class BatchedSwarms:
         self.collisions = ncoll
         self._obs = obs
         # reward parts, as StressBotEnv._reward_parts
-        progress = self.dist_sum - dist_sum
+        old_dist_sum = self.dist_sum
         self.distances, self.dist_sum = dist, dist_sum
+        if self._jit:
+            at_goal = np.empty((N, n), dtype=bool)
+            is_success = np.empty(N, dtype=bool)
+            parts = np.empty((len(REWARD_PARTS), N))
+            reward = np.empty(N)
+            terminated = np.empty(N, dtype=bool)
+            contact.rewards(
+                dist, sc.goal_tolerance, old_dist_sum, dist_sum, step_travel, ncoll, self._weight_arr,
+                _COMPENSATED_SUM, sc.collision == "terminate", at_goal, is_success, parts, reward, terminated,
+            )  # fmt: skip
+            self.at_goal, self.is_success = at_goal, is_success
+            self.parts = dict(zip(REWARD_PARTS, parts, strict=True))
+            return BatchStep(reward, self.parts, terminated, ncoll, step_travel)
+        progress = old_dist_sum - dist_sum
         self.at_goal = dist <= sc.goal_tolerance
         self.is_success = self.at_goal.all(axis=1)
         success = self.is_success.astype(np.float64)
