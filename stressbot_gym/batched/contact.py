@@ -667,6 +667,8 @@ def post_step(
     scale: FloatArray,
     clip: bool,
     tol: float,
+    old_pos: FloatArray,
+    old_dist: FloatArray,
     out_headings: FloatArray,
     out_cos_sin: FloatArray,
     out_drive: FloatArray,
@@ -703,7 +705,10 @@ def post_step(
             py = end[e, j, 1]
             gx = goals[e, j, 0] - px
             gy = goals[e, j, 1] - py
-            out_dist[e, j] = math.hypot(gx, gy)
+            if px == old_pos[e, j, 0] and py == old_pos[e, j, 1]:
+                out_dist[e, j] = old_dist[e, j]  # the same inputs give the same hypot
+            else:
+                out_dist[e, j] = math.hypot(gx, gy)
             k = 8 * j
             vals = (
                 px * sx - 1.0,

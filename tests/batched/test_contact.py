@@ -156,6 +156,8 @@ def test_libm_functions_in_kernel_equal_numpy() -> None:
         scale,
         True,
         0.1,
+        np.where(rng.random((N, n, 1)) < 0.5, end, -5.0),  # robots that did not move reuse their distance
+        np.hypot(goals[..., 0] - end[..., 0], goals[..., 1] - end[..., 1]),
         *outs,
     )
     hh = np.mod(h + dth, 2.0 * math.pi)
