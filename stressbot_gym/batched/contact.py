@@ -446,6 +446,7 @@ def sweep_batch(
     loy = np.empty(n)
     hiy = np.empty(n)
     record = rec_t.shape[0] == n_env
+    big = n > _SMALL_N
     identity = np.arange(n)
     for e in range(n_env):
         any_move = False
@@ -590,6 +591,14 @@ def sweep_batch(
                     qy = P[e, k, 1] + t * D[e, k, 1]
                     for m in range(n):
                         if not active[m]:
+                            continue
+                        # broad phase (n > _SMALL_N only): the halt point is far from m's whole path
+                        if big and (
+                            qx < lox[m] - grow2
+                            or qx > hix[m] + grow2
+                            or qy < loy[m] - grow2
+                            or qy > hiy[m] + grow2
+                        ):
                             continue
                         tm = _pair_time(
                             P[e, m, 0] - qx, P[e, m, 1] - qy, D[e, m, 0], D[e, m, 1], t, zone2, hit2, True
