@@ -675,7 +675,6 @@ def post_step(
     obs_scale: FloatArray,
     scale: FloatArray,
     clip: bool,
-    tol: float,
     old_pos: FloatArray,
     old_dist: FloatArray,
     out_headings: FloatArray,

@@ -264,7 +264,7 @@ class BatchedSwarms:
             obs = np.empty((N, n * N_FEATURES), dtype=np.float32)
             contact.post_step(
                 end, frac, drive, dtheta, self.headings, self.cos_sin, self.goals, self._goal_obs,
-                self._obs_scale, self._scale, self._clip_obs, sc.goal_tolerance, self.positions, self.distances,
+                self._obs_scale, self._scale, self._clip_obs, self.positions, self.distances,
                 headings, cs, realised, dist, obs,
             )  # fmt: skip
             step_travel = contact.row_sums(realised)

@@ -155,7 +155,6 @@ def test_libm_functions_in_kernel_equal_numpy() -> None:
         2.0 / scale,
         scale,
         True,
-        0.1,
         np.where(rng.random((N, n, 1)) < 0.5, end, -5.0),  # robots that did not move reuse their distance
         np.hypot(goals[..., 0] - end[..., 0], goals[..., 1] - end[..., 1]),
         *outs,
