@@ -283,7 +283,7 @@ class StressBotVectorEnv(VectorEnv):
         values: dict[str, Any] = {
             "positions": sim.positions,
             "headings": sim.headings,
-            "goals": sim.goals,
+            "goals": sim.goals.copy(),  # the live goals change only at resets: never hand them out
             "collisions": sim.collisions,
             "travel": sim.travel,
             "step_travel": sim.step_travel,

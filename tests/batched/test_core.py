@@ -77,3 +77,17 @@ def test_batched_swarms_equal_single_envs(kw: dict[str, Any], seed: int, jit: bo
         sim.reset(done)
         for i in done.tolist():
             singles[i].reset()
+
+
+def test_batched_core_does_not_import_gymnasium() -> None:
+    import ast
+    from pathlib import Path
+
+    from stressbot_gym.batched import contact, core
+
+    for module in (core, contact):
+        tree = ast.parse(Path(module.__file__).read_text())
+        names = [a.name for node in ast.walk(tree) if isinstance(node, ast.Import) for a in node.names]
+        names += [node.module or "" for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)]
+        assert not [m for m in names if m.split(".")[0] in ("gymnasium", "stable_baselines3")], module
+        assert "stressbot_gym.envs" not in names, module
