@@ -165,3 +165,35 @@ def test_libm_functions_in_kernel_equal_numpy() -> None:
     np.testing.assert_array_equal(outs[1][..., 1], np.sin(hh))
     d = goals - end
     np.testing.assert_array_equal(outs[3], np.hypot(d[..., 0], d[..., 1]))
+
+
+def _neumaier(xs: list[float]) -> float:
+    """CPython 3.12's ``sum`` of floats (compensated), written out."""
+    f, c = 0.0 + xs[0], 0.0
+    for x in xs[1:]:
+        t = f + x
+        c += (f - t) + x if abs(f) >= abs(x) else (x - t) + f
+        f = t
+    return f + c if c != 0.0 and math.isfinite(c) else f
+
+
+@pytest.mark.parametrize("compensated", [False, True])
+def test_reward_kernel_sums_parts_like_python(compensated: bool) -> None:
+    rng = np.random.default_rng(2)
+    N, n = 300, 4
+    dist = rng.uniform(0.0, 3.0, (N, n))
+    old, new = rng.normal(size=N) * 1e8, rng.normal(size=N) * 1e8
+    travel = rng.uniform(0.0, 10.0, N) * 10.0 ** rng.integers(-9, 3, N)
+    ncoll = rng.integers(0, 3, N)
+    weights = np.array([1.0, 0.1, 1.0, 10.0])
+    at_goal, ok = np.empty((N, n), dtype=bool), np.empty(N, dtype=bool)
+    parts, reward, term = np.empty((4, N)), np.empty(N), np.empty(N, dtype=bool)
+    contact.rewards(
+        dist, 1.0, old, new, travel, ncoll, weights, compensated, True, at_goal, ok, parts, reward, term
+    )
+    np.testing.assert_array_equal(at_goal, dist <= 1.0)
+    for e in range(N):
+        xs = parts[:, e].tolist()
+        assert xs == [1.0 * (old[e] - new[e]), 0.1 * -travel[e], 1.0 * -float(ncoll[e]), 10.0 * float(ok[e])]
+        assert reward[e] == (_neumaier(xs) if compensated else ((xs[0] + xs[1]) + xs[2]) + xs[3])
+        assert term[e] == (bool(ok[e]) or ncoll[e] > 0)
