@@ -440,6 +440,7 @@ def sweep_batch(
     cb = np.empty(cap, dtype=np.int64)
     moving = np.empty(n, dtype=np.bool_)
     active = np.empty(n, dtype=np.bool_)
+    movers = np.empty(n, dtype=np.int64)  # only movers can be re-tested against a halted robot
     halt = np.empty(n)
     lox = np.empty(n)
     hix = np.empty(n)
@@ -551,9 +552,13 @@ def sweep_batch(
                 size = _pop(ht, ha, hb, hm, size)
         else:
             # -- CollisionWorld._stop_loop
+            n_movers = 0
             for i in range(n):
                 active[i] = moving[i]
                 halt[i] = math.nan
+                if moving[i]:
+                    movers[n_movers] = i
+                    n_movers += 1
             while size > 0:
                 t = ht[0]
                 a = ha[0]
@@ -589,7 +594,8 @@ def sweep_batch(
                         continue
                     qx = P[e, k, 0] + t * D[e, k, 0]
                     qy = P[e, k, 1] + t * D[e, k, 1]
-                    for m in range(n):
+                    for mi in range(n_movers):
+                        m = movers[mi]
                         if not active[m]:
                             continue
                         # broad phase (n > _SMALL_N only): the halt point is far from m's whole path
