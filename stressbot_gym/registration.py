@@ -34,6 +34,8 @@ from stressbot_gym.wrappers import ID_SUFFIXES
 
 ENTRY_POINT = "stressbot_gym.envs.stressbot:StressBotEnv"
 ADAPTED_ENTRY_POINT = "stressbot_gym.wrappers:make_adapted"
+VECTOR_ENTRY_POINT = "stressbot_gym.envs.vector:StressBotVectorEnv"
+"""``gym.make_vec(id, N, vectorization_mode="vector_entry_point")`` of every id (native and adapter)."""
 
 LADDER_TURNING_RADIUS = U_MAX / (2.0 * np.pi)
 """r = u_max / (2 pi) ~ 0.557: the largest input turns a non-member exactly once around, so
@@ -162,6 +164,7 @@ def _register(env_id: str, spec: ScenarioSpec, entry_point: str, extra: Mapping[
     gym.register(
         id=env_id,
         entry_point=entry_point,
+        vector_entry_point=VECTOR_ENTRY_POINT,
         kwargs={**extra, **spec.kwargs},
         max_episode_steps=spec.max_episode_steps,
     )
