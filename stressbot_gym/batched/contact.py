@@ -28,7 +28,7 @@ import math
 import numba as nb
 import numpy as np
 
-from stressbot_gym.sim.geometry import _HALT_GAP, SKIN, WALL, CollisionWorld
+from stressbot_gym.sim.geometry import HALT_GAP, SKIN, WALL, CollisionWorld
 from stressbot_gym.types import FloatArray
 
 __all__ = ["StaticWorld", "static_world", "sweep_batch"]
@@ -45,7 +45,7 @@ def static_world(world: CollisionWorld) -> StaticWorld:
     """The kernel's flat arrays for ``world``: arena, footprint, obstacle boxes, circles, polygon planes."""
     w, h = world.arena_size
     # The grown broad-phase boxes of the single env, obstacle k in row k (circles first, then polygons).
-    boxes = np.array(world._boxes, dtype=np.float64).reshape(-1, 4)
+    boxes = np.array(world.static_boxes, dtype=np.float64).reshape(-1, 4)
     circles = np.array(world.obstacles, dtype=np.float64).reshape(-1, 3)
     v0: list[tuple[float, float]] = []
     normals: list[tuple[float, float]] = []
@@ -254,7 +254,7 @@ def _static_time(
         if hit < 0.0:
             return -1.0
         if hit > 0.0:
-            hit = _shape_seg(k, C, V, N, S, x, y, bx, by, r + _HALT_GAP)
+            hit = _shape_seg(k, C, V, N, S, x, y, bx, by, r + HALT_GAP)
             return -1.0 if hit < 0.0 or hit >= 1.0 else hit
         _d, gx, gy = _shape_point(k, C, V, N, S, x, y)
         return 0.0 if gx * dx + gy * dy < 0.0 else -1.0
@@ -274,7 +274,7 @@ def _wall_time(x: float, y: float, dx: float, dy: float, stop: bool, w: float, h
     """``CollisionWorld._wall_time``, or -1 for none (Python's ``min(t, v)`` keeps ``t`` on ties)."""
     t = math.inf
     if stop:
-        g = _HALT_GAP
+        g = HALT_GAP
         if dx < 0.0:
             t = 0.0 if x < SKIN else (g - x) / dx
         elif dx > 0.0:
@@ -425,7 +425,7 @@ def sweep_batch(
     two_r = 2.0 * r
     if stop:
         zone2 = (two_r + SKIN) ** 2
-        hit2 = (two_r + _HALT_GAP) ** 2
+        hit2 = (two_r + HALT_GAP) ** 2
     else:
         zone2 = two_r * two_r
         hit2 = two_r * two_r

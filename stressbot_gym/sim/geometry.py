@@ -80,7 +80,7 @@ _MODES = ("stop", "terminate", "pass")
 # Halting strictly inside the contact zone means a robot stopped by one step is
 # recognised as "in contact" by the next despite rounding, so it gets fraction
 # exactly 0 instead of creeping on by 1e-16 per step.
-_HALT_GAP = 0.5 * SKIN
+HALT_GAP = 0.5 * SKIN
 
 # Below this swarm size the pure-python narrow phase beats numpy's per-call overhead.
 _SMALL_N = 24
@@ -260,7 +260,7 @@ class CollisionWorld:
     def _build(self) -> None:
         w, h, r = self._w, self._h, self._r
         self._r_zone = r + SKIN
-        self._r_halt = r + _HALT_GAP
+        self._r_halt = r + HALT_GAP
         space = pymunk.Space()
         corners = [(-r, -r), (w + r, -r), (w + r, h + r), (-r, h + r)]
         walls = [pymunk.Segment(space.static_body, corners[i], corners[(i + 1) % 4], 0.0) for i in range(4)]
@@ -358,6 +358,14 @@ class CollisionWorld:
 
     # -- sweep ----------------------------------------------------------------------------------------
 
+    @property
+    def static_boxes(self) -> list[tuple[float, float, float, float]]:
+        """Bounding boxes ``(x0, y0, x1, y1)`` of the static obstacles, grown by the contact gap.
+
+        The broad phase of :meth:`sweep`; public so that the batched kernel uses the same boxes.
+        """
+        return list(self._boxes)
+
     def sweep(
         self, positions: FloatArray, displacements: FloatArray, mode: CollisionMode = "stop"
     ) -> SweepResult:
@@ -425,7 +433,7 @@ class CollisionWorld:
         w, h = self._w, self._h
         t = _INF
         if stop:
-            g = _HALT_GAP
+            g = HALT_GAP
             if dx < 0.0:
                 t = 0.0 if x < SKIN else (g - x) / dx
             elif dx > 0.0:
@@ -480,7 +488,7 @@ class CollisionWorld:
     def _zones(self, stop: bool) -> tuple[float, float]:
         two_r = 2.0 * self._r
         if stop:
-            return (two_r + SKIN) ** 2, (two_r + _HALT_GAP) ** 2
+            return (two_r + SKIN) ** 2, (two_r + HALT_GAP) ** 2
         return two_r * two_r, two_r * two_r
 
     def _events_small(
