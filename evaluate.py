@@ -133,8 +133,7 @@ def _prepare(args: argparse.Namespace) -> tuple[dict[str, Any], list, list, Path
         args.policies or DEFAULT_POLICIES, bool(args.policies), config, REGISTRY
     )
     config.update(policies=[list(p) for p in policies], skipped=skipped)
-    ev.claim_folder(out, args.overwrite)
-    lock = ev.lock_folder(out)
+    lock = ev.claim_folder(out, args.overwrite)
     ev.write_json_atomic(out / "config.json", ev.saved_config(config))
     return config, policies, skipped, out, lock
 

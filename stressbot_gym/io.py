@@ -160,50 +160,76 @@ def claim_output_dir(path: str | os.PathLike[str], tool: str, overwrite: bool, o
       the glob patterns ``owned`` (what ``tool`` writes), and not be locked by a running process;
       only then are those entries removed. Anything else is refused, and nothing is deleted.
 
-    Every refusal is an :class:`OutputDirError` whose message says what to do instead.
+    Every refusal is an :class:`OutputDirError` whose message says what to do instead. A caller that
+    goes on writing there should use :func:`claim_locked_output_dir`, which keeps the lock.
+    """
+    claim_locked_output_dir(path, tool, overwrite, owned).release()
+    return Path(path)
+
+
+def _check_claim(path: Path, tool: str, overwrite: bool, owned: Sequence[str]) -> list[str]:
+    """The entries an overwrite would remove; raises if ``path`` may not be claimed by ``tool``."""
+    if not path.exists():
+        return []
+    if not path.is_dir():
+        raise OutputDirError(f"output folder {str(path)!r} is a file, not a folder")
+    entries = sorted(p.name for p in path.iterdir() if p.name not in (MARKER, LOCK))
+    if not entries:
+        marker = read_marker(path)
+        if marker is not None and marker["tool"] != tool:
+            raise OutputDirError(f"output folder {str(path)!r} was made by {marker['tool']}, not {tool}")
+        return []
+    if not overwrite:
+        raise OutputDirError(
+            f"output folder {str(path)!r} already exists; pass --overwrite to replace it, "
+            f"--resume {path} to continue it, or --out for another folder"
+        )
+    marker = read_marker(path)
+    if marker is None:
+        raise OutputDirError(
+            f"--overwrite refused: {str(path)!r} was not made by {tool} (it has no {MARKER}); "
+            "nothing was deleted"
+        )
+    if marker["tool"] != tool:
+        raise OutputDirError(
+            f"--overwrite refused: {str(path)!r} was made by {marker['tool']}, not {tool}; "
+            "nothing was deleted"
+        )
+    foreign = [name for name in entries if not _owned(name, owned)]
+    if foreign:
+        shown = ", ".join(foreign[:5]) + (", ..." if len(foreign) > 5 else "")
+        raise OutputDirError(
+            f"--overwrite refused: {str(path)!r} holds files {tool} did not make ({shown}); "
+            "move them away first; nothing was deleted"
+        )
+    return entries
+
+
+def claim_locked_output_dir(
+    path: str | os.PathLike[str], tool: str, overwrite: bool, owned: Sequence[str]
+) -> DirLock:
+    """:func:`claim_output_dir`, returning the folder's held :class:`DirLock` (no window between).
+
+    The checks run before anything is touched (a foreign folder gets no lock file); the folder is
+    then locked, checked again under the lock, emptied of ``tool``'s entries and marked.
     """
     path = Path(path)
     check_writable_dir(path)
-    if path.exists():
-        if not path.is_dir():
-            raise OutputDirError(f"output folder {str(path)!r} is a file, not a folder")
-        entries = sorted(p.name for p in path.iterdir())
-        if entries and not overwrite:
-            raise OutputDirError(
-                f"output folder {str(path)!r} already exists; pass --overwrite to replace it, "
-                f"--resume {path} to continue it, or --out for another folder"
-            )
-        if entries:
-            marker = read_marker(path)
-            if marker is None:
-                raise OutputDirError(
-                    f"--overwrite refused: {str(path)!r} was not made by {tool} (it has no {MARKER}); "
-                    "nothing was deleted"
-                )
-            if marker["tool"] != tool:
-                raise OutputDirError(
-                    f"--overwrite refused: {str(path)!r} was made by {marker['tool']}, not {tool}; "
-                    "nothing was deleted"
-                )
-            foreign = [name for name in entries if not _owned(name, owned)]
-            if foreign:
-                shown = ", ".join(foreign[:5]) + (", ..." if len(foreign) > 5 else "")
-                raise OutputDirError(
-                    f"--overwrite refused: {str(path)!r} holds files {tool} did not make ({shown}); "
-                    "move them away first; nothing was deleted"
-                )
-            with DirLock(path):  # refuses while another process is using the folder
-                for name in entries:
-                    if name in (MARKER, LOCK):
-                        continue
-                    p = path / name
-                    if p.is_dir() and not p.is_symlink():
-                        shutil.rmtree(p)
-                    else:
-                        p.unlink()
+    _check_claim(path, tool, overwrite, owned)
     path.mkdir(parents=True, exist_ok=True)
-    _write_marker(path, tool)
-    return path
+    lock = DirLock(path).acquire()  # refuses while another process is using the folder
+    try:
+        for name in _check_claim(path, tool, overwrite, owned):  # again: it may have changed meanwhile
+            p = path / name
+            if p.is_dir() and not p.is_symlink():
+                shutil.rmtree(p)
+            else:
+                p.unlink()
+        _write_marker(path, tool)
+    except BaseException:
+        lock.release()
+        raise
+    return lock
 
 
 def check_own_dir(

@@ -14,6 +14,7 @@ from stressbot_gym.io import (
     JsonlWriter,
     OutputDirError,
     check_own_dir,
+    claim_locked_output_dir,
     claim_output_dir,
     read_json,
     read_jsonl,
@@ -131,3 +132,25 @@ def test_check_own_dir_accepts_legacy(tmp_path: Path) -> None:
         check_own_dir(d, "train.py")
     check_own_dir(d, "train.py", legacy=lambda p: (p / "config.json").is_file())
     assert check_own_dir(d, "train.py") == d
+
+
+def test_claim_locked_keeps_the_lock(tmp_path: Path) -> None:
+    """No window between claiming a folder and locking it: a second process is refused at once."""
+    lock = claim_locked_output_dir(tmp_path / "o", "evaluate.py", overwrite=False, owned=["*.csv"])
+    try:
+        q: mp.Queue = mp.get_context("spawn").Queue()
+        p = mp.get_context("spawn").Process(target=_try_lock, args=(str(tmp_path / "o"), q))
+        p.start()
+        p.join(60)
+        assert "in use" in q.get(timeout=5)
+    finally:
+        lock.release()
+
+
+def test_foreign_folder_gets_no_lock_file(tmp_path: Path) -> None:
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("x")
+    with pytest.raises(OutputDirError):
+        claim_locked_output_dir(mine, "evaluate.py", overwrite=True, owned=["*"])
+    assert sorted(p.name for p in mine.iterdir()) == ["notes.txt"]

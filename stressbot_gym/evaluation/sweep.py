@@ -45,7 +45,7 @@ from stressbot_gym.io import (
     atomic_write_bytes,
     check_own_dir,
     check_writable_dir,
-    claim_output_dir,
+    claim_locked_output_dir,
     read_json,
     write_json_atomic,
 )
@@ -192,10 +192,14 @@ def _usage(exc: Exception) -> UsageError:
     return UsageError(one_line(exc))
 
 
-def claim_folder(out: Path, overwrite: bool) -> Path:
-    """Create (or, with ``overwrite``, empty) evaluate.py's folder ``out``; refusals are ``UsageError``."""
+def claim_folder(out: Path, overwrite: bool) -> DirLock:
+    """Create (or, with ``overwrite``, empty) evaluate.py's folder ``out`` and return its held lock.
+
+    Refusals are ``UsageError``; the lock is taken before anything is deleted and kept, so no other
+    run can slip in between the claim and the sweep.
+    """
     try:
-        return claim_output_dir(out, TOOL, overwrite, OWNED)
+        return claim_locked_output_dir(out, TOOL, overwrite, OWNED)
     except OutputDirError as e:
         raise _usage(e) from None
     except OSError as e:  # a read-only file system, a full disk: the OS has the last word
