@@ -110,16 +110,23 @@ class ScenarioConfig:
 
     @classmethod
     def from_kwargs(cls, **kwargs: Any) -> ScenarioConfig:
-        """Build a config from keyword arguments; an unknown key is a ``TypeError`` naming the nearest."""
+        """Build a config from keyword arguments; an unknown key is a ``TypeError`` naming the nearest.
+
+        The message words each unknown key as Python does ("got an unexpected keyword argument
+        'k'"): libraries such as TorchRL's ``GymEnv`` probe with optional keywords (``frameskip``)
+        and drop them only on that standard wording.
+        """
         known = [f.name for f in dataclasses.fields(cls)]
         unknown = [k for k in kwargs if k not in known]
         if unknown:
             hints = []
             for k in unknown:
                 close = difflib.get_close_matches(k, known, n=1)
-                hints.append(f"{k!r}" + (f" (did you mean {close[0]!r}?)" if close else ""))
+                hints.append(
+                    f"an unexpected keyword argument {k!r}" + (f" (did you mean {close[0]!r}?)" if close else "")
+                )
             raise TypeError(
-                f"unknown StressBot option(s) {', '.join(hints)}; valid options: {', '.join(known)}"
+                f"StressBot got {', '.join(hints)}; valid options: {', '.join(known)}"
             )
         weights = kwargs.get("reward_weights")
         if "reward_weights" in kwargs and not isinstance(weights, Mapping):

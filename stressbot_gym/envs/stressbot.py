@@ -16,6 +16,8 @@ from stressbot_gym.sim.geometry import CollisionWorld, SweepResult
 from stressbot_gym.types import FloatArray
 
 OBS_FEATURES = ("x", "y", "cos_theta", "sin_theta", "goal_x", "goal_y", "dx", "dy")
+REWARD_INFO_KEYS = tuple(f"reward_{part}" for part in REWARD_PARTS)
+"""``info`` keys of the weighted reward parts: ``reward_progress``, ``reward_effort``, ..."""
 
 
 def make_world(scenario: Scenario) -> CollisionWorld:
@@ -76,7 +78,8 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
     ## Rewards
 
     A sum of named parts, each multiplied by its weight from ``reward_weights``
-    and reported in ``info["reward_parts"]``:
+    and reported as ``info["reward_<part>"]`` (and, with ``detailed_info=True``,
+    also as the dict ``info["reward_parts"]``):
 
     | Part | Value before weighting | Default weight |
     |------|------------------------|----------------|
@@ -106,19 +109,31 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
     ## Info
 
     At reset and every step: ``positions`` (n, 2), ``headings`` (n,), ``goals``
-    (n, 2), all float64; ``collisions`` (contact events this step) and
-    ``contacts`` (their details); ``travel`` (cumulative distance driven by all
-    robots); ``step_travel``; ``distances`` to goals; ``at_goal`` (n,);
-    ``is_success``; ``reward_parts``; what the robots actually did this step:
-    ``misfires`` (n,) bool (PFSM misreads), ``realised_drive`` (n,) distance
-    each robot drove (after noise and collision stops) and ``realised_turn`` (n,)
-    angle each turned [rad].
+    (n, 2), all float64; ``collisions`` (int64, contact events this step);
+    ``travel`` (float64, cumulative distance driven by all robots);
+    ``step_travel`` (float64); ``distances`` to goals; ``at_goal`` (n,);
+    ``is_success`` (numpy bool); ``reward_progress``, ``reward_effort``,
+    ``reward_collision``, ``reward_success`` (float64, weighted); what the
+    robots actually did this step: ``misfires`` (n,) bool (PFSM misreads),
+    ``realised_drive`` (n,) distance each robot drove (after noise and collision
+    stops) and ``realised_turn`` (n,) angle each turned [rad].
+
+    Every value is a numpy scalar or an array whose shape depends only on the
+    scenario, so gymnasium's vector envs, TorchRL (``default_info_dict_reader``)
+    and RLlib can batch infos (none of them stacks a nested dict or a
+    variable-length tuple).  With ``detailed_info=True`` the info also has
+    ``reward_parts`` (dict part -> weighted value, the same numbers as the
+    ``reward_<part>`` keys) and ``contacts``: a variable-length tuple of
+    ``Contact(time, robot, other)`` records, one per contact event counted in
+    ``collisions``.
 
     ## Arguments
 
     Every option of :class:`stressbot_gym.scenarios.ScenarioConfig` is a keyword
-    argument (unknown keywords raise ``TypeError``), plus ``render_mode``
-    (``"rgb_array"`` or ``"human"``):
+    argument (unknown keywords raise ``TypeError`` worded as Python's "got an
+    unexpected keyword argument 'k'", with a did-you-mean), plus ``render_mode``
+    (``"rgb_array"`` or ``"human"``) and ``detailed_info`` (default ``False``;
+    see Info):
 
     ```python
     gym.make("stressbot_gym:StressBot-v0", n_robots=14, collision="pass", turning_radius=1.0)
@@ -158,11 +173,23 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
       ``RuntimeError`` instead of paying the success reward again; actions and
       options are checked strictly (no strings, bools or complex numbers as
       numbers); impossible layouts fail at construction with ``ValueError``.
+    * v0 (issue 15, no change to any episode, observation or reward): info
+      values are numpy scalars of fixed shape (``is_success`` ``np.bool_``,
+      ``travel``/``step_travel`` ``np.float64``, ``collisions`` ``np.int64``);
+      reward parts are flat ``reward_<part>`` keys; the nested ``reward_parts``
+      dict and the variable-length ``contacts`` are only in
+      ``detailed_info=True`` mode;
+      unknown options raise Python's "unexpected keyword argument" wording;
+      ``render_mode="rgb_array"`` draws with the fast numpy rasteriser of
+      :mod:`stressbot_gym.raster` (``"human"`` stays matplotlib).
     """
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 10}  # noqa: RUF012
 
-    def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
+    def __init__(self, render_mode: str | None = None, detailed_info: bool = False, **kwargs: Any) -> None:
+        if type(detailed_info) is not bool:
+            raise TypeError(f"detailed_info must be True or False, got {validation.show(detailed_info)}")
+        self.detailed_info = detailed_info
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}"
@@ -370,23 +397,30 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
     ) -> dict[str, Any]:
         assert self.positions is not None and self.headings is not None and self.goals is not None
         at_goal = self._at_goal
-        return {
+        # Numpy values of fixed shape only, so vector envs and TorchRL/RLlib can stack infos.
+        info = {
             "positions": self.positions,
             "headings": self.headings,
             "goals": self.goals.copy(),
-            "collisions": 0 if sweep is None else sweep.n_collisions,
-            "contacts": () if sweep is None else sweep.contacts,
-            "travel": self.travel,
-            "step_travel": step_travel,
+            "collisions": np.int64(0 if sweep is None else sweep.n_collisions),
+            "travel": np.float64(self.travel),
+            "step_travel": np.float64(step_travel),
             "distances": self._dist,
             "at_goal": at_goal,
-            "is_success": bool(at_goal.all()),  # == the success part; kept for SB3's Monitor
+            "is_success": np.bool_(at_goal.all()),  # == the success part; kept for SB3's Monitor
             "misfires": self._misfire.copy(),
             # every array below is new each step, so infos never share data
             "realised_drive": self._realised[0],
             "realised_turn": self._realised[1],
-            "reward_parts": dict(zip(REWARD_PARTS, parts, strict=True)),
         }
+        # Flat keys, as Gymnasium's own envs report reward terms: TorchRL cannot stack nested dicts.
+        weighted = tuple(np.float64(v) for v in parts)
+        info.update(zip(REWARD_INFO_KEYS, weighted, strict=True))
+        if self.detailed_info:
+            info["reward_parts"] = dict(zip(REWARD_PARTS, weighted, strict=True))
+            # variable length: one Contact record per contact event, which no batcher can stack
+            info["contacts"] = () if sweep is None else sweep.contacts
+        return info
 
     def _distances(self) -> FloatArray:
         assert self.positions is not None and self.goals is not None

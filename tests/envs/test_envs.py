@@ -93,7 +93,12 @@ def test_info_contract(env_id):
     assert info["collisions"] == 0 and info["travel"] == 0.0
     g = int(np.argmax(sc.groups.sum(axis=1)))
     _, _, _, _, info = env.step((g, 1.0))
-    assert set(info["reward_parts"]) == {"progress", "effort", "collision", "success"}
+    assert {k for k in info if k.startswith("reward_")} == {
+        "reward_progress",
+        "reward_effort",
+        "reward_collision",
+        "reward_success",
+    }
     assert info["travel"] > 0 or info["collisions"] > 0
     assert sc.groups.shape == (sc.n_groups, n)
     assert sc.turning_radius.shape == (n,)

@@ -52,7 +52,7 @@ def test_reward_is_sum_of_weighted_parts():
     env = _paper6(reward_weights={"effort": 0.5, "success": 3.0})
     env.reset(seed=0)
     _, rew, _, _, info = env.step((0, 1.0))
-    parts = info["reward_parts"]
+    parts = {p: info[f"reward_{p}"] for p in ("progress", "effort", "collision", "success")}
     assert rew == pytest.approx(sum(parts.values()))
     assert parts["effort"] == pytest.approx(-0.5 * 3.0)  # G1 has 3 members driving 1.0
     assert parts["progress"] == pytest.approx(
@@ -86,7 +86,7 @@ def test_success_terminates():
     # G1 = robot 2 (pattern 10), G2 = robot 1 (pattern 01)
     _, _rew, term, _, info = env.step((1, 1.0))
     assert term and info["is_success"]
-    assert info["reward_parts"]["success"] == 10.0
+    assert info["reward_success"] == 10.0
 
 
 def test_terminate_mode_ends_episode_with_penalty():
@@ -102,7 +102,7 @@ def test_terminate_mode_ends_episode_with_penalty():
     env.reset(seed=0)
     _, _, term, _, info = env.step((1, 3.0))  # robot 1 drives into robot 2
     assert term and info["collisions"] == 1
-    assert info["reward_parts"]["collision"] == -1.0
+    assert info["reward_collision"] == -1.0
 
 
 def test_stop_mode_never_overlaps_or_leaves_arena():

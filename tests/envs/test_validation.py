@@ -216,7 +216,7 @@ def test_success_is_paid_once_then_step_raises_until_reset():
     env = _at_goal_env()
     env.reset(seed=0)
     _, reward, terminated, truncated, info = env.step((0, 1.0))
-    assert terminated and not truncated and info["reward_parts"]["success"] == 10.0 and reward == 10.0
+    assert terminated and not truncated and info["reward_success"] == 10.0 and reward == 10.0
     before = _snapshot(env)
     for _ in range(2):
         with pytest.raises(RuntimeError, match=r"reset\(\)"):
