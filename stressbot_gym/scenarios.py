@@ -122,12 +122,9 @@ class ScenarioConfig:
             hints = []
             for k in unknown:
                 close = difflib.get_close_matches(k, known, n=1)
-                hints.append(
-                    f"an unexpected keyword argument {k!r}" + (f" (did you mean {close[0]!r}?)" if close else "")
-                )
-            raise TypeError(
-                f"StressBot got {', '.join(hints)}; valid options: {', '.join(known)}"
-            )
+                hint = f" (did you mean {close[0]!r}?)" if close else ""
+                hints.append(f"an unexpected keyword argument {k!r}{hint}")
+            raise TypeError(f"StressBot got {', '.join(hints)}; valid options: {', '.join(known)}")
         weights = kwargs.get("reward_weights")
         if "reward_weights" in kwargs and not isinstance(weights, Mapping):
             raise TypeError(

@@ -291,9 +291,14 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
         if self.positions is None:
             raise RuntimeError("call reset() before render()")
         if self._renderer is None:
-            from stressbot_gym.rendering import Renderer
+            if self.render_mode == "rgb_array":  # video frames: the numpy rasteriser (benchmarks/render.py)
+                from stressbot_gym.raster import RasterRenderer
 
-            self._renderer = Renderer(self.scenario, self.render_mode)
+                self._renderer = RasterRenderer(self.scenario)
+            else:
+                from stressbot_gym.rendering import Renderer
+
+                self._renderer = Renderer(self.scenario, self.render_mode)
         return self._renderer.draw(
             self.positions, self.headings, self.goals, self._trail, self.steps, self.travel
         )
