@@ -29,6 +29,7 @@ def main(argv: list[str] | None = None) -> float:
     p.add_argument("--lr", type=float, default=3e-4)
     p.add_argument("--seed", type=int, default=0, help="seed of the networks")
     p.add_argument("--eval-episodes", type=int, default=50, help="held-out episodes, seeds 0..N-1")
+    p.add_argument("--threads", type=int, default=1, help="torch threads (small MLPs run best on one)")
     args = p.parse_args(argv)
     require("torchrl", "torchrl")
     import torch
@@ -39,6 +40,7 @@ def main(argv: list[str] | None = None) -> float:
     from torchrl.objectives import ClipPPOLoss
     from torchrl.objectives.value import GAE
 
+    torch.set_num_threads(args.threads)
     torch.manual_seed(args.seed)
     env = make_env(args.env)
     env.set_seed(TRAIN_SEED)
