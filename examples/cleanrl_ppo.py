@@ -58,13 +58,13 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--env", default="StressBot-OneRobot-Discrete-v0", help="a Discrete adapter id")
     p.add_argument("--total-steps", type=int, default=200_000, help="env steps to train for (all envs)")
-    p.add_argument("--num-envs", type=int, default=4)
+    p.add_argument("--num-envs", type=int, default=8)
     p.add_argument("--vectorization-mode", choices=("sync", "async", "vector_entry_point"), default="sync")
-    p.add_argument("--num-steps", type=int, default=128, help="steps per env per rollout")
-    p.add_argument("--lr", type=float, default=2.5e-4)
+    p.add_argument("--num-steps", type=int, default=256, help="steps per env per rollout")
+    p.add_argument("--lr", type=float, default=3e-4)
     p.add_argument("--gamma", type=float, default=0.99)
     p.add_argument("--gae-lambda", type=float, default=0.95)
-    p.add_argument("--num-minibatches", type=int, default=4)
+    p.add_argument("--num-minibatches", type=int, default=8)
     p.add_argument("--update-epochs", type=int, default=4)
     p.add_argument("--clip-coef", type=float, default=0.2)
     p.add_argument("--ent-coef", type=float, default=0.01)
@@ -87,7 +87,9 @@ def main(argv: list[str] | None = None) -> float:
     torch.manual_seed(args.seed)
     envs = gym.make_vec(args.env, num_envs=args.num_envs, vectorization_mode=args.vectorization_mode)
     if not isinstance(envs.single_action_space, gym.spaces.Discrete):
-        raise SystemExit(f"cleanrl_ppo.py: error: {args.env} has no Discrete action space; use a -Discrete- id")
+        raise SystemExit(
+            f"cleanrl_ppo.py: error: {args.env} has no Discrete action space; use a -Discrete- id"
+        )
     next_step_reset = envs.metadata.get("autoreset_mode") == gym.vector.AutoresetMode.NEXT_STEP
     n, T = args.num_envs, args.num_steps
     agent = Agent(int(np.prod(envs.single_observation_space.shape)), int(envs.single_action_space.n))
@@ -117,7 +119,10 @@ def main(argv: list[str] | None = None) -> float:
             done = np.logical_or(term, trunc)
             ends += int(done.sum())
             wins += int(np.sum(term & info.get("is_success", np.zeros(n, dtype=bool))))
-            next_obs, next_done = torch.as_tensor(o, dtype=torch.float32), torch.as_tensor(done, dtype=torch.float32)
+            next_obs, next_done = (
+                torch.as_tensor(o, dtype=torch.float32),
+                torch.as_tensor(done, dtype=torch.float32),
+            )
         steps += batch
 
         with torch.no_grad():  # GAE; time limits are treated as episode ends, as in CleanRL
@@ -133,7 +138,12 @@ def main(argv: list[str] | None = None) -> float:
             returns = adv + values
 
         b_obs, b_act = obs.reshape(batch, -1), actions.reshape(-1)
-        b_logp, b_adv, b_ret, b_val = logprobs.reshape(-1), adv.reshape(-1), returns.reshape(-1), values.reshape(-1)
+        b_logp, b_adv, b_ret, b_val = (
+            logprobs.reshape(-1),
+            adv.reshape(-1),
+            returns.reshape(-1),
+            values.reshape(-1),
+        )
         b_valid = valid.reshape(-1)
         for _ in range(args.update_epochs):
             for idx in torch.randperm(batch).split(minibatch):
@@ -155,7 +165,10 @@ def main(argv: list[str] | None = None) -> float:
                 optim.step()
         rate = f"{wins / ends:.3f}" if ends else "-"
         sps = steps / (time.perf_counter() - t0)
-        print(f"env steps {steps:>8}  episodes {ends:>4}  train success {rate:>5}  {sps:,.0f} steps/s", flush=True)
+        print(
+            f"env steps {steps:>8}  episodes {ends:>4}  train success {rate:>5}  {sps:,.0f} steps/s",
+            flush=True,
+        )
     envs.close()
 
     def greedy(o: np.ndarray) -> int:

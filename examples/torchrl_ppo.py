@@ -48,7 +48,9 @@ def main(argv: list[str] | None = None) -> float:
     n_act = env.action_spec.shape[-1]
 
     def mlp(n_out: int) -> nn.Module:
-        return nn.Sequential(nn.Linear(n_obs, 64), nn.Tanh(), nn.Linear(64, 64), nn.Tanh(), nn.Linear(64, n_out))
+        return nn.Sequential(
+            nn.Linear(n_obs, 64), nn.Tanh(), nn.Linear(64, 64), nn.Tanh(), nn.Linear(64, n_out)
+        )
 
     logits_net = mlp(n_act)
     actor = ProbabilisticActor(

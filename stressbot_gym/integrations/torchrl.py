@@ -39,7 +39,9 @@ def make_env(env_id: str, num_envs: int = 0, info_keys: Sequence[str] = INFO_KEY
         )
     env = GymEnv(f"stressbot_gym:{env_id}", num_envs=num_envs, **env_kwargs)
     if num_envs == 0 and info_keys:
-        env.set_info_dict_reader(default_info_dict_reader(list(info_keys), spec=info_specs(env_id, info_keys)))
+        env.set_info_dict_reader(
+            default_info_dict_reader(list(info_keys), spec=info_specs(env_id, info_keys))
+        )
     return env
 
 
