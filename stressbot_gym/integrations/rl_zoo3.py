@@ -1,4 +1,4 @@
-"""Run an rl-zoo3 script with the stressbot-gym ids registered: ``python -m stressbot_gym.integrations.rl_zoo3``.
+"""rl-zoo3 scripts with the stressbot-gym ids registered: ``python -m stressbot_gym.integrations.rl_zoo3``.
 
 ``rl_zoo3.train`` and ``rl_zoo3.enjoy`` take ``--gym-packages stressbot_gym``; ``rl_zoo3.record_video``
 (and ``record_training``) have no such option and gymnasium has no plugin hook, so they cannot see
@@ -27,7 +27,8 @@ def main(argv: list[str] | None = None) -> None:
     if not args or args[0] not in SCRIPTS:
         got = repr(args[0]) if args else "nothing"
         raise SystemExit(
-            f"usage: python -m stressbot_gym.integrations.rl_zoo3 {{{','.join(SCRIPTS)}}} [ARGS ...]; got {got}"
+            f"usage: python -m stressbot_gym.integrations.rl_zoo3 {{{','.join(SCRIPTS)}}} [ARGS ...]; "
+            f"got {got}"
         )
     require("rl_zoo3", "rl_zoo3")
     require("requests", "rl_zoo3")
