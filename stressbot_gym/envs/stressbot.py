@@ -16,8 +16,9 @@ from stressbot_gym.sim.geometry import CollisionWorld, SweepResult
 from stressbot_gym.types import FloatArray
 
 OBS_FEATURES = ("x", "y", "cos_theta", "sin_theta", "goal_x", "goal_y", "dx", "dy")
-REWARD_INFO_KEYS = tuple(f"reward_{part}" for part in REWARD_PARTS)
-"""``info`` keys of the weighted reward parts: ``reward_progress``, ``reward_effort``, ..."""
+REWARD_INFO_KEYS = ("reward_progress", "reward_effort", "reward_collision", "reward_success")
+"""``info`` keys of the weighted reward parts, ``"reward_" + part`` in the order of ``REWARD_PARTS``."""
+_COUNTS = tuple(np.int64(k) for k in range(64))  # info["collisions"] without a numpy call per step
 
 
 def make_world(scenario: Scenario) -> CollisionWorld:
@@ -402,27 +403,31 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
     ) -> dict[str, Any]:
         assert self.positions is not None and self.headings is not None and self.goals is not None
         at_goal = self._at_goal
-        # Numpy values of fixed shape only, so vector envs and TorchRL/RLlib can stack infos.
+        c = 0 if sweep is None else sweep.n_collisions
+        f64 = np.float64
+        # Numpy values of fixed shape only, so vector envs and TorchRL/RLlib can stack infos; reward
+        # parts are flat keys (as Gymnasium's own envs report reward terms): nobody stacks nested dicts.
         info = {
             "positions": self.positions,
             "headings": self.headings,
             "goals": self.goals.copy(),
-            "collisions": np.int64(0 if sweep is None else sweep.n_collisions),
-            "travel": np.float64(self.travel),
-            "step_travel": np.float64(step_travel),
+            "collisions": _COUNTS[c] if c < len(_COUNTS) else np.int64(c),
+            "travel": f64(self.travel),
+            "step_travel": f64(step_travel),
             "distances": self._dist,
             "at_goal": at_goal,
-            "is_success": np.bool_(at_goal.all()),  # == the success part; kept for SB3's Monitor
+            "is_success": at_goal.all(),  # np.bool_, == the success part; kept for SB3's Monitor
             "misfires": self._misfire.copy(),
             # every array below is new each step, so infos never share data
             "realised_drive": self._realised[0],
             "realised_turn": self._realised[1],
+            "reward_progress": f64(parts[0]),
+            "reward_effort": f64(parts[1]),
+            "reward_collision": f64(parts[2]),
+            "reward_success": f64(parts[3]),
         }
-        # Flat keys, as Gymnasium's own envs report reward terms: TorchRL cannot stack nested dicts.
-        weighted = tuple(np.float64(v) for v in parts)
-        info.update(zip(REWARD_INFO_KEYS, weighted, strict=True))
         if self.detailed_info:
-            info["reward_parts"] = dict(zip(REWARD_PARTS, weighted, strict=True))
+            info["reward_parts"] = {p: info[k] for p, k in zip(REWARD_PARTS, REWARD_INFO_KEYS, strict=True)}
             # variable length: one Contact record per contact event, which no batcher can stack
             info["contacts"] = () if sweep is None else sweep.contacts
         return info

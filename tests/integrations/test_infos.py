@@ -9,6 +9,7 @@ import pytest
 from stressbot_gym.envs import StressBotEnv
 from stressbot_gym.envs.stressbot import REWARD_INFO_KEYS
 from stressbot_gym.registration import registered_ids
+from stressbot_gym.scenarios import REWARD_PARTS
 
 
 def _shapes(info: dict) -> dict:
@@ -30,6 +31,7 @@ def test_every_value_is_numpy_with_a_shape_fixed_by_the_scenario(env_id):
 
 
 def test_reward_keys_sum_to_the_reward():
+    assert tuple(f"reward_{p}" for p in REWARD_PARTS) == REWARD_INFO_KEYS
     env = gym.make("StressBot-Random5-v0")
     env.reset(seed=1)
     env.action_space.seed(1)
