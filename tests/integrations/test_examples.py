@@ -22,48 +22,38 @@ def _rate(stdout: str, n: int) -> float:
     return rate
 
 
+def _example(run_script, name: str, *args: str, **kw) -> str:
+    return run_script([str(ROOT / "examples" / name), *args], **kw)
+
+
 @pytest.mark.parametrize("mode", ["sync", "async"])
 def test_cleanrl_ppo(run_script, mode):
-    out = run_script(
-        [
-            str(ROOT / "examples" / "cleanrl_ppo.py"),
-            "--total-steps",
-            "256",
-            "--num-envs",
-            "2",
-            "--num-steps",
-            "64",
-            "--vectorization-mode",
-            mode,
-            "--eval-episodes",
-            "3",
-        ]
-    )
+    out = _example(
+        run_script, "cleanrl_ppo.py", "--total-steps", "256", "--num-envs", "2", "--num-steps", "64",
+        "--vectorization-mode", mode, "--eval-episodes", "3",
+    )  # fmt: skip
     assert out.count("env steps") == 2  # 256 steps = 2 updates of 2 envs x 64 steps
     _rate(out, 3)
 
 
 def test_cleanrl_ppo_refuses_an_id_without_vector_entry_point_or_discrete_actions(run_script):
-    script = str(ROOT / "examples" / "cleanrl_ppo.py")
-    err = run_script(
-        [script, "--vectorization-mode", "vector_entry_point", "--env", "StressBot-v0"], fails=True
-    )
+    mode = ("--vectorization-mode", "vector_entry_point")
+    err = _example(run_script, "cleanrl_ppo.py", *mode, "--env", "StressBot-v0", fails=True)
     assert "has no vector_entry_point" in err
-    err = run_script([script, "--env", "StressBot-OneRobot-Box-v0", "--total-steps", "1"], fails=True)
+    err = _example(run_script, "cleanrl_ppo.py", "--env", "StressBot-OneRobot-Box-v0", fails=True)
     assert "no Discrete action space" in err
 
 
 def test_torchrl_ppo(run_script):
-    out = run_script(
-        [
-            str(ROOT / "examples" / "torchrl_ppo.py"),
-            "--total-steps",
-            "256",
-            "--frames-per-batch",
-            "128",
-            "--eval-episodes",
-            "3",
-        ]
+    out = _example(
+        run_script,
+        "torchrl_ppo.py",
+        "--total-steps",
+        "256",
+        "--frames-per-batch",
+        "128",
+        "--eval-episodes",
+        "3",
     )
     assert out.count("env steps") == 2
     _rate(out, 3)
@@ -71,20 +61,9 @@ def test_torchrl_ppo(run_script):
 
 def test_rllib_ppo_with_a_remote_env_runner(run_script):
     # the example starts ray.init(num_cpus=2) itself and shuts it down
-    out = run_script(
-        [
-            str(ROOT / "examples" / "rllib_ppo.py"),
-            "--total-steps",
-            "200",
-            "--batch",
-            "200",
-            "--num-env-runners",
-            "1",
-            "--num-cpus",
-            "2",
-            "--eval-episodes",
-            "3",
-        ]
-    )
+    out = _example(
+        run_script, "rllib_ppo.py", "--total-steps", "200", "--batch", "200", "--num-env-runners", "1",
+        "--num-cpus", "2", "--eval-episodes", "3",
+    )  # fmt: skip
     assert "env steps" in out
     _rate(out, 3)
