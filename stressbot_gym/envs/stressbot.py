@@ -406,7 +406,7 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
         c = 0 if sweep is None else sweep.n_collisions
         f64 = np.float64
         # Numpy values of fixed shape only, so vector envs and TorchRL/RLlib can stack infos; reward
-        # parts are flat keys (as Gymnasium's own envs report reward terms): nobody stacks nested dicts.
+        # parts are flat keys (as Gymnasium's own envs report reward terms): TorchRL stacks no nested dict.
         info = {
             "positions": self.positions,
             "headings": self.headings,
