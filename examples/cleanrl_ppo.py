@@ -5,7 +5,9 @@
     python examples/cleanrl_ppo.py --vectorization-mode vector_entry_point   # ids with a batched env
 
 Follows CleanRL's ``ppo.py`` (GAE, clipped surrogate, clipped value loss, entropy bonus, advantage
-normalisation, linear learning-rate annealing).  The vector env comes from ``gymnasium.make_vec``:
+normalisation, linear learning-rate annealing); unlike CleanRL, and like SB3, a time-limit truncation
+is bootstrapped with the value of the final observation, which matters here: most early episodes end
+at the time limit.  The vector env comes from ``gymnasium.make_vec``:
 ``sync`` (default) and ``async`` wrap single envs; ``vector_entry_point`` builds the id's own batched
 vector env where one is registered.  Both of gymnasium's autoreset modes are handled: in
 ``next-step`` mode the step after an episode end only resets, so it is left out of the loss.  Training
@@ -117,6 +119,11 @@ def main(argv: list[str] | None = None) -> float:
             actions[t], logprobs[t], values[t] = action, logprob, value
             rewards[t] = torch.as_tensor(r, dtype=torch.float32)
             done = np.logical_or(term, trunc)
+            cut = trunc & ~term
+            if cut.any():  # a time limit is no end of the task: bootstrap from the final observation, as SB3
+                final = o[cut] if next_step_reset else np.stack(info["final_obs"][cut])
+                with torch.no_grad():
+                    rewards[t, cut] += args.gamma * agent.value(torch.as_tensor(final, dtype=torch.float32))
             ends += int(done.sum())
             wins += int(np.sum(term & info.get("is_success", np.zeros(n, dtype=bool))))
             next_obs, next_done = (
@@ -125,7 +132,7 @@ def main(argv: list[str] | None = None) -> float:
             )
         steps += batch
 
-        with torch.no_grad():  # GAE; time limits are treated as episode ends, as in CleanRL
+        with torch.no_grad():  # GAE, cut at every episode end (truncations were bootstrapped above)
             next_value = agent.value(next_obs)
             adv = torch.zeros((T, n))
             last = torch.zeros(n)
