@@ -116,7 +116,7 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
     (n, 2), all float64; ``collisions`` (int64, contact events this step);
     ``travel`` (float64, cumulative distance driven by all robots);
     ``step_travel`` (float64); ``distances`` to goals; ``at_goal`` (n,);
-    ``is_success`` (numpy bool); ``reward_progress``, ``reward_effort``,
+    ``is_success`` (0-d numpy bool array); ``reward_progress``, ``reward_effort``,
     ``reward_collision``, ``reward_success`` (float64, weighted); what the
     robots actually did this step: ``misfires`` (n,) bool (PFSM misreads),
     ``realised_drive`` (n,) distance each robot drove (after noise and collision
@@ -178,7 +178,7 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
       options are checked strictly (no strings, bools or complex numbers as
       numbers); impossible layouts fail at construction with ``ValueError``.
     * v0 (issue 15, no change to any episode, observation or reward): info
-      values are numpy scalars of fixed shape (``is_success`` ``np.bool_``,
+      values are numpy scalars of fixed shape (``is_success`` a 0-d bool array,
       ``travel``/``step_travel`` ``np.float64``, ``collisions`` ``np.int64``);
       reward parts are flat ``reward_<part>`` keys; the nested ``reward_parts``
       dict and the variable-length ``contacts`` are only in
@@ -419,7 +419,9 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
             "step_travel": f64(step_travel),
             "distances": self._dist,
             "at_goal": at_goal,
-            "is_success": at_goal.all(),  # np.bool_, == the success part; kept for SB3's Monitor
+            # A 0-d bool array, not np.bool_: gymnasium's vector envs batch it as bool (np.bool_ is
+            # not a np.number, so they would make an object array); == the success part (SB3's Monitor)
+            "is_success": np.asarray(at_goal.all()),
             "misfires": self._misfire.copy(),
             # every array below is new each step, so infos never share data
             "realised_drive": self._realised[0],

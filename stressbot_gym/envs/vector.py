@@ -24,7 +24,8 @@ path on a batch axis with that sub-env's own generator (see :mod:`stressbot_gym.
   a ``ValueError``, as in the single env.
 * Infos: gymnasium's vector format (arrays with ``_key`` masks), every key of the single env's info
   except ``contacts`` (variable length): ``positions, headings, goals, collisions, travel,
-  step_travel, distances, at_goal, is_success, misfires, realised_drive, realised_turn, reward_parts``.
+  step_travel, distances, at_goal, is_success, misfires, realised_drive, realised_turn`` and the flat
+  ``reward_<part>`` keys (``detailed_info=True`` is refused: its contact records have no fixed shape).
 * Rendering: ``render_mode="rgb_array" | "human"`` draws sub-env ``render_env`` (default 0; set the
   attribute to switch, its trail restarts).
 """
@@ -41,7 +42,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from stressbot_gym.batched.core import BatchedSwarms
-from stressbot_gym.envs.stressbot import StressBotEnv
+from stressbot_gym.envs.stressbot import REWARD_INFO_KEYS, StressBotEnv
 from stressbot_gym.scenarios import REWARD_PARTS
 from stressbot_gym.types import FloatArray, IntArray
 from stressbot_gym.wrappers import ADAPTERS, DEFAULT_N_BINS, wrap
@@ -101,6 +102,11 @@ class StressBotVectorEnv(VectorEnv):
         # One single env validates the options exactly as gym.make would and supplies the spaces,
         # the scenario and the collision world.
         template = StressBotEnv(render_mode=render_mode, **kwargs)
+        if template.detailed_info:
+            raise ValueError(
+                "detailed_info=True is not batched: its contact records have a variable length per step; "
+                "use the single env (gym.make) or vectorization_mode='sync' for them"
+            )
         single: gym.Env = template if adapter is None else wrap(template, str(adapter).lower(), n_bins)
         self._template = template
         self._adapter = None if adapter is None else str(adapter).lower()
@@ -306,11 +312,9 @@ class StressBotVectorEnv(VectorEnv):
         for key, v in values.items():
             info[key] = v
             info["_" + key] = mask
-        rp: dict[str, Any] = {}
-        for p in REWARD_PARTS:
-            rp[p] = sim.parts[p] if full else np.where(mask, sim.parts[p], 0.0)
-            rp["_" + p] = mask
-        info["reward_parts"], info["_reward_parts"] = rp, mask
+        for p, key in zip(REWARD_PARTS, REWARD_INFO_KEYS, strict=True):  # flat, as the single env's
+            info[key] = sim.parts[p] if full else np.where(mask, sim.parts[p], 0.0)
+            info["_" + key] = mask
         return info
 
     # ------------------------------------------------------------------ actions

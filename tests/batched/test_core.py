@@ -70,8 +70,8 @@ def test_batched_swarms_equal_single_envs(kw: dict[str, Any], seed: int, jit: bo
             np.testing.assert_array_equal(sim.headings[i], info["headings"])
             np.testing.assert_array_equal(sim.misfires[i], info["misfires"])
             assert sim.travel[i] == info["travel"]
-            for p, v in info["reward_parts"].items():
-                assert out.parts[p][i] == v
+            for p in out.parts:  # every weighted reward part, reported flat in info
+                assert out.parts[p][i] == info[f"reward_{p}"]
         # restart swarms that ended, as the vector env does
         done = np.flatnonzero(out.terminated)
         sim.reset(done)

@@ -18,7 +18,16 @@ STATE_KEYS = (
     "realised_drive",
     "realised_turn",
 )
-EXACT_KEYS = ("collisions", "at_goal", "is_success", "misfires")
+EXACT_KEYS = (
+    "collisions",
+    "at_goal",
+    "is_success",
+    "misfires",
+    "reward_progress",
+    "reward_effort",
+    "reward_collision",
+    "reward_success",
+)
 
 
 def compare_infos(ours: dict[str, Any], ref: dict[str, Any], where: str) -> None:
@@ -32,12 +41,6 @@ def compare_infos(ours: dict[str, Any], ref: dict[str, Any], where: str) -> None
             np.testing.assert_allclose(a, b, rtol=0, atol=1e-12, err_msg=f"{where}: {key}")
         else:
             np.testing.assert_array_equal(a, b, err_msg=f"{where}: {key}")
-    for part, v in ref["reward_parts"].items():
-        if not part.startswith("_"):
-            m = ref["reward_parts"]["_" + part]
-            np.testing.assert_array_equal(
-                ours["reward_parts"][part][m], v[m], err_msg=f"{where}: part {part}"
-            )
 
 
 def run_side_by_side(

@@ -26,7 +26,7 @@ def _example(run_script, name: str, *args: str, **kw) -> str:
     return run_script([str(ROOT / "examples" / name), *args], **kw)
 
 
-@pytest.mark.parametrize("mode", ["sync", "async"])
+@pytest.mark.parametrize("mode", ["sync", "async", "vector_entry_point"])
 def test_cleanrl_ppo(run_script, mode):
     out = _example(
         run_script, "cleanrl_ppo.py", "--total-steps", "256", "--num-envs", "2", "--num-steps", "64",
@@ -36,10 +36,7 @@ def test_cleanrl_ppo(run_script, mode):
     _rate(out, 3)
 
 
-def test_cleanrl_ppo_refuses_an_id_without_vector_entry_point_or_discrete_actions(run_script):
-    mode = ("--vectorization-mode", "vector_entry_point")
-    err = _example(run_script, "cleanrl_ppo.py", *mode, "--env", "StressBot-v0", fails=True)
-    assert "has no vector_entry_point" in err
+def test_cleanrl_ppo_refuses_an_id_without_discrete_actions(run_script):
     err = _example(run_script, "cleanrl_ppo.py", "--env", "StressBot-OneRobot-Box-v0", fails=True)
     assert "no Discrete action space" in err
 
