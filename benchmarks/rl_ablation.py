@@ -1,0 +1,278 @@
+"""Which RL options matter: SB3 PPO / DQN trained with combinations of the options of structured.py.
+
+    .venv/bin/python benchmarks/rl_ablation.py --quick                      # smoke: 2 configs, tiny runs
+    .venv/bin/python benchmarks/rl_ablation.py --env StressBot-ThreeRobots-v0 --configs ego-ca --seeds 0 1 2
+    .venv/bin/python benchmarks/rl_ablation.py --table                      # print the table, train nothing
+
+Each (env, config, seed, steps) run trains one model with ``torch.set_num_threads(1)`` and 8 envs in
+one process (``DummyVecEnv``), training env k seeded ``100000 + 10000 seed + k`` (as train.py does),
+then evaluates it greedily on the held-out seeds ``0 .. 99`` (never used in training).  A finished
+run is one row of the CSV (default ``results/rl_ablation.csv``), so an interrupted sweep resumes
+where it stopped; ``--force`` re-runs.  The table gives, per (env, config), the mean over training
+seeds and a 95 % t-interval: success, collision-free success (success with zero contacts in the
+episode), collisions per episode, travel (summed distance driven), steps per episode, training wall
+time.  The trained models go to ``runs/rl_ablation/<env>_<config>_s<seed>.zip``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+TRAIN_SEED_BASE = 100_000  # train.py's: env k of seed s resets first with 100000 + 10000 s + k
+EVAL_SEEDS = range(100)
+
+PPO_KWARGS: dict[str, Any] = {
+    "n_steps": 256,
+    "batch_size": 256,
+    "n_epochs": 4,
+    "learning_rate": 3e-4,
+    "gamma": 0.99,
+    "gae_lambda": 0.95,
+    "ent_coef": 0.01,
+    "clip_range": 0.2,
+    "policy_kwargs": {"net_arch": {"pi": [64, 64], "vf": [64, 64]}},
+}
+DQN_KWARGS: dict[str, Any] = {
+    "learning_rate": 5e-4,
+    "buffer_size": 200_000,
+    "learning_starts": 5_000,
+    "batch_size": 128,
+    "train_freq": 4,
+    "target_update_interval": 2_000,
+    "exploration_fraction": 0.2,
+    "exploration_final_eps": 0.02,
+    "gamma": 0.99,
+    "policy_kwargs": {"net_arch": [128, 128]},
+}
+
+# name -> (algo, make_rl_env options).  Names: obs (def | ego | egou = u_max scale), action (bin |
+# struct), ca (collision-aware, clip) or turns (collision-aware keeping headings), shape (shaping).
+CONFIGS: dict[str, tuple[str, dict[str, Any]]] = {
+    "def-bin": ("ppo", {"observation": "default", "action": "discrete"}),
+    "ego-bin": ("ppo", {"observation": "egocentric", "action": "discrete"}),
+    "ego-bin-ca": ("ppo", {"observation": "egocentric", "action": "discrete", "collision_aware": "clip"}),
+    "ego-struct-ca": (
+        "ppo",
+        {"observation": "egocentric", "action": "structured", "collision_aware": "clip"},
+    ),
+    "ego-struct-turns": (
+        "ppo",
+        {"observation": "egocentric", "action": "structured", "collision_aware": "turns"},
+    ),
+    "egou-bin-ca": (
+        "ppo",
+        {"observation": "egocentric", "scale": "u_max", "action": "discrete", "collision_aware": "clip"},
+    ),
+    "ego-bin-ca-shape": (
+        "ppo",
+        {
+            "observation": "egocentric",
+            "action": "discrete",
+            "collision_aware": "clip",
+            # potential-based shaping replaces the env's undiscounted progress term
+            "reward": {"shaping": 1.0, "gamma": 0.99},
+            "reward_weights": {"progress": 0.0},
+        },
+    ),
+    "dqn-ego-bin-ca": ("dqn", {"observation": "egocentric", "action": "discrete", "collision_aware": "clip"}),
+}
+
+FIELDS = [
+    "env",
+    "config",
+    "algo",
+    "seed",
+    "steps",
+    "train_wall_s",
+    "eval_episodes",
+    "success",
+    "cf_success",
+    "collisions",
+    "travel",
+    "ep_steps",
+    "finished_utc",
+]
+
+
+def make_env(env_id: str, options: dict[str, Any]) -> Any:
+    from stressbot_gym.structured import make_rl_env
+
+    return make_rl_env(env_id, **options)
+
+
+def evaluate(model: Any, env_id: str, options: dict[str, Any], seeds: range) -> dict[str, float]:
+    """Greedy episodes on ``seeds``: success, collision-free success, collisions, travel, steps (means)."""
+    env = make_env(env_id, options)
+    rows = []
+    for s in seeds:
+        obs, _ = env.reset(seed=s)
+        done, coll, steps, info = False, 0, 0, {}
+        while not done:
+            action, _ = model.predict(obs, deterministic=True)
+            obs, _, terminated, truncated, info = env.step(action)
+            coll += int(info["collisions"])
+            steps += 1
+            done = terminated or truncated
+        ok = bool(info["is_success"])
+        rows.append((ok, ok and coll == 0, coll, float(info["travel"]), steps))
+    env.close()
+    k = len(rows)
+    return {
+        "success": sum(r[0] for r in rows) / k,
+        "cf_success": sum(r[1] for r in rows) / k,
+        "collisions": sum(r[2] for r in rows) / k,
+        "travel": sum(r[3] for r in rows) / k,
+        "ep_steps": sum(r[4] for r in rows) / k,
+    }
+
+
+def train_one(env_id: str, config: str, seed: int, steps: int, eval_seeds: range, save: Path | None) -> dict:
+    import torch
+    from stable_baselines3 import DQN, PPO
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.env_util import make_vec_env
+    from tqdm import tqdm
+
+    torch.set_num_threads(1)
+    algo, options = CONFIGS[config]
+    venv = make_vec_env(lambda: make_env(env_id, options), n_envs=8, seed=TRAIN_SEED_BASE + 10_000 * seed)
+    cls, kwargs = (PPO, PPO_KWARGS) if algo == "ppo" else (DQN, DQN_KWARGS)
+    model = cls("MlpPolicy", venv, seed=seed, device="cpu", verbose=0, **kwargs)
+
+    class Bar(BaseCallback):
+        def _on_training_start(self) -> None:
+            self.bar = tqdm(total=steps, desc=f"{env_id} {config} s{seed}", unit="step", mininterval=5)
+
+        def _on_step(self) -> bool:
+            self.bar.update(self.training_env.num_envs)
+            return True
+
+        def _on_training_end(self) -> None:
+            self.bar.close()
+
+    t0 = time.perf_counter()
+    model.learn(total_timesteps=steps, callback=Bar())
+    wall = time.perf_counter() - t0
+    if save is not None:
+        save.parent.mkdir(parents=True, exist_ok=True)
+        model.save(save)
+    result = evaluate(model, env_id, options, eval_seeds)
+    venv.close()
+    return {
+        "env": env_id,
+        "config": config,
+        "algo": algo,
+        "seed": seed,
+        "steps": steps,
+        "train_wall_s": round(wall, 1),
+        "eval_episodes": len(eval_seeds),
+        **{k: round(v, 4) for k, v in result.items()},
+        "finished_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+    }
+
+
+def read_rows(path: Path) -> list[dict[str, str]]:
+    if not path.exists():
+        return []
+    with path.open(newline="") as f:
+        # A torn last line (killed mid-write) lacks fields: skip it, the run will be redone.
+        return [r for r in csv.DictReader(f) if r.get("finished_utc")]
+
+
+def append_row(path: Path, row: dict[str, Any]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    new = not path.exists() or path.stat().st_size == 0
+    with path.open("a", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=FIELDS)
+        if new:
+            w.writeheader()
+        w.writerow(row)
+        f.flush()
+
+
+def _t95(k: int) -> float:
+    # two-sided 95 % Student t quantiles for k - 1 degrees of freedom
+    table = {2: 12.706, 3: 4.303, 4: 3.182, 5: 2.776, 6: 2.571, 7: 2.447, 8: 2.365, 9: 2.306, 10: 2.262}
+    return table.get(k, 1.96)
+
+
+def summarise(values: list[float], pct: bool) -> str:
+    k = len(values)
+    mean = sum(values) / k
+    scale = 100.0 if pct else 1.0
+    fmt = "{:.0f}" if pct else "{:.2f}"
+    if k == 1:
+        return fmt.format(mean * scale)
+    sd = math.sqrt(sum((v - mean) ** 2 for v in values) / (k - 1))
+    half = _t95(k) * sd / math.sqrt(k)
+    return f"{fmt.format(mean * scale)} ± {fmt.format(half * scale)}"
+
+
+def table(rows: list[dict[str, str]]) -> str:
+    groups: dict[tuple[str, str, str], list[dict[str, str]]] = {}
+    for r in rows:
+        groups.setdefault((r["env"], r["config"], r["steps"]), []).append(r)
+    head = (
+        "| env | config | steps | seeds | success % | coll.-free success % | collisions / ep "
+        "| travel | steps / ep | train wall s |"
+    )
+    lines = [head, "|" + "---|" * 10]
+    for (env, config, steps), rs in sorted(groups.items()):
+        col = {k: [float(r[k]) for r in rs] for k in FIELDS[5:12]}
+        lines.append(
+            f"| {env} | {config} | {int(steps):,} | {','.join(r['seed'] for r in rs)} "
+            f"| {summarise(col['success'], True)} | {summarise(col['cf_success'], True)} "
+            f"| {summarise(col['collisions'], False)} | {summarise(col['travel'], False)} "
+            f"| {summarise(col['ep_steps'], False)} | {summarise(col['train_wall_s'], False)} |"
+        )
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--env", nargs="+", default=["StressBot-ThreeRobots-v0"], help="native ids")
+    p.add_argument("--configs", nargs="+", default=["ego-bin", "ego-bin-ca"], choices=sorted(CONFIGS))
+    p.add_argument("--seeds", nargs="+", type=int, default=[0], help="training seeds")
+    p.add_argument("--steps", type=int, default=1_500_000, help="env steps per training run")
+    p.add_argument("--out", type=Path, default=ROOT / "results" / "rl_ablation.csv")
+    p.add_argument("--models", type=Path, default=ROOT / "runs" / "rl_ablation", help="where models go")
+    p.add_argument("--quick", action="store_true", help="smoke run: 2,048 steps, 5 eval episodes")
+    p.add_argument("--force", action="store_true", help="re-run runs that are already in the CSV")
+    p.add_argument("--table", action="store_true", help="only print the table of the CSV")
+    args = p.parse_args(argv)
+    if args.quick:
+        args.steps, eval_seeds = 2_048, range(5)
+        if args.out == p.get_default("out"):
+            args.out = ROOT / "results" / "rl_ablation_quick.csv"
+    else:
+        eval_seeds = EVAL_SEEDS
+    if not args.table:
+        done = {(r["env"], r["config"], r["seed"], r["steps"]) for r in read_rows(args.out)}
+        todo = [
+            (e, c, s)
+            for e in args.env
+            for c in args.configs
+            for s in args.seeds
+            if args.force or (e, c, str(s), str(args.steps)) not in done
+        ]
+        for i, (env_id, config, seed) in enumerate(todo, 1):
+            print(f"[{i}/{len(todo)}] {env_id} {config} seed {seed}, {args.steps:,} steps", flush=True)
+            save = args.models / f"{env_id}_{config}_s{seed}.zip"
+            row = train_one(env_id, config, seed, args.steps, eval_seeds, save)
+            append_row(args.out, row)
+            print({k: row[k] for k in FIELDS[5:12]}, flush=True)
+    print(table(read_rows(args.out)))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

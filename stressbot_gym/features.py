@@ -1,0 +1,183 @@
+"""Egocentric observation features of a StressBot swarm, as pure array functions.
+
+Everything here works on plain float64 arrays with optional leading batch dimensions (``...``), so a
+batched vector env can call the same functions on ``(n_envs, n, 2)`` arrays that a single env calls
+on ``(n, 2)`` ones.  No gymnasium here: :class:`stressbot_gym.structured.EgocentricObservation` is
+the wrapper that uses these functions on one env.
+
+Per robot ``j`` the feature row is (see :func:`feature_names`):
+
+| Feature | Value |
+|---|---|
+| ``goal_dist`` | distance from pivot to goal, as a normalised length |
+| ``goal_cos``, ``goal_sin`` | cos / sin of the goal's bearing relative to the robot's heading |
+| ``cos_theta``, ``sin_theta`` | the heading |
+| ``member_0 .. member_{m-1}`` | 1.0 if robot j belongs to group g, else 0.0 |
+| ``gap_robot`` | surface gap to the nearest other footprint (normalised length) |
+| ``gap_obstacle`` | surface gap to the nearest obstacle (normalised length) |
+| ``gap_wall`` | surface gap to the nearest wall (= pivot's distance to the arena edge) |
+
+A *normalised length* is ``clip(d / (scale * cap), 0, 1)``: lengths are measured in units of
+``scale`` [length units] and saturate at ``cap`` such units.  With ``scale`` the arena's diagonal
+and ``cap = 1`` (:data:`ARENA` option) features never saturate inside the arena; with a scale that
+does not depend on the arena (``u_max`` or the footprint radius, see :func:`length_scale`) the
+features of a local configuration are the same in every arena size, i.e. the observation is
+invariant to the arena size up to the saturation at ``cap`` (default :data:`DEFAULT_CAP`).
+
+Missing things (no obstacle, a single robot) read as the saturated value 1.0.  A bearing is taken
+as angle 0 (cos 1, sin 0) when the robot sits exactly on its goal.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from stressbot_gym.sim.geometry import _polygon_signed_distance
+from stressbot_gym.types import Circle, FloatArray
+
+__all__ = [
+    "ARENA",
+    "DEFAULT_CAP",
+    "FOOTPRINT",
+    "SCALES",
+    "U_MAX",
+    "egocentric_features",
+    "feature_names",
+    "length_scale",
+    "n_features",
+    "nearest_gaps",
+]
+
+ARENA = "arena"
+"""Lengths in units of the arena's diagonal (``cap`` 1): the default, never saturates inside the arena."""
+U_MAX = "u_max"
+"""Lengths in units of the largest step input ``u_max``: arena-size invariant."""
+FOOTPRINT = "footprint"
+"""Lengths in units of the footprint radius ``R``: arena-size invariant."""
+SCALES = (ARENA, U_MAX, FOOTPRINT)
+
+DEFAULT_CAP: dict[str, float] = {ARENA: 1.0, U_MAX: 8.0, FOOTPRINT: 40.0}
+"""Saturation, in scale units, per scale name: 8 u_max = 28 [length units] for the ladder's u_max 3.5
+(the diagonal of the 20 x 20 arenas), 40 R = 12 [length units] for R = 0.3."""
+
+_GAP_FEATURES = ("gap_robot", "gap_obstacle", "gap_wall")
+
+
+def feature_names(n_groups: int) -> tuple[str, ...]:
+    """Names of one robot's feature row, in order (``5 + n_groups + 3`` of them)."""
+    members = tuple(f"member_{g}" for g in range(n_groups))
+    return ("goal_dist", "goal_cos", "goal_sin", "cos_theta", "sin_theta", *members, *_GAP_FEATURES)
+
+
+def n_features(n_groups: int) -> int:
+    """Length of one robot's feature row."""
+    return 8 + n_groups
+
+
+def length_scale(scale: str | float, arena_size: Sequence[float], u_max: float, robot_radius: float) -> float:
+    """The length unit [length units] that ``scale`` names (a number is taken as the unit itself).
+
+    Raises ``ValueError`` for an unknown name or a non-positive number.
+    """
+    if isinstance(scale, str):
+        if scale == ARENA:
+            return float(np.hypot(*arena_size))
+        if scale == U_MAX:
+            return float(u_max)
+        if scale == FOOTPRINT:
+            return float(robot_radius)
+        raise ValueError(f"length scale must be one of {SCALES} or a positive number, got {scale!r}")
+    value = float(scale)
+    if not (np.isfinite(value) and value > 0):
+        raise ValueError(f"length scale must be one of {SCALES} or a positive number, got {scale!r}")
+    return value
+
+
+def nearest_gaps(
+    positions: FloatArray,
+    arena_size: Sequence[float],
+    robot_radius: float,
+    obstacles: Sequence[Circle] = (),
+    polygons: Sequence[FloatArray] = (),
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Surface gaps ``(robot, obstacle, wall)``, each ``(..., n)`` [length units].
+
+    Same definitions as :class:`stressbot_gym.sim.geometry.CollisionWorld` (its ``clearance`` is the
+    minimum of the three): robot gap is centre distance minus ``2 R``, obstacle gap is distance to the
+    obstacle minus ``R``, wall gap is the pivot's distance to the arena's edge.  ``inf`` where there is
+    nothing (a single robot, no obstacle).  ``polygons`` are counter-clockwise convex hulls.
+    """
+    p = np.asarray(positions, dtype=np.float64)
+    n = p.shape[-2]
+    if n > 1:
+        diff = p[..., :, None, :] - p[..., None, :, :]
+        d = np.sqrt(np.einsum("...ijk,...ijk->...ij", diff, diff))
+        idx = np.arange(n)
+        d[..., idx, idx] = np.inf
+        robot = d.min(axis=-1) - 2.0 * robot_radius
+    else:
+        robot = np.full(p.shape[:-1], np.inf)
+    obstacle = np.full(p.shape[:-1], np.inf)
+    if len(obstacles):
+        circ = np.asarray(obstacles, dtype=np.float64).reshape(-1, 3)
+        diff = p[..., :, None, :] - circ[:, :2]
+        dist = np.sqrt(np.einsum("...ck,...ck->...c", diff, diff)) - circ[:, 2]
+        obstacle = dist.min(axis=-1) - robot_radius
+    for hull in polygons:
+        flat = _polygon_signed_distance(p.reshape(-1, 2), np.asarray(hull, dtype=np.float64))
+        obstacle = np.minimum(obstacle, flat.reshape(p.shape[:-1]) - robot_radius)
+    w, h = float(arena_size[0]), float(arena_size[1])
+    x, y = p[..., 0], p[..., 1]
+    wall = np.minimum(np.minimum(x, w - x), np.minimum(y, h - y))
+    return robot, obstacle, wall
+
+
+def egocentric_features(
+    positions: FloatArray,
+    headings: FloatArray,
+    goals: FloatArray,
+    members: np.ndarray,
+    arena_size: Sequence[float],
+    robot_radius: float,
+    unit: float,
+    cap: float = 1.0,
+    obstacles: Sequence[Circle] = (),
+    polygons: Sequence[FloatArray] = (),
+) -> FloatArray:
+    """``(..., n, 8 + m)`` feature rows (see the module table), every entry in ``[-1, 1]``.
+
+    Args:
+        positions, goals: ``(..., n, 2)`` pivots and goals [length units].
+        headings: ``(..., n)`` [rad].
+        members: ``(m, n)`` 0/1 or bool group matrix (shared by the batch).
+        arena_size, robot_radius, obstacles, polygons: the static world.
+        unit: the length unit [length units] (see :func:`length_scale`); ``cap`` its saturation.
+    """
+    p = np.asarray(positions, dtype=np.float64)
+    g = np.asarray(goals, dtype=np.float64)
+    th = np.asarray(headings, dtype=np.float64)
+    mem = np.asarray(members, dtype=np.float64)
+    m, _n = mem.shape
+    span = float(unit) * float(cap)
+    out = np.empty((*p.shape[:-1], 8 + m))
+    delta = g - p
+    dist = np.hypot(delta[..., 0], delta[..., 1])
+    cos_t, sin_t = np.cos(th), np.sin(th)
+    # Bearing relative to the heading: rotate the goal vector by -theta.
+    fwd = delta[..., 0] * cos_t + delta[..., 1] * sin_t
+    left = -delta[..., 0] * sin_t + delta[..., 1] * cos_t
+    safe = np.where(dist > 0.0, dist, 1.0)
+    out[..., 0] = np.minimum(dist / span, 1.0)
+    out[..., 1] = np.where(dist > 0.0, fwd / safe, 1.0)
+    out[..., 2] = np.where(dist > 0.0, left / safe, 0.0)
+    out[..., 3] = cos_t
+    out[..., 4] = sin_t
+    out[..., 5 : 5 + m] = mem.T
+    gaps = nearest_gaps(p, arena_size, robot_radius, obstacles, polygons)
+    for k, gap in enumerate(gaps):
+        out[..., 5 + m + k] = np.clip(gap / span, 0.0, 1.0)
+    # Rounding can push a unit-vector component a hair past 1.
+    np.clip(out[..., 1:3], -1.0, 1.0, out=out[..., 1:3])
+    return out

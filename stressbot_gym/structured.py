@@ -1,0 +1,376 @@
+"""RL options that expose the physics of a StressBot env: four composable Gymnasium wrappers.
+
+* :class:`StructuredAction`: ``(group, whole turns c, heading change phi)`` decoding exactly to
+  ``u = 2 pi r c + r phi`` (members drive ``u``, every other robot turns by exactly ``phi`` modulo
+  ``2 pi``), as ``MultiDiscrete([m, n_c, n_phi])``, ``Discrete(m n_c n_phi)`` or ``Box``.
+* :class:`EgocentricObservation`: per robot, goal distance and bearing relative to its heading, its
+  heading, group bits and gaps to the nearest robot, obstacle and wall (:mod:`stressbot_gym.features`);
+  ``scale="u_max"`` or ``"footprint"`` makes it invariant to the arena size.
+* :class:`CollisionAwareAction`: limits the native ``u`` to the activated group's collision-free input
+  (the env's own swept geometry), so no commanded motion ends in a contact.
+* :class:`RewardOptions`: adds named reward parts to ``info["reward_parts"]``: potential-based shaping
+  ``gamma Phi(s') - Phi(s)``, the paper's effort (eq. 8) and an extra per-contact penalty.
+
+Order of composition (outermost first), as :func:`make_rl_env` builds it::
+
+    StructuredAction | DiscreteAction -> CollisionAwareAction -> RewardOptions -> EgocentricObservation
+        -> gym.make(native id)
+
+The action wrappers and :class:`RewardOptions` take the *native* ``(group, u)`` action from the
+wrapper outside them; the observation wrapper may sit anywhere.  The arithmetic lives in
+:mod:`stressbot_gym.structured_core` and :mod:`stressbot_gym.features` (no gymnasium there).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, SupportsFloat
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from stressbot_gym import features
+from stressbot_gym.sim.geometry import _convex_hull_ccw
+from stressbot_gym.structured_core import (
+    TWO_PI,
+    common_radius,
+    free_input,
+    goal_potential,
+    max_turns,
+    paper_effort,
+    structured_input,
+)
+from stressbot_gym.wrappers import DEFAULT_N_BINS, _native_space, wrap
+
+__all__ = [
+    "ACTION_FORMS",
+    "CollisionAwareAction",
+    "EgocentricObservation",
+    "RewardOptions",
+    "StructuredAction",
+    "make_rl_env",
+]
+
+ACTION_FORMS = ("multidiscrete", "discrete", "box")
+"""Forms of :class:`StructuredAction`: ``MultiDiscrete`` (PPO, A2C), ``Discrete`` (DQN too), ``Box``."""
+
+DEFAULT_N_PHI = 8
+"""Heading-change bins of the discrete structured forms: ``phi in {0, pi/4, ..., 7 pi/4}``."""
+
+
+def _base(env: gym.Env) -> Any:
+    base = env.unwrapped
+    if not hasattr(base, "scenario") or not hasattr(base, "world"):
+        raise TypeError(f"expected a StressBot env (with .scenario and .world), got {type(base).__name__}")
+    return base
+
+
+class StructuredAction(gym.ActionWrapper, gym.utils.RecordConstructorArgs):
+    """``(group, c, phi)`` -> native ``(group, u = 2 pi r c + r phi)`` for robots sharing one radius ``r``.
+
+    Args:
+        env: a StressBot env with the native ``(group, u)`` action (possibly wrapped).
+        form: ``"multidiscrete"`` -> ``MultiDiscrete([m, n_c, n_phi])``, action ``(g, c, k)`` with
+            ``phi = 2 pi k / n_phi``; ``"discrete"`` -> ``Discrete(m n_c n_phi)``, index
+            ``(g n_c + c) n_phi + k``; ``"box"`` -> ``Box(-1, 1, (m + 2,))``: group ``argmax a[:m]``
+            (ties to the lowest), ``c = round((a[m] + 1) / 2 (n_c - 1))``,
+            ``phi = pi (a[m+1] + 1)`` taken modulo ``2 pi`` (entries clipped to ``[-1, 1]`` first).
+        n_turns: ``n_c``, the whole-turn counts ``0 .. n_c - 1`` offered; default every count that fits
+            in ``u_max`` at ``phi = 0``.
+        n_phi: heading-change bins of the discrete forms.
+
+    A ``c`` that would push ``u`` above ``u_max`` (for a large ``phi``) is clipped to the most whole
+    turns that fit (:func:`~stressbot_gym.structured_core.structured_input`), so ``phi`` is always
+    exact.  Raises ``ValueError`` at construction for per-robot radii, or when some offered ``phi``
+    needs ``r phi > u_max``.  ``info["structured"]`` reports the decoded ``group, c, phi, u``.
+    """
+
+    def __init__(
+        self,
+        env: gym.Env,
+        form: str = "multidiscrete",
+        n_turns: int | None = None,
+        n_phi: int = DEFAULT_N_PHI,
+    ) -> None:
+        gym.utils.RecordConstructorArgs.__init__(self, form=form, n_turns=n_turns, n_phi=n_phi)
+        super().__init__(env)
+        if form not in ACTION_FORMS:
+            raise ValueError(f"form must be one of {ACTION_FORMS}, got {form!r}")
+        self.n_groups, self.u_max = _native_space(env)
+        self.r = common_radius(_base(env).scenario.turning_radius)
+        if isinstance(n_phi, bool) or int(n_phi) != n_phi or n_phi < 1:
+            raise ValueError(f"n_phi must be a positive integer, got {n_phi!r}")
+        self.n_phi = int(n_phi)
+        # The largest heading change each form can ask for (box: anything below 2 pi).
+        phi_top = TWO_PI * (self.n_phi - 1) / self.n_phi if form != "box" else TWO_PI
+        if self.r * phi_top > self.u_max * (1.0 + 1e-12):
+            raise ValueError(
+                f"r = {self.r:.6g} turns at most u_max / r = {self.u_max / self.r:.6g} rad per step, "
+                f"less than the largest heading change {phi_top:.6g} rad of this form; the structured "
+                f"action needs 2 pi r <= u_max (or, for the discrete forms, fewer phi bins)"
+            )
+        c_fit = max_turns(self.r, self.u_max)
+        self.n_turns = c_fit + 1 if n_turns is None else int(n_turns)
+        if self.n_turns < 1:
+            raise ValueError(f"n_turns must be >= 1, got {n_turns!r}")
+        self.form = form
+        if form == "multidiscrete":
+            self.action_space = spaces.MultiDiscrete([self.n_groups, self.n_turns, self.n_phi])
+        elif form == "discrete":
+            self.action_space = spaces.Discrete(self.n_groups * self.n_turns * self.n_phi)
+        else:
+            self.action_space = spaces.Box(-1.0, 1.0, shape=(self.n_groups + 2,), dtype=np.float32)
+        self.last: dict[str, float] = {}
+
+    def decode(self, action: Any) -> tuple[int, int, float]:
+        """``(group, c requested, phi)`` of an action of :attr:`action_space`; ``ValueError`` if invalid."""
+        a = np.asarray(action)
+        if self.form == "box":
+            a = a.astype(np.float64)
+            if a.shape != self.action_space.shape or not np.all(np.isfinite(a)):
+                raise ValueError(
+                    f"expected a finite action of shape {self.action_space.shape}, got {action!r}"
+                )
+            g = int(np.argmax(a[: self.n_groups]))
+            c = round((min(max(a[-2], -1.0), 1.0) + 1.0) / 2.0 * (self.n_turns - 1))
+            phi = math.pi * (min(max(a[-1], -1.0), 1.0) + 1.0)
+            return g, c, (phi if phi < TWO_PI else 0.0)
+        if not np.issubdtype(a.dtype, np.integer):
+            raise ValueError(f"expected an integer action of {self.action_space}, got {action!r}")
+        if self.form == "discrete":
+            n = int(self.action_space.n)
+            if a.shape not in ((), (1,)) or not 0 <= int(a.reshape(())) < n:
+                raise ValueError(f"expected an integer action in [0, {n}), got {action!r}")
+            rest, k = divmod(int(a.reshape(())), self.n_phi)
+            g, c = divmod(rest, self.n_turns)
+        else:
+            if a.shape != (3,):
+                raise ValueError(f"expected an integer triple (group, c, phi bin), got {action!r}")
+            g, c, k = (int(v) for v in a)
+            if not (0 <= g < self.n_groups and 0 <= c < self.n_turns and 0 <= k < self.n_phi):
+                raise ValueError(
+                    f"expected group in [0, {self.n_groups}), c in [0, {self.n_turns}) and phi bin in "
+                    f"[0, {self.n_phi}), got {action!r}"
+                )
+        return g, c, TWO_PI * k / self.n_phi
+
+    def action(self, action: Any) -> tuple[int, np.ndarray]:
+        """Decode to the native ``(group, u)``."""
+        g, c, phi = self.decode(action)
+        u, c_used = structured_input(c, phi, self.r, self.u_max)
+        self.last = {"group": g, "c": c_used, "phi": phi, "u": u}
+        return g, np.array([u])
+
+    def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
+        obs, reward, terminated, truncated, info = self.env.step(self.action(action))
+        info["structured"] = dict(self.last)
+        return obs, reward, terminated, truncated, info
+
+
+class CollisionAwareAction(gym.ActionWrapper, gym.utils.RecordConstructorArgs):
+    """Limit the native ``u`` to the activated group's collision-free input.
+
+    Before each step the group's members' straight motion by ``u`` is swept through the env's own
+    collision world (:func:`~stressbot_gym.structured_core.free_input`); ``u`` becomes the largest
+    contact-free ``u' <= u``.
+
+    Args:
+        mode: ``"clip"``: ``u' = min(u, u_free)`` (the non-members' heading change changes with it);
+            ``"turns"``: take whole turns ``2 pi r`` off ``u`` until it is free, so every non-member's
+            heading change is kept; where even ``u mod 2 pi r`` collides it falls back to ``u_free``
+            (``info["heading_kept"]`` is False then).  ``"turns"`` needs one shared radius.
+
+    The motion is predicted from the nominal eq. (2); with the uncertainty options (noise, PFSM
+    misreads) the realised motion can still collide.  ``info`` gains ``u_requested`` and ``u_applied``.
+    """
+
+    MODES = ("clip", "turns")
+
+    def __init__(self, env: gym.Env, mode: str = "clip") -> None:
+        gym.utils.RecordConstructorArgs.__init__(self, mode=mode)
+        super().__init__(env)
+        if mode not in self.MODES:
+            raise ValueError(f"mode must be one of {self.MODES}, got {mode!r}")
+        _native_space(env)
+        base = _base(env)
+        self.mode = mode
+        self._members = base.scenario.members
+        self._turn = TWO_PI * common_radius(base.scenario.turning_radius) if mode == "turns" else 0.0
+        self.last: dict[str, Any] = {}
+
+    def action(self, action: Any) -> tuple[int, np.ndarray]:
+        """The native action with ``u`` limited to its collision-free part."""
+        base = self.env.unwrapped
+        g, u = base.check_action(action)
+        cos_sin = np.stack((np.cos(base.headings), np.sin(base.headings)), axis=-1)
+        free = free_input(base.world, base.positions, cos_sin, self._members[g], u)
+        applied, kept = free, free == u
+        if self.mode == "turns" and free < u:
+            k = math.ceil((u - free) / self._turn - 1e-12)
+            candidate = u - k * self._turn
+            if 0.0 <= candidate <= free:
+                applied, kept = candidate, True
+        self.last = {"u_requested": u, "u_applied": applied, "heading_kept": kept}
+        return g, np.array([applied])
+
+    def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
+        obs, reward, terminated, truncated, info = self.env.step(self.action(action))
+        info.update(self.last)
+        return obs, reward, terminated, truncated, info
+
+
+class EgocentricObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArgs):
+    """Replace the observation by the egocentric features of :mod:`stressbot_gym.features`.
+
+    ``Box(-1, 1, (n (8 + m),), float32)``, robot-major (``feature_names`` per robot).
+
+    Args:
+        scale: length unit: ``"arena"`` (the diagonal, default), ``"u_max"`` or ``"footprint"`` (both
+            invariant to the arena size), or a number [length units].
+        cap: saturation in units of ``scale`` (default :data:`stressbot_gym.features.DEFAULT_CAP`,
+            8 for a numeric scale).
+    """
+
+    def __init__(self, env: gym.Env, scale: str | float = features.ARENA, cap: float | None = None) -> None:
+        gym.utils.RecordConstructorArgs.__init__(self, scale=scale, cap=cap)
+        super().__init__(env)
+        sc = _base(env).scenario
+        self._sc = sc
+        self.unit = features.length_scale(scale, sc.arena_size, sc.u_max, sc.robot_radius)
+        self.cap = float(cap if cap is not None else features.DEFAULT_CAP.get(str(scale), 8.0))
+        if not (math.isfinite(self.cap) and self.cap > 0):
+            raise ValueError(f"cap must be finite and > 0, got {cap!r}")
+        self._hulls = [np.asarray(_convex_hull_ccw(p), dtype=np.float64) for p in sc.polygons]
+        self.feature_names = features.feature_names(sc.n_groups)
+        size = sc.n_robots * features.n_features(sc.n_groups)
+        self.observation_space = spaces.Box(-1.0, 1.0, shape=(size,), dtype=np.float32)
+
+    def observation(self, observation: Any) -> np.ndarray:
+        """The features of the current state (the wrapped observation is not used)."""
+        base, sc = self.env.unwrapped, self._sc
+        f = features.egocentric_features(
+            base.positions,
+            base.headings,
+            base.goals,
+            sc.members,
+            sc.arena_size,
+            sc.robot_radius,
+            self.unit,
+            self.cap,
+            sc.obstacles,
+            self._hulls,
+        )
+        return f.reshape(-1).astype(np.float32)
+
+
+class RewardOptions(gym.Wrapper, gym.utils.RecordConstructorArgs):
+    """Add weighted reward parts beside the env's own (all weights 0 = unchanged reward).
+
+    Parts, each ``weight * value`` added to the reward and to ``info["reward_parts"]``:
+
+    | Part | Value before weighting |
+    |---|---|
+    | ``shaping`` | ``gamma Phi(s') - Phi(s)``, ``Phi = -sum_j d_j / unit`` (``Phi = 0`` at termination) |
+    | ``paper_effort`` | ``-|G_g| u``: eq. (8)'s objective for the commanded native action |
+    | ``contact`` | ``-info["collisions"]``: a penalty on top of the env's ``collision`` part |
+
+    Potential-based shaping leaves the optimal policy unchanged (Ng et al. 1999) when ``gamma`` is the
+    learner's discount.  Must wrap an env that takes the native ``(group, u)`` action.
+    """
+
+    PARTS = ("shaping", "paper_effort", "contact")
+
+    def __init__(
+        self,
+        env: gym.Env,
+        shaping: float = 0.0,
+        paper_effort: float = 0.0,
+        contact: float = 0.0,
+        gamma: float = 0.99,
+        unit: float = 1.0,
+    ) -> None:
+        gym.utils.RecordConstructorArgs.__init__(
+            self, shaping=shaping, paper_effort=paper_effort, contact=contact, gamma=gamma, unit=unit
+        )
+        super().__init__(env)
+        _native_space(env)
+        self.weights = {
+            "shaping": float(shaping),
+            "paper_effort": float(paper_effort),
+            "contact": float(contact),
+        }
+        for k, w in self.weights.items():
+            if not math.isfinite(w):
+                raise ValueError(f"weight {k} must be finite, got {w!r}")
+        if not (0.0 < gamma <= 1.0) or not (unit > 0):
+            raise ValueError(f"need 0 < gamma <= 1 and unit > 0, got gamma={gamma!r}, unit={unit!r}")
+        self.gamma, self.unit = float(gamma), float(unit)
+        self._n_members = _base(env).scenario.members.sum(axis=1)
+        self._phi = 0.0
+
+    def _potential(self) -> float:
+        base = self.env.unwrapped
+        return float(goal_potential(base.positions, base.goals, self.unit))
+
+    def reset(self, **kwargs: Any) -> tuple[Any, dict[str, Any]]:
+        obs, info = self.env.reset(**kwargs)
+        self._phi = self._potential()
+        info["reward_parts"] = {**info.get("reward_parts", {}), **dict.fromkeys(self.PARTS, 0.0)}
+        return obs, info
+
+    def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
+        g, u = self.env.unwrapped.check_action(action)
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        phi = 0.0 if terminated else self._potential()
+        raw = {
+            "shaping": self.gamma * phi - self._phi,
+            "paper_effort": -float(paper_effort(int(self._n_members[g]), u)),
+            "contact": -float(info.get("collisions", 0)),
+        }
+        self._phi = phi
+        parts = {k: self.weights[k] * v for k, v in raw.items()}
+        info["reward_parts"] = {**info.get("reward_parts", {}), **parts}
+        return obs, float(reward) + sum(parts.values()), terminated, truncated, info
+
+
+def make_rl_env(
+    env_id: str,
+    observation: str = "default",
+    action: str = "discrete",
+    collision_aware: str | None = None,
+    reward: dict[str, float] | None = None,
+    scale: str | float = features.ARENA,
+    n_bins: int = DEFAULT_N_BINS,
+    n_phi: int = DEFAULT_N_PHI,
+    **env_kwargs: Any,
+) -> gym.Env:
+    """A native StressBot id with the options of this module, in the documented order.
+
+    Args:
+        env_id: a native id (e.g. ``"StressBot-ThreeRobots-v0"``); ``env_kwargs`` go to ``gym.make``.
+        observation: ``"default"`` (the env's) or ``"egocentric"`` (with ``scale``).
+        action: ``"discrete"`` / ``"multidiscrete"`` / ``"box"`` (the adapters of ``wrappers.py``, with
+            ``n_bins``), or ``"structured"`` / ``"structured-discrete"`` / ``"structured-box"``
+            (:class:`StructuredAction` with ``n_phi``).
+        collision_aware: ``None``, ``"clip"`` or ``"turns"`` (:class:`CollisionAwareAction`).
+        reward: keyword weights of :class:`RewardOptions` (``shaping``, ``paper_effort``, ``contact``,
+            ``gamma``, ``unit``), or None for the env's reward.
+    """
+    if observation not in ("default", "egocentric"):
+        raise ValueError(f"observation must be 'default' or 'egocentric', got {observation!r}")
+    structured = {"structured": "multidiscrete", "structured-discrete": "discrete", "structured-box": "box"}
+    if action not in (*structured, "discrete", "multidiscrete", "box"):
+        raise ValueError(
+            f"action must be one of discrete, multidiscrete, box, {', '.join(structured)}; got {action!r}"
+        )
+    env = gym.make(env_id, **env_kwargs)
+    if observation == "egocentric":
+        env = EgocentricObservation(env, scale=scale)
+    if reward:
+        env = RewardOptions(env, **reward)
+    if collision_aware is not None:
+        env = CollisionAwareAction(env, mode=collision_aware)
+    if action in structured:
+        return StructuredAction(env, form=structured[action], n_phi=n_phi)
+    return wrap(env, action, n_bins) if action != "box" else wrap(env, action)

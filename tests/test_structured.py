@@ -1,0 +1,278 @@
+"""Structured action, collision-aware action and reward options: exact decoding, zero contacts, sums."""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import stressbot_gym  # noqa: F401  (registers the ids)
+from stressbot_gym.sim.geometry import SKIN
+from stressbot_gym.structured import (
+    CollisionAwareAction,
+    EgocentricObservation,
+    RewardOptions,
+    StructuredAction,
+    make_rl_env,
+)
+from stressbot_gym.structured_core import common_radius, free_input, max_turns, structured_input
+
+TWO_PI = 2.0 * math.pi
+# r = 0.05 as in the paper (11 whole turns fit in u_max = 3.5) and the ladder's r = u_max / 2 pi (one turn).
+PAPER_R = {"n_robots": 3, "turning_radius": 0.05, "collision": "pass", "arena_size": (200.0, 200.0)}
+
+
+def _angle_diff(a: np.ndarray, b: float) -> np.ndarray:
+    return np.abs((a - b + math.pi) % TWO_PI - math.pi)
+
+
+def _all_actions(env: StructuredAction) -> list:
+    if env.form == "discrete":
+        return list(range(int(env.action_space.n)))
+    return [np.array(a) for a in np.ndindex(*env.action_space.nvec)]
+
+
+@pytest.mark.parametrize("form", ["multidiscrete", "discrete"])
+@pytest.mark.parametrize("kwargs", [PAPER_R, {"collision": "pass"}], ids=["r=0.05", "ladder"])
+def test_every_discrete_action_gives_the_stated_motion(form, kwargs):
+    env_id = "StressBot-v0" if kwargs is PAPER_R else "StressBot-ThreeRobots-v0"
+    extra = {"starts": [[100.0, 100.0], [80.0, 80.0], [120.0, 60.0]]} if kwargs is PAPER_R else {}
+    env = StructuredAction(gym.make(env_id, **kwargs, **extra), form=form, n_phi=6)
+    r, u_max = env.r, env.u_max
+    assert env.n_turns == max_turns(r, u_max) + 1 == (12 if kwargs is PAPER_R else 2)
+    members = env.unwrapped.scenario.members
+    for action in _all_actions(env):
+        env.reset(seed=0)
+        base = env.unwrapped
+        p0, th0 = base.positions.copy(), base.headings.copy()
+        _, _, _, _, info = env.step(action)
+        d = info["structured"]
+        g, c, phi, u = d["group"], d["c"], d["phi"], d["u"]
+        assert u == pytest.approx(TWO_PI * r * c + r * phi, abs=1e-12) and 0.0 <= u <= u_max
+        m = members[g]
+        # members drive u along their headings and keep them; everyone else turns by phi (mod 2 pi)
+        expected = p0 + u * np.stack((np.cos(th0), np.sin(th0)), axis=-1) * m[:, None]
+        np.testing.assert_allclose(base.positions, expected, atol=1e-12)
+        np.testing.assert_array_equal(base.headings[m], th0[m])
+        assert np.all(_angle_diff(base.headings[~m] - th0[~m], phi) < 1e-9)
+
+
+def test_turns_are_clipped_to_u_max_and_phi_is_kept():
+    r, u_max = 0.05, 3.5
+    u, c = structured_input(11, 7 * math.pi / 4, r, u_max)
+    assert c == 10 and u == pytest.approx(TWO_PI * r * 10 + r * 7 * math.pi / 4) and u <= u_max
+    assert structured_input(11, 0.0, r, u_max) == pytest.approx((TWO_PI * r * 11, 11))
+    # the ladder's r = u_max / 2 pi: exactly one whole turn fits, at phi = 0 only
+    lr = u_max / TWO_PI
+    assert max_turns(lr, u_max) == 1 and structured_input(1, 0.0, lr, u_max) == (u_max, 1)
+    assert structured_input(1, 1.0, lr, u_max)[1] == 0
+    with pytest.raises(ValueError, match="u_max"):
+        structured_input(0, 6.0, 1.0, u_max)
+    with pytest.raises(ValueError, match="phi"):
+        structured_input(0, TWO_PI, r, u_max)
+
+
+def test_box_form_decodes_its_corners():
+    env = StructuredAction(gym.make("StressBot-v0", **PAPER_R), form="box")
+    env.reset(seed=0)
+    assert env.action_space.shape == (5,)
+    assert env.decode(np.array([0.0, 1.0, -1.0, -1.0, -1.0])) == (1, 0, 0.0)
+    assert env.decode(np.array([0.0, 0.0, 0.0, 1.0, 0.0])) == (0, 11, math.pi)
+    g, c, phi = env.decode(np.array([0.0, 0.0, 5.0, 9.0, 1.0]))  # out of bounds: clipped; phi 2 pi -> 0
+    assert (g, c, phi) == (2, 11, 0.0)
+    env.step(np.array([0.0, 0.0, 1.0, 1.0, 0.5], dtype=np.float32))
+    assert env.last["c"] == max_turns(0.05, 3.5, env.last["phi"])
+
+
+def test_per_robot_radii_and_too_large_radii_are_refused():
+    with pytest.raises(ValueError, match="per-robot radii"):
+        StructuredAction(gym.make("StressBot-v0", n_robots=3, turning_radius=[0.05, 0.06, 0.05]))
+    with pytest.raises(ValueError, match="per-robot radii"):
+        common_radius(np.array([0.1, 0.2]))
+    with pytest.raises(ValueError, match="2 pi r <= u_max"):
+        StructuredAction(gym.make("StressBot-v0", n_robots=3, turning_radius=1.0))
+    with pytest.raises(ValueError, match="form"):
+        StructuredAction(gym.make("StressBot-ThreeRobots-v0"), form="tuple")
+
+
+@pytest.mark.parametrize(
+    "form, bad",
+    [
+        ("multidiscrete", np.array([3, 0, 0])),
+        ("multidiscrete", np.array([0, 0])),
+        ("discrete", 48),
+        ("box", np.ones(4)),
+    ],
+)
+def test_invalid_structured_actions_raise_and_change_nothing(form, bad):
+    env = StructuredAction(gym.make("StressBot-ThreeRobots-v0"), form=form)
+    env.reset(seed=0)
+    p0, h0 = env.unwrapped.positions.copy(), env.unwrapped.headings.copy()
+    with pytest.raises(ValueError, match="expected"):
+        env.step(bad)
+    np.testing.assert_array_equal(env.unwrapped.positions, p0)
+    np.testing.assert_array_equal(env.unwrapped.headings, h0)
+
+
+# --------------------------------------------------------------------------- collision-aware action
+@pytest.mark.parametrize("env_id", ["StressBot-Random5Easy-v0", "StressBot-ObstaclesEasy-v0"])
+@pytest.mark.parametrize("mode", ["clip", "turns"])
+def test_collision_aware_random_play_never_collides(env_id, mode):
+    env = CollisionAwareAction(gym.make(env_id), mode=mode)
+    env.action_space.seed(0)
+    env.reset(seed=0)
+    limited = 0
+    for _ in range(400):
+        _, _, terminated, truncated, info = env.step(env.action_space.sample())
+        assert info["collisions"] == 0
+        assert 0.0 <= info["u_applied"] <= info["u_requested"]
+        limited += info["u_applied"] < info["u_requested"]
+        if mode == "turns" and info["heading_kept"]:
+            turn = TWO_PI * env.unwrapped.scenario.turning_radius[0]
+            k = (info["u_requested"] - info["u_applied"]) / turn
+            assert k == pytest.approx(round(k), abs=1e-9)
+        if terminated or truncated:
+            env.reset()
+    assert limited > 0  # random play does run into things, so the option was exercised
+
+
+def test_free_input_stops_just_short_of_a_wall():
+    env = gym.make("StressBot-OneRobot-v0", starts=[[5.0, 5.0]], headings=0.0, goals=[[1.0, 1.0]])
+    env.reset(seed=0)
+    base = env.unwrapped
+    members = base.scenario.members[1]  # G2 drives the robot
+    cs = np.array([[1.0, 0.0]])
+    assert free_input(base.world, base.positions, cs, members, 3.5) == 3.5  # 5 units to the wall
+    free = free_input(base.world, np.array([[8.0, 5.0]]), cs, members, 3.5)
+    assert 2.0 - 1e-6 < free < 2.0  # stops short of the wall at x = 10
+    assert free_input(base.world, np.array([[10.0, 5.0]]), cs, members, 3.5) == 0.0
+    assert (
+        free_input(base.world, np.array([[10.0 - SKIN / 4, 5.0]]), -cs, members, 3.5) == 3.5
+    )  # driving away
+
+
+def test_collision_aware_passes_free_actions_unchanged():
+    plain = gym.make("StressBot-ThreeRobots-v0")
+    aware = CollisionAwareAction(gym.make("StressBot-ThreeRobots-v0"))
+    plain.reset(seed=4)
+    aware.reset(seed=4)
+    for _ in range(30):
+        action = (1, np.array([0.3]))
+        _, _, _, _, info = aware.step(action)
+        if info["u_applied"] != info["u_requested"]:
+            break
+        plain.step(action)
+        np.testing.assert_array_equal(plain.unwrapped.positions, aware.unwrapped.positions)
+
+
+# --------------------------------------------------------------------------- reward options
+def test_reward_parts_shaping_telescopes_and_effort_is_eq8():
+    env = RewardOptions(
+        gym.make("StressBot-ThreeRobots-v0"), shaping=1.0, paper_effort=0.5, contact=2.0, gamma=1.0
+    )
+    _, info = env.reset(seed=2)
+    base = env.unwrapped
+    n_members = base.scenario.members.sum(axis=1)
+    phi0 = -base.distances.sum()
+    total, terminated = 0.0, False
+    rng = np.random.default_rng(0)
+    for _ in range(40):
+        g, u = int(rng.integers(3)), float(rng.uniform(0, 3.5))
+        _, reward, terminated, truncated, info = env.step((g, np.array([u])))
+        parts = info["reward_parts"]
+        assert set(parts) >= {
+            "progress",
+            "effort",
+            "collision",
+            "success",
+            "shaping",
+            "paper_effort",
+            "contact",
+        }
+        assert reward == pytest.approx(sum(parts.values()))
+        assert parts["paper_effort"] == pytest.approx(-0.5 * n_members[g] * u)
+        assert parts["contact"] == -2.0 * info["collisions"]
+        total += parts["shaping"]
+        if terminated or truncated:
+            break
+    phi_end = 0.0 if terminated else -base.distances.sum()
+    assert total == pytest.approx(phi_end - phi0)
+    with pytest.raises(ValueError, match="gamma"):
+        RewardOptions(gym.make("StressBot-ThreeRobots-v0"), gamma=0.0)
+
+
+def test_default_reward_options_leave_the_reward_unchanged():
+    plain, opt = gym.make("StressBot-TwoRobots-v0"), RewardOptions(gym.make("StressBot-TwoRobots-v0"))
+    plain.reset(seed=1)
+    opt.reset(seed=1)
+    for g in (0, 1, 0, 1):
+        a = (g, np.array([2.0]))
+        assert plain.step(a)[1] == opt.step(a)[1]
+
+
+# --------------------------------------------------------------------------- composition, check_env, training
+COMBOS = {
+    "ego-structured-ca": {"observation": "egocentric", "action": "structured", "collision_aware": "clip"},
+    "structured-discrete-turns": {"action": "structured-discrete", "collision_aware": "turns"},
+    "structured-box-shaping": {"action": "structured-box", "reward": {"shaping": 1.0}},
+    "egou-discrete": {"observation": "egocentric", "scale": "u_max", "action": "discrete"},
+}
+
+
+@pytest.mark.parametrize("name", sorted(COMBOS))
+def test_check_env_on_composed_ids(name):
+    env_id = f"StressBotTest-{name}-v0"
+    if env_id not in gym.registry:
+        gym.register(
+            env_id,
+            entry_point="stressbot_gym.structured:make_rl_env",
+            kwargs={"env_id": "StressBot-ThreeRobots-v0", **COMBOS[name]},
+        )
+    env = gym.make(env_id)
+    with pytest.warns(UserWarning):  # gymnasium notes that the env is wrapped
+        check_env(env, skip_render_check=True)
+    obs, _ = env.reset(seed=0)
+    assert env.observation_space.contains(obs)
+
+
+def test_make_rl_env_rejects_unknown_options():
+    with pytest.raises(ValueError, match="observation"):
+        make_rl_env("StressBot-ThreeRobots-v0", observation="pixels")
+    with pytest.raises(ValueError, match="action"):
+        make_rl_env("StressBot-ThreeRobots-v0", action="tuple")
+    with pytest.raises(ValueError, match="mode"):
+        make_rl_env("StressBot-ThreeRobots-v0", collision_aware="maybe")
+
+
+@pytest.mark.parametrize("name", sorted(COMBOS))
+def test_smoke_training(name):
+    import torch
+    from stable_baselines3 import PPO
+
+    torch.set_num_threads(1)
+    env = make_rl_env("StressBot-ThreeRobots-v0", **COMBOS[name])
+    model = PPO("MlpPolicy", env, n_steps=64, batch_size=64, n_epochs=1, seed=0, device="cpu")
+    model.learn(total_timesteps=128)
+    obs, _ = env.reset(seed=0)
+    action, _ = model.predict(obs, deterministic=True)
+    env.step(action)
+
+
+def test_smoke_training_dqn_structured_discrete():
+    import torch
+    from stable_baselines3 import DQN
+
+    torch.set_num_threads(1)
+    env = make_rl_env("StressBot-ThreeRobots-v0", observation="egocentric", action="structured-discrete")
+    model = DQN("MlpPolicy", env, learning_starts=32, buffer_size=1000, seed=0, device="cpu")
+    model.learn(total_timesteps=128)
+
+
+def test_egocentric_wrapper_reads_the_base_state_anywhere_in_the_stack():
+    env = EgocentricObservation(CollisionAwareAction(gym.make("StressBot-ThreeRobots-v0")))
+    obs, _ = env.reset(seed=0)
+    obs2, *_ = env.step((0, np.array([1.0])))
+    assert obs.shape == obs2.shape == env.observation_space.shape
