@@ -135,7 +135,11 @@ def evaluate(model: Any, env_id: str, options: dict[str, Any], seeds: range) -> 
     }
 
 
-def train_one(env_id: str, config: str, seed: int, steps: int, eval_seeds: range, save: Path | None) -> dict:
+def train_one(
+    env_id: str, config: str, seed: int, steps: int, eval_seeds: range, save: Path | None
+) -> list[dict[str, Any]]:
+    """Train one model and evaluate it; a model trained without the collision-aware option is also
+    evaluated with it added (row ``<config>+shield``: the option as a safety shield at deployment)."""
     import torch
     from stable_baselines3 import DQN, PPO
     from stable_baselines3.common.callbacks import BaseCallback
@@ -165,19 +169,27 @@ def train_one(env_id: str, config: str, seed: int, steps: int, eval_seeds: range
     if save is not None:
         save.parent.mkdir(parents=True, exist_ok=True)
         model.save(save)
-    result = evaluate(model, env_id, options, eval_seeds)
+    variants = [(config, options)]
+    if options.get("collision_aware") is None:
+        variants.append((f"{config}+shield", {**options, "collision_aware": "clip"}))
+    rows = []
+    for name, opts in variants:
+        result = evaluate(model, env_id, opts, eval_seeds)
+        rows.append(
+            {
+                "env": env_id,
+                "config": name,
+                "algo": algo,
+                "seed": seed,
+                "steps": steps,
+                "train_wall_s": round(wall, 1),
+                "eval_episodes": len(eval_seeds),
+                **{k: round(v, 4) for k, v in result.items()},
+                "finished_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+            }
+        )
     venv.close()
-    return {
-        "env": env_id,
-        "config": config,
-        "algo": algo,
-        "seed": seed,
-        "steps": steps,
-        "train_wall_s": round(wall, 1),
-        "eval_episodes": len(eval_seeds),
-        **{k: round(v, 4) for k, v in result.items()},
-        "finished_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-    }
+    return rows
 
 
 def read_rows(path: Path) -> list[dict[str, str]]:
@@ -267,9 +279,9 @@ def main(argv: list[str] | None = None) -> int:
         for i, (env_id, config, seed) in enumerate(todo, 1):
             print(f"[{i}/{len(todo)}] {env_id} {config} seed {seed}, {args.steps:,} steps", flush=True)
             save = args.models / f"{env_id}_{config}_s{seed}.zip"
-            row = train_one(env_id, config, seed, args.steps, eval_seeds, save)
-            append_row(args.out, row)
-            print({k: row[k] for k in FIELDS[5:12]}, flush=True)
+            for row in train_one(env_id, config, seed, args.steps, eval_seeds, save):
+                append_row(args.out, row)
+                print(row["config"], {k: row[k] for k in FIELDS[5:12]}, flush=True)
     print(table(read_rows(args.out)))
     return 0
 

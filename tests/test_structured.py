@@ -276,3 +276,22 @@ def test_egocentric_wrapper_reads_the_base_state_anywhere_in_the_stack():
     obs, _ = env.reset(seed=0)
     obs2, *_ = env.step((0, np.array([1.0])))
     assert obs.shape == obs2.shape == env.observation_space.shape
+
+
+def test_ablation_script_quick_run_is_resumable(tmp_path, capsys):
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parent.parent / "benchmarks" / "rl_ablation.py"
+    spec = importlib.util.spec_from_file_location("rl_ablation", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    out = tmp_path / "a.csv"
+    argv = ["--quick", "--configs", "ego-bin", "--out", str(out), "--models", str(tmp_path / "m")]
+    assert mod.main(argv) == 0
+    rows = mod.read_rows(out)
+    assert [r["config"] for r in rows] == ["ego-bin", "ego-bin+shield"]
+    assert float(rows[1]["collisions"]) == 0.0  # the shield removes every contact
+    assert mod.main(argv) == 0  # finished runs are not repeated
+    assert len(mod.read_rows(out)) == 2
+    assert "| ego-bin+shield |" in capsys.readouterr().out
