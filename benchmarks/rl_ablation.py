@@ -29,6 +29,7 @@ sys.path.insert(0, str(ROOT))
 
 TRAIN_SEED_BASE = 100_000  # train.py's: env k of seed s resets first with 100000 + 10000 s + k
 EVAL_SEEDS = range(100)
+DETERMINISTIC = True  # greedy evaluation
 
 PPO_KWARGS: dict[str, Any] = {
     "n_steps": 256,
@@ -55,7 +56,8 @@ DQN_KWARGS: dict[str, Any] = {
 }
 
 # name -> (algo, make_rl_env options).  Names: obs (def | ego | egou = u_max scale), action (bin |
-# struct), ca (collision-aware, clip) or turns (collision-aware keeping headings), shape (shaping).
+# struct), ca (collision-aware, clip) or turns (collision-aware keeping headings), shape (shaping),
+# mask (CollisionFreeMask with sb3-contrib's MaskablePPO).
 CONFIGS: dict[str, tuple[str, dict[str, Any]]] = {
     "def-bin": ("ppo", {"observation": "default", "action": "discrete"}),
     "ego-bin": ("ppo", {"observation": "egocentric", "action": "discrete"}),
@@ -82,6 +84,10 @@ CONFIGS: dict[str, tuple[str, dict[str, Any]]] = {
             "reward": {"shaping": 1.0, "gamma": 0.99},
             "reward_weights": {"progress": 0.0},
         },
+    ),
+    "ego-bin-ca-mask": (
+        "maskppo",
+        {"observation": "egocentric", "action": "discrete", "collision_aware": "clip", "mask": True},
     ),
     "dqn-ego-bin-ca": ("dqn", {"observation": "egocentric", "action": "discrete", "collision_aware": "clip"}),
 }
@@ -117,7 +123,8 @@ def evaluate(model: Any, env_id: str, options: dict[str, Any], seeds: range) -> 
         obs, _ = env.reset(seed=s)
         done, coll, steps, info = False, 0, 0, {}
         while not done:
-            action, _ = model.predict(obs, deterministic=True)
+            masks = {"action_masks": env.get_wrapper_attr("action_masks")()} if options.get("mask") else {}
+            action, _ = model.predict(obs, deterministic=DETERMINISTIC, **masks)
             obs, _, terminated, truncated, info = env.step(action)
             coll += int(info["collisions"])
             steps += 1
@@ -149,7 +156,11 @@ def train_one(
     torch.set_num_threads(1)
     algo, options = CONFIGS[config]
     venv = make_vec_env(lambda: make_env(env_id, options), n_envs=8, seed=TRAIN_SEED_BASE + 10_000 * seed)
-    cls, kwargs = (PPO, PPO_KWARGS) if algo == "ppo" else (DQN, DQN_KWARGS)
+    from sb3_contrib import MaskablePPO
+
+    cls, kwargs = {"ppo": (PPO, PPO_KWARGS), "maskppo": (MaskablePPO, PPO_KWARGS), "dqn": (DQN, DQN_KWARGS)}[
+        algo
+    ]
     model = cls("MlpPolicy", venv, seed=seed, device="cpu", verbose=0, **kwargs)
 
     class Bar(BaseCallback):

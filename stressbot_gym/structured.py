@@ -8,13 +8,15 @@
   ``scale="u_max"`` or ``"footprint"`` makes it invariant to the arena size.
 * :class:`CollisionAwareAction`: limits the native ``u`` to the activated group's collision-free input
   (the env's own swept geometry), so no commanded motion ends in a contact.
+* :class:`CollisionFreeMask`: ``action_masks()`` for sb3-contrib's ``MaskablePPO``: only the
+  discrete actions whose ``u`` is collision-free are allowed (no commanded contact, no wasted step).
 * :class:`RewardOptions`: adds named reward parts to ``info["reward_parts"]``: potential-based shaping
   ``gamma Phi(s') - Phi(s)``, the paper's effort (eq. 8) and an extra per-contact penalty.
 
 Order of composition (outermost first), as :func:`make_rl_env` builds it::
 
-    StructuredAction | DiscreteAction -> CollisionAwareAction -> RewardOptions -> EgocentricObservation
-        -> gym.make(native id)
+    [CollisionFreeMask ->] StructuredAction | DiscreteAction -> CollisionAwareAction -> RewardOptions
+        -> EgocentricObservation -> gym.make(native id)
 
 The action wrappers and :class:`RewardOptions` take the *native* ``(group, u)`` action from the
 wrapper outside them; the observation wrapper may sit anywhere.  The arithmetic lives in
@@ -46,9 +48,11 @@ from stressbot_gym.wrappers import DEFAULT_N_BINS, _native_space, wrap
 __all__ = [
     "ACTION_FORMS",
     "CollisionAwareAction",
+    "CollisionFreeMask",
     "EgocentricObservation",
     "RewardOptions",
     "StructuredAction",
+    "group_free_inputs",
     "make_rl_env",
 ]
 
@@ -220,6 +224,46 @@ class CollisionAwareAction(gym.ActionWrapper, gym.utils.RecordConstructorArgs):
         return obs, reward, terminated, truncated, info
 
 
+def group_free_inputs(env: gym.Env) -> np.ndarray:
+    """``(m,)``: each group's collision-free input at ``u_max`` in the current state
+    (:func:`~stressbot_gym.structured_core.free_input`); a group with no member gets ``u_max``."""
+    base = _base(env)
+    sc = base.scenario
+    cos_sin = np.stack((np.cos(base.headings), np.sin(base.headings)), axis=-1)
+    return np.array(
+        [free_input(base.world, base.positions, cos_sin, members, sc.u_max) for members in sc.members]
+    )
+
+
+class CollisionFreeMask(gym.Wrapper, gym.utils.RecordConstructorArgs):
+    """Expose ``action_masks()`` (sb3-contrib's ``MaskablePPO``): the actions whose native ``u`` is
+    collision-free in the current state.
+
+    Wraps a flat ``Discrete`` action adapter (``wrappers.DiscreteAction`` or a ``StructuredAction`` of
+    form ``"discrete"``).  Action ``i`` decodes to ``(g, u)`` and is allowed iff ``u <= u_free[g]``
+    (:func:`group_free_inputs`), so a masked policy never commands a motion that ends in a contact and
+    never wastes a step on an input the collision-aware option would cut to zero.  When every action
+    is blocked (every group has a member pressed against something, possible with no empty group)
+    all actions are allowed and the :class:`CollisionAwareAction` inside, if any, limits ``u``.
+    """
+
+    def __init__(self, env: gym.Env) -> None:
+        gym.utils.RecordConstructorArgs.__init__(self)
+        super().__init__(env)
+        space = env.action_space
+        if not isinstance(space, spaces.Discrete) or not isinstance(env, gym.ActionWrapper):
+            raise TypeError(f"CollisionFreeMask needs a Discrete action adapter around the env, got {space}")
+        _base(env)
+        decoded = [env.action(i) for i in range(int(space.n))]
+        self._group = np.array([g for g, _ in decoded])
+        self._u = np.array([float(np.asarray(u).reshape(())) for _, u in decoded])
+
+    def action_masks(self) -> np.ndarray:
+        """``(n_actions,)`` bool: True where the action is collision-free now."""
+        mask = self._u <= group_free_inputs(self.env)[self._group]
+        return mask if mask.any() else np.ones_like(mask)
+
+
 class EgocentricObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArgs):
     """Replace the observation by the egocentric features of :mod:`stressbot_gym.features`.
 
@@ -343,6 +387,7 @@ def make_rl_env(
     scale: str | float = features.ARENA,
     n_bins: int = DEFAULT_N_BINS,
     n_phi: int = DEFAULT_N_PHI,
+    mask: bool = False,
     **env_kwargs: Any,
 ) -> gym.Env:
     """A native StressBot id with the options of this module, in the documented order.
@@ -356,6 +401,8 @@ def make_rl_env(
         collision_aware: ``None``, ``"clip"`` or ``"turns"`` (:class:`CollisionAwareAction`).
         reward: keyword weights of :class:`RewardOptions` (``shaping``, ``paper_effort``, ``contact``,
             ``gamma``, ``unit``), or None for the env's reward.
+        mask: add :class:`CollisionFreeMask` (``action_masks()`` for ``MaskablePPO``); needs
+            ``action="discrete"`` or ``"structured-discrete"``.
     """
     if observation not in ("default", "egocentric"):
         raise ValueError(f"observation must be 'default' or 'egocentric', got {observation!r}")
@@ -371,6 +418,10 @@ def make_rl_env(
         env = RewardOptions(env, **reward)
     if collision_aware is not None:
         env = CollisionAwareAction(env, mode=collision_aware)
+    if mask and action not in ("discrete", "structured-discrete"):
+        raise ValueError(f"mask=True needs action 'discrete' or 'structured-discrete', got {action!r}")
     if action in structured:
-        return StructuredAction(env, form=structured[action], n_phi=n_phi)
-    return wrap(env, action, n_bins) if action != "box" else wrap(env, action)
+        env = StructuredAction(env, form=structured[action], n_phi=n_phi)
+    else:
+        env = wrap(env, action, n_bins) if action != "box" else wrap(env, action)
+    return CollisionFreeMask(env) if mask else env

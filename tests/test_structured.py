@@ -16,6 +16,7 @@ from stressbot_gym.structured import (
     EgocentricObservation,
     RewardOptions,
     StructuredAction,
+    group_free_inputs,
     make_rl_env,
 )
 from stressbot_gym.structured_core import common_radius, free_input, max_turns, structured_input
@@ -295,3 +296,47 @@ def test_ablation_script_quick_run_is_resumable(tmp_path, capsys):
     assert mod.main(argv) == 0  # finished runs are not repeated
     assert len(mod.read_rows(out)) == 2
     assert "| ego-bin+shield |" in capsys.readouterr().out
+
+
+# --------------------------------------------------------------------------- action masks
+@pytest.mark.parametrize("action", ["discrete", "structured-discrete"])
+def test_masked_actions_are_never_cut_and_never_collide(action):
+    # ThreeRobots has a group with no member (it turns everyone), so some action is always free.
+    env = make_rl_env("StressBot-ThreeRobots-v0", action=action, collision_aware="clip", mask=True)
+    rng = np.random.default_rng(0)
+    env.reset(seed=5)
+    blocked = fallback = 0
+    for _ in range(300):
+        mask = env.get_wrapper_attr("action_masks")()
+        assert mask.shape == (env.action_space.n,) and mask.any()
+        blocked += not mask.all()
+        a = int(rng.choice(np.flatnonzero(mask)))
+        g, u = env.unwrapped.check_action(env.get_wrapper_attr("action")(a))
+        fits = u <= group_free_inputs(env)[g]  # False only where every action is blocked
+        fallback += not fits
+        _, _, terminated, truncated, info = env.step(a)
+        assert info["collisions"] == 0
+        if fits:
+            assert info["u_applied"] == info["u_requested"]  # an allowed action runs in full
+        if terminated or truncated:
+            env.reset()
+    assert blocked > 0 and fallback == 0
+
+
+def test_mask_needs_a_flat_discrete_action():
+    with pytest.raises(ValueError, match="mask"):
+        make_rl_env("StressBot-ThreeRobots-v0", action="structured", mask=True)
+
+
+def test_smoke_training_maskable_ppo():
+    import torch
+    from sb3_contrib import MaskablePPO
+
+    torch.set_num_threads(1)
+    env = make_rl_env("StressBot-ThreeRobots-v0", observation="egocentric", collision_aware="clip", mask=True)
+    model = MaskablePPO("MlpPolicy", env, n_steps=64, batch_size=64, n_epochs=1, seed=0, device="cpu")
+    model.learn(total_timesteps=128)
+    obs, _ = env.reset(seed=0)
+    mask = env.get_wrapper_attr("action_masks")()
+    action, _ = model.predict(obs, deterministic=True, action_masks=mask)
+    assert mask[int(action)]
