@@ -29,7 +29,6 @@ sys.path.insert(0, str(ROOT))
 
 TRAIN_SEED_BASE = 100_000  # train.py's: env k of seed s resets first with 100000 + 10000 s + k
 EVAL_SEEDS = range(100)
-DETERMINISTIC = True  # greedy evaluation
 
 PPO_KWARGS: dict[str, Any] = {
     "n_steps": 256,
@@ -115,16 +114,22 @@ def make_env(env_id: str, options: dict[str, Any]) -> Any:
     return make_rl_env(env_id, **options)
 
 
-def evaluate(model: Any, env_id: str, options: dict[str, Any], seeds: range) -> dict[str, float]:
-    """Greedy episodes on ``seeds``: success, collision-free success, collisions, travel, steps (means)."""
+def evaluate(
+    model: Any, env_id: str, options: dict[str, Any], seeds: range, deterministic: bool = True
+) -> dict[str, float]:
+    """Episodes on ``seeds`` (greedy unless ``deterministic=False``: then actions are sampled from the
+    policy, seeded by ``model.set_random_seed(0)``): success, collision-free success, collisions,
+    travel, steps (means)."""
     env = make_env(env_id, options)
+    if not deterministic:
+        model.set_random_seed(0)
     rows = []
     for s in seeds:
         obs, _ = env.reset(seed=s)
         done, coll, steps, info = False, 0, 0, {}
         while not done:
             masks = {"action_masks": env.get_wrapper_attr("action_masks")()} if options.get("mask") else {}
-            action, _ = model.predict(obs, deterministic=DETERMINISTIC, **masks)
+            action, _ = model.predict(obs, deterministic=deterministic, **masks)
             obs, _, terminated, truncated, info = env.step(action)
             coll += int(info["collisions"])
             steps += 1
@@ -203,6 +208,28 @@ def train_one(
     return rows
 
 
+def reevaluate_sampled(path: Path, models: Path, eval_seeds: range) -> None:
+    """Add a ``<config>@sampled`` row (actions sampled from the policy) for every trained run in the CSV
+    whose model file is still there and that has no such row yet."""
+    from sb3_contrib import MaskablePPO
+    from stable_baselines3 import DQN, PPO
+
+    rows = read_rows(path)
+    have = {(r["env"], r["config"], r["seed"], r["steps"]) for r in rows}
+    for r in rows:
+        config = r["config"]
+        key = (r["env"], f"{config}@sampled", r["seed"], r["steps"])
+        file = models / f"{r['env']}_{config}_s{r['seed']}.zip"
+        if config not in CONFIGS or key in have or not file.exists():
+            continue
+        algo, options = CONFIGS[config]
+        cls = {"ppo": PPO, "maskppo": MaskablePPO, "dqn": DQN}[algo]
+        model = cls.load(file, device="cpu")
+        result = evaluate(model, r["env"], options, eval_seeds, deterministic=False)
+        append_row(path, {**r, "config": key[1], **{k: round(v, 4) for k, v in result.items()}})
+        print(key[1], result, flush=True)
+
+
 def read_rows(path: Path) -> list[dict[str, str]]:
     if not path.exists():
         return []
@@ -271,6 +298,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--quick", action="store_true", help="smoke run: 2,048 steps, 5 eval episodes")
     p.add_argument("--force", action="store_true", help="re-run runs that are already in the CSV")
     p.add_argument("--table", action="store_true", help="only print the table of the CSV")
+    p.add_argument("--sampled", action="store_true", help="re-evaluate saved models, actions sampled")
     args = p.parse_args(argv)
     if args.quick:
         args.steps, eval_seeds = 2_048, range(5)
@@ -278,7 +306,9 @@ def main(argv: list[str] | None = None) -> int:
             args.out = ROOT / "results" / "rl_ablation_quick.csv"
     else:
         eval_seeds = EVAL_SEEDS
-    if not args.table:
+    if args.sampled:
+        reevaluate_sampled(args.out, args.models, eval_seeds)
+    elif not args.table:
         done = {(r["env"], r["config"], r["seed"], r["steps"]) for r in read_rows(args.out)}
         todo = [
             (e, c, s)
