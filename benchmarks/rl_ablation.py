@@ -304,6 +304,8 @@ def main(argv: list[str] | None = None) -> int:
         args.steps, eval_seeds = 2_048, range(5)
         if args.out == p.get_default("out"):
             args.out = ROOT / "results" / "rl_ablation_quick.csv"
+        if args.models == p.get_default("models"):  # never overwrite a real run's model
+            args.models = ROOT / "runs" / "rl_ablation_quick"
     else:
         eval_seeds = EVAL_SEEDS
     if args.sampled:
