@@ -34,7 +34,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from stressbot_gym.sim.geometry import _polygon_signed_distance
+from stressbot_gym.sim.geometry import polygon_signed_distance
 from stressbot_gym.types import Circle, FloatArray
 
 __all__ = [
@@ -126,7 +126,7 @@ def nearest_gaps(
         dist = np.sqrt(np.einsum("...ck,...ck->...c", diff, diff)) - circ[:, 2]
         obstacle = dist.min(axis=-1) - robot_radius
     for hull in polygons:
-        flat = _polygon_signed_distance(p.reshape(-1, 2), np.asarray(hull, dtype=np.float64))
+        flat = polygon_signed_distance(p.reshape(-1, 2), np.asarray(hull, dtype=np.float64))
         obstacle = np.minimum(obstacle, flat.reshape(p.shape[:-1]) - robot_radius)
     w, h = float(arena_size[0]), float(arena_size[1])
     x, y = p[..., 0], p[..., 1]

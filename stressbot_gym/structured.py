@@ -10,7 +10,7 @@
   (the env's own swept geometry), so no commanded motion ends in a contact.
 * :class:`CollisionFreeMask`: ``action_masks()`` for sb3-contrib's ``MaskablePPO``: only the
   discrete actions whose ``u`` is collision-free are allowed (no commanded contact, no wasted step).
-* :class:`RewardOptions`: adds named reward parts to ``info["reward_parts"]``: potential-based shaping
+* :class:`RewardOptions`: adds named reward parts (``info["reward_<part>"]``): potential-based shaping
   ``gamma Phi(s') - Phi(s)``, the paper's effort (eq. 8) and an extra per-contact penalty.
 
 Order of composition (outermost first), as :func:`make_rl_env` builds it::
@@ -311,7 +311,7 @@ class EgocentricObservation(gym.ObservationWrapper, gym.utils.RecordConstructorA
 class RewardOptions(gym.Wrapper, gym.utils.RecordConstructorArgs):
     """Add weighted reward parts beside the env's own (all weights 0 = unchanged reward).
 
-    Parts, each ``weight * value`` added to the reward and to ``info["reward_parts"]``:
+    Parts, each ``weight * value`` added to the reward and reported as ``info["reward_<part>"]``:
 
     | Part | Value before weighting |
     |---|---|
@@ -360,7 +360,7 @@ class RewardOptions(gym.Wrapper, gym.utils.RecordConstructorArgs):
     def reset(self, **kwargs: Any) -> tuple[Any, dict[str, Any]]:
         obs, info = self.env.reset(**kwargs)
         self._phi = self._potential()
-        info["reward_parts"] = {**info.get("reward_parts", {}), **dict.fromkeys(self.PARTS, 0.0)}
+        info.update({f"reward_{p}": 0.0 for p in self.PARTS})
         return obs, info
 
     def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
@@ -374,7 +374,7 @@ class RewardOptions(gym.Wrapper, gym.utils.RecordConstructorArgs):
         }
         self._phi = phi
         parts = {k: self.weights[k] * v for k, v in raw.items()}
-        info["reward_parts"] = {**info.get("reward_parts", {}), **parts}
+        info.update({f"reward_{k}": v for k, v in parts.items()})  # flat, as the env's own parts
         return obs, float(reward) + sum(parts.values()), terminated, truncated, info
 
 

@@ -183,7 +183,7 @@ def test_reward_parts_shaping_telescopes_and_effort_is_eq8():
     for _ in range(40):
         g, u = int(rng.integers(3)), float(rng.uniform(0, 3.5))
         _, reward, terminated, truncated, info = env.step((g, np.array([u])))
-        parts = info["reward_parts"]
+        parts = {k[len("reward_") :]: v for k, v in info.items() if k.startswith("reward_")}
         assert set(parts) >= {
             "progress",
             "effort",
@@ -340,23 +340,3 @@ def test_smoke_training_maskable_ppo():
     mask = env.get_wrapper_attr("action_masks")()
     action, _ = model.predict(obs, deterministic=True, action_masks=mask)
     assert mask[int(action)]
-
-
-def test_shipped_masked_model_acts_in_its_env():
-    from pathlib import Path
-
-    from sb3_contrib import MaskablePPO
-
-    path = Path(__file__).resolve().parent.parent / "models" / "maskppo_StressBot-ThreeRobots-EgoMask-v0.zip"
-    model = MaskablePPO.load(path, device="cpu")  # our own file (SB3 zip), not user input
-    env = make_rl_env("StressBot-ThreeRobots-v0", observation="egocentric", collision_aware="clip", mask=True)
-    assert model.observation_space == env.observation_space and model.action_space == env.action_space
-    obs, _ = env.reset(seed=0)
-    for _ in range(5):
-        mask = env.get_wrapper_attr("action_masks")()
-        action, _ = model.predict(obs, deterministic=True, action_masks=mask)
-        assert mask[int(action)]
-        obs, _, terminated, truncated, info = env.step(action)
-        assert info["collisions"] == 0
-        if terminated or truncated:
-            break

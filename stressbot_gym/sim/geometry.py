@@ -693,7 +693,7 @@ class CollisionWorld:
             diff = X[:, None, :] - self._circ_c[None, :, :]
             out[:, :nc] = np.sqrt(np.einsum("kcj,kcj->kc", diff, diff)) - self._circ_r[None, :] - self._r
         for j, hull in enumerate(self._hulls):
-            out[:, nc + j] = _polygon_signed_distance(X, hull) - self._r
+            out[:, nc + j] = polygon_signed_distance(X, hull) - self._r
         return out
 
     def _wall_gaps(self, X: FloatArray) -> FloatArray:
@@ -807,7 +807,7 @@ def _close_pairs(X: FloatArray, dist: float) -> tuple[np.ndarray, np.ndarray]:
     return i[keep][order], j[keep][order]
 
 
-def _polygon_signed_distance(X: FloatArray, hull: FloatArray) -> FloatArray:
+def polygon_signed_distance(X: FloatArray, hull: FloatArray) -> FloatArray:
     """Signed distance from points ``X`` to the convex polygon with counter-clockwise vertices ``hull``."""
     v0 = hull
     e = np.roll(hull, -1, axis=0) - hull
