@@ -110,8 +110,8 @@ def _encode_kwargs(value: Any, what: str) -> Any:
         return [_encode_kwargs(v, what) for v in value]
     if value is None or isinstance(value, bool | int | float | str):
         return value
-    if isinstance(value, np.generic):
-        return value.item()
+    if isinstance(value, np.generic) or (isinstance(value, np.ndarray) and value.ndim == 0):
+        return value.item()  # e.g. the env's 0-d info["is_success"] in SB3's ep_success_buffer
     if isinstance(value, type):
         for name, cls in _allowed_classes().items():
             if cls is value:
