@@ -14,6 +14,8 @@ from agents.base import Policy
 _LAZY = {
     "NCCAPolicy": "agents.ncca",
     "OpenLoopNCPolicy": "agents.open_loop",
+    "ReplanningNCPolicy": "agents.open_loop",
+    "PurelyOpenLoopNCPolicy": "agents.open_loop",
     "ScriptedPolicy": "agents.open_loop",
     "RandomPolicy": "agents.random_policy",
     "CompositionRRTPolicy": "agents.rrt",

@@ -28,6 +28,7 @@ collides; :mod:`agents.replay` re-checks whole episodes independently by fine su
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Mapping
 from typing import Any
@@ -39,7 +40,24 @@ from stressbot_gym.sim import dynamics
 from stressbot_gym.sim.geometry import CollisionWorld
 from stressbot_gym.types import FloatArray
 
-__all__ = ["DEFAULT_NC_OPTIONS", "NCCAPolicy", "SweepChecker"]
+__all__ = ["DEFAULT_NC_OPTIONS", "FOLLOW_MODES", "PAPER_OPTIONS", "NCCAPolicy", "SweepChecker"]
+
+FOLLOW_MODES = ("collision", "progress")
+"""Values of :class:`NCCAPolicy`'s ``follow`` option."""
+
+PAPER_OPTIONS: dict[str, Any] = {
+    "follow": "collision",
+    "n_candidates": 1,
+    "stop_in_tolerance": False,
+    "goal_slack": 0.0,
+    "walk_candidates": 1,
+    "walk_room": 0.0,
+    "walk_stall": None,
+    "wall_clearance": 0.0,
+}
+"""``NCCAPolicy(env, **PAPER_OPTIONS)`` is the paper's Algorithm 1 as written: one NC plan followed up
+to its first predicted collision, then a pure group-based random walk.  (Until issue 12 the default
+was this with ``walk_candidates=4``.)"""
 
 DEFAULT_NC_OPTIONS: dict[str, Any] = {"max_iter": 20}
 """Solver keywords NC-CA passes unless overridden (see ``nc_options``)."""
@@ -167,6 +185,45 @@ class NCCAPolicy(_NCPolicyBase):
             goals of the registered scenarios are at least 0.2 apart, so they stay reachable).
         nc_retries: NC solves tried in one re-plan before falling back to a random walk when none
             reaches the goals (default 3; each draws a new seed, hence a new activation sequence).
+        n_candidates: NC plans solved per re-plan, each from a new seed (default 1, the paper's
+            one plan).  The first *final* plan (it enters the goal tolerance before its first
+            predicted collision, within the step budget) ends the search and is followed; else the
+            candidate whose leaving state has the lowest goal potential (see ``follow``).
+        follow: how far a plan that is not final is followed.  ``"collision"`` (default, the
+            paper's): up to ``lookahead`` steps before its first predicted collision, then a random
+            walk.  ``"progress"``: only up to the predicted state of least goal potential before
+            that point (the summed distance of the robots to their goals' tolerance discs, along
+            shortest paths around the obstacles), then re-plan at once; the walk starts only when
+            no candidate gets ``min_progress`` closer.  Greedy progress keeps re-planning from
+            states that NC-CA has already made better, instead of walking from wherever the
+            collision left the swarm.
+        stop_in_tolerance: a plan is final, and is cut, at the first step after which every robot
+            is within the goal tolerance, even if it would collide later (default ``True``: the
+            environment ends the episode there).  ``False``: only plans with no predicted
+            collision at all are final, as in the paper.
+        min_progress: with ``follow="progress"``, the least decrease of the goal potential [length
+            units] a plan prefix must bring (default 0.05).
+        goal_slack: NC plans to targets moved apart from the goals by pairwise repulsion, each at
+            most ``goal_slack * goal_tolerance`` from its goal (default 0: the goals themselves).
+            Goals may be one footprint diameter plus 0.2 apart, so robots on them are never ``d``
+            apart, the walk cannot separate them and NC's last steps squeeze past each other; with
+            the ladder's tolerance 1.0, a slack of 0.5 puts them ``d`` apart.
+        walk_room: weight of the groups' room in the walk's choice among its ``walk_candidates``
+            (default 0: separation only).  The room is the mean free drive of the groups after the
+            step, as a fraction of ``u_max``; it rewards turning a robot away from a wall or a
+            neighbour it faces, which the separation alone never does.
+        walk_max_steps: end a walk after this many steps even if the robots are not ``d`` apart
+            (default ``None``: only the separation ends it, as in the paper).
+        walk_stall: with ``walk_candidates > 1``, take the first (uniformly random) draw instead of
+            the best one when the best improves the walk's score by less than this (default
+            ``None``: always the best).  Without it a greedy walk can stall at a local maximum,
+            taking ever smaller steps.
+        wall_clearance: with ``follow="progress"``, a plan that is not final is cut before the first
+            step that brings a pivot closer than this to a wall [length units] (a robot already
+            closer may only move away; default 0: no cut).  The plans of NC ignore the arena, and a
+            robot left facing a wall turns only while another group drives.
+        potential_grid: cell size of the shortest-path grid of the goal potential when the scenario
+            has obstacles [length units] (default 0.2).
         n_steps: NC plan length k; ``None`` uses the solver's default (8 n).
         solver: the NC solver, default :func:`agents.nc.solve_min_effort` (same signature).
         nc_options: extra keywords for the solver, over the default ``{"max_iter": 20}``: most plans
@@ -187,7 +244,8 @@ class NCCAPolicy(_NCPolicyBase):
     ``n_random_walk_steps``, ``n_walks`` (random-walk phases), ``n_creep_steps``, ``n_walk_holds``
     (walk steps with nothing collision-free to do), ``n_predicted_collisions``, ``n_buffer_stops``
     (plans left because a step would end within ``walk_buffer`` of a contact), ``n_plan_steps``
-    (executed NC steps), ``n_sweeps``.
+    (executed NC steps), ``n_sweeps``, ``n_walk_stalls`` (walk steps taken at random by
+    ``walk_stall``).
 
     Raises:
         ValueError: an option out of range (negative ``d``, zero budget, ...).
@@ -207,10 +265,20 @@ class NCCAPolicy(_NCPolicyBase):
         walk_u: float | None = None,
         walk_buffer: float = 0.25,
         walk_tries: int = 50,
-        walk_candidates: int = 4,
+        walk_candidates: int = 16,
         walk_min_steps: int = 1,
         margin: float = 0.01,
         nc_retries: int = 3,
+        n_candidates: int = 4,
+        follow: str = "progress",
+        stop_in_tolerance: bool = True,
+        min_progress: float = 0.05,
+        goal_slack: float = 0.5,
+        walk_room: float = 1.0,
+        walk_max_steps: int | None = None,
+        potential_grid: float = 0.2,
+        wall_clearance: float = 1.0,
+        walk_stall: float | None = 0.01,
         n_steps: int | None = None,
         solver: Callable[..., Any] | None = None,
         nc_options: Mapping[str, Any] | None = None,
@@ -240,6 +308,20 @@ class NCCAPolicy(_NCPolicyBase):
         _check_positive("walk_candidates", walk_candidates, integer=True)
         _check_positive("walk_min_steps", walk_min_steps, allow_zero=True, integer=True)
         _check_positive("nc_retries", nc_retries, integer=True)
+        _check_positive("n_candidates", n_candidates, integer=True)
+        _check_positive("min_progress", min_progress, allow_zero=True)
+        _check_positive("goal_slack", goal_slack, allow_zero=True)
+        _check_positive("walk_room", walk_room, allow_zero=True)
+        _check_positive("potential_grid", potential_grid)
+        _check_positive("wall_clearance", wall_clearance, allow_zero=True)
+        if walk_stall is not None:
+            _check_positive("walk_stall", walk_stall, allow_zero=True)
+        if walk_max_steps is not None:
+            _check_positive("walk_max_steps", walk_max_steps, integer=True)
+        if goal_slack >= 1.0:
+            raise ValueError(f"goal_slack must be below 1 (a fraction of the goal tolerance), got {goal_slack!r}")
+        if follow not in FOLLOW_MODES:
+            raise ValueError(f"follow must be one of {', '.join(map(repr, FOLLOW_MODES))}, got {follow!r}")
         if walk_u is not None:
             _check_positive("walk_u", walk_u)
             if walk_u > sc.u_max:
@@ -263,6 +345,18 @@ class NCCAPolicy(_NCPolicyBase):
         self.walk_candidates = int(walk_candidates)
         self.walk_min_steps = int(walk_min_steps)
         self.nc_retries = int(nc_retries)
+        self.n_candidates = int(n_candidates)
+        self.follow = str(follow)
+        self.stop_in_tolerance = bool(stop_in_tolerance)
+        self.min_progress = float(min_progress)
+        self.goal_slack = float(goal_slack)
+        self.walk_room = float(walk_room)
+        self.walk_max_steps = None if walk_max_steps is None else int(walk_max_steps)
+        self._targets: tuple[bytes, FloatArray] | None = None
+        self._fields: tuple[bytes, _GeodesicField] | None = None
+        self.potential_grid = float(potential_grid)
+        self.wall_clearance = float(wall_clearance)
+        self.walk_stall = None if walk_stall is None else float(walk_stall)
         self.checker = SweepChecker(sc, margin)
         self.margin = self.checker.margin
         self._circles = np.array(sc.obstacles, dtype=np.float64).reshape(-1, 3)
@@ -277,6 +371,7 @@ class NCCAPolicy(_NCPolicyBase):
             {
                 "n_walks": 0,
                 "n_walk_holds": 0,
+                "n_walk_stalls": 0,
                 "n_predicted_collisions": 0,
                 "n_buffer_stops": 0,
                 "n_creep_steps": 0,
@@ -307,7 +402,8 @@ class NCCAPolicy(_NCPolicyBase):
         if not self._budget_left():
             return self._hold()
         if self._mode == "walk":
-            if self._walked >= self.walk_min_steps and self._separated(P):
+            long_enough = self.walk_max_steps is not None and self._walked >= self.walk_max_steps
+            if self._walked >= self.walk_min_steps and (long_enough or self._separated(P)):
                 self._mode = "plan"
                 self.plan = None
             else:
@@ -335,23 +431,154 @@ class NCCAPolicy(_NCPolicyBase):
         return g, u
 
     def _replan(self, P: FloatArray, H: FloatArray, G: FloatArray) -> bool:
-        """Solve NC from the current state (up to ``nc_retries`` times).
+        """Solve NC from the current state and pick the plan to follow among ``n_candidates`` solves.
 
-        Returns ``False`` if no solve reaches the goals.
+        A candidate that enters the goal tolerance before its first predicted collision (the whole
+        plan, without ``stop_in_tolerance``) is *final*: the first final one within the step budget
+        is taken at once.  Other candidates are ranked by the goal potential (:meth:`_potential`) of the
+        state where the policy would leave them.  Returns ``False`` if no solve reaches the goals,
+        or, with ``follow="progress"``, if no candidate gets any closer to them.
         """
         if self.info["n_nc_calls"] > 0:
             self.info["n_replans"] += 1
-        best: NCPlan | None = None
+        phi0 = self._potential(P, G)
+        T = self._plan_targets(G)
+        best: tuple[tuple[float, float], NCPlan, int | None] | None = None
+        for _ in range(self.n_candidates):
+            plan = self._solve_reaching(P, H, T)
+            if plan is None:
+                break
+            choice = self._assess(plan, G, phi0)
+            if choice is not None and (best is None or choice[0] < best[0]):
+                best = choice
+            # A final plan within the step budget ends the search: more solves could only save travel.
+            if (best is not None and best[0][0] == 0.0) or self._elapsed() >= self.time_budget:
+                break
+        if best is None:
+            self.plan, self._collision_at = None, None
+            return False
+        _, self.plan, self._collision_at = best
+        return True
+
+    def _solve_reaching(self, P: FloatArray, H: FloatArray, G: FloatArray) -> NCPlan | None:
+        """One NC plan that reaches the goals, trying up to ``nc_retries`` seeds; ``None`` if none does."""
         for _ in range(self.nc_retries):
             plan = self._solve(P, H, G)
             if plan is not None and plan.reaches_goals:
-                best = plan
-                break
+                return plan
             if self._elapsed() >= self.time_budget:
                 break
-        self.plan = best
-        self._collision_at = None if best is None else self._first_collision(best)
-        return best is not None
+        return None
+
+    def _assess(
+        self, plan: NCPlan, G: FloatArray, phi0: float
+    ) -> tuple[tuple[float, float], NCPlan, int | None] | None:
+        """``(rank key, plan to follow, its first predicted collision)`` for one candidate, or ``None``.
+
+        The key sorts finals first (``(0, travel)``), then the others by the potential where they are
+        left (``(1, potential)``).  Plans are cut where the policy will stop following them, so that
+        the next re-plan starts exactly there.
+        """
+        c = self._first_collision(plan)
+        end = self._tolerance_index(plan, G) if self.stop_in_tolerance else None
+        if c is None and end is None:
+            end = len(plan.u)
+        if end is not None and (c is None or c >= end):
+            cut = _cut_plan(plan, end, self.scenario.groups)
+            fits = end <= self.max_steps - self._steps
+            return (0.0 if fits else 0.5, cut.travel), cut, None
+        leave = self._leave_index(plan, c)
+        if self.follow == "collision":
+            return (1.0, self._potential(plan.positions[leave], G)), plan, c
+        leave = self._wall_leave(plan, leave)
+        if leave == 0:
+            return None
+        # follow="progress": stop at the predicted state closest to the goals before the collision.
+        phis = np.array([self._potential(plan.positions[j], G) for j in range(1, leave + 1)])
+        j = int(np.argmin(phis)) + 1
+        if phis[j - 1] >= phi0 - self.min_progress:
+            return None
+        return (1.0, float(phis[j - 1])), _cut_plan(plan, j, self.scenario.groups, reaches=False), None
+
+    def _leave_index(self, plan: NCPlan, c: int | None) -> int:
+        """How many steps of ``plan`` the policy executes before leaving it for a random walk.
+
+        Mirrors the test in :meth:`_decide`: step ``j`` is executed if ``j <= c - lookahead`` and if
+        it ends at least ``walk_buffer`` short of a contact.
+        """
+        if c is None:
+            return len(plan.u)
+        if self.lookahead is None:
+            return 0
+        last = min(c - self.lookahead + 1, len(plan.u))
+        for j in range(max(last, 0)):
+            if not self.checker.is_free(
+                plan.positions[j], plan.headings[j], int(plan.sequence[j]), float(plan.u[j]) + self.walk_buffer
+            ):
+                return j
+        return max(last, 0)
+
+    def _wall_leave(self, plan: NCPlan, leave: int) -> int:
+        """``leave`` shortened to the steps that keep every pivot ``wall_clearance`` from the walls.
+
+        A robot left facing a wall only turns away while another group drives, and if every group
+        has such a member nobody can move: a plan that is not final may bring no robot closer than
+        ``wall_clearance`` to a wall (a robot that already is closer may only move away from it).
+        """
+        if self.wall_clearance <= 0.0:
+            return leave
+        w, h = self.scenario.arena_size
+        Q = plan.positions[: leave + 1]
+        wall = np.minimum(np.minimum(Q[..., 0], w - Q[..., 0]), np.minimum(Q[..., 1], h - Q[..., 1]))
+        bad = (wall[1:] < np.minimum(wall[:-1], self.wall_clearance) - 1e-12).any(axis=1)
+        return int(np.argmax(bad)) if bad.any() else leave
+
+    def _tolerance_index(self, plan: NCPlan, G: FloatArray) -> int | None:
+        """First step count after which every robot is within the goal tolerance, or ``None``."""
+        # A hair inside the tolerance, so that the environment's own distance agrees on the verdict.
+        tol = float(self.scenario.goal_tolerance) * (1.0 - 1e-6)
+        d = np.hypot(*(plan.positions[1:] - G[None]).transpose(2, 0, 1))
+        inside = np.flatnonzero((d <= tol).all(axis=1))
+        return int(inside[0]) + 1 if inside.size else None
+
+    def _plan_targets(self, G: FloatArray) -> FloatArray:
+        """Where NC plans to put the robots: the goals, moved apart inside ``goal_slack`` of the tolerance.
+
+        Goals may be as close as one footprint diameter plus the sampling clearance, so robots on
+        them are never ``d`` apart and NC's last steps squeeze past each other.  Inside the
+        tolerance the targets are pushed apart (robots ``2 R + d``, obstacles ``R + d``, walls
+        ``R + d / 2`` between pivots and surfaces, as far as the slack allows) by a few rounds of
+        pairwise repulsion, each target kept within ``goal_slack * goal_tolerance`` of its goal.
+        """
+        key = G.tobytes()
+        if self._targets is not None and self._targets[0] == key:
+            return self._targets[1]
+        T = _spread_targets(
+            G,
+            self.goal_slack * float(self.scenario.goal_tolerance),
+            float(self.scenario.robot_radius),
+            self.d,
+            self._circles,
+            tuple(float(v) for v in self.scenario.arena_size),
+        )
+        self._targets = (key, T)
+        return T
+
+    def _potential(self, P: FloatArray, G: FloatArray) -> float:
+        """Goal potential of a state: summed distance of the robots to their goals' tolerance discs.
+
+        Distances are straight lines, or shortest paths around the obstacles (on a grid of
+        ``potential_grid``) when the scenario has obstacles: a straight-line potential has a local
+        minimum behind every obstacle that stands between a robot and its goal.
+        """
+        if self._circles.size or self._polygons:
+            key = G.tobytes()
+            if self._fields is None or self._fields[0] != key:
+                self._fields = (key, _GeodesicField(self.scenario, G, self.potential_grid))
+            d = self._fields[1].distances(P)
+        else:
+            d = np.hypot(*(P - G).T)
+        return float(np.maximum(d - float(self.scenario.goal_tolerance), 0.0).sum())
 
     def _first_collision(self, plan: NCPlan) -> int | None:
         """Index of the plan's first step predicted to collide, or ``None`` (swept from predicted states)."""
@@ -390,6 +617,7 @@ class NCCAPolicy(_NCPolicyBase):
             return self._creep(P, H, free)
         best: tuple[int, float] | None = None
         best_sep = -math.inf
+        first: tuple[int, float] | None = None
         found = 0
         for _ in range(self.walk_tries if movable.size else 0):
             g = int(movable[rng.integers(movable.size)])
@@ -400,15 +628,37 @@ class NCCAPolicy(_NCPolicyBase):
             found += 1
             if self.walk_candidates == 1:
                 return g, u
-            sep = self._separation(P + self.checker.displacements(H, g, u))
+            first = first or (g, u)
+            sep = self._walk_score(P, H, g, u)
             if sep > best_sep:
                 best, best_sep = (g, u), sep
             if found >= self.walk_candidates:
                 break
+        if best is not None and self.walk_stall is not None:
+            # The greedy choice stalls at a local maximum of the score (ever smaller steps that lose
+            # nothing); take the first draw, a step of the pure random walk, when it gains too little.
+            if best_sep < self._walk_score(P, H, 0, 0.0) + self.walk_stall:
+                self.info["n_walk_stalls"] += 1
+                return first  # type: ignore[return-value]
         if best is not None:
             return best
         self.info["n_walk_holds"] += 1
         return self._hold()
+
+    def _walk_score(self, P: FloatArray, H: FloatArray, g: int, u: float) -> float:
+        """How good the state after the walk step ``(g, u)`` is: separation, plus room with ``walk_room``.
+
+        The room term is the mean over groups of their free drive after the step (as a fraction of
+        ``u_max``): a robot facing a wall or a neighbour blocks its groups, and only turning it away
+        (by driving another group) frees them, which the separation alone does not reward.
+        """
+        if self.walk_room <= 0.0:
+            return self._separation(P + self.checker.displacements(H, g, u))
+        P2, H2 = dynamics.step(P, H, self.checker.members[g], u, self.checker.radii)
+        umax = float(self.scenario.u_max)
+        m = self.scenario.n_groups
+        room = sum(self.checker.free_length(P2, H2, k, umax) for k in range(m)) / (m * umax)
+        return min(self._separation(P2), 0.0) + self.walk_room * room
 
     def _creep(self, P: FloatArray, H: FloatArray, free: FloatArray) -> tuple[int, float]:
         """Escape step when every group is within ``walk_buffer`` of a contact.
@@ -459,6 +709,123 @@ class NCCAPolicy(_NCPolicyBase):
 
     def _separated(self, P: FloatArray) -> bool:
         return self._separation(P) >= 0.0
+
+
+class _GeodesicField:
+    """Shortest-path distances from every robot's goal around the obstacles, on a square grid.
+
+    Cells whose centre keeps a pivot at least one footprint radius from every obstacle are free;
+    8-connected free cells are joined by their centre distance and one Dijkstra run per goal gives
+    the field.  A point's distance is its nearest free cell's plus the straight step to it.
+    """
+
+    def __init__(self, scenario: Any, goals: FloatArray, spacing: float) -> None:
+        from scipy.sparse import coo_matrix
+        from scipy.sparse.csgraph import dijkstra
+
+        w, h = (float(v) for v in scenario.arena_size)
+        nx, ny = max(int(math.ceil(w / spacing)), 1) + 1, max(int(math.ceil(h / spacing)), 1) + 1
+        xs, ys = np.linspace(0.0, w, nx), np.linspace(0.0, h, ny)
+        X, Y = np.meshgrid(xs, ys, indexing="ij")
+        C = np.stack((X.ravel(), Y.ravel()), axis=1)
+        R = float(scenario.robot_radius)
+        free = np.ones(C.shape[0], dtype=bool)
+        for x, y, rad in np.array(scenario.obstacles, dtype=np.float64).reshape(-1, 3):
+            free &= np.hypot(C[:, 0] - x, C[:, 1] - y) >= rad + R
+        for poly in getattr(scenario, "polygons", ()):
+            free &= _polygon_distance(C, np.array(poly, dtype=np.float64)) >= R
+        idx = np.arange(C.shape[0]).reshape(nx, ny)
+        rows, cols, lens = [], [], []
+        for dx, dy in ((1, 0), (0, 1), (1, 1), (1, -1)):
+            a = idx[max(0, -dx) : nx - max(0, dx), max(0, -dy) : ny - max(0, dy)].ravel()
+            b = (idx + dx * ny + dy)[max(0, -dx) : nx - max(0, dx), max(0, -dy) : ny - max(0, dy)].ravel()
+            ok = free[a] & free[b]
+            rows.append(a[ok])
+            cols.append(b[ok])
+            lens.append(np.full(int(ok.sum()), math.hypot(dx * (xs[1] - xs[0]), dy * (ys[1] - ys[0]))))
+        n = C.shape[0]
+        graph = coo_matrix((np.concatenate(lens), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))
+        self.cells = C
+        self.free = free
+        self.free_idx = np.flatnonzero(free)
+        self.shape = (nx, ny)
+        self.step = (xs[1] - xs[0] if nx > 1 else 1.0, ys[1] - ys[0] if ny > 1 else 1.0)
+        self.goal_cells = np.array([self._nearest(g) for g in goals])
+        self.fields = dijkstra(graph.tocsr(), directed=False, indices=self.goal_cells)
+
+    def _nearest(self, p: FloatArray) -> int:
+        i = min(max(int(round(p[0] / self.step[0])), 0), self.shape[0] - 1)
+        j = min(max(int(round(p[1] / self.step[1])), 0), self.shape[1] - 1)
+        c = i * self.shape[1] + j
+        if self.free[c]:
+            return c
+        cand = self.free_idx
+        return int(cand[np.argmin(np.hypot(*(self.cells[cand] - p).T))])
+
+    def distances(self, P: FloatArray) -> FloatArray:
+        """``(n,)`` path distance of robot ``j`` at ``P[j]`` to its goal."""
+        out = np.empty(P.shape[0])
+        for j, p in enumerate(P):
+            c = self._nearest(p)
+            out[j] = self.fields[j, c] + math.hypot(*(self.cells[c] - p))
+        return out
+
+
+def _spread_targets(
+    G: FloatArray,
+    slack: float,
+    R: float,
+    d: float,
+    circles: FloatArray,
+    arena: tuple[float, float],
+    rounds: int = 60,
+) -> FloatArray:
+    """Goals pushed apart by pairwise repulsion, each moved at most ``slack`` (see ``_plan_targets``)."""
+    T = np.array(G, dtype=np.float64)
+    if slack <= 0.0:
+        return T
+    w, h = arena
+    for _ in range(rounds):
+        move = np.zeros_like(T)
+        diff = T[:, None, :] - T[None, :, :]
+        dist = np.sqrt((diff**2).sum(-1))
+        np.fill_diagonal(dist, np.inf)
+        short = np.maximum(2.0 * R + d - dist, 0.0)
+        # Coincident targets have no direction to push along; leave them to the other terms.
+        unit = np.divide(diff, dist[..., None], out=np.zeros_like(diff), where=np.isfinite(dist[..., None]))
+        move += 0.5 * (short[..., None] * unit).sum(axis=1)
+        if circles.size:
+            rel = T[:, None, :] - circles[None, :, :2]
+            cd = np.maximum(np.sqrt((rel**2).sum(-1)), 1e-12)
+            cshort = np.maximum(circles[None, :, 2] + R + d - cd, 0.0)
+            move += ((cshort / cd)[..., None] * rel).sum(axis=1)
+        wall = R + 0.5 * d
+        move[:, 0] += np.maximum(wall - T[:, 0], 0.0) - np.maximum(T[:, 0] - (w - wall), 0.0)
+        move[:, 1] += np.maximum(wall - T[:, 1], 0.0) - np.maximum(T[:, 1] - (h - wall), 0.0)
+        if not move.any():
+            break
+        T += 0.5 * move
+        off = T - G
+        norm = np.hypot(off[:, 0], off[:, 1])
+        over = norm > slack
+        T[over] = G[over] + off[over] * (slack / norm[over])[:, None]
+    return T
+
+
+def _cut_plan(plan: NCPlan, end: int, groups: Any, *, reaches: bool = True) -> NCPlan:
+    """The first ``end`` steps of ``plan`` (a final plan cut where it enters the goal tolerance)."""
+    if end >= len(plan.u):
+        return plan
+    seq, u = plan.sequence[:end], plan.u[:end]
+    return dataclasses.replace(
+        plan,
+        sequence=seq,
+        u=u,
+        positions=plan.positions[: end + 1],
+        headings=plan.headings[: end + 1],
+        reaches_goals=reaches,
+        travel=dynamics.travel(groups, seq, u),
+    )
 
 
 def _polygon_distance(P: FloatArray, poly: FloatArray) -> FloatArray:

@@ -1,15 +1,20 @@
-"""Scripted-policy machinery and the open-loop minimum-effort NC policy (the paper's "minimum effort").
+"""Scripted-policy machinery and the minimum-effort NC policies (the paper's "minimum effort").
 
-:class:`ScriptedPolicy` is the common base of the paper's planners (:class:`OpenLoopNCPolicy`,
+:class:`ScriptedPolicy` is the common base of the paper's planners (:class:`ReplanningNCPolicy`,
 :class:`agents.ncca.NCCAPolicy`, :class:`agents.rrt.CompositionRRTPolicy`,
 :class:`agents.random_policy.RandomPolicy`): it checks that the environment is a StressBot
 environment, reads the exact float64 state from ``env.unwrapped`` at every :meth:`predict`, checks
 the observation, times planning, and keeps the per-episode ``info`` dict.
 
-:class:`OpenLoopNCPolicy` solves the minimum-effort problem (paper eq. 8, :func:`agents.nc.solve_min_effort`)
-once from the start and plays the plan step by step, ignoring collisions.  Run it on an environment
-made with ``collision="pass"`` to reproduce the paper's "minimum effort" column of Table II (robots
-move through each other and the environment counts the contacts).
+:class:`ReplanningNCPolicy` (registry name ``nc``) solves the minimum-effort problem (paper eq. 8,
+:func:`agents.nc.solve_min_effort`) from the start and plays the plan step by step, ignoring
+collisions; it is *not* open-loop: whenever the state deviates from the plan's prediction (a robot
+halted by a contact in ``"stop"`` mode, noise) it re-plans from the actual state.
+:class:`PurelyOpenLoopNCPolicy` (registry name ``nc-open-loop``) is the same with
+``replan_on_deviation=False``: one plan, replayed blindly.  Run either on an environment made with
+``collision="pass"`` to reproduce the paper's "minimum effort" column of Table II (robots move
+through each other and the environment counts the contacts; the two then coincide).
+``OpenLoopNCPolicy`` is the old name of :class:`ReplanningNCPolicy`, kept as an alias.
 """
 
 from __future__ import annotations
@@ -26,7 +31,7 @@ from agents.base import Policy
 from stressbot_gym.sim import dynamics
 from stressbot_gym.types import Action, FloatArray, IntArray
 
-__all__ = ["NCPlan", "OpenLoopNCPolicy", "ScriptedPolicy"]
+__all__ = ["NCPlan", "OpenLoopNCPolicy", "PurelyOpenLoopNCPolicy", "ReplanningNCPolicy", "ScriptedPolicy"]
 
 _REQUIRED = ("scenario", "world", "positions", "headings", "goals", "check_action")
 
@@ -401,8 +406,8 @@ class _NCPolicyBase(ScriptedPolicy):
         return 0, 0.0
 
 
-class OpenLoopNCPolicy(_NCPolicyBase):
-    """The collision-unaware minimum-effort plan (paper Sec. IV-A, eq. 8), executed step by step.
+class ReplanningNCPolicy(_NCPolicyBase):
+    """The collision-unaware minimum-effort plan (paper Sec. IV-A, eq. 8), re-planned on deviation.
 
     At the first :meth:`predict` of an episode the policy solves eq. (8) with
     :func:`agents.nc.solve_min_effort` from the exact current state, then plays the plan one step per
@@ -422,7 +427,8 @@ class OpenLoopNCPolicy(_NCPolicyBase):
             tolerated before re-planning (default 1e-6: the plan is re-rolled with the environment's
             own dynamics, so without collisions or noise the two agree to the last bit).
         replan_on_deviation: re-plan when the state deviates (default ``True``); ``False`` replays
-            the original plan blindly, as a purely open-loop controller.
+            the original plan blindly, as a purely open-loop controller
+            (:class:`PurelyOpenLoopNCPolicy`).
         max_steps: step budget; default the environment's ``max_episode_steps`` (else 10,000).
         time_budget: wall-time budget of all ``predict`` calls of an episode [s] (default 30).
         check_values: see :class:`ScriptedPolicy`.
@@ -480,3 +486,22 @@ class OpenLoopNCPolicy(_NCPolicyBase):
         g, u = int(plan.sequence[plan.index]), float(plan.u[plan.index])
         plan.index += 1
         return g, u
+
+
+OpenLoopNCPolicy = ReplanningNCPolicy
+"""Old name of :class:`ReplanningNCPolicy` (it re-plans on deviation, so it is not open-loop)."""
+
+
+class PurelyOpenLoopNCPolicy(ReplanningNCPolicy):
+    """One minimum-effort plan from the start, replayed blindly: :class:`ReplanningNCPolicy` with
+    ``replan_on_deviation=False`` by default (registry name ``nc-open-loop``).
+
+    It re-plans only when a plan is used up short of the goals (e.g. robots halted by contacts);
+    same arguments and ``info`` as :class:`ReplanningNCPolicy`.
+    """
+
+    name = "min_effort_open_loop"
+
+    def __init__(self, env: Any, seed: int | None = None, **options: Any) -> None:
+        options.setdefault("replan_on_deviation", False)
+        super().__init__(env, seed, **options)

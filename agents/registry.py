@@ -5,7 +5,8 @@
 | name | policy | module |
 |------|--------|--------|
 | ``ncca`` | NC-CA, the paper's Algorithm 1 (NC with group-based random walks) | ``agents.ncca.NCCAPolicy`` |
-| ``nc`` | open-loop minimum-effort NC plan, collision-unaware | ``agents.open_loop.OpenLoopNCPolicy`` |
+| ``nc`` | minimum-effort NC plan, collision-unaware, re-planned on deviation | ``agents.open_loop.ReplanningNCPolicy`` |
+| ``nc-open-loop`` | one minimum-effort NC plan replayed blindly (truly open-loop) | ``agents.open_loop.PurelyOpenLoopNCPolicy`` |
 | ``random`` | uniformly random native actions | ``agents.random_policy.RandomPolicy`` |
 | ``rrt`` | composition RRT (paper Sec. V-C; slow) | ``agents.rrt.CompositionRRTPolicy`` |
 | ``default-model`` | the shipped model, :data:`DEFAULT_MODEL` | :class:`agents.sb3_policy.SB3Policy` |
@@ -31,7 +32,8 @@ DEFAULT_MODEL = REPO_ROOT / "models" / "ppo_StressBot-TwoRobots-v0.zip"
 
 SCRIPTED: dict[str, tuple[str, str]] = {
     "ncca": ("agents.ncca", "NCCAPolicy"),
-    "nc": ("agents.open_loop", "OpenLoopNCPolicy"),
+    "nc": ("agents.open_loop", "ReplanningNCPolicy"),
+    "nc-open-loop": ("agents.open_loop", "PurelyOpenLoopNCPolicy"),
     "random": ("agents.random_policy", "RandomPolicy"),
     "rrt": ("agents.rrt", "CompositionRRTPolicy"),
 }

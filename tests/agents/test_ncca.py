@@ -119,13 +119,13 @@ def test_replans_when_the_state_leaves_the_plan():
     policy.reset(seed=0)
     action, _ = policy.predict(obs)
     obs, *_ = env.step(action)
-    assert policy.info["n_nc_calls"] == 1
+    assert policy.info["n_nc_calls"] == policy.n_candidates  # one re-plan compares n_candidates solves
     policy.predict(obs)  # on the plan: no new solve
     calls = policy.info["n_nc_calls"]
     sim = env.unwrapped
     sim.headings = np.mod(sim.headings + 0.3, 2 * np.pi)  # a disturbance the plan did not predict
     policy.predict(obs)
-    assert policy.info["n_nc_calls"] == calls + 1 or policy.info["n_walks"] > 0
+    assert policy.info["n_nc_calls"] == calls + policy.n_candidates or policy.info["n_walks"] > 0
 
 
 @pytest.mark.parametrize(

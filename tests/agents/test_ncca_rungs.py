@@ -1,0 +1,117 @@
+"""NC-CA on the RL ladder's easy rungs (issue 12): goals reached within the step limit, collision-free.
+
+The easy rungs have r = u_max / (2 pi) and goal tolerance 1.0, where NC's plans wander far (one
+whole turn costs u_max) and the paper's Algorithm 1 timed out on 75 % of StressBot-Random5Easy-v0.
+Every episode here is re-checked by the independent replay, not by the planner's own prediction.
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import stressbot_gym  # noqa: F401  (registers the ids)
+from agents import OpenLoopNCPolicy, PurelyOpenLoopNCPolicy, ReplanningNCPolicy, registry
+from agents.ncca import PAPER_OPTIONS, NCCAPolicy, _GeodesicField, _spread_targets
+from agents.replay import record_episode, replay
+
+
+def _episode(env_id: str, seed: int, **options):
+    env = gym.make(env_id)
+    policy = NCCAPolicy(env, seed=seed, **options)
+    rec = record_episode(env, policy, seed=seed, policy_seed=seed)
+    res = replay(env.unwrapped.scenario, rec.starts, rec.headings, rec.goals, rec.actions)
+    return env, policy, rec, res
+
+
+@pytest.mark.parametrize(
+    ("env_id", "seed"),
+    [
+        ("StressBot-TwoRobots-v0", 0),
+        ("StressBot-TwoRobots-v0", 3),
+        ("StressBot-ThreeRobots-v0", 1),
+        ("StressBot-ThreeRobots-v0", 4),
+        # Seeds on which the paper's version (PAPER_OPTIONS) timed out at the 200-step limit.
+        ("StressBot-Random5Easy-v0", 0),
+        ("StressBot-Random5Easy-v0", 2),
+        ("StressBot-Random5Easy-v0", 5),
+    ],
+)
+def test_easy_rungs_reach_the_goals_collision_free(env_id, seed):
+    env, policy, rec, res = _episode(env_id, seed)
+    assert rec.terminated and rec.is_success and not rec.truncated
+    assert rec.n_steps < env.spec.max_episode_steps
+    assert rec.env_collisions == 0
+    assert res.collision_free, res.collisions[:3]
+    assert res.success  # the replay lands every robot within the tolerance too
+    assert res.min_gap >= policy.margin / 2 - 1e-9
+    assert policy.info["status"] == "done" and not policy.info["timed_out"]
+
+
+def test_paper_options_select_algorithm_1():
+    env = gym.make("StressBot-Random5-v0")
+    policy = NCCAPolicy(env, seed=0, **PAPER_OPTIONS)
+    assert policy.follow == "collision" and policy.n_candidates == 1 and policy.walk_candidates == 1
+    assert not policy.stop_in_tolerance and policy.goal_slack == 0.0 and policy.wall_clearance == 0.0
+    rec = record_episode(env, policy, seed=0, policy_seed=0)
+    res = replay(env.unwrapped.scenario, rec.starts, rec.headings, rec.goals, rec.actions)
+    assert rec.terminated and rec.env_collisions == 0 and res.collision_free
+
+
+def test_final_plans_are_cut_where_the_goal_tolerance_is_entered():
+    env = gym.make("StressBot-TwoRobots-v0")
+    env.reset(seed=0)
+    policy = NCCAPolicy(env, seed=0)
+    P, H, G = policy._snapshot()
+    plan = policy._solve_reaching(P, H, G)
+    assert plan is not None
+    end = policy._tolerance_index(plan, G)
+    d = np.hypot(*(plan.positions - G[None]).transpose(2, 0, 1))
+    inside = (d <= env.unwrapped.scenario.goal_tolerance).all(axis=1)
+    assert end is not None and inside[end] and not inside[1:end].any()
+    key, chosen, collision = policy._assess(plan, G, policy._potential(P, G))
+    if collision is None and key[0] == 0.0:  # final: cut at the tolerance, collision-free up to there
+        assert len(chosen.u) <= end
+
+
+def test_targets_spread_close_goals_inside_the_slack():
+    G = np.array([[5.0, 5.0], [5.8, 5.0], [10.0, 10.0]])
+    T = _spread_targets(G, 0.5, 0.3, 1.0, np.zeros((0, 3)), (20.0, 20.0))
+    assert np.all(np.hypot(*(T - G).T) <= 0.5 + 1e-12)
+    assert np.hypot(*(T[0] - T[1])) >= 1.6 - 1e-6  # 2 R + d: the walk's separation is reachable
+    np.testing.assert_array_equal(T[2], G[2])  # a goal with room keeps its place
+    np.testing.assert_array_equal(_spread_targets(G, 0.0, 0.3, 1.0, np.zeros((0, 3)), (20.0, 20.0)), G)
+
+
+def test_goal_potential_goes_around_obstacles():
+    env = gym.make("StressBot-ObstaclesEasy-v0")
+    env.reset(seed=0)
+    sc = env.unwrapped.scenario
+    goals = np.array([[15.0, 13.0]] * sc.n_robots)
+    field = _GeodesicField(sc, goals, 0.2)
+    behind = np.array([[6.5, 13.0]] * sc.n_robots)  # the obstacle of radius 2 at (10, 13) in between
+    straight = np.hypot(*(behind - goals).T)
+    assert np.all(field.distances(behind) > straight + 0.5)
+    assert np.all(field.distances(goals) < 0.2)
+    clear = np.array([[15.0, 17.0]] * sc.n_robots)  # nothing in between: about the straight line
+    np.testing.assert_allclose(field.distances(clear), 4.0, atol=0.3)
+
+
+@pytest.mark.parametrize(
+    ("option", "value"),
+    [("follow", "greedy"), ("n_candidates", 0), ("goal_slack", 1.0), ("wall_clearance", -1.0)],
+)
+def test_bad_options_are_refused(option, value):
+    env = gym.make("StressBot-TwoRobots-v0")
+    with pytest.raises(ValueError, match=option):
+        NCCAPolicy(env, **{option: value})
+
+
+def test_nc_policies_are_labelled_honestly():
+    assert OpenLoopNCPolicy is ReplanningNCPolicy  # the old name stays importable
+    env = gym.make("StressBot-TwoRobots-v0")
+    assert ReplanningNCPolicy(env).replan_on_deviation
+    assert not PurelyOpenLoopNCPolicy(env).replan_on_deviation
+    assert registry.policy_class("nc") is ReplanningNCPolicy
+    assert registry.policy_class(registry.resolve("nc-open-loop")) is PurelyOpenLoopNCPolicy
