@@ -319,7 +319,9 @@ class NCCAPolicy(_NCPolicyBase):
         if walk_max_steps is not None:
             _check_positive("walk_max_steps", walk_max_steps, integer=True)
         if goal_slack >= 1.0:
-            raise ValueError(f"goal_slack must be below 1 (a fraction of the goal tolerance), got {goal_slack!r}")
+            raise ValueError(
+                f"goal_slack must be below 1 (a fraction of the goal tolerance), got {goal_slack!r}"
+            )
         if follow not in FOLLOW_MODES:
             raise ValueError(f"follow must be one of {', '.join(map(repr, FOLLOW_MODES))}, got {follow!r}")
         if walk_u is not None:
@@ -512,9 +514,8 @@ class NCCAPolicy(_NCPolicyBase):
             return 0
         last = min(c - self.lookahead + 1, len(plan.u))
         for j in range(max(last, 0)):
-            if not self.checker.is_free(
-                plan.positions[j], plan.headings[j], int(plan.sequence[j]), float(plan.u[j]) + self.walk_buffer
-            ):
+            g, u = int(plan.sequence[j]), float(plan.u[j])
+            if not self.checker.is_free(plan.positions[j], plan.headings[j], g, u + self.walk_buffer):
                 return j
         return max(last, 0)
 
@@ -724,7 +725,7 @@ class _GeodesicField:
         from scipy.sparse.csgraph import dijkstra
 
         w, h = (float(v) for v in scenario.arena_size)
-        nx, ny = max(int(math.ceil(w / spacing)), 1) + 1, max(int(math.ceil(h / spacing)), 1) + 1
+        nx, ny = max(math.ceil(w / spacing), 1) + 1, max(math.ceil(h / spacing), 1) + 1
         xs, ys = np.linspace(0.0, w, nx), np.linspace(0.0, h, ny)
         X, Y = np.meshgrid(xs, ys, indexing="ij")
         C = np.stack((X.ravel(), Y.ravel()), axis=1)
@@ -754,8 +755,8 @@ class _GeodesicField:
         self.fields = dijkstra(graph.tocsr(), directed=False, indices=self.goal_cells)
 
     def _nearest(self, p: FloatArray) -> int:
-        i = min(max(int(round(p[0] / self.step[0])), 0), self.shape[0] - 1)
-        j = min(max(int(round(p[1] / self.step[1])), 0), self.shape[1] - 1)
+        i = min(max(round(float(p[0]) / self.step[0]), 0), self.shape[0] - 1)
+        j = min(max(round(float(p[1]) / self.step[1]), 0), self.shape[1] - 1)
         c = i * self.shape[1] + j
         if self.free[c]:
             return c

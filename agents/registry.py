@@ -5,8 +5,8 @@
 | name | policy | module |
 |------|--------|--------|
 | ``ncca`` | NC-CA, the paper's Algorithm 1 (NC with group-based random walks) | ``agents.ncca.NCCAPolicy`` |
-| ``nc`` | minimum-effort NC plan, collision-unaware, re-planned on deviation | ``agents.open_loop.ReplanningNCPolicy`` |
-| ``nc-open-loop`` | one minimum-effort NC plan replayed blindly (truly open-loop) | ``agents.open_loop.PurelyOpenLoopNCPolicy`` |
+| ``nc`` | min-effort NC, collision-unaware, re-plans on deviation | ``agents.open_loop.ReplanningNCPolicy`` |
+| ``nc-open-loop`` | one min-effort NC plan replayed blindly | ``agents.open_loop.PurelyOpenLoopNCPolicy`` |
 | ``random`` | uniformly random native actions | ``agents.random_policy.RandomPolicy`` |
 | ``rrt`` | composition RRT (paper Sec. V-C; slow) | ``agents.rrt.CompositionRRTPolicy`` |
 | ``default-model`` | the shipped model, :data:`DEFAULT_MODEL` | :class:`agents.sb3_policy.SB3Policy` |
