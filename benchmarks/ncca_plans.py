@@ -1,0 +1,77 @@
+"""Why NC-CA's first plans fail on a rung: where NC's plans collide, leave the arena, enter the tolerance.
+
+    .venv/bin/python benchmarks/ncca_plans.py                                  # Random5Easy, 12 starts
+    .venv/bin/python benchmarks/ncca_plans.py --env StressBot-Random5-v0 --starts 12 --plans 4 --k 40
+
+For each start ``env.reset(seed=i)`` (i < ``--starts``) it solves ``--plans`` NC plans of ``--k`` steps
+(NC-CA's own solver call: :meth:`agents.ncca.NCCAPolicy._solve_reaching`) and prints, over all plans:
+how many reach the goals, how many leave the arena, the mean index of the first predicted collision
+(:meth:`~agents.ncca.NCCAPolicy._first_collision`, the plan's end if none) and the mean step after which
+every robot is within the goal tolerance (:meth:`~agents.ncca.NCCAPolicy._tolerance_index`).  One row
+per plan is written to ``--out`` (CSV) as it is solved.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+from tqdm import tqdm
+
+import stressbot_gym  # noqa: F401  (registers the ids)
+from agents.ncca import NCCAPolicy
+
+FIELDS = ("start", "plan", "reaches", "leaves_arena", "first_collision", "tolerance_step", "k", "travel")
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--env", default="StressBot-Random5Easy-v0")
+    ap.add_argument("--starts", type=int, default=12)
+    ap.add_argument("--plans", type=int, default=4)
+    ap.add_argument("--k", type=int, default=40)
+    ap.add_argument("--out", type=Path, default=Path("results") / "ncca_plans.csv")
+    args = ap.parse_args(argv)
+    env = gym.make(args.env)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    rows = []
+    with args.out.open("w", newline="") as fh:
+        writer = csv.DictWriter(fh, FIELDS)
+        writer.writeheader()
+        for start in tqdm(range(args.starts), desc=args.env):
+            env.reset(seed=start)
+            policy = NCCAPolicy(env, seed=start, n_steps=args.k)
+            P, H, G = policy._snapshot()
+            w, h = policy.scenario.arena_size
+            for j in range(args.plans):
+                plan = policy._solve_reaching(P, H, G)
+                row = {"start": start, "plan": j, "reaches": plan is not None, "k": args.k}
+                if plan is not None:
+                    c = policy._first_collision(plan)
+                    x, y = plan.positions[..., 0], plan.positions[..., 1]
+                    row |= {
+                        "leaves_arena": bool(((x < 0) | (x > w) | (y < 0) | (y > h)).any()),
+                        "first_collision": len(plan.u) if c is None else c,
+                        "tolerance_step": policy._tolerance_index(plan, G),
+                        "travel": plan.travel,
+                    }
+                writer.writerow(row)
+                fh.flush()
+                rows.append(row)
+    ok = [r for r in rows if r["reaches"]]
+    print(f"{args.env}, k = {args.k}: {len(ok)} / {len(rows)} plans reach the goals")
+    if ok:
+        print(f"  leave the arena:           {sum(r['leaves_arena'] for r in ok)} / {len(ok)}")
+        print(f"  first predicted collision: step {np.mean([r['first_collision'] for r in ok]):.1f} (mean)")
+        print(f"  all within the tolerance:  step {np.mean([r['tolerance_step'] for r in ok]):.1f} (mean)")
+        print(f"  travel:                    {np.mean([r['travel'] for r in ok]):.1f} (mean)")
+    print(f"rows in {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
