@@ -233,9 +233,11 @@ class NCCAPolicy(_NCPolicyBase):
             re-plan [length units / rad] (default 1e-6; without noise the two agree exactly).
         max_steps: step budget of an episode; default the environment's ``max_episode_steps``
             (else 10,000).  When it is used up the policy reports ``timed_out`` and holds.
-        time_budget: wall-time budget of an episode's ``predict`` calls [s] (default 30, about
-            40 times NC-CA's mean on the Table II cases; the paper's time-out is "15 times the
-            average").  When it is used up the policy reports ``timed_out`` and holds.
+        time_budget: wall-time budget of an episode's ``predict`` calls [s] (default 120; 30 until
+            issue 12, about 40 times NC-CA's mean on the Table II cases; the paper's time-out is
+            "15 times the average").  The easy obstacle rung solves NC a few hundred times per
+            episode, and at a load of 9 on the 2-core machine 30 s cut half of its episodes short.
+            When it is used up the policy reports ``timed_out`` and holds.
         check_values: see :class:`agents.open_loop.ScriptedPolicy`.
 
     ``info`` after an episode: ``planning_time`` (s in ``predict``), ``timed_out``, ``status``
@@ -284,7 +286,7 @@ class NCCAPolicy(_NCPolicyBase):
         nc_options: Mapping[str, Any] | None = None,
         replan_tolerance: float = 1e-6,
         max_steps: int | None = None,
-        time_budget: float = 30.0,
+        time_budget: float = 120.0,
         check_values: bool = True,
     ) -> None:
         super().__init__(
