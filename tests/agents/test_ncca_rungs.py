@@ -10,19 +10,12 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 import pytest
+from test_ncca import _check_episode  # tests/agents is on sys.path (pytest's rootdir-relative import)
 
 import stressbot_gym  # noqa: F401  (registers the ids)
 from agents import OpenLoopNCPolicy, PurelyOpenLoopNCPolicy, ReplanningNCPolicy, registry
 from agents.ncca import PAPER_OPTIONS, NCCAPolicy, _GeodesicField, _spread_targets
 from agents.replay import record_episode, replay
-
-
-def _episode(env_id: str, seed: int, **options):
-    env = gym.make(env_id)
-    policy = NCCAPolicy(env, seed=seed, **options)
-    rec = record_episode(env, policy, seed=seed, policy_seed=seed)
-    res = replay(env.unwrapped.scenario, rec.starts, rec.headings, rec.goals, rec.actions)
-    return env, policy, rec, res
 
 
 @pytest.mark.parametrize(
@@ -39,7 +32,7 @@ def _episode(env_id: str, seed: int, **options):
     ],
 )
 def test_easy_rungs_reach_the_goals_collision_free(env_id, seed):
-    env, policy, rec, res = _episode(env_id, seed)
+    env, policy, rec, res = _check_episode(env_id, seed)
     assert rec.terminated and rec.is_success and not rec.truncated
     assert rec.n_steps < env.spec.max_episode_steps
     assert rec.env_collisions == 0
