@@ -9,6 +9,10 @@ how many reach the goals, how many leave the arena, the mean index of the first 
 (:meth:`~agents.ncca.NCCAPolicy._first_collision`, the plan's end if none) and the mean step after which
 every robot is within the goal tolerance (:meth:`~agents.ncca.NCCAPolicy._tolerance_index`).  One row
 per plan is written to ``--out`` (CSV) as it is solved.
+
+``--replay N`` instead runs NC-CA (its defaults) on episodes ``0 .. N-1`` and re-checks each with the
+independent checker :func:`agents.replay.replay`, printing successes, the environment's collision
+count and the episodes the checker finds a contact in (one row per episode in ``--out``).
 """
 
 from __future__ import annotations
@@ -35,7 +39,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--plans", type=int, default=4)
     ap.add_argument("--k", type=int, default=40)
     ap.add_argument("--out", type=Path, default=Path("results") / "ncca_plans.csv")
+    ap.add_argument("--replay", type=int, default=0, metavar="N", help="replay-check N NC-CA episodes")
     args = ap.parse_args(argv)
+    if args.replay:
+        return replay_check(args.env, args.replay, args.out)
     env = gym.make(args.env)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     rows = []
@@ -70,6 +77,44 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  all within the tolerance:  step {np.mean([r['tolerance_step'] for r in ok]):.1f} (mean)")
         print(f"  travel:                    {np.mean([r['travel'] for r in ok]):.1f} (mean)")
     print(f"rows in {args.out}")
+    return 0
+
+
+def replay_check(env_id: str, n: int, out: Path) -> int:
+    """NC-CA on episodes ``0 .. n-1`` of ``env_id``, each re-checked by :func:`agents.replay.replay`."""
+    from agents.replay import record_episode, replay
+
+    env = gym.make(env_id)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fields = ("seed", "success", "steps", "env_collisions", "replay_collision_free", "replay_success")
+    fields = (*fields, "min_gap")
+    rows = []
+    with out.open("w", newline="") as fh:
+        writer = csv.DictWriter(fh, fields)
+        writer.writeheader()
+        for seed in tqdm(range(n), desc=f"{env_id} replay"):
+            rec = record_episode(env, NCCAPolicy(env, seed=seed), seed=seed, policy_seed=seed)
+            res = replay(env.unwrapped.scenario, rec.starts, rec.headings, rec.goals, rec.actions)
+            row = {
+                "seed": seed,
+                "success": bool(rec.terminated and rec.is_success),
+                "steps": rec.n_steps,
+                "env_collisions": rec.env_collisions,
+                "replay_collision_free": res.collision_free,
+                "replay_success": res.success,
+                "min_gap": res.min_gap,
+            }
+            writer.writerow(row)
+            fh.flush()
+            rows.append(row)
+    ok = sum(r["success"] for r in rows)
+    print(
+        f"{env_id}: {ok} / {n} successes, {sum(r['env_collisions'] for r in rows)} env collisions, "
+        f"replay: {sum(r['replay_collision_free'] for r in rows)} / {n} collision-free, "
+        f"{sum(r['replay_success'] for r in rows)} / {n} at the goals, "
+        f"min gap {min(r['min_gap'] for r in rows):.4f}"
+    )
+    print(f"rows in {out}")
     return 0
 
 
