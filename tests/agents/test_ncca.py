@@ -119,13 +119,16 @@ def test_replans_when_the_state_leaves_the_plan():
     policy.reset(seed=0)
     action, _ = policy.predict(obs)
     obs, *_ = env.step(action)
-    assert policy.info["n_nc_calls"] == policy.n_candidates  # one re-plan compares n_candidates solves
+    # One re-plan compares up to n_candidates solves (it stops at the first final plan).
+    assert 1 <= policy.info["n_nc_calls"] <= policy.n_candidates and policy.info["n_replans"] == 0
     policy.predict(obs)  # on the plan: no new solve
     calls = policy.info["n_nc_calls"]
     sim = env.unwrapped
     sim.headings = np.mod(sim.headings + 0.3, 2 * np.pi)  # a disturbance the plan did not predict
     policy.predict(obs)
-    assert policy.info["n_nc_calls"] == calls + policy.n_candidates or policy.info["n_walks"] > 0
+    new_solves = policy.info["n_nc_calls"] - calls
+    replanned = policy.info["n_replans"] == 1 and 1 <= new_solves <= policy.n_candidates
+    assert replanned or policy.info["n_walks"] > 0
 
 
 @pytest.mark.parametrize(

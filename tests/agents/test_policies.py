@@ -73,7 +73,9 @@ def test_new_episode_is_detected_without_reset():
     first = record_episode(env, policy, seed=0)
     obs, _ = env.reset(seed=1)  # the caller forgets policy.reset()
     policy.predict(obs)
-    assert policy.info["n_steps"] == 1 and policy.info["n_nc_calls"] == 1
+    # A fresh info: one re-plan's solves (up to n_candidates), none carried over from the first episode.
+    assert policy.info["n_steps"] == 1 and 1 <= policy.info["n_nc_calls"] <= policy.n_candidates
+    assert policy.info["n_replans"] == 0
     assert first.is_success
 
 
