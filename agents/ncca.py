@@ -20,7 +20,19 @@ inputs below ``walk_u`` -- and takes the one leaving the largest separation.
 
 *Final phase.*  A plan with no predicted collision is executed to its end: NC's equality
 constraints put every robot on its goal to solver precision (1e-6), far inside the environment's
-``goal_tolerance``, so the environment's ``terminated`` fires on the plan's last step.
+``goal_tolerance``, so the environment's ``terminated`` fires on the plan's last step.  With
+``stop_in_tolerance`` (default) a plan is already final if every robot enters the tolerance before
+its first predicted collision, and it is cut there.
+
+*Defaults since issue 12.*  Each re-plan compares ``n_candidates`` NC plans and, with
+``follow="progress"``, follows the best one only to its predicted state closest to the goals (goal
+potential along shortest paths around obstacles), re-planning from there; the walk above starts only
+when no candidate makes progress, and its draws are scored by separation plus the groups' free room.
+NC aims at goals spread apart inside the tolerance (``goal_slack``), and progress plans keep clear
+of the walls (``wall_clearance``).  On the RL ladder's rungs (``r = u_max / 2 pi``, tolerance 1) the
+paper's version timed out on 75 % of Random5Easy: NC's plans there loop far outside the arena and
+collide within a few steps, and walks left robots pinned against walls.  :data:`PAPER_OPTIONS`
+restores Algorithm 1 as written.
 
 Every step the policy takes has been swept collision-free from the actual state, so no step
 collides; :mod:`agents.replay` re-checks whole episodes independently by fine sub-stepping.
