@@ -46,7 +46,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from agents.registry import REGISTRY
+from agents.registry import NAMES, REGISTRY
 from stressbot_gym.cli import UsageError, parse_key_values, report_usage_error
 from stressbot_gym.evaluation import sweep as ev
 from stressbot_gym.evaluation.stats import format_table
@@ -63,8 +63,8 @@ def build_parser() -> argparse.ArgumentParser:
         description="Compare policies on the same seeded episodes of a StressBot env.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    p.add_argument("--policies", nargs="+", metavar="POLICY", help="names (ncca, nc, random, rrt, "
-                   f"default-model) or model .zip paths (default: {' '.join(DEFAULT_POLICIES)})")  # fmt: skip
+    p.add_argument("--policies", nargs="+", metavar="POLICY", help=f"names ({', '.join(NAMES)}) "
+                   f"or model .zip paths (default: {' '.join(DEFAULT_POLICIES)})")  # fmt: skip
     p.add_argument("--env", help=f"native env id (default {DEFAULT_ENV})")
     p.add_argument("--env-kwargs", nargs="*", metavar="KEY:VALUE", help="env options, e.g. n_robots:3")
     p.add_argument("--episodes", type=int, help=f"episodes per policy (default {DEFAULT_EPISODES})")

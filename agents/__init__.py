@@ -17,6 +17,8 @@ from agents.base import Policy
 _LAZY = {
     "NCCAPolicy": "agents.ncca",
     "OpenLoopNCPolicy": "agents.open_loop",
+    "ReplanningNCPolicy": "agents.open_loop",
+    "PurelyOpenLoopNCPolicy": "agents.open_loop",
     "ScriptedPolicy": "agents.scripted",
     "RandomPolicy": "agents.random_policy",
     "CompositionRRTPolicy": "agents.rrt",

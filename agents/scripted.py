@@ -1,7 +1,7 @@
 """The base of every scripted planner: environment checks, the exact state, timing, per-episode ``info``.
 
 :class:`ScriptedPolicy` is the common base of the paper's planners
-(:class:`agents.open_loop.OpenLoopNCPolicy`, :class:`agents.ncca.NCCAPolicy`,
+(:class:`agents.open_loop.ReplanningNCPolicy`, :class:`agents.ncca.NCCAPolicy`,
 :class:`agents.rrt.CompositionRRTPolicy`,
 :class:`agents.random_policy.RandomPolicy`): it checks that the environment is a StressBot
 environment, plans from the environment's public state snapshot
@@ -233,7 +233,7 @@ class ScriptedPolicy(Policy):
 class NCPolicyBase(ScriptedPolicy):
     """Plan with NC, execute step by step, re-plan on deviation or when the plan is used up.
 
-    The shared base of :class:`agents.open_loop.OpenLoopNCPolicy` and :class:`agents.ncca.NCCAPolicy`
+    The shared base of :class:`agents.open_loop.ReplanningNCPolicy` and :class:`agents.ncca.NCCAPolicy`
     (options as documented there).
     """
 
