@@ -83,7 +83,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def replay_check(env_id: str, n: int, out: Path) -> int:
-    """NC-CA on episodes ``0 .. n-1`` of ``env_id``, each re-checked by :func:`stressbot_gym.verification.replay.replay`."""
+    """NC-CA on episodes ``0 .. n-1`` of ``env_id``, each re-checked by the independent replay."""
     from agents.replay import record_episode, replay
 
     env = gym.make(env_id)
