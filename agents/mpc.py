@@ -1,0 +1,382 @@
+"""Receding-horizon closed-loop control of imperfect swarms (``mpc``): NC-CA plus feedback and estimation.
+
+Under the robot imperfections of :mod:`stressbot_gym.sim.uncertainty` an open-loop NC plan is hopeless
+with the paper's ``r = 0.05``: one unit of ``u`` turns a robot by 20 rad, so 0.25 % turn noise on a
+70 rad turn is 0.18 rad of heading error per step.  The controller, however, observes the exact state
+after every step.  :class:`MPCPolicy` is :class:`agents.ncca.NCCAPolicy` (Algorithm 1: NC plans, swept
+collision checks, group-based random walks) with three additions:
+
+*Feedback with warm-started re-plans.*  After every step whose outcome leaves ``replan_tolerance`` of
+the plan's prediction, the rest of the plan is corrected from the observed state: bounded Gauss-Newton
+(the NC solver's own polish, :func:`agents._nc_core.bounded_newton`) on the remaining activation
+sequence, started from the remaining inputs.  The min-norm correction stays close to the old plan, so
+the effort optimisation is kept; a warm re-plan costs about a millisecond against ~40 ms for a cold
+NC solve on Random5 (``info["warm_time"]`` / ``info["n_warm_replans"]`` vs ``nc_time`` /
+``n_nc_calls``).  When the remaining sequence is too short (fewer inputs than the 2 n goal
+equations) the correction is a least-squares one and is accepted while its predicted final error is
+within ``plan_tolerance``; otherwise a cold NC solve replaces the plan.
+
+*Noise-shaped final approach.*  A step of input ``u`` turns a non-member by ``u / r`` with relative
+error ``s_t`` (turn noise) and the drive that follows moves its robot by up to ``u``, so the final
+position error a step leaves is about ``u^2 s_t / r``.  Within ``fine_radius`` of the goals (every
+robot), cold plans are solved with inputs capped at ``u_fine = sqrt(error_budget * goal_tolerance * r
+/ s)``, ``s`` the turn noise combined with the radius estimates' uncertainty, and the warm
+corrections keep that cap.  Without noise ``u_fine = u_max`` and nothing changes.
+
+*Online estimation.*  :class:`agents.estimation.RobotEstimator` estimates each robot's turning radius
+from its observed turns and flags misfires; plans and predictions use the estimated radii (the
+solver's direct method, which takes per-robot radii, for fine plans; coarse plans keep the fast
+lattice method with the mean estimate and are polished on the per-robot model).
+
+Collision safety is NC-CA's: every executed step is swept from the observed state with footprints
+grown by ``margin / 2``, and the margin grows with the drive noise, ``margin + margin_gain *
+drive_noise * u_max``, enough for both robots of a pair to overshoot by ``margin_gain / 2`` standard
+deviations.  A PFSM misfire (a robot driving when commanded to turn) is not covered.
+
+Without imperfections (level 0) every step agrees with its prediction, no warm re-plan, fine plan
+or estimate is ever used, and the policy takes exactly NC-CA's actions for the same seed.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import fields
+from typing import Any
+
+import numpy as np
+
+from agents._nc_core import SwarmModel, bounded_newton
+from agents.estimation import RobotEstimator
+from agents.ncca import NCCAPolicy
+from agents.open_loop import NCPlan, _check_positive
+from stressbot_gym.sim import dynamics
+from stressbot_gym.sim.uncertainty import Actuation
+from stressbot_gym.types import FloatArray
+
+__all__ = ["MPCPolicy"]
+
+_POLISH_TOL = 1e-10  # [length units] residual the Newton corrections aim for (the NC solver's own)
+
+
+class MPCPolicy(NCCAPolicy):
+    """Receding-horizon NC-CA with online radius estimation and misfire detection (registry ``mpc``).
+
+    Construct with the environment, ``MPCPolicy(env, seed=0, **options)``; every NC-CA option is
+    accepted with the same meaning (see :class:`agents.ncca.NCCAPolicy`: ``d``, ``d_wall``,
+    ``lookahead``, ``walk_u``, ``walk_buffer``, ``walk_tries``, ``walk_candidates``,
+    ``walk_min_steps``, ``nc_retries``, ``n_steps``, ``solver``, ``nc_options``, ``max_steps``,
+    ``time_budget``, ``check_values``), except the ones below.
+
+    Args:
+        env: a StressBot environment.
+        seed: seed of the policy's generator (NC seeds and the random walk).
+        margin: base safety gap kept by every executed step [length units] (default 0.01, as NC-CA);
+            the margin used is ``margin + margin_gain * drive_noise * u_max``, capped at
+            ``max_margin``.
+        margin_gain: growth of the margin with the drive noise [dimensionless] (default 6: both
+            robots of a pair may overshoot a full-length drive by 3 standard deviations).
+        max_margin: cap of the grown margin [length units] (default 0.15; the goals of the
+            registered scenarios are at least 0.2 apart, so they stay reachable).
+        replan_tolerance: deviation of the observed state from the plan's prediction that triggers a
+            warm re-plan [length units / rad] (default 1e-6: under noise, after every step).
+        plan_tolerance: largest predicted final distance to a goal at which a warm-corrected plan is
+            kept, as a fraction of the env's ``goal_tolerance`` (default 0.25).
+        warm_iterations: Gauss-Newton iterations of a warm re-plan (default 20).
+        error_budget: predicted final error one fine step may leave, as a fraction of
+            ``goal_tolerance`` (default 0.2); sets ``u_fine``.
+        fine_u_max: fixed cap of the fine plans' inputs [length units] instead of the one derived
+            from the noise model (``None``, the default); ``<= u_max``.
+        fine_radius: distance to its goal [length units] within which every robot must be for cold
+            plans to be fine ones; ``None`` (default) uses ``k * u_fine / (2 m)`` (k plan steps, m
+            groups: about half of what a fine plan can drive a robot).
+        noise_model: the imperfection model the planner assumes: an
+            :class:`stressbot_gym.sim.uncertainty.Actuation`, a mapping of its fields, or ``None``
+            (default) for the env's own ``scenario.actuation``.  The true radii stay hidden.
+        estimate_radii: estimate each robot's turning radius online and plan with the estimates
+            (default True; without radius spread in ``noise_model`` the nominal radii are exact and
+            are used).
+        gate_sigmas: unwrapping gate of the radius filter (default 4, see
+            :class:`agents.estimation.RobotEstimator`).
+
+    ``info`` adds to NC-CA's: ``n_warm_replans`` (accepted warm corrections), ``n_warm_rejected``,
+    ``warm_time`` [s], ``n_fine_plans`` (cold plans with the fine cap), ``u_fine``, ``margin``,
+    ``radius_estimates`` and ``radius_rel_std`` (per robot, lists), ``n_radius_observations`` (per
+    robot), ``n_misfires_detected`` and ``misfires`` (``[step, robot]`` pairs, at most 100).
+
+    Raises:
+        ValueError: an option out of range or of the wrong kind (the message names it).
+        TypeError: ``env`` is not a StressBot environment, or a non-callable ``solver``.
+    """
+
+    name = "mpc"
+
+    def __init__(
+        self,
+        env: Any,
+        seed: int | None = None,
+        *,
+        margin: float = 0.01,
+        margin_gain: float = 6.0,
+        max_margin: float = 0.15,
+        replan_tolerance: float = 1e-6,
+        plan_tolerance: float = 0.25,
+        warm_iterations: int = 20,
+        error_budget: float = 0.2,
+        fine_u_max: float | None = None,
+        fine_radius: float | None = None,
+        noise_model: Actuation | Mapping[str, Any] | None = None,
+        estimate_radii: bool = True,
+        gate_sigmas: float = 4.0,
+        solver: Callable[..., Any] | None = None,
+        **ncca_options: Any,
+    ) -> None:
+        sim = getattr(env, "unwrapped", env)
+        sc = getattr(sim, "scenario", None)
+        _check_positive("margin", margin, allow_zero=True)
+        _check_positive("margin_gain", margin_gain, allow_zero=True)
+        _check_positive("max_margin", max_margin, allow_zero=True)
+        _check_positive("plan_tolerance", plan_tolerance)
+        _check_positive("warm_iterations", warm_iterations, integer=True)
+        _check_positive("error_budget", error_budget)
+        _check_positive("gate_sigmas", gate_sigmas)
+        if fine_radius is not None:
+            _check_positive("fine_radius", fine_radius)
+        if not isinstance(estimate_radii, bool):
+            raise ValueError(f"estimate_radii must be True or False, got {estimate_radii!r}")
+        noise = self._parse_noise_model(noise_model, sc)
+        u_max = float(sc.u_max) if sc is not None else math.inf
+        if fine_u_max is not None:
+            _check_positive("fine_u_max", fine_u_max)
+            if fine_u_max > u_max:
+                raise ValueError(f"fine_u_max must be <= u_max = {u_max}, got {fine_u_max!r}")
+        grown = min(float(margin) + float(margin_gain) * noise.drive_noise * u_max, float(max_margin))
+        super().__init__(
+            env,
+            seed,
+            margin=max(float(margin), grown),
+            replan_tolerance=replan_tolerance,
+            solver=None,
+            **ncca_options,
+        )
+        if solver is not None and not callable(solver):
+            raise TypeError(f"solver must be callable like agents.nc.solve_min_effort, got {solver!r}")
+        self._base_solver = solver if solver is not None else self.solver
+        # The NC call of the base class passes the scenario's u_max: cap it for the fine plans here.
+        self.solver = self._capped_solver
+        self.noise_model = noise
+        self.plan_tolerance = float(plan_tolerance)
+        self.warm_iterations = int(warm_iterations)
+        self.error_budget = float(error_budget)
+        self.fine_u_max = None if fine_u_max is None else float(fine_u_max)
+        self.fine_radius = None if fine_radius is None else float(fine_radius)
+        self.estimate_radii = estimate_radii
+        self._nominal_radii = self._radii.copy()
+        self._noisy = not noise.exact
+        self.estimator = RobotEstimator(
+            self._nominal_radii,
+            self.scenario.n_robots,
+            radius_spread=noise.turning_radius_spread if estimate_radii else 0.0,
+            turn_noise=noise.turn_noise,
+            gate_sigmas=gate_sigmas,
+        )
+        self._u_cap = u_max
+        self._plan_cap = u_max
+        self._last: tuple[FloatArray, FloatArray, int, float] | None = None
+        self._clear_info()
+
+    @staticmethod
+    def _parse_noise_model(noise_model: Any, scenario: Any) -> Actuation:
+        if noise_model is None:
+            act = getattr(scenario, "actuation", None)
+            return act if isinstance(act, Actuation) else Actuation()
+        if isinstance(noise_model, Actuation):
+            return noise_model
+        if isinstance(noise_model, Mapping):
+            known = {f.name for f in fields(Actuation)}
+            unknown = sorted(set(noise_model) - known)
+            if unknown:
+                raise ValueError(f"noise_model has unknown key(s) {unknown}; known: {sorted(known)}")
+            return Actuation(**dict(noise_model))
+        raise ValueError(
+            f"noise_model must be an Actuation, a mapping of its fields or None, got {noise_model!r}"
+        )
+
+    # -- episode bookkeeping ---------------------------------------------------------------------------
+
+    def _clear_info(self) -> None:
+        super()._clear_info()
+        if not hasattr(self, "estimator"):
+            return  # called by the base constructor before the estimator exists
+        self.info.update(
+            {
+                "n_warm_replans": 0,
+                "n_warm_rejected": 0,
+                "warm_time": 0.0,
+                "n_fine_plans": 0,
+                "u_fine": self._u_fine(),
+                "margin": self.margin,
+                "n_misfires_detected": 0,
+                "misfires": [],
+            }
+        )
+        self._report_estimates()
+
+    def _begin_episode(self) -> None:
+        super()._begin_episode()
+        if not hasattr(self, "estimator"):
+            return
+        self.estimator.reset()
+        self._radii = self._nominal_radii.copy()
+        self._last = None
+        self._plan_cap = float(self.scenario.u_max)
+
+    def _report_estimates(self) -> None:
+        est = self.estimator
+        self.info["radius_estimates"] = est.radii.tolist()
+        self.info["radius_rel_std"] = est.relative_std.tolist()
+        self.info["n_radius_observations"] = est.n_turns.tolist()
+
+    # -- estimation ------------------------------------------------------------------------------------
+
+    def _act(self, positions: FloatArray, headings: FloatArray, goals: FloatArray) -> tuple[int, float]:
+        self._observe(positions, headings)
+        g, u = super()._act(positions, headings, goals)
+        self._last = (positions, headings, int(g), float(u))
+        return g, u
+
+    def _observe(self, P: FloatArray, H: FloatArray) -> None:
+        """Feed the step just taken (previous state, action, observed state) to the estimator."""
+        if self._last is None:
+            return
+        P0, H0, g, u = self._last
+        mis = self.estimator.update(P0, H0, P, H, self._members[g], u)
+        if mis.any():
+            self.info["n_misfires_detected"] += int(mis.sum())
+            for j in np.flatnonzero(mis).tolist():
+                if len(self.info["misfires"]) < 100:
+                    self.info["misfires"].append([self._steps - 1, j])
+        if self.estimator.active:
+            self._radii = self.estimator.radii
+            self._report_estimates()
+
+    def _u_fine(self) -> float:
+        """Input cap of the final approach, from the noise model and the estimates' uncertainty."""
+        u_max = float(self.scenario.u_max)
+        if self.fine_u_max is not None:
+            return self.fine_u_max
+        s2 = self.noise_model.turn_noise**2
+        if self.estimator.active:
+            s2 += float(np.mean(self.estimator.relative_std**2))
+        if s2 <= 0.0:
+            return u_max
+        r = float(np.min(self._nominal_radii))
+        return min(u_max, math.sqrt(self.error_budget * float(self.scenario.goal_tolerance) * r / math.sqrt(s2)))
+
+    # -- planning --------------------------------------------------------------------------------------
+
+    def _capped_solver(self, *args: Any, u_max: float, **kwargs: Any) -> Any:
+        return self._base_solver(*args, u_max=min(float(u_max), self._u_cap), **kwargs)
+
+    def _replan(self, P: FloatArray, H: FloatArray, G: FloatArray) -> bool:
+        """Warm correction of the remaining plan if it still lands within ``plan_tolerance``, else cold NC."""
+        plan = self.plan
+        if plan is not None and plan.remaining > 0:
+            warm = self._warm_replan(plan, P, H, G)
+            if warm is not None:
+                self.plan = warm
+                self._collision_at = self._first_collision(warm)
+                return True
+        return self._cold_replan(P, H, G)
+
+    def _cold_replan(self, P: FloatArray, H: FloatArray, G: FloatArray) -> bool:
+        u_max = float(self.scenario.u_max)
+        radii = self._radii
+        uniform = bool(np.all(radii == radii[0]))
+        if self._noisy:
+            u_fine = self._u_fine()
+            self.info["u_fine"] = u_fine
+            reach = self.fine_radius
+            if reach is None:
+                k = self.n_steps or 8 * self.scenario.n_robots
+                reach = k * u_fine / (2.0 * self.scenario.n_groups)
+            if u_fine < u_max and float(np.hypot(*(P - G).T).max()) <= reach:
+                self._u_cap = self._plan_cap = u_fine
+                self._turning_radius = float(radii[0]) if uniform else radii.copy()
+                try:
+                    if super()._replan(P, H, G):
+                        self.info["n_fine_plans"] += 1
+                        return True
+                finally:
+                    self._u_cap = u_max
+        self._plan_cap = u_max
+        # Coarse plans keep the lattice method (one shared radius); _solve polishes them per robot.
+        self._turning_radius = float(radii[0]) if uniform else float(np.mean(radii))
+        return super()._replan(P, H, G)
+
+    def _solve(self, P: FloatArray, H: FloatArray, G: FloatArray) -> NCPlan | None:
+        plan = super()._solve(P, H, G)
+        if plan is None or np.isscalar(self._turning_radius) and np.all(self._radii == self._turning_radius):
+            return plan
+        # The solver used one shared radius: correct the plan on the per-robot model.
+        t0 = time.perf_counter()
+        u, _ = self._newton(P, H, G, plan.sequence, plan.u, self._plan_cap)
+        self.info["nc_time"] += time.perf_counter() - t0
+        return self._make_plan(P, H, G, plan.sequence, u, plan.solve_time, self._at_goals)
+
+    def _warm_replan(self, plan: NCPlan, P: FloatArray, H: FloatArray, G: FloatArray) -> NCPlan | None:
+        """The remaining plan corrected from the observed state, or ``None`` if it lands too far off."""
+        t0 = time.perf_counter()
+        seq = plan.sequence[plan.index :]
+        u, _ = self._newton(P, H, G, seq, plan.u[plan.index :], self._plan_cap)
+        tol = self.plan_tolerance * float(self.scenario.goal_tolerance)
+        new = self._make_plan(
+            P, H, G, seq, u, 0.0, lambda Pk, G_: bool(np.hypot(*(Pk - G_).T).max() <= tol)
+        )
+        self.info["warm_time"] += time.perf_counter() - t0
+        if not new.reaches_goals:
+            self.info["n_warm_rejected"] += 1
+            return None
+        self.info["n_warm_replans"] += 1
+        self.info["plan_travel"].append(new.travel)
+        return new
+
+    def _newton(
+        self, P: FloatArray, H: FloatArray, G: FloatArray, seq: np.ndarray, u0: FloatArray, cap: float
+    ) -> tuple[FloatArray, bool]:
+        model = SwarmModel(
+            P, H, G, self.scenario.groups, np.asarray(seq, dtype=np.int64), cap, np.asarray(self._radii)
+        )
+        k = len(seq)
+        return bounded_newton(
+            model.residual_jacobian,
+            np.clip(np.asarray(u0, dtype=np.float64), 0.0, cap),
+            np.zeros(k),
+            np.full(k, cap),
+            tol=_POLISH_TOL,
+            max_iter=self.warm_iterations,
+        )
+
+    def _make_plan(
+        self,
+        P: FloatArray,
+        H: FloatArray,
+        G: FloatArray,
+        seq: np.ndarray,
+        u: FloatArray,
+        solve_time: float,
+        lands: Callable[[FloatArray, FloatArray], bool],
+    ) -> NCPlan:
+        seq = np.asarray(seq, dtype=np.int64)
+        u = np.clip(np.asarray(u, dtype=np.float64), 0.0, float(self.scenario.u_max))
+        Pk, Hk = dynamics.rollout(P, H, self.scenario.groups, seq, u, self._radii)
+        return NCPlan(
+            sequence=seq,
+            u=u,
+            positions=Pk,
+            headings=Hk,
+            reaches_goals=lands(Pk[-1], G),
+            travel=dynamics.travel(self.scenario.groups, seq, u),
+            solve_time=solve_time,
+        )
