@@ -97,6 +97,8 @@ class RobotEstimator:
     @property
     def radii(self) -> FloatArray:
         """``(n,)`` current radius estimates [length units] (posterior median of the log filter)."""
+        if not self.active:
+            return self.nominal.copy()
         return 1.0 / np.exp(self._log_k)
 
     @property

@@ -39,6 +39,8 @@ or estimate is ever used, and the policy takes exactly NC-CA's actions for the s
 
 from __future__ import annotations
 
+import difflib
+import inspect
 import math
 import time
 from collections.abc import Callable, Mapping
@@ -58,6 +60,7 @@ from stressbot_gym.types import FloatArray
 __all__ = ["MPCPolicy"]
 
 _POLISH_TOL = 1e-10  # [length units] residual the Newton corrections aim for (the NC solver's own)
+_NCCA_OPTIONS = frozenset(inspect.signature(NCCAPolicy.__init__).parameters) - {"self", "env", "seed"}
 
 
 class MPCPolicy(NCCAPolicy):
@@ -132,6 +135,14 @@ class MPCPolicy(NCCAPolicy):
         solver: Callable[..., Any] | None = None,
         **ncca_options: Any,
     ) -> None:
+        unknown = sorted(set(ncca_options) - _NCCA_OPTIONS)
+        if unknown:
+            close = difflib.get_close_matches(unknown[0], sorted(_NCCA_OPTIONS | _OWN_OPTIONS), n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise ValueError(
+                f"MPCPolicy got unknown option(s) {unknown}{hint}; known options: "
+                f"{sorted(_NCCA_OPTIONS | _OWN_OPTIONS)}"
+            )
         sim = getattr(env, "unwrapped", env)
         sc = getattr(sim, "scenario", None)
         _check_positive("margin", margin, allow_zero=True)
@@ -272,7 +283,9 @@ class MPCPolicy(NCCAPolicy):
         if s2 <= 0.0:
             return u_max
         r = float(np.min(self._nominal_radii))
-        return min(u_max, math.sqrt(self.error_budget * float(self.scenario.goal_tolerance) * r / math.sqrt(s2)))
+        return min(
+            u_max, math.sqrt(self.error_budget * float(self.scenario.goal_tolerance) * r / math.sqrt(s2))
+        )
 
     # -- planning --------------------------------------------------------------------------------------
 
@@ -317,7 +330,8 @@ class MPCPolicy(NCCAPolicy):
 
     def _solve(self, P: FloatArray, H: FloatArray, G: FloatArray) -> NCPlan | None:
         plan = super()._solve(P, H, G)
-        if plan is None or np.isscalar(self._turning_radius) and np.all(self._radii == self._turning_radius):
+        shared = np.isscalar(self._turning_radius) and np.all(self._radii == self._turning_radius)
+        if plan is None or shared:
             return plan
         # The solver used one shared radius: correct the plan on the per-robot model.
         t0 = time.perf_counter()
@@ -331,9 +345,7 @@ class MPCPolicy(NCCAPolicy):
         seq = plan.sequence[plan.index :]
         u, _ = self._newton(P, H, G, seq, plan.u[plan.index :], self._plan_cap)
         tol = self.plan_tolerance * float(self.scenario.goal_tolerance)
-        new = self._make_plan(
-            P, H, G, seq, u, 0.0, lambda Pk, G_: bool(np.hypot(*(Pk - G_).T).max() <= tol)
-        )
+        new = self._make_plan(P, H, G, seq, u, 0.0, lambda Pk, G_: bool(np.hypot(*(Pk - G_).T).max() <= tol))
         self.info["warm_time"] += time.perf_counter() - t0
         if not new.reaches_goals:
             self.info["n_warm_rejected"] += 1
@@ -380,3 +392,11 @@ class MPCPolicy(NCCAPolicy):
             travel=dynamics.travel(self.scenario.groups, seq, u),
             solve_time=solve_time,
         )
+
+
+_OWN_OPTIONS = frozenset(inspect.signature(MPCPolicy.__init__).parameters) - {
+    "self",
+    "env",
+    "seed",
+    "ncca_options",
+}

@@ -8,6 +8,7 @@
 | ``nc`` | open-loop minimum-effort NC plan, collision-unaware | ``agents.open_loop.OpenLoopNCPolicy`` |
 | ``random`` | uniformly random native actions | ``agents.random_policy.RandomPolicy`` |
 | ``rrt`` | composition RRT (paper Sec. V-C; slow) | ``agents.rrt.CompositionRRTPolicy`` |
+| ``mpc`` | receding-horizon NC-CA with online estimation, for imperfect robots | ``agents.mpc.MPCPolicy`` |
 | ``default-model`` | the shipped model, :data:`DEFAULT_MODEL` | :class:`agents.sb3_policy.SB3Policy` |
 | ``PATH.zip`` | any SB3 model file from ``train.py`` or rl-zoo3 | :class:`agents.sb3_policy.SB3Policy` |
 
@@ -34,6 +35,7 @@ SCRIPTED: dict[str, tuple[str, str]] = {
     "nc": ("agents.open_loop", "OpenLoopNCPolicy"),
     "random": ("agents.random_policy", "RandomPolicy"),
     "rrt": ("agents.rrt", "CompositionRRTPolicy"),
+    "mpc": ("agents.mpc", "MPCPolicy"),
 }
 """Name -> (module, class) of the scripted policies, imported on first use."""
 
