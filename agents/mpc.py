@@ -104,9 +104,11 @@ class MPCPolicy(NCCAPolicy):
             :class:`agents.estimation.RobotEstimator`).
 
     ``info`` adds to NC-CA's: ``n_warm_replans`` (accepted warm corrections), ``n_warm_rejected``,
-    ``warm_time`` [s], ``n_fine_plans`` (cold plans with the fine cap), ``u_fine``, ``margin``,
-    ``radius_estimates`` and ``radius_rel_std`` (per robot, lists), ``n_radius_observations`` (per
-    robot), ``n_misfires_detected`` and ``misfires`` (``[step, robot]`` pairs, at most 100).
+    ``warm_time`` [s], ``n_fine_plans`` (cold plans with the fine cap), ``n_per_robot_solves``
+    (coarse plans re-solved on the per-robot radii because the spread was too large to correct),
+    ``u_fine``, ``margin``, ``radius_estimates`` and ``radius_rel_std`` (per robot, lists),
+    ``n_radius_observations`` (per robot), ``n_misfires_detected`` and ``misfires``
+    (``[step, robot]`` pairs, at most 100).
 
     Raises:
         ValueError: an option out of range or of the wrong kind (the message names it).
@@ -226,6 +228,7 @@ class MPCPolicy(NCCAPolicy):
                 "n_warm_rejected": 0,
                 "warm_time": 0.0,
                 "n_fine_plans": 0,
+                "n_per_robot_solves": 0,
                 "u_fine": self._u_fine(),
                 "margin": self.margin,
                 "n_misfires_detected": 0,
@@ -337,7 +340,17 @@ class MPCPolicy(NCCAPolicy):
         t0 = time.perf_counter()
         u, _ = self._newton(P, H, G, plan.sequence, plan.u, self._plan_cap)
         self.info["nc_time"] += time.perf_counter() - t0
-        return self._make_plan(P, H, G, plan.sequence, u, plan.solve_time, self._at_goals)
+        fixed = self._make_plan(P, H, G, plan.sequence, u, plan.solve_time, self._at_goals)
+        if fixed.reaches_goals or not np.isscalar(self._turning_radius):
+            return fixed
+        # Radii too far apart for the correction (large spread): solve on the per-robot model.
+        shared_r = self._turning_radius
+        self._turning_radius = self._radii.copy()
+        self.info["n_per_robot_solves"] += 1
+        try:
+            return super()._solve(P, H, G)
+        finally:
+            self._turning_radius = shared_r
 
     def _warm_replan(self, plan: NCPlan, P: FloatArray, H: FloatArray, G: FloatArray) -> NCPlan | None:
         """The remaining plan corrected from the observed state, or ``None`` if it lands too far off."""

@@ -1,0 +1,354 @@
+"""Closed-loop control of imperfect robots: ``mpc`` against NC-CA and ``nc`` on three scenarios.
+
+    .venv/bin/python benchmarks/robustness_mpc.py                 # 50 Random5 + 20 ObstaclesA + 20 ObstaclesB
+    .venv/bin/python benchmarks/robustness_mpc.py --quick         # 2 cases each, levels 0 and 0.05
+    .venv/bin/python benchmarks/robustness_mpc.py --cases 10,5,5 --levels 0.05 0.25 --policies mpc
+    .venv/bin/python benchmarks/robustness_mpc.py --resume        # finish an interrupted run
+
+The extended sweep of issue 13.  Imperfections are those of ``benchmarks/robustness.py`` (its
+``BASE`` scaled by the level, :func:`benchmarks.robustness.actuation`; ``--sweeps`` picks the combined
+sweep or one source at a time as there).  Case ``i`` of a scenario is ``env.reset(seed=seed0 + i)``
+with the policy reset to the same seed, so every policy and level faces the same layouts
+(``--seed``, default 0).  Policies are the registry's names (``agents/registry.py``): ``mpc``
+(:class:`agents.mpc.MPCPolicy`), ``ncca`` and ``nc`` (re-planning minimum effort), all on the
+scenario's default ``collision="stop"``, each with ``time_budget = --time-budget`` seconds of
+planning (default 30, the policies' own default).
+
+Per episode (``episodes.csv``, one row as each finishes; ``--resume`` keeps the rows recorded with the
+same ``agents/`` and ``stressbot_gym/`` sources and runs the rest): success (every robot within the
+goal tolerance), final largest robot-goal distance, collisions (contact events the env counted
+from the realised, noisy motion), travel, steps, planning time, and for ``mpc`` the cost of its
+warm re-plans against its cold NC solves and the final radius-estimate error.  ``summary.csv``, the
+printed table and ``robustness_mpc.png`` (success and median final error against the level, one
+column per scenario) aggregate them per scenario, sweep, level and policy.
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import argparse  # noqa: E402
+import csv  # noqa: E402
+import math  # noqa: E402
+import statistics  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from collections.abc import Sequence  # noqa: E402
+from pathlib import Path  # noqa: E402
+from typing import Any  # noqa: E402
+
+import gymnasium as gym  # noqa: E402
+import numpy as np  # noqa: E402
+from tqdm import tqdm  # noqa: E402
+
+_ROOT = str(Path(__file__).resolve().parent.parent)
+if _ROOT not in sys.path:
+    sys.path.insert(0, _ROOT)
+
+from benchmarks.robustness import BASE, NOISE_FIELDS, SWEEPS, actuation, code_version, read_rows  # noqa: E402
+from stressbot_gym.sim.uncertainty import Actuation  # noqa: E402
+
+SCENARIOS = ("StressBot-Random5-v0", "StressBot-ObstaclesA-v0", "StressBot-ObstaclesB-v0")
+CASES = (50, 20, 20)
+QUICK_CASES = (2, 2, 2)
+LEVELS = (0.0, 0.01, 0.05, 0.25, 1.0)
+QUICK_LEVELS = (0.0, 0.05)
+POLICIES = ("mpc", "ncca", "nc")
+TIME_BUDGET = 30.0
+OUT = Path("results/robustness_mpc")
+ERROR_FLOOR = 1e-6
+
+FIELDS = (
+    "env",
+    "policy",
+    "sweep",
+    "level",
+    "case",
+    "seed",
+    *NOISE_FIELDS,
+    "success",
+    "final_error",
+    "end",
+    "steps",
+    "collisions",
+    "travel",
+    "misfires",
+    "timed_out",
+    "planning_time",
+    "nc_time",
+    "n_nc_calls",
+    "warm_time",
+    "n_warm_replans",
+    "radius_error",
+    "wall_time",
+    "code",
+)
+
+
+def _key(env_id: str, policy: str, case: int | str, values: dict[str, Any] | Actuation) -> tuple[str, ...]:
+    get = values.get if isinstance(values, dict) else lambda f: getattr(values, f)
+    # repr(float) round-trips, so keys read back from the CSV equal freshly built ones.
+    return (env_id, policy, str(int(case)), *(repr(float(get(f))) for f in NOISE_FIELDS))
+
+
+def run_episode(
+    env_id: str, policy_name: str, sweep: str, level: float, case: int, seed0: int, budget: float, code: str
+) -> dict[str, Any]:
+    """Play one episode; an exception ends it as a failure (``end`` holds it), not the whole sweep."""
+    from agents.registry import make_policy
+
+    act = actuation(sweep, level)
+    env = gym.make(env_id, **{f: getattr(act, f) for f in NOISE_FIELDS})
+    sim = env.unwrapped
+    seed = seed0 + case
+    t0 = time.perf_counter()
+    steps = collisions = misfires = 0
+    end = "step_limit"
+    policy: Any = None
+    try:
+        obs, _ = env.reset(seed=seed)
+        policy = make_policy(policy_name, env, seed=seed, time_budget=budget)
+        policy.reset(seed=seed)
+        done = False
+        while not done:
+            action, _ = policy.predict(obs)
+            obs, _, terminated, truncated, info = env.step(action)
+            steps += 1
+            collisions += int(info["collisions"])
+            misfires += int(np.count_nonzero(info["misfires"]))
+            done = terminated or truncated
+            if terminated:
+                end = "goals" if info["is_success"] else "terminated"
+            elif policy.info.get("timed_out"):
+                end, done = "timed_out", True  # the policy only holds from here on
+    except Exception as e:  # one broken episode must not end a long sweep
+        end = f"error: {type(e).__name__}: {e}"
+    final = math.nan if sim.positions is None else float(np.hypot(*(sim.positions - sim.goals).T).max())
+    pinfo: dict[str, Any] = dict(getattr(policy, "info", {}) or {})
+    est = pinfo.get("radius_estimates")
+    radius_error = (
+        float(np.abs(np.asarray(est) / sim.true_turning_radius - 1.0).max()) if est is not None else math.nan
+    )
+    env.close()
+    return {
+        "env": env_id,
+        "policy": policy_name,
+        "sweep": sweep,
+        "level": level,
+        "case": case,
+        "seed": seed,
+        **{f: getattr(act, f) for f in NOISE_FIELDS},
+        "success": int(final <= float(sim.scenario.goal_tolerance) and not end.startswith("error")),
+        "final_error": final,
+        "end": end,
+        "steps": steps,
+        "collisions": collisions,
+        "travel": round(float(sim.travel), 4),
+        "misfires": misfires,
+        "timed_out": int(bool(pinfo.get("timed_out", False))),
+        "planning_time": round(float(pinfo.get("planning_time", math.nan)), 4),
+        "nc_time": round(float(pinfo.get("nc_time", math.nan)), 4),
+        "n_nc_calls": int(pinfo.get("n_nc_calls", 0)),
+        "warm_time": round(float(pinfo.get("warm_time", math.nan)), 4),
+        "n_warm_replans": int(pinfo.get("n_warm_replans", 0)),
+        "radius_error": radius_error,
+        "wall_time": round(time.perf_counter() - t0, 4),
+        "code": code,
+    }
+
+
+def _finite(xs: Sequence[float]) -> list[float]:
+    return [x for x in xs if math.isfinite(x)]
+
+
+def _stat(fn: Any, xs: Sequence[float]) -> float:
+    v = _finite(xs)
+    return float(fn(v)) if v else math.nan
+
+
+def summarise(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per scenario, sweep, level and policy (in the order first seen)."""
+    groups: dict[tuple[str, str, float, str], list[dict[str, Any]]] = {}
+    for r in rows:
+        groups.setdefault((r["env"], r["sweep"], float(r["level"]), r["policy"]), []).append(r)
+    out = []
+    for (env_id, sweep, level, policy), eps in sorted(groups.items(), key=lambda kv: kv[0][:3]):
+
+        def col(name: str, eps: list[dict[str, Any]] = eps) -> list[float]:
+            return [float(e[name]) for e in eps]
+
+        warm, n_warm = sum(_finite(col("warm_time"))), sum(col("n_warm_replans"))
+        cold, n_cold = sum(_finite(col("nc_time"))), sum(col("n_nc_calls"))
+        out.append(
+            {
+                "env": env_id.removeprefix("StressBot-").removesuffix("-v0"),
+                "sweep": sweep,
+                "level": level,
+                "policy": policy,
+                "episodes": len(eps),
+                "success_rate": round(_stat(statistics.fmean, col("success")), 3),
+                "mean_error": round(_stat(statistics.fmean, col("final_error")), 4),
+                "median_error": round(_stat(statistics.median, col("final_error")), 4),
+                "collisions_per_ep": round(_stat(statistics.fmean, col("collisions")), 3),
+                "median_travel": round(_stat(statistics.median, col("travel")), 1),
+                "timeouts": int(sum(col("timed_out"))),
+                "median_plan_s": round(_stat(statistics.median, col("planning_time")), 2),
+                "warm_ms": round(1e3 * warm / n_warm, 2) if n_warm else math.nan,
+                "cold_ms": round(1e3 * cold / n_cold, 1) if n_cold else math.nan,
+                "max_radius_err": round(_stat(max, col("radius_error")), 5),
+            }
+        )
+    return out
+
+
+def print_summary(summary: Sequence[dict[str, Any]], file: Any = None) -> None:
+    if not summary:
+        return
+    header = list(summary[0])
+    cells = [[_fmt(r[h]) for h in header] for r in summary]
+    widths = [max(len(h), *(len(c[i]) for c in cells)) for i, h in enumerate(header)]
+    print("  ".join(h.rjust(w) for h, w in zip(header, widths, strict=True)), file=file)
+    for c in cells:
+        print("  ".join(v.rjust(w) for v, w in zip(c, widths, strict=True)), file=file)
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, float):
+        return "nan" if math.isnan(v) else f"{v:.4g}"
+    return str(v)
+
+
+def plot(path: Path, summary: Sequence[dict[str, Any]]) -> None:
+    """Success rate and median final error against the level, one column per scenario (sweep)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    panels = list(dict.fromkeys((r["env"], r["sweep"]) for r in summary))
+    fig, axes = plt.subplots(2, len(panels), figsize=(max(3.8 * len(panels), 6.5), 6.5), squeeze=False)
+    levels = sorted({float(r["level"]) for r in summary})
+    positive = [x for x in levels if x > 0]
+    linthresh = positive[0] if positive else 1.0
+    for c, (env_id, sweep) in enumerate(panels):
+        for i, policy in enumerate(dict.fromkeys(r["policy"] for r in summary)):
+            pts = sorted(
+                (float(r["level"]), r)
+                for r in summary
+                if (r["env"], r["sweep"], r["policy"]) == (env_id, sweep, policy)
+            )
+            if not pts:
+                continue
+            style = {"marker": "os^dv"[i % 5], "ms": 8 - 2 * (i % 3), "label": policy}
+            x = [p[0] for p in pts]
+            axes[0, c].plot(x, [p[1]["success_rate"] for p in pts], "-", **style)
+            axes[1, c].plot(x, [max(p[1]["median_error"], ERROR_FLOOR) for p in pts], "-", **style)
+        axes[0, c].set_title(f"{env_id} ({sweep})")
+        axes[0, c].set_ylim(-0.05, 1.05)
+        axes[1, c].set_yscale("log")
+        axes[1, c].axhline(0.1, color="grey", ls=":", lw=1, label="goal tolerance")
+        for ax in axes[:, c]:
+            ax.set_xscale("symlog", linthresh=linthresh)
+            ax.grid(alpha=0.3)
+        axes[1, c].set_xlabel("level (x base)")
+    axes[0, 0].set_ylabel("success rate")
+    axes[1, 0].set_ylabel("median final max robot-goal distance")
+    axes[0, 0].legend(fontsize=8)
+    fig.suptitle(
+        "closed-loop control of imperfect robots; base (level 1): "
+        + ", ".join(f"{f}={getattr(BASE, f):g}" for f in NOISE_FIELDS),
+        fontsize=9,
+    )
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _ints(text: str) -> tuple[int, ...]:
+    vals = tuple(int(s) for s in text.split(","))
+    if len(vals) != len(SCENARIOS) or min(vals) < 0:
+        raise argparse.ArgumentTypeError(f"--cases takes {len(SCENARIOS)} counts >= 0 (Random5,A,B)")
+    return vals
+
+
+def _names(text: str, known: Sequence[str], what: str) -> list[str]:
+    items = [s.strip() for s in text.split(",") if s.strip()]
+    bad = [s for s in items if s not in known]
+    if bad or not items:
+        raise argparse.ArgumentTypeError(f"unknown {what} {bad or text!r}; choose from {', '.join(known)}")
+    return items
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Command-line entry point (see the module docstring); returns the exit status."""
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--cases", type=_ints, default=None, help="cases per scenario: R5,A,B (default 50,20,20)")
+    ap.add_argument("--levels", type=float, nargs="+", default=None, help=f"levels (default {LEVELS})")
+    ap.add_argument(
+        "--sweeps",
+        type=lambda s: _names(s, list(SWEEPS), "sweep"),
+        default=["combined"],
+        help="as robustness.py",
+    )
+    ap.add_argument(
+        "--policies", type=lambda s: _names(s, POLICIES, "policy"), default=list(POLICIES), help="mpc,ncca,nc"
+    )
+    ap.add_argument("--seed", type=int, default=0, help="case i uses seed SEED + i (default 0)")
+    ap.add_argument("--time-budget", type=float, default=TIME_BUDGET, help="planning s per episode (30)")
+    ap.add_argument("--quick", action="store_true", help="2 cases each, levels 0 and 0.05")
+    ap.add_argument("--resume", action="store_true", help="keep finished episodes of --out, run the rest")
+    ap.add_argument("--out", type=Path, default=OUT)
+    ap.add_argument("--no-plot", action="store_true")
+    args = ap.parse_args(argv)
+    cases = args.cases or (QUICK_CASES if args.quick else CASES)
+    levels = sorted(args.levels if args.levels is not None else (QUICK_LEVELS if args.quick else LEVELS))
+    if any(not (math.isfinite(x) and x >= 0) for x in levels):
+        ap.error("--levels must be finite and >= 0")
+    if not args.time_budget > 0:
+        ap.error("--time-budget must be > 0")
+    args.out.mkdir(parents=True, exist_ok=True)
+    path = args.out / "episodes.csv"
+    code = code_version()
+    old = read_rows(path) if args.resume else []
+    if old and list(old[0]) != list(FIELDS):
+        ap.error(f"{path} has other columns than this version writes; use another --out or drop --resume")
+    done = {_key(r["env"], r["policy"], r["case"], r): r for r in old if r["code"] == code}
+    jobs: dict[tuple[str, ...], tuple[str, str, str, float, int]] = {}
+    for level in levels:  # cheap levels first
+        for sweep in args.sweeps:
+            act = actuation(sweep, level)
+            for env_id, n in zip(SCENARIOS, cases, strict=True):
+                for case in range(n):
+                    for policy in args.policies:
+                        jobs.setdefault(_key(env_id, policy, case, act), (env_id, policy, sweep, level, case))
+    todo = [k for k in jobs if k not in done]
+    print(f"{len(jobs)} episodes ({len(jobs) - len(todo)} already in {path}), code {code}", file=sys.stderr)
+    mode = "a" if args.resume and path.exists() else "w"
+    with open(path, mode, newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(FIELDS))
+        if mode == "w":
+            writer.writeheader()
+        for k in tqdm(todo, desc="episodes", unit="ep", disable=None):
+            row = run_episode(*jobs[k], args.seed, args.time_budget, code)
+            writer.writerow(row)
+            f.flush()
+            done[k] = {c: str(v) for c, v in row.items()}
+    # The sweep label of a shared level-0 episode is that of its first sweep.
+    rows = [{**done[k], "sweep": jobs[k][2]} for k in jobs]
+    summary = summarise(rows)
+    print_summary(summary)
+    with open(args.out / "summary.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(summary[0]) if summary else ["env"])
+        w.writeheader()
+        w.writerows(summary)
+    if not args.no_plot:
+        plot(args.out / "robustness_mpc.png", summary)
+    print(f"wrote {path}, {args.out / 'summary.csv'}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
