@@ -60,6 +60,8 @@ from stressbot_gym.types import FloatArray
 __all__ = ["MPCPolicy"]
 
 _POLISH_TOL = 1e-10  # [length units] residual the Newton corrections aim for (the NC solver's own)
+# [rad] spread of the turns at u_max across the estimated radii beyond which coarse plans go per robot
+_PER_ROBOT_SPREAD = 1.0
 _NCCA_OPTIONS = frozenset(inspect.signature(NCCAPolicy.__init__).parameters) - {"self", "env", "seed"}
 
 
@@ -341,9 +343,14 @@ class MPCPolicy(NCCAPolicy):
         u, _ = self._newton(P, H, G, plan.sequence, plan.u, self._plan_cap)
         self.info["nc_time"] += time.perf_counter() - t0
         fixed = self._make_plan(P, H, G, plan.sequence, u, plan.solve_time, self._at_goals)
-        if fixed.reaches_goals or not np.isscalar(self._turning_radius):
+        k = 1.0 / self._radii
+        far_apart = float(self.scenario.u_max) * float(k.max() - k.min()) > _PER_ROBOT_SPREAD
+        if fixed.reaches_goals or not np.isscalar(self._turning_radius) or not far_apart:
             return fixed
-        # Radii too far apart for the correction (large spread): solve on the per-robot model.
+        # Radii too far apart for a local correction (large spread): solve on the per-robot model.
+        # With small spreads a failed correction is better left to the next retry's new sequence: at
+        # level 0.05, re-solving after every failed correction raised evaluate.py's mean travel on
+        # Random5 from 111 to 141.
         shared_r = self._turning_radius
         self._turning_radius = self._radii.copy()
         self.info["n_per_robot_solves"] += 1

@@ -140,3 +140,25 @@ def test_bad_options_are_rejected(options, name):
 def test_registered_as_mpc():
     env = gym.make("StressBot-Random5-v0")
     assert isinstance(registry.make_policy("mpc", env, seed=0), MPCPolicy)
+
+
+def test_robustness_mpc_benchmark_writes_and_resumes(tmp_path):
+    import importlib.util
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    spec = importlib.util.spec_from_file_location(
+        "_bench_robustness_mpc", root / "benchmarks" / "robustness_mpc.py"
+    )
+    assert spec is not None and spec.loader is not None
+    bench = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = bench
+    spec.loader.exec_module(bench)
+    args = ["--cases", "1,0,0", "--levels", "0", "--policies", "mpc", "--out", str(tmp_path)]
+    assert bench.main(args) == 0
+    rows = bench.read_rows(tmp_path / "episodes.csv")
+    assert len(rows) == 1 and rows[0]["success"] == "1" and rows[0]["collisions"] == "0"
+    assert (tmp_path / "robustness_mpc.png").stat().st_size > 1000
+    assert bench.main([*args, "--resume", "--no-plot"]) == 0  # nothing left to run
+    assert len(bench.read_rows(tmp_path / "episodes.csv")) == 1
