@@ -409,8 +409,8 @@ def write_summary(path: Path, summary: Sequence[dict[str, Any]]) -> None:
         w.writerows(summary)
 
 
-def plot(path: Path, summary: Sequence[dict[str, Any]]) -> None:
-    """Success rate and median final error against the level, one column per sweep."""
+def plot(path: Path, summary: Sequence[dict[str, Any]], title: str | None = None) -> None:
+    """Success rate and median final error against the level, one column per sweep (``title``: first line)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -450,7 +450,8 @@ def plot(path: Path, summary: Sequence[dict[str, Any]]) -> None:
     axes[0, 0].legend(fontsize=8)
     axes[1, 0].legend(fontsize=8)
     fig.suptitle(
-        "StressBot-Random5-v0, NC under imperfect robots; base (level 1):\n"
+        (title or "StressBot-Random5-v0, NC under imperfect robots")
+        + "; base (level 1):\n"
         + ", ".join(f"{f}={getattr(BASE, f):g}" for f in NOISE_FIELDS),
         fontsize=9,
     )

@@ -33,7 +33,6 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 import argparse  # noqa: E402
 import csv  # noqa: E402
 import math  # noqa: E402
-import statistics  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 from collections.abc import Sequence  # noqa: E402
@@ -48,7 +47,19 @@ _ROOT = str(Path(__file__).resolve().parent.parent)
 if _ROOT not in sys.path:
     sys.path.insert(0, _ROOT)
 
-from benchmarks.robustness import BASE, NOISE_FIELDS, SWEEPS, actuation, code_version, read_rows  # noqa: E402
+from benchmarks.robustness import (  # noqa: E402
+    NOISE_FIELDS,
+    SWEEPS,
+    _mean,
+    _median,
+    _parse_list,
+    actuation,
+    code_version,
+    plot,
+    print_summary,
+    read_rows,
+    write_summary,
+)
 from stressbot_gym.sim.uncertainty import Actuation  # noqa: E402
 
 SCENARIOS = ("StressBot-Random5-v0", "StressBot-ObstaclesA-v0", "StressBot-ObstaclesB-v0")
@@ -59,7 +70,6 @@ QUICK_LEVELS = (0.0, 0.05)
 POLICIES = ("mpc", "ncca", "nc")
 TIME_BUDGET = 30.0
 OUT = Path("results/robustness_mpc")
-ERROR_FLOOR = 1e-6
 
 FIELDS = (
     "env",
@@ -164,11 +174,6 @@ def _finite(xs: Sequence[float]) -> list[float]:
     return [x for x in xs if math.isfinite(x)]
 
 
-def _stat(fn: Any, xs: Sequence[float]) -> float:
-    v = _finite(xs)
-    return float(fn(v)) if v else math.nan
-
-
 def summarise(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     """Per scenario, sweep, level and policy (in the order first seen)."""
     groups: dict[tuple[str, str, float, str], list[dict[str, Any]]] = {}
@@ -189,82 +194,19 @@ def summarise(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
                 "level": level,
                 "policy": policy,
                 "episodes": len(eps),
-                "success_rate": round(_stat(statistics.fmean, col("success")), 3),
-                "mean_error": round(_stat(statistics.fmean, col("final_error")), 4),
-                "median_error": round(_stat(statistics.median, col("final_error")), 4),
-                "collisions_per_ep": round(_stat(statistics.fmean, col("collisions")), 3),
-                "median_travel": round(_stat(statistics.median, col("travel")), 1),
+                "success_rate": round(_mean(col("success")), 3),
+                "mean_error": round(_mean(col("final_error")), 4),
+                "median_error": round(_median(col("final_error")), 4),
+                "collisions_per_ep": round(_mean(col("collisions")), 3),
+                "median_travel": round(_median(col("travel")), 1),
                 "timeouts": int(sum(col("timed_out"))),
-                "median_plan_s": round(_stat(statistics.median, col("planning_time")), 2),
+                "median_plan_s": round(_median(col("planning_time")), 2),
                 "warm_ms": round(1e3 * warm / n_warm, 2) if n_warm else math.nan,
                 "cold_ms": round(1e3 * cold / n_cold, 1) if n_cold else math.nan,
-                "max_radius_err": round(_stat(max, col("radius_error")), 5),
+                "max_radius_err": round(max(_finite(col("radius_error")), default=math.nan), 5),
             }
         )
     return out
-
-
-def print_summary(summary: Sequence[dict[str, Any]], file: Any = None) -> None:
-    if not summary:
-        return
-    header = list(summary[0])
-    cells = [[_fmt(r[h]) for h in header] for r in summary]
-    widths = [max(len(h), *(len(c[i]) for c in cells)) for i, h in enumerate(header)]
-    print("  ".join(h.rjust(w) for h, w in zip(header, widths, strict=True)), file=file)
-    for c in cells:
-        print("  ".join(v.rjust(w) for v, w in zip(c, widths, strict=True)), file=file)
-
-
-def _fmt(v: Any) -> str:
-    if isinstance(v, float):
-        return "nan" if math.isnan(v) else f"{v:.4g}"
-    return str(v)
-
-
-def plot(path: Path, summary: Sequence[dict[str, Any]]) -> None:
-    """Success rate and median final error against the level, one column per scenario (sweep)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    panels = list(dict.fromkeys((r["env"], r["sweep"]) for r in summary))
-    fig, axes = plt.subplots(2, len(panels), figsize=(max(3.8 * len(panels), 6.5), 6.5), squeeze=False)
-    levels = sorted({float(r["level"]) for r in summary})
-    positive = [x for x in levels if x > 0]
-    linthresh = positive[0] if positive else 1.0
-    for c, (env_id, sweep) in enumerate(panels):
-        for i, policy in enumerate(dict.fromkeys(r["policy"] for r in summary)):
-            pts = sorted(
-                (float(r["level"]), r)
-                for r in summary
-                if (r["env"], r["sweep"], r["policy"]) == (env_id, sweep, policy)
-            )
-            if not pts:
-                continue
-            style = {"marker": "os^dv"[i % 5], "ms": 8 - 2 * (i % 3), "label": policy}
-            x = [p[0] for p in pts]
-            axes[0, c].plot(x, [p[1]["success_rate"] for p in pts], "-", **style)
-            axes[1, c].plot(x, [max(p[1]["median_error"], ERROR_FLOOR) for p in pts], "-", **style)
-        axes[0, c].set_title(f"{env_id} ({sweep})")
-        axes[0, c].set_ylim(-0.05, 1.05)
-        axes[1, c].set_yscale("log")
-        axes[1, c].axhline(0.1, color="grey", ls=":", lw=1, label="goal tolerance")
-        for ax in axes[:, c]:
-            ax.set_xscale("symlog", linthresh=linthresh)
-            ax.grid(alpha=0.3)
-        axes[1, c].set_xlabel("level (x base)")
-    axes[0, 0].set_ylabel("success rate")
-    axes[1, 0].set_ylabel("median final max robot-goal distance")
-    axes[0, 0].legend(fontsize=8)
-    fig.suptitle(
-        "closed-loop control of imperfect robots; base (level 1): "
-        + ", ".join(f"{f}={getattr(BASE, f):g}" for f in NOISE_FIELDS),
-        fontsize=9,
-    )
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 def _ints(text: str) -> tuple[int, ...]:
@@ -274,14 +216,6 @@ def _ints(text: str) -> tuple[int, ...]:
     return vals
 
 
-def _names(text: str, known: Sequence[str], what: str) -> list[str]:
-    items = [s.strip() for s in text.split(",") if s.strip()]
-    bad = [s for s in items if s not in known]
-    if bad or not items:
-        raise argparse.ArgumentTypeError(f"unknown {what} {bad or text!r}; choose from {', '.join(known)}")
-    return items
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """Command-line entry point (see the module docstring); returns the exit status."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
@@ -289,12 +223,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--levels", type=float, nargs="+", default=None, help=f"levels (default {LEVELS})")
     ap.add_argument(
         "--sweeps",
-        type=lambda s: _names(s, list(SWEEPS), "sweep"),
+        type=lambda s: _parse_list(s, list(SWEEPS), "sweep"),
         default=["combined"],
         help="as robustness.py",
     )
     ap.add_argument(
-        "--policies", type=lambda s: _names(s, POLICIES, "policy"), default=list(POLICIES), help="mpc,ncca,nc"
+        "--policies",
+        type=lambda s: _parse_list(s, POLICIES, "policy"),
+        default=list(POLICIES),
+        help="comma-separated: mpc,ncca,nc (default all)",
     )
     ap.add_argument("--seed", type=int, default=0, help="case i uses seed SEED + i (default 0)")
     ap.add_argument("--time-budget", type=float, default=TIME_BUDGET, help="planning s per episode (30)")
@@ -339,13 +276,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     # The sweep label of a shared level-0 episode is that of its first sweep.
     rows = [{**done[k], "sweep": jobs[k][2]} for k in jobs]
     summary = summarise(rows)
-    print_summary(summary)
-    with open(args.out / "summary.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(summary[0]) if summary else ["env"])
-        w.writeheader()
-        w.writerows(summary)
+    # robustness.py's table, CSV and figure, one block / column per scenario and sweep.
+    panels = [
+        {"sweep": f"{r['env']}, {r['sweep']}", **{k: v for k, v in r.items() if k not in ("env", "sweep")}}
+        for r in summary
+    ]
+    print_summary(panels)
+    write_summary(args.out / "summary.csv", panels)
     if not args.no_plot:
-        plot(args.out / "robustness_mpc.png", summary)
+        plot(args.out / "robustness_mpc.png", panels, title="closed-loop control of imperfect robots")
     print(f"wrote {path}, {args.out / 'summary.csv'}", file=sys.stderr)
     return 0
 
