@@ -10,9 +10,9 @@ collision checks, group-based random walks) with three additions:
 the plan's prediction, the rest of the plan is corrected from the observed state: bounded Gauss-Newton
 (the NC solver's own polish, :func:`agents._nc_core.bounded_newton`) on the remaining activation
 sequence, started from the remaining inputs.  The min-norm correction stays close to the old plan, so
-the effort optimisation is kept; a warm re-plan costs about a millisecond against ~40 ms for a cold
-NC solve on Random5 (``info["warm_time"]`` / ``info["n_warm_replans"]`` vs ``nc_time`` /
-``n_nc_calls``).  When the remaining sequence is too short (fewer inputs than the 2 n goal
+the effort optimisation is kept; a warm re-plan cost 2.6-6.4 ms against 61-110 ms for a cold NC
+solve in ``benchmarks/robustness_mpc.py`` (columns ``warm_ms`` and ``cold_ms``, from
+``info["warm_time"] / info["n_warm_replans"]`` and ``nc_time / n_nc_calls``).  When the remaining sequence is too short (fewer inputs than the 2 n goal
 equations) the correction is a least-squares one and is accepted while its predicted final error is
 within ``plan_tolerance``; otherwise a cold NC solve replaces the plan.
 
