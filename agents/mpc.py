@@ -12,9 +12,10 @@ the plan's prediction, the rest of the plan is corrected from the observed state
 sequence, started from the remaining inputs.  The min-norm correction stays close to the old plan, so
 the effort optimisation is kept; a warm re-plan cost 2.6-6.4 ms against 61-110 ms for a cold NC
 solve in ``benchmarks/robustness_mpc.py`` (columns ``warm_ms`` and ``cold_ms``, from
-``info["warm_time"] / info["n_warm_replans"]`` and ``nc_time / n_nc_calls``).  When the remaining sequence is too short (fewer inputs than the 2 n goal
-equations) the correction is a least-squares one and is accepted while its predicted final error is
-within ``plan_tolerance``; otherwise a cold NC solve replaces the plan.
+``info["warm_time"] / info["n_warm_replans"]`` and ``nc_time / n_nc_calls``).  When the remaining
+sequence is too short (fewer inputs than the 2 n goal equations) the correction is a least-squares
+one.  A correction is accepted while its predicted final error is within ``plan_tolerance``;
+otherwise a cold NC solve replaces the plan.
 
 *Noise-shaped final approach.*  A step of input ``u`` turns a non-member by ``u / r`` with relative
 error ``s_t`` (turn noise) and the drive that follows moves its robot by up to ``u``, so the final
