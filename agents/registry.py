@@ -9,6 +9,7 @@
 | ``nc-open-loop`` | one min-effort NC plan replayed blindly | ``agents.open_loop.PurelyOpenLoopNCPolicy`` |
 | ``random`` | uniformly random native actions | ``agents.random_policy.RandomPolicy`` |
 | ``rrt`` | composition RRT (paper Sec. V-C; slow) | ``agents.rrt.CompositionRRTPolicy`` |
+| ``mpc`` | receding-horizon NC-CA with online estimation, for imperfect robots | ``agents.mpc.MPCPolicy`` |
 | ``default-model`` | the shipped model, :data:`DEFAULT_MODEL` | :class:`agents.sb3_policy.SB3Policy` |
 | ``PATH.zip`` | a model file (rl-zoo3 / legacy: ``trust_model``) | :class:`agents.sb3_policy.SB3Policy` |
 
@@ -36,6 +37,7 @@ SCRIPTED: dict[str, tuple[str, str]] = {
     "nc-open-loop": ("agents.open_loop", "PurelyOpenLoopNCPolicy"),
     "random": ("agents.random_policy", "RandomPolicy"),
     "rrt": ("agents.rrt", "CompositionRRTPolicy"),
+    "mpc": ("agents.mpc", "MPCPolicy"),
 }
 """Name -> (module, class) of the scripted policies, imported on first use."""
 

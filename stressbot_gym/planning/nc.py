@@ -65,7 +65,18 @@ from stressbot_gym.sim.dynamics import as_radii, rollout
 from stressbot_gym.sim.groups import validate_groups
 from stressbot_gym.types import FloatArray, GroupMatrix, IntArray
 
-__all__ = ["NCOptions", "NCResult", "default_n_steps", "random_sequence", "solve_min_effort"]
+__all__ = [
+    "NCOptions",
+    "NCResult",
+    "SwarmModel",
+    "bounded_newton",
+    "default_n_steps",
+    "random_sequence",
+    "solve_min_effort",
+]
+# SwarmModel (the fixed-sequence model and its Jacobian) and bounded_newton (the solver's polish) are
+# public here because closed-loop planners (agents.mpc) correct a remaining plan with the solver's own
+# Newton step; _nc_core stays private so its other numerics can change freely.
 
 Method = Literal["auto", "lattice", "direct"]
 Solver = Literal["auto", "slsqp", "alm", "trust-constr", "ipopt"]
