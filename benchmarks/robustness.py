@@ -21,7 +21,7 @@ and shared by every sweep.  Default levels: 0, 0.01, 0.05, 0.25, 1 (the suggeste
 are all past the point where every policy fails, see below).
 
 Policies (``--policies``)
-    ``nc``: :class:`agents.open_loop.OpenLoopNCPolicy` with ``replan_on_deviation=False`` on
+    ``nc``: :class:`agents.open_loop.ReplanningNCPolicy` with ``replan_on_deviation=False`` on
     ``collision="pass"``: the paper's collision-unaware minimum-effort plan, solved once from the
     start and played blindly.  The episode ends when the plan is used up (or at the goals); its
     final error is where the imperfect robots end up.
@@ -32,7 +32,7 @@ Policies (``--policies``)
     goal tolerance): it keeps following its plan through small deviations.
 
 NC-CA's episodes end at the goals, at the env's 1000-step limit, or when the policy's own budget
-(``--time-budget`` seconds of planning, default 10; NCCAPolicy's default is 30) is used up, after
+(``--time-budget`` seconds of planning, default 10; NCCAPolicy's default is 120) is used up, after
 which it would only hold.  Episodes that hit the time budget make results depend on machine speed.
 
 Output (``--out``, default ``results/robustness/``): ``episodes.csv``, one row per finished episode,
