@@ -318,6 +318,16 @@ def read_rows(path: Path) -> list[dict[str, str]]:
         return list(csv.DictReader(f))
 
 
+def resumed_rows(
+    path: Path, fields: Sequence[str], resume: bool, error: Callable[[str], Any]
+) -> list[dict[str, str]]:
+    """The rows of ``path`` that ``--resume`` keeps (none without it); ``error`` if its columns differ."""
+    old = read_rows(path) if resume else []
+    if old and list(old[0]) != list(fields):
+        error(f"{path} has other columns than this version writes; use another --out or drop --resume")
+    return old
+
+
 def _median(xs: Iterable[float]) -> float:
     v = [x for x in xs if math.isfinite(x)]
     return statistics.median(v) if v else math.nan
@@ -506,9 +516,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     path = args.out / "episodes.csv"
     code = code_version()
-    old = read_rows(path) if args.resume else []
-    if old and list(old[0]) != list(EPISODE_FIELDS):
-        ap.error(f"{path} has other columns than this version writes; use another --out or drop --resume")
+    old = resumed_rows(path, EPISODE_FIELDS, args.resume, ap.error)
     # Later rows of a key replace earlier ones; rows of other sources are rerun, never mixed in.
     done = {_row_key(r): r for r in old if r["code"] == code}
     stale = len({_row_key(r) for r in old} - set(done))

@@ -56,7 +56,7 @@ from benchmarks.robustness import (  # noqa: E402
     code_version,
     plot,
     print_summary,
-    read_rows,
+    resumed_rows,
     write_summary,
 )
 from stressbot_gym.evaluation.runner import run_episode as play_episode  # noqa: E402
@@ -246,9 +246,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     path = args.out / "episodes.csv"
     code = code_version()
-    old = read_rows(path) if args.resume else []
-    if old and list(old[0]) != list(FIELDS):
-        ap.error(f"{path} has other columns than this version writes; use another --out or drop --resume")
+    old = resumed_rows(path, FIELDS, args.resume, ap.error)
     done = {_key(r["env"], r["policy"], r["case"], r): r for r in old if r["code"] == code}
     jobs: dict[tuple[str, ...], tuple[str, str, str, float, int]] = {}
     for level in levels:  # cheap levels first

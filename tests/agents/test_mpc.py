@@ -12,6 +12,7 @@ from agents.mpc import MPCPolicy
 from agents.ncca import NCCAPolicy
 from agents.replay import record_episode
 from benchmarks import robustness_mpc as bench
+from benchmarks.robustness import read_rows
 from stressbot_gym.planning.estimation import RobotEstimator
 
 # The robustness benchmark's level 0.05 (base imperfection 0.02 / 0.05 scaled by 0.05).
@@ -146,8 +147,8 @@ def test_registered_as_mpc():
 def test_robustness_mpc_benchmark_writes_and_resumes(tmp_path):
     args = ["--cases", "1,0,0", "--levels", "0", "--policies", "mpc", "--out", str(tmp_path)]
     assert bench.main(args) == 0
-    rows = bench.read_rows(tmp_path / "episodes.csv")
+    rows = read_rows(tmp_path / "episodes.csv")
     assert len(rows) == 1 and rows[0]["success"] == "1" and rows[0]["collisions"] == "0"
     assert (tmp_path / "robustness_mpc.png").stat().st_size > 1000
     assert bench.main([*args, "--resume", "--no-plot"]) == 0  # nothing left to run
-    assert len(bench.read_rows(tmp_path / "episodes.csv")) == 1
+    assert len(read_rows(tmp_path / "episodes.csv")) == 1
