@@ -48,7 +48,7 @@ def test_noisy_episode_reaches_the_goals_with_feedback():
     policy = MPCPolicy(env, seed=1000)
     rec = record_episode(env, policy, seed=1000, policy_seed=1000)
     info = rec.policy_info
-    assert rec.terminated and not rec.truncated
+    assert rec.terminated and not rec.truncated and rec.n_steps <= MPC_STEPS_SEED_1000
     assert bool(np.all(np.hypot(*(rec.env_positions - env.unwrapped.goals).T) <= 0.1))
     assert rec.env_collisions == 0
     assert info["status"] == "done"
@@ -62,13 +62,17 @@ def test_noisy_episode_reaches_the_goals_with_feedback():
     assert np.abs(est / true_r - 1).max() < np.abs(0.05 / true_r - 1).max()
 
 
+MPC_STEPS_SEED_1000 = 100
+"""Steps within which mpc finishes the level-0.05 episode of seed 1000 (it takes 76)."""
+
+
 def test_ncca_fails_where_mpc_succeeds():
-    # The issue's premise on the same episode: NC-CA's plans under this noise do not land (mpc
-    # finishes this episode in 99 steps and under 2 s of planning).
-    env = gym.make("StressBot-Random5-v0", **LEVEL_005, max_episode_steps=300)
-    policy = NCCAPolicy(env, seed=1000, time_budget=5.0)
+    # The issue's premise on the same episode: NC-CA's plans under this noise do not land within
+    # the steps mpc needs.  A step budget, not a wall-time one, so the verdict is machine-independent.
+    env = gym.make("StressBot-Random5-v0", **LEVEL_005, max_episode_steps=MPC_STEPS_SEED_1000)
+    policy = NCCAPolicy(env, seed=1000, time_budget=1e9)
     rec = record_episode(env, policy, seed=1000, policy_seed=1000)
-    assert not rec.terminated
+    assert not rec.terminated and rec.truncated
 
 
 @pytest.mark.parametrize("seed", range(5))
