@@ -52,7 +52,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.ncca import NCCAPolicy
+from agents.ncca import PAPER_OPTIONS, NCCAPolicy
 from stressbot_gym.planning.estimation import RobotEstimator
 from stressbot_gym.planning.nc import SwarmModel, bounded_newton
 from stressbot_gym.planning.plan import NCPlan
@@ -61,7 +61,15 @@ from stressbot_gym.sim.uncertainty import Actuation
 from stressbot_gym.types import FloatArray
 from stressbot_gym.validation import check_positive
 
-__all__ = ["MPCPolicy"]
+__all__ = ["MPC_NCCA_DEFAULTS", "MPCPolicy"]
+
+MPC_NCCA_DEFAULTS: dict[str, Any] = {**PAPER_OPTIONS, "walk_candidates": 4}
+"""NC-CA options MPC uses unless given: NC-CA's defaults before issue 12 (one plan, followed to its first
+predicted collision, no tolerance cut, the walk of 4 draws).  Under noise every step deviates from
+its prediction, and MPC keeps the plan by a warm correction to the goals; the issue-12 plans (prefixes
+cut at the state of least goal potential, or where the tolerance is entered) do not end on the goals,
+so no correction could keep them and every step became a cold solve of up to 4 candidates (ObstaclesA
+at level 0.05: 30-97 s of planning per episode instead of about 9 s).  Any of them can be overridden."""
 
 _POLISH_TOL = 1e-10  # [length units] residual the Newton corrections aim for (the NC solver's own)
 # [rad] spread of the turns at u_max across the estimated radii beyond which coarse plans go per robot
@@ -76,7 +84,9 @@ class MPCPolicy(NCCAPolicy):
     accepted with the same meaning (see :class:`agents.ncca.NCCAPolicy`: ``d``, ``d_wall``,
     ``lookahead``, ``walk_u``, ``walk_buffer``, ``walk_tries``, ``walk_candidates``,
     ``walk_min_steps``, ``nc_retries``, ``n_steps``, ``solver``, ``nc_options``, ``max_steps``,
-    ``time_budget``, ``check_values``), except the ones below.
+    ``time_budget``, ``check_values``, and issue 12's ``n_candidates``, ``follow``, ...), except the
+    ones below.  Where NC-CA's issue-12 planning options differ, MPC defaults to
+    :data:`MPC_NCCA_DEFAULTS` (its measured configuration; see there why).
 
     Args:
         env: a StressBot environment.
@@ -177,7 +187,7 @@ class MPCPolicy(NCCAPolicy):
             margin=max(float(margin), grown),
             replan_tolerance=replan_tolerance,
             solver=None,
-            **ncca_options,
+            **{**MPC_NCCA_DEFAULTS, **ncca_options},
         )
         if solver is not None and not callable(solver):
             raise TypeError(f"solver must be callable like agents.nc.solve_min_effort, got {solver!r}")

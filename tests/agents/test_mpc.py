@@ -8,7 +8,7 @@ import pytest
 
 import stressbot_gym  # noqa: F401  (registers the ids)
 from agents import registry
-from agents.mpc import MPCPolicy
+from agents.mpc import MPC_NCCA_DEFAULTS, MPCPolicy
 from agents.ncca import NCCAPolicy
 from agents.replay import record_episode
 from benchmarks import robustness_mpc as bench
@@ -29,13 +29,22 @@ def _actions(env, policy, seed):
     return rec, [(int(g), float(np.asarray(u).reshape(()))) for g, u in rec.actions]
 
 
+def test_mpc_uses_its_nc_ca_defaults_and_accepts_the_new_ones():
+    env = gym.make("StressBot-Random5-v0")
+    policy = MPCPolicy(env, seed=0)
+    assert policy.follow == "collision" and policy.n_candidates == 1 and not policy.stop_in_tolerance
+    assert policy.walk_candidates == 4 and policy.time_budget == NCCAPolicy(env).time_budget
+    tuned = MPCPolicy(env, seed=0, follow="progress", n_candidates=4)
+    assert tuned.follow == "progress" and tuned.n_candidates == 4
+
+
 @pytest.mark.parametrize("seed", [0, 3])
 def test_noise_free_mpc_takes_ncca_actions(seed):
     # Without imperfections every step lands on its prediction, so no warm re-plan, fine plan or
     # estimate is ever used: the same seed gives NC-CA's episode, action for action.
     env = gym.make("StressBot-Random5-v0")
     rec_m, acts_m = _actions(env, MPCPolicy(env, seed=seed), seed)
-    rec_n, acts_n = _actions(env, NCCAPolicy(env, seed=seed), seed)
+    rec_n, acts_n = _actions(env, NCCAPolicy(env, seed=seed, **MPC_NCCA_DEFAULTS), seed)
     assert acts_m == acts_n
     assert rec_m.terminated and rec_n.terminated
     assert rec_m.env_collisions == 0 == rec_n.env_collisions
@@ -63,7 +72,7 @@ def test_noisy_episode_reaches_the_goals_with_feedback():
 
 
 MPC_STEPS_SEED_1000 = 100
-"""Steps within which mpc finishes the level-0.05 episode of seed 1000 (it takes 76)."""
+"""Steps within which mpc finishes the level-0.05 episode of seed 1000 (it takes 99)."""
 
 
 def test_ncca_fails_where_mpc_succeeds():
