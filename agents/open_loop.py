@@ -1,11 +1,16 @@
-"""The open-loop minimum-effort NC policy (the paper's "minimum effort" column of Table II).
+"""The minimum-effort NC policies (the paper's "minimum effort" column of Table II).
 
-:class:`OpenLoopNCPolicy` solves the minimum-effort problem (paper eq. 8,
-:func:`stressbot_gym.planning.nc.solve_min_effort`) once from the start and plays the plan step by
-step, ignoring collisions.  Run it on an environment made with ``collision="pass"`` to reproduce the
-paper's "minimum effort" column of Table II (robots move through each other and the environment
-counts the contacts).  The scripted-policy base lives in :mod:`agents.scripted`; ``ScriptedPolicy``
-and ``NCPlan`` are re-exported here for old imports.
+:class:`ReplanningNCPolicy` (registry name ``nc``) solves the minimum-effort problem (paper eq. 8,
+:func:`stressbot_gym.planning.nc.solve_min_effort`) from the start and plays the plan step by step,
+ignoring collisions; it is *not* open-loop: whenever the state deviates from the plan's prediction (a
+robot halted by a contact in ``"stop"`` mode, noise) it re-plans from the actual state.
+:class:`PurelyOpenLoopNCPolicy` (registry name ``nc-open-loop``) is the same with
+``replan_on_deviation=False``: one plan, replayed blindly.  Run either on an environment made with
+``collision="pass"`` to reproduce the paper's "minimum effort" column of Table II (robots move
+through each other and the environment counts the contacts; the two then coincide).
+``OpenLoopNCPolicy`` is the old name of :class:`ReplanningNCPolicy`, kept as an alias.  The
+scripted-policy base lives in :mod:`agents.scripted`; ``ScriptedPolicy`` and ``NCPlan`` are
+re-exported here for old imports.
 """
 
 from __future__ import annotations
@@ -17,11 +22,11 @@ from agents.scripted import NCPolicyBase, ScriptedPolicy
 from stressbot_gym.planning.plan import NCPlan
 from stressbot_gym.types import FloatArray
 
-__all__ = ["NCPlan", "OpenLoopNCPolicy", "ScriptedPolicy"]
+__all__ = ["NCPlan", "OpenLoopNCPolicy", "PurelyOpenLoopNCPolicy", "ReplanningNCPolicy", "ScriptedPolicy"]
 
 
-class OpenLoopNCPolicy(NCPolicyBase):
-    """The collision-unaware minimum-effort plan (paper Sec. IV-A, eq. 8), executed step by step.
+class ReplanningNCPolicy(NCPolicyBase):
+    """The collision-unaware minimum-effort plan (paper Sec. IV-A, eq. 8), re-planned on deviation.
 
     At the first :meth:`predict` of an episode the policy solves eq. (8) with
     :func:`stressbot_gym.planning.nc.solve_min_effort` from the exact current state, then plays the plan
@@ -41,7 +46,8 @@ class OpenLoopNCPolicy(NCPolicyBase):
             tolerated before re-planning (default 1e-6: the plan is re-rolled with the environment's
             own dynamics, so without collisions or noise the two agree to the last bit).
         replan_on_deviation: re-plan when the state deviates (default ``True``); ``False`` replays
-            the original plan blindly, as a purely open-loop controller.
+            the original plan blindly, as a purely open-loop controller
+            (:class:`PurelyOpenLoopNCPolicy`).
         max_steps: step budget; default the environment's ``max_episode_steps`` (else 10,000).
         time_budget: wall-time budget of all ``predict`` calls of an episode [s] (default 30).
         check_values: see :class:`agents.scripted.ScriptedPolicy`.
@@ -99,3 +105,22 @@ class OpenLoopNCPolicy(NCPolicyBase):
         g, u = int(plan.sequence[plan.index]), float(plan.u[plan.index])
         plan.index += 1
         return g, u
+
+
+OpenLoopNCPolicy = ReplanningNCPolicy
+"""Old name of :class:`ReplanningNCPolicy` (it re-plans on deviation, so it is not open-loop)."""
+
+
+class PurelyOpenLoopNCPolicy(ReplanningNCPolicy):
+    """One minimum-effort plan from the start, replayed blindly: :class:`ReplanningNCPolicy` with
+    ``replan_on_deviation=False`` by default (registry name ``nc-open-loop``).
+
+    It re-plans only when a plan is used up short of the goals (e.g. robots halted by contacts);
+    same arguments and ``info`` as :class:`ReplanningNCPolicy`.
+    """
+
+    name = "min_effort_open_loop"
+
+    def __init__(self, env: Any, seed: int | None = None, **options: Any) -> None:
+        options.setdefault("replan_on_deviation", False)
+        super().__init__(env, seed, **options)

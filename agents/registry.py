@@ -5,9 +5,11 @@
 | name | policy | module |
 |------|--------|--------|
 | ``ncca`` | NC-CA, the paper's Algorithm 1 (NC with group-based random walks) | ``agents.ncca.NCCAPolicy`` |
-| ``nc`` | open-loop minimum-effort NC plan, collision-unaware | ``agents.open_loop.OpenLoopNCPolicy`` |
+| ``nc`` | min-effort NC, collision-unaware, re-plans on deviation | ``agents.open_loop.ReplanningNCPolicy`` |
+| ``nc-open-loop`` | one min-effort NC plan replayed blindly | ``agents.open_loop.PurelyOpenLoopNCPolicy`` |
 | ``random`` | uniformly random native actions | ``agents.random_policy.RandomPolicy`` |
 | ``rrt`` | composition RRT (paper Sec. V-C; slow) | ``agents.rrt.CompositionRRTPolicy`` |
+| ``mpc`` | receding-horizon NC-CA with online estimation, for imperfect robots | ``agents.mpc.MPCPolicy`` |
 | ``default-model`` | the shipped model, :data:`DEFAULT_MODEL` | :class:`agents.sb3_policy.SB3Policy` |
 | ``PATH.zip`` | a model file (rl-zoo3 / legacy: ``trust_model``) | :class:`agents.sb3_policy.SB3Policy` |
 
@@ -31,9 +33,11 @@ DEFAULT_MODEL = REPO_ROOT / "models" / "ppo_StressBot-TwoRobots-v0.zip"
 
 SCRIPTED: dict[str, tuple[str, str]] = {
     "ncca": ("agents.ncca", "NCCAPolicy"),
-    "nc": ("agents.open_loop", "OpenLoopNCPolicy"),
+    "nc": ("agents.open_loop", "ReplanningNCPolicy"),
+    "nc-open-loop": ("agents.open_loop", "PurelyOpenLoopNCPolicy"),
     "random": ("agents.random_policy", "RandomPolicy"),
     "rrt": ("agents.rrt", "CompositionRRTPolicy"),
+    "mpc": ("agents.mpc", "MPCPolicy"),
 }
 """Name -> (module, class) of the scripted policies, imported on first use."""
 

@@ -21,7 +21,7 @@ and shared by every sweep.  Default levels: 0, 0.01, 0.05, 0.25, 1 (the suggeste
 are all past the point where every policy fails, see below).
 
 Policies (``--policies``)
-    ``nc``: :class:`agents.open_loop.OpenLoopNCPolicy` with ``replan_on_deviation=False`` on
+    ``nc``: :class:`agents.open_loop.ReplanningNCPolicy` with ``replan_on_deviation=False`` on
     ``collision="pass"``: the paper's collision-unaware minimum-effort plan, solved once from the
     start and played blindly.  The episode ends when the plan is used up (or at the goals); its
     final error is where the imperfect robots end up.
@@ -32,7 +32,7 @@ Policies (``--policies``)
     goal tolerance): it keeps following its plan through small deviations.
 
 NC-CA's episodes end at the goals, at the env's 1000-step limit, or when the policy's own budget
-(``--time-budget`` seconds of planning, default 10; NCCAPolicy's default is 30) is used up, after
+(``--time-budget`` seconds of planning, default 10; NCCAPolicy's default is 120) is used up, after
 which it would only hold.  Episodes that hit the time budget make results depend on machine speed.
 
 Output (``--out``, default ``results/robustness/``): ``episodes.csv``, one row per finished episode,
@@ -318,6 +318,16 @@ def read_rows(path: Path) -> list[dict[str, str]]:
         return list(csv.DictReader(f))
 
 
+def resumed_rows(
+    path: Path, fields: Sequence[str], resume: bool, error: Callable[[str], Any]
+) -> list[dict[str, str]]:
+    """The rows of ``path`` that ``--resume`` keeps (none without it); ``error`` if its columns differ."""
+    old = read_rows(path) if resume else []
+    if old and list(old[0]) != list(fields):
+        error(f"{path} has other columns than this version writes; use another --out or drop --resume")
+    return old
+
+
 def _median(xs: Iterable[float]) -> float:
     v = [x for x in xs if math.isfinite(x)]
     return statistics.median(v) if v else math.nan
@@ -403,8 +413,8 @@ def write_summary(path: Path, summary: Sequence[dict[str, Any]]) -> None:
         w.writerows(summary)
 
 
-def plot(path: Path, summary: Sequence[dict[str, Any]]) -> None:
-    """Success rate and median final error against the level, one column per sweep."""
+def plot(path: Path, summary: Sequence[dict[str, Any]], title: str | None = None) -> None:
+    """Success rate and median final error against the level, one column per sweep (``title``: first line)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -444,7 +454,8 @@ def plot(path: Path, summary: Sequence[dict[str, Any]]) -> None:
     axes[0, 0].legend(fontsize=8)
     axes[1, 0].legend(fontsize=8)
     fig.suptitle(
-        "StressBot-Random5-v0, NC under imperfect robots; base (level 1):\n"
+        (title or "StressBot-Random5-v0, NC under imperfect robots")
+        + "; base (level 1):\n"
         + ", ".join(f"{f}={getattr(BASE, f):g}" for f in NOISE_FIELDS),
         fontsize=9,
     )
@@ -505,9 +516,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     path = args.out / "episodes.csv"
     code = code_version()
-    old = read_rows(path) if args.resume else []
-    if old and list(old[0]) != list(EPISODE_FIELDS):
-        ap.error(f"{path} has other columns than this version writes; use another --out or drop --resume")
+    old = resumed_rows(path, EPISODE_FIELDS, args.resume, ap.error)
     # Later rows of a key replace earlier ones; rows of other sources are rerun, never mixed in.
     done = {_row_key(r): r for r in old if r["code"] == code}
     stale = len({_row_key(r) for r in old} - set(done))

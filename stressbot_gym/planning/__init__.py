@@ -7,11 +7,14 @@
   plan-state tests shared by the NC planners.
 * :mod:`stressbot_gym.planning.sweep`: :class:`SweepChecker`, collision prediction for planned
   steps with the environment's own swept geometry.
+* :mod:`stressbot_gym.planning.estimation`: :class:`RobotEstimator`, online turning-radius
+  estimates and misfire detection from observed motion (for closed-loop planners such as ``mpc``).
 
 Imports run downward only: this package uses :mod:`stressbot_gym.sim` and never imports gymnasium,
 the environment or :mod:`agents` (the policies built on it).
 """
 
+from stressbot_gym.planning.estimation import RobotEstimator
 from stressbot_gym.planning.nc import NCOptions, NCResult, default_n_steps, random_sequence, solve_min_effort
 from stressbot_gym.planning.plan import NCPlan, at_goals, call_nc, state_matches
 from stressbot_gym.planning.sweep import SweepChecker
@@ -20,6 +23,7 @@ __all__ = [
     "NCOptions",
     "NCPlan",
     "NCResult",
+    "RobotEstimator",
     "SweepChecker",
     "at_goals",
     "call_nc",
