@@ -5,14 +5,17 @@
     python train.py --algo dqn --env StressBot-TwoRobots-v0 --hyperparams learning_rate:1e-3 batch_size:128
     python train.py --env StressBot-v0 --env-kwargs n_robots:2 goal_tolerance:0.5 arena_size:[10,10]
     python train.py --resume runs/train/ppo_StressBot-TwoRobots-Discrete-v0_s0     # continue a run
+    python train.py --vec-env dummy                   # SB3's DummyVecEnv of single envs (same results)
 
 Algorithms ``ppo``, ``a2c``, ``dqn``, ``sac``, ``td3``, trained through an action adapter
 (:mod:`stressbot_gym.wrappers`; ``discrete`` for PPO/A2C/DQN, ``box`` for SAC/TD3 by default).
-Hyperparameters come from ``hyperparams/<algo>.yml`` (rl-zoo3's layout, read as data; see
-:mod:`stressbot_gym.training.hyperparams`), overridden by ``--hyperparams key:value``. The run folder
-and what it holds: :mod:`stressbot_gym.training.runs`. Ctrl-C / SIGTERM saves a checkpoint and exits
-with status 130; ``--resume RUN`` continues from it. Bad input is one line on stderr, exit status 2,
-and nothing is written.
+The training envs are one batched :class:`~stressbot_gym.envs.vector.StressBotVectorEnv` behind SB3's
+``VecEnv`` interface (``--vec-env batched``, the default; bit-equal to ``dummy``'s single envs, so a run
+trains the same model either way). Hyperparameters come from ``hyperparams/<algo>.yml`` (rl-zoo3's
+layout, read as data; see :mod:`stressbot_gym.training.hyperparams`), overridden by
+``--hyperparams key:value``. The run folder and what it holds: :mod:`stressbot_gym.training.runs`.
+Ctrl-C / SIGTERM saves a checkpoint and exits with status 130; ``--resume RUN`` continues from it. Bad
+input is one line on stderr, exit status 2, and nothing is written.
 """
 
 from __future__ import annotations
@@ -25,9 +28,13 @@ from pathlib import Path
 from stressbot_gym.cli import ArgumentParser, UsageError, report_usage_error
 from stressbot_gym.training.config import (
     DEFAULT_ALGO,
+    DEFAULT_CHECKPOINT_FREQ,
     DEFAULT_ENV,
+    DEFAULT_EVAL_FREQ,
+    DEFAULT_VEC_ENV,
     RESUME_CHANGEABLE,
     RESUME_FIXED,
+    VEC_ENVS,
     build_config,
 )
 from stressbot_gym.training.runs import default_run_dir
@@ -52,8 +59,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--n-envs", type=int, help="parallel envs (default: n_envs of the yml, else 8)")
     p.add_argument(
         "--vec-env",
-        choices=("dummy", "subproc"),
-        help="dummy (one process; fastest on 2 cores, see benchmarks/train_throughput.py) or subproc",
+        choices=VEC_ENVS,
+        help=f"{' | '.join(VEC_ENVS)} (default {DEFAULT_VEC_ENV}: one StressBotVectorEnv, bit-equal to "
+        "dummy's single envs and several times faster; see benchmarks/train_throughput.py)",
     )
     p.add_argument("--seed", type=int, help="seed of the model and the training envs (default 0)")
     p.add_argument("--conf-file", help="hyperparameter YAML (default hyperparams/<algo>.yml)")
@@ -71,9 +79,11 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="RUN",
         help="continue the run in RUN (default: the default folder)",
     )
-    p.add_argument("--eval-freq", type=int, default=50_000, help="env steps between evaluations")
+    p.add_argument("--eval-freq", type=int, default=DEFAULT_EVAL_FREQ, help="env steps between evaluations")
     p.add_argument("--eval-episodes", type=int, default=100, help="episodes per evaluation (0: none)")
-    p.add_argument("--checkpoint-freq", type=int, default=50_000, help="env steps between checkpoints")
+    p.add_argument(
+        "--checkpoint-freq", type=int, default=DEFAULT_CHECKPOINT_FREQ, help="env steps between checkpoints"
+    )
     p.add_argument("--threads", type=int, default=1, help="torch threads (1 is fastest for these small nets)")
     p.add_argument("--device", default="cpu", help="torch device: cpu, cuda, cuda:N, mps or auto")
     p.add_argument("--dry-run", action="store_true", help="check everything, build the model, write nothing")

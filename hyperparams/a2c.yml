@@ -1,9 +1,10 @@
 # A2C hyperparameters, rl-zoo3 layout (see ppo.yml).
+# For the batched env: 64 envs x 8 steps = 512 samples per update (one gradient step each).
 default: &default
-  n_envs: 8
+  n_envs: 64
   n_timesteps: !!float 1e6
   policy: 'MlpPolicy'
-  n_steps: 32
+  n_steps: 8
   learning_rate: !!float 7e-4
   gamma: 0.99
   gae_lambda: 0.95

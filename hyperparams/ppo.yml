@@ -4,16 +4,18 @@
 #       -conf hyperparams/ppo.yml
 # policy_kwargs may be a mapping or rl-zoo3's string form; train.py parses the string as data (literals,
 # dict(...), whitelisted nn.* / optim.* names; see stressbot_gym/training/policy_kwargs.py), never eval.
-# The defaults favour wall-clock speed on 2 CPU cores: 8 envs in one process, 2048-step rollouts,
-# 4 epochs of 256-sample minibatches, a 64x64 MLP and one torch thread (see benchmarks/train_throughput.py).
+# The defaults are for train.py's batched vector env (--vec-env batched) on 2 CPU cores: many envs and
+# short rollouts (256 envs x 16 steps = 4,096 samples per update), large minibatches (4,096: one per epoch),
+# 4 epochs with a larger learning rate (1e-3) to make up for the fewer gradient steps, a 64x64 MLP and one
+# torch thread. Throughput (benchmarks/train_throughput.py) and the default TwoRobots run: README, RL results.
 default: &default
-  n_envs: 8
+  n_envs: 256
   n_timesteps: !!float 1e6
   policy: 'MlpPolicy'
-  n_steps: 256
-  batch_size: 256
+  n_steps: 16
+  batch_size: 4096
   n_epochs: 4
-  learning_rate: !!float 3e-4
+  learning_rate: !!float 1e-3
   gamma: 0.99
   gae_lambda: 0.95
   ent_coef: 0.01

@@ -1,6 +1,9 @@
 # SAC hyperparameters, rl-zoo3 layout (see ppo.yml).  SAC takes the box adapter only.
+# For the batched env: 16 envs per step call, 4 gradient steps per call, so the replay ratio (one
+# gradient step per 4 transitions) is that of the former 4 envs x 1 step; an off-policy run is
+# bound by its gradient steps, so more envs alone would change the learning, not just the speed.
 default: &default
-  n_envs: 4
+  n_envs: 16
   n_timesteps: !!float 5e5
   policy: 'MlpPolicy'
   buffer_size: 100000
@@ -10,7 +13,7 @@ default: &default
   gamma: 0.99
   tau: 0.005
   train_freq: 1
-  gradient_steps: 1
+  gradient_steps: 4
   ent_coef: 'auto'
   policy_kwargs: "dict(net_arch=[64, 64])"
 

@@ -47,8 +47,11 @@ SMALL = {
 
 
 def _train(out: Path, *extra: str, algo: str = "ppo", steps: int = 256) -> int:
-    argv = ["--algo", algo, *FAST, "-n", str(steps), "--out", str(out), "--no-progress"]
-    return train.main([*argv, "--hyperparams", *SMALL[algo], *extra])
+    """``extra``: hyperparameters (``key:value``), then train.py options (``--flag value``)."""
+    hps = [e for e in extra if ":" in e]
+    options = [e for e in extra if ":" not in e]
+    argv = ["--algo", algo, *FAST, "-n", str(steps), "--out", str(out), "--no-progress", *options]
+    return train.main([*argv, "--hyperparams", *SMALL[algo], *hps])
 
 
 def _evaluations(run: Path) -> list[dict]:
@@ -56,10 +59,14 @@ def _evaluations(run: Path) -> list[dict]:
         return list(csv.DictReader(f))
 
 
-@pytest.mark.parametrize("algo", ["ppo", "a2c", "dqn", "sac", "td3"])
-def test_smoke_run_per_algorithm(algo, tmp_path):
+@pytest.mark.parametrize(
+    ("algo", "vec_env"),
+    [(a, "batched") for a in ("ppo", "a2c", "dqn", "sac", "td3")] + [("ppo", "dummy"), ("sac", "dummy")],
+)
+def test_smoke_run_per_algorithm(algo, vec_env, tmp_path):
     run = tmp_path / algo
-    assert _train(run, algo=algo, steps=300) == 0
+    assert _train(run, "--vec-env", vec_env, algo=algo, steps=300) == 0
+    assert json.loads((run / "config.json").read_text())["vec_env"] == vec_env
     for name in ("config.json", "model.zip", "best_model.zip", "evaluations.csv"):
         assert (run / name).is_file(), name
     assert list((run / "tb").rglob("events.out.tfevents*")), "TensorBoard logs"
@@ -105,7 +112,9 @@ def test_resume_continues_the_step_count(algo, tmp_path):
     if algo == "ppo":
         assert first[2] is not None and first[2].obs_rms.count > 256
     rows_before = _evaluations(run)
-    assert train.main(["--resume", str(run), "-n", "512", "--no-progress"]) == 0
+    # trained on the batched env (the default), continued on single envs: the same envs, bit for bit
+    assert train.main(["--resume", str(run), "-n", "512", "--vec-env", "dummy", "--no-progress"]) == 0
+    assert json.loads((run / "config.json").read_text())["vec_env"] == "dummy"
     second = load_model(run / "model.zip")
     assert second[0].num_timesteps == 512
     assert read_metadata(run / "model.zip")["num_timesteps"] == 512
@@ -240,6 +249,6 @@ def test_bad_resume(tmp_path, capsys):
 def test_default_rung_and_algorithm_are_registered():
     assert DEFAULT_ENV in gym.registry and DEFAULT_ALGO == "ppo"
     cfg = build_config()
-    assert cfg.vec_env == "dummy" and cfg.train_env_id == "StressBot-TwoRobots-Discrete-v0"
+    assert cfg.vec_env == "batched" and cfg.train_env_id == "StressBot-TwoRobots-Discrete-v0"
     assert default_run_dir(cfg) == Path("runs/train/ppo_StressBot-TwoRobots-Discrete-v0_s0")
     assert os.path.basename(hyperparams_file("ppo", None)) == "ppo.yml"

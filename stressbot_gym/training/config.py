@@ -26,6 +26,9 @@ DEFAULT_RUNS = Path("runs") / "train"
 DEFAULT_N_BINS = 7
 DEFAULT_N_ENVS = 8
 DEFAULT_TOTAL_STEPS = 1_000_000
+DEFAULT_EVAL_FREQ = 100_000
+"""Env steps between periodic evaluations; 100 single-env episodes take longer than 100k batched steps."""
+DEFAULT_CHECKPOINT_FREQ = 50_000
 DEFAULT_ADAPTER = {"ppo": "discrete", "a2c": "discrete", "dqn": "discrete", "sac": "box", "td3": "box"}
 ALLOWED_ADAPTERS = {
     "ppo": ("discrete", "multidiscrete", "box"),
@@ -35,7 +38,8 @@ ALLOWED_ADAPTERS = {
     "td3": ("box",),
 }
 OFF_POLICY = ("dqn", "sac", "td3")
-VEC_ENVS = ("dummy", "subproc")
+VEC_ENVS = ("batched", "dummy", "subproc")
+DEFAULT_VEC_ENV = "batched"
 DEVICE_TYPES = ("auto", "cpu", "cuda", "mps")
 MAX_SEED = 2**32 - 1  # numpy's legacy seeding (SB3's set_random_seed) takes 32-bit seeds
 TRAIN_SEED_BASE = 100_000
@@ -69,7 +73,8 @@ class TrainConfig:
     n_envs: int
     """Parallel training envs [count]."""
     vec_env: str
-    """dummy (one process) | subproc (one process per env)."""
+    """batched (one :class:`~stressbot_gym.envs.vector.StressBotVectorEnv`, the default) | dummy (SB3's
+    ``DummyVecEnv`` of single envs, one process) | subproc (one process per env)."""
     seed: int
     """Seed of the model and of the training envs (see :data:`TRAIN_SEED_BASE`)."""
     eval_freq: int
@@ -241,9 +246,9 @@ def build_config(
     seed: int | None = None,
     conf_file: str | None = None,
     hyperparams: Sequence[str] | None = None,
-    eval_freq: int = 50_000,
+    eval_freq: int = DEFAULT_EVAL_FREQ,
     eval_episodes: int = 100,
-    checkpoint_freq: int = 50_000,
+    checkpoint_freq: int = DEFAULT_CHECKPOINT_FREQ,
     threads: int = 1,
     device: str = "cpu",
 ) -> TrainConfig:
@@ -296,7 +301,7 @@ def build_config(
         n_envs=_at_least(
             "--n-envs", int(n_envs) if n_envs is not None else hp.get("n_envs", DEFAULT_N_ENVS), 1
         ),
-        vec_env=vec_env or "dummy",
+        vec_env=vec_env or DEFAULT_VEC_ENV,
         seed=seed,
         eval_freq=_at_least("--eval-freq", int(eval_freq), 1),
         eval_episodes=_at_least("--eval-episodes", int(eval_episodes), 0),

@@ -31,6 +31,7 @@ from stressbot_gym.training.config import (
     OFF_POLICY,
     TRAIN_SEED_BASE,
     TrainConfig,
+    env_make_kwargs,
     make_env,
     resume_changes,
 )
@@ -183,8 +184,16 @@ class Trainer:
         from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNormalize
 
         cfg = self.config
-        fns: list[Callable[[], Any]] = [lambda: make_env(cfg) for _ in range(cfg.n_envs)]
-        venv = SubprocVecEnv(fns) if cfg.vec_env == "subproc" else DummyVecEnv(fns)
+        if cfg.vec_env == "batched":
+            from stable_baselines3.common.vec_env import VecMonitor
+
+            from stressbot_gym.batched.sb3 import make_sb3_vec_env
+
+            # One vector env, bit-equal to the single envs; VecMonitor records what Monitor does there.
+            venv = VecMonitor(make_sb3_vec_env(cfg.train_env_id, cfg.n_envs, **env_make_kwargs(cfg)))
+        else:
+            fns: list[Callable[[], Any]] = [lambda: make_env(cfg) for _ in range(cfg.n_envs)]
+            venv = SubprocVecEnv(fns) if cfg.vec_env == "subproc" else DummyVecEnv(fns)
         nk = normalize_kwargs(cfg.hyperparams)
         if nk is not None:
             if self.vecnormalize is not None:  # resumed: keep the statistics learned so far
@@ -209,7 +218,10 @@ class Trainer:
         cfg = self.config
         torch.set_num_threads(cfg.threads)
         set_random_seed(cfg.seed)
-        self.venv = self._make_venv()
+        try:
+            self.venv = self._make_venv()
+        except Exception as e:  # the options passed the single env's check (build_config) yet failed here
+            raise UsageError(f"cannot build the {cfg.vec_env} training envs: {one_line(e)}") from None
         hp = cfg.hyperparams
         kwargs = build_model_kwargs(cfg.algo, hp, int(np.prod(self.venv.action_space.shape or (1,))))
         try:
