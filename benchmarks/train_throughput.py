@@ -1,6 +1,7 @@
 """Training throughput (env steps per second, rollouts and updates included) of train.py's setup.
 
-    .venv/bin/python benchmarks/train_throughput.py            # PPO, default rung: batched, dummy, subproc
+    .venv/bin/python benchmarks/train_throughput.py            # PPO, default rung: batched vs dummy
+    .venv/bin/python benchmarks/train_throughput.py --n-envs 8 --vec-env batched dummy subproc
     .venv/bin/python benchmarks/train_throughput.py --quick     # smoke run
     .venv/bin/python benchmarks/train_throughput.py --algo dqn --vec-env batched dummy --steps 20000
     .venv/bin/python benchmarks/train_throughput.py --hyperparams n_envs:8 n_steps:256 batch_size:256
@@ -65,7 +66,13 @@ def main() -> None:
     p.add_argument("--algo", default="ppo")
     p.add_argument("--env", default=None, help=f"env id (default: train.py's, {DEFAULT_ENV})")
     p.add_argument("--n-envs", type=int, default=None, help="parallel envs (default: the yml's n_envs)")
-    p.add_argument("--vec-env", nargs="+", default=list(VEC_ENVS), choices=VEC_ENVS)
+    p.add_argument(
+        "--vec-env",
+        nargs="+",
+        default=["batched", "dummy"],
+        choices=VEC_ENVS,
+        help="kinds to compare (subproc starts one process per env: with PPO's 256, add --n-envs 8)",
+    )
     p.add_argument("--hyperparams", nargs="*", metavar="KEY:VALUE", help="override, as in train.py")
     p.add_argument("--steps", type=int, default=200_000)
     p.add_argument("--repeats", type=int, default=3)
@@ -78,7 +85,8 @@ def main() -> None:
     print(f"{'vec_env':8} {'n_envs':>6} {'median steps/s':>15} {'x dummy':>8}   runs")
     medians: dict[str, float] = {}
     rows = []
-    for vec in args.vec_env:
+    # dummy first, so that every later row can print its ratio to it
+    for vec in sorted(args.vec_env, key=lambda v: v != "dummy"):
         n_envs, rates = measure(
             args.algo, args.env, args.n_envs, vec, args.steps, args.repeats, args.hyperparams
         )
