@@ -6,7 +6,10 @@ run (a second train.py on the same folder refuses). :class:`Trainer` runs ``mode
 :class:`RunCallback`, which evaluates every ``eval_freq`` steps on fixed episodes
 (``reset(seed=EVAL_SEED_BASE + k)``, far from evaluate.py's test seeds), keeps the best model, and
 checkpoints every ``checkpoint_freq`` steps at rollout boundaries, the only moments a snapshot loses
-nothing. Ctrl-C / SIGTERM saves a checkpoint at the current step.
+nothing. Ctrl-C / SIGTERM saves a checkpoint at the current step. The training envs are one batched
+``StressBotVectorEnv`` behind SB3's ``VecEnv`` interface (``vec_env="batched"``, the default) or SB3's
+``DummyVecEnv`` / ``SubprocVecEnv`` of single envs, seeded alike (batched and dummy are tested to train
+the same model, bit for bit).
 """
 
 from __future__ import annotations
