@@ -6,7 +6,7 @@
 # dict(...), whitelisted nn.* / optim.* names; see stressbot_gym/training/policy_kwargs.py), never eval.
 # The defaults are for train.py's batched vector env (--vec-env batched) on 2 CPU cores: many envs and
 # short rollouts (256 envs x 16 steps = 4,096 samples per update), large minibatches (4,096: one per epoch),
-# 4 epochs with a larger learning rate (1e-3) to make up for the fewer gradient steps, a 64x64 MLP and one
+# 3 epochs with a larger learning rate (1e-3) to make up for the fewer gradient steps, a 64x64 MLP and one
 # torch thread. Throughput (benchmarks/train_throughput.py) and the default TwoRobots run: README, RL results.
 default: &default
   n_envs: 256
@@ -14,7 +14,7 @@ default: &default
   policy: 'MlpPolicy'
   n_steps: 16
   batch_size: 4096
-  n_epochs: 4
+  n_epochs: 3
   learning_rate: !!float 1e-3
   gamma: 0.99
   gae_lambda: 0.95
