@@ -14,15 +14,10 @@ from __future__ import annotations
 
 import argparse
 import statistics
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))  # benchmarks/ is not a package
-
-from env_step import make_env
+from env_step import make_env  # the sibling benchmark (run as a script: benchmarks/ is on sys.path)
 
 from stressbot_gym.envs import StressBotEnv
 from stressbot_gym.raster import RasterRenderer

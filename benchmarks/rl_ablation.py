@@ -19,14 +19,11 @@ from __future__ import annotations
 import argparse
 import csv
 import math
-import sys
 import time
 from pathlib import Path
 from typing import Any
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-
+ROOT = Path(__file__).resolve().parent.parent  # results/ and runs/ go beside the package
 TRAIN_SEED_BASE = 100_000  # train.py's: env k of seed s resets first with 100000 + 10000 s + k
 EVAL_SEEDS = range(100)
 

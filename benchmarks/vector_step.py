@@ -23,20 +23,17 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
-import sys
 import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from env_step import make_env  # the sibling benchmark (run as a script: benchmarks/ is on sys.path)
 from gymnasium.envs.classic_control.cartpole import CartPoleVectorEnv
 
 from stressbot_gym.envs import StressBotEnv
 from stressbot_gym.envs.vector import StressBotVectorEnv
 from stressbot_gym.registration import SCENARIOS
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from env_step import make_env
 
 
 def rate_vector(envs: Any, steps: int, seed: int) -> float:

@@ -280,13 +280,8 @@ def test_egocentric_wrapper_reads_the_base_state_anywhere_in_the_stack():
 
 
 def test_ablation_script_quick_run_is_resumable(tmp_path, capsys):
-    import importlib.util
-    from pathlib import Path
+    from benchmarks import rl_ablation as mod
 
-    path = Path(__file__).resolve().parent.parent / "benchmarks" / "rl_ablation.py"
-    spec = importlib.util.spec_from_file_location("rl_ablation", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
     out = tmp_path / "a.csv"
     argv = ["--quick", "--configs", "ego-bin", "--out", str(out), "--models", str(tmp_path / "m")]
     assert mod.main(argv) == 0

@@ -233,6 +233,21 @@ def _at_least(name: str, value: int, low: int) -> int:
     return value
 
 
+MAX_N_ENVS = {"batched": 65_536, "dummy": 4_096, "subproc": 256}
+"""The most training envs per kind: the batched env holds 65,536 swarms in well under 1 GiB, while every
+dummy env is a whole Python env object and every subprocess env a process (of which 2 cores run 2)."""
+
+
+def _n_envs(value: int, vec_env: str) -> int:
+    _at_least("--n-envs", value, 1)
+    if value > MAX_N_ENVS[vec_env]:
+        raise UsageError(
+            f"--n-envs must be <= {MAX_N_ENVS[vec_env]:,} with --vec-env {vec_env}, got {value:,}"
+            + (" (the batched env takes up to 65,536)" if vec_env != "batched" else "")
+        )
+    return value
+
+
 def build_config(
     *,
     algo: str | None = None,
@@ -298,8 +313,9 @@ def build_config(
             int(total_steps) if total_steps is not None else hp.get("n_timesteps", DEFAULT_TOTAL_STEPS),
             1,
         ),
-        n_envs=_at_least(
-            "--n-envs", int(n_envs) if n_envs is not None else hp.get("n_envs", DEFAULT_N_ENVS), 1
+        n_envs=_n_envs(
+            int(n_envs) if n_envs is not None else hp.get("n_envs", DEFAULT_N_ENVS),
+            vec_env or DEFAULT_VEC_ENV,
         ),
         vec_env=vec_env or DEFAULT_VEC_ENV,
         seed=seed,
@@ -336,6 +352,8 @@ def resume_changes(saved: TrainConfig, **given: Any) -> TrainConfig:
         raise UsageError(f"--resume cannot change {', '.join(unknown)}")
     if "vec_env" in changes and changes["vec_env"] not in VEC_ENVS:
         raise UsageError(f"--vec-env must be one of {', '.join(VEC_ENVS)}, got {changes['vec_env']!r}")
+    if "vec_env" in changes:  # a resume may switch the kind, within that kind's limit
+        _n_envs(saved.n_envs, changes["vec_env"])
     for key, low in (
         ("total_steps", 1),
         ("eval_freq", 1),

@@ -30,7 +30,7 @@ from stressbot_gym.io import (
     atomic_write_bytes,
     check_own_dir,
     check_writable_dir,
-    claim_output_dir,
+    claim_locked_output_dir,
     read_json,
     read_marker,
     write_json_atomic,
@@ -61,10 +61,14 @@ def check_run_dir_writable(run_dir: Path) -> None:
         raise _usage(e) from None
 
 
-def claim_run_dir(run_dir: Path, overwrite: bool) -> Path:
-    """Make ``run_dir`` an empty, marked run folder (see :func:`stressbot_gym.io.claim_output_dir`)."""
+def claim_run_dir(run_dir: Path, overwrite: bool) -> DirLock:
+    """Make ``run_dir`` an empty, marked run folder and return its held lock.
+
+    See :func:`stressbot_gym.io.claim_locked_output_dir`: the folder is locked before anything in it
+    is deleted, and stays locked, so no other run slips in between the claim and the training.
+    """
     try:
-        return claim_output_dir(run_dir, TOOL, overwrite, OWNED)
+        return claim_locked_output_dir(run_dir, TOOL, overwrite, OWNED)
     except OutputDirError as e:
         raise _usage(e) from None
     except OSError as e:

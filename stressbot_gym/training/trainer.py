@@ -413,8 +413,7 @@ def start_run(config: TrainConfig, run_dir: Path, overwrite: bool = False, progr
     trainer = Trainer(config, run_dir, progress=progress)
     trainer.build_new()
     try:
-        runs.claim_run_dir(run_dir, overwrite)
-        trainer.lock = runs.lock_run_dir(run_dir)
+        trainer.lock = runs.claim_run_dir(run_dir, overwrite)
         runs.write_config(run_dir, config)
     except BaseException:
         trainer.close()

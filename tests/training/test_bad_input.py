@@ -167,3 +167,13 @@ def test_fuzz_cli_values_clear_error_or_success(argv, tmp_path_factory, capsys):
         assert err.count("\n") == 1 and err.startswith("train.py: error: ") and "Traceback" not in err, err
     assert not out.exists() and _tree(root) == set(), "a dry run or bad input writes nothing"
     assert runs.latest_checkpoint(out) is None
+
+
+def test_n_envs_beyond_the_kind_limit_is_refused(tmp_path, capsys):
+    """100,000 dummy envs would be 100,000 env objects: refused in one line before anything is built."""
+    out = tmp_path / "run"
+    code = train.main(
+        ["--env", ENV, "--n-envs", "100000", "--vec-env", "dummy", "--out", str(out), "--dry-run"]
+    )
+    err = capsys.readouterr().err
+    assert code == 2 and "--n-envs must be <= 4,096 with --vec-env dummy" in err and not out.exists()
