@@ -17,6 +17,11 @@ robot, a pure position field ``c * R^q e``, and
 :class:`BracketField` stores exactly that per robot (kind, phase q, coefficient c), so nested
 brackets of any depth are exact; :func:`accessibility_rank` uses it to compute the rank of the
 position part of the whole Lie algebra (Theorem 1 says 2n for a Table I allocation).
+
+Every function taking ``groups`` also takes a :class:`~stressbot_gym.sim.robot.RobotModel` in its
+place (e.g. ``accessibility_rank(env.unwrapped.scenario.robot, headings)``): the robot supplies the
+allocation and the radii, and a ``turning_radius`` passed beside it must agree with it
+(``ValueError`` otherwise).  Without a robot, ``turning_radius`` defaults to 1.
 """
 
 from __future__ import annotations
@@ -29,6 +34,7 @@ import numpy as np
 
 from stressbot_gym.sim.dynamics import as_radii
 from stressbot_gym.sim.groups import validate_groups
+from stressbot_gym.sim.robot import RobotModel
 from stressbot_gym.types import FloatArray, GroupMatrix, IntArray
 
 __all__ = [
@@ -46,6 +52,20 @@ ZERO, TURN, POSITION = 0, 1, 2
 Word: TypeAlias = int | tuple["Word", "Word"]
 """A bracket word over 0-based group indices: ``0`` is f1, ``(0, 1)`` is [f1, f2],
 ``(0, (0, 1))`` is [f1, [f1, f2]] = (ad^2 f1, f2)."""
+
+_DEFAULT_RADIUS = 1.0
+"""Radius of the loose form when none is given: the brackets' structure does not depend on it."""
+
+
+def _robot_args(
+    groups: GroupMatrix | RobotModel, turning_radius: float | FloatArray | None, where: str
+) -> tuple[GroupMatrix, float | FloatArray]:
+    """``(groups, turning_radius)`` from a robot or from the loose pair (refusing a conflict)."""
+    if isinstance(groups, RobotModel):
+        groups.check_loose(where, turning_radius=turning_radius)
+        return groups.groups, groups.turning_radius
+    return groups, _DEFAULT_RADIUS if turning_radius is None else turning_radius
+
 
 _PHASE_SYMBOL = {0: ("c", "s", 1, 1), 1: ("s", "c", -1, 1), 2: ("c", "s", -1, -1), 3: ("s", "c", 1, -1)}
 
@@ -99,8 +119,11 @@ class BracketField:
         return f"{'-' if sa < 0 else ''}{scale}{a}{j}, {'-' if sb < 0 else ''}{scale}{b}{j}"
 
 
-def vector_field(groups: GroupMatrix, i: int, turning_radius: float | FloatArray = 1.0) -> BracketField:
+def vector_field(
+    groups: GroupMatrix | RobotModel, i: int, turning_radius: float | FloatArray | None = None
+) -> BracketField:
     """The control field ``f_{i+1}`` of group ``i`` (0-based): members drive, the others turn at ``1/r``."""
+    groups, turning_radius = _robot_args(groups, turning_radius, "vector_field")
     grp = validate_groups(groups)
     n = grp.shape[1]
     if not 0 <= i < grp.shape[0]:
@@ -131,8 +154,11 @@ def lie_bracket(f: BracketField, g: BracketField) -> BracketField:
     return BracketField(kind, phase, coeff, f"[{f.label}, {g.label}]")
 
 
-def bracket(groups: GroupMatrix, word: Word, turning_radius: float | FloatArray = 1.0) -> BracketField:
+def bracket(
+    groups: GroupMatrix | RobotModel, word: Word, turning_radius: float | FloatArray | None = None
+) -> BracketField:
     """The bracket named by ``word`` (see :data:`Word`), e.g. ``bracket(G, (0, (0, 1)))`` = [f1, [f1, f2]]."""
+    groups, turning_radius = _robot_args(groups, turning_radius, "bracket")
     if isinstance(word, (int, np.integer)):
         return vector_field(groups, int(word), turning_radius)
     if not (isinstance(word, tuple) and len(word) == 2):
@@ -146,17 +172,27 @@ def _ad(i: int, times: int, inner: Word) -> Word:
     return inner
 
 
-def table_iv(turning_radius: float = 1.0) -> list[tuple[str, list[str]]]:
+def table_iv(
+    turning_radius: float | None = None, *, robot: RobotModel | None = None
+) -> list[tuple[str, list[str]]]:
     """Table IV (m = 3, n = 6): the brackets' position entries for robots 2..5, computed.
 
     Returns ``[(label, [p2, p3, p4, p5]), ...]`` for the table's five rows.  Rows 1-3 match the
     paper.  In rows 4-5 the nonzero entry is robot 2's, not robot 3's as printed: under Table I robot
     3 (pattern 011) belongs to G3 and drives under f3, and ``[X, P] = 0``, while robot 2 (010) turns
     under f3.  The paper's rows 4-5 have the labels of robots 2 and 3 swapped.
+
+    ``robot`` (optional) must hold the Table I allocation of 6 robots; it supplies the radii.
     """
     from stressbot_gym.sim.groups import group_matrix
 
     G = group_matrix(6)
+    if robot is not None:
+        if not np.array_equal(robot.groups, G):
+            raise ValueError(f"table_iv: robot must hold group_matrix(6) (Table I), got {robot.groups!r}")
+        G, turning_radius = _robot_args(robot, turning_radius, "table_iv")
+    elif turning_radius is None:
+        turning_radius = _DEFAULT_RADIUS
     f12 = (0, 1)
     ad3 = _ad(0, 2, f12)
     rows: list[tuple[str, Word]] = [
@@ -197,9 +233,9 @@ def _nested_position(
 
 
 def bracket_vectors(
-    groups: GroupMatrix,
+    groups: GroupMatrix | RobotModel,
     headings: FloatArray,
-    turning_radius: float | FloatArray = 1.0,
+    turning_radius: float | FloatArray | None = None,
     *,
     family: Literal["complete", "paper"] = "complete",
 ) -> FloatArray:
@@ -212,6 +248,7 @@ def bracket_vectors(
     more, which covers generic radii).  ``"paper"``: only the paper's family ``S^(1,3,2,...)``: some
     field appears exactly once, another at most 3 times, every other at most twice.
     """
+    groups, turning_radius = _robot_args(groups, turning_radius, "bracket_vectors")
     grp = validate_groups(groups)
     m, n = grp.shape
     th = np.asarray(headings, dtype=np.float64)
@@ -266,9 +303,9 @@ def _paper_counts(total: list[int]) -> bool:
 
 
 def accessibility_rank(
-    groups: GroupMatrix,
+    groups: GroupMatrix | RobotModel,
     headings: FloatArray,
-    turning_radius: float | FloatArray = 1.0,
+    turning_radius: float | FloatArray | None = None,
     *,
     family: Literal["complete", "paper"] = "complete",
     rtol: float = 1e-9,
@@ -281,6 +318,7 @@ def accessibility_rank(
     fields depend on headings only).  Each bracket is normalised before the SVD, so the powers of
     ``1/r`` cannot hide directions.
     """
+    groups, turning_radius = _robot_args(groups, turning_radius, "accessibility_rank")
     V = bracket_vectors(groups, headings, turning_radius, family=family)
     norms = np.linalg.norm(V, axis=1)
     V = V[norms > 0] / norms[norms > 0, None]

@@ -158,7 +158,7 @@ class BatchedSwarms:
                 raise RuntimeError(f"sub-env {i} has no generator; seed it before reset")
             # the single env's reset: the episode's layout first, then the true radii
             P[j], H[j], G[j] = sc.sample(rng, self.world)
-            R[j] = sc.actuation.sample_radii(rng, sc.turning_radius, n)
+            R[j] = sc.actuation.sample_radii(rng, sc.robot)
         cs = np.empty((idx.size, n, 2))
         self._set_cos_sin(H, cs)
         self.positions = _put(self.positions, idx, P)
@@ -223,7 +223,7 @@ class BatchedSwarms:
                     float(u[i]),
                     self.true_turning_radius[i],
                     group=g,
-                    groups=sc.groups,
+                    robot=sc.robot,
                 )
                 drive[i], dtheta[i], misfire[i] = act.drive, act.dtheta, act.misfire
             disp = drive[:, :, None] * self.cos_sin

@@ -248,9 +248,7 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
         self._encoder.set_goals(self.goals)
         # True radii are drawn after the episode's layout so that the layout of a seed does not
         # depend on the uncertainty options.
-        self.true_turning_radius = self.scenario.actuation.sample_radii(
-            self.np_random, self.scenario.robot.turning_radius, self.scenario.n_robots
-        )
+        self.true_turning_radius = self.scenario.actuation.sample_radii(self.np_random, self.scenario.robot)
         self.travel = 0.0
         self.steps = 0
         self._terminated = False
@@ -364,7 +362,7 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
             self._misfire = self._no_misfire
         else:
             act = sc.actuation(
-                self.np_random, members, u, self.true_turning_radius, group=group, groups=sc.groups
+                self.np_random, members, u, self.true_turning_radius, group=group, robot=sc.robot
             )
             drive, dtheta, self._misfire = act.drive, act.dtheta, act.misfire
         disp = drive[:, None] * self._cos_sin

@@ -3,7 +3,10 @@
 A :class:`RobotModel` is what dynamics, planners, analysis and the uncertainty models need to know
 about the robots (and nothing about the arena or the task).  The scenario builds it
 (``env.unwrapped.scenario.robot``); planners read it instead of collapsing ``turning_radius`` arrays
-by hand.  Defaults are the paper's constants (:mod:`stressbot_gym.sim.constants`).  No gymnasium here.
+by hand, and the analysis (:mod:`stressbot_gym.analysis`) and the uncertainty models
+(:mod:`stressbot_gym.sim.uncertainty`) take it in place of loose ``groups`` / ``turning_radius`` /
+``u_max`` arguments (:meth:`RobotModel.check_loose` refuses loose values that disagree with it).
+Defaults are the paper's constants (:mod:`stressbot_gym.sim.constants`).  No gymnasium here.
 """
 
 from __future__ import annotations
@@ -93,6 +96,34 @@ class RobotModel:
         """``turning_radius`` as the NC solver takes it: the shared float, else a copy of the array."""
         r = self.uniform_radius
         return self.turning_radius.copy() if r is None else r
+
+    def check_loose(
+        self,
+        where: str,
+        *,
+        groups: Any = None,
+        turning_radius: Any = None,
+        u_max: Any = None,
+    ) -> None:
+        """Refuse loose values passed beside this robot that disagree with it (``None``: not passed).
+
+        Equal values are accepted, so a caller may pass both; ``where`` names the function in the error.
+        """
+        if groups is not None and not np.array_equal(np.asarray(groups), self.groups):
+            raise ValueError(
+                f"{where}: groups disagrees with robot.groups; pass the allocation once (the robot)"
+            )
+        if turning_radius is not None:
+            r = np.asarray(turning_radius, dtype=np.float64)
+            if r.shape not in ((), (self.n_robots,)) or not bool(np.all(r == self.turning_radius)):
+                raise ValueError(
+                    f"{where}: turning_radius={turning_radius!r} disagrees with robot.turning_radius "
+                    f"{self.turning_radius!r}; pass the radii once (the robot)"
+                )
+        if u_max is not None and float(u_max) != self.u_max:
+            raise ValueError(
+                f"{where}: u_max={u_max!r} disagrees with robot.u_max={self.u_max!r}; pass it once"
+            )
 
     def step(
         self, positions: FloatArray, headings: FloatArray, group: int, u: float

@@ -48,6 +48,14 @@ Intended use (also by the robustness benchmark, via :func:`rollout`)::
     res = act(rng, members, u, r_true)                         # each step
     positions, headings = dynamics.apply(positions, headings, res.drive, res.dtheta)
 
+With a :class:`~stressbot_gym.sim.robot.RobotModel` ``robot`` (e.g. ``scenario.robot``) the same
+reads ``r_true = act.sample_radii(rng, robot)``, ``act(rng, members, u, r_true, group=g, robot=robot)``
+and ``rollout(positions, headings, robot, sequence, u, rng=rng)``: the robot supplies the allocation,
+the nominal radii and (in :func:`rollout`) the actuation.  A ``turning_radius`` passed beside a robot
+is the robots' *true* radius (drawn by :meth:`Actuation.sample_radii`, so it may differ from the
+nominal one); a loose ``groups``, ``n_robots`` or ``actuation`` that disagrees with the robot raises
+``ValueError``.
+
 A sweep over noise levels is ``dataclasses.replace(act, drive_noise=level)``
 or :meth:`Actuation.scaled`.
 """
@@ -57,13 +65,16 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields
 from functools import lru_cache
-from typing import Literal, TypeAlias
+from typing import TYPE_CHECKING, Literal, TypeAlias
 
 import numpy as np
 
 from stressbot_gym.sim import dynamics, pfsm
 from stressbot_gym.sim.groups import validate_groups
 from stressbot_gym.types import BoolArray, FloatArray, GroupMatrix
+
+if TYPE_CHECKING:  # robot.py imports this module: the runtime check below imports it lazily
+    from stressbot_gym.sim.robot import RobotModel
 
 __all__ = ["Actuation", "ActuationResult", "Control", "NoisyRollout", "lognormal_factors", "rollout"]
 
@@ -152,12 +163,24 @@ class Actuation:
         )
 
     def sample_radii(
-        self, rng: np.random.Generator, nominal_r: float | FloatArray, n_robots: int
+        self,
+        rng: np.random.Generator,
+        nominal_r: float | FloatArray | RobotModel,
+        n_robots: int | None = None,
     ) -> FloatArray:
         """Per-episode ``(n,)`` turning radii: ``nominal_r`` times mean-one lognormal factors.
 
-        With ``turning_radius_spread == 0`` returns the nominal radii and draws nothing.
+        ``nominal_r`` may be a :class:`~stressbot_gym.sim.robot.RobotModel` (its radii and robot count;
+        a ``n_robots`` given beside it must match).  With ``turning_radius_spread == 0`` returns the
+        nominal radii and draws nothing.
         """
+        if _is_robot(nominal_r):
+            robot = nominal_r
+            if n_robots is not None and n_robots != robot.n_robots:
+                raise ValueError(f"sample_radii: n_robots={n_robots!r} but the robot has {robot.n_robots}")
+            nominal_r, n_robots = robot.turning_radius, robot.n_robots
+        elif n_robots is None:
+            raise ValueError("sample_radii needs n_robots beside a scalar or array nominal_r (or a robot)")
         r = dynamics.as_radii(nominal_r, n_robots)
         if self.turning_radius_spread == 0.0:
             return r
@@ -168,10 +191,11 @@ class Actuation:
         rng: np.random.Generator,
         members: BoolArray,
         u: float,
-        turning_radius: float | FloatArray,
+        turning_radius: float | FloatArray | None = None,
         *,
         group: int | None = None,
         groups: GroupMatrix | None = None,
+        robot: RobotModel | None = None,
     ) -> ActuationResult:
         """One step: per-robot drive and turn when the selection asks ``members`` to drive ``u``.
 
@@ -179,8 +203,17 @@ class Actuation:
         from :meth:`sample_radii`).  With ``control="pfsm"`` the selected
         ``group`` index and the allocation ``groups`` are required (the
         waveform encodes the index), and ``members`` must equal
-        ``groups[group]``.  Apply the result with :func:`dynamics.apply`.
+        ``groups[group]``.  ``robot`` supplies ``groups`` (a ``groups`` given beside it must agree)
+        and, when ``turning_radius`` is omitted, the radii (its nominal ones).  Apply the result with
+        :func:`dynamics.apply`.
         """
+        if robot is not None:
+            robot.check_loose("Actuation.__call__", groups=groups)
+            groups = robot.groups
+            if turning_radius is None:
+                turning_radius = robot.turning_radius
+        elif turning_radius is None:
+            raise ValueError("Actuation.__call__ needs turning_radius (or robot=)")
         members = np.asarray(members, dtype=bool)
         if members.ndim != 1:
             raise ValueError(f"members must be a 1-D boolean mask, got shape {members.shape}")
@@ -238,6 +271,12 @@ class Actuation:
         return drive, dtheta, arm
 
 
+def _is_robot(x: object) -> bool:
+    from stressbot_gym.sim.robot import RobotModel
+
+    return isinstance(x, RobotModel)
+
+
 def _is_real(x: object) -> bool:
     return isinstance(x, (int, float, np.integer, np.floating)) and not isinstance(x, bool)
 
@@ -257,20 +296,35 @@ class NoisyRollout:
 def rollout(
     positions: FloatArray,
     headings: FloatArray,
-    groups: GroupMatrix,
+    groups: GroupMatrix | RobotModel,
     sequence: np.ndarray,
     u: np.ndarray,
-    turning_radius: float | FloatArray,
-    actuation: Actuation,
-    rng: np.random.Generator,
+    turning_radius: float | FloatArray | None = None,
+    actuation: Actuation | None = None,
+    rng: np.random.Generator | None = None,
 ) -> NoisyRollout:
     """Execute an activation sequence open loop on imperfect robots (no collisions).
 
     Like :func:`dynamics.rollout`, but each step goes through ``actuation``.
     ``turning_radius`` is the robots' true radius; draw it with
     ``actuation.sample_radii`` first to model heterogeneous robots.  With an
-    exact ``actuation`` the trajectory equals ``dynamics.rollout`` bit for bit.
+    exact ``actuation`` the trajectory equals ``dynamics.rollout`` bit for bit.  ``groups`` may be a
+    :class:`~stressbot_gym.sim.robot.RobotModel`: it supplies the allocation, the radii when
+    ``turning_radius`` is omitted, and ``actuation`` when omitted (a different one raises).
+    ``rng`` is required (it has a default only so that a robot call can skip the loose arguments).
     """
+    if _is_robot(groups):
+        robot = groups
+        if actuation is not None and actuation != robot.actuation:
+            raise ValueError(
+                f"rollout: actuation={actuation!r} disagrees with robot.actuation={robot.actuation!r}; "
+                "pass it once (the robot)"
+            )
+        groups, actuation = robot.groups, robot.actuation
+        if turning_radius is None:
+            turning_radius = robot.turning_radius
+    if turning_radius is None or actuation is None or rng is None:
+        raise ValueError("rollout needs turning_radius, actuation and rng (a robot gives the first two)")
     seq = np.asarray(sequence, dtype=np.int64)
     uu = np.asarray(u, dtype=np.float64)
     if seq.shape != uu.shape or seq.ndim != 1:
