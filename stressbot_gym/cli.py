@@ -13,10 +13,12 @@ import argparse
 import contextlib
 import difflib
 import sys
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from typing import Any, TextIO
 
 import yaml
+
+from stressbot_gym.io import OutputDirError
 
 USAGE_EXIT = 2
 """The exit status of bad input (argparse's own)."""
@@ -75,3 +77,18 @@ def parse_key_values(items: Sequence[str] | None, what: str) -> dict[str, Any]:
                 value = float(value)
         out[key] = value
     return out
+
+
+@contextlib.contextmanager
+def folder_errors(doing: str) -> Iterator[None]:
+    """Turn the file layer's refusals into one-line ``UsageError`` s for the CLIs.
+
+    An :class:`~stressbot_gym.io.OutputDirError` keeps its own message; an ``OSError`` (a read-only
+    file system, a full disk: the OS has the last word) becomes ``cannot <doing>: <reason>``.
+    """
+    try:
+        yield
+    except OutputDirError as e:
+        raise UsageError(one_line(e)) from None
+    except OSError as e:
+        raise UsageError(f"cannot {doing}: {e.strerror or e}") from None

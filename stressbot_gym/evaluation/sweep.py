@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from stressbot_gym.cli import UsageError, did_you_mean, one_line
+from stressbot_gym.cli import UsageError, did_you_mean, folder_errors, one_line
 from stressbot_gym.evaluation.runner import ROW_FIELDS, make_env, run_episode
 from stressbot_gym.evaluation.stats import SUMMARY_FIELDS, load_rows, summarize, write_csv
 from stressbot_gym.io import (
@@ -188,40 +188,26 @@ def check_config(config: Any, where: str) -> dict[str, Any]:
 
 
 # --------------------------------------------------------------------------- the run folder
-def _usage(exc: Exception) -> UsageError:
-    return UsageError(one_line(exc))
-
-
 def claim_folder(out: Path, overwrite: bool) -> DirLock:
     """Create (or, with ``overwrite``, empty) evaluate.py's folder ``out`` and return its held lock.
 
     Refusals are ``UsageError``; the lock is taken before anything is deleted and kept, so no other
     run can slip in between the claim and the sweep.
     """
-    try:
+    with folder_errors(f"create output folder {str(out)!r}"):
         return claim_locked_output_dir(out, TOOL, overwrite, OWNED)
-    except OutputDirError as e:
-        raise _usage(e) from None
-    except OSError as e:  # a read-only file system, a full disk: the OS has the last word
-        raise UsageError(f"cannot create output folder {str(out)!r}: {e.strerror or e}") from None
 
 
 def check_out(out: Path) -> None:
     """``UsageError`` unless ``out`` could be created / written (called before anything is written)."""
-    try:
+    with folder_errors(f"write to {str(out)!r}"):
         check_writable_dir(out)
-    except OutputDirError as e:
-        raise _usage(e) from None
 
 
 def lock_folder(out: Path) -> DirLock:
     """The held lock of ``out`` (``UsageError`` when another run holds it)."""
-    try:
+    with folder_errors(f"lock {str(out)!r}"):
         return DirLock(out).acquire()
-    except OutputDirError as e:
-        raise _usage(e) from None
-    except OSError as e:
-        raise UsageError(f"cannot lock {str(out)!r}: {e.strerror or e}") from None
 
 
 def _looks_like_ours(path: Path) -> bool:

@@ -23,7 +23,7 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
-from stressbot_gym.cli import UsageError
+from stressbot_gym.cli import UsageError, folder_errors
 from stressbot_gym.io import (
     DirLock,
     OutputDirError,
@@ -49,16 +49,10 @@ def default_run_dir(config: TrainConfig) -> Path:
     return DEFAULT_RUNS / f"{config.algo}_{config.train_env_id}_s{config.seed}"
 
 
-def _usage(e: OutputDirError) -> UsageError:
-    return UsageError(str(e))
-
-
 def check_run_dir_writable(run_dir: Path) -> None:
     """``UsageError`` unless ``run_dir`` is (or can be made) a writable folder; writes nothing."""
-    try:
+    with folder_errors(f"write to run folder {str(run_dir)!r}"):
         check_writable_dir(run_dir, "run folder")
-    except OutputDirError as e:
-        raise _usage(e) from None
 
 
 def claim_run_dir(run_dir: Path, overwrite: bool) -> DirLock:
@@ -67,12 +61,8 @@ def claim_run_dir(run_dir: Path, overwrite: bool) -> DirLock:
     See :func:`stressbot_gym.io.claim_locked_output_dir`: the folder is locked before anything in it
     is deleted, and stays locked, so no other run slips in between the claim and the training.
     """
-    try:
+    with folder_errors(f"create run folder {str(run_dir)!r}"):
         return claim_locked_output_dir(run_dir, TOOL, overwrite, OWNED)
-    except OutputDirError as e:
-        raise _usage(e) from None
-    except OSError as e:
-        raise UsageError(f"cannot create run folder {str(run_dir)!r}: {e.strerror or e}") from None
 
 
 def is_legacy_run(path: Path) -> bool:
@@ -82,12 +72,8 @@ def is_legacy_run(path: Path) -> bool:
 
 def lock_run_dir(run_dir: Path) -> DirLock:
     """Lock ``run_dir`` for this process (released by ``DirLock.release`` or at exit)."""
-    try:
+    with folder_errors(f"lock run folder {str(run_dir)!r}"):
         return DirLock(run_dir).acquire()
-    except OutputDirError as e:
-        raise _usage(e) from None
-    except OSError as e:
-        raise UsageError(f"cannot lock run folder {str(run_dir)!r}: {e.strerror or e}") from None
 
 
 def read_config(run_dir: Path) -> TrainConfig:
