@@ -196,7 +196,7 @@ class NCCAPolicy(NCPolicyBase):
         TypeError: ``env`` is not a StressBot environment, or a non-callable ``solver``.
     """
 
-    name = "nc_ca"
+    name = "ncca"
 
     def __init__(
         self,

@@ -56,7 +56,7 @@ class ReplanningNCPolicy(NCPolicyBase):
     nc_time, plan_travel`` (travel of each plan), ``first_plan_travel``, ``nc_errors``.
     """
 
-    name = "min_effort"
+    name = "nc"
 
     def __init__(
         self,
@@ -119,7 +119,7 @@ class PurelyOpenLoopNCPolicy(ReplanningNCPolicy):
     same arguments and ``info`` as :class:`ReplanningNCPolicy`.
     """
 
-    name = "min_effort_open_loop"
+    name = "nc-open-loop"
 
     def __init__(self, env: Any, seed: int | None = None, **options: Any) -> None:
         options.setdefault("replan_on_deviation", False)

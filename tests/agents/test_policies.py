@@ -13,8 +13,8 @@ from agents.replay import record_episode, replay
 
 POLICIES = {
     "random": lambda env, seed: RandomPolicy(env, seed=seed),
-    "min_effort": lambda env, seed: OpenLoopNCPolicy(env, seed=seed),
-    "nc_ca": lambda env, seed: NCCAPolicy(env, seed=seed),
+    "nc": lambda env, seed: OpenLoopNCPolicy(env, seed=seed),
+    "ncca": lambda env, seed: NCCAPolicy(env, seed=seed),
     # A node budget, not a time budget, ends the search: a wall-clock cut-off would make the
     # determinism test depend on the machine's load.
     "rrt": lambda env, seed: CompositionRRTPolicy(env, seed=seed, time_budget=600.0, max_nodes=1500),
