@@ -11,7 +11,8 @@ run is one row of the CSV (default ``results/rl_ablation.csv``), so an interrupt
 where it stopped; ``--force`` re-runs.  The table gives, per (env, config), the mean over training
 seeds and a 95 % t-interval: success, collision-free success (success with zero contacts in the
 episode), collisions per episode, travel (summed distance driven), steps per episode, training wall
-time.  The trained models go to ``runs/rl_ablation/<env>_<config>_s<seed>.zip``.
+time.  The trained models go to ``runs/rl_ablation/<env>_<config>_s<seed>.pt``: the policy's tensors
+only, read back with ``torch.load(weights_only=True)``, so a models folder someone sends runs no code.
 """
 
 from __future__ import annotations
@@ -144,13 +145,32 @@ def evaluate(
     }
 
 
+def build_model(algo: str, env: Any, seed: int = 0) -> Any:
+    """A fresh SB3 model of ``algo`` (``ppo``, ``maskppo``, ``dqn``) on ``env``, this script's settings."""
+    from sb3_contrib import MaskablePPO
+    from stable_baselines3 import DQN, PPO
+
+    cls, kwargs = {"ppo": (PPO, PPO_KWARGS), "maskppo": (MaskablePPO, PPO_KWARGS), "dqn": (DQN, DQN_KWARGS)}[
+        algo
+    ]
+    return cls("MlpPolicy", env, seed=seed, device="cpu", verbose=0, **kwargs)
+
+
+def load_model(algo: str, options: dict[str, Any], env_id: str, file: Path) -> Any:
+    """The model trained by :func:`train_one`, its weights read with ``torch.load(weights_only=True)``."""
+    import torch
+
+    model = build_model(algo, make_env(env_id, options))
+    model.policy.load_state_dict(torch.load(file, map_location="cpu", weights_only=True))
+    return model
+
+
 def train_one(
     env_id: str, config: str, seed: int, steps: int, eval_seeds: range, save: Path | None
 ) -> list[dict[str, Any]]:
     """Train one model and evaluate it; a model trained without the collision-aware option is also
     evaluated with it added (row ``<config>+shield``: the option as a safety shield at deployment)."""
     import torch
-    from stable_baselines3 import DQN, PPO
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.env_util import make_vec_env
     from tqdm import tqdm
@@ -158,12 +178,7 @@ def train_one(
     torch.set_num_threads(1)
     algo, options = CONFIGS[config]
     venv = make_vec_env(lambda: make_env(env_id, options), n_envs=8, seed=TRAIN_SEED_BASE + 10_000 * seed)
-    from sb3_contrib import MaskablePPO
-
-    cls, kwargs = {"ppo": (PPO, PPO_KWARGS), "maskppo": (MaskablePPO, PPO_KWARGS), "dqn": (DQN, DQN_KWARGS)}[
-        algo
-    ]
-    model = cls("MlpPolicy", venv, seed=seed, device="cpu", verbose=0, **kwargs)
+    model = build_model(algo, venv, seed)
 
     class Bar(BaseCallback):
         def _on_training_start(self) -> None:
@@ -179,9 +194,9 @@ def train_one(
     t0 = time.perf_counter()
     model.learn(total_timesteps=steps, callback=Bar())
     wall = time.perf_counter() - t0
-    if save is not None:
+    if save is not None:  # the policy's tensors only: a models folder someone sends runs no code
         save.parent.mkdir(parents=True, exist_ok=True)
-        model.save(save)
+        torch.save(model.policy.state_dict(), save)
     variants = [(config, options)]
     if options.get("collision_aware") is None:
         variants.append((f"{config}+shield", {**options, "collision_aware": "clip"}))
@@ -208,20 +223,16 @@ def train_one(
 def reevaluate_sampled(path: Path, models: Path, eval_seeds: range) -> None:
     """Add a ``<config>@sampled`` row (actions sampled from the policy) for every trained run in the CSV
     whose model file is still there and that has no such row yet."""
-    from sb3_contrib import MaskablePPO
-    from stable_baselines3 import DQN, PPO
-
     rows = read_rows(path)
     have = {(r["env"], r["config"], r["seed"], r["steps"]) for r in rows}
     for r in rows:
         config = r["config"]
         key = (r["env"], f"{config}@sampled", r["seed"], r["steps"])
-        file = models / f"{r['env']}_{config}_s{r['seed']}.zip"
+        file = models / f"{r['env']}_{config}_s{r['seed']}.pt"
         if config not in CONFIGS or key in have or not file.exists():
             continue
         algo, options = CONFIGS[config]
-        cls = {"ppo": PPO, "maskppo": MaskablePPO, "dqn": DQN}[algo]
-        model = cls.load(file, device="cpu")
+        model = load_model(algo, options, r["env"], file)
         result = evaluate(model, r["env"], options, eval_seeds, deterministic=False)
         append_row(path, {**r, "config": key[1], **{k: round(v, 4) for k, v in result.items()}})
         print(key[1], result, flush=True)
@@ -318,7 +329,7 @@ def main(argv: list[str] | None = None) -> int:
         ]
         for i, (env_id, config, seed) in enumerate(todo, 1):
             print(f"[{i}/{len(todo)}] {env_id} {config} seed {seed}, {args.steps:,} steps", flush=True)
-            save = args.models / f"{env_id}_{config}_s{seed}.zip"
+            save = args.models / f"{env_id}_{config}_s{seed}.pt"
             for row in train_one(env_id, config, seed, args.steps, eval_seeds, save):
                 append_row(args.out, row)
                 print(row["config"], {k: row[k] for k in FIELDS[5:12]}, flush=True)

@@ -290,6 +290,8 @@ def test_ablation_script_quick_run_is_resumable(tmp_path, capsys):
     assert float(rows[1]["collisions"]) == 0.0  # the shield removes every contact
     assert mod.main(argv) == 0  # finished runs are not repeated
     assert len(mod.read_rows(out)) == 2
+    assert mod.main([*argv, "--sampled"]) == 0  # the saved tensors load back (weights only, no pickle)
+    assert "ego-bin@sampled" in [r["config"] for r in mod.read_rows(out)]
     assert "| ego-bin+shield |" in capsys.readouterr().out
 
 
