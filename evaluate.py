@@ -49,6 +49,7 @@ from typing import Any
 from agents.registry import NAMES, REGISTRY
 from stressbot_gym.cli import UsageError, parse_key_values, report_usage_error
 from stressbot_gym.evaluation import sweep as ev
+from stressbot_gym.evaluation.backends import Backend, BackendError, add_backend_arguments, make_backend
 from stressbot_gym.evaluation.stats import format_table
 
 DEFAULT_POLICIES, DEFAULT_ENV = ev.DEFAULT_POLICIES, ev.DEFAULT_ENV
@@ -70,7 +71,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--episodes", type=int, help=f"episodes per policy (default {DEFAULT_EPISODES})")
     p.add_argument("--seed", type=int, help=f"episode i is reset(seed=seed + i) (default {DEFAULT_SEED})")
     p.add_argument("--max-steps", type=int, help="override the id's step limit (max_episode_steps)")
-    p.add_argument("--workers", type=int, default=1, help="parallel worker processes (episodes in parallel)")
+    add_backend_arguments(p, "parallel worker processes (episodes in parallel)")
     p.add_argument("--out", help="output folder (default results/evaluate/<env>_<time>)")
     p.add_argument("--overwrite", action="store_true", help="replace an output folder evaluate.py made")
     p.add_argument("--resume", metavar="DIR", help="finish the sweep in DIR (its settings are reused)")
@@ -92,6 +93,7 @@ def _new_config(args: argparse.Namespace) -> dict[str, Any]:
         "seed": DEFAULT_SEED if args.seed is None else args.seed,
         "max_steps": args.max_steps,
         "workers": args.workers,
+        "backend": args.backend,
         "plot_episode": args.plot_episode,
         "policies": [["-", "-"]],  # checked below
     }
@@ -102,10 +104,34 @@ def _new_config(args: argparse.Namespace) -> dict[str, Any]:
     return config
 
 
-def _prepare(args: argparse.Namespace) -> tuple[dict[str, Any], list, list, Path, Any]:
-    """Everything checked, the folder claimed and locked: ``(config, policies, skipped, out, lock)``."""
-    if args.workers < 1:
+def _start_backend(args: argparse.Namespace) -> Backend:
+    """The backend of ``--backend`` / ``--workers`` / ``--ray-address`` (a Ray cluster starts here)."""
+    try:
+        return make_backend(args.backend, args.workers, args.ray_address)
+    except (ValueError, BackendError) as e:
+        raise UsageError(str(e)) from None
+
+
+def _check_backend_args(args: argparse.Namespace) -> None:
+    if args.workers is not None and args.workers < 1:
         raise UsageError(f"--workers must be >= 1, got {args.workers}")
+    if args.ray_address and args.backend != "ray":
+        raise UsageError("--ray-address needs --backend ray")
+    if args.backend == "ray":
+        from stressbot_gym.evaluation.backends import import_ray
+
+        try:
+            import_ray()
+        except BackendError as e:
+            raise UsageError(str(e)) from None
+
+
+def _prepare(args: argparse.Namespace) -> tuple[dict[str, Any], list, list, Path, Any, Backend]:
+    """Everything checked, the backend started, the folder claimed and locked.
+
+    Returns ``(config, policies, skipped, out, lock, backend)``.
+    """
+    _check_backend_args(args)
     if args.resume:
         fixed = [k for k in FIXED_BY_RESUME if getattr(args, k) is not None]
         if fixed or args.overwrite or args.out:
@@ -114,16 +140,17 @@ def _prepare(args: argparse.Namespace) -> tuple[dict[str, Any], list, list, Path
         out = Path(args.resume)
         config, lock = ev.open_resume(out)
         try:
-            config.update(workers=args.workers, trust_model=args.trust_model)
+            config.update(workers=args.workers, backend=args.backend, trust_model=args.trust_model)
             config.setdefault("plot_episode", 0)
             ev.check_env(config)
             policies, _ = ev.resolve_policies([p[0] for p in config["policies"]], True, config, REGISTRY)
             if [lab for _, lab in policies] != [p[1] for p in config["policies"]]:
                 raise UsageError(f"cannot resume: the policies of {str(out)!r} no longer resolve as they did")
+            backend = _start_backend(args)
         except BaseException:
             lock.release()
             raise
-        return config, policies, config.get("skipped", []), out, lock
+        return config, policies, config.get("skipped", []), out, lock, backend
     config = _new_config(args)
     config["trust_model"] = args.trust_model
     out = Path(args.out) if args.out else ev.default_out(config)
@@ -133,9 +160,14 @@ def _prepare(args: argparse.Namespace) -> tuple[dict[str, Any], list, list, Path
         args.policies or DEFAULT_POLICIES, bool(args.policies), config, REGISTRY
     )
     config.update(policies=[list(p) for p in policies], skipped=skipped)
-    lock = ev.claim_folder(out, args.overwrite)
+    backend = _start_backend(args)
+    try:
+        lock = ev.claim_folder(out, args.overwrite)
+    except BaseException:
+        backend.close()
+        raise
     ev.write_json_atomic(out / "config.json", ev.saved_config(config))
-    return config, policies, skipped, out, lock
+    return config, policies, skipped, out, lock, backend
 
 
 def _raise_keyboard_interrupt(signum: int, frame: Any) -> None:
@@ -146,7 +178,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI; returns the exit status (0 done, 2 bad input, 130 interrupted)."""
     args = build_parser().parse_args(argv)
     try:
-        config, policies, skipped, out, lock = _prepare(args)
+        config, policies, skipped, out, lock, backend = _prepare(args)
     except UsageError as e:
         return report_usage_error("evaluate.py", e)
     labels = [lab for _, lab in policies]
@@ -154,15 +186,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(
             f"evaluating {', '.join(labels)} on {config['env_id']}: {config['episodes']} episodes "
             f"(seeds {config['seed']}..{config['seed'] + config['episodes'] - 1}), "
-            f"{config['workers']} worker(s) -> {out}",
+            f"{backend.describe()} -> {out}",
             flush=True,
         )
         t0 = time.perf_counter()
         previous = signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)  # SIGTERM stops as Ctrl-C does
         try:
-            rows, interrupted = ev.sweep(config, policies, out, not args.no_progress, REGISTRY)
+            rows, interrupted = ev.sweep(config, policies, out, not args.no_progress, REGISTRY, backend)
         finally:
             signal.signal(signal.SIGTERM, previous)
+            backend.close()
         extra = {"skipped": skipped, "interrupted": interrupted}
         summary = ev.write_outputs(out, config, labels, rows, not args.no_plots, extra)
     finally:

@@ -3,6 +3,7 @@
     .venv/bin/python benchmarks/collision_avoidance.py                 # full run (200 cases per table)
     .venv/bin/python benchmarks/collision_avoidance.py --quick         # smoke run (a few minutes)
     .venv/bin/python benchmarks/collision_avoidance.py --cases 50 --resume --workers 2
+    .venv/bin/python benchmarks/collision_avoidance.py --backend ray --ray-address auto   # on a Ray cluster
 
 Sections (``--sections``, default all):
 
@@ -62,6 +63,7 @@ from agents.open_loop import OpenLoopNCPolicy  # noqa: E402
 from agents.replay import EpisodeRecord, replay  # noqa: E402
 from agents.replay import record_episode as replay_record  # noqa: E402
 from agents.rrt import CompositionRRTPolicy  # noqa: E402
+from stressbot_gym.evaluation.backends import BackendError, add_backend_arguments, backend_from_args  # noqa: E402
 
 RANDOM5 = "StressBot-Random5-v0"
 OBSTACLES = ("StressBot-ObstaclesA-v0", "StressBot-ObstaclesB-v0")
@@ -127,7 +129,7 @@ def make_policy(name: str, env: Any, seed: int, rrt_budget: float) -> Any:
 
 
 def run_task(task: Task) -> dict[str, Any]:
-    """Run, replay-check and summarise one task (also the worker function of ``--workers``)."""
+    """Run, replay-check and summarise one task (the unit of work of every backend)."""
     kwargs = {"collision": "pass"} if task.policy == "nc" else {}
     env = gym.make(task.env_id, **kwargs)
     policy = make_policy(task.policy, env, task.case, task.rrt_budget)
@@ -435,36 +437,30 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true", help="10 cases per table, 2 RRT cases of 10 s")
     ap.add_argument("--out", type=Path, default=Path("results/collision_avoidance"))
     ap.add_argument("--resume", action="store_true", help="skip cases already in <out>/cases.csv")
-    ap.add_argument("--workers", type=int, default=1, help="processes (default 1: the machine is shared)")
+    add_backend_arguments(ap, "processes (the machine is shared)")
     args = ap.parse_args(argv)
     if args.quick:
         args.cases, args.rrt_cases, args.rrt_budget = min(args.cases, 10), min(args.rrt_cases, 2), 10.0
     if args.obstacle_cases is None:
         args.obstacle_cases = args.cases
-    if min(args.cases, args.obstacle_cases, args.rrt_cases) < 0 or args.rrt_budget <= 0 or args.workers < 1:
-        ap.error("case counts must be >= 0, --rrt-budget > 0 and --workers >= 1")
+    if min(args.cases, args.obstacle_cases, args.rrt_cases) < 0 or args.rrt_budget <= 0:
+        ap.error("case counts must be >= 0 and --rrt-budget > 0")
+    try:
+        backend = backend_from_args(args)
+    except (ValueError, BackendError) as e:
+        ap.error(str(e))
     args.out.mkdir(parents=True, exist_ok=True)
     csv_path = args.out / "cases.csv"
     if csv_path.exists() and not args.resume:
         csv_path.rename(csv_path.with_suffix(f".{time.strftime('%Y%m%d-%H%M%S')}.csv"))
     done = {(r["section"], r["env_id"], r["case"], r["policy"]) for r in read_rows(csv_path)}
     tasks = [t for t in build_tasks(args) if t.key not in done]
-    print(
-        f"{len(tasks)} cases to run ({len(done)} already in {csv_path}); workers={args.workers}", flush=True
-    )
+    print(f"{len(tasks)} cases to run ({len(done)} already in {csv_path}); {backend.describe()}", flush=True)
     t0 = time.perf_counter()
-    with tqdm(total=len(tasks), unit="case", dynamic_ncols=True) as bar:
-        if args.workers == 1:
-            for t in tasks:
-                append_row(csv_path, run_task(t))
-                bar.update()
-        else:
-            import multiprocessing as mp
-
-            with mp.get_context("spawn").Pool(args.workers) as pool:
-                for row in pool.imap_unordered(run_task, tasks):
-                    append_row(csv_path, row)
-                    bar.update()
+    with backend, tqdm(total=len(tasks), unit="case", dynamic_ncols=True) as bar:
+        for row in backend.map_unordered(run_task, [(t,) for t in tasks]):
+            append_row(csv_path, row)
+            bar.update()
     rows = read_rows(csv_path)
     report = []
     if "table2" in args.sections:

@@ -3,6 +3,7 @@
     .venv/bin/python benchmarks/nc.py                  # everything (about 35 minutes on 2 cores)
     .venv/bin/python benchmarks/nc.py --quick          # smoke run (about 3 minutes)
     .venv/bin/python benchmarks/nc.py --sections paper,table2 --out /tmp/nc
+    .venv/bin/python benchmarks/nc.py --sections table2,scale --backend ray   # solves as Ray tasks
 
 Sections (``--sections``, comma separated, default all):
 
@@ -48,13 +49,20 @@ import importlib.util  # noqa: E402
 import pathlib  # noqa: E402
 import statistics  # noqa: E402
 import time  # noqa: E402
-from collections.abc import Callable, Iterable, Sequence  # noqa: E402
+from collections.abc import Callable, Iterable, Iterator, Sequence  # noqa: E402
 from typing import Any  # noqa: E402
 
 import numpy as np  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
 from stressbot_gym.drawing import draw_trails  # noqa: E402
+from stressbot_gym.evaluation.backends import (  # noqa: E402
+    Backend,
+    BackendError,
+    InProcess,
+    add_backend_arguments,
+    backend_from_args,
+)
 from stressbot_gym.planning.nc import NCResult, random_sequence, solve_min_effort  # noqa: E402
 from stressbot_gym.sim.constants import FOOTPRINT_RADIUS, TURNING_RADIUS, U_MAX  # noqa: E402
 from stressbot_gym.sim.groups import group_matrix  # noqa: E402
@@ -64,6 +72,7 @@ PAPER_STARTS = np.array([[0.0, float(j)] for j in range(6)])
 PAPER_GOALS = np.array([[7, 4], [7, 17], [7, 13], [7, 12], [7, 7], [7, 15]], dtype=float)
 PAPER_TRAVEL = {40: 133.34, 60: 142.79}
 TABLE2_PAPER = {"travel": 154.1513, "time_s": 9.7456}
+IN_PROCESS = InProcess()
 
 
 # ---------------------------------------------------------------------------------- cases
@@ -183,14 +192,39 @@ def solve_paper(k: int, i: int, **options: Any) -> NCResult:
     )
 
 
-def section_paper(out: pathlib.Path, n_seq: int, store: dict[str, Any]) -> list[dict[str, Any]]:
+def _keyed(
+    key: Any, fn: Callable[..., NCResult], args: Sequence[Any], options: dict[str, Any]
+) -> tuple[Any, NCResult]:
+    """``(key, fn(*args, **options))``: a solve that says which one it was (results come in any order)."""
+    return key, fn(*args, **options)
+
+
+def solve_each(
+    backend: Backend,
+    tasks: Sequence[tuple[Any, Callable[..., NCResult], Sequence[Any], dict[str, Any]]],
+    desc: str,
+) -> Iterator[tuple[Any, NCResult]]:
+    """``(key, fn(*args, **options))`` of every ``(key, fn, args, options)`` task as it finishes.
+
+    The one place this benchmark's sweeps solve: in this process, in ``--workers`` processes or as
+    Ray tasks (``--backend ray``), with a progress bar; each section puts the results back in order.
+    """
+    with tqdm(total=len(tasks), desc=desc, leave=False) as bar:
+        for key, res in backend.map_unordered(_keyed, tasks):
+            bar.update()
+            yield key, res
+
+
+def section_paper(
+    out: pathlib.Path, n_seq: int, store: dict[str, Any], backend: Backend = IN_PROCESS
+) -> list[dict[str, Any]]:
     log = RunLog(out / "paper_runs.csv", ["k", "seq", *result_row_fields()])
     table: list[dict[str, Any]] = []
     for k in (40, 60):
-        runs = []
-        for i in tqdm(range(n_seq), desc=f"Sec. V-A k={k}", leave=False):
-            res = solve_paper(k, i)
-            runs.append(res)
+        runs: list[Any] = [None] * n_seq
+        tasks = [(i, solve_paper, (k, i), {}) for i in range(n_seq)]
+        for i, res in solve_each(backend, tasks, f"Sec. V-A k={k}"):
+            runs[i] = res
             log.add(result_row(res, k=k, seq=i))
         ok = [r for r in runs if r.success]
         best = min(ok, key=lambda r: r.travel) if ok else None
@@ -219,14 +253,17 @@ def result_row_fields() -> list[str]:
     return ["success", "travel", "violation", "time_s", "attempts", "sequences", "method", "solver"]
 
 
-def section_fig2a(out: pathlib.Path, ks: Sequence[int], n_seq: int) -> list[dict[str, Any]]:
+def section_fig2a(
+    out: pathlib.Path, ks: Sequence[int], n_seq: int, backend: Backend = IN_PROCESS
+) -> list[dict[str, Any]]:
     log = RunLog(out / "fig2a_runs.csv", ["k", "seq", *result_row_fields()])
     table: list[dict[str, Any]] = []
-    for k in tqdm(ks, desc="Fig. 2a", leave=False):
-        runs = []
-        for i in range(n_seq):
-            res = solve_paper(k, i)
-            runs.append(res)
+    for k in ks:
+        runs: list[Any] = [None] * n_seq
+        for i, res in solve_each(
+            backend, [(i, solve_paper, (k, i), {}) for i in range(n_seq)], f"Fig. 2a k={k}"
+        ):
+            runs[i] = res
             log.add(result_row(res, k=k, seq=i))
         ok = [r for r in runs if r.success]
         table.append(
@@ -248,15 +285,19 @@ def section_fig2a(out: pathlib.Path, ks: Sequence[int], n_seq: int) -> list[dict
     return table
 
 
-def section_table2(out: pathlib.Path, n_cases: int, seed: int, n_sequences: int) -> list[dict[str, Any]]:
+def section_table2(
+    out: pathlib.Path, n_cases: int, seed: int, n_sequences: int, backend: Backend = IN_PROCESS
+) -> list[dict[str, Any]]:
     log = RunLog(out / "table2_runs.csv", ["case", *result_row_fields(), "lower_bound"])
     rng = np.random.default_rng(seed)
     cases = [sample_random_case(rng) for _ in range(n_cases)]
-    runs = []
+    runs: list[Any] = [None] * n_cases
     G = group_matrix(5)
-    for i, (s, h, g) in enumerate(tqdm(cases, desc="Table II", leave=False)):
-        res = solve_min_effort(s, h, g, G, n_steps=40, seed=i, n_sequences=n_sequences)
-        runs.append(res)
+    options = {"n_steps": 40, "n_sequences": n_sequences}
+    tasks = [(i, solve_min_effort, (s, h, g, G), {**options, "seed": i}) for i, (s, h, g) in enumerate(cases)]
+    for i, res in solve_each(backend, tasks, "Table II"):
+        s, _, g = cases[i]
+        runs[i] = res
         log.add(result_row(res, case=i, lower_bound=float(np.linalg.norm(g - s, axis=1).sum())))
     log.close()
     ok = [r for r in runs if r.success]
@@ -292,6 +333,7 @@ def section_scale(
     cases_for: Callable[[int], int],
     seed: int,
     time_limit: float | None,
+    backend: Backend = IN_PROCESS,
 ) -> list[dict[str, Any]]:
     log = RunLog(out / "scale_runs.csv", ["n", "m", "r", "k", "case", *result_row_fields(), "lower_bound"])
     table: list[dict[str, Any]] = []
@@ -301,12 +343,16 @@ def section_scale(
             G = group_matrix(n)
             rng = np.random.default_rng([seed, n])
             n_cases = cases_for(n)
-            runs = []
-            for i in tqdm(range(n_cases), desc=f"scale n={n} r={r}", leave=False):
-                s, h, g = sample_random_case(rng, n, density_side(n))
-                opts: dict[str, Any] = {} if time_limit is None else {"time_limit": time_limit}
-                res = solve_min_effort(s, h, g, G, turning_radius=r, seed=i, **opts)
-                runs.append(res)
+            cases = [sample_random_case(rng, n, density_side(n)) for _ in range(n_cases)]
+            opts: dict[str, Any] = {} if time_limit is None else {"time_limit": time_limit}
+            tasks = [
+                (i, solve_min_effort, (s, h, g, G), {"turning_radius": r, "seed": i, **opts})
+                for i, (s, h, g) in enumerate(cases)
+            ]
+            runs: list[Any] = [None] * n_cases
+            for i, res in solve_each(backend, tasks, f"scale n={n} r={r}"):
+                s, _, g = cases[i]
+                runs[i] = res
                 lb = float(np.linalg.norm(g - s, axis=1).sum())
                 log.add(result_row(res, n=n, m=G.shape[0], r=r, k=len(res.u), case=i, lower_bound=lb))
             ok = [x for x in runs if x.success]
@@ -583,6 +629,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--scale-cases", type=int, default=None, help="cases per size (default by size)")
     ap.add_argument("--scale-time-limit", type=float, default=300.0, help="per-solve budget [s]")
     ap.add_argument("--threads", default="1", help="BLAS threads (set before numpy loads)")
+    add_backend_arguments(ap, "processes for the paper, fig2a, table2 and scale solves")
     args = ap.parse_args(argv)
     out: pathlib.Path = args.out
     out.mkdir(parents=True, exist_ok=True)
@@ -590,6 +637,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     unknown = set(sections) - {"paper", "fig2a", "table2", "scale", "solvers", "baseline", "figures"}
     if unknown:
         ap.error(f"unknown section(s) {sorted(unknown)}")
+    try:
+        backend = backend_from_args(args)
+    except (ValueError, BackendError) as e:
+        ap.error(str(e))
+    with backend:
+        return _run_sections(args, out, sections, backend)
+
+
+def _run_sections(args: argparse.Namespace, out: pathlib.Path, sections: list[str], backend: Backend) -> int:
     quick = args.quick
     n_seq = 5 if quick else 20
     store: dict[str, Any] = {}
@@ -599,13 +655,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"BLAS threads={os.environ['OPENBLAS_NUM_THREADS']}"
     )
     if "paper" in sections:
-        section_paper(out, n_seq, store)
+        section_paper(out, n_seq, store, backend)
     if "fig2a" in sections:
         ks = (20, 40, 60, 100) if quick else tuple(range(20, 101, 10))
-        section_fig2a(out, ks, n_seq)
+        section_fig2a(out, ks, n_seq, backend)
     if "table2" in sections:
         n_cases = args.cases or (20 if quick else 200)
-        section_table2(out, n_cases, args.seed, args.table2_sequences)
+        section_table2(out, n_cases, args.seed, args.table2_sequences, backend)
     if "scale" in sections:
         ns = [int(x) for x in args.scale_n.split(",") if x]
         if quick:
@@ -619,7 +675,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 return 2
             return 20 if n <= 30 else (10 if n <= 62 else 3)
 
-        section_scale(out, ns, radii, cases_for, args.seed, args.scale_time_limit)
+        section_scale(out, ns, radii, cases_for, args.seed, args.scale_time_limit, backend)
     if "solvers" in sections:
         section_solvers(out, quick, args.seed)
     if "baseline" in sections:

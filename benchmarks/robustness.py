@@ -5,6 +5,7 @@
     .venv/bin/python benchmarks/robustness.py --sweeps misfire,drive,turn,radius --cases 5
     .venv/bin/python benchmarks/robustness.py --levels 0 0.25 0.5 1 2
     .venv/bin/python benchmarks/robustness.py --resume           # finish an interrupted run
+    .venv/bin/python benchmarks/robustness.py --backend ray      # episodes as Ray tasks (or --workers 2)
 
 Every episode is a seeded ``StressBot-Random5-v0`` case (5 robots, 3 groups, 20 x 20, r = 0.05,
 goal tolerance 0.1, at most 1000 steps): case ``i`` is ``env.reset(seed=i)`` and the policy is reset
@@ -67,6 +68,7 @@ import gymnasium as gym  # noqa: E402
 import numpy as np  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
+from stressbot_gym.evaluation.backends import BackendError, add_backend_arguments, backend_from_args  # noqa: E402
 from stressbot_gym.evaluation.runner import run_episode as play_episode  # noqa: E402
 
 _ROOT = str(Path(__file__).resolve().parent.parent)  # whose sources code_version() hashes
@@ -310,6 +312,13 @@ def run_episode(
     }
 
 
+def _run_job(
+    spec: PolicySpec, job: Job, budget: float, tolerance: float, code: str
+) -> tuple[Job, dict[str, Any]]:
+    """One episode with its job (the unit of work of every backend: results come back in any order)."""
+    return job, run_episode(spec, job, budget, tolerance, code)
+
+
 def read_rows(path: Path) -> list[dict[str, str]]:
     """The episode rows of ``path`` (empty if it does not exist)."""
     if not path.exists():
@@ -498,6 +507,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--resume", action="store_true", help="keep finished episodes of --out and run the rest")
     ap.add_argument("--out", type=Path, default=OUT)
     ap.add_argument("--no-plot", action="store_true")
+    add_backend_arguments(ap, "processes")
     args = ap.parse_args(argv)
     cases = args.cases if args.cases is not None else (QUICK_CASES if args.quick else CASES)
     levels = args.levels if args.levels is not None else list(QUICK_LEVELS if args.quick else LEVELS)
@@ -512,6 +522,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         ap.error("--levels must be finite and >= 0")
     if not budget > 0 or not args.replan_tolerance > 0:
         ap.error("--time-budget and --replan-tolerance must be > 0")
+    try:
+        backend = backend_from_args(args)
+    except (ValueError, BackendError) as e:
+        ap.error(str(e))
 
     args.out.mkdir(parents=True, exist_ok=True)
     path = args.out / "episodes.csv"
@@ -533,11 +547,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         writer = csv.DictWriter(f, fieldnames=list(EPISODE_FIELDS))
         if mode == "w":
             writer.writeheader()
-        for job in tqdm(todo, desc="episodes", unit="ep", disable=None):
-            row = run_episode(SPECS[job.policy], job, budget, args.replan_tolerance, code)
-            writer.writerow(row)
-            f.flush()
-            done[job.key()] = {k: str(v) for k, v in row.items()}
+        tasks = [(SPECS[job.policy], job, budget, args.replan_tolerance, code) for job in todo]
+        with backend, tqdm(total=len(todo), desc="episodes", unit="ep", disable=None) as bar:
+            for job, row in backend.map_unordered(_run_job, tasks):
+                writer.writerow(row)
+                f.flush()
+                done[job.key()] = {k: str(v) for k, v in row.items()}
+                bar.update()
     rows = [done[j.key()] for j in jobs]
     summary = summarise(rows, args.policies, args.sweeps, levels, args.control)
     print_summary(summary)

@@ -12,22 +12,19 @@ Owns the run folder of ``evaluate.py`` and its rules:
   ``--overwrite`` or ``--resume`` on a running folder refuses instead of mixing rows;
 - ``episodes.jsonl`` is appended one flushed line per episode; on loading, a torn last line is cut off
   before the next append and ``(policy, episode)`` duplicates are dropped;
-- with ``workers > 1`` episodes run in spawned processes that die with their parent (Linux
-  ``PR_SET_PDEATHSIG`` plus a parent-pid watch), so a kill -9 of evaluate.py leaves nothing behind.
+- where episodes run is a :class:`stressbot_gym.evaluation.backends.Backend` (this process, worker
+  processes that die with their parent, or Ray tasks): one loop saves every result as it comes back,
+  whichever backend computed it, and a chunk of episodes is the same function call everywhere
+  (:func:`run_chunk`), so every backend gives the same rows.
 """
 
 from __future__ import annotations
 
-import concurrent.futures as cf
 import datetime as _dt
 import io
 import json
 import math
-import multiprocessing as mp
-import os
-import signal
 import sys
-import threading
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
@@ -36,6 +33,7 @@ from typing import Any
 import numpy as np
 
 from stressbot_gym.cli import UsageError, did_you_mean, folder_errors, one_line
+from stressbot_gym.evaluation.backends import Backend, make_backend
 from stressbot_gym.evaluation.runner import ROW_FIELDS, make_env, run_episode
 from stressbot_gym.evaluation.stats import SUMMARY_FIELDS, load_rows, summarize, write_csv
 from stressbot_gym.io import (
@@ -253,49 +251,11 @@ def safe_name(label: str) -> str:
     return "".join(c if c.isalnum() or c in "-_." else "_" for c in label)
 
 
-# --------------------------------------------------------------------------- workers
-PR_SET_PDEATHSIG = 1
-
-
-def die_with_parent(parent_pid: int) -> None:
-    """End this process when ``parent_pid`` dies (kill -9 included).
-
-    Linux delivers SIGKILL through ``PR_SET_PDEATHSIG``; everywhere a daemon thread also watches the
-    parent pid (a dead parent makes the worker an orphan, re-parented to another pid).
-    """
-    if sys.platform.startswith("linux"):
-        try:
-            import ctypes
-
-            ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
-        except (OSError, AttributeError):
-            pass
-    if os.getppid() != parent_pid:  # it died before the call above
-        os._exit(1)
-
-    def watch() -> None:
-        while True:
-            if os.getppid() != parent_pid:
-                os._exit(1)
-            threading.Event().wait(0.5)
-
-    threading.Thread(target=watch, name="parent-watch", daemon=True).start()
-
-
-def _init_worker(parent_pid: int) -> None:
-    import torch
-
-    die_with_parent(parent_pid)
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle (see sweep)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    torch.set_num_threads(1)  # the workers already use every core
-    warnings.filterwarnings("ignore", category=UserWarning)
-
-
+# --------------------------------------------------------------------------- units of work
 def run_chunk(
     config: dict[str, Any], registry: PolicySource, spec: str, label: str, episodes: Sequence[int]
 ) -> list[tuple[dict[str, Any], Any]]:
-    """Run ``episodes`` of one policy in a fresh env (the unit of work of ``workers > 1``)."""
+    """Run ``episodes`` of one policy in a fresh env (the unit of work of a parallel backend)."""
     env = make_env(config)
     try:
         policy = _make_policy(spec, env, config, registry)
@@ -348,10 +308,12 @@ def sweep(
     out: Path,
     progress: bool,
     registry: PolicySource,
+    backend: Backend | None = None,
 ) -> tuple[list[dict[str, Any]], bool]:
     """Run every missing (policy, episode) pair, appending each row to ``episodes.jsonl``.
 
-    The caller holds the folder's lock. Returns ``(rows, interrupted)``.
+    ``backend`` runs the episodes (default: this process, or ``config["workers"]`` processes); the
+    caller holds the folder's lock and closes the backend. Returns ``(rows, interrupted)``.
     """
     log_path = out / "episodes.jsonl"
     rows, bad = load_rows(log_path)
@@ -392,13 +354,21 @@ def sweep(
                 pbar.set_postfix_str(row["policy"], refresh=False)
                 pbar.update(1)
 
+    if backend is None:
+        backend = make_backend("local", config.get("workers"))
+    if backend.parallel:
+        size = max(1, math.ceil(n_todo / (backend.parallelism * 4)))
+        fn: Any = run_chunk
+        tasks = [
+            (config, registry, s, lab, eps[k : k + size])
+            for s, lab, eps in todo
+            for k in range(0, len(eps), size)
+        ]
+    else:  # one episode per call so that each is saved as soon as it ends
+        fn, tasks = _run_one, [(config, registry, s, lab, i) for s, lab, eps in todo for i in eps]
     try:
-        if config["workers"] <= 1:
-            for spec, label, eps in todo:
-                for i in eps:  # one episode per call so that each is saved as soon as it ends
-                    record(_run_one(config, registry, spec, label, i))
-        else:
-            _sweep_parallel(config, registry, todo, n_todo, record)
+        for results in backend.map_unordered(fn, tasks):
+            record(results)
     except KeyboardInterrupt:
         interrupted = True
     finally:
@@ -407,32 +377,6 @@ def sweep(
         if pbar is not None:
             pbar.close()
     return rows, interrupted
-
-
-def _sweep_parallel(
-    config: dict[str, Any], registry: PolicySource, todo: list, n_todo: int, record: Any
-) -> None:
-    chunks = []
-    size = max(1, math.ceil(n_todo / (config["workers"] * 4)))
-    for spec, label, eps in todo:
-        for k in range(0, len(eps), size):
-            chunks.append((spec, label, eps[k : k + size]))
-    ctx = mp.get_context("spawn")  # fork after torch has started its threads can deadlock
-    pool = cf.ProcessPoolExecutor(
-        config["workers"], mp_context=ctx, initializer=_init_worker, initargs=(os.getpid(),)
-    )
-    try:
-        futures = [pool.submit(run_chunk, config, registry, s, lab, eps) for s, lab, eps in chunks]
-        for fut in cf.as_completed(futures):
-            record(fut.result())
-    except KeyboardInterrupt:
-        # The workers ignore SIGINT; stop them now rather than wait for their chunks.
-        procs = list(getattr(pool, "_processes", {}).values())
-        pool.shutdown(wait=False, cancel_futures=True)
-        for proc in procs:
-            proc.terminate()
-        raise
-    pool.shutdown()
 
 
 def write_outputs(
