@@ -6,6 +6,7 @@
     python train.py --env StressBot-v0 --env-kwargs n_robots:2 goal_tolerance:0.5 arena_size:[10,10]
     python train.py --resume runs/train/ppo_StressBot-TwoRobots-Discrete-v0_s0     # continue a run
     python train.py --vec-env dummy                   # SB3's DummyVecEnv of single envs (same results)
+    python train.py --seeds 0 1 2 [--backend ray]     # a run per seed + held-out statistics over seeds
 
 Algorithms ``ppo``, ``a2c``, ``dqn``, ``sac``, ``td3``, trained through an action adapter
 (:mod:`stressbot_gym.wrappers`; ``discrete`` for PPO/A2C/DQN, ``box`` for SAC/TD3 by default).
@@ -26,6 +27,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from stressbot_gym.cli import ArgumentParser, UsageError, report_usage_error
+from stressbot_gym.training import multiseed
 from stressbot_gym.training.config import (
     DEFAULT_ALGO,
     DEFAULT_CHECKPOINT_FREQ,
@@ -88,6 +90,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--device", default="cpu", help="torch device: cpu, cuda, cuda:N, mps or auto")
     p.add_argument("--dry-run", action="store_true", help="check everything, build the model, write nothing")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    multiseed.add_arguments(p)
     return p
 
 
@@ -132,6 +135,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SystemExit as e:  # --help (0) or a one-line argparse error (2)
         return int(e.code or 0)
     try:
+        if args.seeds is not None:
+            from agents.registry import REGISTRY
+
+            return multiseed.main(args, CONFIG_OPTIONS, REGISTRY)
         trainer = open_trainer(args)
     except UsageError as e:
         return report_usage_error(PROG, e)

@@ -196,17 +196,26 @@ class RayBackend(Backend):
     Connects to ``address`` (``ray.init(address=...)``, e.g. ``auto`` or ``ray://head:10001``) or,
     without one, starts a local cluster of ``num_cpus`` CPUs (default: all of them) and shuts it down
     at :meth:`close`. If Ray is already initialised in this process (a test's ``ray.init``), that
-    cluster is used and left running.
+    cluster is used and left running. On Ctrl-C the tasks still pending are cancelled: killed at once
+    (``grace_s`` 0), or sent a ``KeyboardInterrupt`` and given ``grace_s`` seconds to finish what
+    they do on one (a trainer saves its checkpoint).
     """
 
     name = "ray"
     parallel = True
 
-    def __init__(self, address: str | None = None, num_cpus: int | None = None, cpus_per_task: float = 1):
+    def __init__(
+        self,
+        address: str | None = None,
+        num_cpus: int | None = None,
+        cpus_per_task: float = 1,
+        grace_s: float = 0.0,
+    ) -> None:
         ray = import_ray()
         self._ray = ray
         self._owns = False
         self.cpus_per_task = cpus_per_task
+        self.grace_s = grace_s
         if not ray.is_initialized():
             kwargs: dict[str, Any] = {"include_dashboard": False, "logging_level": "WARNING"}
             if address:
@@ -243,7 +252,9 @@ class RayBackend(Backend):
                     raise e.as_instanceof_cause() from None
         except BaseException:
             for ref in pending:
-                ray.cancel(ref, force=True)
+                ray.cancel(ref, force=self.grace_s <= 0)
+            if self.grace_s > 0 and pending:
+                ray.wait(pending, num_returns=len(pending), timeout=self.grace_s)
             raise
 
     def close(self) -> None:
@@ -253,7 +264,11 @@ class RayBackend(Backend):
 
 
 def make_backend(
-    name: str = "local", workers: int | None = None, address: str | None = None, cpus_per_task: float = 1
+    name: str = "local",
+    workers: int | None = None,
+    address: str | None = None,
+    cpus_per_task: float = 1,
+    grace_s: float = 0.0,
 ) -> Backend:
     """The backend of ``--backend NAME --workers N --ray-address ADDR``.
 
@@ -272,7 +287,7 @@ def make_backend(
         return InProcess() if workers is None or workers == 1 else ProcessPool(workers)
     if address and workers is not None:
         raise ValueError("--workers sizes a local Ray cluster; drop it with --ray-address")
-    return RayBackend(address, workers, cpus_per_task)
+    return RayBackend(address, workers, cpus_per_task, grace_s)
 
 
 def add_backend_arguments(parser: Any, workers_help: str = "parallel worker processes") -> None:

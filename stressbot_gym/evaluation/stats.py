@@ -2,8 +2,11 @@
 
 Intervals are the honest ones for small samples: Wilson's score interval for success rates (right at
 0 % and 100 %, unlike the normal approximation) and a seeded percentile bootstrap for means, so the
-same rows always give the same interval. The CSV writer and the row loader go through
-:mod:`stressbot_gym.io` (atomic writes; torn / duplicate JSONL lines dropped).
+same rows always give the same interval. Across training seeds (a handful of runs, :func:`across_seeds`):
+the mean with Student's t interval, and the interquartile mean (IQM) with a stratified-bootstrap
+percentile interval, the aggregate Agarwal et al. (2021, "Deep RL at the edge of the statistical
+precipice") recommend and ``rliable`` computes (here numpy only and seeded). The CSV writer and the
+row loader go through :mod:`stressbot_gym.io` (atomic writes; torn / duplicate JSONL lines dropped).
 """
 
 from __future__ import annotations
@@ -64,6 +67,79 @@ def bootstrap_interval(
     means = x[rng.integers(0, x.size, size=(samples, x.size))].mean(axis=1)
     lo, hi = np.quantile(means, [(1 - level) / 2, (1 + level) / 2])
     return float(lo), float(hi)
+
+
+def t_interval(values: Sequence[float], level: float = 0.95) -> tuple[float, float]:
+    """Student's t interval of the mean (NaNs for fewer than 2 values: no spread to go on)."""
+    from scipy.stats import t
+
+    x = np.asarray(values, dtype=float)
+    if x.size < 2:
+        return float("nan"), float("nan")
+    half = float(t.ppf((1 + level) / 2, x.size - 1)) * float(x.std(ddof=1)) / math.sqrt(x.size)
+    m = float(x.mean())
+    return m - half, m + half
+
+
+def iqm(scores: Any) -> float:
+    """The interquartile mean of every value of ``scores`` (runs, or runs x tasks): the mean of the
+    middle 50 %, cutting ``floor(n / 4)`` values at each end (as ``scipy.stats.trim_mean(x, 0.25,
+    axis=None)`` and rliable's ``aggregate_iqm``); NaN for no values."""
+    x = np.sort(np.asarray(scores, dtype=float), axis=None)
+    if x.size == 0:
+        return float("nan")
+    cut = int(0.25 * x.size)
+    return float(x[cut : x.size - cut].mean())
+
+
+def stratified_bootstrap_interval(
+    scores: Any,
+    statistic: Callable[[Any], float] = iqm,
+    level: float = 0.95,
+    samples: int = BOOTSTRAP_SAMPLES,
+    seed: int = BOOTSTRAP_SEED,
+) -> tuple[float, float]:
+    """A percentile interval of ``statistic`` under the stratified bootstrap, seeded.
+
+    ``scores`` is ``(runs,)`` or ``(runs, tasks)``: each resample draws runs with replacement within
+    every task (column) independently, rliable's ``StratifiedBootstrap``, so every task keeps its
+    weight. One run gives its own value (no spread to resample).
+    """
+    x = np.asarray(scores, dtype=float)
+    x = x[:, None] if x.ndim == 1 else x
+    if x.ndim != 2:
+        raise ValueError(f"scores must be (runs,) or (runs, tasks), got shape {x.shape}")
+    if x.size == 0:
+        return float("nan"), float("nan")
+    if x.shape[0] == 1:
+        v = statistic(x)
+        return v, v
+    rng = np.random.default_rng(seed)
+    runs, tasks = x.shape
+    idx = rng.integers(0, runs, size=(samples, runs, tasks))
+    stats = np.array([statistic(np.take_along_axis(x, i, axis=0)) for i in idx])
+    lo, hi = np.quantile(stats, [(1 - level) / 2, (1 + level) / 2])
+    return float(lo), float(hi)
+
+
+def across_seeds(values: Sequence[float], level: float = 0.95) -> dict[str, float]:
+    """One metric over training seeds: ``n``, ``mean`` with its t interval, ``iqm`` with its
+    stratified-bootstrap interval, ``min``, ``max`` (keys ``mean_ci_low`` ... ``iqm_ci_high``)."""
+    x = np.asarray(values, dtype=float)
+    t_lo, t_hi = t_interval(x, level)
+    i_lo, i_hi = stratified_bootstrap_interval(x, iqm, level)
+    nan = float("nan")
+    return {
+        "n": int(x.size),
+        "mean": float(x.mean()) if x.size else nan,
+        "mean_ci_low": t_lo,
+        "mean_ci_high": t_hi,
+        "iqm": iqm(x),
+        "iqm_ci_low": i_lo,
+        "iqm_ci_high": i_hi,
+        "min": float(x.min()) if x.size else nan,
+        "max": float(x.max()) if x.size else nan,
+    }
 
 
 SUMMARY_FIELDS = (
