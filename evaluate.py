@@ -4,12 +4,15 @@
     python evaluate.py --env StressBot-OneRobot-v0 --episodes 200 --workers 2 \\
         --policies ncca random runs/train/ppo_StressBot-OneRobot-Discrete-v0_s0/best_model.zip
     python evaluate.py --resume results/evaluate/StressBot-TwoRobots-v0_20260101-120000   # finish a sweep
+    python evaluate.py --backend ray [--ray-address auto]      # episodes as Ray tasks (local or a cluster)
+    python evaluate.py --resume DIR --video 3                  # + episode 3 of every policy as an MP4
 
 Policies are names (``ncca``, ``nc``, ``random``, ``rrt``, ``default-model``; see
 :mod:`agents.registry`) or paths to SB3 model files (``train.py`` or rl-zoo3).
 Episode ``i`` is ``env.reset(seed=seed + i)`` for every policy, and the policy is
 reset with the same seed, so all policies face identical episodes and every
-episode is reproducible on its own, whatever ``--workers`` is.
+episode is reproducible on its own, whatever ``--workers`` or ``--backend`` is (the local
+processes and Ray tasks run the same function on the same chunks: the same rows, timings aside).
 
 Success, time-outs, travel, collisions and times are counted from the env as
 :mod:`stressbot_gym.evaluation.runner` says.
@@ -25,6 +28,7 @@ Outputs, in the run folder (default ``results/evaluate/<env>_<time>/``)::
     metrics.png                    bar charts of the summary
     trajectory_<policy>.png        each policy on the shared episode --plot-episode
     trajectories/<policy>.npz      that episode's positions, for re-plotting
+    video_episode<N>.mp4 / .gif    with --video N: episode N of every policy side by side
 
 Episodes are saved as they finish, so an interrupted sweep (Ctrl-C) keeps them and
 ``--resume DIR`` runs only the missing ones.  Bad input (unknown policy or env id, env
@@ -51,6 +55,7 @@ from stressbot_gym.cli import UsageError, parse_key_values, report_usage_error
 from stressbot_gym.evaluation import sweep as ev
 from stressbot_gym.evaluation.backends import Backend, BackendError, add_backend_arguments, make_backend
 from stressbot_gym.evaluation.stats import format_table
+from stressbot_gym.evaluation.video import FORMATS as VIDEO_FORMATS
 
 DEFAULT_POLICIES, DEFAULT_ENV = ev.DEFAULT_POLICIES, ev.DEFAULT_ENV
 DEFAULT_EPISODES, DEFAULT_SEED = ev.DEFAULT_EPISODES, ev.DEFAULT_SEED
@@ -78,6 +83,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot-episode", type=int, default=0, help="the shared episode of the trajectory figures")
     p.add_argument("--trust-model", action="store_true", help="allow model files with pickled content "
                    "(legacy SB3 / rl-zoo3 files); loading them can run code")  # fmt: skip
+    p.add_argument("--video", type=int, metavar="N", help="also write episode N of every policy side by side "
+                   "as video_episodeN.mp4 (or .gif) in the run folder (replayed from its seed)")  # fmt: skip
+    p.add_argument("--video-format", choices=VIDEO_FORMATS, default="mp4",
+                   help="mp4 (needs pip install -e '.[video]') or gif (Pillow)")  # fmt: skip
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     return p
@@ -112,6 +121,19 @@ def _start_backend(args: argparse.Namespace) -> Backend:
         raise UsageError(str(e)) from None
 
 
+def _check_video(args: argparse.Namespace, config: dict[str, Any]) -> None:
+    if args.video is None:
+        return
+    if not 0 <= args.video < config["episodes"]:
+        raise UsageError(f"--video must be an episode in 0..{config['episodes'] - 1}, got {args.video}")
+    from stressbot_gym.evaluation.video import check_writer
+
+    try:
+        check_writer(args.video_format)
+    except ImportError as e:
+        raise UsageError(str(e)) from None
+
+
 def _check_backend_args(args: argparse.Namespace) -> None:
     if args.workers is not None and args.workers < 1:
         raise UsageError(f"--workers must be >= 1, got {args.workers}")
@@ -142,6 +164,7 @@ def _prepare(args: argparse.Namespace) -> tuple[dict[str, Any], list, list, Path
         try:
             config.update(workers=args.workers, backend=args.backend, trust_model=args.trust_model)
             config.setdefault("plot_episode", 0)
+            _check_video(args, config)
             ev.check_env(config)
             policies, _ = ev.resolve_policies([p[0] for p in config["policies"]], True, config, REGISTRY)
             if [lab for _, lab in policies] != [p[1] for p in config["policies"]]:
@@ -153,6 +176,7 @@ def _prepare(args: argparse.Namespace) -> tuple[dict[str, Any], list, list, Path
         return config, policies, config.get("skipped", []), out, lock, backend
     config = _new_config(args)
     config["trust_model"] = args.trust_model
+    _check_video(args, config)
     out = Path(args.out) if args.out else ev.default_out(config)
     ev.check_out(out)
     ev.check_env(config)
@@ -198,10 +222,17 @@ def main(argv: Sequence[str] | None = None) -> int:
             backend.close()
         extra = {"skipped": skipped, "interrupted": interrupted}
         summary = ev.write_outputs(out, config, labels, rows, not args.no_plots, extra)
+        if args.video is not None and not interrupted:
+            from stressbot_gym.evaluation.video import record_video
+
+            print(f"writing the video of episode {args.video} ...", flush=True)
+            video = record_video(config, policies, args.video, REGISTRY, out, args.video_format)
     finally:
         lock.release()
     print()
     print(format_table(summary))
+    if args.video is not None and not interrupted:
+        print(f"video: {video}")
     print(f"\n{len(rows)} episodes in {time.perf_counter() - t0:.1f} s; results in {out}")
     if interrupted:
         print(f"interrupted: continue with python evaluate.py --resume {out}", file=sys.stderr)

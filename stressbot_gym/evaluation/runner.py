@@ -110,7 +110,7 @@ def run_episode(
             )
             policy_time += time.perf_counter() - t0
             if record:
-                actions.append(_plain_action(action))
+                actions.append(plain_action(action))
             obs, reward, terminated, truncated, info = env.step(action)
             steps += 1
             ret += float(reward)
@@ -164,7 +164,7 @@ def run_episode(
     return row, trajectory
 
 
-def _plain_action(action: Any) -> tuple[int, float]:
+def plain_action(action: Any) -> tuple[int, float]:
     """A native ``(group, u)`` action as plain numbers (adapted actions are kept as given)."""
     try:
         g, u = action

@@ -64,7 +64,10 @@ OWNED = (
     "metrics.png",
     "trajectory_*.png",
     "trajectories",
+    "video_episode*.mp4",
+    "video_episode*.gif",
     ".*.tmp",
+    ".*.tmp.*",
 )
 """The entries evaluate.py writes in its folder (all that ``--overwrite`` may remove)."""
 RUNTIME_KEYS = ("trust_model",)
@@ -120,7 +123,7 @@ def resolve_policies(
                 s = registry.resolve(spec)
                 with warnings.catch_warnings(record=True) as caught:
                     warnings.simplefilter("always")
-                    _make_policy(s, env, config, registry)
+                    make_policy(s, env, config, registry)
                 for w in caught:
                     print(f"{TOOL}: warning: {one_line(w.message)}", file=sys.stderr)
             except ImportError as e:
@@ -144,7 +147,7 @@ def resolve_policies(
     return out, skipped
 
 
-def _make_policy(spec: str, env: Any, config: dict[str, Any], registry: PolicySource) -> Any:
+def make_policy(spec: str, env: Any, config: dict[str, Any], registry: PolicySource) -> Any:
     options = {"trust_model": True} if registry.is_model_path(spec) and config.get("trust_model") else {}
     return registry.make_policy(spec, env, seed=config["seed"], **options)
 
@@ -258,7 +261,7 @@ def run_chunk(
     """Run ``episodes`` of one policy in a fresh env (the unit of work of a parallel backend)."""
     env = make_env(config)
     try:
-        policy = _make_policy(spec, env, config, registry)
+        policy = make_policy(spec, env, config, registry)
         out = []
         for i in episodes:
             row, traj = run_episode(
@@ -289,7 +292,7 @@ def _run_one(
         env = make_env(config)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)  # already shown by resolve_policies
-            _CACHE[key] = (env, _make_policy(spec, env, config, registry))
+            _CACHE[key] = (env, make_policy(spec, env, config, registry))
     env, policy = _CACHE[key]
     row, traj = run_episode(policy, env, config["seed"] + i, record=i == config.get("plot_episode", 0))
     return [({"policy": label, "episode": i, **row}, traj)]
