@@ -64,3 +64,49 @@ def test_load_rows_drops_torn_and_duplicate_lines(tmp_path):
 def test_write_csv_ignores_extra_keys(tmp_path):
     write_csv(tmp_path / "x.csv", [{"a": 1, "b": 2, "c": 3}], ["a", "b"])
     assert (tmp_path / "x.csv").read_text() == "a,b\n1,2\n"
+
+
+# --------------------------------------------------------------------------- across seeds
+def test_iqm_is_the_quarter_trimmed_mean():
+    from scipy.stats import trim_mean
+
+    from stressbot_gym.evaluation.stats import iqm
+
+    rng = np.random.default_rng(0)
+    for n in (1, 3, 4, 7, 10, 33):
+        x = rng.normal(size=n)
+        assert iqm(x) == pytest.approx(trim_mean(x, 0.25, axis=None), abs=1e-12)
+    assert iqm([0.0, 1.0, 2.0, 100.0]) == 1.5  # the outlier and the lowest value are cut
+    grid = rng.normal(size=(5, 3))  # runs x tasks: the IQM of all values
+    assert iqm(grid) == iqm(grid.ravel())
+
+
+def test_t_interval_of_known_values():
+    from stressbot_gym.evaluation.stats import t_interval
+
+    lo, hi = t_interval([0.0, 1.0])  # mean 0.5, sd 1/sqrt(2), t(0.975, 1) = 12.7062
+    assert lo == pytest.approx(0.5 - 6.35310235, rel=1e-6) and hi == pytest.approx(0.5 + 6.35310235, rel=1e-6)
+    assert np.isnan(t_interval([0.3])).all()
+
+
+def test_stratified_bootstrap_is_seeded_and_resamples_within_tasks():
+    from stressbot_gym.evaluation.stats import iqm, stratified_bootstrap_interval
+
+    rng = np.random.default_rng(1)
+    scores = np.stack([rng.uniform(0, 1, 6), rng.uniform(10, 11, 6)], axis=1)  # 6 runs x 2 tasks
+    a = stratified_bootstrap_interval(scores)
+    assert a == stratified_bootstrap_interval(scores)  # same scores, same interval
+    assert a[0] <= iqm(scores) <= a[1]
+    # every resample keeps each task's runs in its own column: task 1's mean stays within its range
+    lo, hi = stratified_bootstrap_interval(scores, statistic=lambda x: float(x[:, 1].mean()))
+    assert 10 <= lo <= hi <= 11
+    assert stratified_bootstrap_interval([0.7]) == (0.7, 0.7)
+
+
+def test_across_seeds_reports_both_aggregates():
+    from stressbot_gym.evaluation.stats import across_seeds
+
+    s = across_seeds([0.2, 0.4, 0.6, 0.8, 1.0])
+    assert s["n"] == 5 and s["mean"] == pytest.approx(0.6) and s["iqm"] == pytest.approx(0.6)
+    assert s["mean_ci_low"] < 0.6 < s["mean_ci_high"] and s["iqm_ci_low"] <= 0.6 <= s["iqm_ci_high"]
+    assert (s["min"], s["max"]) == (0.2, 1.0)
