@@ -220,8 +220,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         finally:
             signal.signal(signal.SIGTERM, previous)
             backend.close()
-        extra = {"skipped": skipped, "interrupted": interrupted}
-        summary = ev.write_outputs(out, config, labels, rows, not args.no_plots, extra)
+        extra: dict[str, Any] = {"skipped": skipped, "interrupted": interrupted}
+        groups = ev.seed_groups(policies, REGISTRY)  # several seeds of one algorithm and env
+        summary = ev.write_outputs(out, config, labels, rows, not args.no_plots, extra, groups)
         if args.video is not None and not interrupted:
             from stressbot_gym.evaluation.video import record_video
 
@@ -231,6 +232,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         lock.release()
     print()
     print(format_table(summary))
+    if extra.get("across_seeds"):
+        print(
+            "\nacross training seeds (models alike but for the seed):\n"
+            + ev.format_groups(extra["across_seeds"])
+        )
     if args.video is not None and not interrupted:
         print(f"video: {video}")
     print(f"\n{len(rows)} episodes in {time.perf_counter() - t0:.1f} s; results in {out}")

@@ -142,6 +142,23 @@ def across_seeds(values: Sequence[float], level: float = 0.95) -> dict[str, floa
     }
 
 
+def format_across(what: str, stats: dict[str, Any], percent: bool) -> str:
+    """One line of :func:`across_seeds` statistics: ``what: mean m 95% t-CI [..]; IQM q 95% ... CI [..]``."""
+    fmt = "{:.1%}" if percent else "{:.2f}"
+
+    def ci(lo: float, hi: float) -> str:
+        return "-" if math.isnan(lo) else f"[{fmt.format(lo)}, {fmt.format(hi)}]"
+
+    t_ci, iqm_ci = (
+        ci(stats["mean_ci_low"], stats["mean_ci_high"]),
+        ci(stats["iqm_ci_low"], stats["iqm_ci_high"]),
+    )
+    return (
+        f"{what}: mean {fmt.format(stats['mean'])} 95% t-CI {t_ci}; "
+        f"IQM {fmt.format(stats['iqm'])} 95% stratified-bootstrap CI {iqm_ci}"
+    )
+
+
 SUMMARY_FIELDS = (
     "policy",
     "episodes",

@@ -35,7 +35,14 @@ import numpy as np
 from stressbot_gym.cli import UsageError, did_you_mean, folder_errors, one_line
 from stressbot_gym.evaluation.backends import Backend, make_backend
 from stressbot_gym.evaluation.runner import ROW_FIELDS, make_env, run_episode
-from stressbot_gym.evaluation.stats import SUMMARY_FIELDS, load_rows, summarize, write_csv
+from stressbot_gym.evaluation.stats import (
+    SUMMARY_FIELDS,
+    across_seeds,
+    format_across,
+    load_rows,
+    summarize,
+    write_csv,
+)
 from stressbot_gym.io import (
     DirLock,
     JsonlWriter,
@@ -382,6 +389,55 @@ def sweep(
     return rows, interrupted
 
 
+def seed_groups(policies: Sequence[tuple[str, str]], registry: PolicySource) -> dict[str, list[str]]:
+    """The labels of the evaluated models grouped by what they were trained as, groups of 2 or more.
+
+    A model file's ``stressbot.json`` names its algorithm, training env and seed; models alike but for
+    the seed are one group (``ppo on StressBot-TwoRobots-Discrete-v0``), whose spread is the seeds'.
+    Files without that metadata (rl-zoo3's) belong to no group.
+    """
+    from stressbot_gym.model_files import read_metadata
+
+    groups: dict[str, list[tuple[Any, str]]] = {}
+    for spec, label in policies:
+        if not registry.is_model_path(spec):
+            continue
+        try:
+            meta = read_metadata(spec)
+        except (OSError, ValueError):
+            continue
+        if "algo" in meta and "seed" in meta:
+            env = meta.get("train_env_id") or meta.get("env_id")
+            key = f"{meta['algo']} on {env}" + (f" {meta['env_kwargs']}" if meta.get("env_kwargs") else "")
+            groups.setdefault(key, []).append((meta["seed"], label))
+    out = {}
+    for key, members in groups.items():
+        if len({seed for seed, _ in members}) >= 2:  # seeds differ: a spread over seeds to report
+            out[key] = [label for _, label in members]
+    return out
+
+
+def summarize_groups(summary: Sequence[dict[str, Any]], groups: dict[str, list[str]]) -> list[dict[str, Any]]:
+    """Per seed group and metric (success rate, mean travel): mean with t interval, IQM with
+    stratified-bootstrap interval over the group's models (:func:`~.stats.across_seeds`)."""
+    by_label = {s["policy"]: s for s in summary}
+    out = []
+    for key, labels in groups.items():
+        rows = [by_label[lab] for lab in labels if lab in by_label and by_label[lab]["episodes"]]
+        for metric in ("success_rate", "travel_mean"):
+            out.append({"group": key, "models": [r["policy"] for r in rows], "metric": metric,
+                        **across_seeds([float(r[metric]) for r in rows])})  # fmt: skip
+    return out
+
+
+def format_groups(rows: Sequence[dict[str, Any]]) -> str:
+    """The seed groups as printed lines (empty without groups)."""
+    return "\n".join(
+        format_across(f"{r['group']}, {r['n']} seeds, {r['metric']}", r, r["metric"] == "success_rate")
+        for r in rows
+    )
+
+
 def write_outputs(
     out: Path,
     config: dict[str, Any],
@@ -389,11 +445,18 @@ def write_outputs(
     rows: list[dict[str, Any]],
     plots: bool,
     extra: dict[str, Any],
+    groups: dict[str, list[str]] | None = None,
 ) -> list[dict[str, Any]]:
-    """Write episodes.csv, summary.csv/json and the plots from ``rows``; returns the summary."""
+    """Write episodes.csv, summary.csv/json and the plots from ``rows``; returns the summary.
+
+    With seed ``groups`` (:func:`seed_groups`) their statistics go into ``extra["across_seeds"]``
+    and summary.json.
+    """
     order = {lab: k for k, lab in enumerate(labels)}
     rows = sorted(rows, key=lambda r: (order.get(r["policy"], 99), r["episode"]))
     summary = summarize(rows, labels)
+    if groups:
+        extra["across_seeds"] = summarize_groups(summary, groups)
     write_csv(out / "episodes.csv", rows, ROW_FIELDS)
     write_csv(out / "summary.csv", summary, SUMMARY_FIELDS)
     write_json_atomic(out / "summary.json", {"config": saved_config(config), "summary": summary, **extra})

@@ -34,7 +34,7 @@ from typing import Any
 from stressbot_gym.cli import UsageError
 from stressbot_gym.evaluation import sweep as ev
 from stressbot_gym.evaluation.backends import BACKENDS, Backend, BackendError, make_backend
-from stressbot_gym.evaluation.stats import across_seeds, write_csv
+from stressbot_gym.evaluation.stats import across_seeds, format_across, write_csv
 from stressbot_gym.io import DirLock, write_json_atomic
 from stressbot_gym.training import runs
 from stressbot_gym.training.config import (
@@ -220,16 +220,9 @@ def format_summary(results: Sequence[dict[str, Any]], aggregate: Sequence[dict[s
             f"{r.get('success_rate', float('nan')):>7.1%}  {r.get('travel_mean', float('nan')):>11.2f}"
         )
     for a in aggregate:
-        fmt = "{:.1%}" if a["metric"] == "success_rate" else "{:.2f}"
-
-        def ci(lo: float, hi: float, fmt: str = fmt) -> str:
-            return "-" if math.isnan(lo) else f"[{fmt.format(lo)}, {fmt.format(hi)}]"
-
         if a["n"]:
             lines.append(
-                f"{a['metric']} over {a['n']} seeds: mean {fmt.format(a['mean'])} "
-                f"95% t-CI {ci(a['mean_ci_low'], a['mean_ci_high'])}; IQM {fmt.format(a['iqm'])} "
-                f"95% stratified-bootstrap CI {ci(a['iqm_ci_low'], a['iqm_ci_high'])}"
+                format_across(f"{a['metric']} over {a['n']} seeds", a, a["metric"] == "success_rate")
             )
     return "\n".join(lines)
 

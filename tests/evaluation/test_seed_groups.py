@@ -1,0 +1,42 @@
+"""evaluate.py on several seeds of one algorithm and env: their spread (mean / t, IQM / bootstrap)."""
+
+from __future__ import annotations
+
+import json
+
+import gymnasium as gym
+from stable_baselines3 import PPO
+
+import evaluate
+from agents.registry import REGISTRY
+from stressbot_gym.evaluation import sweep
+from stressbot_gym.model_files import save_model
+
+ENV = "StressBot-OneRobot-v0"
+
+
+def test_models_alike_but_for_the_seed_are_one_group(tmp_path, capsys):
+    model = PPO("MlpPolicy", gym.make("StressBot-OneRobot-Discrete-v0"), n_steps=64, batch_size=32, seed=0)
+    meta = {"algo": "ppo", "env_id": ENV, "train_env_id": "StressBot-OneRobot-Discrete-v0",
+            "adapter": "discrete", "n_bins": 7, "env_kwargs": {}}  # fmt: skip
+    paths = []
+    for seed in (0, 1):
+        paths.append(tmp_path / f"s{seed}" / "model.zip")
+        paths[-1].parent.mkdir()
+        save_model(model, paths[-1], {**meta, "seed": seed})
+    alone = tmp_path / "other.zip"
+    save_model(model, alone, {**meta, "algo": "a2c", "seed": 0})  # another algorithm: no group
+    policies = [(str(p), REGISTRY.label(str(p))) for p in [*paths, alone]]
+    groups = sweep.seed_groups([*policies, ("nc", "nc")], REGISTRY)
+    assert groups == {"ppo on StressBot-OneRobot-Discrete-v0": [policies[0][1], policies[1][1]]}
+
+    out = tmp_path / "run"
+    args = ["--env", ENV, "--episodes", "2", "--policies", *map(str, paths), "nc", "--no-plots"]
+    args.append("--no-progress")
+    assert evaluate.main([*args, "--out", str(out)]) == 0
+    assert "across training seeds" in capsys.readouterr().out
+    rows = json.loads((out / "summary.json").read_text())["across_seeds"]
+    assert [(r["metric"], r["n"]) for r in rows] == [("success_rate", 2), ("travel_mean", 2)]
+    summary = {s["policy"]: s for s in json.loads((out / "summary.json").read_text())["summary"]}
+    travel = [summary[label]["travel_mean"] for _, label in policies[:2]]
+    assert rows[1]["mean"] == sum(travel) / 2
