@@ -139,6 +139,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             from agents.registry import REGISTRY
 
             return multiseed.main(args, CONFIG_OPTIONS, REGISTRY)
+        multiseed.check_without_seeds(args)
         trainer = open_trainer(args)
     except UsageError as e:
         return report_usage_error(PROG, e)

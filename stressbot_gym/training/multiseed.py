@@ -227,6 +227,18 @@ def format_summary(results: Sequence[dict[str, Any]], aggregate: Sequence[dict[s
     return "\n".join(lines)
 
 
+def check_without_seeds(args: argparse.Namespace) -> None:
+    """``UsageError`` for the --seeds options given without ``--seeds`` (they would do nothing)."""
+    flags = (
+        ("--backend", args.backend != "local"),
+        ("--ray-address", bool(args.ray_address)),
+        ("--heldout-episodes", args.heldout_episodes != DEFAULT_HELDOUT_EPISODES),
+    )
+    given = [flag for flag, on in flags if on]
+    if given:
+        raise UsageError(f"{', '.join(given)} go(es) with --seeds; a single run trains in this process")
+
+
 def check_args(args: argparse.Namespace) -> None:
     """``UsageError`` for options that do not go with ``--seeds``."""
     clash = [f for f, on in (("--seed", args.seed is not None), ("--resume", args.resume is not None),

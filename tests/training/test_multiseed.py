@@ -58,6 +58,7 @@ def test_seeds_train_then_resume_then_skip(tmp_path, capsys):
         (["--seeds", "0", "0"], "repeats"),
         (["--seeds", "0", "--heldout-episodes", "-1"], "--heldout-episodes must be in"),
         (["--seeds", "0", "--ray-address", "auto"], "needs --backend ray"),
+        (["--backend", "ray"], "go(es) with --seeds"),
     ],
 )
 def test_bad_seed_options_refuse_before_writing(tmp_path, capsys, extra, message):
