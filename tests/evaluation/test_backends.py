@@ -54,3 +54,16 @@ def test_the_cli_options_build_the_backend():
     assert isinstance(backends.backend_from_args(p.parse_args([])), InProcess)
     args = p.parse_args(["--backend", "ray", "--ray-address", "auto"])
     assert (args.backend, args.ray_address, args.workers) == ("ray", "auto", None)
+
+
+def test_evaluate_without_ray_refuses_before_writing(monkeypatch, tmp_path, capsys):
+    import evaluate
+
+    monkeypatch.setitem(sys.modules, "ray", None)
+    out = tmp_path / "run"
+    argv = ["--env", "StressBot-OneRobot-v0", "--episodes", "1", "--policies", "random", "--backend", "ray"]
+    assert evaluate.main([*argv, "--out", str(out), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("evaluate.py: error: --backend ray needs Ray") and not out.exists()
+    assert evaluate.main([*argv[:-2], "--ray-address", "auto", "--out", str(out)]) == 2
+    assert "--ray-address needs --backend ray" in capsys.readouterr().err and not out.exists()
