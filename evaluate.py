@@ -4,12 +4,15 @@
     python evaluate.py --env StressBot-OneRobot-v0 --episodes 200 --workers 2 \\
         --policies ncca random runs/train/ppo_StressBot-OneRobot-Discrete-v0_s0/best_model.zip
     python evaluate.py --resume results/evaluate/StressBot-TwoRobots-v0_20260101-120000   # finish a sweep
+    python evaluate.py --backend ray [--ray-address auto]      # episodes as Ray tasks (local or a cluster)
+    python evaluate.py --resume DIR --video 3                  # + episode 3 of every policy as an MP4
 
 Policies are names (``ncca``, ``nc``, ``random``, ``rrt``, ``default-model``; see
 :mod:`agents.registry`) or paths to SB3 model files (``train.py`` or rl-zoo3).
 Episode ``i`` is ``env.reset(seed=seed + i)`` for every policy, and the policy is
 reset with the same seed, so all policies face identical episodes and every
-episode is reproducible on its own, whatever ``--workers`` is.
+episode is reproducible on its own, whatever ``--workers`` or ``--backend`` is (the local
+processes and Ray tasks run the same function on the same chunks: the same rows, timings aside).
 
 Success, time-outs, travel, collisions and times are counted from the env as
 :mod:`stressbot_gym.evaluation.runner` says.
@@ -25,6 +28,7 @@ Outputs, in the run folder (default ``results/evaluate/<env>_<time>/``)::
     metrics.png                    bar charts of the summary
     trajectory_<policy>.png        each policy on the shared episode --plot-episode
     trajectories/<policy>.npz      that episode's positions, for re-plotting
+    video_episode<N>.mp4 / .gif    with --video N: episode N of every policy side by side
 
 Episodes are saved as they finish, so an interrupted sweep (Ctrl-C) keeps them and
 ``--resume DIR`` runs only the missing ones.  Bad input (unknown policy or env id, env
@@ -49,7 +53,9 @@ from typing import Any
 from agents.registry import NAMES, REGISTRY
 from stressbot_gym.cli import UsageError, parse_key_values, report_usage_error
 from stressbot_gym.evaluation import sweep as ev
+from stressbot_gym.evaluation.backends import Backend, BackendError, add_backend_arguments, make_backend
 from stressbot_gym.evaluation.stats import format_table
+from stressbot_gym.evaluation.video import FORMATS as VIDEO_FORMATS
 
 DEFAULT_POLICIES, DEFAULT_ENV = ev.DEFAULT_POLICIES, ev.DEFAULT_ENV
 DEFAULT_EPISODES, DEFAULT_SEED = ev.DEFAULT_EPISODES, ev.DEFAULT_SEED
@@ -70,13 +76,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--episodes", type=int, help=f"episodes per policy (default {DEFAULT_EPISODES})")
     p.add_argument("--seed", type=int, help=f"episode i is reset(seed=seed + i) (default {DEFAULT_SEED})")
     p.add_argument("--max-steps", type=int, help="override the id's step limit (max_episode_steps)")
-    p.add_argument("--workers", type=int, default=1, help="parallel worker processes (episodes in parallel)")
+    add_backend_arguments(p, "parallel worker processes (episodes in parallel)")
     p.add_argument("--out", help="output folder (default results/evaluate/<env>_<time>)")
     p.add_argument("--overwrite", action="store_true", help="replace an output folder evaluate.py made")
     p.add_argument("--resume", metavar="DIR", help="finish the sweep in DIR (its settings are reused)")
     p.add_argument("--plot-episode", type=int, default=0, help="the shared episode of the trajectory figures")
     p.add_argument("--trust-model", action="store_true", help="allow model files with pickled content "
                    "(legacy SB3 / rl-zoo3 files); loading them can run code")  # fmt: skip
+    p.add_argument("--video", type=int, metavar="N", help="also write episode N of every policy side by side "
+                   "as video_episodeN.mp4 (or .gif) in the run folder (replayed from its seed)")  # fmt: skip
+    p.add_argument("--video-format", choices=VIDEO_FORMATS, default="mp4",
+                   help="mp4 (needs pip install -e '.[video]') or gif (Pillow)")  # fmt: skip
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     return p
@@ -92,6 +102,7 @@ def _new_config(args: argparse.Namespace) -> dict[str, Any]:
         "seed": DEFAULT_SEED if args.seed is None else args.seed,
         "max_steps": args.max_steps,
         "workers": args.workers,
+        "backend": args.backend,
         "plot_episode": args.plot_episode,
         "policies": [["-", "-"]],  # checked below
     }
@@ -102,10 +113,47 @@ def _new_config(args: argparse.Namespace) -> dict[str, Any]:
     return config
 
 
-def _prepare(args: argparse.Namespace) -> tuple[dict[str, Any], list, list, Path, Any]:
-    """Everything checked, the folder claimed and locked: ``(config, policies, skipped, out, lock)``."""
-    if args.workers < 1:
+def _start_backend(args: argparse.Namespace) -> Backend:
+    """The backend of ``--backend`` / ``--workers`` / ``--ray-address`` (a Ray cluster starts here)."""
+    try:
+        return make_backend(args.backend, args.workers, args.ray_address)
+    except (ValueError, BackendError) as e:
+        raise UsageError(str(e)) from None
+
+
+def _check_video(args: argparse.Namespace, config: dict[str, Any]) -> None:
+    if args.video is None:
+        return
+    if not 0 <= args.video < config["episodes"]:
+        raise UsageError(f"--video must be an episode in 0..{config['episodes'] - 1}, got {args.video}")
+    from stressbot_gym.evaluation.video import check_writer
+
+    try:
+        check_writer(args.video_format)
+    except ImportError as e:
+        raise UsageError(str(e)) from None
+
+
+def _check_backend_args(args: argparse.Namespace) -> None:
+    if args.workers is not None and args.workers < 1:
         raise UsageError(f"--workers must be >= 1, got {args.workers}")
+    if args.ray_address and args.backend != "ray":
+        raise UsageError("--ray-address needs --backend ray")
+    if args.backend == "ray":
+        from stressbot_gym.evaluation.backends import import_ray
+
+        try:
+            import_ray()
+        except BackendError as e:
+            raise UsageError(str(e)) from None
+
+
+def _prepare(args: argparse.Namespace) -> tuple[dict[str, Any], list, list, Path, Any, Backend]:
+    """Everything checked, the backend started, the folder claimed and locked.
+
+    Returns ``(config, policies, skipped, out, lock, backend)``.
+    """
+    _check_backend_args(args)
     if args.resume:
         fixed = [k for k in FIXED_BY_RESUME if getattr(args, k) is not None]
         if fixed or args.overwrite or args.out:
@@ -114,18 +162,21 @@ def _prepare(args: argparse.Namespace) -> tuple[dict[str, Any], list, list, Path
         out = Path(args.resume)
         config, lock = ev.open_resume(out)
         try:
-            config.update(workers=args.workers, trust_model=args.trust_model)
+            config.update(workers=args.workers, backend=args.backend, trust_model=args.trust_model)
             config.setdefault("plot_episode", 0)
+            _check_video(args, config)
             ev.check_env(config)
             policies, _ = ev.resolve_policies([p[0] for p in config["policies"]], True, config, REGISTRY)
             if [lab for _, lab in policies] != [p[1] for p in config["policies"]]:
                 raise UsageError(f"cannot resume: the policies of {str(out)!r} no longer resolve as they did")
+            backend = _start_backend(args)
         except BaseException:
             lock.release()
             raise
-        return config, policies, config.get("skipped", []), out, lock
+        return config, policies, config.get("skipped", []), out, lock, backend
     config = _new_config(args)
     config["trust_model"] = args.trust_model
+    _check_video(args, config)
     out = Path(args.out) if args.out else ev.default_out(config)
     ev.check_out(out)
     ev.check_env(config)
@@ -133,9 +184,14 @@ def _prepare(args: argparse.Namespace) -> tuple[dict[str, Any], list, list, Path
         args.policies or DEFAULT_POLICIES, bool(args.policies), config, REGISTRY
     )
     config.update(policies=[list(p) for p in policies], skipped=skipped)
-    lock = ev.claim_folder(out, args.overwrite)
+    backend = _start_backend(args)
+    try:
+        lock = ev.claim_folder(out, args.overwrite)
+    except BaseException:
+        backend.close()
+        raise
     ev.write_json_atomic(out / "config.json", ev.saved_config(config))
-    return config, policies, skipped, out, lock
+    return config, policies, skipped, out, lock, backend
 
 
 def _raise_keyboard_interrupt(signum: int, frame: Any) -> None:
@@ -146,7 +202,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI; returns the exit status (0 done, 2 bad input, 130 interrupted)."""
     args = build_parser().parse_args(argv)
     try:
-        config, policies, skipped, out, lock = _prepare(args)
+        config, policies, skipped, out, lock, backend = _prepare(args)
     except UsageError as e:
         return report_usage_error("evaluate.py", e)
     labels = [lab for _, lab in policies]
@@ -154,21 +210,35 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(
             f"evaluating {', '.join(labels)} on {config['env_id']}: {config['episodes']} episodes "
             f"(seeds {config['seed']}..{config['seed'] + config['episodes'] - 1}), "
-            f"{config['workers']} worker(s) -> {out}",
+            f"{backend.describe()} -> {out}",
             flush=True,
         )
         t0 = time.perf_counter()
         previous = signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)  # SIGTERM stops as Ctrl-C does
         try:
-            rows, interrupted = ev.sweep(config, policies, out, not args.no_progress, REGISTRY)
+            rows, interrupted = ev.sweep(config, policies, out, not args.no_progress, REGISTRY, backend)
         finally:
             signal.signal(signal.SIGTERM, previous)
-        extra = {"skipped": skipped, "interrupted": interrupted}
-        summary = ev.write_outputs(out, config, labels, rows, not args.no_plots, extra)
+            backend.close()
+        extra: dict[str, Any] = {"skipped": skipped, "interrupted": interrupted}
+        groups = ev.seed_groups(policies, REGISTRY)  # several seeds of one algorithm and env
+        summary = ev.write_outputs(out, config, labels, rows, not args.no_plots, extra, groups)
+        if args.video is not None and not interrupted:
+            from stressbot_gym.evaluation.video import record_video
+
+            print(f"writing the video of episode {args.video} ...", flush=True)
+            video = record_video(config, policies, args.video, REGISTRY, out, args.video_format)
     finally:
         lock.release()
     print()
     print(format_table(summary))
+    if extra.get("across_seeds"):
+        print(
+            "\nacross training seeds (models alike but for the seed):\n"
+            + ev.format_groups(extra["across_seeds"])
+        )
+    if args.video is not None and not interrupted:
+        print(f"video: {video}")
     print(f"\n{len(rows)} episodes in {time.perf_counter() - t0:.1f} s; results in {out}")
     if interrupted:
         print(f"interrupted: continue with python evaluate.py --resume {out}", file=sys.stderr)

@@ -12,22 +12,19 @@ Owns the run folder of ``evaluate.py`` and its rules:
   ``--overwrite`` or ``--resume`` on a running folder refuses instead of mixing rows;
 - ``episodes.jsonl`` is appended one flushed line per episode; on loading, a torn last line is cut off
   before the next append and ``(policy, episode)`` duplicates are dropped;
-- with ``workers > 1`` episodes run in spawned processes that die with their parent (Linux
-  ``PR_SET_PDEATHSIG`` plus a parent-pid watch), so a kill -9 of evaluate.py leaves nothing behind.
+- where episodes run is a :class:`stressbot_gym.evaluation.backends.Backend` (this process, worker
+  processes that die with their parent, or Ray tasks): one loop saves every result as it comes back,
+  whichever backend computed it, and a chunk of episodes is the same function call everywhere
+  (:func:`run_chunk`), so every backend gives the same rows.
 """
 
 from __future__ import annotations
 
-import concurrent.futures as cf
 import datetime as _dt
 import io
 import json
 import math
-import multiprocessing as mp
-import os
-import signal
 import sys
-import threading
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
@@ -36,8 +33,16 @@ from typing import Any
 import numpy as np
 
 from stressbot_gym.cli import UsageError, did_you_mean, folder_errors, one_line
+from stressbot_gym.evaluation.backends import Backend, make_backend
 from stressbot_gym.evaluation.runner import ROW_FIELDS, make_env, run_episode
-from stressbot_gym.evaluation.stats import SUMMARY_FIELDS, load_rows, summarize, write_csv
+from stressbot_gym.evaluation.stats import (
+    SUMMARY_FIELDS,
+    across_seeds,
+    format_across,
+    load_rows,
+    summarize,
+    write_csv,
+)
 from stressbot_gym.io import (
     DirLock,
     JsonlWriter,
@@ -66,7 +71,10 @@ OWNED = (
     "metrics.png",
     "trajectory_*.png",
     "trajectories",
+    "video_episode*.mp4",
+    "video_episode*.gif",
     ".*.tmp",
+    ".*.tmp.*",
 )
 """The entries evaluate.py writes in its folder (all that ``--overwrite`` may remove)."""
 RUNTIME_KEYS = ("trust_model",)
@@ -122,7 +130,7 @@ def resolve_policies(
                 s = registry.resolve(spec)
                 with warnings.catch_warnings(record=True) as caught:
                     warnings.simplefilter("always")
-                    _make_policy(s, env, config, registry)
+                    make_policy(s, env, config, registry)
                 for w in caught:
                     print(f"{TOOL}: warning: {one_line(w.message)}", file=sys.stderr)
             except ImportError as e:
@@ -146,7 +154,7 @@ def resolve_policies(
     return out, skipped
 
 
-def _make_policy(spec: str, env: Any, config: dict[str, Any], registry: PolicySource) -> Any:
+def make_policy(spec: str, env: Any, config: dict[str, Any], registry: PolicySource) -> Any:
     options = {"trust_model": True} if registry.is_model_path(spec) and config.get("trust_model") else {}
     return registry.make_policy(spec, env, seed=config["seed"], **options)
 
@@ -253,52 +261,14 @@ def safe_name(label: str) -> str:
     return "".join(c if c.isalnum() or c in "-_." else "_" for c in label)
 
 
-# --------------------------------------------------------------------------- workers
-PR_SET_PDEATHSIG = 1
-
-
-def die_with_parent(parent_pid: int) -> None:
-    """End this process when ``parent_pid`` dies (kill -9 included).
-
-    Linux delivers SIGKILL through ``PR_SET_PDEATHSIG``; everywhere a daemon thread also watches the
-    parent pid (a dead parent makes the worker an orphan, re-parented to another pid).
-    """
-    if sys.platform.startswith("linux"):
-        try:
-            import ctypes
-
-            ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
-        except (OSError, AttributeError):
-            pass
-    if os.getppid() != parent_pid:  # it died before the call above
-        os._exit(1)
-
-    def watch() -> None:
-        while True:
-            if os.getppid() != parent_pid:
-                os._exit(1)
-            threading.Event().wait(0.5)
-
-    threading.Thread(target=watch, name="parent-watch", daemon=True).start()
-
-
-def _init_worker(parent_pid: int) -> None:
-    import torch
-
-    die_with_parent(parent_pid)
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle (see sweep)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    torch.set_num_threads(1)  # the workers already use every core
-    warnings.filterwarnings("ignore", category=UserWarning)
-
-
+# --------------------------------------------------------------------------- units of work
 def run_chunk(
     config: dict[str, Any], registry: PolicySource, spec: str, label: str, episodes: Sequence[int]
 ) -> list[tuple[dict[str, Any], Any]]:
-    """Run ``episodes`` of one policy in a fresh env (the unit of work of ``workers > 1``)."""
+    """Run ``episodes`` of one policy in a fresh env (the unit of work of a parallel backend)."""
     env = make_env(config)
     try:
-        policy = _make_policy(spec, env, config, registry)
+        policy = make_policy(spec, env, config, registry)
         out = []
         for i in episodes:
             row, traj = run_episode(
@@ -329,7 +299,7 @@ def _run_one(
         env = make_env(config)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)  # already shown by resolve_policies
-            _CACHE[key] = (env, _make_policy(spec, env, config, registry))
+            _CACHE[key] = (env, make_policy(spec, env, config, registry))
     env, policy = _CACHE[key]
     row, traj = run_episode(policy, env, config["seed"] + i, record=i == config.get("plot_episode", 0))
     return [({"policy": label, "episode": i, **row}, traj)]
@@ -348,10 +318,12 @@ def sweep(
     out: Path,
     progress: bool,
     registry: PolicySource,
+    backend: Backend | None = None,
 ) -> tuple[list[dict[str, Any]], bool]:
     """Run every missing (policy, episode) pair, appending each row to ``episodes.jsonl``.
 
-    The caller holds the folder's lock. Returns ``(rows, interrupted)``.
+    ``backend`` runs the episodes (default: this process, or ``config["workers"]`` processes); the
+    caller holds the folder's lock and closes the backend. Returns ``(rows, interrupted)``.
     """
     log_path = out / "episodes.jsonl"
     rows, bad = load_rows(log_path)
@@ -392,13 +364,21 @@ def sweep(
                 pbar.set_postfix_str(row["policy"], refresh=False)
                 pbar.update(1)
 
+    if backend is None:
+        backend = make_backend("local", config.get("workers"))
+    if backend.parallel:
+        size = max(1, math.ceil(n_todo / (backend.parallelism * 4)))
+        fn: Any = run_chunk
+        tasks = [
+            (config, registry, s, lab, eps[k : k + size])
+            for s, lab, eps in todo
+            for k in range(0, len(eps), size)
+        ]
+    else:  # one episode per call so that each is saved as soon as it ends
+        fn, tasks = _run_one, [(config, registry, s, lab, i) for s, lab, eps in todo for i in eps]
     try:
-        if config["workers"] <= 1:
-            for spec, label, eps in todo:
-                for i in eps:  # one episode per call so that each is saved as soon as it ends
-                    record(_run_one(config, registry, spec, label, i))
-        else:
-            _sweep_parallel(config, registry, todo, n_todo, record)
+        for results in backend.map_unordered(fn, tasks):
+            record(results)
     except KeyboardInterrupt:
         interrupted = True
     finally:
@@ -409,30 +389,53 @@ def sweep(
     return rows, interrupted
 
 
-def _sweep_parallel(
-    config: dict[str, Any], registry: PolicySource, todo: list, n_todo: int, record: Any
-) -> None:
-    chunks = []
-    size = max(1, math.ceil(n_todo / (config["workers"] * 4)))
-    for spec, label, eps in todo:
-        for k in range(0, len(eps), size):
-            chunks.append((spec, label, eps[k : k + size]))
-    ctx = mp.get_context("spawn")  # fork after torch has started its threads can deadlock
-    pool = cf.ProcessPoolExecutor(
-        config["workers"], mp_context=ctx, initializer=_init_worker, initargs=(os.getpid(),)
+def seed_groups(policies: Sequence[tuple[str, str]], registry: PolicySource) -> dict[str, list[str]]:
+    """The labels of the evaluated models grouped by what they were trained as, groups of 2 or more.
+
+    A model file's ``stressbot.json`` names its algorithm, training env and seed; models alike but for
+    the seed are one group (``ppo on StressBot-TwoRobots-Discrete-v0``), whose spread is the seeds'.
+    Files without that metadata (rl-zoo3's) belong to no group.
+    """
+    from stressbot_gym.model_files import read_metadata
+
+    groups: dict[str, list[tuple[Any, str]]] = {}
+    for spec, label in policies:
+        if not registry.is_model_path(spec):
+            continue
+        try:
+            meta = read_metadata(spec)
+        except (OSError, ValueError):
+            continue
+        if "algo" in meta and "seed" in meta:
+            env = meta.get("train_env_id") or meta.get("env_id")
+            key = f"{meta['algo']} on {env}" + (f" {meta['env_kwargs']}" if meta.get("env_kwargs") else "")
+            groups.setdefault(key, []).append((meta["seed"], label))
+    out = {}
+    for key, members in groups.items():
+        if len({seed for seed, _ in members}) >= 2:  # seeds differ: a spread over seeds to report
+            out[key] = [label for _, label in members]
+    return out
+
+
+def summarize_groups(summary: Sequence[dict[str, Any]], groups: dict[str, list[str]]) -> list[dict[str, Any]]:
+    """Per seed group and metric (success rate, mean travel): mean with t interval, IQM with
+    stratified-bootstrap interval over the group's models (:func:`~.stats.across_seeds`)."""
+    by_label = {s["policy"]: s for s in summary}
+    out = []
+    for key, labels in groups.items():
+        rows = [by_label[lab] for lab in labels if lab in by_label and by_label[lab]["episodes"]]
+        for metric in ("success_rate", "travel_mean"):
+            out.append({"group": key, "models": [r["policy"] for r in rows], "metric": metric,
+                        **across_seeds([float(r[metric]) for r in rows])})  # fmt: skip
+    return out
+
+
+def format_groups(rows: Sequence[dict[str, Any]]) -> str:
+    """The seed groups as printed lines (empty without groups)."""
+    return "\n".join(
+        format_across(f"{r['group']}, {r['n']} seeds, {r['metric']}", r, r["metric"] == "success_rate")
+        for r in rows
     )
-    try:
-        futures = [pool.submit(run_chunk, config, registry, s, lab, eps) for s, lab, eps in chunks]
-        for fut in cf.as_completed(futures):
-            record(fut.result())
-    except KeyboardInterrupt:
-        # The workers ignore SIGINT; stop them now rather than wait for their chunks.
-        procs = list(getattr(pool, "_processes", {}).values())
-        pool.shutdown(wait=False, cancel_futures=True)
-        for proc in procs:
-            proc.terminate()
-        raise
-    pool.shutdown()
 
 
 def write_outputs(
@@ -442,11 +445,18 @@ def write_outputs(
     rows: list[dict[str, Any]],
     plots: bool,
     extra: dict[str, Any],
+    groups: dict[str, list[str]] | None = None,
 ) -> list[dict[str, Any]]:
-    """Write episodes.csv, summary.csv/json and the plots from ``rows``; returns the summary."""
+    """Write episodes.csv, summary.csv/json and the plots from ``rows``; returns the summary.
+
+    With seed ``groups`` (:func:`seed_groups`) their statistics go into ``extra["across_seeds"]``
+    and summary.json.
+    """
     order = {lab: k for k, lab in enumerate(labels)}
     rows = sorted(rows, key=lambda r: (order.get(r["policy"], 99), r["episode"]))
     summary = summarize(rows, labels)
+    if groups:
+        extra["across_seeds"] = summarize_groups(summary, groups)
     write_csv(out / "episodes.csv", rows, ROW_FIELDS)
     write_csv(out / "summary.csv", summary, SUMMARY_FIELDS)
     write_json_atomic(out / "summary.json", {"config": saved_config(config), "summary": summary, **extra})
