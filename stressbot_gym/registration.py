@@ -10,11 +10,20 @@ Three families, all registered by :func:`register_envs`:
 * adapter ids (:data:`ADAPTED`): for every native id ``StressBot-X-v0`` above,
   ``StressBot-X-Discrete-v0``, ``StressBot-X-MultiDiscrete-v0`` and
   ``StressBot-X-Box-v0`` expose the action through the adapters of
-  :mod:`stressbot_gym.wrappers`, so SB3 and rl-zoo3 can train on them as they are.
+  :mod:`stressbot_gym.wrappers`, so SB3 and rl-zoo3 can train on them as they are;
+* RL option ids (:data:`RL_OPTION_IDS`): for every native id ``StressBot-X-v0``, the ids of the RL
+  options of :data:`RL_OPTIONS`, built by :func:`stressbot_gym.structured.make_rl_env` on the
+  native id with the native time limit.  Today one: ``StressBot-X-EgoSafe-v0`` = egocentric
+  observation, the native 7-bin ``Discrete`` action, the collision-aware clip of ``u`` and the
+  collision-free action mask (``action_masks()``, for sb3-contrib's ``MaskablePPO``), the
+  configuration that learns ThreeRobots (docs/rl.md).  These ids have no vector entry point (the
+  batched SB3 env, :mod:`stressbot_gym.batched.sb3`, builds them its own way where it can).
 
 Native ids, their options and time limits are one table, :data:`SPECS` (:class:`ScenarioSpec`);
 :data:`SCENARIOS`, :data:`LADDER` and :data:`LADDER_ORDER` are views of it.  Time limits come from
 ``max_episode_steps`` there, never from ``terminated``.
+:func:`registered_ids` lists the native ids, :func:`adapter_ids` the adapter ids and
+:func:`rl_option_ids` the RL option ids; :func:`native_id` maps any of them to its native id.
 Other libraries can call :func:`register_envs` from their own hooks (e.g.
 rl-zoo3's ``--gym-packages stressbot_gym`` simply imports the package).
 """
@@ -140,15 +149,19 @@ LADDER_ORDER: tuple[str, ...] = tuple(
 """The ladder from the easiest rung up to the paper's own scenarios (which stay as they are)."""
 
 
-def adapter_id(env_id: str, adapter: str) -> str:
-    """``adapter_id("StressBot-Random5-v0", "box") == "StressBot-Random5-Box-v0"``."""
+def _suffixed(env_id: str, suffix: str) -> str:
     name, sep, version = env_id.rpartition("-v")
     if not sep or not version.isdigit():
         raise ValueError(f"{env_id!r} is not a versioned id of the form Name-vN")
+    return f"{name}-{suffix}-v{version}"
+
+
+def adapter_id(env_id: str, adapter: str) -> str:
+    """``adapter_id("StressBot-Random5-v0", "box") == "StressBot-Random5-Box-v0"``."""
     key = str(adapter).lower()
     if key not in ID_SUFFIXES:
         raise ValueError(f"unknown action adapter {adapter!r}; choose one of {sorted(ID_SUFFIXES)}")
-    return f"{name}-{ID_SUFFIXES[key]}-v{version}"
+    return _suffixed(env_id, ID_SUFFIXES[key])
 
 
 ADAPTED: dict[str, tuple[str, str]] = {
@@ -156,32 +169,66 @@ ADAPTED: dict[str, tuple[str, str]] = {
 }
 """Adapter id -> ``(native id, adapter name)``; same scenario kwargs and time limit as the native id."""
 
+RL_ENTRY_POINT = "stressbot_gym.structured:make_rl_env"
+RL_OPTIONS: dict[str, dict[str, Any]] = {
+    "EgoSafe": {"observation": "egocentric", "action": "discrete", "collision_aware": "clip", "mask": True},
+}
+"""RL option name (the id suffix) -> keywords of :func:`stressbot_gym.structured.make_rl_env`.
 
-def _register(env_id: str, spec: ScenarioSpec, entry_point: str, extra: Mapping[str, Any]) -> None:
-    # The one gym.register call: every id, native or adapted, goes through here.
+``EgoSafe``: egocentric features (arena scale), the native ``Discrete(m * 7)`` adapter, ``u`` clipped
+to the activated group's collision-free input, and ``action_masks()`` allowing only collision-free
+actions; trained with ``train.py --algo maskable_ppo`` (docs/rl.md)."""
+
+
+def rl_option_id(env_id: str, option: str) -> str:
+    """``rl_option_id("StressBot-ThreeRobots-v0", "EgoSafe") == "StressBot-ThreeRobots-EgoSafe-v0"``."""
+    if option not in RL_OPTIONS:
+        raise ValueError(f"unknown RL option {option!r}; choose one of {sorted(RL_OPTIONS)}")
+    return _suffixed(env_id, option)
+
+
+RL_OPTION_IDS: dict[str, tuple[str, str]] = {
+    rl_option_id(base, option): (base, option) for base in SPEC_BY_ID for option in RL_OPTIONS
+}
+"""RL option id -> ``(native id, option name)``; same scenario kwargs and time limit as the native id."""
+
+
+def _register(
+    env_id: str,
+    spec: ScenarioSpec,
+    entry_point: str,
+    extra: Mapping[str, Any],
+    vector_entry_point: str | None = VECTOR_ENTRY_POINT,
+) -> None:
+    # The one gym.register call: every id, native, adapted or with RL options, goes through here.
     if env_id in gym.registry:
         return
     gym.register(
         id=env_id,
         entry_point=entry_point,
-        vector_entry_point=VECTOR_ENTRY_POINT,
+        vector_entry_point=vector_entry_point,
         kwargs={**extra, **spec.kwargs},
         max_episode_steps=spec.max_episode_steps,
     )
 
 
 def register_envs() -> None:
-    """Register every stressbot-gym id of :data:`SPECS` (and its adapter ids); again, a no-op."""
+    """Register every stressbot-gym id of :data:`SPECS` (and its adapter and RL option ids); again, a no-op."""
     for spec in SPECS:
         _register(spec.id, spec, ENTRY_POINT, {})
     for env_id, (base, adapter) in ADAPTED.items():
         _register(env_id, SPEC_BY_ID[base], ADAPTED_ENTRY_POINT, {"adapter": adapter})
+    for env_id, (base, option) in RL_OPTION_IDS.items():
+        # make_rl_env builds the native id itself (its time limit inside); ours is the same limit.
+        options = {"env_id": base, **RL_OPTIONS[option]}
+        _register(env_id, SPEC_BY_ID[base], RL_ENTRY_POINT, options, vector_entry_point=None)
 
 
 def registered_ids() -> list[str]:
     """Every native-action id this package registers (paper scenarios, then the ladder).
 
-    The adapter ids, whose actions SB3 accepts, are listed by :func:`adapter_ids`.
+    The adapter ids, whose actions SB3 accepts, are listed by :func:`adapter_ids`, the RL option
+    ids by :func:`rl_option_ids`.
     """
     return [s.id for s in SPECS]
 
@@ -191,6 +238,13 @@ def adapter_ids() -> list[str]:
     return list(ADAPTED)
 
 
+def rl_option_ids() -> list[str]:
+    """Every RL option id this package registers (see :data:`RL_OPTION_IDS`), native ids' order."""
+    return list(RL_OPTION_IDS)
+
+
 def native_id(env_id: str) -> str:
     """The native-action id behind ``env_id`` (itself when it is native or unknown to this package)."""
-    return ADAPTED[env_id][0] if env_id in ADAPTED else env_id
+    if env_id in ADAPTED:
+        return ADAPTED[env_id][0]
+    return RL_OPTION_IDS[env_id][0] if env_id in RL_OPTION_IDS else env_id

@@ -2,6 +2,7 @@ import subprocess
 import sys
 
 import gymnasium as gym
+import pytest
 
 import stressbot_gym
 from stressbot_gym.registration import SCENARIOS, register_envs
@@ -46,3 +47,36 @@ def test_one_table_drives_registration():
     assert set(SCENARIOS) | set(LADDER) == set(ids)
     rungs = [s for s in SPECS if s.rung is not None]
     assert LADDER_ORDER == tuple(s.id for s in sorted(rungs, key=lambda s: s.rung))
+
+
+def test_rl_option_ids_are_the_contract():
+    """``StressBot-X-EgoSafe-v0`` = make_rl_env(native id, egocentric, discrete, clip, mask), native limit."""
+    from stressbot_gym.registration import (
+        ADAPTED,
+        RL_ENTRY_POINT,
+        RL_OPTION_IDS,
+        SPECS,
+        native_id,
+        rl_option_id,
+        rl_option_ids,
+    )
+
+    assert rl_option_ids() == [rl_option_id(s.id, "EgoSafe") for s in SPECS]
+    assert rl_option_id("StressBot-ThreeRobots-v0", "EgoSafe") == "StressBot-ThreeRobots-EgoSafe-v0"
+    assert not set(rl_option_ids()) & (set(stressbot_gym.registered_ids()) | set(ADAPTED))
+    for s in SPECS:
+        oid = rl_option_id(s.id, "EgoSafe")
+        spec = gym.spec(oid)
+        assert RL_OPTION_IDS[oid] == (s.id, "EgoSafe") and native_id(oid) == s.id
+        assert spec.entry_point == RL_ENTRY_POINT and spec.vector_entry_point is None
+        assert spec.max_episode_steps == s.max_episode_steps
+        assert spec.kwargs == {"env_id": s.id, "observation": "egocentric", "action": "discrete",
+                               "collision_aware": "clip", "mask": True, **s.kwargs}  # fmt: skip
+    env = gym.make("StressBot-ThreeRobots-EgoSafe-v0")
+    env.reset(seed=0)
+    assert env.get_wrapper_attr("action_masks")().dtype == bool
+    before = {k: gym.registry[k] for k in rl_option_ids()}
+    register_envs()
+    assert all(gym.registry[k] is v for k, v in before.items())
+    with pytest.raises(ValueError, match="unknown RL option"):
+        rl_option_id("StressBot-v0", "egosafe")
