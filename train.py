@@ -8,7 +8,12 @@
     python train.py --vec-env dummy                   # SB3's DummyVecEnv of single envs (same results)
 
 Algorithms ``ppo``, ``a2c``, ``dqn``, ``sac``, ``td3``, trained through an action adapter
-(:mod:`stressbot_gym.wrappers`; ``discrete`` for PPO/A2C/DQN, ``box`` for SAC/TD3 by default).
+(:mod:`stressbot_gym.wrappers`; ``discrete`` for PPO/A2C/DQN, ``box`` for SAC/TD3 by default), and
+``maskable_ppo`` (sb3-contrib's ``MaskablePPO``, extra ``contrib``), trained on an RL option id
+(``StressBot-X-EgoSafe-v0``; a native id stands for it) with its collision-free action masks::
+
+    python train.py --algo maskable_ppo --env StressBot-ThreeRobots-EgoSafe-v0
+
 The training envs are one batched :class:`~stressbot_gym.envs.vector.StressBotVectorEnv` behind SB3's
 ``VecEnv`` interface (``--vec-env batched``, the default; bit-equal to ``dummy``'s single envs, so a run
 trains the same model either way). Hyperparameters come from ``hyperparams/<algo>.yml`` (rl-zoo3's
@@ -47,11 +52,11 @@ CONFIG_OPTIONS = (*RESUME_FIXED, *RESUME_CHANGEABLE, "device")
 def build_parser() -> argparse.ArgumentParser:
     p = ArgumentParser(
         prog=PROG,
-        description="Train an SB3 agent (PPO, A2C, DQN, SAC, TD3) on a StressBot env.",
+        description="Train an SB3 agent (PPO, A2C, DQN, SAC, TD3, MaskablePPO) on a StressBot env.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    p.add_argument("--algo", help=f"ppo | a2c | dqn | sac | td3 (default {DEFAULT_ALGO})")
-    p.add_argument("--env", help=f"native or adapter env id (default {DEFAULT_ENV})")
+    p.add_argument("--algo", help=f"ppo | a2c | dqn | sac | td3 | maskable_ppo (default {DEFAULT_ALGO})")
+    p.add_argument("--env", help=f"native, adapter or RL option (-EgoSafe-) env id (default {DEFAULT_ENV})")
     p.add_argument("--adapter", help="discrete | multidiscrete | box (default: discrete, box for SAC/TD3)")
     p.add_argument("--n-bins", type=int, help="bins of u for the discrete adapters (default 7)")
     p.add_argument("--env-kwargs", nargs="*", metavar="KEY:VALUE", help="env options, e.g. n_robots:3")

@@ -52,8 +52,13 @@ VARIABLES_MEMBER = "pytorch_variables.pth"
 META_FORMAT = 2
 """Format 1 (before this module) kept SB3's pickled entries and a pickled ``VecNormalize``."""
 
-ALGOS: tuple[str, ...] = ("ppo", "a2c", "dqn", "sac", "td3")
-"""Algorithms that ``train.py`` and the loader know, lower case."""
+ALGOS: tuple[str, ...] = ("ppo", "a2c", "dqn", "sac", "td3", "maskable_ppo")
+"""Algorithms that ``train.py`` and the loader know, lower case (``maskable_ppo``: sb3-contrib's
+``MaskablePPO``, the optional extra ``contrib``)."""
+CONTRIB_ALGOS = {"maskable_ppo": "MaskablePPO"}
+"""Algorithm name -> class name in ``sb3_contrib``."""
+MASKABLE_ALGOS = ("maskable_ppo",)
+"""Algorithms whose ``predict`` takes ``action_masks`` (and whose training envs must give them)."""
 
 SERIALIZED = ":serialized:"
 TRUST_HINT = (
@@ -80,12 +85,21 @@ class UnsafeModelError(ValueError):
 
 
 def algo_class(name: str) -> type:
-    """The SB3 class of an algorithm name (``"ppo"`` -> ``stable_baselines3.PPO``)."""
+    """The SB3 class of an algorithm name (``"ppo"`` -> ``stable_baselines3.PPO``,
+    ``"maskable_ppo"`` -> ``sb3_contrib.MaskablePPO``; ``ValueError`` when sb3-contrib is missing)."""
     import stable_baselines3 as sb3
 
     key = str(name).lower()
     if key not in ALGOS:
         raise ValueError(f"unknown algorithm {name!r}; choose one of {', '.join(ALGOS)}")
+    if key in CONTRIB_ALGOS:
+        try:
+            import sb3_contrib
+        except ImportError:
+            raise ValueError(
+                f"algorithm {key} needs sb3-contrib: pip install 'stressbot-gym[contrib]'"
+            ) from None
+        return getattr(sb3_contrib, CONTRIB_ALGOS[key])
     return getattr(sb3, key.upper())
 
 
@@ -310,14 +324,13 @@ def _sb3_section(model: Any, data: dict[str, Any]) -> dict[str, Any]:
         sec[name] = None if buf is None else {"maxlen": buf.maxlen, "items": _encode_kwargs(list(buf), name)}
     known = {*_REBUILT, *_RUNTIME, *_SCHEDULES, "observation_space", "action_space", "policy_kwargs",
              "action_noise", "train_freq", "ep_info_buffer", "ep_success_buffer"}  # fmt: skip
+    buffers: list[type] = [RolloutBuffer, DictRolloutBuffer, ReplayBuffer, DictReplayBuffer]
+    if type(model).__module__.startswith("sb3_contrib."):  # MaskablePPO's own (rebuilt the same way)
+        from sb3_contrib.common.maskable.buffers import MaskableDictRolloutBuffer, MaskableRolloutBuffer
+
+        buffers += [MaskableRolloutBuffer, MaskableDictRolloutBuffer]
     for key in ("rollout_buffer_class", "replay_buffer_class"):
-        if getattr(model, key, None) not in (
-            None,
-            RolloutBuffer,
-            DictRolloutBuffer,
-            ReplayBuffer,
-            DictReplayBuffer,
-        ):
+        if getattr(model, key, None) is not None and getattr(model, key) not in buffers:
             raise ValueError(f"cannot save {key}={getattr(model, key)!r} as data")
     other = [k for k, v in data.items() if isinstance(v, dict) and SERIALIZED in v and k not in known]
     if other:
@@ -476,6 +489,8 @@ def _guess_algo(data: dict[str, Any], path: Path) -> str:
     # Reads the plain "__module__" text beside SB3's pickled policy class (never the pickle itself).
     pc = data.get("policy_class")
     module = str(pc.get("__module__", "")) if isinstance(pc, dict) else ""
+    if module.startswith("sb3_contrib.common.maskable."):
+        return "maskable_ppo"
     for key in ("dqn", "sac", "td3"):
         if f".{key}." in f"{module}.":
             return key

@@ -29,14 +29,20 @@ DEFAULT_TOTAL_STEPS = 1_000_000
 DEFAULT_EVAL_FREQ = 100_000
 """Env steps between periodic evaluations; 100 single-env episodes take longer than 100k batched steps."""
 DEFAULT_CHECKPOINT_FREQ = 50_000
-DEFAULT_ADAPTER = {"ppo": "discrete", "a2c": "discrete", "dqn": "discrete", "sac": "box", "td3": "box"}
+DEFAULT_ADAPTER = {
+    "ppo": "discrete", "a2c": "discrete", "dqn": "discrete", "sac": "box", "td3": "box",
+    "maskable_ppo": "discrete",
+}  # fmt: skip
 ALLOWED_ADAPTERS = {
     "ppo": ("discrete", "multidiscrete", "box"),
     "a2c": ("discrete", "multidiscrete", "box"),
     "dqn": ("discrete",),
     "sac": ("box",),
     "td3": ("box",),
+    "maskable_ppo": ("discrete",),
 }
+DEFAULT_RL_OPTION = "EgoSafe"
+"""The RL option id a masked algorithm trains on when given a native id (it needs ``action_masks``)."""
 OFF_POLICY = ("dqn", "sac", "td3")
 VEC_ENVS = ("batched", "dummy", "subproc")
 DEFAULT_VEC_ENV = "batched"
@@ -53,7 +59,7 @@ class TrainConfig:
     """Every resolved setting of a training run (what ``config.json`` holds and ``--resume`` reuses)."""
 
     algo: str
-    """SB3 algorithm: ppo | a2c | dqn | sac | td3."""
+    """SB3 algorithm: ppo | a2c | dqn | sac | td3 | maskable_ppo (sb3-contrib's ``MaskablePPO``)."""
     env_id: str
     """The native StressBot id (``StressBot-TwoRobots-v0``); models are evaluated on it."""
     adapter: str
@@ -61,7 +67,8 @@ class TrainConfig:
     n_bins: int
     """Levels of u in [0, u_max] for the discrete adapters [count]."""
     train_env_id: str
-    """The adapter id trained on (``StressBot-TwoRobots-Discrete-v0``); keys the hyperparameter file."""
+    """The adapter id or RL option id trained on (``StressBot-TwoRobots-Discrete-v0``,
+    ``StressBot-ThreeRobots-EgoSafe-v0``); keys the hyperparameter file."""
     env_kwargs: dict[str, Any]
     """``gym.make`` options of the env (``--env-kwargs``), as given."""
     hyperparams: dict[str, Any]
@@ -131,10 +138,42 @@ class TrainConfig:
 
 # --------------------------------------------------------------------------- env ids
 def resolve_env(env_id: str, algo: str, adapter: str | None) -> tuple[str, str, str]:
-    """``(native id, adapter, adapter id)`` for ``--env`` and ``--adapter``; ``UsageError`` if invalid."""
-    from stressbot_gym.registration import ADAPTED, adapter_id, adapter_ids, registered_ids
+    """``(native id, adapter, id trained on)`` for ``--env`` and ``--adapter``; ``UsageError`` if invalid.
 
-    known = registered_ids() + adapter_ids()
+    An RL option id (``StressBot-X-EgoSafe-v0``) is trained on as it is, through its own action
+    (``discrete``). A masked algorithm (``maskable_ppo``) needs the action masks of an RL option id:
+    a native id stands for its :data:`DEFAULT_RL_OPTION` id, an adapter id is refused.
+    """
+    from stressbot_gym.model_files import MASKABLE_ALGOS
+    from stressbot_gym.registration import (
+        ADAPTED,
+        RL_OPTION_IDS,
+        RL_OPTIONS,
+        adapter_id,
+        adapter_ids,
+        registered_ids,
+        rl_option_id,
+        rl_option_ids,
+    )
+
+    known = registered_ids() + adapter_ids() + rl_option_ids()
+    if algo in MASKABLE_ALGOS and env_id in ADAPTED:
+        raise UsageError(
+            f"{algo} needs action masks, which the adapter id {env_id} has not: train it on "
+            f"{rl_option_id(ADAPTED[env_id][0], DEFAULT_RL_OPTION)} (or the native id)"
+        )
+    if algo in MASKABLE_ALGOS and env_id in registered_ids():
+        env_id = rl_option_id(env_id, DEFAULT_RL_OPTION)
+    if env_id in RL_OPTION_IDS:
+        native, option = RL_OPTION_IDS[env_id]
+        own = RL_OPTIONS[option]["action"]
+        if adapter is not None and adapter.lower() != own:
+            raise UsageError(f"--adapter {adapter} contradicts {env_id}, whose action is {own!r}")
+        if algo in MASKABLE_ALGOS and not RL_OPTIONS[option].get("mask"):
+            raise UsageError(f"{algo} needs action masks, which {env_id} has not")
+        if own not in ALLOWED_ADAPTERS[algo]:
+            raise UsageError(f"{algo.upper()} cannot use the {own!r} action of {env_id}")
+        return native, own, env_id
     if env_id not in known:
         raise UsageError(
             f"unknown env id {env_id!r}{did_you_mean(env_id, known)}; use a StressBot id, "

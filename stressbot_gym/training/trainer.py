@@ -17,6 +17,7 @@ from __future__ import annotations
 import contextlib
 import datetime as _dt
 import signal
+import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -70,10 +71,11 @@ def model_metadata(config: TrainConfig, model: Any, **extra: Any) -> dict[str, A
 
 # --------------------------------------------------------------------------- training-time evaluation
 class _NormalizedModel:
-    """An SB3 model seen through its run's ``VecNormalize`` statistics, with SB3's ``predict``."""
+    """An SB3 model seen through its run's ``VecNormalize`` statistics, with SB3's ``predict``;
+    ``masks()`` (a masked algorithm's) gives the env's current ``action_masks``."""
 
-    def __init__(self, model: Any, vecnormalize: Any) -> None:
-        self.model, self.vecnormalize = model, vecnormalize
+    def __init__(self, model: Any, vecnormalize: Any, masks: Callable[[], Any] | None = None) -> None:
+        self.model, self.vecnormalize, self.masks = model, vecnormalize, masks
 
     def predict(
         self, observation: Any, state: Any = None, episode_start: Any = None, deterministic: bool = True
@@ -83,6 +85,8 @@ class _NormalizedModel:
             if self.vecnormalize is None
             else self.vecnormalize.normalize_obs(observation[None])[0]
         )
+        if self.masks is not None:
+            return self.model.predict(obs, state, episode_start, deterministic, action_masks=self.masks())
         return self.model.predict(obs, state, episode_start, deterministic)
 
 
@@ -92,8 +96,11 @@ def evaluate_model(model: Any, vecnormalize: Any, config: TrainConfig, n_episode
     Played by the shared episode runner (:func:`stressbot_gym.evaluation.runner.run_episode`), so a
     training-time success is exactly what ``evaluate.py`` counts as one.
     """
-    policy = _NormalizedModel(model, vecnormalize)
+    from stressbot_gym.model_files import MASKABLE_ALGOS
+
     env = make_env(config)
+    masks = env.get_wrapper_attr("action_masks") if config.algo in MASKABLE_ALGOS else None
+    policy = _NormalizedModel(model, vecnormalize, masks)
     try:
         rows = [run_episode(policy, env, EVAL_SEED_BASE + k)[0] for k in range(n_episodes)]
     finally:
@@ -183,18 +190,31 @@ class Trainer:
         self.lock: DirLock | None = None
 
     # ---------------------------------------------------------------- construction
+    def _batched_venv(self) -> Any:
+        """The batched training env, or None (with a notice) for an RL option id it cannot build yet."""
+        import gymnasium as gym
+        from stable_baselines3.common.vec_env import VecMonitor
+
+        from stressbot_gym.batched.sb3 import make_sb3_vec_env
+        from stressbot_gym.registration import RL_OPTION_IDS
+
+        cfg = self.config
+        try:
+            # One vector env, bit-equal to the single envs; VecMonitor records what Monitor does there.
+            return VecMonitor(make_sb3_vec_env(cfg.train_env_id, cfg.n_envs, **env_make_kwargs(cfg)))
+        except (NotImplementedError, ValueError, gym.error.Error) as e:
+            if cfg.train_env_id not in RL_OPTION_IDS:  # the batched env builds every other id: a real error
+                raise
+            print(f"train.py: note: the batched env cannot build {cfg.train_env_id} yet ({one_line(e)}); "
+                  "training on dummy envs", file=sys.stderr, flush=True)  # fmt: skip
+            return None
+
     def _make_venv(self) -> Any:
         from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNormalize
 
         cfg = self.config
-        if cfg.vec_env == "batched":
-            from stable_baselines3.common.vec_env import VecMonitor
-
-            from stressbot_gym.batched.sb3 import make_sb3_vec_env
-
-            # One vector env, bit-equal to the single envs; VecMonitor records what Monitor does there.
-            venv = VecMonitor(make_sb3_vec_env(cfg.train_env_id, cfg.n_envs, **env_make_kwargs(cfg)))
-        else:
+        venv = self._batched_venv() if cfg.vec_env == "batched" else None
+        if venv is None:
             fns: list[Callable[[], Any]] = [lambda: make_env(cfg) for _ in range(cfg.n_envs)]
             venv = SubprocVecEnv(fns) if cfg.vec_env == "subproc" else DummyVecEnv(fns)
         nk = normalize_kwargs(cfg.hyperparams)

@@ -1,0 +1,57 @@
+# sb3-contrib MaskablePPO hyperparameters in rl-zoo3's layout: one entry per env id trained on, here the
+# RL option ids StressBot-X-EgoSafe-v0 (egocentric observation, 7-bin Discrete action, collision-aware
+# clip, collision-free action mask; stressbot_gym.registration.RL_OPTIONS). train.py --algo maskable_ppo
+# trains only on such ids (a native id stands for its EgoSafe id); the `default` entry is for ids listed
+# nowhere.
+# The settings are benchmarks/rl_ablation.py's (docs/rl.md), which reached 90 % greedy success with zero
+# collisions on ThreeRobots in 1.5M steps: 8 envs x 256 steps (2,048 samples per update), minibatches of
+# 256, 4 epochs, learning rate 3e-4, gamma 0.99, GAE 0.95, entropy 0.01, a 64x64 MLP for policy and value.
+# n_timesteps per rung is the budget that fits the issue's <= 60 minutes on the shared 2-core machine
+# with dummy envs (rl_ablation measured 1.5M steps in ~25 min on ThreeRobots and 1M in ~20 min on
+# Random5Easy at load average 8-10): OneRobot 0.2M, TwoRobots 0.5M, ThreeRobots 1.5M, the 5-robot rungs
+# 2M; the paper's scenarios (a stretch goal) 2M as well.
+default: &default
+  n_envs: 8
+  n_timesteps: !!float 2e6
+  policy: 'MlpPolicy'
+  n_steps: 256
+  batch_size: 256
+  n_epochs: 4
+  learning_rate: !!float 3e-4
+  gamma: 0.99
+  gae_lambda: 0.95
+  ent_coef: 0.01
+  clip_range: 0.2
+  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]))"
+
+StressBot-OneRobot-EgoSafe-v0:
+  <<: *default
+  n_timesteps: !!float 2e5
+
+StressBot-TwoRobots-EgoSafe-v0:
+  <<: *default
+  n_timesteps: !!float 5e5
+
+StressBot-ThreeRobots-EgoSafe-v0:
+  <<: *default
+  n_timesteps: !!float 1.5e6
+
+StressBot-Random5Easy-EgoSafe-v0:
+  <<: *default
+  n_timesteps: !!float 2e6
+
+StressBot-ObstaclesEasy-EgoSafe-v0:
+  <<: *default
+  n_timesteps: !!float 2e6
+
+StressBot-Random5-EgoSafe-v0:
+  <<: *default
+
+StressBot-ObstaclesA-EgoSafe-v0:
+  <<: *default
+
+StressBot-ObstaclesB-EgoSafe-v0:
+  <<: *default
+
+StressBot-Paper6-EgoSafe-v0:
+  <<: *default
