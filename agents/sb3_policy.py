@@ -12,6 +12,13 @@ scripted planners::
     obs, _ = env.reset(seed=0)
     action, _ = policy.predict(obs)        # (group, u)
 
+A model trained on an RL option id (``StressBot-X-EgoSafe-v0``, :data:`stressbot_gym.registration.
+RL_OPTIONS`) acts on the *native* env too: the policy wraps that very env instance in the option's
+wrapper stack (:func:`stressbot_gym.structured.wrap_rl_env`), feeds the model the stack's observation
+(the egocentric features of the env's current state), passes ``action_masks`` to a masked model
+(``MaskablePPO``) and returns the action as the stack decodes it, collision-aware clip included, so
+the native env sees exactly the input the wrapped training env would have applied.
+
 The model file is read by :mod:`stressbot_gym.model_files`, which owns the format and loads
 only data (no pickle runs); a legacy file with pickled content needs ``trust_model=True``
 (``evaluate.py --trust-model``).  A file that is missing, is no model, or whose spaces do not
@@ -34,6 +41,7 @@ from agents.base import Policy
 from stressbot_gym.io import atomic_write_bytes
 from stressbot_gym.model_files import (
     ALGOS,
+    MASKABLE_ALGOS,
     UnsafeModelError,
     algo_class,
     inspect_model,
@@ -42,7 +50,8 @@ from stressbot_gym.model_files import (
     read_metadata,
     save_model,
 )
-from stressbot_gym.registration import ADAPTED, native_id
+from stressbot_gym.registration import ADAPTED, RL_OPTION_IDS, RL_OPTIONS, native_id
+from stressbot_gym.structured import wrap_rl_env
 from stressbot_gym.types import Action
 from stressbot_gym.wrappers import DEFAULT_N_BINS, adapter_for_space, wrap
 
@@ -83,6 +92,11 @@ class SB3Policy(Policy):
     to ``env`` (a model trained for another env).  A model trained on another id
     with the same spaces loads with a ``UserWarning``.
 
+    A model trained on an RL option id observes the env it was built on through the option's
+    wrappers (the ``observation`` argument is checked, then each observation wrapper of the stack
+    maps it; the egocentric one reads the env's current state, as in training), so call
+    :meth:`predict` with the observation the env just returned, as every episode loop does.
+
     ``info`` holds ``inference_time`` (seconds spent in the network this
     episode), ``planning_time`` (the same: a learned policy plans nothing
     ahead), ``timed_out`` (always False) and ``steps``.
@@ -106,10 +120,13 @@ class SB3Policy(Policy):
         self.algo = checked.algo
         self.deterministic = deterministic
         self.name = self.path.stem
+        self.stack = self._option_stack(env)
         if checked.observation_space is not None:  # a data-only file: refuse before reading weights
             self._check_spaces(env, checked.observation_space, checked.action_space)
         self.model, _, self.vecnormalize = load_checked(checked, device=device)
         self.adapter = self._check_spaces(env, self.model.observation_space, self.model.action_space)
+        self._chain = self._wrappers(self.adapter, env)
+        self._masks = getattr(self.adapter, "action_masks", None) if self.algo in MASKABLE_ALGOS else None
         trained_on = self.metadata.get("env_id")
         spec = getattr(env, "spec", None)
         here = native_id(spec.id) if spec is not None else None
@@ -124,7 +141,40 @@ class SB3Policy(Policy):
             self.model.set_random_seed(seed)
         self.info = self._fresh_info()
 
-    def _check_spaces(self, env: Any, obs_space: Any, space: Any) -> gym.ActionWrapper:
+    def _option_stack(self, env: Any) -> gym.Wrapper | None:
+        """The RL option wrappers of the model's training id around ``env`` (None: not an option id)."""
+        trained = self.metadata.get("train_env_id")
+        if trained not in RL_OPTION_IDS:
+            return None
+        options = dict(RL_OPTIONS[RL_OPTION_IDS[trained][1]])
+        if options.get("action") in ("discrete", "multidiscrete"):
+            options["n_bins"] = int(self.metadata.get("n_bins") or DEFAULT_N_BINS)
+        try:
+            return wrap_rl_env(env, **options)
+        except (TypeError, ValueError) as e:
+            raise ValueError(
+                f"model {str(self.path)!r} was trained on {trained}, whose options do not fit this env ({e})"
+            ) from None
+
+    @staticmethod
+    def _wrappers(outer: Any, env: Any) -> list[gym.Wrapper]:
+        """The wrappers from ``outer`` down to (not including) ``env``, outermost first."""
+        chain: list[gym.Wrapper] = []
+        e = outer
+        while e is not env and isinstance(e, gym.Wrapper):
+            chain.append(e)
+            e = e.env
+        return chain
+
+    def _check_spaces(self, env: Any, obs_space: Any, space: Any) -> gym.Wrapper:
+        if self.stack is not None:  # an RL option id's model: the stack is the env it was trained on
+            if obs_space != self.stack.observation_space or space != self.stack.action_space:
+                raise ValueError(
+                    f"model {str(self.path)!r} was trained for another env: it observes {obs_space} and "
+                    f"acts in {space}; {self.metadata.get('train_env_id')} on this env gives "
+                    f"{self.stack.observation_space} and {self.stack.action_space}"
+                )
+            return self.stack
         if obs_space != env.observation_space:
             raise ValueError(
                 f"model {str(self.path)!r} was trained for another env: it observes "
@@ -168,12 +218,22 @@ class SB3Policy(Policy):
         """The native ``(group, u)`` action for ``observation`` (and the recurrent ``state``, unused)."""
         self.check_observation(observation)
         t0 = time.perf_counter()
-        obs = np.asarray(observation, dtype=np.float32)
+        obs = observation
+        for w in reversed(self._chain):  # inner to outer, as the wrapped env would observe
+            if isinstance(w, gym.ObservationWrapper):
+                obs = w.observation(obs)
+        obs = np.asarray(obs, dtype=np.float32)
         if self.vecnormalize is not None:
             obs = self.vecnormalize.normalize_obs(obs[None])[0].astype(np.float32)
         det = self.deterministic if deterministic is None else bool(deterministic)
-        raw, state = self.model.predict(obs, state=state, episode_start=episode_start, deterministic=det)
-        action = self.adapter.action(raw)
+        masks = {} if self._masks is None else {"action_masks": self._masks()}
+        raw, state = self.model.predict(
+            obs, state=state, episode_start=episode_start, deterministic=det, **masks
+        )
+        action = raw
+        for w in self._chain:  # outer to inner, as the wrapped env's step would decode it
+            if isinstance(w, gym.ActionWrapper):
+                action = w.action(action)
         dt = time.perf_counter() - t0
         self.info["inference_time"] += dt
         self.info["planning_time"] += dt

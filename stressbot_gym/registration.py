@@ -213,7 +213,7 @@ def _register(
 
 
 def register_envs() -> None:
-    """Register every stressbot-gym id of :data:`SPECS` (and its adapter and RL option ids); again, a no-op."""
+    """Register every id of :data:`SPECS` with its adapter and RL option ids; again, a no-op."""
     for spec in SPECS:
         _register(spec.id, spec, ENTRY_POINT, {})
     for env_id, (base, adapter) in ADAPTED.items():

@@ -54,6 +54,7 @@ __all__ = [
     "StructuredAction",
     "group_free_inputs",
     "make_rl_env",
+    "wrap_rl_env",
 ]
 
 ACTION_FORMS = ("multidiscrete", "discrete", "box")
@@ -394,6 +395,57 @@ def make_rl_env(
 
     Args:
         env_id: a native id (e.g. ``"StressBot-ThreeRobots-v0"``); ``env_kwargs`` go to ``gym.make``.
+        The options: see :func:`wrap_rl_env`, which wraps the env made here.
+    """
+    _check_rl_options(observation, action, mask)
+    return wrap_rl_env(
+        gym.make(env_id, **env_kwargs),
+        observation,
+        action,
+        collision_aware,
+        reward,
+        scale,
+        n_bins,
+        n_phi,
+        mask,
+    )
+
+
+_STRUCTURED_FORMS = {
+    "structured": "multidiscrete",
+    "structured-discrete": "discrete",
+    "structured-box": "box",
+}
+
+
+def _check_rl_options(observation: str, action: str, mask: bool) -> None:
+    if observation not in ("default", "egocentric"):
+        raise ValueError(f"observation must be 'default' or 'egocentric', got {observation!r}")
+    if action not in (*_STRUCTURED_FORMS, "discrete", "multidiscrete", "box"):
+        raise ValueError(
+            f"action must be one of discrete, multidiscrete, box, {', '.join(_STRUCTURED_FORMS)}; "
+            f"got {action!r}"
+        )
+    if mask and action not in ("discrete", "structured-discrete"):
+        raise ValueError(f"mask=True needs action 'discrete' or 'structured-discrete', got {action!r}")
+
+
+def wrap_rl_env(
+    env: gym.Env,
+    observation: str = "default",
+    action: str = "discrete",
+    collision_aware: str | None = None,
+    reward: dict[str, float] | None = None,
+    scale: str | float = features.ARENA,
+    n_bins: int = DEFAULT_N_BINS,
+    n_phi: int = DEFAULT_N_PHI,
+    mask: bool = False,
+) -> gym.Env:
+    """Wrap an existing native StressBot env in the options of this module, in the documented order
+    (what :func:`make_rl_env` builds; ``agents.sb3_policy`` wraps the env it is evaluated on alike).
+
+    Args:
+        env: a StressBot env with the native ``(group, u)`` action (possibly wrapped).
         observation: ``"default"`` (the env's) or ``"egocentric"`` (with ``scale``).
         action: ``"discrete"`` / ``"multidiscrete"`` / ``"box"`` (the adapters of ``wrappers.py``, with
             ``n_bins``), or ``"structured"`` / ``"structured-discrete"`` / ``"structured-box"``
@@ -404,24 +456,15 @@ def make_rl_env(
         mask: add :class:`CollisionFreeMask` (``action_masks()`` for ``MaskablePPO``); needs
             ``action="discrete"`` or ``"structured-discrete"``.
     """
-    if observation not in ("default", "egocentric"):
-        raise ValueError(f"observation must be 'default' or 'egocentric', got {observation!r}")
-    structured = {"structured": "multidiscrete", "structured-discrete": "discrete", "structured-box": "box"}
-    if action not in (*structured, "discrete", "multidiscrete", "box"):
-        raise ValueError(
-            f"action must be one of discrete, multidiscrete, box, {', '.join(structured)}; got {action!r}"
-        )
-    env = gym.make(env_id, **env_kwargs)
+    _check_rl_options(observation, action, mask)
     if observation == "egocentric":
         env = EgocentricObservation(env, scale=scale)
     if reward:
         env = RewardOptions(env, **reward)
     if collision_aware is not None:
         env = CollisionAwareAction(env, mode=collision_aware)
-    if mask and action not in ("discrete", "structured-discrete"):
-        raise ValueError(f"mask=True needs action 'discrete' or 'structured-discrete', got {action!r}")
-    if action in structured:
-        env = StructuredAction(env, form=structured[action], n_phi=n_phi)
+    if action in _STRUCTURED_FORMS:
+        env = StructuredAction(env, form=_STRUCTURED_FORMS[action], n_phi=n_phi)
     else:
         env = wrap(env, action, n_bins) if action != "box" else wrap(env, action)
     return CollisionFreeMask(env) if mask else env
