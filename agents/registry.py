@@ -10,11 +10,19 @@
 | ``random`` | uniformly random native actions | ``agents.random_policy.RandomPolicy`` |
 | ``rrt`` | composition RRT (paper Sec. V-C; slow) | ``agents.rrt.CompositionRRTPolicy`` |
 | ``mpc`` | receding-horizon NC-CA with online estimation, for imperfect robots | ``agents.mpc.MPCPolicy`` |
-| ``default-model`` | the shipped model, :data:`DEFAULT_MODEL` | :class:`agents.sb3_policy.SB3Policy` |
+| ``default-model`` | the shipped model of the evaluated env, :func:`default_model` | :class:`agents.sb3_policy.SB3Policy` |
 | ``PATH.zip`` | a model file (rl-zoo3 / legacy: ``trust_model``) | :class:`agents.sb3_policy.SB3Policy` |
 
 A spec that ends in ``.zip`` or contains a path separator is a model path; any
 other spec must be one of the names, else ``ValueError`` lists them.
+
+``default-model`` resolves per evaluated env (:func:`default_model`): the first file
+``models/<algo>_<id>.zip`` that exists, trying the ids of the native env in the order of
+:func:`model_ids` (its RL option ids such as ``StressBot-X-EgoSafe-v0`` first, then the native id,
+then its adapter ids) and, for each id, the algorithms in :data:`DEFAULT_MODEL_ALGOS`
+(``maskable_ppo`` first).  With none shipped it is a :class:`NoShippedModelError` listing the
+shipped models (an error when named on the command line; skipped with a warning among
+evaluate.py's default policies).
 """
 
 from __future__ import annotations
@@ -28,8 +36,51 @@ from typing import Any
 from agents.base import Policy
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
-DEFAULT_MODEL = REPO_ROOT / "models" / "ppo_StressBot-TwoRobots-v0.zip"
+MODELS_DIR = REPO_ROOT / "models"
+"""The shipped models, each named ``<algo>_<env id>.zip``."""
+DEFAULT_MODEL = MODELS_DIR / "ppo_StressBot-TwoRobots-v0.zip"
 """The model shipped in the repository, made by ``python train.py`` on its defaults."""
+DEFAULT_MODEL_ALGOS: tuple[str, ...] = ("maskable_ppo", "ppo", "a2c", "dqn", "sac", "td3")
+"""The order in which :func:`default_model` tries algorithms for one env id."""
+
+
+class NoShippedModelError(ImportError):
+    """No model is shipped for the evaluated env: the ``default-model`` policy is not available there."""
+
+
+def model_ids(env_id: str) -> list[str]:
+    """The ids a shipped model of native ``env_id`` may be named after, in :func:`default_model`'s order:
+    its RL option ids, the native id, its adapter ids (``discrete``, ``multidiscrete``, ``box``)."""
+    from stressbot_gym.registration import ADAPTED, RL_OPTION_IDS, native_id
+
+    native = native_id(env_id)
+    options = [i for i, (base, _) in RL_OPTION_IDS.items() if base == native]
+    return [*options, native, *(i for i, (base, _) in ADAPTED.items() if base == native)]
+
+
+def shipped_models(models_dir: Path | None = None) -> list[Path]:
+    """Every model file in ``models_dir`` (default :data:`MODELS_DIR`), sorted by name."""
+    folder = MODELS_DIR if models_dir is None else Path(models_dir)
+    return sorted(folder.glob("*.zip")) if folder.is_dir() else []
+
+
+def default_model(env_id: str, models_dir: Path | None = None) -> Path:
+    """The shipped model of the env ``env_id`` in ``models_dir`` (default :data:`MODELS_DIR`; see the
+    module docstring for the order tried).
+
+    Raises :class:`NoShippedModelError`, naming the shipped models, when there is none.
+    """
+    models_dir = MODELS_DIR if models_dir is None else Path(models_dir)
+    for mid in model_ids(env_id):
+        for algo in DEFAULT_MODEL_ALGOS:
+            path = models_dir / f"{algo}_{mid}.zip"
+            if path.is_file():
+                return path
+    shipped = ", ".join(p.name for p in shipped_models(models_dir)) or "none"
+    raise NoShippedModelError(
+        f"no shipped model for {env_id} (looked for {models_dir.name}/<algo>_<id>.zip with id one of "
+        f"{', '.join(model_ids(env_id))}); shipped models: {shipped}; pass a model .zip path instead"
+    )
 
 SCRIPTED: dict[str, tuple[str, str]] = {
     "ncca": ("agents.ncca", "NCCAPolicy"),
@@ -50,14 +101,16 @@ def is_model_path(spec: str) -> bool:
     return s.endswith(".zip") or os.sep in s or (os.altsep is not None and os.altsep in s)
 
 
-def resolve(spec: str) -> str:
+def resolve(spec: str, env_id: str | None = None) -> str:
     """Check a policy spec and return it in canonical form (a name, or the model path as given).
 
-    Raises ``ValueError`` for an unknown name and ``FileNotFoundError`` for a missing model file.
+    ``default-model`` becomes the shipped model of ``env_id`` (:func:`default_model`;
+    :data:`DEFAULT_MODEL` when no env is given).  Raises ``ValueError`` for an unknown name,
+    ``FileNotFoundError`` for a missing model file and :class:`NoShippedModelError`.
     """
     s = str(spec)
     if s == "default-model":
-        s = str(DEFAULT_MODEL)
+        s = str(DEFAULT_MODEL if env_id is None else default_model(env_id))
     if is_model_path(s):
         if not Path(s).is_file():
             raise FileNotFoundError(f"model file {s!r} does not exist")

@@ -32,8 +32,9 @@ class PolicySource(Protocol):
     downward (``stressbot_gym`` never imports ``agents``). It must pickle (worker processes get it).
     """
 
-    def resolve(self, spec: str) -> str:
-        """The canonical spec of a name or model path (``ValueError`` / ``ImportError`` if unknown)."""
+    def resolve(self, spec: str, env_id: str | None = None) -> str:
+        """The canonical spec of a name or model path for the env ``env_id`` (``ValueError`` /
+        ``ImportError`` if unknown or not available there)."""
         ...
 
     def label(self, spec: str) -> str:

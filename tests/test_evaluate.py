@@ -239,7 +239,7 @@ def test_shipped_default_model_on_the_default_rung(tmp_path, capsys):
     out = tmp_path / "d"
     r = _main(capsys, ["--episodes", "2", "--policies", "default-model", "--out", str(out), "--no-progress"])
     assert r.returncode == 0, r.stderr
-    assert (out / f"trajectory_{registry.DEFAULT_MODEL.stem}.png").is_file()
+    assert (out / f"trajectory_{registry.default_model(evaluate.DEFAULT_ENV).stem}.png").is_file()
     assert json.loads((out / "config.json").read_text())["env_id"] == evaluate.DEFAULT_ENV
 
 

@@ -77,12 +77,13 @@ RUNTIME_KEYS = ("trust_model",)
 def check_env(config: dict[str, Any]) -> None:
     """``UsageError`` unless the env id is a native StressBot id and its kwargs build and reset an env."""
     import stressbot_gym
-    from stressbot_gym.registration import adapter_ids
+    from stressbot_gym.registration import adapter_ids, native_id, rl_option_ids
 
     env_id = config["env_id"]
-    if env_id in adapter_ids():
+    if env_id in adapter_ids() or env_id in rl_option_ids():
         raise UsageError(
-            f"{env_id} is an adapter id; evaluate on its native id (policies take native actions)"
+            f"{env_id} is an {'adapter' if env_id in adapter_ids() else 'RL option'} id; evaluate on its "
+            f"native id {native_id(env_id)} (policies take native actions; models trained on it act there)"
         )
     if env_id not in stressbot_gym.registered_ids():
         raise UsageError(
@@ -119,7 +120,7 @@ def resolve_policies(
     try:
         for spec in specs:
             try:
-                s = registry.resolve(spec)
+                s = registry.resolve(spec, config["env_id"])
                 with warnings.catch_warnings(record=True) as caught:
                     warnings.simplefilter("always")
                     _make_policy(s, env, config, registry)
