@@ -99,3 +99,23 @@ def plot_trajectory(
     )
     fig.tight_layout()
     _save(fig, path)
+
+
+def plot_learning_curves(
+    curves: dict[str, tuple[Sequence[float], Sequence[float]]], path: Path, title: str
+) -> None:
+    """Success rate of the periodic training evaluations against env steps, one line per run."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 3.5), layout="constrained")
+    for label, (steps, success) in curves.items():
+        ax.plot(steps, success, marker=".", label=label)
+    ax.set(
+        xlabel="env steps", ylabel="success rate (training-time evaluation)", ylim=(-0.02, 1.02), title=title
+    )
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize="small")
+    _save(fig, path)

@@ -35,6 +35,18 @@ def median(values: Sequence[float]) -> float:
     return float(np.median(values)) if len(values) else float("nan")
 
 
+def t_interval(values: Sequence[float], level: float = 0.95) -> tuple[float, float]:
+    """``(mean, half-width)`` of the Student t interval of the mean (over training seeds, say);
+    half-width NaN for fewer than two values."""
+    from scipy.stats import t
+
+    k = len(values)
+    if k < 2:
+        return mean(values), float("nan")
+    half = float(t.ppf(0.5 + level / 2, k - 1) * np.std(values, ddof=1) / math.sqrt(k))
+    return mean(values), half
+
+
 def wilson_interval(successes: int, n: int, z: float = Z95) -> tuple[float, float]:
     """Wilson's score interval of a success rate ``successes / n`` (NaNs for ``n == 0``)."""
     if n <= 0:

@@ -1,0 +1,386 @@
+"""Every rung of the RL ladder: NC-CA vs NC vs random vs the learned models, on the same held-out seeds.
+
+    nice -n 10 .venv/bin/python benchmarks/ladder.py                  # the five ladder rungs, 100 episodes
+    nice -n 10 .venv/bin/python benchmarks/ladder.py --paper          # ... and the paper's four scenarios
+    .venv/bin/python benchmarks/ladder.py --rungs StressBot-ThreeRobots-v0 --episodes 20 --seeds 0 1 2
+    .venv/bin/python benchmarks/ladder.py --rungs paper --baselines ncca nc --no-learned --episodes 3
+    .venv/bin/python benchmarks/ladder.py --hardest-shipped           # what scripts/run.sh reads
+
+Per rung (``--rungs``: ids, or ``ladder`` / ``paper`` for the registration's families, default
+``ladder``; ``--paper`` adds ``paper``) the policies are the baselines (``--baselines``, default NC-CA,
+re-planning NC and random), the rung's shipped model (``default-model``, resolved per env as
+``evaluate.py`` does; :func:`agents.registry.default_model`) and, when present, the per-training-seed
+runs of train.py: ``runs/train/<algo>_<id>_s<seed>/best_model.zip`` (``--run-model model`` for the final
+``model.zip``) for the shipped model's ``<algo>_<id>`` and for ``maskable_ppo`` on the rung's EgoSafe id,
+``--seeds`` choosing the training seeds (default: every one found).  Per-seed figures are summarised as
+the mean and the 95 % Student t interval over the seeds.  Every policy plays episodes
+``reset(seed=seed + i)``, ``i < --episodes`` (held out: training uses seeds from 100000, its periodic
+evaluation 900000000 on), through evaluate.py's own sweep and episode runner.
+
+Columns: success rate, collisions per episode, mean travel of the successful episodes, and travel
+ratio vs NC-CA: the summed travel of the episodes that both the policy and NC-CA solved, divided by
+NC-CA's on the same episodes.
+
+Outputs under ``--out`` (default ``results/ladder/``): one evaluate.py folder per rung
+(``<rung>/``: ``episodes.jsonl`` appended as episodes end, ``summary.csv``, ``learning_curves.png`` from
+the training runs' ``evaluations.csv``), ``ladder.csv`` (the table as data, rewritten after every rung)
+and the markdown table printed at the end.  The run is resumable: an interrupted or repeated run plays
+only the missing (policy, episode) pairs; a model file's rows are keyed by its content hash, so a
+retrained model is played again.  The shipped models' scores go to ``--scores`` (default
+``models/scores.json``, keyed by file name, with the file's sha256): ``--hardest-shipped`` prints the
+hardest rung whose shipped model scored >= 80 % there and is still the same file (scripts/run.sh).
+
+Costs: NC-CA plans for seconds per episode on the 5-robot rungs (about 5 s on Random5Easy, 20 s on
+ObstaclesEasy, 4-26 s on the paper's scenarios on the loaded 2-core machine); run it with ``nice -n 10``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import math
+import signal
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+from agents import registry  # noqa: E402
+from agents.registry import REGISTRY, NoShippedModelError  # noqa: E402
+from stressbot_gym.cli import UsageError, report_usage_error  # noqa: E402
+from stressbot_gym.evaluation import sweep as ev  # noqa: E402
+from stressbot_gym.evaluation.stats import summarize, t_interval, write_csv  # noqa: E402
+from stressbot_gym.io import read_json, write_json_atomic  # noqa: E402
+from stressbot_gym.registration import SPECS, rl_option_id  # noqa: E402
+
+FAMILIES: dict[str, list[str]] = {
+    fam: [s.id for s in sorted(SPECS, key=lambda s: s.rung or 0) if s.rung is not None and s.family == fam]
+    for fam in ("ladder", "paper")
+}
+"""``--rungs ladder`` / ``paper``: the registered rungs of each family, easiest first."""
+ORDER = [*FAMILIES["ladder"], *FAMILIES["paper"]]
+BASELINES = ("ncca", "nc", "random")
+NAMES = {"ncca": "NC-CA", "nc": "NC (re-planning)", "random": "random", "nc-open-loop": "NC (open loop)"}
+LEARNER = "maskable_ppo"
+"""The per-seed runs looked for beside the shipped model's: MaskablePPO on the rung's EgoSafe id."""
+SUCCESS_FOR_RUN_SH = 0.8
+FIELDS = (
+    "rung", "policy", "kind", "seeds", "episodes", "success", "success_hw", "collisions", "collisions_hw",
+    "travel", "travel_hw", "travel_ratio", "travel_ratio_hw", "steps",
+)  # fmt: skip
+
+
+def sha256(path: Path) -> str:
+    """The hex sha256 of a file (what ties a score to the model file it was measured on)."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def rungs_of(names: Sequence[str]) -> list[str]:
+    """Rung ids for ``--rungs`` values (ids or family names), in ladder order, each once."""
+    ids: list[str] = []
+    for name in names:
+        new = FAMILIES.get(name, [name])
+        for i in new:
+            if i not in ORDER:
+                raise UsageError(f"unknown rung {i!r}; use ladder, paper or one of {', '.join(ORDER)}")
+        ids += [i for i in new if i not in ids]
+    return sorted(ids, key=ORDER.index)
+
+
+def model_family(path: Path) -> str:
+    """``<algo>_<id>`` of a model named ``<algo>_<id>.zip``."""
+    return path.stem
+
+
+def seed_runs(
+    family: str, runs_dir: Path, seeds: Sequence[int] | None, run_model: str
+) -> list[tuple[int, Path]]:
+    """``[(training seed, model file)]`` of train.py's runs ``<runs_dir>/<family>_s<seed>/``."""
+    found = []
+    for d in sorted(runs_dir.glob(f"{family}_s*")):
+        tail = d.name[len(family) + 2 :]
+        if not tail.isdigit() or (seeds is not None and int(tail) not in seeds):
+            continue
+        f = d / f"{run_model}.zip"
+        if not f.is_file():
+            f = d / "model.zip"
+        if f.is_file():
+            found.append((int(tail), f))
+    return sorted(found)
+
+
+def learned(
+    rung: str, runs_dir: Path, seeds: Sequence[int] | None, run_model: str
+) -> tuple[Path | None, dict]:
+    """The rung's shipped model (or None) and ``{family: [(seed, model file)]}`` of its training runs."""
+    try:
+        shipped: Path | None = registry.default_model(rung)
+    except NoShippedModelError:
+        shipped = None
+    families = [f"{LEARNER}_{rl_option_id(rung, 'EgoSafe')}"]
+    if shipped is not None and model_family(shipped) not in families:
+        families.insert(0, model_family(shipped))
+    runs = {fam: seed_runs(fam, runs_dir, seeds, run_model) for fam in families}
+    return shipped, {fam: r for fam, r in runs.items() if r}
+
+
+def _label(spec: str, label: str) -> str:
+    # A model's rows are keyed by its content: a retrained file is a new policy, never stale rows.
+    return f"{label}@{sha256(Path(spec))[:8]}" if registry.is_model_path(spec) else label
+
+
+def sweep_rung(rung: str, specs: Sequence[str], args: argparse.Namespace) -> tuple[list[dict], dict, bool]:
+    """Play the missing episodes of ``specs`` on ``rung`` in its evaluate.py folder.
+
+    Returns ``(rows, labels, interrupted)``; ``labels`` maps each spec to its row label.
+    """
+    out = Path(args.out) / rung
+    config: dict[str, Any] = {
+        "tool": ev.TOOL, "env_id": rung, "env_kwargs": {}, "episodes": args.episodes, "seed": args.seed,
+        "max_steps": None, "workers": args.workers, "plot_episode": 0,
+    }  # fmt: skip
+    ev.check_env(config)
+    policies = [(s, _label(s, lab)) for s, lab in ev.resolve_policies(specs, True, config, REGISTRY)[0]]
+    if (out / "config.json").is_file():
+        saved, lock = ev.open_resume(out)
+        if saved["seed"] != args.seed or saved["env_kwargs"]:
+            lock.release()
+            raise UsageError(f"{out} holds episodes of another --seed or env options; choose another --out")
+        known = {lab for _, lab in saved["policies"]}
+        all_policies = [*saved["policies"], *([s, lab] for s, lab in policies if lab not in known)]
+        episodes = max(int(saved["episodes"]), args.episodes)
+    else:
+        ev.check_out(out)
+        lock = ev.claim_folder(out, overwrite=False)
+        all_policies, episodes = [list(p) for p in policies], args.episodes
+    try:
+        ev.write_json_atomic(out / "config.json", ev.saved_config({**config, "episodes": episodes,
+                                                                    "policies": all_policies}))  # fmt: skip
+        rows, interrupted = ev.sweep({**config, "policies": policies}, policies, out, args.progress, REGISTRY)
+        labels = [lab for _, lab in policies]
+        rows = [r for r in rows if r["policy"] in labels and r["episode"] < args.episodes]
+        ev.write_outputs(out, config, labels, rows, False, {"interrupted": interrupted})
+    finally:
+        lock.release()
+    return rows, dict(policies), interrupted
+
+
+def _travel_ratio(rows: list[dict], reference: dict[int, dict]) -> float:
+    both = [(r["travel"], reference[r["episode"]]["travel"]) for r in rows
+            if r["success"] and reference.get(r["episode"], {}).get("success")]  # fmt: skip
+    return (
+        sum(a for a, _ in both) / sum(b for _, b in both)
+        if both and sum(b for _, b in both) > 0
+        else math.nan
+    )
+
+
+def _metrics(rows: list[dict], label: str, reference: dict[int, dict]) -> dict[str, float]:
+    s = summarize(rows, [label])[0]
+    mine = [r for r in rows if r["policy"] == label]
+    return {
+        "episodes": s["episodes"],
+        "success": s["success_rate"],
+        "collisions": s["collisions_mean"],
+        "travel": s["travel_success_mean"],
+        "travel_ratio": _travel_ratio(mine, reference),
+        "steps": s["steps_mean"],
+    }
+
+
+def summarise_rung(rung: str, rows: list[dict], labels: dict[str, str], shipped: Path | None,
+                   runs: dict[str, list[tuple[int, Path]]]) -> list[dict[str, Any]]:  # fmt: skip
+    """The table rows of one rung (baselines, shipped model, per-seed families)."""
+    ref_label = labels.get("ncca")
+    reference = {r["episode"]: r for r in rows if r["policy"] == ref_label} if ref_label else {}
+    out: list[dict[str, Any]] = []
+    for spec, label in labels.items():
+        if registry.is_model_path(spec):
+            continue
+        out.append({"rung": rung, "policy": NAMES.get(spec, spec), "kind": "baseline", "seeds": "",
+                    **_metrics(rows, label, reference)})  # fmt: skip
+    if shipped is not None:
+        out.append({"rung": rung, "policy": f"{shipped.name} (shipped)", "kind": "shipped", "seeds": "",
+                    **_metrics(rows, labels[str(shipped)], reference)})  # fmt: skip
+    for fam, found in runs.items():
+        per_seed = [_metrics(rows, labels[str(f)], reference) for _, f in found]
+        row: dict[str, Any] = {"rung": rung, "policy": f"{fam} (per training seed)", "kind": "seeds",
+                               "seeds": " ".join(str(s) for s, _ in found),
+                               "episodes": per_seed[0]["episodes"]}  # fmt: skip
+        for key in ("success", "collisions", "travel", "travel_ratio", "steps"):
+            values = [m[key] for m in per_seed if not math.isnan(m[key])]
+            row[key], half = t_interval(values) if values else (math.nan, math.nan)
+            if key != "steps":
+                row[f"{key}_hw"] = half
+        out.append(row)
+    return out
+
+
+def learning_curves(rung: str, runs: dict[str, list[tuple[int, Path]]], path: Path) -> bool:
+    """Plot the runs' ``evaluations.csv`` success rates to ``path``; False when there is nothing to plot."""
+    import csv
+
+    from stressbot_gym.evaluation.plots import plot_learning_curves
+
+    curves = {}
+    for fam, found in runs.items():
+        for seed, model in found:
+            log = model.parent / "evaluations.csv"
+            if log.is_file():
+                with log.open() as f:
+                    rs = list(csv.DictReader(f))
+                curves[f"{fam} s{seed}"] = (
+                    [int(r["step"]) for r in rs],
+                    [float(r["success_rate"]) for r in rs],
+                )
+    if curves:
+        plot_learning_curves(curves, path, rung)
+    return bool(curves)
+
+
+def _fmt(row: dict[str, Any], key: str, pct: bool = False) -> str:
+    v, hw = row.get(key, math.nan), row.get(f"{key}_hw", math.nan)
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return "-"
+    f = (lambda x: f"{100 * x:.0f} %") if pct else (lambda x: f"{x:.2f}")
+    return f(v) if hw is None or (isinstance(hw, float) and math.isnan(hw)) else f"{f(v)} ± {f(hw)}"
+
+
+def markdown(rows: Sequence[dict[str, Any]]) -> str:
+    """The ladder table (``±``: 95 % t interval over training seeds)."""
+    lines = ["| rung | policy | episodes | success | collisions / ep | travel (successes) | travel / NC-CA |",
+             "|---|---|---|---|---|---|---|"]  # fmt: skip
+    for r in rows:
+        seeds = f" (seeds {r['seeds']})" if r["seeds"] else ""
+        lines.append(
+            f"| {r['rung']} | {r['policy']}{seeds} | {r['episodes']} | {_fmt(r, 'success', True)} "
+            f"| {_fmt(r, 'collisions')} | {_fmt(r, 'travel')} | {_fmt(r, 'travel_ratio')} |"
+        )
+    return "\n".join(lines)
+
+
+def record_scores(
+    path: Path, rung: str, shipped: Path, row: dict[str, Any], args: argparse.Namespace
+) -> None:
+    """Merge the shipped model's score on ``rung`` into the scores file (keyed by the model's name)."""
+    scores = read_json(path, "scores") if path.is_file() else {}
+    scores[shipped.name] = {
+        "env_id": rung,
+        "success_rate": row["success"],
+        "collisions_mean": row["collisions"],
+        "travel_ratio_vs_ncca": row["travel_ratio"],
+        "episodes": row["episodes"],
+        "seed": args.seed,
+        "sha256": sha256(shipped),
+        "command": f"python benchmarks/ladder.py --rungs {rung} --episodes {args.episodes}",
+    }
+    write_json_atomic(path, dict(sorted(scores.items())))
+
+
+def hardest_shipped(scores_path: Path, threshold: float = SUCCESS_FOR_RUN_SH) -> str | None:
+    """The hardest rung whose shipped model (as ``default-model`` resolves there) scored >= ``threshold``
+    on that rung in ``scores_path`` and is still the same file; None when there is none."""
+    scores = read_json(scores_path, "scores") if scores_path.is_file() else {}
+    for rung in reversed(ORDER):
+        try:
+            model = registry.default_model(rung)
+        except NoShippedModelError:
+            continue
+        entry = scores.get(model.name) or {}
+        if entry.get("env_id") == rung and entry.get("sha256") == sha256(model):
+            if float(entry.get("success_rate", 0.0)) >= threshold:
+                return rung
+    return None
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument(
+        "--rungs", nargs="+", default=["ladder"], help="rung ids, or ladder / paper (default ladder)"
+    )
+    p.add_argument("--paper", action="store_true", help="add the paper's scenarios (= --rungs ... paper)")
+    p.add_argument("--episodes", type=int, default=100, help="held-out episodes per policy and rung")
+    p.add_argument("--seed", type=int, default=0, help="episode i is reset(seed=seed + i)")
+    p.add_argument("--seeds", type=int, nargs="+", help="training seeds of the runs to include (default all)")
+    p.add_argument(
+        "--baselines", nargs="*", default=list(BASELINES), help="scripted policies (default: %(default)s)"
+    )
+    p.add_argument(
+        "--no-learned", action="store_true", help="only the baselines (no shipped or trained models)"
+    )
+    p.add_argument("--runs-dir", default="runs/train", help="where train.py's run folders are")
+    p.add_argument("--run-model", choices=("best_model", "model"), default="best_model",
+                   help="which model of a training run to evaluate")  # fmt: skip
+    p.add_argument("--workers", type=int, default=1, help="evaluation worker processes")
+    p.add_argument("--out", default="results/ladder", help="output folder")
+    p.add_argument(
+        "--scores", default=str(ROOT / "models" / "scores.json"), help="shipped models' scores file"
+    )
+    p.add_argument(
+        "--hardest-shipped",
+        action="store_true",
+        help=f"print the hardest rung whose shipped model scored >= {SUCCESS_FOR_RUN_SH:.0%} there, and exit",
+    )
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    return p
+
+
+def _raise_keyboard_interrupt(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the benchmark; 0 done, 2 bad input, 130 interrupted (``--hardest-shipped``: 1 when none)."""
+    args = build_parser().parse_args(argv)
+    args.progress = not args.no_progress
+    if args.hardest_shipped:
+        rung = hardest_shipped(Path(args.scores))
+        if rung:
+            print(rung)
+        return 0 if rung else 1
+    table: list[dict[str, Any]] = []
+    interrupted = False
+    previous = signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)
+    try:
+        if args.episodes < 1 or args.workers < 1:
+            raise UsageError("--episodes and --workers must be >= 1")
+        rungs = rungs_of([*args.rungs, *(["paper"] if args.paper else [])])
+        for rung in rungs:
+            shipped, runs = (None, {}) if args.no_learned else learned(rung, Path(args.runs_dir), args.seeds,
+                                                                       args.run_model)  # fmt: skip
+            specs = [*args.baselines, *([str(shipped)] if shipped else [])]
+            specs += [str(f) for found in runs.values() for _, f in found]
+            print(
+                f"{rung}: {', '.join(Path(s).stem if s.endswith('.zip') else s for s in specs)}", flush=True
+            )
+            rows, labels, interrupted = sweep_rung(rung, specs, args)
+            rung_rows = summarise_rung(rung, rows, labels, shipped, runs)
+            table += rung_rows
+            write_csv(Path(args.out) / "ladder.csv", table, FIELDS)
+            if learning_curves(rung, runs, Path(args.out) / rung / "learning_curves.png"):
+                print(f"learning curves: {Path(args.out) / rung / 'learning_curves.png'}")
+            if interrupted:
+                break
+            for row in rung_rows:
+                if row["kind"] == "shipped" and shipped is not None:
+                    record_scores(Path(args.scores), rung, shipped, row, args)
+    except UsageError as e:
+        return report_usage_error("ladder.py", e)
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    print()
+    print(markdown(table))
+    if interrupted:
+        print("interrupted: run the same command again to finish", file=sys.stderr)
+        return 130
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
