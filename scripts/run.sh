@@ -1,7 +1,31 @@
 #!/usr/bin/env bash
-# Install everything (scripts/setup.sh), then run the main job: evaluate.py on its defaults
-# (every policy on the same seeded episodes of the default rung; results under results/evaluate/).
+# Install everything (scripts/setup.sh), then run the main job (results under results/):
+#  1. evaluate.py on its defaults: NC-CA, NC, random and the shipped model on the default rung;
+#  2. the hardest rung where a shipped learned model reached >= 80 % (the score benchmarks/ladder.py
+#     recorded in models/scores.json for that very file, checked by its sha256), NC-CA beside it,
+#     RUN_EPISODES (default 30) held-out episodes; skipped when that rung is the default one;
+#  3. the paper-scenario comparison: NC-CA and NC on the paper's Random5, ObstaclesA/B and Paper6,
+#     PAPER_EPISODES (default 3) episodes each, so the whole job stays a few minutes.
+# With arguments only step 1 runs, as evaluate.py "$@".
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
-exec .venv/bin/python evaluate.py "$@"
+if [ "$#" -gt 0 ]; then
+  exec .venv/bin/python evaluate.py "$@"
+fi
+.venv/bin/python evaluate.py
+default_env="$(.venv/bin/python -c 'import evaluate; print(evaluate.DEFAULT_ENV)')"
+hardest="$(.venv/bin/python benchmarks/ladder.py --hardest-shipped || true)"
+echo
+if [ -z "$hardest" ]; then
+  echo "run.sh: no shipped learned model has a recorded score >= 80 % on any rung (models/scores.json)"
+elif [ "$hardest" = "$default_env" ]; then
+  echo "run.sh: the hardest rung where a shipped learned model reached >= 80 % is the default one, $hardest (above)"
+else
+  echo "run.sh: the hardest rung where a shipped learned model reached >= 80 %: $hardest"
+  .venv/bin/python evaluate.py --env "$hardest" --policies ncca default-model --episodes "${RUN_EPISODES:-30}"
+fi
+echo
+echo "run.sh: the paper's scenarios, NC-CA vs NC (${PAPER_EPISODES:-3} episodes each)"
+.venv/bin/python benchmarks/ladder.py --rungs paper --baselines ncca nc --no-learned \
+  --episodes "${PAPER_EPISODES:-3}" --out results/run_paper
