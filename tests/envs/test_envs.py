@@ -12,6 +12,8 @@ from stressbot_gym.registration import rl_option_ids
 from stressbot_gym.wrappers import BoxAction, DiscreteAction
 
 IDS = stressbot_gym.registered_ids()
+RL_IDS = rl_option_ids()
+"""The EgoSafe ids: the determinism and pickle checks cover them too (their steps are cheap)."""
 
 
 def _rollout(env, seed, n_steps):
@@ -57,14 +59,14 @@ def test_makeable_with_namespace_prefix(env_id):
     env.close()
 
 
-@pytest.mark.parametrize("env_id", IDS)
+@pytest.mark.parametrize("env_id", [*IDS, *RL_IDS])
 def test_determinism_50_steps(env_id):
     a = _rollout(gym.make(env_id), seed=123, n_steps=50)
     b = _rollout(gym.make(env_id), seed=123, n_steps=50)
     _assert_same(a, b)
 
 
-@pytest.mark.parametrize("env_id", IDS)
+@pytest.mark.parametrize("env_id", [*IDS, *RL_IDS])
 def test_pickle_round_trip(env_id):
     env = gym.make(env_id)
     env.reset(seed=7)
@@ -107,9 +109,6 @@ def test_info_contract(env_id):
 
 
 # --------------------------------------------------------------------------- RL option ids (EgoSafe)
-RL_IDS = rl_option_ids()
-
-
 @pytest.mark.parametrize("env_id", RL_IDS)
 def test_rl_option_ids_pass_both_env_checkers(env_id):
     from stable_baselines3.common.env_checker import check_env as sb3_check_env
@@ -118,27 +117,3 @@ def test_rl_option_ids_pass_both_env_checkers(env_id):
     check_env(env, skip_render_check=True)
     sb3_check_env(env, warn=True)
     env.close()
-
-
-@pytest.mark.parametrize("env_id", RL_IDS)
-def test_rl_option_ids_are_deterministic(env_id):
-    a = _rollout(gym.make(env_id), seed=123, n_steps=30)
-    b = _rollout(gym.make(env_id), seed=123, n_steps=30)
-    _assert_same(a, b)
-
-
-@pytest.mark.parametrize("env_id", RL_IDS)
-def test_rl_option_ids_pickle_round_trip(env_id):
-    env = gym.make(env_id)
-    env.reset(seed=7)
-    env.action_space.seed(7)
-    for _ in range(5):
-        env.step(env.action_space.sample())
-    clone = pickle.loads(pickle.dumps(env))
-    for act in [env.action_space.sample() for _ in range(10)]:
-        np.testing.assert_array_equal(env.get_wrapper_attr("action_masks")(),
-                                      clone.get_wrapper_attr("action_masks")())  # fmt: skip
-        r1, r2 = env.step(act), clone.step(act)
-        np.testing.assert_array_equal(r1[0], r2[0])
-        assert r1[1:4] == r2[1:4]
-        np.testing.assert_array_equal(r1[4]["positions"], r2[4]["positions"])
