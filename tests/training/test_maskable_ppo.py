@@ -189,3 +189,19 @@ def test_evaluate_runs_the_egosafe_model_on_the_native_env(run, tmp_path, capsys
     assert evaluate.main([*argv, "--no-plots", "--no-progress"]) == 0
     summary = json.loads((out / "summary.json").read_text())["summary"][0]
     assert summary["episodes"] == 2 and summary["collisions_mean"] == 0
+
+
+def test_the_hyperparameter_file_covers_the_egosafe_rungs_with_rl_ablations_settings():
+    from stressbot_gym.registration import LADDER_ORDER, rl_option_id
+    from stressbot_gym.training.hyperparams import check_hyperparams, load_hyperparams
+
+    for rung in LADDER_ORDER:
+        ego = rl_option_id(rung, "EgoSafe")
+        hp, source = load_hyperparams("maskable_ppo", ego, rung, None)
+        assert source == f"maskable_ppo.yml:{ego}"
+        hp = check_hyperparams("maskable_ppo", hp, source)
+        want = {"n_envs": 8, "n_steps": 256, "batch_size": 256, "n_epochs": 4, "learning_rate": 3e-4,
+                "gamma": 0.99, "gae_lambda": 0.95, "ent_coef": 0.01}  # fmt: skip
+        assert {k: hp[k] for k in want} == want
+        assert hp["policy_kwargs"]["net_arch"] == {"pi": [64, 64], "vf": [64, 64]}
+        assert 1e5 <= hp["n_timesteps"] <= 2e6
