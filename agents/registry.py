@@ -10,7 +10,7 @@
 | ``random`` | uniformly random native actions | ``agents.random_policy.RandomPolicy`` |
 | ``rrt`` | composition RRT (paper Sec. V-C; slow) | ``agents.rrt.CompositionRRTPolicy`` |
 | ``mpc`` | receding-horizon NC-CA with online estimation, for imperfect robots | ``agents.mpc.MPCPolicy`` |
-| ``default-model`` | the shipped model of the evaluated env, :func:`default_model` | :class:`agents.sb3_policy.SB3Policy` |
+| ``default-model`` | the evaluated env's shipped model, :func:`default_model` | ``SB3Policy`` |
 | ``PATH.zip`` | a model file (rl-zoo3 / legacy: ``trust_model``) | :class:`agents.sb3_policy.SB3Policy` |
 
 A spec that ends in ``.zip`` or contains a path separator is a model path; any
@@ -81,6 +81,7 @@ def default_model(env_id: str, models_dir: Path | None = None) -> Path:
         f"no shipped model for {env_id} (looked for {models_dir.name}/<algo>_<id>.zip with id one of "
         f"{', '.join(model_ids(env_id))}); shipped models: {shipped}; pass a model .zip path instead"
     )
+
 
 SCRIPTED: dict[str, tuple[str, str]] = {
     "ncca": ("agents.ncca", "NCCAPolicy"),
