@@ -8,9 +8,12 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import stressbot_gym
+from stressbot_gym.registration import rl_option_ids
 from stressbot_gym.wrappers import BoxAction, DiscreteAction
 
 IDS = stressbot_gym.registered_ids()
+RL_IDS = rl_option_ids()
+"""The EgoSafe ids: the determinism and pickle checks cover them too (their steps are cheap)."""
 
 
 def _rollout(env, seed, n_steps):
@@ -56,14 +59,14 @@ def test_makeable_with_namespace_prefix(env_id):
     env.close()
 
 
-@pytest.mark.parametrize("env_id", IDS)
+@pytest.mark.parametrize("env_id", [*IDS, *RL_IDS])
 def test_determinism_50_steps(env_id):
     a = _rollout(gym.make(env_id), seed=123, n_steps=50)
     b = _rollout(gym.make(env_id), seed=123, n_steps=50)
     _assert_same(a, b)
 
 
-@pytest.mark.parametrize("env_id", IDS)
+@pytest.mark.parametrize("env_id", [*IDS, *RL_IDS])
 def test_pickle_round_trip(env_id):
     env = gym.make(env_id)
     env.reset(seed=7)
@@ -103,3 +106,14 @@ def test_info_contract(env_id):
     assert sc.groups.shape == (sc.n_groups, n)
     assert sc.turning_radius.shape == (n,)
     assert len(sc.arena_size) == 2 and sc.u_max > 0 and sc.goal_tolerance > 0
+
+
+# --------------------------------------------------------------------------- RL option ids (EgoSafe)
+@pytest.mark.parametrize("env_id", RL_IDS)
+def test_rl_option_ids_pass_both_env_checkers(env_id):
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    env = gym.make(env_id)
+    check_env(env, skip_render_check=True)
+    sb3_check_env(env, warn=True)
+    env.close()
