@@ -10,8 +10,9 @@ Per rung (``--rungs``: ids, or ``ladder`` / ``paper`` for the registration's fam
 ``ladder``; ``--paper`` adds ``paper``) the policies are the baselines (``--baselines``, default NC-CA,
 re-planning NC and random), the rung's shipped model (``default-model``, resolved per env as
 ``evaluate.py`` does; :func:`agents.registry.default_model`) and, when present, the per-training-seed
-runs of train.py: ``runs/train/<algo>_<id>_s<seed>/best_model.zip`` (``--run-model model`` for the final
-``model.zip``) for the shipped model's ``<algo>_<id>`` and for ``maskable_ppo`` on the rung's EgoSafe id,
+runs of train.py: ``runs/train/<algo>_<id>_s<seed>/model.zip``, the final model, as ``train.py --seeds``'s
+summary evaluates it (``--run-model best_model`` for the one its periodic evaluation picked), for the
+shipped model's ``<algo>_<id>`` and for ``maskable_ppo`` on the rung's EgoSafe id,
 ``--seeds`` choosing the training seeds (default: every one found).  Per-seed figures are summarised as
 the mean and the 95 % Student t interval over the seeds.  Every policy plays episodes
 ``reset(seed=seed + i)``, ``i < --episodes`` (held out: training uses seeds from 100000, its periodic
@@ -53,7 +54,7 @@ from agents import registry  # noqa: E402
 from agents.registry import REGISTRY, NoShippedModelError  # noqa: E402
 from stressbot_gym.cli import UsageError, report_usage_error  # noqa: E402
 from stressbot_gym.evaluation import sweep as ev  # noqa: E402
-from stressbot_gym.evaluation.stats import summarize, t_interval, write_csv  # noqa: E402
+from stressbot_gym.evaluation.stats import summarize, t_mean_half_width, write_csv  # noqa: E402
 from stressbot_gym.io import read_json, write_json_atomic  # noqa: E402
 from stressbot_gym.registration import SPECS, rl_option_id  # noqa: E402
 
@@ -213,7 +214,7 @@ def summarise_rung(rung: str, rows: list[dict], labels: dict[str, str], shipped:
                                "episodes": per_seed[0]["episodes"]}  # fmt: skip
         for key in ("success", "collisions", "travel", "travel_ratio", "steps"):
             values = [m[key] for m in per_seed if not math.isnan(m[key])]
-            row[key], half = t_interval(values) if values else (math.nan, math.nan)
+            row[key], half = t_mean_half_width(values) if values else (math.nan, math.nan)
             if key != "steps":
                 row[f"{key}_hw"] = half
         out.append(row)
@@ -313,7 +314,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--no-learned", action="store_true", help="only the baselines (no shipped or trained models)"
     )
     p.add_argument("--runs-dir", default="runs/train", help="where train.py's run folders are")
-    p.add_argument("--run-model", choices=("best_model", "model"), default="best_model",
+    p.add_argument("--run-model", choices=("best_model", "model"), default="model",
                    help="which model of a training run to evaluate")  # fmt: skip
     p.add_argument("--workers", type=int, default=1, help="evaluation worker processes")
     p.add_argument("--out", default="results/ladder", help="output folder")

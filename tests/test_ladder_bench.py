@@ -26,13 +26,13 @@ def _rows(path: Path) -> list[dict[str, str]]:
 
 
 def _fake_run(runs: Path, seed: int) -> Path:
-    """A train.py-like run folder: an (untrained) MaskablePPO best_model.zip and an evaluations.csv."""
+    """A train.py-like run folder: an (untrained) MaskablePPO model.zip (final) and an evaluations.csv."""
     from sb3_contrib import MaskablePPO
 
     d = runs / f"maskable_ppo_{EGO}_s{seed}"
     model = MaskablePPO("MlpPolicy", gym.make(EGO), seed=seed)
     meta = {"algo": "maskable_ppo", "env_id": ONE, "train_env_id": EGO, "adapter": "discrete", "n_bins": 7}
-    save_model(model, d / "best_model.zip", meta)
+    save_model(model, d / "model.zip", meta)
     (d / "evaluations.csv").write_text("step,success_rate,mean_reward,mean_length,train_time_s\n"
                                        "256,0.0,-1.0,50.0,1.0\n512,0.5,2.0,30.0,2.0\n")  # fmt: skip
     return d
@@ -45,7 +45,7 @@ def tiny(tmp_path_factory) -> dict[str, Path]:
     for seed in (0, 1, 2):
         _fake_run(runs, seed)
     models.mkdir()
-    shutil.copy(runs / f"maskable_ppo_{EGO}_s0" / "best_model.zip", models / f"maskable_ppo_{EGO}.zip")
+    shutil.copy(runs / f"maskable_ppo_{EGO}_s0" / "model.zip", models / f"maskable_ppo_{EGO}.zip")
     return {"root": root, "runs": runs, "models": models, "out": root / "out", "scores": root / "scores.json"}
 
 

@@ -38,18 +38,6 @@ def median(values: Sequence[float]) -> float:
     return float(np.median(values)) if len(values) else float("nan")
 
 
-def t_interval(values: Sequence[float], level: float = 0.95) -> tuple[float, float]:
-    """``(mean, half-width)`` of the Student t interval of the mean (over training seeds, say);
-    half-width NaN for fewer than two values."""
-    from scipy.stats import t
-
-    k = len(values)
-    if k < 2:
-        return mean(values), float("nan")
-    half = float(t.ppf(0.5 + level / 2, k - 1) * np.std(values, ddof=1) / math.sqrt(k))
-    return mean(values), half
-
-
 def wilson_interval(successes: int, n: int, z: float = Z95) -> tuple[float, float]:
     """Wilson's score interval of a success rate ``successes / n`` (NaNs for ``n == 0``)."""
     if n <= 0:
@@ -91,6 +79,13 @@ def t_interval(values: Sequence[float], level: float = 0.95) -> tuple[float, flo
     half = float(t.ppf((1 + level) / 2, x.size - 1)) * float(x.std(ddof=1)) / math.sqrt(x.size)
     m = float(x.mean())
     return m - half, m + half
+
+
+def t_mean_half_width(values: Sequence[float], level: float = 0.95) -> tuple[float, float]:
+    """``(mean, half-width)`` of :func:`t_interval` (over training seeds, say); half-width NaN for
+    fewer than two values."""
+    lo, hi = t_interval(values, level)
+    return mean(values), (hi - lo) / 2
 
 
 def iqm(scores: Any) -> float:
