@@ -52,6 +52,7 @@ __all__ = [
     "EgocentricObservation",
     "RewardOptions",
     "StructuredAction",
+    "compose_rl_options",
     "group_free_inputs",
     "make_rl_env",
 ]
@@ -260,8 +261,13 @@ class CollisionFreeMask(gym.Wrapper, gym.utils.RecordConstructorArgs):
 
     def action_masks(self) -> np.ndarray:
         """``(n_actions,)`` bool: True where the action is collision-free now."""
-        mask = self._u <= group_free_inputs(self.env)[self._group]
-        return mask if mask.any() else np.ones_like(mask)
+        return self.masks_from_free(group_free_inputs(self.env))
+
+    def masks_from_free(self, free: np.ndarray) -> np.ndarray:
+        """``(..., n_actions)`` bool masks from ``(..., m)`` group free inputs (:func:`group_free_inputs`
+        of one state, or of a batch of them); a row with no allowed action allows every action."""
+        mask = self._u <= free[..., self._group]
+        return np.where(mask.any(axis=-1, keepdims=True), mask, True)
 
 
 class EgocentricObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArgs):
@@ -292,11 +298,17 @@ class EgocentricObservation(gym.ObservationWrapper, gym.utils.RecordConstructorA
 
     def observation(self, observation: Any) -> np.ndarray:
         """The features of the current state (the wrapped observation is not used)."""
-        base, sc = self.env.unwrapped, self._sc
+        base = self.env.unwrapped
+        return self.encode(base.positions, base.headings, base.goals)
+
+    def encode(self, positions: np.ndarray, headings: np.ndarray, goals: np.ndarray) -> np.ndarray:
+        """The observation of any batch of states of this scenario: ``(..., n, 2)`` positions and goals,
+        ``(..., n)`` headings -> ``(..., n (8 + m))`` float32 (a batched vector env passes ``N`` states)."""
+        sc = self._sc
         f = features.egocentric_features(
-            base.positions,
-            base.headings,
-            base.goals,
+            positions,
+            headings,
+            goals,
             sc.members,
             sc.arena_size,
             sc.robot_radius,
@@ -305,7 +317,7 @@ class EgocentricObservation(gym.ObservationWrapper, gym.utils.RecordConstructorA
             sc.obstacles,
             self._hulls,
         )
-        return f.reshape(-1).astype(np.float32)
+        return f.reshape(*f.shape[:-2], -1).astype(np.float32)
 
 
 class RewardOptions(gym.Wrapper, gym.utils.RecordConstructorArgs):
@@ -404,22 +416,50 @@ def make_rl_env(
         mask: add :class:`CollisionFreeMask` (``action_masks()`` for ``MaskablePPO``); needs
             ``action="discrete"`` or ``"structured-discrete"``.
     """
+    _check_options(observation, action, mask)
+    env = gym.make(env_id, **env_kwargs)
+    return compose_rl_options(
+        env, observation, action, collision_aware, reward, scale, n_bins, n_phi, mask
+    )
+
+
+_STRUCTURED = {"structured": "multidiscrete", "structured-discrete": "discrete", "structured-box": "box"}
+
+
+def _check_options(observation: str, action: str, mask: bool) -> None:
     if observation not in ("default", "egocentric"):
         raise ValueError(f"observation must be 'default' or 'egocentric', got {observation!r}")
-    structured = {"structured": "multidiscrete", "structured-discrete": "discrete", "structured-box": "box"}
-    if action not in (*structured, "discrete", "multidiscrete", "box"):
+    if action not in (*_STRUCTURED, "discrete", "multidiscrete", "box"):
         raise ValueError(
-            f"action must be one of discrete, multidiscrete, box, {', '.join(structured)}; got {action!r}"
+            f"action must be one of discrete, multidiscrete, box, {', '.join(_STRUCTURED)}; got {action!r}"
         )
-    env = gym.make(env_id, **env_kwargs)
+    if mask and action not in ("discrete", "structured-discrete"):
+        raise ValueError(f"mask=True needs action 'discrete' or 'structured-discrete', got {action!r}")
+
+
+def compose_rl_options(
+    env: gym.Env,
+    observation: str = "default",
+    action: str = "discrete",
+    collision_aware: str | None = None,
+    reward: dict[str, float] | None = None,
+    scale: str | float = features.ARENA,
+    n_bins: int = DEFAULT_N_BINS,
+    n_phi: int = DEFAULT_N_PHI,
+    mask: bool = False,
+) -> gym.Env:
+    """The wrappers of :func:`make_rl_env` around an existing StressBot ``env`` (same arguments).
+
+    The batched vector env composes them around its template env for the spaces and action tables.
+    """
+    _check_options(observation, action, mask)
+    structured = _STRUCTURED
     if observation == "egocentric":
         env = EgocentricObservation(env, scale=scale)
     if reward:
         env = RewardOptions(env, **reward)
     if collision_aware is not None:
         env = CollisionAwareAction(env, mode=collision_aware)
-    if mask and action not in ("discrete", "structured-discrete"):
-        raise ValueError(f"mask=True needs action 'discrete' or 'structured-discrete', got {action!r}")
     if action in structured:
         env = StructuredAction(env, form=structured[action], n_phi=n_phi)
     else:

@@ -37,8 +37,8 @@ TWO_PI = 2.0 * math.pi
 # Relative slack when counting whole turns in u_max: r = u_max / (2 pi) must allow exactly one turn
 # although u_max / (2 pi r) rounds to 0.9999999999999999.
 _TURN_SLACK = 1e-12
-# Bisection steps of free_input when the first estimate still touches (grazing contacts).
-_SHRINK_STEPS = 30
+SHRINK_STEPS = 30
+"""Bisection steps of :func:`free_input` when the first estimate still touches (grazing contacts)."""
 
 
 def common_radius(turning_radius: FloatArray | float) -> float:
@@ -111,7 +111,7 @@ def free_input(
     lo, hi = 0.0, max(u * t_first - SKIN, 0.0)
     if hi == 0.0 or not world.sweep(positions, hi * unit, "stop").contacts:
         return hi
-    for _ in range(_SHRINK_STEPS):
+    for _ in range(SHRINK_STEPS):
         mid = 0.5 * (lo + hi)
         if world.sweep(positions, mid * unit, "stop").contacts:
             hi = mid

@@ -29,9 +29,10 @@ import numba as nb
 import numpy as np
 
 from stressbot_gym.sim.geometry import HALT_GAP, SKIN, WALL, CollisionWorld
+from stressbot_gym.structured_core import SHRINK_STEPS
 from stressbot_gym.types import FloatArray
 
-__all__ = ["StaticWorld", "static_world", "sweep_batch"]
+__all__ = ["StaticWorld", "free_inputs", "static_world", "sweep_batch"]
 
 _MAGIC_EPSILON = 1e-5  # chipmunk_private.h MAGIC_EPSILON
 _DBL_MIN = 2.2250738585072014e-308  # CPFLOAT_MIN, added in cpvnormalize against division by zero
@@ -623,6 +624,147 @@ def sweep_batch(
                 rec_t[e, q] = ct[q]
                 rec_a[e, q] = ca[q]
                 rec_b[e, q] = cb[q]
+
+
+@_jit
+def _stop_contacts(
+    P: FloatArray,
+    D: FloatArray,
+    w: float,
+    h: float,
+    r: float,
+    boxes: FloatArray,
+    C: FloatArray,
+    V: FloatArray,
+    N: FloatArray,
+    S: np.ndarray,
+    record: bool,
+) -> tuple[np.ndarray, FloatArray]:
+    """:func:`sweep_batch` of ``"stop"`` motions ``D`` from ``P`` for their contacts only:
+    ``(ncoll (R,), earliest contact time (R,))`` (the time is ``inf`` without a contact, and only
+    computed with ``record``)."""
+    R, n = P.shape[0], P.shape[1]
+    cap = n * (n + boxes.shape[0] + 1) + n * n + 1
+    end = np.empty((R, n, 2))
+    frac = np.empty((R, n))
+    ncoll = np.empty(R, dtype=np.int64)
+    rows = R if record else 0
+    rec_t = np.empty((rows, cap))
+    rec_a = np.empty((rows, cap), dtype=np.int64)
+    rec_b = np.empty((rows, cap), dtype=np.int64)
+    order = np.empty((R, n), dtype=np.int64)
+    for k in range(R):
+        for i in range(n):
+            order[k, i] = i
+    sweep_batch(P, D, True, w, h, r, boxes, C, V, N, S, end, frac, ncoll, rec_t, rec_a, rec_b, order)
+    first = np.full(R, math.inf)
+    if record:
+        for k in range(R):
+            for q in range(ncoll[k]):
+                t = rec_t[k, q]
+                first[k] = t if t < first[k] else first[k]
+    return ncoll, first
+
+
+@_jit
+def free_inputs(
+    P: FloatArray,
+    cos_sin: FloatArray,
+    members: np.ndarray,
+    row_env: np.ndarray,
+    row_group: np.ndarray,
+    u: FloatArray,
+    w: float,
+    h: float,
+    r: float,
+    boxes: FloatArray,
+    C: FloatArray,
+    V: FloatArray,
+    N: FloatArray,
+    S: np.ndarray,
+    out: FloatArray,
+) -> None:
+    """:func:`stressbot_gym.structured_core.free_input` for many queries at once, the same doubles.
+
+    Query ``k`` drives the members of group ``row_group[k]`` (``members`` ``(m, n)`` bool) of swarm
+    ``row_env[k]`` (``P``, ``cos_sin``: ``(N, n, 2)``) by ``u[k]`` and writes to ``out[k]`` the largest
+    contact-free ``u' <= u[k]``: the earliest ``"stop"`` contact time ``t*`` gives ``u t* - SKIN``,
+    then bisection while a grazing contact still registers.  Every sweep is :func:`sweep_batch`
+    (the first two passes over all pending queries in one call each), so the contact semantics are
+    the single env's by construction.
+    """
+    R = row_env.shape[0]
+    n = P.shape[1]
+    Pk = np.empty((R, n, 2))
+    unit = np.empty((R, n, 2))
+    for k in range(R):
+        e = row_env[k]
+        g = row_group[k]
+        for i in range(n):
+            Pk[k, i, 0] = P[e, i, 0]
+            Pk[k, i, 1] = P[e, i, 1]
+            # as np.where(members[:, None], cos_sin, 0.0)
+            unit[k, i, 0] = cos_sin[e, i, 0] if members[g, i] else 0.0
+            unit[k, i, 1] = cos_sin[e, i, 1] if members[g, i] else 0.0
+    D = np.empty((R, n, 2))
+    for k in range(R):
+        for i in range(n):
+            D[k, i, 0] = u[k] * unit[k, i, 0]
+            D[k, i, 1] = u[k] * unit[k, i, 1]
+    ncoll, first = _stop_contacts(Pk, D, w, h, r, boxes, C, V, N, S, True)
+    hi = np.empty(R)
+    pending = np.zeros(R, dtype=np.bool_)
+    for k in range(R):
+        uk = u[k]
+        if not uk > 0.0:
+            out[k] = 0.0 if 0.0 > uk else uk  # max(u, 0.0)
+        elif ncoll[k] == 0:
+            out[k] = uk
+        else:
+            x = uk * first[k] - SKIN
+            x = 0.0 if 0.0 > x else x  # max(x, 0.0)
+            if x == 0.0:
+                out[k] = x
+            else:
+                hi[k] = x
+                pending[k] = True
+    idx = np.flatnonzero(pending)
+    if idx.size == 0:
+        return
+    P2 = np.empty((idx.size, n, 2))
+    D2 = np.empty((idx.size, n, 2))
+    for j in range(idx.size):
+        k = idx[j]
+        for i in range(n):
+            P2[j, i, 0] = Pk[k, i, 0]
+            P2[j, i, 1] = Pk[k, i, 1]
+            D2[j, i, 0] = hi[k] * unit[k, i, 0]
+            D2[j, i, 1] = hi[k] * unit[k, i, 1]
+    ncoll2, _first = _stop_contacts(P2, D2, w, h, r, boxes, C, V, N, S, False)
+    P1 = np.empty((1, n, 2))
+    D1 = np.empty((1, n, 2))
+    for j in range(idx.size):
+        k = idx[j]
+        if ncoll2[j] == 0:
+            out[k] = hi[k]
+            continue
+        # a grazing contact: bisect one query at a time (rare)
+        lo = 0.0
+        top = hi[k]
+        for i in range(n):
+            P1[0, i, 0] = Pk[k, i, 0]
+            P1[0, i, 1] = Pk[k, i, 1]
+        for _ in range(SHRINK_STEPS):
+            mid = 0.5 * (lo + top)
+            for i in range(n):
+                D1[0, i, 0] = mid * unit[k, i, 0]
+                D1[0, i, 1] = mid * unit[k, i, 1]
+            nc, _f = _stop_contacts(P1, D1, w, h, r, boxes, C, V, N, S, False)
+            if nc[0] > 0:
+                top = mid
+            else:
+                lo = mid
+        out[k] = lo
 
 
 @_jit

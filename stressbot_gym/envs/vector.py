@@ -183,7 +183,7 @@ class StressBotVectorEnv(VectorEnv):
         info = self._info(mask)
         if self.render_mode == "human":
             self.render()
-        return self.sim.observation(), info
+        return self._observation(), info
 
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         if not self._has_reset:
@@ -205,14 +205,14 @@ class StressBotVectorEnv(VectorEnv):
                 terminated, truncated, reward = out.terminated, self._truncated(), out.reward
             self._autoreset = terminated | truncated
             info = self._info(np.ones(N, dtype=bool))
-            obs = sim.observation()
+            obs = self._observation()
         else:
             out = sim.step(group, u)
             terminated = out.terminated
             truncated = self._truncated()
             reward = out.reward
             done = terminated | truncated
-            obs = sim.observation()
+            obs = self._observation()
             info = self._info(np.ones(N, dtype=bool))
             if done.any():
                 final_obs = np.full(N, None, dtype=object)
@@ -220,7 +220,7 @@ class StressBotVectorEnv(VectorEnv):
                     final_obs[i] = obs[i]
                 final_info = _masked(info, done)
                 sim.reset(np.flatnonzero(done))
-                obs = sim.observation()
+                obs = self._observation(obs, np.flatnonzero(done))
                 info = self._info(np.ones(N, dtype=bool))
                 info["final_obs"], info["_final_obs"] = final_obs, done.copy()
                 info["final_info"], info["_final_info"] = final_info, done.copy()
@@ -278,6 +278,11 @@ class StressBotVectorEnv(VectorEnv):
             self._renderer = None
 
     # ------------------------------------------------------------------ internals
+    def _observation(self, previous: np.ndarray | None = None, rows: IntArray | None = None) -> np.ndarray:
+        """The batched observation; a subclass with its own encoder (``stressbot_gym.batched.rl``) may
+        recompute only ``rows`` of ``previous`` (the sub-envs reset since it was taken)."""
+        return self.sim.observation()
+
     def _truncated(self) -> np.ndarray:
         if self.max_episode_steps is None:
             return np.zeros(self.num_envs, dtype=bool)

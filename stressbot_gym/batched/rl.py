@@ -1,0 +1,343 @@
+"""The RL option stack of :mod:`stressbot_gym.structured`, batched: one vector env for ``N`` wrapped envs.
+
+:class:`StressBotRLVectorEnv` is what ``N`` copies of ``make_rl_env(env_id, ...)`` (the entry point of
+the option ids, e.g. the ``StressBot-X-EgoSafe-v0`` ids) give, stepped together on
+:class:`~stressbot_gym.batched.core.BatchedSwarms`:
+
+* the egocentric observation: :meth:`stressbot_gym.structured.EgocentricObservation.encode` (the
+  pure :func:`stressbot_gym.features.egocentric_features`) on the ``(N, n, 2)`` state arrays;
+* the collision-aware clip: the activated group's largest contact-free ``u' <= u`` for every sub-env
+  at once (:func:`stressbot_gym.batched.contact.free_inputs`, the compiled sweep of the single env's
+  :func:`stressbot_gym.structured_core.free_input`), with ``u_requested``, ``u_applied`` and
+  ``heading_kept`` in ``info`` as :class:`~stressbot_gym.structured.CollisionAwareAction` puts them;
+* the action mask: :meth:`StressBotRLVectorEnv.action_masks` ``(N, n_actions)``, per sub-env what
+  :meth:`stressbot_gym.structured.CollisionFreeMask.action_masks` returns (one query per non-empty
+  group and sub-env, all in one kernel call; the clip reuses it for ``u == u_max``).
+
+Equality contract: for the same seeds and actions it returns what ``N`` single envs
+``gym.make(option id)`` return, bit for bit (observations, rewards, terminations, truncations, masks
+and every info key; tested on ThreeRobots, Random5Easy and ObstaclesEasy).  The time limit is the
+smaller of the option id's and the native id's (``make_rl_env`` wraps ``gym.make(native id)``, so
+both ``TimeLimit`` s act).
+
+Supported options: ``observation`` ``"default"`` / ``"egocentric"`` (any ``scale``), ``action``
+``"discrete"`` (the binned adapter), ``collision_aware`` ``None`` / ``"clip"``, ``mask``, no
+``reward`` options.  Anything else raises ``NotImplementedError`` naming the option (callers fall back
+to single envs).
+
+:func:`register_egosafe_ids` registers the ``StressBot-X-EgoSafe-v0`` ids of the helpers' contract
+(idempotent; an id that is already registered is left as it is).  Unlike the rest of
+:mod:`stressbot_gym.batched`, this module imports gymnasium (as :mod:`stressbot_gym.batched.sb3`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.vector import AutoresetMode
+from gymnasium.vector.utils import batch_space
+
+from stressbot_gym import features
+from stressbot_gym.batched import contact
+from stressbot_gym.envs.vector import StressBotVectorEnv
+from stressbot_gym.registration import ENTRY_POINT, SPECS
+from stressbot_gym.structured import (
+    DEFAULT_N_PHI,
+    CollisionFreeMask,
+    EgocentricObservation,
+    compose_rl_options,
+)
+from stressbot_gym.types import FloatArray, IntArray
+from stressbot_gym.wrappers import DEFAULT_N_BINS
+
+__all__ = [
+    "EGOSAFE_OPTIONS",
+    "RL_ENTRY_POINT",
+    "RL_VECTOR_ENTRY_POINT",
+    "StressBotRLVectorEnv",
+    "egosafe_id",
+    "is_rl_id",
+    "make_rl_vector_env",
+    "register_egosafe_ids",
+]
+
+RL_ENTRY_POINT = "stressbot_gym.structured:make_rl_env"
+"""The entry point of the option ids (``make_rl_env``)."""
+RL_VECTOR_ENTRY_POINT = "stressbot_gym.batched.rl:StressBotRLVectorEnv"
+"""Their vector entry point: ``gym.make_vec(id, N, vectorization_mode="vector_entry_point")``."""
+EGOSAFE_OPTIONS: Mapping[str, Any] = {
+    "observation": "egocentric",
+    "action": "discrete",
+    "collision_aware": "clip",
+    "mask": True,
+}
+"""``make_rl_env`` options of the ``StressBot-X-EgoSafe-v0`` ids (the helpers' contract)."""
+
+
+def egosafe_id(env_id: str) -> str:
+    """``egosafe_id("StressBot-ThreeRobots-v0") == "StressBot-ThreeRobots-EgoSafe-v0"``."""
+    name, sep, version = env_id.rpartition("-v")
+    if not sep or not version.isdigit():
+        raise ValueError(f"{env_id!r} is not a versioned id of the form Name-vN")
+    return f"{name}-EgoSafe-v{version}"
+
+
+def register_egosafe_ids() -> list[str]:
+    """Register ``StressBot-X-EgoSafe-v0`` for every native id of :data:`~stressbot_gym.registration.SPECS`
+    (:data:`EGOSAFE_OPTIONS`, the native id's time limit, :data:`RL_VECTOR_ENTRY_POINT`); returns the ids.
+
+    Ids already in the registry are kept as they are, so calling it twice, or after another module
+    registered them, changes nothing.
+    """
+    ids = []
+    for spec in SPECS:
+        env_id = egosafe_id(spec.id)
+        ids.append(env_id)
+        if env_id in gym.registry:
+            continue
+        gym.register(
+            id=env_id,
+            entry_point=RL_ENTRY_POINT,
+            vector_entry_point=RL_VECTOR_ENTRY_POINT,
+            kwargs={"env_id": spec.id, **EGOSAFE_OPTIONS},
+            max_episode_steps=spec.max_episode_steps,
+        )
+    return ids
+
+
+def _entry_point_name(entry_point: Any) -> str:
+    if isinstance(entry_point, str):
+        return entry_point
+    return f"{getattr(entry_point, '__module__', '')}:{getattr(entry_point, '__name__', '')}"
+
+
+def is_rl_id(env_id: str) -> bool:
+    """Whether ``env_id`` is registered with ``make_rl_env`` as its entry point (an option id)."""
+    return _entry_point_name(gym.spec(env_id).entry_point) == RL_ENTRY_POINT
+
+
+def make_rl_vector_env(env_id: str, num_envs: int, **kwargs: Any) -> StressBotRLVectorEnv:
+    """:class:`StressBotRLVectorEnv` of a registered option id: its spec's options and time limit,
+    overridden by ``kwargs`` (as ``gym.make(env_id, **kwargs)`` would; plus ``autoreset_mode``, ``jit``).
+
+    Raises ``ValueError`` for an id whose entry point is not ``make_rl_env``.
+    """
+    spec = gym.spec(env_id)
+    if _entry_point_name(spec.entry_point) != RL_ENTRY_POINT:
+        raise ValueError(
+            f"{env_id!r} is not an option id (its entry point is {_entry_point_name(spec.entry_point)!r}, "
+            f"expected {RL_ENTRY_POINT!r})"
+        )
+    options = {**spec.kwargs, **kwargs}
+    options.setdefault("max_episode_steps", spec.max_episode_steps)
+    return StressBotRLVectorEnv(num_envs, **options)
+
+
+class StressBotRLVectorEnv(StressBotVectorEnv):
+    """``num_envs`` copies of ``make_rl_env(env_id, ...)`` stepped together (see the module docstring).
+
+    Args:
+        num_envs: ``N``.
+        env_id, observation, action, collision_aware, reward, scale, n_bins, n_phi, mask: as
+            :func:`stressbot_gym.structured.make_rl_env`; ``env_id`` must be a native id.
+        max_episode_steps: the option id's time limit (``None``: only the native id's).
+        autoreset_mode, render_mode, jit: as :class:`~stressbot_gym.envs.vector.StressBotVectorEnv`.
+        **env_kwargs: what ``make_rl_env`` passes to ``gym.make(env_id)`` (scenario options, and
+            ``max_episode_steps`` for the native id's own time limit).
+    """
+
+    def __init__(
+        self,
+        num_envs: int,
+        env_id: str,
+        observation: str = "default",
+        action: str = "discrete",
+        collision_aware: str | None = None,
+        reward: dict[str, float] | None = None,
+        scale: str | float = features.ARENA,
+        n_bins: int = DEFAULT_N_BINS,
+        n_phi: int = DEFAULT_N_PHI,
+        mask: bool = False,
+        max_episode_steps: int | None = None,
+        *,
+        autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
+        render_mode: str | None = None,
+        jit: bool = True,
+        **env_kwargs: Any,
+    ) -> None:
+        unsupported = []
+        if action != "discrete":
+            unsupported.append(f"action={action!r} (only 'discrete')")
+        if collision_aware not in (None, "clip"):
+            unsupported.append(f"collision_aware={collision_aware!r} (only None or 'clip')")
+        if reward:
+            unsupported.append(f"reward={reward!r} (no reward options)")
+        if unsupported:
+            raise NotImplementedError(
+                "the batched option env does not support " + ", ".join(unsupported) + "; use single envs "
+                "(gym.make of the id in a DummyVecEnv / SyncVectorEnv) for these options"
+            )
+        native = gym.spec(env_id)
+        if _entry_point_name(native.entry_point) != ENTRY_POINT:
+            raise NotImplementedError(
+                f"the batched option env needs a native StressBot id (entry point {ENTRY_POINT!r}); "
+                f"{env_id!r} has {_entry_point_name(native.entry_point)!r}"
+            )
+        inner = dict(native.kwargs)
+        inner_limit = env_kwargs.pop("max_episode_steps", native.max_episode_steps)
+        inner.update(env_kwargs)
+        # Both TimeLimits act; a bad outer limit goes on as given, for the base class's error.
+        limit = max_episode_steps
+        if inner_limit is not None and (
+            limit is None or (type(limit) is int and limit > inner_limit)  # noqa: E721
+        ):
+            limit = inner_limit
+        super().__init__(
+            num_envs,
+            limit,
+            adapter="discrete",
+            n_bins=n_bins,
+            autoreset_mode=autoreset_mode,
+            render_mode=render_mode,
+            jit=jit,
+            **inner,
+        )
+        # The single env's own wrappers around the template: the same spaces, validation and tables.
+        stack = compose_rl_options(
+            self._template, observation, action, collision_aware, reward, scale, n_bins, n_phi, mask
+        )
+        self.env_id = env_id
+        self.single_observation_space = stack.observation_space
+        self.single_action_space = stack.action_space
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self._encoder = _find(stack, EgocentricObservation)
+        self._masker = _find(stack, CollisionFreeMask)
+        self._clip = collision_aware == "clip"
+        world = self._template.world
+        self._static = contact.static_world(world)
+        members = np.asarray(self.scenario.members, dtype=bool)
+        self._members = members
+        self._nonempty = np.flatnonzero(members.any(axis=1))
+        self._free_cache: tuple[Any, Any, FloatArray] | None = None
+        self._cos_cache: tuple[Any, FloatArray] | None = None
+        self._last: tuple[FloatArray, FloatArray] | None = None
+
+    @property
+    def masked(self) -> bool:
+        """Whether the env has the action mask option (:meth:`action_masks`)."""
+        return self._masker is not None
+
+    def action_masks(self) -> np.ndarray:
+        """``(N, n_actions)`` bool: row ``i`` is sub-env ``i``'s ``CollisionFreeMask.action_masks()``."""
+        if self._masker is None:
+            raise AttributeError("this env has no action mask: build it with mask=True")
+        if not self._has_reset:
+            raise ValueError("action_masks() called before reset(); call envs.reset() first")
+        return self._masker.masks_from_free(self.group_free_inputs())
+
+    def group_free_inputs(self) -> FloatArray:
+        """``(N, m)``: ``structured.group_free_inputs`` of every sub-env (cached until the state changes)."""
+        sim = self.sim
+        c = self._free_cache
+        if c is not None and c[0] is sim.positions and c[1] is sim.headings:
+            return c[2]
+        N, m, groups = self.num_envs, self._m, self._nonempty
+        free = np.full((N, m), self._u_max)
+        if groups.size:
+            row_env = np.repeat(np.arange(N, dtype=np.int64), groups.size)
+            row_group = np.tile(groups.astype(np.int64), N)
+            out = self._free_inputs(row_env, row_group, np.full(row_env.size, self._u_max))
+            free[:, groups] = out.reshape(N, groups.size)
+        self._free_cache = (sim.positions, sim.headings, free)
+        return free
+
+    def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        # sub-envs that step this call (NEXT_STEP: the ones not being reset now)
+        stepped = ~self._autoreset if self.autoreset_mode == AutoresetMode.NEXT_STEP else None
+        self._last = None
+        obs, reward, terminated, truncated, info = super().step(actions)
+        if self._clip:
+            assert self._last is not None
+            requested, applied = self._last
+            values = {"u_requested": requested, "u_applied": applied, "heading_kept": applied == requested}
+            if stepped is None:  # SAME_STEP: the finished sub-envs report their reset in info
+                done = terminated | truncated
+                _add(info, values, ~done)
+                if done.any():
+                    _add(info["final_info"], values, done)
+            else:
+                _add(info, values, stepped)
+        return obs, reward, terminated, truncated, info
+
+    # ------------------------------------------------------------------ hooks of StressBotVectorEnv
+    def _decode(self, actions: Any) -> tuple[IntArray, FloatArray]:
+        group, u = super()._decode(actions)
+        if not self._clip:
+            return group, u
+        applied = np.empty_like(u)
+        reuse = np.zeros(self.num_envs, dtype=bool)
+        c = self._free_cache
+        if c is not None and c[0] is self.sim.positions and c[1] is self.sim.headings:
+            # the mask's query at u_max is this very query: the same inputs give the same answer
+            reuse = u == self._u_max
+            applied[reuse] = c[2][reuse, group[reuse]]
+        rows = np.flatnonzero(~reuse)
+        if rows.size:
+            applied[rows] = self._free_inputs(rows, group[rows], u[rows])
+        self._last = (u, applied)
+        return group, applied
+
+    def _observation(self, previous: np.ndarray | None = None, rows: IntArray | None = None) -> np.ndarray:
+        if self._encoder is None:
+            return super()._observation(previous, rows)
+        sim = self.sim
+        if previous is None or rows is None:
+            return self._encoder.encode(sim.positions, sim.headings, sim.goals)
+        out = previous.copy()
+        out[rows] = self._encoder.encode(sim.positions[rows], sim.headings[rows], sim.goals[rows])
+        return out
+
+    # ------------------------------------------------------------------ internals
+    def _cos_sin(self) -> FloatArray:
+        # as CollisionAwareAction / group_free_inputs: stacked from fresh cos and sin of the headings
+        sim = self.sim
+        c = self._cos_cache
+        if c is not None and c[0] is sim.headings:
+            return c[1]
+        cs = np.stack((np.cos(sim.headings), np.sin(sim.headings)), axis=-1)
+        self._cos_cache = (sim.headings, cs)
+        return cs
+
+    def _free_inputs(self, row_env: IntArray, row_group: IntArray, u: FloatArray) -> FloatArray:
+        out = np.empty(row_env.size)
+        w, h, r, boxes, C, V, Nrm, S = self._static
+        fn = contact.free_inputs if self._jit else contact.free_inputs.py_func
+        fn(
+            self.sim.positions, self._cos_sin(), self._members, row_env.astype(np.int64),
+            row_group.astype(np.int64), u.astype(np.float64), w, h, r, boxes, C, V, Nrm, S, out,
+        )  # fmt: skip
+        return out
+
+    @property
+    def _jit(self) -> bool:
+        return self.sim._jit
+
+
+def _find(env: gym.Env, cls: type) -> Any:
+    while True:
+        if isinstance(env, cls):
+            return env
+        if not isinstance(env, gym.Wrapper):
+            return None
+        env = env.env
+
+
+def _add(info: dict[str, Any], values: dict[str, np.ndarray], mask: np.ndarray) -> None:
+    mask = mask.copy()
+    for key, v in values.items():
+        info[key] = np.where(mask, v, np.zeros((), dtype=v.dtype))
+        info["_" + key] = mask
