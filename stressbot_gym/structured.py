@@ -418,9 +418,7 @@ def make_rl_env(
     """
     _check_options(observation, action, mask)
     env = gym.make(env_id, **env_kwargs)
-    return compose_rl_options(
-        env, observation, action, collision_aware, reward, scale, n_bins, n_phi, mask
-    )
+    return compose_rl_options(env, observation, action, collision_aware, reward, scale, n_bins, n_phi, mask)
 
 
 _STRUCTURED = {"structured": "multidiscrete", "structured-discrete": "discrete", "structured-box": "box"}

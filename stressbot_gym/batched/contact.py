@@ -75,10 +75,13 @@ def static_world(world: CollisionWorld) -> StaticWorld:
     )
 
 
-_jit = nb.njit(cache=True, nogil=True)
+# error_model="numpy": a float division by zero gives inf / nan as in Chipmunk's C (which the single
+# env calls through pymunk) instead of raising; e.g. a segment query of a very short motion
+# (a few ulps, as free_inputs' shortened sweeps can be) divides by its squared length 0.
+_jit = nb.njit(cache=True, nogil=True, error_model="numpy")
 # Helpers that take arrays are inlined into the kernel: a real call would pay numba's atomic
 # reference counting of every array argument, which costs more than their arithmetic.
-_inline = nb.njit(cache=True, nogil=True, inline="always")
+_inline = nb.njit(cache=True, nogil=True, inline="always", error_model="numpy")
 
 
 @_jit

@@ -191,9 +191,7 @@ class StressBotRLVectorEnv(StressBotVectorEnv):
         inner.update(env_kwargs)
         # Both TimeLimits act; a bad outer limit goes on as given, for the base class's error.
         limit = max_episode_steps
-        if inner_limit is not None and (
-            limit is None or (type(limit) is int and limit > inner_limit)  # noqa: E721
-        ):
+        if inner_limit is not None and (limit is None or (type(limit) is int and limit > inner_limit)):
             limit = inner_limit
         super().__init__(
             num_envs,

@@ -1,0 +1,194 @@
+"""The batched option stack against N single ``gym.make(option id)`` envs, bit for bit, and under SB3."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from sb3_contrib import MaskablePPO
+from sb3_contrib.common.maskable.utils import get_action_masks, is_masking_supported
+from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor
+
+from stressbot_gym.batched.rl import (
+    EGOSAFE_OPTIONS,
+    RL_ENTRY_POINT,
+    RL_VECTOR_ENTRY_POINT,
+    StressBotRLVectorEnv,
+    egosafe_id,
+    is_rl_id,
+    make_rl_vector_env,
+    register_egosafe_ids,
+)
+from stressbot_gym.batched.sb3 import make_sb3_vec_env
+from stressbot_gym.registration import SPECS
+
+RUNGS = ["StressBot-ThreeRobots-v0", "StressBot-Random5Easy-v0", "StressBot-ObstaclesEasy-v0"]
+VEC_ID = "StressBotTest-ThreeRobots-EgoSafeVec-v0"
+
+
+@pytest.fixture(scope="module", autouse=True)
+def option_ids() -> None:
+    # The EgoSafe ids (registered by the package once rlapi's branch is in; idempotent here), and a
+    # test id that surely has this module's vector entry point.
+    register_egosafe_ids()
+    if VEC_ID not in gym.registry:
+        gym.register(
+            VEC_ID,
+            entry_point=RL_ENTRY_POINT,
+            vector_entry_point=RL_VECTOR_ENTRY_POINT,
+            kwargs={"env_id": "StressBot-ThreeRobots-v0", **EGOSAFE_OPTIONS},
+            max_episode_steps=150,
+        )
+
+
+def test_egosafe_ids_follow_the_contract() -> None:
+    for spec in SPECS:
+        eid = egosafe_id(spec.id)
+        got = gym.spec(eid)
+        assert is_rl_id(eid)
+        assert got.kwargs == {"env_id": spec.id, **EGOSAFE_OPTIONS}
+        assert got.max_episode_steps == spec.max_episode_steps
+    assert egosafe_id("StressBot-ThreeRobots-v0") == "StressBot-ThreeRobots-EgoSafe-v0"
+    assert register_egosafe_ids() == [egosafe_id(s.id) for s in SPECS]  # again: a no-op
+
+
+def _info_row(info: dict[str, Any], i: int) -> dict[str, Any]:
+    skip = ("final_obs", "final_info")
+    return {k: v[i] for k, v in info.items() if not k.startswith("_") and k not in skip and info["_" + k][i]}
+
+
+def _assert_info_equal(batched: dict[str, Any], single: dict[str, Any]) -> None:
+    assert set(batched) == set(single), set(batched) ^ set(single)
+    for k, v in single.items():
+        np.testing.assert_array_equal(batched[k], v, err_msg=k)
+        assert np.asarray(batched[k]).dtype == np.asarray(v).dtype or k == "heading_kept", k
+
+
+@pytest.mark.parametrize("rung", RUNGS)
+@pytest.mark.parametrize("mode", ["same_step", "next_step"])
+def test_equals_single_wrapped_envs(rung: str, mode: str) -> None:
+    eid, N, limit, steps = egosafe_id(rung), 4, 60, 240
+    venv = make_rl_vector_env(eid, N, autoreset_mode=mode, max_episode_steps=limit)
+    singles = [gym.make(eid, max_episode_steps=limit) for _ in range(N)]
+    obs, info = venv.reset(seed=11)
+    for i, env in enumerate(singles):
+        o, inf = env.reset(seed=11 + i)
+        np.testing.assert_array_equal(obs[i], o)
+        _assert_info_equal(_info_row(info, i), inf)
+    assert venv.single_observation_space == singles[0].observation_space
+    assert venv.single_action_space == singles[0].action_space
+    rng = np.random.default_rng(0)
+    pending = np.zeros(N, dtype=bool)  # next_step: sub-envs whose reset comes with this step
+    clipped = ends = 0
+    for _ in range(steps):
+        masks = venv.action_masks()
+        for i, env in enumerate(singles):
+            np.testing.assert_array_equal(masks[i], env.get_wrapper_attr("action_masks")())
+        # uniform actions, blocked ones included (a masked policy would never pick those)
+        a = rng.integers(0, venv.single_action_space.n, N)
+        obs, rew, term, trunc, info = venv.step(a)
+        for i, env in enumerate(singles):
+            if pending[i]:
+                o, inf = env.reset()
+                r, te, tr = 0.0, False, False
+            else:
+                o, r, te, tr, inf = env.step(int(a[i]))
+                clipped += int(inf["u_applied"] < inf["u_requested"])
+            if mode == "same_step" and (te or tr):
+                np.testing.assert_array_equal(info["final_obs"][i], o)
+                _assert_info_equal(_info_row(info["final_info"], i), inf)
+                o, inf = env.reset()
+            np.testing.assert_array_equal(obs[i], o)
+            _assert_info_equal(_info_row(info, i), inf)
+            assert (rew[i], bool(term[i]), bool(trunc[i])) == (r, te, tr)
+            ends += te or tr
+        if mode == "next_step":
+            pending = term | trunc
+    assert clipped > 0 and ends >= N  # blocked actions and episode ends were crossed
+
+
+def test_sb3_vec_env_equals_dummy_vec_env_and_masks() -> None:
+    for rung in RUNGS:
+        eid, N = egosafe_id(rung), 3
+        ours = make_sb3_vec_env(eid, N, info_keys="all", max_episode_steps=45)
+        ref = DummyVecEnv([lambda eid=eid: gym.make(eid, max_episode_steps=45) for _ in range(N)])
+        assert is_masking_supported(ours) and is_masking_supported(ref)
+        ours.seed(5)
+        ref.seed(5)
+        np.testing.assert_array_equal(ours.reset(), ref.reset())
+        rng = np.random.default_rng(1)
+        ends = 0
+        for _ in range(120):
+            m1, m2 = get_action_masks(ours), get_action_masks(ref)
+            np.testing.assert_array_equal(m1, m2)
+            # half the time a masked choice (what MaskablePPO does), else anything
+            a = np.array([rng.choice(np.flatnonzero(row)) if rng.random() < 0.5 else rng.integers(row.size)
+                          for row in m1])  # fmt: skip
+            o1, r1, d1, i1 = ours.step(a)
+            o2, r2, d2, i2 = ref.step(a)
+            np.testing.assert_array_equal(o1, o2)
+            np.testing.assert_array_equal(r1, r2)
+            np.testing.assert_array_equal(d1, d2)
+            for x, y in zip(i1, i2, strict=True):
+                assert set(x) == set(y), set(x) ^ set(y)
+                for k in y:
+                    np.testing.assert_array_equal(x[k], y[k], err_msg=k)
+            ends += int(d2.sum())
+        assert ends >= N
+
+
+def test_make_vec_vector_entry_point() -> None:
+    envs = gym.make_vec(VEC_ID, 3, vectorization_mode="vector_entry_point")
+    assert isinstance(envs, StressBotRLVectorEnv) and envs.max_episode_steps == 150
+    obs, _ = envs.reset(seed=0)
+    single = gym.make(VEC_ID)
+    np.testing.assert_array_equal(obs[0], single.reset(seed=0)[0])
+    assert envs.action_masks().shape == (3, 21)
+
+
+def test_time_limit_is_the_smaller_of_both() -> None:
+    eid = egosafe_id("StressBot-ThreeRobots-v0")
+    assert make_rl_vector_env(eid, 1).max_episode_steps == 150
+    assert make_rl_vector_env(eid, 1, max_episode_steps=20).max_episode_steps == 20
+    assert make_rl_vector_env(eid, 1, max_episode_steps=500).max_episode_steps == 150
+
+
+@pytest.mark.parametrize(
+    ("options", "match"),
+    [
+        ({"action": "multidiscrete"}, "action='multidiscrete'"),
+        ({"action": "structured-discrete", "mask": True}, "action='structured-discrete'"),
+        ({"collision_aware": "turns"}, "collision_aware='turns'"),
+        ({"reward": {"shaping": 1.0}}, "reward="),
+    ],
+)
+def test_other_options_raise_not_implemented(options: dict[str, Any], match: str) -> None:
+    kw = {"env_id": "StressBot-ThreeRobots-v0", **EGOSAFE_OPTIONS, **options}
+    with pytest.raises(NotImplementedError, match=match):
+        StressBotRLVectorEnv(2, **kw)
+
+
+def test_without_mask_or_clip() -> None:
+    # the egocentric observation alone: no mask for SB3, no clip keys, still the single env's
+    eid = egosafe_id("StressBot-ThreeRobots-v0")
+    off = {"collision_aware": None, "mask": False}
+    env = make_rl_vector_env(eid, 2, **off)
+    with pytest.raises(AttributeError, match="mask"):
+        env.action_masks()
+    single = gym.make(eid, **off)
+    obs, _ = env.reset(seed=0)
+    np.testing.assert_array_equal(obs[0], single.reset(seed=0)[0])
+    obs, rew, *_, info = env.step(np.array([20, 3]))
+    o, r, *_ = single.step(20)
+    np.testing.assert_array_equal(obs[0], o)
+    assert rew[0] == r and "u_requested" not in info
+    assert not is_masking_supported(make_sb3_vec_env(eid, 2, **off))
+
+
+def test_maskable_ppo_trains_on_the_batched_env() -> None:
+    venv = VecMonitor(make_sb3_vec_env(egosafe_id("StressBot-ThreeRobots-v0"), 8))
+    model = MaskablePPO("MlpPolicy", venv, n_steps=32, batch_size=64, n_epochs=1, seed=0, device="cpu")
+    model.learn(total_timesteps=8 * 32 * 2)
+    assert model.num_timesteps >= 512
