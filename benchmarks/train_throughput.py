@@ -15,6 +15,18 @@ hyperparameters, in the same run. Each one runs one warm-up ``learn`` (a rollout
 to ``dummy`` (the reference machine has 2 shared cores, so single runs are noisy). Goal (issue #11):
 PPO with the default configuration >= 30,000 env steps/s batched, and >= 2.5x dummy. Results are also
 written as CSV to ``results/benchmarks/``.
+
+The RL option stack (issue 12: egocentric observation, collision-aware clip, action mask), side by side
+in one run: the batched option env (:mod:`stressbot_gym.batched.rl` through ``make_sb3_vec_env``)
+against ``N`` wrapped single envs in a ``DummyVecEnv`` (``make_vec_env`` of ``gym.make(option id)``, as
+``benchmarks/rl_ablation.py`` trains), first env steps alone (each step asks for the masks, as
+``MaskablePPO``'s rollout does, and takes a random allowed action), then sb3-contrib ``MaskablePPO``
+training with rl_ablation's settings (``torch.set_num_threads(1)``); the two kinds alternate within
+every repeat::
+
+    .venv/bin/python benchmarks/train_throughput.py --option-stack           # ThreeRobots, N = 8
+    .venv/bin/python benchmarks/train_throughput.py --option-stack --option-n-envs 8 64 \
+        --env StressBot-Random5Easy-v0
 """
 
 from __future__ import annotations
@@ -22,10 +34,12 @@ from __future__ import annotations
 import argparse
 import csv
 import statistics
+import sys
 import tempfile
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from stressbot_gym.training.config import DEFAULT_ENV, OFF_POLICY, VEC_ENVS, build_config
 from stressbot_gym.training.trainer import Trainer
@@ -61,6 +75,93 @@ def measure(
     return config.n_envs, rates
 
 
+def _option_venv(kind: str, env_id: str, n_envs: int, seed: int) -> Any:
+    import gymnasium as gym
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    from stressbot_gym.batched.sb3 import make_sb3_vec_env
+
+    if kind == "dummy":
+        return make_vec_env(lambda: gym.make(env_id), n_envs=n_envs, seed=seed)
+    venv = VecMonitor(make_sb3_vec_env(env_id, n_envs))
+    venv.seed(seed)
+    return venv
+
+
+def option_env_rate(kind: str, env_id: str, n_envs: int, steps: int, seed: int = 0) -> float:
+    """Env steps per second of ``steps`` masked random steps of every sub-env (masks included)."""
+    import numpy as np
+    from sb3_contrib.common.maskable.utils import get_action_masks
+
+    venv = _option_venv(kind, env_id, n_envs, seed)
+    venv.reset()
+    u = np.random.default_rng(seed).random((steps, n_envs))
+    t0 = time.perf_counter()
+    for k in range(steps):
+        masks = get_action_masks(venv)
+        # a uniform choice among the allowed actions of each sub-env
+        cum = masks.cumsum(axis=1)
+        pick = (u[k] * cum[:, -1]).astype(np.int64)
+        venv.step((cum <= pick[:, None]).sum(axis=1))
+    rate = steps * n_envs / (time.perf_counter() - t0)
+    venv.close()
+    return rate
+
+
+def option_train_rate(kind: str, env_id: str, n_envs: int, steps: int, seed: int = 0) -> float:
+    """Env steps per second of ``MaskablePPO.learn`` (rl_ablation's settings) after one warm-up rollout."""
+    import torch
+    from rl_ablation import build_model  # the sibling benchmark's model (run as a script)
+
+    torch.set_num_threads(1)
+    venv = _option_venv(kind, env_id, n_envs, seed)
+    model = build_model("maskppo", venv, seed)
+    model.learn(model.n_steps * n_envs, reset_num_timesteps=False)
+    t0 = time.perf_counter()
+    model.learn(steps, reset_num_timesteps=False)
+    rate = steps / (time.perf_counter() - t0)
+    venv.close()
+    return rate
+
+
+def option_stack(env: str, n_envs: Sequence[int], env_steps: int, train_steps: int, repeats: int) -> None:
+    """The option-stack table (see the module docstring); also written to results/benchmarks/."""
+    import os
+
+    from stressbot_gym.batched.rl import egosafe_id, is_rl_id, register_egosafe_ids
+
+    register_egosafe_ids()  # no-op where the package registers them already
+    env_id = env if is_rl_id(env) else egosafe_id(env)
+    load0 = os.getloadavg()
+    print(f"option stack {env_id}: {repeats} repeats, kinds alternating; load {load0[0]:.2f} {load0[1]:.2f}")
+    print(f"{'measure':10} {'n_envs':>6} {'dummy steps/s':>14} {'batched steps/s':>16} {'ratio':>6}   runs")
+    rows = []
+    for n in n_envs:
+        for what, fn, steps in (
+            ("env", option_env_rate, env_steps),
+            ("maskppo", option_train_rate, train_steps),
+        ):
+            rates: dict[str, list[float]] = {"dummy": [], "batched": []}
+            # warm-up: the batched kernels compile (or load from numba's cache) on first use
+            fn("batched", env_id, n, max(steps // 20, 1) if what == "env" else n * 256)
+            for _ in range(repeats):
+                for kind in ("dummy", "batched"):
+                    rates[kind].append(fn(kind, env_id, n, steps if what == "maskppo" else steps // n))
+            d, b = statistics.median(rates["dummy"]), statistics.median(rates["batched"])
+            runs = " | ".join(" ".join(f"{r:,.0f}" for r in rates[k]) for k in ("dummy", "batched"))
+            print(f"{what:10} {n:>6} {d:>14,.0f} {b:>16,.0f} {b / d:>6.2f}   {runs}", flush=True)
+            rows.append({"env": env_id, "measure": what, "n_envs": n, "dummy": round(d), "batched": round(b)})
+    load1 = os.getloadavg()
+    print(f"load at the end {load1[0]:.2f} {load1[1]:.2f} {load1[2]:.2f}")
+    out = ROOT / "results" / "benchmarks"
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / "train_throughput_option_stack.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--algo", default="ppo")
@@ -77,9 +178,26 @@ def main() -> None:
     p.add_argument("--steps", type=int, default=200_000)
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--quick", action="store_true", help="16,384 steps, 1 repeat")
+    p.add_argument(
+        "--option-stack",
+        action="store_true",
+        help="the RL option stack (EgoSafe ids): batched vs DummyVecEnv, env steps and MaskablePPO",
+    )
+    p.add_argument(
+        "--option-n-envs", type=int, nargs="+", default=[8], help="n_envs of --option-stack (default 8)"
+    )
+    p.add_argument(
+        "--env-steps", type=int, default=40_000, help="--option-stack: env steps per env-rate repeat"
+    )
     args = p.parse_args()
     if args.quick:
         args.steps, args.repeats = 16_384, 1
+    if args.option_stack:
+        steps = args.steps if "--steps" in sys.argv else 20_480
+        env_steps = 4_096 if args.quick else args.env_steps
+        env = args.env or "StressBot-ThreeRobots-v0"
+        option_stack(env, args.option_n_envs, env_steps, steps, args.repeats)
+        return
     env = args.env or DEFAULT_ENV
     print(f"{args.algo} on {env}, {args.steps:,} steps x {args.repeats} per row (median of the repeats)")
     print(f"{'vec_env':8} {'n_envs':>6} {'median steps/s':>15} {'x dummy':>8}   runs")

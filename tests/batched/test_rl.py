@@ -192,3 +192,60 @@ def test_maskable_ppo_trains_on_the_batched_env() -> None:
     model = MaskablePPO("MlpPolicy", venv, n_steps=32, batch_size=64, n_epochs=1, seed=0, device="cpu")
     model.learn(total_timesteps=8 * 32 * 2)
     assert model.num_timesteps >= 512
+
+
+@pytest.mark.parametrize("rung", ["StressBot-ObstaclesEasy-v0", "StressBot-Random5Easy-v0"])
+def test_free_inputs_kernel_equals_free_input(rung: str) -> None:
+    # contact.free_inputs against structured_core.free_input query by query, at inputs that end in
+    # a contact, just past one (the shortened sweep is then a few ulps long) and free ones
+    from stressbot_gym.batched import contact
+    from stressbot_gym.sim.geometry import SKIN
+    from stressbot_gym.structured_core import free_input
+
+    env = gym.make(rung).unwrapped
+    sc, world = env.scenario, env.world
+    static = contact.static_world(world)
+    members = np.asarray(sc.members, dtype=bool)
+    rng = np.random.default_rng(3)
+    P, CS, rows = [], [], []
+    for e in range(12):
+        env.reset(seed=e)
+        for _ in range(int(rng.integers(0, 30))):  # wander, so that robots meet walls and obstacles
+            env.step((int(rng.integers(sc.n_groups)), np.array([rng.uniform(0, sc.u_max)])))
+        cs = np.stack((np.cos(env.headings), np.sin(env.headings)), axis=-1)
+        P.append(env.positions.copy())
+        CS.append(cs)
+        for g in range(sc.n_groups):
+            top = free_input(world, env.positions, cs, members[g], sc.u_max)
+            for u in (sc.u_max, top, top + SKIN * 1.0000001, top + 1.5 * SKIN, rng.uniform(0, sc.u_max)):
+                rows.append((e, g, min(float(u), sc.u_max)))
+    row_env = np.array([r[0] for r in rows], dtype=np.int64)
+    row_group = np.array([r[1] for r in rows], dtype=np.int64)
+    u = np.array([r[2] for r in rows])
+    out = np.empty(len(rows))
+    contact.free_inputs(np.array(P), np.array(CS), members, row_env, row_group, u, *static, out)
+    want = [free_input(world, P[e], CS[e], members[g], uu) for e, g, uu in rows]
+    np.testing.assert_array_equal(out, want)
+    assert (out < u).sum() > len(rows) // 10  # many queries really were cut
+
+
+def test_sweep_of_a_few_ulps_toward_an_obstacle() -> None:
+    # Chipmunk's circle-segment query divides by the squared segment length, 0.0 here: C gives inf
+    # (no hit); the compiled kernel must not raise ZeroDivisionError either, and agree with pymunk
+    from stressbot_gym.batched import contact
+    from stressbot_gym.sim.geometry import SKIN
+
+    env = gym.make("StressBot-ObstaclesEasy-v0").unwrapped
+    world = env.world
+    cx, cy, rad = world.obstacles[0]
+    R = world.robot_radius
+    P = np.array([[cx - rad - R - 1.5 * SKIN, cy], [1.0, 1.0]])  # in the obstacle's broad-phase box
+    D = np.array([[1e-17, 0.0], [0.0, 0.0]])
+    want = world.sweep(P, D, "stop")
+    n = 2
+    end, frac, ncoll = np.empty((1, n, 2)), np.empty((1, n)), np.empty(1, dtype=np.int64)
+    rec = (np.empty((0, 0)), np.empty((0, 0), dtype=np.int64), np.empty((0, 0), dtype=np.int64))
+    order = np.tile(np.arange(n), (1, 1))
+    contact.sweep_batch(P[None], D[None], True, *contact.static_world(world), end, frac, ncoll, *rec, order)
+    np.testing.assert_array_equal(end[0], want.positions)
+    assert ncoll[0] == len(want.contacts)
