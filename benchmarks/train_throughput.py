@@ -118,9 +118,10 @@ def option_train_rate(kind: str, env_id: str, n_envs: int, steps: int, seed: int
     venv = _option_venv(kind, env_id, n_envs, seed)
     model = build_model("maskppo", venv, seed)
     model.learn(model.n_steps * n_envs, reset_num_timesteps=False)
+    done = model.num_timesteps
     t0 = time.perf_counter()
-    model.learn(steps, reset_num_timesteps=False)
-    rate = steps / (time.perf_counter() - t0)
+    model.learn(steps, reset_num_timesteps=False)  # whole rollouts: may run past steps
+    rate = (model.num_timesteps - done) / (time.perf_counter() - t0)
     venv.close()
     return rate
 
@@ -143,8 +144,8 @@ def option_stack(env: str, n_envs: Sequence[int], env_steps: int, train_steps: i
             ("maskppo", option_train_rate, train_steps),
         ):
             rates: dict[str, list[float]] = {"dummy": [], "batched": []}
-            # warm-up: the batched kernels compile (or load from numba's cache) on first use
-            fn("batched", env_id, n, max(steps // 20, 1) if what == "env" else n * 256)
+            if what == "env":  # warm-up: the batched kernels compile (or load from numba's cache)
+                fn("batched", env_id, n, max(steps // n // 20, 1))
             for _ in range(repeats):
                 for kind in ("dummy", "batched"):
                     rates[kind].append(fn(kind, env_id, n, steps if what == "maskppo" else steps // n))
