@@ -250,6 +250,7 @@ class StressBotRLVectorEnv(StressBotVectorEnv):
             row_group = np.tile(groups.astype(np.int64), N)
             out = self._free_inputs(row_env, row_group, np.full(row_env.size, self._u_max))
             free[:, groups] = out.reshape(N, groups.size)
+        free.flags.writeable = False  # cached and handed out
         self._free_cache = (sim.positions, sim.headings, free)
         return free
 

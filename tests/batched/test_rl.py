@@ -63,7 +63,7 @@ def _assert_info_equal(batched: dict[str, Any], single: dict[str, Any]) -> None:
     assert set(batched) == set(single), set(batched) ^ set(single)
     for k, v in single.items():
         np.testing.assert_array_equal(batched[k], v, err_msg=k)
-        assert np.asarray(batched[k]).dtype == np.asarray(v).dtype or k == "heading_kept", k
+        assert np.asarray(batched[k]).dtype == np.asarray(v).dtype, k
 
 
 @pytest.mark.parametrize("rung", RUNGS)
