@@ -170,6 +170,9 @@ ADAPTED: dict[str, tuple[str, str]] = {
 """Adapter id -> ``(native id, adapter name)``; same scenario kwargs and time limit as the native id."""
 
 RL_ENTRY_POINT = "stressbot_gym.structured:make_rl_env"
+RL_VECTOR_ENTRY_POINT = "stressbot_gym.batched.rl:StressBotRLVectorEnv"
+"""``gym.make_vec(option id, N, vectorization_mode="vector_entry_point")``: the option stack batched
+(a string, so numba loads only when a vector env is made)."""
 RL_OPTIONS: dict[str, dict[str, Any]] = {
     "EgoSafe": {"observation": "egocentric", "action": "discrete", "collision_aware": "clip", "mask": True},
 }
@@ -221,7 +224,7 @@ def register_envs() -> None:
     for env_id, (base, option) in RL_OPTION_IDS.items():
         # make_rl_env builds the native id itself (its time limit inside); ours is the same limit.
         options = {"env_id": base, **RL_OPTIONS[option]}
-        _register(env_id, SPEC_BY_ID[base], RL_ENTRY_POINT, options, vector_entry_point=None)
+        _register(env_id, SPEC_BY_ID[base], RL_ENTRY_POINT, options, RL_VECTOR_ENTRY_POINT)
 
 
 def registered_ids() -> list[str]:

@@ -261,8 +261,13 @@ class CollisionFreeMask(gym.Wrapper, gym.utils.RecordConstructorArgs):
 
     def action_masks(self) -> np.ndarray:
         """``(n_actions,)`` bool: True where the action is collision-free now."""
-        mask = self._u <= group_free_inputs(self.env)[self._group]
-        return mask if mask.any() else np.ones_like(mask)
+        return self.masks_from_free(group_free_inputs(self.env))
+
+    def masks_from_free(self, free: np.ndarray) -> np.ndarray:
+        """``(..., n_actions)`` bool masks from ``(..., m)`` group free inputs (:func:`group_free_inputs`
+        of one state, or of a batch of them); a row with no allowed action allows every action."""
+        mask = self._u <= free[..., self._group]
+        return np.where(mask.any(axis=-1, keepdims=True), mask, True)
 
 
 class EgocentricObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArgs):
@@ -293,11 +298,17 @@ class EgocentricObservation(gym.ObservationWrapper, gym.utils.RecordConstructorA
 
     def observation(self, observation: Any) -> np.ndarray:
         """The features of the current state (the wrapped observation is not used)."""
-        base, sc = self.env.unwrapped, self._sc
+        base = self.env.unwrapped
+        return self.encode(base.positions, base.headings, base.goals)
+
+    def encode(self, positions: np.ndarray, headings: np.ndarray, goals: np.ndarray) -> np.ndarray:
+        """The observation of any batch of states of this scenario: ``(..., n, 2)`` positions and goals,
+        ``(..., n)`` headings -> ``(..., n (8 + m))`` float32 (a batched vector env passes ``N`` states)."""
+        sc = self._sc
         f = features.egocentric_features(
-            base.positions,
-            base.headings,
-            base.goals,
+            positions,
+            headings,
+            goals,
             sc.members,
             sc.arena_size,
             sc.robot_radius,
@@ -306,7 +317,7 @@ class EgocentricObservation(gym.ObservationWrapper, gym.utils.RecordConstructorA
             sc.obstacles,
             self._hulls,
         )
-        return f.reshape(-1).astype(np.float32)
+        return f.reshape(*f.shape[:-2], -1).astype(np.float32)
 
 
 class RewardOptions(gym.Wrapper, gym.utils.RecordConstructorArgs):

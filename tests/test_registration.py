@@ -55,6 +55,7 @@ def test_rl_option_ids_are_the_contract():
         ADAPTED,
         RL_ENTRY_POINT,
         RL_OPTION_IDS,
+        RL_VECTOR_ENTRY_POINT,
         SPECS,
         native_id,
         rl_option_id,
@@ -68,7 +69,7 @@ def test_rl_option_ids_are_the_contract():
         oid = rl_option_id(s.id, "EgoSafe")
         spec = gym.spec(oid)
         assert RL_OPTION_IDS[oid] == (s.id, "EgoSafe") and native_id(oid) == s.id
-        assert spec.entry_point == RL_ENTRY_POINT and spec.vector_entry_point is None
+        assert spec.entry_point == RL_ENTRY_POINT and spec.vector_entry_point == RL_VECTOR_ENTRY_POINT
         assert spec.max_episode_steps == s.max_episode_steps
         assert spec.kwargs == {"env_id": s.id, "observation": "egocentric", "action": "discrete",
                                "collision_aware": "clip", "mask": True, **s.kwargs}  # fmt: skip
