@@ -6,6 +6,9 @@
     python train.py --env StressBot-v0 --env-kwargs n_robots:2 goal_tolerance:0.5 arena_size:[10,10]
     python train.py --resume runs/train/ppo_StressBot-TwoRobots-Discrete-v0_s0     # continue a run
     python train.py --vec-env dummy                   # SB3's DummyVecEnv of single envs (same results)
+    python train.py --env StressBot-Random5Easy-Discrete-v0 --pretrain ncca --pretrain-episodes 200
+    python train.py --env StressBot-ObstaclesEasy-Discrete-v0 --curriculum StressBot-Random5Easy-Discrete-v0 \
+        --curriculum-steps 500000 -n 500000            # rung by rung, each from the last one's policy
 
 Algorithms ``ppo``, ``a2c``, ``dqn``, ``sac``, ``td3``, trained through an action adapter
 (:mod:`stressbot_gym.wrappers`; ``discrete`` for PPO/A2C/DQN, ``box`` for SAC/TD3 by default).
@@ -14,8 +17,12 @@ The training envs are one batched :class:`~stressbot_gym.envs.vector.StressBotVe
 trains the same model either way). Hyperparameters come from ``hyperparams/<algo>.yml`` (rl-zoo3's
 layout, read as data; see :mod:`stressbot_gym.training.hyperparams`), overridden by
 ``--hyperparams key:value``. The run folder and what it holds: :mod:`stressbot_gym.training.runs`.
-Ctrl-C / SIGTERM saves a checkpoint and exits with status 130; ``--resume RUN`` continues from it. Bad
-input is one line on stderr, exit status 2, and nothing is written.
+``--pretrain ncca`` clones NC-CA demonstrations into the policy before RL
+(:mod:`stressbot_gym.training.imitation`, demonstrations cached in ``runs/demos``); ``--curriculum ID ...``
+trains those rungs first, each run in ``<run>.rung<k>`` and continued from the previous rung's policy
+(:mod:`stressbot_gym.training.curriculum`; the same command again reuses finished rungs and resumes an
+interrupted one). Ctrl-C / SIGTERM saves a checkpoint and exits with status 130; ``--resume RUN``
+continues from it. Bad input is one line on stderr, exit status 2, and nothing is written.
 """
 
 from __future__ import annotations
@@ -24,6 +31,7 @@ import argparse
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from stressbot_gym.cli import ArgumentParser, UsageError, report_usage_error
 from stressbot_gym.training.config import (
@@ -86,6 +94,22 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--threads", type=int, default=1, help="torch threads (1 is fastest for these small nets)")
     p.add_argument("--device", default="cpu", help="torch device: cpu, cuda, cuda:N, mps or auto")
+    p.add_argument("--pretrain", metavar="EXPERT", help="behaviour cloning from EXPERT (ncca) before RL")
+    p.add_argument("--pretrain-episodes", type=int, help="expert demonstration episodes (default 200)")
+    p.add_argument("--pretrain-epochs", type=int, help="behaviour cloning epochs (default 20)")
+    p.add_argument(
+        "--pretrain-execute",
+        choices=("expert", "label"),
+        help="demos execute the expert's own input (default) or its projection on the bins",
+    )
+    p.add_argument("--dagger-rounds", type=int, help="DAgger rounds after cloning (default 0)")
+    p.add_argument(
+        "--curriculum",
+        nargs="+",
+        metavar="ID",
+        help="rungs trained before --env, each continuing from the previous rung's policy",
+    )
+    p.add_argument("--curriculum-steps", type=int, help="env steps per earlier rung (default: its yml's)")
     p.add_argument("--dry-run", action="store_true", help="check everything, build the model, write nothing")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     return p
@@ -125,24 +149,62 @@ def open_trainer(args: argparse.Namespace) -> Trainer | None:
     return trainer
 
 
+def run_curriculum(args: argparse.Namespace) -> dict[str, Any] | None:
+    """``--curriculum``: every rung checked first, then trained in order (None: dry run)."""
+    from stressbot_gym.training import curriculum
+
+    if args.resume is not None or args.pretrain is not None:
+        raise UsageError("--curriculum takes neither --resume (run it again instead) nor --pretrain")
+    options = {k: getattr(args, k) for k in CONFIG_OPTIONS}
+    rungs = [
+        build_config(**{**options, "env": rung, "total_steps": args.curriculum_steps})
+        for rung in args.curriculum
+    ]
+    configs = [*rungs, build_config(**options)]
+    final_dir = Path(args.out) if args.out else default_run_dir(configs[-1])
+    curriculum.check_rungs(configs)
+    if args.dry_run:
+        for cfg, run_dir in zip(configs, curriculum.rung_dirs(final_dir, configs), strict=True):
+            print(f"dry run, nothing written: {cfg.summary()} -> {run_dir}")
+        return None
+    return curriculum.run_curriculum(
+        configs, final_dir, overwrite=args.overwrite, progress=not args.no_progress
+    )
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI; returns the exit status (0 done, 2 bad input, 130 interrupted)."""
     try:
         args = build_parser().parse_args(argv)
     except SystemExit as e:  # --help (0) or a one-line argparse error (2)
         return int(e.code or 0)
-    try:
-        trainer = open_trainer(args)
-    except UsageError as e:
-        return report_usage_error(PROG, e)
-    if trainer is None:
-        return 0
-    with trainer:
-        result = trainer.learn()
+    if args.curriculum:
+        try:
+            result = run_curriculum(args)
+        except UsageError as e:
+            return report_usage_error(PROG, e)
+        if result is None:
+            return 0
+        resume_hint = "the same command again"
+    else:
+        try:
+            trainer = open_trainer(args)
+        except UsageError as e:
+            return report_usage_error(PROG, e)
+        if trainer is None:
+            return 0
+        with trainer:
+            if trainer.config.pretrain and args.resume is None:
+                from stressbot_gym.training.imitation import pretrain_trainer
+
+                report = pretrain_trainer(trainer, progress=not args.no_progress)
+                print(f"pretrained: {report['bc']} on {report['cloned_steps']:,} expert steps", flush=True)
+            result = trainer.learn()
+        resume_hint = f"python train.py --resume {trainer.run_dir}"
     if result["interrupted"]:
         print(
             f"\ninterrupted at step {result['num_timesteps']:,}; checkpoint saved in {result['checkpoint']}\n"
-            f"continue with: python train.py --resume {trainer.run_dir}",
+            f"continue with: {resume_hint}",
             file=sys.stderr,
         )
         return 130

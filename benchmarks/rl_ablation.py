@@ -55,6 +55,12 @@ DQN_KWARGS: dict[str, Any] = {
 # name -> (algo, make_rl_env options).  Names: obs (def | ego | egou = u_max scale), action (bin |
 # struct), ca (collision-aware, clip) or turns (collision-aware keeping headings), shape (shaping),
 # mask (CollisionFreeMask with sb3-contrib's MaskablePPO).
+_MASK: dict[str, Any] = {
+    "observation": "egocentric",
+    "action": "discrete",
+    "collision_aware": "clip",
+    "mask": True,
+}
 CONFIGS: dict[str, tuple[str, dict[str, Any]]] = {
     "def-bin": ("ppo", {"observation": "default", "action": "discrete"}),
     "ego-bin": ("ppo", {"observation": "egocentric", "action": "discrete"}),
@@ -82,11 +88,25 @@ CONFIGS: dict[str, tuple[str, dict[str, Any]]] = {
             "reward_weights": {"progress": 0.0},
         },
     ),
-    "ego-bin-ca-mask": (
-        "maskppo",
-        {"observation": "egocentric", "action": "discrete", "collision_aware": "clip", "mask": True},
-    ),
+    "ego-bin-ca-mask": ("maskppo", _MASK),
     "dqn-ego-bin-ca": ("dqn", {"observation": "egocentric", "action": "discrete", "collision_aware": "clip"}),
+    # Learning from NC-CA (stressbot_gym.training.imitation) and a curriculum (training.curriculum).
+    "ego-bin-ca-bc": ("ppo", {"observation": "egocentric", "action": "discrete", "collision_aware": "clip"}),
+    "ego-bin-ca-mask-bc": ("maskppo", _MASK),
+    "ego-bin-ca-mask-pad5": ("maskppo", {**_MASK, "pad_robots": 5}),
+    "ego-bin-ca-mask-pad5-cur": ("maskppo", {**_MASK, "pad_robots": 5}),
+}
+
+# How a config trains beyond plain RL: "pretrain" = behaviour cloning from NC-CA demonstrations
+# (``episodes`` expert episodes on demo seeds, executed with the expert's own input, labels projected on
+# the allowed bins; only successful episodes cloned) before RL; "curriculum" = ``share`` of the env-step
+# budget on the earlier ``rungs`` (split evenly), the rest on the config's env, each rung continuing
+# from the last one's policy.  The budget (``--steps``) counts every RL env step on every rung; the
+# demonstrations' expert steps are printed beside it.
+METHODS: dict[str, dict[str, Any]] = {
+    "ego-bin-ca-bc": {"pretrain": {"episodes": 200, "epochs": 10}},
+    "ego-bin-ca-mask-bc": {"pretrain": {"episodes": 200, "epochs": 10}},
+    "ego-bin-ca-mask-pad5-cur": {"curriculum": {"rungs": ["StressBot-ThreeRobots-v0"], "share": 0.5}},
 }
 
 FIELDS = [
@@ -165,24 +185,27 @@ def load_model(algo: str, options: dict[str, Any], env_id: str, file: Path) -> A
     return model
 
 
-def train_one(
-    env_id: str, config: str, seed: int, steps: int, eval_seeds: range, save: Path | None
-) -> list[dict[str, Any]]:
-    """Train one model and evaluate it; a model trained without the collision-aware option is also
-    evaluated with it added (row ``<config>+shield``: the option as a safety shield at deployment)."""
-    import torch
-    from stable_baselines3.common.callbacks import BaseCallback
-    from stable_baselines3.common.env_util import make_vec_env
-    from tqdm import tqdm
+def _row(env_id: str, name: str, algo: str, seed: int, steps: int, wall: float, n: int, result: dict) -> dict:
+    return {
+        "env": env_id,
+        "config": name,
+        "algo": algo,
+        "seed": seed,
+        "steps": steps,
+        "train_wall_s": round(wall, 1),
+        "eval_episodes": n,
+        **{k: round(v, 4) for k, v in result.items()},
+        "finished_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+    }
 
-    torch.set_num_threads(1)
-    algo, options = CONFIGS[config]
-    venv = make_vec_env(lambda: make_env(env_id, options), n_envs=8, seed=TRAIN_SEED_BASE + 10_000 * seed)
-    model = build_model(algo, venv, seed)
+
+def _learn(model: Any, steps: int, desc: str) -> None:
+    from stable_baselines3.common.callbacks import BaseCallback
+    from tqdm import tqdm
 
     class Bar(BaseCallback):
         def _on_training_start(self) -> None:
-            self.bar = tqdm(total=steps, desc=f"{env_id} {config} s{seed}", unit="step", mininterval=5)
+            self.bar = tqdm(total=steps, desc=desc, unit="step", mininterval=5)
 
         def _on_step(self) -> bool:
             self.bar.update(self.training_env.num_envs)
@@ -191,8 +214,86 @@ def train_one(
         def _on_training_end(self) -> None:
             self.bar.close()
 
-    t0 = time.perf_counter()
     model.learn(total_timesteps=steps, callback=Bar())
+
+
+def _venv(env_id: str, options: dict[str, Any], seed: int) -> Any:
+    from stable_baselines3.common.env_util import make_vec_env
+
+    return make_vec_env(lambda: make_env(env_id, options), n_envs=8, seed=TRAIN_SEED_BASE + 10_000 * seed)
+
+
+def train_one(
+    env_id: str,
+    config: str,
+    seed: int,
+    steps: int,
+    eval_seeds: range,
+    save: Path | None,
+    demo_cache: Path = ROOT / "runs" / "demos",
+    demo_episodes: int | None = None,
+) -> list[dict[str, Any]]:
+    """Train one model and evaluate it; a model trained without the collision-aware option is also
+    evaluated with it added (row ``<config>+shield``: the option as a safety shield at deployment).
+
+    With a :data:`METHODS` entry: ``pretrain`` adds the row ``<config>@bc`` (the cloned policy before
+    any RL, steps 0), ``curriculum`` the row ``<config>@transfer`` (the last earlier rung's policy on
+    this env before fine-tuning, steps 0)."""
+    import torch
+
+    from stressbot_gym.training.curriculum import transfer_policy
+    from stressbot_gym.training.imitation import cached_demos, pretrain_policy
+
+    torch.set_num_threads(1)
+    algo, options = CONFIGS[config]
+    method = METHODS.get(config, {})
+    rows = []
+    t0 = time.perf_counter()
+    rl_steps = steps
+    previous: Any = None
+    if "curriculum" in method:
+        cur = method["curriculum"]
+        per_rung = int(steps * cur["share"]) // len(cur["rungs"])
+        for k, rung in enumerate(cur["rungs"]):
+            rung_venv = _venv(rung, options, seed + 1000 * (k + 1))  # other seeds than the target's
+            rung_model = build_model(algo, rung_venv, seed)
+            if previous is not None:
+                transfer_policy(previous, rung_model, "the earlier rung", rung)
+            _learn(rung_model, per_rung, f"{rung} (rung {k}) {config} s{seed}")
+            rung_venv.close()
+            previous = rung_model
+            rl_steps -= per_rung
+    venv = _venv(env_id, options, seed)
+    model = build_model(algo, venv, seed)
+    if previous is not None:
+        transfer_policy(previous, model, method["curriculum"]["rungs"][-1], env_id)
+        result = evaluate(model, env_id, options, eval_seeds)
+        rows.append(
+            _row(
+                env_id, f"{config}@transfer", algo, seed, 0, time.perf_counter() - t0, len(eval_seeds), result
+            )
+        )
+        print(rows[-1]["config"], result, flush=True)
+    if "pretrain" in method:
+        pre = method["pretrain"]
+        env = make_env(env_id, options)
+        n_demos = demo_episodes or pre["episodes"]
+        demos, path = cached_demos(env, {"env": env_id, **options}, n_demos, demo_cache)
+        env.close()
+        good = demos.successful()
+        print(
+            f"demos {path}: {demos.n_episodes} episodes, {demos.success.mean():.0%} successful, "
+            f"{len(good):,} labelled steps cloned ({len(demos):,} expert steps in all)",
+            flush=True,
+        )
+        stats = pretrain_policy(model, good, epochs=pre["epochs"], seed=seed)
+        print("behaviour cloning", stats, flush=True)
+        result = evaluate(model, env_id, options, eval_seeds)
+        rows.append(
+            _row(env_id, f"{config}@bc", algo, seed, 0, time.perf_counter() - t0, len(eval_seeds), result)
+        )
+        print(rows[-1]["config"], result, flush=True)
+    _learn(model, rl_steps, f"{env_id} {config} s{seed}")
     wall = time.perf_counter() - t0
     if save is not None:  # the policy's tensors only: a models folder someone sends runs no code
         save.parent.mkdir(parents=True, exist_ok=True)
@@ -200,22 +301,9 @@ def train_one(
     variants = [(config, options)]
     if options.get("collision_aware") is None:
         variants.append((f"{config}+shield", {**options, "collision_aware": "clip"}))
-    rows = []
     for name, opts in variants:
         result = evaluate(model, env_id, opts, eval_seeds)
-        rows.append(
-            {
-                "env": env_id,
-                "config": name,
-                "algo": algo,
-                "seed": seed,
-                "steps": steps,
-                "train_wall_s": round(wall, 1),
-                "eval_episodes": len(eval_seeds),
-                **{k: round(v, 4) for k, v in result.items()},
-                "finished_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-            }
-        )
+        rows.append(_row(env_id, name, algo, seed, steps, wall, len(eval_seeds), result))
     venv.close()
     return rows
 
@@ -303,13 +391,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--steps", type=int, default=1_500_000, help="env steps per training run")
     p.add_argument("--out", type=Path, default=ROOT / "results" / "rl_ablation.csv")
     p.add_argument("--models", type=Path, default=ROOT / "runs" / "rl_ablation", help="where models go")
-    p.add_argument("--quick", action="store_true", help="smoke run: 2,048 steps, 5 eval episodes")
+    p.add_argument("--quick", action="store_true", help="smoke run: 2,048 steps, 5 eval episodes, 3 demos")
+    p.add_argument("--demo-episodes", type=int, help="NC-CA demonstrations of the -bc configs (default 200)")
+    p.add_argument("--demo-cache", type=Path, default=ROOT / "runs" / "demos", help="demonstrations cache")
     p.add_argument("--force", action="store_true", help="re-run runs that are already in the CSV")
     p.add_argument("--table", action="store_true", help="only print the table of the CSV")
     p.add_argument("--sampled", action="store_true", help="re-evaluate saved models, actions sampled")
     args = p.parse_args(argv)
     if args.quick:
         args.steps, eval_seeds = 2_048, range(5)
+        args.demo_episodes = args.demo_episodes or 3
         if args.out == p.get_default("out"):
             args.out = ROOT / "results" / "rl_ablation_quick.csv"
         if args.models == p.get_default("models"):  # never overwrite a real run's model
@@ -330,7 +421,10 @@ def main(argv: list[str] | None = None) -> int:
         for i, (env_id, config, seed) in enumerate(todo, 1):
             print(f"[{i}/{len(todo)}] {env_id} {config} seed {seed}, {args.steps:,} steps", flush=True)
             save = args.models / f"{env_id}_{config}_s{seed}.pt"
-            for row in train_one(env_id, config, seed, args.steps, eval_seeds, save):
+            rows = train_one(
+                env_id, config, seed, args.steps, eval_seeds, save, args.demo_cache, args.demo_episodes
+            )
+            for row in rows:
                 append_row(args.out, row)
                 print(row["config"], {k: row[k] for k in FIELDS[5:12]}, flush=True)
     print(table(read_rows(args.out)))

@@ -24,6 +24,9 @@ does not depend on the arena (``u_max`` or the footprint radius, see :func:`leng
 features of a local configuration are the same in every arena size, i.e. the observation is
 invariant to the arena size up to the saturation at ``cap`` (default :data:`DEFAULT_CAP`).
 
+:func:`pad_robots` pads the rows to a fixed number of robots with a presence bit, so that one policy
+network takes rungs of different swarm sizes (a curriculum, :mod:`stressbot_gym.training.curriculum`).
+
 Missing things (no obstacle, a single robot) read as the saturated value 1.0.  A bearing is taken
 as angle 0 (cos 1, sin 0) when the robot sits exactly on its goal.
 """
@@ -48,6 +51,7 @@ __all__ = [
     "length_scale",
     "n_features",
     "nearest_gaps",
+    "pad_robots",
 ]
 
 ARENA = "arena"
@@ -180,4 +184,21 @@ def egocentric_features(
         out[..., 5 + m + k] = np.clip(gap / span, 0.0, 1.0)
     # Rounding can push a unit-vector component a hair past 1.
     np.clip(out[..., 1:3], -1.0, 1.0, out=out[..., 1:3])
+    return out
+
+
+def pad_robots(rows: FloatArray, n_max: int) -> FloatArray:
+    """``(..., n, k)`` feature rows -> ``(..., n_max, k + 1)``: a presence bit (1.0) appended to every
+    robot's row, then ``n_max - n`` rows of zeros (presence 0.0) for the robots that are not there.
+
+    The rows of the robots that are there are unchanged, so the same swarm gives the same features in
+    every padded size.  Raises ``ValueError`` if ``n > n_max``.
+    """
+    r = np.asarray(rows, dtype=np.float64)
+    n, k = r.shape[-2], r.shape[-1]
+    if int(n_max) != n_max or n_max < n:
+        raise ValueError(f"cannot pad {n} robots to n_max={n_max!r}: need an integer n_max >= {n}")
+    out = np.zeros((*r.shape[:-2], int(n_max), k + 1))
+    out[..., :n, :k] = r
+    out[..., :n, k] = 1.0
     return out

@@ -274,10 +274,20 @@ class EgocentricObservation(gym.ObservationWrapper, gym.utils.RecordConstructorA
             invariant to the arena size), or a number [length units].
         cap: saturation in units of ``scale`` (default :data:`stressbot_gym.features.DEFAULT_CAP`,
             8 for a numeric scale).
+        pad_robots: ``None`` (default) or a swarm size ``N >= n``: every row gains a presence bit
+            (``present``) and the rows are padded with zeros to ``N`` robots
+            (:func:`stressbot_gym.features.pad_robots`), ``Box(-1, 1, (N (9 + m),))``: rungs with the
+            same groups but fewer robots then share one observation space (a curriculum).
     """
 
-    def __init__(self, env: gym.Env, scale: str | float = features.ARENA, cap: float | None = None) -> None:
-        gym.utils.RecordConstructorArgs.__init__(self, scale=scale, cap=cap)
+    def __init__(
+        self,
+        env: gym.Env,
+        scale: str | float = features.ARENA,
+        cap: float | None = None,
+        pad_robots: int | None = None,
+    ) -> None:
+        gym.utils.RecordConstructorArgs.__init__(self, scale=scale, cap=cap, pad_robots=pad_robots)
         super().__init__(env)
         sc = _base(env).scenario
         self._sc = sc
@@ -287,7 +297,15 @@ class EgocentricObservation(gym.ObservationWrapper, gym.utils.RecordConstructorA
             raise ValueError(f"cap must be finite and > 0, got {cap!r}")
         self._hulls = [np.asarray(_convex_hull_ccw(p), dtype=np.float64) for p in sc.polygons]
         self.feature_names = features.feature_names(sc.n_groups)
-        size = sc.n_robots * features.n_features(sc.n_groups)
+        self.pad_robots = None if pad_robots is None else int(pad_robots)
+        if pad_robots is not None:
+            if isinstance(pad_robots, bool) or self.pad_robots != pad_robots or self.pad_robots < sc.n_robots:
+                raise ValueError(
+                    f"pad_robots must be an integer >= the env's {sc.n_robots} robots, got {pad_robots!r}"
+                )
+            self.feature_names = (*self.feature_names, "present")
+        rows = sc.n_robots if self.pad_robots is None else self.pad_robots
+        size = rows * len(self.feature_names)
         self.observation_space = spaces.Box(-1.0, 1.0, shape=(size,), dtype=np.float32)
 
     def observation(self, observation: Any) -> np.ndarray:
@@ -305,6 +323,8 @@ class EgocentricObservation(gym.ObservationWrapper, gym.utils.RecordConstructorA
             sc.obstacles,
             self._hulls,
         )
+        if self.pad_robots is not None:
+            f = features.pad_robots(f, self.pad_robots)
         return f.reshape(-1).astype(np.float32)
 
 
@@ -388,6 +408,7 @@ def make_rl_env(
     n_bins: int = DEFAULT_N_BINS,
     n_phi: int = DEFAULT_N_PHI,
     mask: bool = False,
+    pad_robots: int | None = None,
     **env_kwargs: Any,
 ) -> gym.Env:
     """A native StressBot id with the options of this module, in the documented order.
@@ -403,6 +424,8 @@ def make_rl_env(
             ``gamma``, ``unit``), or None for the env's reward.
         mask: add :class:`CollisionFreeMask` (``action_masks()`` for ``MaskablePPO``); needs
             ``action="discrete"`` or ``"structured-discrete"``.
+        pad_robots: pad the egocentric rows to this many robots with a presence bit
+            (:class:`EgocentricObservation`); needs ``observation="egocentric"``.
     """
     if observation not in ("default", "egocentric"):
         raise ValueError(f"observation must be 'default' or 'egocentric', got {observation!r}")
@@ -411,9 +434,11 @@ def make_rl_env(
         raise ValueError(
             f"action must be one of discrete, multidiscrete, box, {', '.join(structured)}; got {action!r}"
         )
+    if pad_robots is not None and observation != "egocentric":
+        raise ValueError(f"pad_robots needs observation='egocentric', got {observation!r}")
     env = gym.make(env_id, **env_kwargs)
     if observation == "egocentric":
-        env = EgocentricObservation(env, scale=scale)
+        env = EgocentricObservation(env, scale=scale, pad_robots=pad_robots)
     if reward:
         env = RewardOptions(env, **reward)
     if collision_aware is not None:

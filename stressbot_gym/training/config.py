@@ -87,6 +87,11 @@ class TrainConfig:
     """torch threads [count]."""
     device: str = "cpu"
     """torch device: cpu | cuda | cuda:N | mps | auto."""
+    pretrain: dict[str, Any] = field(default_factory=dict)
+    """Behaviour cloning before RL (``--pretrain``, :mod:`.imitation`): ``expert``, ``episodes``,
+    ``execute``, ``epochs``, ``dagger_rounds``, ``dagger_episodes``; empty: none."""
+    init_from: str = ""
+    """The run folder whose final policy initialised this model (``--curriculum``'s previous rung)."""
     extra: dict[str, Any] = field(default_factory=dict, compare=False, repr=False)
     """Unknown keys of an older / newer config.json, kept so that rewriting it loses nothing."""
 
@@ -103,7 +108,7 @@ class TrainConfig:
         missing = [n for n in required if n not in data]
         if missing:
             raise UsageError(f"{where} is incomplete: it lacks {', '.join(missing)}; is it a train.py run?")
-        kinds = {"env_kwargs": dict, "hyperparams": dict}
+        kinds = {"env_kwargs": dict, "hyperparams": dict, "pretrain": dict}
         values: dict[str, Any] = {}
         for name in names:
             if name not in data:
@@ -266,6 +271,11 @@ def build_config(
     checkpoint_freq: int = DEFAULT_CHECKPOINT_FREQ,
     threads: int = 1,
     device: str = "cpu",
+    pretrain: str | None = None,
+    pretrain_episodes: int | None = None,
+    pretrain_epochs: int | None = None,
+    pretrain_execute: str | None = None,
+    dagger_rounds: int | None = None,
 ) -> TrainConfig:
     """Check the command-line choices (``None``: the default) into a :class:`TrainConfig`.
 
@@ -326,6 +336,16 @@ def build_config(
         device=check_device(device),
     )
     check_env_kwargs(config)
+    if pretrain is not None or any(
+        v is not None for v in (pretrain_episodes, pretrain_epochs, pretrain_execute, dagger_rounds)
+    ):
+        from stressbot_gym.training.imitation import pretrain_settings
+
+        config = config.replace(
+            pretrain=pretrain_settings(
+                config, pretrain, pretrain_episodes, pretrain_epochs, pretrain_execute, dagger_rounds
+            )
+        )
     return config
 
 
@@ -339,6 +359,11 @@ RESUME_FIXED = (
     "seed",
     "conf_file",
     "hyperparams",
+    "pretrain",
+    "pretrain_episodes",
+    "pretrain_epochs",
+    "pretrain_execute",
+    "dagger_rounds",
 )
 """Command-line choices a resumed run takes from its config.json (giving one is an error)."""
 RESUME_CHANGEABLE = ("total_steps", "vec_env", "threads", "eval_freq", "eval_episodes", "checkpoint_freq")

@@ -38,7 +38,16 @@ from stressbot_gym.io import (
 from stressbot_gym.training.config import DEFAULT_RUNS, TrainConfig
 
 TOOL = "train.py"
-OWNED = ("config.json", "model.zip", "best_model.zip", "evaluations.csv", "checkpoints", "tb", ".*.tmp")
+OWNED = (
+    "config.json",
+    "model.zip",
+    "best_model.zip",
+    "evaluations.csv",
+    "checkpoints",
+    "tb",
+    "pretrain.json",
+    ".*.tmp",
+)
 """The entries train.py writes in a run folder (glob patterns; ``.*.tmp``: atomic writes cut short)."""
 EVAL_FIELDS = ("step", "success_rate", "mean_reward", "mean_length", "train_time_s")
 KEEP_CHECKPOINTS = 2
