@@ -134,6 +134,13 @@ def run_curriculum(
         if done is not None:
             print(f"[curriculum] rung {k}: {cfg.train_env_id} already trained in {run_dir}", flush=True)
             previous = done
+            result = {
+                "interrupted": False,
+                "model": str(run_dir / "model.zip"),
+                "num_timesteps": int(done.num_timesteps),
+                "train_time_s": 0.0,
+                "run_dir": str(run_dir),
+            }
             continue
         resumable = run_dir.is_dir() and runs.latest_checkpoint(run_dir) is not None
         if resumable and runs.read_config(run_dir).to_dict() == cfg.to_dict():
