@@ -3,6 +3,7 @@
     .venv/bin/python benchmarks/rl_ablation.py --quick                      # smoke: 2 configs, tiny runs
     .venv/bin/python benchmarks/rl_ablation.py --env StressBot-ThreeRobots-v0 --configs ego-ca --seeds 0 1 2
     .venv/bin/python benchmarks/rl_ablation.py --table                      # print the table, train nothing
+    .venv/bin/python benchmarks/rl_ablation.py --demos --env StressBot-ThreeRobots-v0 --demo-episodes 10
 
 Each (env, config, seed, steps) run trains one model with ``torch.set_num_threads(1)`` and 8 envs in
 one process (``DummyVecEnv``), training env k seeded ``100000 + 10000 seed + k`` (as train.py does),
@@ -104,8 +105,8 @@ CONFIGS: dict[str, tuple[str, dict[str, Any]]] = {
 # from the last one's policy.  The budget (``--steps``) counts every RL env step on every rung; the
 # demonstrations' expert steps are printed beside it.
 METHODS: dict[str, dict[str, Any]] = {
-    "ego-bin-ca-bc": {"pretrain": {"episodes": 200, "epochs": 10}},
-    "ego-bin-ca-mask-bc": {"pretrain": {"episodes": 200, "epochs": 10}},
+    "ego-bin-ca-bc": {"pretrain": {"episodes": 100, "epochs": 20}},
+    "ego-bin-ca-mask-bc": {"pretrain": {"episodes": 100, "epochs": 20}},
     "ego-bin-ca-mask-pad5-cur": {"curriculum": {"rungs": ["StressBot-ThreeRobots-v0"], "share": 0.5}},
 }
 
@@ -232,13 +233,15 @@ def train_one(
     save: Path | None,
     demo_cache: Path = ROOT / "runs" / "demos",
     demo_episodes: int | None = None,
+    emit: Any = None,
 ) -> list[dict[str, Any]]:
     """Train one model and evaluate it; a model trained without the collision-aware option is also
     evaluated with it added (row ``<config>+shield``: the option as a safety shield at deployment).
 
     With a :data:`METHODS` entry: ``pretrain`` adds the row ``<config>@bc`` (the cloned policy before
     any RL, steps 0), ``curriculum`` the row ``<config>@transfer`` (the last earlier rung's policy on
-    this env before fine-tuning, steps 0)."""
+    this env before fine-tuning, steps 0); ``emit(row)``, if given, gets each of those rows at once
+    (so an interrupted run keeps them), the others are returned."""
     import torch
 
     from stressbot_gym.training.curriculum import transfer_policy
@@ -247,7 +250,12 @@ def train_one(
     torch.set_num_threads(1)
     algo, options = CONFIGS[config]
     method = METHODS.get(config, {})
-    rows = []
+    rows: list[dict[str, Any]] = []
+
+    def early(row: dict[str, Any]) -> None:
+        print(row["config"], {k: row[k] for k in FIELDS[5:12]}, flush=True)
+        (emit or rows.append)(row)
+
     t0 = time.perf_counter()
     rl_steps = steps
     previous: Any = None
@@ -268,12 +276,11 @@ def train_one(
     if previous is not None:
         transfer_policy(previous, model, method["curriculum"]["rungs"][-1], env_id)
         result = evaluate(model, env_id, options, eval_seeds)
-        rows.append(
+        early(
             _row(
                 env_id, f"{config}@transfer", algo, seed, 0, time.perf_counter() - t0, len(eval_seeds), result
             )
         )
-        print(rows[-1]["config"], result, flush=True)
     if "pretrain" in method:
         pre = method["pretrain"]
         env = make_env(env_id, options)
@@ -289,10 +296,7 @@ def train_one(
         stats = pretrain_policy(model, good, epochs=pre["epochs"], seed=seed)
         print("behaviour cloning", stats, flush=True)
         result = evaluate(model, env_id, options, eval_seeds)
-        rows.append(
-            _row(env_id, f"{config}@bc", algo, seed, 0, time.perf_counter() - t0, len(eval_seeds), result)
-        )
-        print(rows[-1]["config"], result, flush=True)
+        early(_row(env_id, f"{config}@bc", algo, seed, 0, time.perf_counter() - t0, len(eval_seeds), result))
     _learn(model, rl_steps, f"{env_id} {config} s{seed}")
     wall = time.perf_counter() - t0
     if save is not None:  # the policy's tensors only: a models folder someone sends runs no code
@@ -383,6 +387,32 @@ def table(rows: list[dict[str, str]]) -> str:
     return "\n".join(lines)
 
 
+def demos_table(env_ids: list[str], episodes: int, cache: Path, config: str = "ego-bin-ca-mask") -> str:
+    """Which states to label: for each env and execute mode of ``training/imitation.py``, NC-CA's
+    success in that mode (``label``: its input projected on the allowed bins and executed), the labelled
+    steps, the mean ``|u_label - u_expert|`` and the collection's wall time (0 when cached)."""
+    from stressbot_gym.training.imitation import EXECUTE_MODES, cached_demos
+
+    options = CONFIGS[config][1]
+    lines = [
+        "| env | execute | episodes | expert success % | labelled steps | mean abs u error | wall s |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for env_id in env_ids:
+        for mode in EXECUTE_MODES:
+            env = make_env(env_id, options)
+            t0 = time.perf_counter()
+            d, _ = cached_demos(env, {"env": env_id, **options}, episodes, cache, execute=mode)
+            wall = time.perf_counter() - t0
+            env.close()
+            lines.append(
+                f"| {env_id} | {mode} | {d.n_episodes} | {100 * d.success.mean():.0f} | {len(d):,} "
+                f"| {d.u_error.mean():.3f} | {wall:.1f} |"
+            )
+            print(lines[-1], flush=True)
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--env", nargs="+", default=["StressBot-ThreeRobots-v0"], help="native ids")
@@ -392,11 +422,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", type=Path, default=ROOT / "results" / "rl_ablation.csv")
     p.add_argument("--models", type=Path, default=ROOT / "runs" / "rl_ablation", help="where models go")
     p.add_argument("--quick", action="store_true", help="smoke run: 2,048 steps, 5 eval episodes, 3 demos")
-    p.add_argument("--demo-episodes", type=int, help="NC-CA demonstrations of the -bc configs (default 200)")
+    p.add_argument("--demo-episodes", type=int, help="NC-CA demonstrations of the -bc configs (default 100)")
     p.add_argument("--demo-cache", type=Path, default=ROOT / "runs" / "demos", help="demonstrations cache")
     p.add_argument("--force", action="store_true", help="re-run runs that are already in the CSV")
     p.add_argument("--table", action="store_true", help="only print the table of the CSV")
     p.add_argument("--sampled", action="store_true", help="re-evaluate saved models, actions sampled")
+    p.add_argument(
+        "--demos", action="store_true", help="only the NC-CA demonstrations table (--env, --demo-episodes)"
+    )
     args = p.parse_args(argv)
     if args.quick:
         args.steps, eval_seeds = 2_048, range(5)
@@ -407,6 +440,9 @@ def main(argv: list[str] | None = None) -> int:
             args.models = ROOT / "runs" / "rl_ablation_quick"
     else:
         eval_seeds = EVAL_SEEDS
+    if args.demos:
+        print(demos_table(args.env, args.demo_episodes or 10, args.demo_cache))
+        return 0
     if args.sampled:
         reevaluate_sampled(args.out, args.models, eval_seeds)
     elif not args.table:
@@ -422,7 +458,15 @@ def main(argv: list[str] | None = None) -> int:
             print(f"[{i}/{len(todo)}] {env_id} {config} seed {seed}, {args.steps:,} steps", flush=True)
             save = args.models / f"{env_id}_{config}_s{seed}.pt"
             rows = train_one(
-                env_id, config, seed, args.steps, eval_seeds, save, args.demo_cache, args.demo_episodes
+                env_id,
+                config,
+                seed,
+                args.steps,
+                eval_seeds,
+                save,
+                args.demo_cache,
+                args.demo_episodes,
+                emit=lambda row: append_row(args.out, row),
             )
             for row in rows:
                 append_row(args.out, row)

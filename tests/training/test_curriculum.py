@@ -100,3 +100,14 @@ def test_train_curriculum_refuses_rungs_of_other_spaces_before_writing(tmp_path,
     assert "spaces differ" in err and len(err.strip().splitlines()) == 1
     assert not out.exists() and not (tmp_path / "run.rung0").exists()
     assert train.main([*argv, "--pretrain", "ncca", *FAST, "--out", str(out)]) == 2
+
+
+def test_ablation_curriculum_config(tmp_path):
+    from benchmarks import rl_ablation as mod
+
+    out = tmp_path / "a.csv"
+    argv = ["--quick", "--env", "StressBot-Random5Easy-v0", "--configs", "ego-bin-ca-mask-pad5-cur"]
+    assert mod.main([*argv, "--out", str(out), "--models", str(tmp_path / "m")]) == 0
+    rows = {r["config"]: r for r in mod.read_rows(out)}
+    assert set(rows) == {"ego-bin-ca-mask-pad5-cur@transfer", "ego-bin-ca-mask-pad5-cur"}
+    assert rows["ego-bin-ca-mask-pad5-cur"]["steps"] == "2048"  # both rungs' steps together

@@ -174,3 +174,20 @@ def test_train_pretrain_bad_input_is_one_line_and_writes_nothing(tmp_path, capsy
     err = capsys.readouterr().err
     assert message in err and len(err.strip().splitlines()) == 1
     assert not out.exists()
+
+
+def test_ablation_bc_config_and_demos_table(tmp_path, capsys):
+    from benchmarks import rl_ablation as mod
+
+    out = tmp_path / "a.csv"
+    common = ["--quick", "--env", "StressBot-TwoRobots-v0", "--demo-cache", str(tmp_path / "demos")]
+    argv = [*common, "--configs", "ego-bin-ca-mask-bc", "--out", str(out), "--models", str(tmp_path / "m")]
+    assert mod.main(argv) == 0
+    rows = {r["config"]: r for r in mod.read_rows(out)}
+    assert set(rows) == {"ego-bin-ca-mask-bc@bc", "ego-bin-ca-mask-bc"}
+    assert (
+        rows["ego-bin-ca-mask-bc@bc"]["steps"] == "0" and float(rows["ego-bin-ca-mask-bc"]["collisions"]) == 0
+    )
+    assert mod.main([*common, "--demos", "--demo-episodes", "1"]) == 0
+    table = capsys.readouterr().out
+    assert "| StressBot-TwoRobots-v0 | expert | 1 | 100 |" in table and "| label | 1 |" in table
