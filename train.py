@@ -149,7 +149,22 @@ def open_trainer(args: argparse.Namespace) -> Trainer | None:
     return trainer
 
 
-def run_curriculum(args: argparse.Namespace) -> dict[str, Any] | None:
+def run_one(args: argparse.Namespace) -> tuple[dict[str, Any], str] | None:
+    """One run, new (cloned first with ``--pretrain``) or resumed: ``(result, how to resume)``."""
+    trainer = open_trainer(args)
+    if trainer is None:
+        return None
+    with trainer:
+        if trainer.config.pretrain and args.resume is None:
+            from stressbot_gym.training.imitation import pretrain_trainer
+
+            report = pretrain_trainer(trainer, progress=not args.no_progress)
+            print(f"pretrained: {report['bc']} on {report['cloned_steps']:,} expert steps", flush=True)
+        result = trainer.learn()
+    return result, f"python train.py --resume {trainer.run_dir}"
+
+
+def run_curriculum(args: argparse.Namespace) -> tuple[dict[str, Any], str] | None:
     """``--curriculum``: every rung checked first, then trained in order (None: dry run)."""
     from stressbot_gym.training import curriculum
 
@@ -167,9 +182,10 @@ def run_curriculum(args: argparse.Namespace) -> dict[str, Any] | None:
         for cfg, run_dir in zip(configs, curriculum.rung_dirs(final_dir, configs), strict=True):
             print(f"dry run, nothing written: {cfg.summary()} -> {run_dir}")
         return None
-    return curriculum.run_curriculum(
+    result = curriculum.run_curriculum(
         configs, final_dir, overwrite=args.overwrite, progress=not args.no_progress
     )
+    return result, "the same command again"
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -178,29 +194,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = build_parser().parse_args(argv)
     except SystemExit as e:  # --help (0) or a one-line argparse error (2)
         return int(e.code or 0)
-    if args.curriculum:
-        try:
-            result = run_curriculum(args)
-        except UsageError as e:
-            return report_usage_error(PROG, e)
-        if result is None:
-            return 0
-        resume_hint = "the same command again"
-    else:
-        try:
-            trainer = open_trainer(args)
-        except UsageError as e:
-            return report_usage_error(PROG, e)
-        if trainer is None:
-            return 0
-        with trainer:
-            if trainer.config.pretrain and args.resume is None:
-                from stressbot_gym.training.imitation import pretrain_trainer
-
-                report = pretrain_trainer(trainer, progress=not args.no_progress)
-                print(f"pretrained: {report['bc']} on {report['cloned_steps']:,} expert steps", flush=True)
-            result = trainer.learn()
-        resume_hint = f"python train.py --resume {trainer.run_dir}"
+    try:
+        outcome = run_curriculum(args) if args.curriculum else run_one(args)
+    except UsageError as e:
+        return report_usage_error(PROG, e)
+    if outcome is None:
+        return 0
+    result, resume_hint = outcome
     if result["interrupted"]:
         print(
             f"\ninterrupted at step {result['num_timesteps']:,}; checkpoint saved in {result['checkpoint']}\n"

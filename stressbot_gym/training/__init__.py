@@ -5,8 +5,11 @@
 - :mod:`.policy_kwargs`: ``policy_kwargs`` read as data (never ``eval``);
 - :mod:`.runs`: run folders (claimed, marked, locked), config.json, checkpoints, evaluations.csv;
 - :mod:`.trainer`: the :class:`~.trainer.Trainer`, its callback, training-time evaluation, and
-  :func:`~.trainer.start_run` / :func:`~.trainer.resume_run`.
+  :func:`~.trainer.start_run` / :func:`~.trainer.resume_run`;
+- :mod:`.imitation`: NC-CA demonstrations (cached as npz), behaviour cloning and DAgger
+  (``train.py --pretrain``);
+- :mod:`.curriculum`: policy transfer between rungs and the rung-by-rung run (``train.py --curriculum``).
 
-``config``, ``hyperparams``, ``policy_kwargs`` and ``runs`` import neither torch nor SB3 at import time;
-``trainer`` does.
+``config``, ``hyperparams``, ``policy_kwargs``, ``runs``, ``imitation`` and ``curriculum`` import
+neither torch nor SB3 at import time; ``trainer`` does.
 """
