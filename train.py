@@ -149,6 +149,14 @@ def open_trainer(args: argparse.Namespace) -> Trainer | None:
     return trainer
 
 
+def expert_factory(name: str) -> Any:
+    """``(env, seed) -> policy`` for ``--pretrain NAME`` (the library takes the expert from the caller)."""
+    from agents.registry import make_policy
+
+    # check_values=False: the learner's observation may be egocentric; the expert reads the exact state.
+    return lambda env, seed: make_policy(name, env, seed=seed, check_values=False)
+
+
 def run_one(args: argparse.Namespace) -> tuple[dict[str, Any], str] | None:
     """One run, new (cloned first with ``--pretrain``) or resumed: ``(result, how to resume)``."""
     trainer = open_trainer(args)
@@ -158,7 +166,9 @@ def run_one(args: argparse.Namespace) -> tuple[dict[str, Any], str] | None:
         if trainer.config.pretrain and args.resume is None:
             from stressbot_gym.training.imitation import pretrain_trainer
 
-            report = pretrain_trainer(trainer, progress=not args.no_progress)
+            report = pretrain_trainer(
+                trainer, expert_factory(trainer.config.pretrain["expert"]), progress=not args.no_progress
+            )
             print(f"pretrained: {report['bc']} on {report['cloned_steps']:,} expert steps", flush=True)
         result = trainer.learn()
     return result, f"python train.py --resume {trainer.run_dir}"

@@ -94,6 +94,7 @@ CONFIGS: dict[str, tuple[str, dict[str, Any]]] = {
     # Learning from NC-CA (stressbot_gym.training.imitation) and a curriculum (training.curriculum).
     "ego-bin-ca-bc": ("ppo", {"observation": "egocentric", "action": "discrete", "collision_aware": "clip"}),
     "ego-bin-ca-mask-bc": ("maskppo", _MASK),
+    "ego-bin-ca-mask-dagger": ("maskppo", _MASK),
     "ego-bin-ca-mask-pad5": ("maskppo", {**_MASK, "pad_robots": 5}),
     "ego-bin-ca-mask-pad5-cur": ("maskppo", {**_MASK, "pad_robots": 5}),
 }
@@ -107,6 +108,10 @@ CONFIGS: dict[str, tuple[str, dict[str, Any]]] = {
 METHODS: dict[str, dict[str, Any]] = {
     "ego-bin-ca-bc": {"pretrain": {"episodes": 100, "epochs": 20}},
     "ego-bin-ca-mask-bc": {"pretrain": {"episodes": 100, "epochs": 20}},
+    # + 2 DAgger rounds of 10 learner episodes each, labelled by NC-CA, cloned again on the aggregate
+    "ego-bin-ca-mask-dagger": {
+        "pretrain": {"episodes": 100, "epochs": 20, "dagger_rounds": 2, "dagger_episodes": 10}
+    },
     "ego-bin-ca-mask-pad5-cur": {"curriculum": {"rungs": ["StressBot-ThreeRobots-v0"], "share": 0.5}},
 }
 
@@ -125,6 +130,13 @@ FIELDS = [
     "ep_steps",
     "finished_utc",
 ]
+
+
+def ncca_expert(env: Any, seed: int) -> Any:
+    """The expert of the ``-bc`` configs: NC-CA with its defaults, reading the exact state."""
+    from agents.ncca import NCCAPolicy
+
+    return NCCAPolicy(env, seed=seed, check_values=False)
 
 
 def make_env(env_id: str, options: dict[str, Any]) -> Any:
@@ -245,7 +257,7 @@ def train_one(
     import torch
 
     from stressbot_gym.training.curriculum import transfer_policy
-    from stressbot_gym.training.imitation import cached_demos, pretrain_policy
+    from stressbot_gym.training.imitation import cached_demos, dagger, pretrain_policy
 
     torch.set_num_threads(1)
     algo, options = CONFIGS[config]
@@ -285,8 +297,7 @@ def train_one(
         pre = method["pretrain"]
         env = make_env(env_id, options)
         n_demos = demo_episodes or pre["episodes"]
-        demos, path = cached_demos(env, {"env": env_id, **options}, n_demos, demo_cache)
-        env.close()
+        demos, path = cached_demos(env, {"env": env_id, **options}, n_demos, demo_cache, ncca_expert)
         good = demos.successful()
         print(
             f"demos {path}: {demos.n_episodes} episodes, {demos.success.mean():.0%} successful, "
@@ -295,6 +306,13 @@ def train_one(
         )
         stats = pretrain_policy(model, good, epochs=pre["epochs"], seed=seed)
         print("behaviour cloning", stats, flush=True)
+        if pre.get("dagger_rounds"):
+            _, history = dagger(
+                model, env, good, ncca_expert, rounds=pre["dagger_rounds"], episodes=pre["dagger_episodes"],
+                epochs=pre["epochs"], seed=seed,
+            )  # fmt: skip
+            print("DAgger", history, flush=True)
+        env.close()
         result = evaluate(model, env_id, options, eval_seeds)
         early(_row(env_id, f"{config}@bc", algo, seed, 0, time.perf_counter() - t0, len(eval_seeds), result))
     _learn(model, rl_steps, f"{env_id} {config} s{seed}")
@@ -402,7 +420,7 @@ def demos_table(env_ids: list[str], episodes: int, cache: Path, config: str = "e
         for mode in EXECUTE_MODES:
             env = make_env(env_id, options)
             t0 = time.perf_counter()
-            d, _ = cached_demos(env, {"env": env_id, **options}, episodes, cache, execute=mode)
+            d, _ = cached_demos(env, {"env": env_id, **options}, episodes, cache, ncca_expert, execute=mode)
             wall = time.perf_counter() - t0
             env.close()
             lines.append(

@@ -18,7 +18,10 @@ expert's.  Which states are labelled is the choice of :data:`EXECUTE_MODES`:
   state is where the plan predicted it), which makes these demonstrations slower to collect;
 * ``"learner"`` (DAgger, :func:`dagger`): the model being trained acts and the expert only labels.
 
-The expert is always queried from the env's exact current state, never from a stale plan.
+The expert is always queried from the env's exact current state, never from a stale plan.  The library
+never imports the policies (``agents``, see tests/test_layering.py): callers pass the expert as a factory
+``expert(env, seed) -> Policy``, e.g. ``lambda env, seed: NCCAPolicy(env, seed=seed, check_values=False)``
+(``check_values=False``: the learner's observation may be egocentric; NC-CA reads the exact state).
 Demonstrations are plain arrays (:class:`Demos`), cached as ``.npz`` (read with
 ``allow_pickle=False``) under a name keyed by every setting that changes them, saved every few
 episodes so an interrupted collection resumes; episode ``k`` resets with ``seed_base + k``
@@ -49,6 +52,7 @@ __all__ = [
     "DEMO_SEED_BASE",
     "EXECUTE_MODES",
     "Demos",
+    "ExpertFactory",
     "ExpertLabeler",
     "cached_demos",
     "collect_demos",
@@ -67,6 +71,8 @@ EXECUTE_MODES = ("expert", "label")
 LABEL_RULE = "nearest-allowed-u-v1"
 """Names the projection of the expert's action (part of the cache key: a new rule, new files)."""
 _SAVE_EVERY = 10  # episodes between saves of a collection in progress
+ExpertFactory = Callable[[gym.Env, int], Any]
+"""``expert(env, seed)``: a fresh expert policy (``predict(obs) -> ((group, u), state)``) for one episode."""
 
 
 @dataclass(frozen=True)
@@ -199,23 +205,16 @@ def _masks(env: gym.Env) -> np.ndarray | None:
     return np.asarray(fn(), dtype=bool)
 
 
-def _make_expert(env: gym.Env, seed: int, options: Mapping[str, Any]) -> Any:
-    from agents.ncca import NCCAPolicy
-
-    # The learner's observation may be egocentric: the expert reads the exact state, not the observation.
-    return NCCAPolicy(env, seed=seed, check_values=False, **dict(options))
-
-
 def _episode(
     env: gym.Env,
     labeler: ExpertLabeler,
     seed: int,
     execute: str,
-    expert_options: Mapping[str, Any],
+    make_expert: ExpertFactory,
     learner: Callable[[np.ndarray, np.ndarray | None], int] | None,
 ) -> tuple[dict[str, list[Any]], bool]:
     obs, _ = env.reset(seed=seed)
-    expert = _make_expert(env, seed, expert_options)
+    expert = make_expert(env, seed)
     limit = getattr(env.spec, "max_episode_steps", None)
     rows: dict[str, list[Any]] = {
         k: [] for k in ("obs", "actions", "masks", "rewards", "last", "term", "err")
@@ -250,22 +249,23 @@ def _episode(
 def collect_demos(
     env: gym.Env,
     n_episodes: int,
+    expert: ExpertFactory,
     *,
     seed_base: int = DEMO_SEED_BASE,
     first_episode: int = 0,
     execute: str = "expert",
-    expert_options: Mapping[str, Any] | None = None,
     learner: Callable[[np.ndarray, np.ndarray | None], int] | None = None,
     progress: bool = True,
     on_chunk: Callable[[Demos], None] | None = None,
 ) -> Demos:
-    """Episodes ``first_episode .. n_episodes - 1`` of NC-CA on ``env`` (seed ``seed_base + k``).
+    """Episodes ``first_episode .. n_episodes - 1`` of ``expert`` on ``env`` (seed ``seed_base + k``;
+    the expert's own seed is the episode's).
 
     Args:
         env: the learner's single env (a ``Discrete`` adapter, optionally masked); its state is reset.
         execute: ``"expert"`` | ``"label"`` (:data:`EXECUTE_MODES`) or ``"learner"`` (then ``learner``
             ``(obs, mask) -> action index`` acts and the expert labels: DAgger).
-        expert_options: :class:`agents.ncca.NCCAPolicy` options (default: its defaults).
+        expert: the factory of the expert (:data:`ExpertFactory`).
         on_chunk: called with everything collected so far every few episodes and at the end.
     """
     if execute not in (*EXECUTE_MODES, "learner"):
@@ -300,7 +300,7 @@ def collect_demos(
         range(first_episode, n_episodes), desc=f"NC-CA demos ({execute})", unit="ep", disable=not progress
     )
     for k in bar:
-        rows, ok = _episode(env, labeler, seed_base + k, execute, expert_options or {}, learner)
+        rows, ok = _episode(env, labeler, seed_base + k, execute, expert, learner)
         parts.append({**rows, "k": k - first_episode})
         wins.append(ok)
         bar.set_postfix(success=f"{np.mean(wins):.0%}", steps=sum(len(p["actions"]) for p in parts))
@@ -323,17 +323,20 @@ def cached_demos(
     env_key: Mapping[str, Any],
     n_episodes: int,
     cache_dir: Path,
+    expert: ExpertFactory,
     *,
+    expert_key: str = "ncca",
+    expert_options: Mapping[str, Any] | None = None,
     execute: str = "expert",
     seed_base: int = DEMO_SEED_BASE,
-    expert_options: Mapping[str, Any] | None = None,
     progress: bool = True,
 ) -> tuple[Demos, Path]:
     """The first ``n_episodes`` demonstrations of NC-CA on ``env``, from the cache where it has them.
 
-    ``env_key`` describes ``env`` (id and options) for the cache key; the key also holds ``execute``,
-    ``seed_base``, the expert's options, the label rule and the spaces.  Episodes are deterministic
-    per seed, so a file with more episodes serves a smaller request and a smaller one is extended
+    ``env_key`` describes ``env`` (id and options), ``expert_key`` and ``expert_options`` the expert that
+    ``expert`` builds (its name and options), for the cache key; the key also holds ``execute``,
+    ``seed_base``, the label rule and the spaces.  Episodes are deterministic per seed, so a file with
+    more episodes serves a smaller request and a smaller one is extended
     (collection saves every few episodes: an interrupted one resumes).
     """
     if execute not in EXECUTE_MODES:
@@ -344,7 +347,7 @@ def cached_demos(
         **dict(env_key),
         "execute": execute,
         "seed_base": int(seed_base),
-        "expert": "ncca",
+        "expert": expert_key,
         "expert_options": dict(expert_options or {}),
         "label_rule": LABEL_RULE,
         "obs_shape": list(env.observation_space.shape or ()),
@@ -361,10 +364,10 @@ def cached_demos(
     new = collect_demos(
         env,
         n_episodes,
+        expert,
         seed_base=seed_base,
         first_episode=have.n_episodes if have is not None else 0,
         execute=execute,
-        expert_options=expert_options,
         progress=progress,
         on_chunk=save,
     )
@@ -463,11 +466,11 @@ def dagger(
     model: Any,
     env: gym.Env,
     demos: Demos,
+    expert: ExpertFactory,
     *,
     rounds: int,
     episodes: int,
     seed_base: int = DEMO_SEED_BASE + 50_000_000,
-    expert_options: Mapping[str, Any] | None = None,
     deterministic: bool = True,
     progress: bool = True,
     **bc: Any,
@@ -487,9 +490,9 @@ def dagger(
         new = collect_demos(
             env,
             episodes,
+            expert,
             seed_base=seed_base + 10_000 * r,
             execute="learner",
-            expert_options=expert_options,
             learner=act,
             progress=progress,
         )
@@ -576,9 +579,12 @@ def pretrain_settings(
     return out
 
 
-def pretrain_trainer(trainer: Any, cache_dir: Path = DEMO_CACHE, progress: bool = True) -> dict[str, Any]:
+def pretrain_trainer(
+    trainer: Any, expert: ExpertFactory, cache_dir: Path = DEMO_CACHE, progress: bool = True
+) -> dict[str, Any]:
     """``trainer.config.pretrain`` applied to a freshly built run: demonstrations (cached in
-    ``cache_dir``), behaviour cloning (and DAgger rounds) into ``trainer.model``; writes
+    ``cache_dir``) of ``expert`` (the factory of ``pre["expert"]``), behaviour cloning (and DAgger rounds)
+    into ``trainer.model``; writes
     ``pretrain.json`` into the run folder and a checkpoint at step 0, so a resume keeps the clone."""
     from stressbot_gym.io import write_json_atomic
     from stressbot_gym.training.config import env_make_kwargs, make_env
@@ -589,16 +595,16 @@ def pretrain_trainer(trainer: Any, cache_dir: Path = DEMO_CACHE, progress: bool 
     try:
         key = {"env": cfg.train_env_id, "env_kwargs": env_make_kwargs(cfg)}
         demos, path = cached_demos(
-            env, key, pre["episodes"], cache_dir, execute=pre["execute"], progress=progress
-        )
+            env, key, pre["episodes"], cache_dir, expert, expert_key=pre["expert"], execute=pre["execute"],
+            progress=progress,
+        )  # fmt: skip
         good = demos.successful()
         bc = {"epochs": pre["epochs"], "seed": cfg.seed, "progress": progress}
         stats: dict[str, Any] = pretrain_policy(trainer.model, good, **bc)
         history: list[dict[str, float]] = []
         if pre["dagger_rounds"]:
-            _, history = dagger(
-                trainer.model, env, good, rounds=pre["dagger_rounds"], episodes=pre["dagger_episodes"], **bc
-            )
+            rounds = {"rounds": pre["dagger_rounds"], "episodes": pre["dagger_episodes"]}
+            _, history = dagger(trainer.model, env, good, expert, **rounds, **bc)
     finally:
         env.close()
     report = {

@@ -25,6 +25,12 @@ from stressbot_gym.training.imitation import (
 SAFE = {"observation": "egocentric", "action": "discrete", "collision_aware": "clip", "mask": True}
 
 
+def ncca(env, seed):
+    from agents.ncca import NCCAPolicy
+
+    return NCCAPolicy(env, seed=seed, check_values=False)
+
+
 def _ppo(env, cls=None):
     import torch
     from stable_baselines3 import PPO
@@ -53,7 +59,7 @@ def test_label_is_the_nearest_allowed_bin_of_the_experts_group():
 
 def test_expert_demonstrations_are_labelled_allowed_and_deterministic():
     env = make_rl_env("StressBot-TwoRobots-v0", **SAFE)
-    d = collect_demos(env, 2, progress=False)
+    d = collect_demos(env, 2, ncca, progress=False)
     assert d.n_episodes == 2 and d.success.all()  # NC-CA solves TwoRobots
     assert d.obs.shape == (len(d), *env.observation_space.shape) and d.obs.dtype == np.float32
     assert d.masks[np.arange(len(d)), d.actions].all()  # every label is an allowed action
@@ -61,14 +67,14 @@ def test_expert_demonstrations_are_labelled_allowed_and_deterministic():
     # Bins u = 0.5, 1.0, ..., 3.5: an unmasked label is within half a bin, or below the first bin.
     free = d.masks.all(axis=1)
     assert free.any() and np.all(d.u_error[free] <= 0.5 + 1e-9)
-    again = collect_demos(env, 2, progress=False)
+    again = collect_demos(env, 2, ncca, progress=False)
     np.testing.assert_array_equal(d.obs, again.obs)
     np.testing.assert_array_equal(d.actions, again.actions)
 
 
 def test_label_mode_executes_the_labels():
     env = make_rl_env("StressBot-OneRobot-v0", **SAFE)
-    d = collect_demos(env, 1, execute="label", progress=False)
+    d = collect_demos(env, 1, ncca, execute="label", progress=False)
     env.reset(seed=DEMO_SEED_BASE)
     replay = [env.step(int(a))[0] for a in d.actions[:-1]]  # the same labels give the same states
     np.testing.assert_allclose(np.array(replay), d.obs[1:])
@@ -77,11 +83,11 @@ def test_label_mode_executes_the_labels():
 def test_cache_serves_prefixes_extends_and_refuses_other_settings(tmp_path, monkeypatch):
     env = make_rl_env("StressBot-OneRobot-v0", **SAFE)
     key = {"env": "StressBot-OneRobot-v0", **SAFE}
-    two, path = cached_demos(env, key, 2, tmp_path, progress=False)
+    two, path = cached_demos(env, key, 2, tmp_path, ncca, progress=False)
     assert path.suffix == ".npz" and path.is_file()
     with np.load(path, allow_pickle=False) as data:  # plain arrays and a JSON key, no pickle
         assert json.loads(str(data["key"]))["env"] == "StressBot-OneRobot-v0"
-    three, _ = cached_demos(env, key, 3, tmp_path, progress=False)  # collects episode 2 only
+    three, _ = cached_demos(env, key, 3, tmp_path, ncca, progress=False)  # collects episode 2 only
     np.testing.assert_array_equal(three.first(2).actions, two.actions)
     assert three.n_episodes == 3 and set(three.episode) == {0, 1, 2}
 
@@ -89,7 +95,7 @@ def test_cache_serves_prefixes_extends_and_refuses_other_settings(tmp_path, monk
         raise AssertionError("collected although cached")
 
     monkeypatch.setattr(imitation, "collect_demos", fail)
-    one, _ = cached_demos(env, key, 1, tmp_path, progress=False)
+    one, _ = cached_demos(env, key, 1, tmp_path, ncca, progress=False)
     np.testing.assert_array_equal(one.obs, two.first(1).obs)
     with pytest.raises(ValueError, match="other settings"):
         Demos.load(path, {**key, "env": "elsewhere"})
@@ -112,7 +118,7 @@ def test_behaviour_cloning_fits_the_labels(maskable):
     from sb3_contrib import MaskablePPO
 
     env = make_rl_env("StressBot-TwoRobots-v0", **SAFE)
-    d = collect_demos(env, 3, progress=False)
+    d = collect_demos(env, 3, ncca, progress=False)
     model = _ppo(env, MaskablePPO if maskable else None)
     first = pretrain_policy(model, d, epochs=1, progress=False)
     last = pretrain_policy(model, d, epochs=60, learning_rate=3e-3, progress=False)
@@ -132,10 +138,10 @@ def test_behaviour_cloning_fits_the_labels(maskable):
 
 def test_dagger_labels_the_learners_states():
     env = make_rl_env("StressBot-OneRobot-v0", **SAFE)
-    d = collect_demos(env, 1, progress=False)
+    d = collect_demos(env, 1, ncca, progress=False)
     model = _ppo(env)
     pretrain_policy(model, d, epochs=2, progress=False)
-    agg, history = dagger(model, env, d, rounds=1, episodes=1, epochs=2, progress=False)
+    agg, history = dagger(model, env, d, ncca, rounds=1, episodes=1, epochs=2, progress=False)
     assert agg.n_episodes == 2 and len(agg) > len(d)
     assert len(history) == 1 and 0.0 <= history[0]["learner_success"] <= 1.0
 
