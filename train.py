@@ -7,6 +7,9 @@
     python train.py --resume runs/train/ppo_StressBot-TwoRobots-Discrete-v0_s0     # continue a run
     python train.py --vec-env dummy                   # SB3's DummyVecEnv of single envs (same results)
     python train.py --seeds 0 1 2 [--backend ray]     # a run per seed + held-out statistics over seeds
+    python train.py --env StressBot-Random5Easy-Discrete-v0 --pretrain ncca --pretrain-episodes 200
+    python train.py --env StressBot-ObstaclesEasy-Discrete-v0 --curriculum StressBot-Random5Easy-Discrete-v0 \
+        --curriculum-steps 500000 -n 500000            # rung by rung, each from the last one's policy
 
 Algorithms ``ppo``, ``a2c``, ``dqn``, ``sac``, ``td3``, trained through an action adapter
 (:mod:`stressbot_gym.wrappers`; ``discrete`` for PPO/A2C/DQN, ``box`` for SAC/TD3 by default), and
@@ -20,8 +23,12 @@ The training envs are one batched :class:`~stressbot_gym.envs.vector.StressBotVe
 trains the same model either way). Hyperparameters come from ``hyperparams/<algo>.yml`` (rl-zoo3's
 layout, read as data; see :mod:`stressbot_gym.training.hyperparams`), overridden by
 ``--hyperparams key:value``. The run folder and what it holds: :mod:`stressbot_gym.training.runs`.
-Ctrl-C / SIGTERM saves a checkpoint and exits with status 130; ``--resume RUN`` continues from it. Bad
-input is one line on stderr, exit status 2, and nothing is written.
+``--pretrain ncca`` clones NC-CA demonstrations into the policy before RL
+(:mod:`stressbot_gym.training.imitation`, demonstrations cached in ``runs/demos``); ``--curriculum ID ...``
+trains those rungs first, each run in ``<run>.rung<k>`` and continued from the previous rung's policy
+(:mod:`stressbot_gym.training.curriculum`; the same command again reuses finished rungs and resumes an
+interrupted one). Ctrl-C / SIGTERM saves a checkpoint and exits with status 130; ``--resume RUN``
+continues from it. Bad input is one line on stderr, exit status 2, and nothing is written.
 """
 
 from __future__ import annotations
@@ -30,6 +37,7 @@ import argparse
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from stressbot_gym.cli import ArgumentParser, UsageError, report_usage_error
 from stressbot_gym.training import multiseed
@@ -93,6 +101,22 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--threads", type=int, default=1, help="torch threads (1 is fastest for these small nets)")
     p.add_argument("--device", default="cpu", help="torch device: cpu, cuda, cuda:N, mps or auto")
+    p.add_argument("--pretrain", metavar="EXPERT", help="behaviour cloning from EXPERT (ncca) before RL")
+    p.add_argument("--pretrain-episodes", type=int, help="expert demonstration episodes (default 200)")
+    p.add_argument("--pretrain-epochs", type=int, help="behaviour cloning epochs (default 20)")
+    p.add_argument(
+        "--pretrain-execute",
+        choices=("expert", "label"),
+        help="demos execute the expert's own input (default) or its projection on the bins",
+    )
+    p.add_argument("--dagger-rounds", type=int, help="DAgger rounds after cloning (default 0)")
+    p.add_argument(
+        "--curriculum",
+        nargs="+",
+        metavar="ID",
+        help="rungs trained before --env, each continuing from the previous rung's policy",
+    )
+    p.add_argument("--curriculum-steps", type=int, help="env steps per earlier rung (default: its yml's)")
     p.add_argument("--dry-run", action="store_true", help="check everything, build the model, write nothing")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     multiseed.add_arguments(p)
@@ -133,6 +157,55 @@ def open_trainer(args: argparse.Namespace) -> Trainer | None:
     return trainer
 
 
+def expert_factory(name: str) -> Any:
+    """``(env, seed) -> policy`` for ``--pretrain NAME`` (the library takes the expert from the caller)."""
+    from agents.registry import make_policy
+
+    # check_values=False: the learner's observation may be egocentric; the expert reads the exact state.
+    return lambda env, seed: make_policy(name, env, seed=seed, check_values=False)
+
+
+def run_one(args: argparse.Namespace) -> tuple[dict[str, Any], str] | None:
+    """One run, new (cloned first with ``--pretrain``) or resumed: ``(result, how to resume)``."""
+    trainer = open_trainer(args)
+    if trainer is None:
+        return None
+    with trainer:
+        if trainer.config.pretrain and args.resume is None:
+            from stressbot_gym.training.imitation import pretrain_trainer
+
+            report = pretrain_trainer(
+                trainer, expert_factory(trainer.config.pretrain["expert"]), progress=not args.no_progress
+            )
+            print(f"pretrained: {report['bc']} on {report['cloned_steps']:,} expert steps", flush=True)
+        result = trainer.learn()
+    return result, f"python train.py --resume {trainer.run_dir}"
+
+
+def run_curriculum(args: argparse.Namespace) -> tuple[dict[str, Any], str] | None:
+    """``--curriculum``: every rung checked first, then trained in order (None: dry run)."""
+    from stressbot_gym.training import curriculum
+
+    if args.resume is not None or args.pretrain is not None:
+        raise UsageError("--curriculum takes neither --resume (run it again instead) nor --pretrain")
+    options = {k: getattr(args, k) for k in CONFIG_OPTIONS}
+    rungs = [
+        build_config(**{**options, "env": rung, "total_steps": args.curriculum_steps})
+        for rung in args.curriculum
+    ]
+    configs = [*rungs, build_config(**options)]
+    final_dir = Path(args.out) if args.out else default_run_dir(configs[-1])
+    curriculum.check_rungs(configs)
+    if args.dry_run:
+        for cfg, run_dir in zip(configs, curriculum.rung_dirs(final_dir, configs), strict=True):
+            print(f"dry run, nothing written: {cfg.summary()} -> {run_dir}")
+        return None
+    result = curriculum.run_curriculum(
+        configs, final_dir, overwrite=args.overwrite, progress=not args.no_progress
+    )
+    return result, "the same command again"
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI; returns the exit status (0 done, 2 bad input, 130 interrupted)."""
     try:
@@ -141,21 +214,25 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(e.code or 0)
     try:
         if args.seeds is not None:
+            if args.curriculum or args.pretrain:
+                raise UsageError(
+                    "--seeds does not combine with --curriculum or --pretrain yet; run one seed at a time "
+                    "(--seed S)"
+                )
             from agents.registry import REGISTRY
 
             return multiseed.main(args, CONFIG_OPTIONS, REGISTRY)
         multiseed.check_without_seeds(args)
-        trainer = open_trainer(args)
+        outcome = run_curriculum(args) if args.curriculum else run_one(args)
     except UsageError as e:
         return report_usage_error(PROG, e)
-    if trainer is None:
+    if outcome is None:
         return 0
-    with trainer:
-        result = trainer.learn()
+    result, resume_hint = outcome
     if result["interrupted"]:
         print(
             f"\ninterrupted at step {result['num_timesteps']:,}; checkpoint saved in {result['checkpoint']}\n"
-            f"continue with: python train.py --resume {trainer.run_dir}",
+            f"continue with: {resume_hint}",
             file=sys.stderr,
         )
         return 130
