@@ -71,6 +71,7 @@ PAPER_OPTIONS: dict[str, Any] = {
     "walk_room": 0.0,
     "walk_stall": None,
     "wall_clearance": 0.0,
+    "live_turn": 0.0,
 }
 """``NCCAPolicy(env, **PAPER_OPTIONS)`` is the paper's Algorithm 1 as written: one NC plan followed up
 to its first predicted collision, then a pure group-based random walk.  (Until issue 12 the default
@@ -223,6 +224,8 @@ class NCCAPolicy(NCPolicyBase):
         potential_grid: float = 0.2,
         wall_clearance: float = 1.0,
         walk_stall: float | None = 0.01,
+        live_turn: float = math.pi,
+        live_tries: int = 8,
         n_steps: int | None = None,
         solver: Callable[..., Any] | None = None,
         nc_options: Mapping[str, Any] | None = None,
@@ -260,6 +263,8 @@ class NCCAPolicy(NCPolicyBase):
         check_positive("wall_clearance", wall_clearance, allow_zero=True)
         if walk_stall is not None:
             check_positive("walk_stall", walk_stall, allow_zero=True)
+        check_positive("live_turn", live_turn, allow_zero=True)
+        check_positive("live_tries", live_tries, integer=True)
         if walk_max_steps is not None:
             check_positive("walk_max_steps", walk_max_steps, integer=True)
         if goal_slack >= 1.0:
@@ -303,6 +308,8 @@ class NCCAPolicy(NCPolicyBase):
         self.potential_grid = float(potential_grid)
         self.wall_clearance = float(wall_clearance)
         self.walk_stall = None if walk_stall is None else float(walk_stall)
+        self.live_turn = float(live_turn)
+        self.live_tries = int(live_tries)
         self.checker = SweepChecker(sc, margin)
         self.margin = self.checker.margin
         # The true footprints (no margin), for the separation test that ends a walk.
@@ -323,6 +330,7 @@ class NCCAPolicy(NCPolicyBase):
                 "n_walk_stalls": 0,
                 "n_predicted_collisions": 0,
                 "n_buffer_stops": 0,
+                "n_dead_ends": 0,
                 "n_creep_steps": 0,
                 "n_plan_steps": 0,
                 "n_sweeps": 0,
@@ -442,12 +450,36 @@ class NCCAPolicy(NCPolicyBase):
         leave = self._wall_leave(plan, leave)
         if leave == 0:
             return None
-        # follow="progress": stop at the predicted state closest to the goals before the collision.
+        # follow="progress": stop at the predicted state closest to the goals before the collision,
+        # among the states the swarm can still get out of (see _live).
         phis = np.array([self._potential(plan.positions[j], G) for j in range(1, leave + 1)])
-        j = int(np.argmin(phis)) + 1
-        if phis[j - 1] >= phi0 - self.min_progress:
-            return None
-        return (1.0, float(phis[j - 1])), _cut_plan(plan, j, self.robot, reaches=False), None
+        for j in (np.argsort(phis, kind="stable")[: self.live_tries] + 1).tolist():
+            if phis[j - 1] >= phi0 - self.min_progress:
+                return None
+            if self._live(plan.positions[j], plan.headings[j]):
+                return (1.0, float(phis[j - 1])), _cut_plan(plan, j, self.robot, reaches=False), None
+            self.info["n_dead_ends"] += 1
+        return None
+
+    def _live(self, P: FloatArray, H: FloatArray) -> bool:
+        """Some group can drive far enough to turn every non-member by ``live_turn`` (or ``u_max``).
+
+        A robot facing a contact turns only while a group it is not in drives; when every group has
+        such a member the swarm is locked, and the walk and the creep take ever smaller steps for the
+        rest of the episode (on ObstaclesEasy, where progress plans herd robots behind the obstacles,
+        this was most of the time-outs).  A plan prefix that ends in a state where no group can drive
+        ``live_turn * r`` is not followed to there.
+        """
+        if self.live_turn <= 0.0:
+            return True
+        need = self._live_length()
+        return any(
+            self.checker.free_length(P, H, g, need) >= need * (1.0 - 1e-9) for g in range(self.scenario.n_groups)
+        )
+
+    def _live_length(self) -> float:
+        """The drive [length units] that turns every non-member by ``live_turn`` (at most ``u_max``)."""
+        return min(self.live_turn * float(np.min(self.robot.turning_radius)), float(self.scenario.u_max))
 
     def _leave_index(self, plan: NCPlan, c: int | None) -> int:
         """How many steps of ``plan`` the policy executes before leaving it for a random walk.
@@ -560,6 +592,12 @@ class NCCAPolicy(NCPolicyBase):
         best: tuple[int, float] | None = None
         best_sep = -math.inf
         first: tuple[int, float] | None = None
+        # Draws that would lock a swarm that is not locked yet (see _live) are taken only if nothing
+        # else is found: a walk that pins robots against walls and obstacles creeps for the rest of
+        # the episode.
+        guard = self.walk_candidates > 1 and self.live_turn > 0.0 and self._live(P, H)
+        locked: tuple[int, float] | None = None
+        locked_sep = -math.inf
         found = 0
         for _ in range(self.walk_tries if movable.size else 0):
             g = int(movable[rng.integers(movable.size)])
@@ -570,16 +608,23 @@ class NCCAPolicy(NCPolicyBase):
             found += 1
             if self.walk_candidates == 1:
                 return g, u
-            first = first or (g, u)
-            sep = self._walk_score(P, H, g, u)
-            if sep > best_sep:
-                best, best_sep = (g, u), sep
+            sep, live = self._walk_score(P, H, g, u, live=guard)
+            if not live:
+                if sep > locked_sep:
+                    locked, locked_sep = (g, u), sep
+            else:
+                first = first or (g, u)
+                if sep > best_sep:
+                    best, best_sep = (g, u), sep
             if found >= self.walk_candidates:
                 break
+        if best is None and locked is not None:
+            self.info["n_dead_ends"] += 1
+            return locked
         if best is not None and self.walk_stall is not None:
             # The greedy choice stalls at a local maximum of the score (ever smaller steps that lose
             # nothing); take the first draw, a step of the pure random walk, when it gains too little.
-            if best_sep < self._walk_score(P, H, 0, 0.0) + self.walk_stall:
+            if best_sep < self._walk_score(P, H, 0, 0.0)[0] + self.walk_stall:
                 self.info["n_walk_stalls"] += 1
                 return first  # type: ignore[return-value]
         if best is not None:
@@ -587,20 +632,28 @@ class NCCAPolicy(NCPolicyBase):
         self.info["n_walk_holds"] += 1
         return self._hold()
 
-    def _walk_score(self, P: FloatArray, H: FloatArray, g: int, u: float) -> float:
-        """How good the state after the walk step ``(g, u)`` is: separation, plus room with ``walk_room``.
+    def _walk_score(
+        self, P: FloatArray, H: FloatArray, g: int, u: float, live: bool = False
+    ) -> tuple[float, bool]:
+        """How good the state after the walk step ``(g, u)`` is, and (with ``live``) whether it is live.
 
-        The room term is the mean over groups of their free drive after the step (as a fraction of
-        ``u_max``): a robot facing a wall or a neighbour blocks its groups, and only turning it away
-        (by driving another group) frees them, which the separation alone does not reward.
+        The score is the separation, plus the room with ``walk_room``: the mean over groups of their
+        free drive after the step (as a fraction of ``u_max``).  A robot facing a wall or a neighbour
+        blocks its groups, and only turning it away (by driving another group) frees them, which the
+        separation alone does not reward.  Without ``live`` the second value is ``True``.
         """
         if self.walk_room <= 0.0:
-            return self._separation(P + self.checker.displacements(H, g, u))
+            P2 = P + self.checker.displacements(H, g, u)
+            if not live:
+                return self._separation(P2), True
+            H2 = self.robot.step(P, H, g, u)[1]
+            return self._separation(P2), self._live(P2, H2)
         P2, H2 = self.robot.step(P, H, g, u)
         umax = float(self.scenario.u_max)
         m = self.scenario.n_groups
-        room = sum(self.checker.free_length(P2, H2, k, umax) for k in range(m)) / (m * umax)
-        return min(self._separation(P2), 0.0) + self.walk_room * room
+        free = [self.checker.free_length(P2, H2, k, umax) for k in range(m)]
+        ok = not live or max(free) >= self._live_length() * (1.0 - 1e-9)
+        return min(self._separation(P2), 0.0) + self.walk_room * sum(free) / (m * umax), ok
 
     def _creep(self, P: FloatArray, H: FloatArray, free: FloatArray) -> tuple[int, float]:
         """Escape step when every group is within ``walk_buffer`` of a contact.
