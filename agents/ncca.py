@@ -473,9 +473,8 @@ class NCCAPolicy(NCPolicyBase):
         if self.live_turn <= 0.0:
             return True
         need = self._live_length()
-        return any(
-            self.checker.free_length(P, H, g, need) >= need * (1.0 - 1e-9) for g in range(self.scenario.n_groups)
-        )
+        m = self.scenario.n_groups
+        return any(self.checker.free_length(P, H, g, need) >= need * (1.0 - 1e-9) for g in range(m))
 
     def _live_length(self) -> float:
         """The drive [length units] that turns every non-member by ``live_turn`` (at most ``u_max``)."""

@@ -237,22 +237,31 @@ def make_jobs(
     return list(jobs.values())
 
 
-def run_episode(
-    spec: PolicySpec, job: Job, time_budget: float, replan_tolerance: float, code: str = ""
+def play_case(
+    env_id: str,
+    env_kwargs: dict[str, Any],
+    build: Callable[[Any, int], Any],
+    seed: int,
+    stop: Callable[[Any, dict[str, Any]], str | None] | None = None,
 ) -> dict[str, Any]:
-    """Play one episode and return its :data:`EPISODE_FIELDS` row (``code``: :func:`code_version`).
+    """One seeded episode under imperfections: the measures every robustness benchmark records.
 
-    An exception from the policy or the environment ends the episode as a failure (``end`` holds
-    the exception) instead of stopping the whole benchmark.
+    ``build(env, seed)`` makes the policy; ``stop`` is the runner's early-stop rule (default: end when
+    the policy reports a time-out, after which it only holds).  Collisions are the contact events
+    the env counted while sweeping the *realised* (noisy) drives of every step.  An exception from
+    the policy or the env ends the episode as a failure (``end`` holds it) instead of the sweep.
+    Returns a dict with ``success``, ``final_error`` (largest robot-goal distance at the end),
+    ``min_error``, ``end``, ``steps``, ``collisions``, ``travel``, ``misfires``, ``timed_out``,
+    ``timeout_reason``, ``planning_time`` (the policy's own, else its ``predict`` time), ``nc_time``,
+    ``n_nc_calls``, ``n_replans``, ``wall_time``, and ``info`` (the policy's ``info``) and
+    ``true_turning_radius`` for callers that report more.
     """
-    env = gym.make(ENV_ID, **env_kwargs(job.act, spec.collision))
-    seed = job.case
+    env = gym.make(env_id, **env_kwargs)
     t0 = time.perf_counter()
     misfires = 0
     errors: list[float] = []
-    end = ""
     policy: Any = None
-    row: dict[str, Any] = {"steps": 0, "collisions": 0}
+    row: dict[str, Any] = {"steps": 0, "collisions": 0, "travel": 0.0, "planning_time_s": math.nan}
 
     def on_step(step: int, action: Any, obs: Any, reward: float, info: dict[str, Any]) -> None:
         nonlocal misfires
@@ -260,20 +269,12 @@ def run_episode(
         misfires += int(np.count_nonzero(info["misfires"]))
         errors.append(float(np.max(np.linalg.norm(sim.positions - sim.goals, axis=1))))
 
-    def stop(policy: Any, info: dict[str, Any]) -> str | None:
-        if policy.info.get("timed_out"):
-            return "timed_out"  # the policy only holds from here on: the state stays as it is
-        if spec.single_plan and (policy.plan is None or policy.plan.remaining == 0):
-            return "plan_used_up" if policy.plan is not None else "no_plan"
-        return None
-
     try:
-        policy = spec.build(env, seed, time_budget, replan_tolerance)
-        row, _ = play_episode(policy, env, seed, on_step=on_step, stop=stop)
+        policy = build(env, seed)
+        row, _ = play_episode(policy, env, seed, on_step=on_step, stop=stop or stop_on_timeout)
         end = f"error: {row['error']}" if row["error"] else row["end"]
     except Exception as e:  # one broken episode (here: the policy's constructor) must not end a long sweep
         end = f"error: {type(e).__name__}: {e}"
-    steps, collisions = int(row["steps"]), int(row["collisions"])
     sim = env.unwrapped
     final = (
         float(np.max(np.linalg.norm(sim.positions - sim.goals, axis=1)))
@@ -282,32 +283,66 @@ def run_episode(
     )
     tol = float(sim.scenario.goal_tolerance)
     pinfo: dict[str, Any] = dict(getattr(policy, "info", {}) or {})
+    radius = getattr(sim, "true_turning_radius", None)
     env.close()
     return {
-        "policy": spec.name,
-        "sweep": job.sweep,
-        "level": job.level,
-        "case": job.case,
-        "seed": seed,
-        **{f: getattr(job.act, f) for f in NOISE_FIELDS},
-        "control": job.act.control,
-        "collision": spec.collision,
         "success": int(final <= tol and not end.startswith("error")),
         "final_error": final,
         "min_error": min(errors) if errors else final,
         "end": end,
-        "steps": steps,
-        "collisions": collisions,
+        "steps": int(row["steps"]),
+        "collisions": int(row["collisions"]),
+        "travel": round(float(row["travel"]), 4),
         "misfires": misfires,
         "timed_out": int(bool(pinfo.get("timed_out", False))),
         "timeout_reason": pinfo.get("timeout_reason", ""),
-        "planning_time": round(float(pinfo.get("planning_time", math.nan)), 4),
+        "planning_time": round(float(pinfo.get("planning_time", row["planning_time_s"])), 4),
         "nc_time": round(float(pinfo.get("nc_time", math.nan)), 4),
         "n_nc_calls": int(pinfo.get("n_nc_calls", 0)),
         "n_replans": int(pinfo.get("n_replans", 0)),
         "wall_time": round(time.perf_counter() - t0, 4),
+        "info": pinfo,
+        "true_turning_radius": None if radius is None else np.array(radius),
+    }
+
+
+def stop_on_timeout(policy: Any, info: dict[str, Any]) -> str | None:
+    """End an episode once the policy reports a time-out: it only holds from there on."""
+    return "timed_out" if getattr(policy, "info", {}).get("timed_out") else None
+
+
+def run_episode(
+    spec: PolicySpec, job: Job, time_budget: float, replan_tolerance: float, code: str = ""
+) -> dict[str, Any]:
+    """Play one episode (:func:`play_case`) and return its :data:`EPISODE_FIELDS` row.
+
+    ``code`` is the :func:`code_version` recorded with the row.
+    """
+
+    def stop(policy: Any, info: dict[str, Any]) -> str | None:
+        if spec.single_plan and (policy.plan is None or policy.plan.remaining == 0):
+            return "plan_used_up" if policy.plan is not None else "no_plan"
+        return stop_on_timeout(policy, info)
+
+    out = play_case(
+        ENV_ID,
+        env_kwargs(job.act, spec.collision),
+        lambda env, seed: spec.build(env, seed, time_budget, replan_tolerance),
+        job.case,
+        stop,
+    )
+    row = {
+        "policy": spec.name,
+        "sweep": job.sweep,
+        "level": job.level,
+        "case": job.case,
+        "seed": job.case,
+        **{f: getattr(job.act, f) for f in NOISE_FIELDS},
+        "control": job.act.control,
+        "collision": spec.collision,
         "code": code,
     }
+    return {f: row[f] if f in row else out[f] for f in EPISODE_FIELDS}
 
 
 def read_rows(path: Path) -> list[dict[str, str]]:

@@ -1,29 +1,42 @@
-"""Closed-loop control of imperfect robots: ``mpc`` against NC-CA and ``nc`` on three scenarios.
+"""Closed-loop control of imperfect robots: every policy on three scenarios under robot imperfections.
 
     .venv/bin/python -m benchmarks.robustness_mpc               # 50 Random5 + 20 ObstaclesA + 20 ObstaclesB
     .venv/bin/python -m benchmarks.robustness_mpc --quick       # 2 cases each, levels 0 and 0.05
     .venv/bin/python -m benchmarks.robustness_mpc --cases 10,5,5 --levels 0.05 0.25 --policies mpc
+    .venv/bin/python -m benchmarks.robustness_mpc --sweeps misfire,drive,turn,radius --cases 10,5,5
+    .venv/bin/python -m benchmarks.robustness_mpc --policies models --model Random5=models/ppo_X.zip
     .venv/bin/python -m benchmarks.robustness_mpc --resume      # finish an interrupted run
+    .venv/bin/python -m benchmarks.robustness_mpc --resume --time-limit 0   # only the table and figure
 
 (from the repository root: ``-m`` puts it on ``sys.path``, so ``benchmarks.robustness`` imports).
 
-The extended sweep of issue 13.  Imperfections are those of ``benchmarks/robustness.py`` (its
-``BASE`` scaled by the level, :func:`benchmarks.robustness.actuation`; ``--sweeps`` picks the combined
-sweep or one source at a time as there).  Case ``i`` of a scenario is ``env.reset(seed=seed0 + i)``
-with the policy reset to the same seed, so every policy and level faces the same layouts
-(``--seed``, default 0).  Policies are the registry's names (``agents/registry.py``): ``mpc``
+The extended robustness sweep of issue 13; ``benchmarks/robustness.py`` is its one-scenario
+predecessor (open-loop NC on ``collision="pass"``) and owns what both share: the imperfection levels
+(its ``BASE`` scaled by the level, :func:`benchmarks.robustness.actuation`; ``--sweeps`` picks the
+combined sweep or one source at a time), the episode core (:func:`benchmarks.robustness.play_case`,
+which plays through the one episode loop :func:`stressbot_gym.evaluation.runner.run_episode`), the
+table, the CSV and the figure.  Case ``i`` of a scenario is ``env.reset(seed=seed0 + i)`` with the
+policy reset to the same seed, so every policy and level faces the same layouts (``--seed``,
+default 0).
+
+Policies (``--policies``) are the registry's names (``agents/registry.py``): ``mpc``
 (:class:`agents.mpc.MPCPolicy`), ``ncca`` and ``nc`` (re-planning minimum effort), all on the
 scenario's default ``collision="stop"``, each with ``time_budget = --time-budget`` seconds of
-planning (default 30; NC-CA's own default is 120 since issue 12).  Episodes are played by the one
-episode loop, :func:`stressbot_gym.evaluation.runner.run_episode`.
+planning (default 30; NC-CA's own default is 120); and ``models``: the learned models that apply to
+a scenario, i.e. the shipped ``models/<algo>_<id>.zip`` whose id (native or adapter, e.g.
+``StressBot-Random5-EgoSafe-v0``) belongs to it, plus any ``--model SCENARIO=PATH``.  None is
+shipped for these scenarios yet; the run says so and goes on.
 
 Per episode (``episodes.csv``, one row as each finishes; ``--resume`` keeps the rows recorded with the
 same ``agents/`` and ``stressbot_gym/`` sources and runs the rest): success (every robot within the
-goal tolerance), final largest robot-goal distance, collisions (contact events the env counted
-from the realised, noisy motion), travel, steps, planning time, and for ``mpc`` the cost of its
-warm re-plans against its cold NC solves and the final radius-estimate error.  ``summary.csv``, the
-printed table and ``robustness_mpc.png`` (success and median final error against the level, one
-column per scenario) aggregate them per scenario, sweep, level and policy.
+goal tolerance at the end), final largest robot-goal distance, collisions (the contact events the env
+counts while sweeping the realised, noisy drives of every step), travel, steps, planning time, and
+for ``mpc`` the cost of its warm re-plans against its cold NC solves and the final radius-estimate
+error.  Episodes run the most informative cells first (:func:`priority`), so a run cut short by
+``--time-limit`` or Ctrl-C has them; ``summary.csv``, the printed table and ``robustness_mpc.png``
+(success and median final error against the level, one column per scenario and sweep) aggregate
+what has run, per scenario, sweep, level and policy, with ``travel_vs_ncca`` (a policy's travel over
+NC-CA's on the cases both ran at that level).
 """
 
 from __future__ import annotations
@@ -42,10 +55,10 @@ from collections.abc import Sequence  # noqa: E402
 from pathlib import Path  # noqa: E402
 from typing import Any  # noqa: E402
 
-import gymnasium as gym  # noqa: E402
 import numpy as np  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
+from agents.registry import is_model_path, label  # noqa: E402
 from benchmarks.robustness import (  # noqa: E402
     NOISE_FIELDS,
     SWEEPS,
@@ -54,12 +67,13 @@ from benchmarks.robustness import (  # noqa: E402
     _parse_list,
     actuation,
     code_version,
+    play_case,
     plot,
     print_summary,
     resumed_rows,
     write_summary,
 )
-from stressbot_gym.evaluation.runner import run_episode as play_episode  # noqa: E402
+from stressbot_gym.registration import native_id  # noqa: E402
 from stressbot_gym.sim.uncertainty import Actuation  # noqa: E402
 
 SCENARIOS = ("StressBot-Random5-v0", "StressBot-ObstaclesA-v0", "StressBot-ObstaclesB-v0")
@@ -67,9 +81,10 @@ CASES = (50, 20, 20)
 QUICK_CASES = (2, 2, 2)
 LEVELS = (0.0, 0.01, 0.05, 0.25, 1.0)
 QUICK_LEVELS = (0.0, 0.05)
-POLICIES = ("mpc", "ncca", "nc")
+POLICIES = ("mpc", "ncca", "nc", "models")
 TIME_BUDGET = 30.0
 OUT = Path("results/robustness_mpc")
+MODELS = Path(__file__).resolve().parent.parent / "models"
 
 FIELDS = (
     "env",
@@ -104,67 +119,110 @@ def _key(env_id: str, policy: str, case: int | str, values: dict[str, Any] | Act
     return (env_id, policy, str(int(case)), *(repr(float(get(f))) for f in NOISE_FIELDS))
 
 
+def shipped_models(env_id: str, models_dir: Path = MODELS) -> list[Path]:
+    """The model files ``<algo>_<id>.zip`` in ``models_dir`` whose id (native or adapter) is ``env_id``."""
+    if not models_dir.is_dir():
+        return []
+    found = []
+    for path in sorted(models_dir.glob("*.zip")):
+        i = path.stem.find("_StressBot-")
+        if i > 0 and native_id(path.stem[i + 1 :]) == env_id:
+            found.append(path)
+    return found
+
+
+def parse_model(text: str) -> tuple[str, Path]:
+    """``SCENARIO=PATH`` of ``--model`` (``Random5=...`` or ``StressBot-Random5-v0=...``)."""
+    name, sep, path = text.partition("=")
+    env_id = name if name.startswith("StressBot-") else f"StressBot-{name}-v0"
+    if not sep or env_id not in SCENARIOS or not path:
+        raise argparse.ArgumentTypeError(
+            f"--model takes SCENARIO=PATH with SCENARIO one of {', '.join(SCENARIOS)}, got {text!r}"
+        )
+    if not Path(path).is_file():
+        raise argparse.ArgumentTypeError(f"--model: model file {path!r} does not exist")
+    return env_id, Path(path)
+
+
+def policy_specs(
+    policies: Sequence[str], extra: Sequence[tuple[str, Path]] = (), models_dir: Path = MODELS
+) -> dict[str, list[tuple[str, str]]]:
+    """Per scenario, the ``(column label, registry spec)`` pairs to run.
+
+    ``"models"`` in ``policies`` stands for the learned models that apply to the scenario: the
+    shipped ones (:func:`shipped_models`) and those given as ``extra`` ``(scenario, path)`` pairs.
+    """
+    out: dict[str, list[tuple[str, str]]] = {}
+    for env_id in SCENARIOS:
+        specs = [(p, p) for p in policies if p != "models"]
+        if "models" in policies:
+            paths = [*shipped_models(env_id, models_dir), *(p for e, p in extra if e == env_id)]
+            specs += [(label(str(p)), str(p)) for p in dict.fromkeys(paths)]
+        out[env_id] = specs
+    return out
+
+
+def priority(env_id: str, policy: str, level: float) -> int:
+    """Run order of a cell, most informative first (an interrupted sweep has the cells that matter).
+
+    0: ``mpc`` at levels 0.05 and 0.25 on Random5 and ObstaclesA (the issue's targets); 1: level 0
+    (the equivalence of ``mpc`` and NC-CA, and the exact baselines); 2: the rest of ``mpc``; 3: the
+    learned models; 4: NC-CA and ``nc`` under noise, which mostly run out of their budget.
+    """
+    if policy == "mpc" and level in (0.05, 0.25) and env_id in SCENARIOS[:2]:
+        return 0
+    if level == 0.0:
+        return 1
+    if policy == "mpc":
+        return 2
+    return 4 if policy in ("ncca", "nc") else 3
+
+
 def run_episode(
-    env_id: str, policy_name: str, sweep: str, level: float, case: int, seed0: int, budget: float, code: str
+    env_id: str,
+    policy: str,
+    sweep: str,
+    level: float,
+    case: int,
+    seed0: int,
+    budget: float,
+    code: str,
+    spec: str | None = None,
 ) -> dict[str, Any]:
-    """Play one episode; an exception ends it as a failure (``end`` holds it), not the whole sweep."""
+    """Play one episode (:func:`benchmarks.robustness.play_case`) and return its :data:`FIELDS` row.
+
+    ``policy`` is the column label and ``spec`` what :func:`agents.registry.make_policy` builds
+    (default: the label); scripted policies get ``time_budget = budget``, model files run as given.
+    """
     from agents.registry import make_policy
 
+    spec = spec or policy
     act = actuation(sweep, level)
-    env = gym.make(env_id, **{f: getattr(act, f) for f in NOISE_FIELDS})
-    sim = env.unwrapped
+    options = {} if is_model_path(spec) else {"time_budget": budget}
     seed = seed0 + case
-    t0 = time.perf_counter()
-    misfires = 0
-    row: dict[str, Any] = {"steps": 0, "collisions": 0}
-    policy: Any = None
-
-    def on_step(step: int, action: Any, obs: Any, reward: float, info: dict[str, Any]) -> None:
-        nonlocal misfires
-        misfires += int(np.count_nonzero(info["misfires"]))
-
-    def stop(policy: Any, info: dict[str, Any]) -> str | None:
-        return "timed_out" if policy.info.get("timed_out") else None  # the policy only holds from here on
-
-    try:
-        policy = make_policy(policy_name, env, seed=seed, time_budget=budget)
-        row, _ = play_episode(policy, env, seed, on_step=on_step, stop=stop)
-        end = f"error: {row['error']}" if row["error"] else row["end"]
-    except Exception as e:  # one broken episode (here: the policy's constructor) must not end a long sweep
-        end = f"error: {type(e).__name__}: {e}"
-    steps, collisions = int(row["steps"]), int(row["collisions"])
-    final = math.nan if sim.positions is None else float(np.hypot(*(sim.positions - sim.goals).T).max())
-    pinfo: dict[str, Any] = dict(getattr(policy, "info", {}) or {})
-    est = pinfo.get("radius_estimates")
-    radius_error = (
-        float(np.abs(np.asarray(est) / sim.true_turning_radius - 1.0).max()) if est is not None else math.nan
+    out = play_case(
+        env_id,
+        {f: getattr(act, f) for f in NOISE_FIELDS},
+        lambda env, seed: make_policy(spec, env, seed=seed, **options),
+        seed,
     )
-    env.close()
-    return {
+    pinfo, true_r = out["info"], out["true_turning_radius"]
+    est = pinfo.get("radius_estimates")
+    ok = est is not None and true_r is not None
+    row = {
         "env": env_id,
-        "policy": policy_name,
+        "policy": policy,
         "sweep": sweep,
         "level": level,
         "case": case,
         "seed": seed,
         **{f: getattr(act, f) for f in NOISE_FIELDS},
-        "success": int(final <= float(sim.scenario.goal_tolerance) and not end.startswith("error")),
-        "final_error": final,
-        "end": end,
-        "steps": steps,
-        "collisions": collisions,
-        "travel": round(float(sim.travel), 4),
-        "misfires": misfires,
-        "timed_out": int(bool(pinfo.get("timed_out", False))),
-        "planning_time": round(float(pinfo.get("planning_time", math.nan)), 4),
-        "nc_time": round(float(pinfo.get("nc_time", math.nan)), 4),
-        "n_nc_calls": int(pinfo.get("n_nc_calls", 0)),
         "warm_time": round(float(pinfo.get("warm_time", math.nan)), 4),
         "n_warm_replans": int(pinfo.get("n_warm_replans", 0)),
-        "radius_error": radius_error,
-        "wall_time": round(time.perf_counter() - t0, 4),
+        "radius_error": float(np.abs(np.asarray(est) / true_r - 1.0).max()) if ok else math.nan,
         "code": code,
     }
+    return {f: row[f] if f in row else out[f] for f in FIELDS}
 
 
 def _finite(xs: Sequence[float]) -> list[float]:
@@ -178,6 +236,14 @@ def summarise(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
         groups.setdefault((r["env"], r["sweep"], float(r["level"]), r["policy"]), []).append(r)
     out = []
     for (env_id, sweep, level, policy), eps in sorted(groups.items(), key=lambda kv: kv[0][:3]):
+        # NC-CA's travel on the same cases: the level-0 target is "travel within 10 % of NC-CA's".
+        base = {e["case"]: float(e["travel"]) for e in groups.get((env_id, sweep, level, "ncca"), [])}
+        common = [e for e in eps if e["case"] in base]
+        ratio = (
+            sum(float(e["travel"]) for e in common) / sum(base[e["case"]] for e in common)
+            if common and sum(base[e["case"]] for e in common) > 0
+            else math.nan
+        )
 
         def col(name: str, eps: list[dict[str, Any]] = eps) -> list[float]:
             return [float(e[name]) for e in eps]
@@ -196,6 +262,7 @@ def summarise(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
                 "median_error": round(_median(col("final_error")), 4),
                 "collisions_per_ep": round(_mean(col("collisions")), 3),
                 "median_travel": round(_median(col("travel")), 1),
+                "travel_vs_ncca": round(ratio, 3),
                 "timeouts": int(sum(col("timed_out"))),
                 "median_plan_s": round(_median(col("planning_time")), 2),
                 "warm_ms": round(1e3 * warm / n_warm, 2) if n_warm else math.nan,
@@ -228,10 +295,26 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--policies",
         type=lambda s: _parse_list(s, POLICIES, "policy"),
         default=list(POLICIES),
-        help="comma-separated: mpc,ncca,nc (default all)",
+        help="comma-separated: mpc,ncca,nc,models (default all; models: the learned ones that apply)",
     )
+    ap.add_argument(
+        "--model",
+        type=parse_model,
+        action="append",
+        default=[],
+        metavar="SCENARIO=PATH",
+        help="a learned model for a scenario beside the shipped ones (repeatable; with --policies models)",
+    )
+    ap.add_argument("--models-dir", type=Path, default=MODELS, help="where shipped models are found")
     ap.add_argument("--seed", type=int, default=0, help="case i uses seed SEED + i (default 0)")
     ap.add_argument("--time-budget", type=float, default=TIME_BUDGET, help="planning s per episode (30)")
+    ap.add_argument(
+        "--time-limit",
+        type=float,
+        default=None,
+        metavar="MIN",
+        help="start no episode after MIN minutes (the rest is left to --resume; 0: only summarise)",
+    )
     ap.add_argument("--quick", action="store_true", help="2 cases each, levels 0 and 0.05")
     ap.add_argument("--resume", action="store_true", help="keep finished episodes of --out, run the rest")
     ap.add_argument("--out", type=Path, default=OUT)
@@ -243,33 +326,51 @@ def main(argv: Sequence[str] | None = None) -> int:
         ap.error("--levels must be finite and >= 0")
     if not args.time_budget > 0:
         ap.error("--time-budget must be > 0")
+    if args.time_limit is not None and not args.time_limit >= 0:
+        ap.error("--time-limit must be >= 0")
+    t_start = time.monotonic()
     args.out.mkdir(parents=True, exist_ok=True)
     path = args.out / "episodes.csv"
     code = code_version()
     old = resumed_rows(path, FIELDS, args.resume, ap.error)
-    done = {_key(r["env"], r["policy"], r["case"], r): r for r in old if r["code"] == code}
-    jobs: dict[tuple[str, ...], tuple[str, str, str, float, int]] = {}
-    for level in levels:  # cheap levels first
+    done = {_key(r["env"], r["policy"], r["seed"], r): r for r in old if r["code"] == code}
+    specs = policy_specs(args.policies, args.model, args.models_dir)
+    if "models" in args.policies:
+        for env_id in SCENARIOS:
+            if not any(is_model_path(spec) for _, spec in specs[env_id]):
+                print(f"no learned model applies to {env_id} (none in {args.models_dir})", file=sys.stderr)
+    jobs: dict[tuple[str, ...], tuple[str, str, str, float, int, str]] = {}
+    for level in levels:
         for sweep in args.sweeps:
             act = actuation(sweep, level)
             for env_id, n in zip(SCENARIOS, cases, strict=True):
                 for case in range(n):
-                    for policy in args.policies:
-                        jobs.setdefault(_key(env_id, policy, case, act), (env_id, policy, sweep, level, case))
-    todo = [k for k in jobs if k not in done]
+                    for name, spec in specs[env_id]:
+                        key = _key(env_id, name, args.seed + case, act)
+                        jobs.setdefault(key, (env_id, name, sweep, level, case, spec))
+    # Most informative cells first (stable: within a rank, by level, scenario, case).
+    order = sorted(jobs, key=lambda k: priority(jobs[k][0], jobs[k][1], jobs[k][3]))
+    todo = [k for k in order if k not in done]
     print(f"{len(jobs)} episodes ({len(jobs) - len(todo)} already in {path}), code {code}", file=sys.stderr)
     mode = "a" if args.resume and path.exists() else "w"
+    left = 0
     with open(path, mode, newline="") as f:
         writer = csv.DictWriter(f, fieldnames=list(FIELDS))
         if mode == "w":
             writer.writeheader()
-        for k in tqdm(todo, desc="episodes", unit="ep", disable=None):
-            row = run_episode(*jobs[k], args.seed, args.time_budget, code)
+        for n_run, k in enumerate(tqdm(todo, desc="episodes", unit="ep", disable=None)):
+            if args.time_limit is not None and time.monotonic() - t_start >= 60.0 * args.time_limit:
+                left = len(todo) - n_run
+                break
+            env_id, name, sweep, level, case, spec = jobs[k]
+            row = run_episode(env_id, name, sweep, level, case, args.seed, args.time_budget, code, spec)
             writer.writerow(row)
             f.flush()
             done[k] = {c: str(v) for c, v in row.items()}
+    if left:
+        print(f"--time-limit reached: {left} episodes left for --resume", file=sys.stderr)
     # The sweep label of a shared level-0 episode is that of its first sweep.
-    rows = [{**done[k], "sweep": jobs[k][2]} for k in jobs]
+    rows = [{**done[k], "sweep": jobs[k][2]} for k in jobs if k in done]
     summary = summarise(rows)
     # robustness.py's table, CSV and figure, one block / column per scenario and sweep.
     panels = [
