@@ -128,10 +128,12 @@ class NCCAPolicy(NCPolicyBase):
             goals of the registered scenarios are at least 0.2 apart, so they stay reachable).
         nc_retries: NC solves tried in one re-plan before falling back to a random walk when none
             reaches the goals (default 3; each draws a new seed, hence a new activation sequence).
-        n_candidates: NC plans solved per re-plan, each from a new seed (default 4; 1 is the
-            paper's one plan).  The first *final* plan (it enters the goal tolerance before its first
-            predicted collision, within the step budget) ends the search and is followed; else the
-            candidate whose leaving state has the lowest goal potential (see ``follow``).
+        n_candidates: NC plans solved per re-plan, each from a new seed (default 8; 4 before the
+            ObstaclesEasy fix of issue 12, where the slow episodes it left ran into the 300-step
+            limit; 1 is the paper's one plan).  The first *final* plan (it enters the goal
+            tolerance before its first predicted collision, within the step budget) ends the search
+            and is followed; else the candidate whose leaving state has the lowest goal potential
+            (see ``follow``).
         follow: how far a plan that is not final is followed.  ``"collision"`` (the paper's,
             :data:`PAPER_OPTIONS`): up to ``lookahead`` steps before its first predicted collision,
             then a random walk.  ``"progress"`` (default): only up to the predicted state of least
@@ -165,6 +167,15 @@ class NCCAPolicy(NCPolicyBase):
             step that brings a pivot closer than this to a wall [length units] (a robot already
             closer may only move away; default 1; 0: no cut).  The plans of NC ignore the arena, and a
             robot left facing a wall turns only while another group drives.
+        live_turn: a plan prefix that is not final, and a walk step, must leave the swarm *live*:
+            some group can drive ``live_turn * r`` (capped at ``u_max``), which turns every
+            non-member by up to ``live_turn`` [rad] (default pi; 0 switches the test off).  A robot
+            facing a contact turns only while a group it is not in drives; if every group has such
+            a member, the walk and the creep take ever smaller steps for the rest of the episode.
+            Progress plans are cut at the best live state instead, and the walk prefers live draws
+            (drawing on, up to ``walk_tries``, until one is among its candidates).
+        live_tries: how many of a progress plan's best states (by goal potential) are tested for
+            liveness before the plan is given up (default 8).
         potential_grid: cell size of the shortest-path grid of the goal potential when the scenario
             has obstacles [length units] (default 0.2).
         n_steps: NC plan length k; ``None`` uses the solver's default (8 n).
@@ -188,7 +199,9 @@ class NCCAPolicy(NCPolicyBase):
     (plans after the first), ``n_nc_calls``, ``n_nc_failures``, ``nc_time``, ``plan_travel``,
     ``n_random_walk_steps``, ``n_walks`` (random-walk phases), ``n_creep_steps``, ``n_walk_holds``
     (walk steps with nothing collision-free to do), ``n_predicted_collisions``, ``n_buffer_stops``
-    (plans left because a step would end within ``walk_buffer`` of a contact), ``n_plan_steps``
+    (plans left because a step would end within ``walk_buffer`` of a contact), ``n_dead_ends``
+    (progress-plan states and walk draws refused because they lock the swarm, see ``live_turn``;
+    a walk step that found only such draws counts too), ``n_plan_steps``
     (executed NC steps), ``n_sweeps``, ``n_walk_stalls`` (walk steps taken at random by
     ``walk_stall``).
 
@@ -214,7 +227,7 @@ class NCCAPolicy(NCPolicyBase):
         walk_min_steps: int = 1,
         margin: float = 0.01,
         nc_retries: int = 3,
-        n_candidates: int = 4,
+        n_candidates: int = 8,
         follow: str = "progress",
         stop_in_tolerance: bool = True,
         min_progress: float = 0.05,
@@ -615,7 +628,8 @@ class NCCAPolicy(NCPolicyBase):
                 first = first or (g, u)
                 if sep > best_sep:
                     best, best_sep = (g, u), sep
-            if found >= self.walk_candidates:
+            # With the guard, draw on (up to walk_tries) until a live candidate is among them.
+            if found >= self.walk_candidates and (best is not None or not guard):
                 break
         if best is None and locked is not None:
             self.info["n_dead_ends"] += 1
