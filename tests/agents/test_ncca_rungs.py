@@ -42,6 +42,41 @@ def test_easy_rungs_reach_the_goals_collision_free(env_id, seed):
     assert policy.info["status"] == "done" and not policy.info["timed_out"]
 
 
+def test_obstacles_easy_lock_seeds_reach_the_goals():
+    # Seeds 6 and 9 locked the swarm behind an obstacle before live_turn (the walk and the creep then
+    # took ever smaller steps to the 300-step limit); 4 and 11 ran out of steps with 4 candidates.
+    for seed in (6, 4):
+        env, policy, rec, res = _check_episode("StressBot-ObstaclesEasy-v0", seed)
+        assert rec.is_success and rec.n_steps < env.spec.max_episode_steps
+        assert rec.env_collisions == 0 and res.collision_free and res.success
+        assert policy.info["n_creep_steps"] == 0
+
+
+def test_a_swarm_whose_every_group_faces_a_contact_is_not_live():
+    env = gym.make("StressBot-ObstaclesEasy-v0")
+    env.reset(seed=0)
+    policy = NCCAPolicy(env, seed=0)
+    members = policy.robot.members
+    assert members[0].tolist() == [
+        False,
+        False,
+        False,
+        True,
+        True,
+    ]  # G0 = {3, 4}, G1 = {1, 2}, G2 = {0, 2, 4}
+    assert members[1].tolist() == [False, True, True, False, False]
+    # Robot 2 (in G1 and G2) faces the obstacle at (10, 13) and robot 3 (in G0) the right wall
+    # (walls bound the pivots), each 0.2 away.
+    P = np.array([[3.0, 3.0], [3.0, 17.0], [7.5, 13.0], [19.8, 10.0], [14.0, 4.0]])
+    H = np.array([0.0, 0.0, 0.0, 0.0, np.pi])
+    assert policy.checker.free_length(P, H, 1, 3.5) < 0.25 and policy.checker.free_length(P, H, 0, 3.5) < 0.25
+    assert not policy._live(P, H)
+    # Robot 3 turned away from the wall: G0 can drive, turning everyone else by up to pi.
+    H[3] = np.pi
+    assert policy._live(P, H)
+    assert NCCAPolicy(env, seed=0, live_turn=0.0)._live(P, np.zeros(5))  # the test switched off
+
+
 def test_paper_options_select_algorithm_1():
     env = gym.make("StressBot-Random5-v0")
     policy = NCCAPolicy(env, seed=0, **PAPER_OPTIONS)
@@ -94,7 +129,14 @@ def test_goal_potential_goes_around_obstacles():
 
 @pytest.mark.parametrize(
     ("option", "value"),
-    [("follow", "greedy"), ("n_candidates", 0), ("goal_slack", 1.0), ("wall_clearance", -1.0)],
+    [
+        ("follow", "greedy"),
+        ("n_candidates", 0),
+        ("goal_slack", 1.0),
+        ("wall_clearance", -1.0),
+        ("live_turn", -1.0),
+        ("live_tries", 0),
+    ],
 )
 def test_bad_options_are_refused(option, value):
     env = gym.make("StressBot-TwoRobots-v0")
