@@ -71,6 +71,7 @@ PAPER_OPTIONS: dict[str, Any] = {
     "walk_room": 0.0,
     "walk_stall": None,
     "wall_clearance": 0.0,
+    "live_turn": 0.0,
 }
 """``NCCAPolicy(env, **PAPER_OPTIONS)`` is the paper's Algorithm 1 as written: one NC plan followed up
 to its first predicted collision, then a pure group-based random walk.  (Until issue 12 the default
@@ -127,10 +128,12 @@ class NCCAPolicy(NCPolicyBase):
             goals of the registered scenarios are at least 0.2 apart, so they stay reachable).
         nc_retries: NC solves tried in one re-plan before falling back to a random walk when none
             reaches the goals (default 3; each draws a new seed, hence a new activation sequence).
-        n_candidates: NC plans solved per re-plan, each from a new seed (default 4; 1 is the
-            paper's one plan).  The first *final* plan (it enters the goal tolerance before its first
-            predicted collision, within the step budget) ends the search and is followed; else the
-            candidate whose leaving state has the lowest goal potential (see ``follow``).
+        n_candidates: NC plans solved per re-plan, each from a new seed (default 8; 4 before the
+            ObstaclesEasy fix of issue 12, where the slow episodes it left ran into the 300-step
+            limit; 1 is the paper's one plan).  The first *final* plan (it enters the goal
+            tolerance before its first predicted collision, within the step budget) ends the search
+            and is followed; else the candidate whose leaving state has the lowest goal potential
+            (see ``follow``).
         follow: how far a plan that is not final is followed.  ``"collision"`` (the paper's,
             :data:`PAPER_OPTIONS`): up to ``lookahead`` steps before its first predicted collision,
             then a random walk.  ``"progress"`` (default): only up to the predicted state of least
@@ -164,6 +167,15 @@ class NCCAPolicy(NCPolicyBase):
             step that brings a pivot closer than this to a wall [length units] (a robot already
             closer may only move away; default 1; 0: no cut).  The plans of NC ignore the arena, and a
             robot left facing a wall turns only while another group drives.
+        live_turn: a plan prefix that is not final, and a walk step, must leave the swarm *live*:
+            some group can drive ``live_turn * r`` (capped at ``u_max``), which turns every
+            non-member by up to ``live_turn`` [rad] (default pi; 0 switches the test off).  A robot
+            facing a contact turns only while a group it is not in drives; if every group has such
+            a member, the walk and the creep take ever smaller steps for the rest of the episode.
+            Progress plans are cut at the best live state instead, and the walk prefers live draws
+            (drawing on, up to ``walk_tries``, until one is among its candidates).
+        live_tries: how many of a progress plan's best states (by goal potential) are tested for
+            liveness before the plan is given up (default 8).
         potential_grid: cell size of the shortest-path grid of the goal potential when the scenario
             has obstacles [length units] (default 0.2).
         n_steps: NC plan length k; ``None`` uses the solver's default (8 n).
@@ -187,7 +199,9 @@ class NCCAPolicy(NCPolicyBase):
     (plans after the first), ``n_nc_calls``, ``n_nc_failures``, ``nc_time``, ``plan_travel``,
     ``n_random_walk_steps``, ``n_walks`` (random-walk phases), ``n_creep_steps``, ``n_walk_holds``
     (walk steps with nothing collision-free to do), ``n_predicted_collisions``, ``n_buffer_stops``
-    (plans left because a step would end within ``walk_buffer`` of a contact), ``n_plan_steps``
+    (plans left because a step would end within ``walk_buffer`` of a contact), ``n_dead_ends``
+    (progress-plan states and walk draws refused because they lock the swarm, see ``live_turn``;
+    a walk step that found only such draws counts too), ``n_plan_steps``
     (executed NC steps), ``n_sweeps``, ``n_walk_stalls`` (walk steps taken at random by
     ``walk_stall``).
 
@@ -213,7 +227,7 @@ class NCCAPolicy(NCPolicyBase):
         walk_min_steps: int = 1,
         margin: float = 0.01,
         nc_retries: int = 3,
-        n_candidates: int = 4,
+        n_candidates: int = 8,
         follow: str = "progress",
         stop_in_tolerance: bool = True,
         min_progress: float = 0.05,
@@ -223,6 +237,8 @@ class NCCAPolicy(NCPolicyBase):
         potential_grid: float = 0.2,
         wall_clearance: float = 1.0,
         walk_stall: float | None = 0.01,
+        live_turn: float = math.pi,
+        live_tries: int = 8,
         n_steps: int | None = None,
         solver: Callable[..., Any] | None = None,
         nc_options: Mapping[str, Any] | None = None,
@@ -260,6 +276,8 @@ class NCCAPolicy(NCPolicyBase):
         check_positive("wall_clearance", wall_clearance, allow_zero=True)
         if walk_stall is not None:
             check_positive("walk_stall", walk_stall, allow_zero=True)
+        check_positive("live_turn", live_turn, allow_zero=True)
+        check_positive("live_tries", live_tries, integer=True)
         if walk_max_steps is not None:
             check_positive("walk_max_steps", walk_max_steps, integer=True)
         if goal_slack >= 1.0:
@@ -303,6 +321,8 @@ class NCCAPolicy(NCPolicyBase):
         self.potential_grid = float(potential_grid)
         self.wall_clearance = float(wall_clearance)
         self.walk_stall = None if walk_stall is None else float(walk_stall)
+        self.live_turn = float(live_turn)
+        self.live_tries = int(live_tries)
         self.checker = SweepChecker(sc, margin)
         self.margin = self.checker.margin
         # The true footprints (no margin), for the separation test that ends a walk.
@@ -323,6 +343,7 @@ class NCCAPolicy(NCPolicyBase):
                 "n_walk_stalls": 0,
                 "n_predicted_collisions": 0,
                 "n_buffer_stops": 0,
+                "n_dead_ends": 0,
                 "n_creep_steps": 0,
                 "n_plan_steps": 0,
                 "n_sweeps": 0,
@@ -442,12 +463,35 @@ class NCCAPolicy(NCPolicyBase):
         leave = self._wall_leave(plan, leave)
         if leave == 0:
             return None
-        # follow="progress": stop at the predicted state closest to the goals before the collision.
+        # follow="progress": stop at the predicted state closest to the goals before the collision,
+        # among the states the swarm can still get out of (see _live).
         phis = np.array([self._potential(plan.positions[j], G) for j in range(1, leave + 1)])
-        j = int(np.argmin(phis)) + 1
-        if phis[j - 1] >= phi0 - self.min_progress:
-            return None
-        return (1.0, float(phis[j - 1])), _cut_plan(plan, j, self.robot, reaches=False), None
+        for j in (np.argsort(phis, kind="stable")[: self.live_tries] + 1).tolist():
+            if phis[j - 1] >= phi0 - self.min_progress:
+                return None
+            if self._live(plan.positions[j], plan.headings[j]):
+                return (1.0, float(phis[j - 1])), _cut_plan(plan, j, self.robot, reaches=False), None
+            self.info["n_dead_ends"] += 1
+        return None
+
+    def _live(self, P: FloatArray, H: FloatArray) -> bool:
+        """Some group can drive far enough to turn every non-member by ``live_turn`` (or ``u_max``).
+
+        A robot facing a contact turns only while a group it is not in drives; when every group has
+        such a member the swarm is locked, and the walk and the creep take ever smaller steps for the
+        rest of the episode (on ObstaclesEasy, where progress plans herd robots behind the obstacles,
+        this was most of the time-outs).  A plan prefix that ends in a state where no group can drive
+        ``live_turn * r`` is not followed to there.
+        """
+        if self.live_turn <= 0.0:
+            return True
+        need = self._live_length()
+        m = self.scenario.n_groups
+        return any(self.checker.free_length(P, H, g, need) >= need * (1.0 - 1e-9) for g in range(m))
+
+    def _live_length(self) -> float:
+        """The drive [length units] that turns every non-member by ``live_turn`` (at most ``u_max``)."""
+        return min(self.live_turn * float(np.min(self.robot.turning_radius)), float(self.scenario.u_max))
 
     def _leave_index(self, plan: NCPlan, c: int | None) -> int:
         """How many steps of ``plan`` the policy executes before leaving it for a random walk.
@@ -560,6 +604,12 @@ class NCCAPolicy(NCPolicyBase):
         best: tuple[int, float] | None = None
         best_sep = -math.inf
         first: tuple[int, float] | None = None
+        # Draws that would lock a swarm that is not locked yet (see _live) are taken only if nothing
+        # else is found: a walk that pins robots against walls and obstacles creeps for the rest of
+        # the episode.
+        guard = self.walk_candidates > 1 and self.live_turn > 0.0 and self._live(P, H)
+        locked: tuple[int, float] | None = None
+        locked_sep = -math.inf
         found = 0
         for _ in range(self.walk_tries if movable.size else 0):
             g = int(movable[rng.integers(movable.size)])
@@ -570,16 +620,24 @@ class NCCAPolicy(NCPolicyBase):
             found += 1
             if self.walk_candidates == 1:
                 return g, u
-            first = first or (g, u)
-            sep = self._walk_score(P, H, g, u)
-            if sep > best_sep:
-                best, best_sep = (g, u), sep
-            if found >= self.walk_candidates:
+            sep, live = self._walk_score(P, H, g, u, live=guard)
+            if not live:
+                if sep > locked_sep:
+                    locked, locked_sep = (g, u), sep
+            else:
+                first = first or (g, u)
+                if sep > best_sep:
+                    best, best_sep = (g, u), sep
+            # With the guard, draw on (up to walk_tries) until a live candidate is among them.
+            if found >= self.walk_candidates and (best is not None or not guard):
                 break
+        if best is None and locked is not None:
+            self.info["n_dead_ends"] += 1
+            return locked
         if best is not None and self.walk_stall is not None:
             # The greedy choice stalls at a local maximum of the score (ever smaller steps that lose
             # nothing); take the first draw, a step of the pure random walk, when it gains too little.
-            if best_sep < self._walk_score(P, H, 0, 0.0) + self.walk_stall:
+            if best_sep < self._walk_score(P, H, 0, 0.0)[0] + self.walk_stall:
                 self.info["n_walk_stalls"] += 1
                 return first  # type: ignore[return-value]
         if best is not None:
@@ -587,20 +645,28 @@ class NCCAPolicy(NCPolicyBase):
         self.info["n_walk_holds"] += 1
         return self._hold()
 
-    def _walk_score(self, P: FloatArray, H: FloatArray, g: int, u: float) -> float:
-        """How good the state after the walk step ``(g, u)`` is: separation, plus room with ``walk_room``.
+    def _walk_score(
+        self, P: FloatArray, H: FloatArray, g: int, u: float, live: bool = False
+    ) -> tuple[float, bool]:
+        """How good the state after the walk step ``(g, u)`` is, and (with ``live``) whether it is live.
 
-        The room term is the mean over groups of their free drive after the step (as a fraction of
-        ``u_max``): a robot facing a wall or a neighbour blocks its groups, and only turning it away
-        (by driving another group) frees them, which the separation alone does not reward.
+        The score is the separation, plus the room with ``walk_room``: the mean over groups of their
+        free drive after the step (as a fraction of ``u_max``).  A robot facing a wall or a neighbour
+        blocks its groups, and only turning it away (by driving another group) frees them, which the
+        separation alone does not reward.  Without ``live`` the second value is ``True``.
         """
         if self.walk_room <= 0.0:
-            return self._separation(P + self.checker.displacements(H, g, u))
+            P2 = P + self.checker.displacements(H, g, u)
+            if not live:
+                return self._separation(P2), True
+            H2 = self.robot.step(P, H, g, u)[1]
+            return self._separation(P2), self._live(P2, H2)
         P2, H2 = self.robot.step(P, H, g, u)
         umax = float(self.scenario.u_max)
         m = self.scenario.n_groups
-        room = sum(self.checker.free_length(P2, H2, k, umax) for k in range(m)) / (m * umax)
-        return min(self._separation(P2), 0.0) + self.walk_room * room
+        free = [self.checker.free_length(P2, H2, k, umax) for k in range(m)]
+        ok = not live or max(free) >= self._live_length() * (1.0 - 1e-9)
+        return min(self._separation(P2), 0.0) + self.walk_room * sum(free) / (m * umax), ok
 
     def _creep(self, P: FloatArray, H: FloatArray, free: FloatArray) -> tuple[int, float]:
         """Escape step when every group is within ``walk_buffer`` of a contact.
