@@ -137,11 +137,12 @@ def draw_scene(
     """A whole scene of ``scenario`` (``env.unwrapped.scenario``): arena, obstacles, trail, goals, robots.
 
     ``trail`` is ``(T, n, 2)`` past positions; ``colors`` default to the robots' group patterns.
-    Robots are labelled when there are at most 30 of them.
+    Robots are labelled, and trails drawn at full width, when there are at most 30 of them; larger
+    swarms (up to 254 robots on one figure) get thin trails and no labels.
     """
     colors = pattern_colors(scenario.groups) if colors is None else colors
     R = scenario.robot_radius
     draw_arena(ax, scenario.arena_size, scenario.obstacles, getattr(scenario, "polygons", ()), pad=2 * R)
     if trail is not None and len(trail) > 1:
-        draw_trails(ax, trail, colors)
+        draw_trails(ax, trail, colors, lw=0.8 if positions.shape[0] <= 30 else 0.3)
     draw_robots(ax, positions, headings, R, colors, goals=goals, labels=positions.shape[0] <= 30)

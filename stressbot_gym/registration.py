@@ -1,9 +1,12 @@
 """Registered environment ids (idempotent; runs when ``stressbot_gym`` is imported).
 
-Three families, all registered by :func:`register_envs`:
+Four families, all registered by :func:`register_envs`:
 
 * the paper's scenarios (family ``"paper"``, unchanged since v0: Paper6, Random5,
   ObstaclesA/B and the generic ``StressBot-v0``);
+* large swarms (family ``"scale"``, issue 14): ``StressBot-Random{14,30,62,126,254}-v0``, the
+  paper's Random5 task at its 5-robot density (:func:`scale_kwargs`) with the fewest groups of
+  Table I;
 * the RL ladder (family ``"ladder"``): easier tasks, from one robot up to the paper's
   Random5 and obstacle scenarios, with coarser goal tolerances, a turning radius
   that makes one full turn cost ``u_max``, and short episodes;
@@ -29,7 +32,8 @@ import gymnasium as gym
 import numpy as np
 
 from stressbot_gym.scenarios import OBSTACLES_A, OBSTACLES_B, PAPER6, RANDOM5
-from stressbot_gym.sim.constants import U_MAX
+from stressbot_gym.sim.constants import TURNING_RADIUS, U_MAX
+from stressbot_gym.sim.groups import min_groups
 from stressbot_gym.wrappers import ID_SUFFIXES
 
 ENTRY_POINT = "stressbot_gym.envs.stressbot:StressBotEnv"
@@ -45,6 +49,31 @@ on u modulo 0.31, which no coarse discretisation (and little RL) can use."""
 
 _EASY: dict[str, Any] = {"u_max": U_MAX, "turning_radius": LADDER_TURNING_RADIUS, "goal_tolerance": 1.0}
 
+SCALE_SIZES: tuple[int, ...] = (14, 30, 62, 126, 254)
+"""Swarm sizes of the ``"scale"`` family: ``2**m - 2`` for m = 4 .. 8, the most robots m groups serve."""
+
+
+def scale_kwargs(n_robots: int) -> dict[str, Any]:
+    """Random5 grown to ``n_robots`` at the paper's density: 5 robots per 20 x 20 [length units^2].
+
+    The square arena has side ``sqrt(80 n)`` (20 at n = 5), starts and goals are sampled over all of
+    it, ``r = 0.05`` and the default goal tolerance 0.1 as in the paper, with the fewest groups
+    Table I allows (``n <= 2**m - 2``).
+    """
+    side = float(np.sqrt(80.0 * n_robots))
+    return {
+        "n_robots": int(n_robots),
+        "n_groups": min_groups(n_robots),
+        "arena_size": (side, side),
+        "u_max": U_MAX,
+        "turning_radius": TURNING_RADIUS,
+    }
+
+
+# Step limits of the scale ids: NC's plan is 8 n steps; NC-CA re-plans and walks, and on the measured
+# cases (benchmarks/scale.py) used at most about ... steps.
+_SCALE_STEPS: dict[int, int] = {14: 4000, 30: 8000, 62: 16000, 126: 32000, 254: 64000}
+
 
 @dataclass(frozen=True)
 class ScenarioSpec:
@@ -54,7 +83,8 @@ class ScenarioSpec:
         id: the gymnasium id, ``Name-vN``.
         kwargs: :class:`~stressbot_gym.scenarios.ScenarioConfig` overrides.
         max_episode_steps: the ``TimeLimit`` of the id (the only truncation).
-        family: ``"paper"`` (the paper's scenarios, unchanged since v0) or ``"ladder"`` (RL rungs).
+        family: ``"paper"`` (the paper's scenarios, unchanged since v0), ``"ladder"`` (RL rungs) or
+            ``"scale"`` (large swarms at the paper's density).
         rung: position on the RL ladder, easiest first (``None``: not on it).
         description: what the task is, in one line.
     """
@@ -62,7 +92,7 @@ class ScenarioSpec:
     id: str
     kwargs: Mapping[str, Any]
     max_episode_steps: int
-    family: Literal["paper", "ladder"]
+    family: Literal["paper", "ladder", "scale"]
     rung: int | None = None
     description: str = ""
 
@@ -120,6 +150,17 @@ SPECS: tuple[ScenarioSpec, ...] = (
         4,
         "ObstaclesA (two circular obstacles mid-field) with the ladder's r and tolerance",
     ),
+    *(
+        ScenarioSpec(
+            f"StressBot-Random{n}-v0",
+            scale_kwargs(n),
+            _SCALE_STEPS[n],
+            "scale",
+            None,
+            f"large swarm: {n} robots, {min_groups(n)} groups, sampled at Random5's density",
+        )
+        for n in SCALE_SIZES
+    ),
 )
 
 SPEC_BY_ID: dict[str, ScenarioSpec] = {s.id: s for s in SPECS}
@@ -133,6 +174,11 @@ LADDER: dict[str, tuple[dict[str, Any], int]] = {
     s.id: (s.kwargs, s.max_episode_steps) for s in SPECS if s.family == "ladder"
 }
 """The RL rungs, easiest first: id -> (kwargs, max_episode_steps) (a view of :data:`SPECS`)."""
+
+SCALE: dict[str, tuple[dict[str, Any], int]] = {
+    s.id: (dict(s.kwargs), s.max_episode_steps) for s in SPECS if s.family == "scale"
+}
+"""The large-swarm ids, smallest first: id -> (kwargs, max_episode_steps) (a view of :data:`SPECS`)."""
 
 LADDER_ORDER: tuple[str, ...] = tuple(
     s.id for s in sorted((s for s in SPECS if s.rung is not None), key=lambda s: s.rung or 0)
@@ -179,7 +225,7 @@ def register_envs() -> None:
 
 
 def registered_ids() -> list[str]:
-    """Every native-action id this package registers (paper scenarios, then the ladder).
+    """Every native-action id this package registers (paper scenarios, the ladder, then large swarms).
 
     The adapter ids, whose actions SB3 accepts, are listed by :func:`adapter_ids`.
     """

@@ -2,6 +2,7 @@ import subprocess
 import sys
 
 import gymnasium as gym
+import pytest
 
 import stressbot_gym
 from stressbot_gym.registration import SCENARIOS, register_envs
@@ -32,7 +33,7 @@ def test_make_without_prior_import():
 
 
 def test_one_table_drives_registration():
-    from stressbot_gym.registration import ADAPTED, LADDER, LADDER_ORDER, SPECS, adapter_id
+    from stressbot_gym.registration import ADAPTED, LADDER, LADDER_ORDER, SCALE, SPECS, adapter_id
 
     ids = [s.id for s in SPECS]
     assert len(ids) == len(set(ids)) and stressbot_gym.registered_ids() == ids
@@ -43,6 +44,19 @@ def test_one_table_drives_registration():
             aid = adapter_id(s.id, adapter)
             assert ADAPTED[aid] == (s.id, adapter)
             assert gym.spec(aid).max_episode_steps == s.max_episode_steps
-    assert set(SCENARIOS) | set(LADDER) == set(ids)
+    assert set(SCENARIOS) | set(LADDER) | set(SCALE) == set(ids)
     rungs = [s for s in SPECS if s.rung is not None]
     assert LADDER_ORDER == tuple(s.id for s in sorted(rungs, key=lambda s: s.rung))
+
+
+def test_scale_ids_keep_the_paper_density_and_fewest_groups():
+    from stressbot_gym.registration import SCALE, SCALE_SIZES
+
+    assert list(SCALE) == [f"StressBot-Random{n}-v0" for n in SCALE_SIZES]
+    for n in SCALE_SIZES:
+        sc = gym.make(f"StressBot-Random{n}-v0").unwrapped.scenario
+        w, h = sc.arena_size
+        assert sc.n_robots == n and w == h and n / (w * h) == pytest.approx(5 / 400)
+        assert n <= 2**sc.n_groups - 2 and n > 2 ** (sc.n_groups - 1) - 2
+        assert sc.goal_tolerance == gym.make("StressBot-Random5-v0").unwrapped.scenario.goal_tolerance
+        assert float(sc.turning_radius[0]) == 0.05
