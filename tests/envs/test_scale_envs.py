@@ -14,14 +14,14 @@ import stressbot_gym  # noqa: F401  (registers the ids)
 
 def test_random30_steps_and_renders_without_labels():
     env = gym.make("StressBot-Random30-v0", render_mode="rgb_array")
-    obs, info = env.reset(seed=3)
+    _, info = env.reset(seed=3)
     sc = env.unwrapped.scenario
     assert info["positions"].shape == (30, 2) and sc.n_groups == 5
     assert np.all(info["positions"] >= 0) and np.all(info["positions"] <= sc.arena_size[0])
     env.action_space.seed(3)
     first = env.render()
     for _ in range(20):
-        obs, _, term, trunc, info = env.step(env.action_space.sample())
+        trunc = env.step(env.action_space.sample())[3]
         assert not trunc
     frame = env.render()
     assert frame.shape == first.shape and frame.dtype == np.uint8
@@ -47,8 +47,10 @@ def test_random254_renders_with_matplotlib_thin_trails_and_no_labels():
 def test_evaluate_runs_on_a_scale_id(tmp_path, capsys):
     out = tmp_path / "run"
     rc = evaluate.main(
-        ["--env", "StressBot-Random30-v0", "--episodes", "1", "--policies", "random", "--max-steps", "30"]
-        + ["--out", str(out), "--no-progress", "--no-plots"]
+        [
+            *("--env", "StressBot-Random30-v0", "--episodes", "1", "--policies", "random"),
+            *("--max-steps", "30", "--out", str(out), "--no-progress", "--no-plots"),
+        ]
     )
     assert rc == 0, capsys.readouterr().err
     with open(out / "episodes.csv", newline="") as f:
