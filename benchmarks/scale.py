@@ -1,0 +1,337 @@
+"""Large swarms (issue 14): NC and NC-CA from 5 to 254 robots at the paper's 5-robot density.
+
+    python benchmarks/scale.py                                  # every size and method (hours)
+    python benchmarks/scale.py --n 5,14,30 --methods nc,nc-scale --cases 5
+    python benchmarks/scale.py --n 62 --methods ncca,ncca-scale --cases 5 --out results/scale
+
+Case ``i`` of size ``n`` is ``gym.make("StressBot-Random<n>-v0").reset(seed=i)`` (n = 5 is the
+paper's ``StressBot-Random5-v0``; the others are the large-swarm ids of family ``"scale"``: square
+arena of side ``sqrt(80 n)``, r = 0.05, tolerance 0.1, the fewest groups of Table I).
+
+Methods (``--methods``, comma separated; see :data:`METHODS`):
+
+* ``nc``          today's NC solver as it stands (``solve_min_effort`` with its defaults): the baseline;
+* ``nc-scale``    NC with :data:`stressbot_gym.planning.nc.SCALE_OPTIONS` (issue 14);
+* ``ncca-paper``  NC-CA as the paper's Algorithm 1 (:data:`agents.ncca.PAPER_OPTIONS`);
+* ``ncca``        NC-CA with its defaults (issue 12);
+* ``ncca-scale``  NC-CA with :data:`agents.ncca.SCALE_OPTIONS` (issue 14).
+
+Every NC plan and every NC-CA episode is re-checked by the independent replay checker
+(:func:`stressbot_gym.verification.replay.replay`): ``success`` is the replay's goal test (every
+robot within the tolerance), ``collisions`` the overlaps it finds along the continuous motion (NC
+alone ignores collisions, so its plans usually have some; NC-CA's must have none).  ``travel`` is
+divided by the straight-line bound ``sum_j |g_j - p_j|``.  ``time_s`` is planning time: the NC
+call, or NC-CA's time inside ``predict``.
+
+Outputs under ``--out`` (default ``results/scale``): ``scale_runs.csv`` (one row per case and
+method, appended as it finishes: a re-run skips the rows already there, so the benchmark resumes
+and can run in pieces), ``scale.csv`` and ``scale.md`` (medians per size and method, rewritten after
+every row), ``scale.png`` (log-log time and travel ratio against n).  Run it under ``nice -n 10`` on
+a shared machine; timings are wall-clock and the table quotes medians.
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")  # small dense problems: BLAS threads only fight the other jobs
+
+import argparse  # noqa: E402
+import csv  # noqa: E402
+import math  # noqa: E402
+import statistics  # noqa: E402
+import time  # noqa: E402
+from collections.abc import Callable, Sequence  # noqa: E402
+from dataclasses import dataclass  # noqa: E402
+from pathlib import Path  # noqa: E402
+from typing import Any  # noqa: E402
+
+import gymnasium as gym  # noqa: E402
+import numpy as np  # noqa: E402
+from tqdm import tqdm  # noqa: E402
+
+import stressbot_gym  # noqa: E402, F401  (registers the ids)
+from stressbot_gym.verification.replay import replay  # noqa: E402
+
+SIZES: tuple[int, ...] = (5, 14, 30, 62, 126, 254)
+FIELDS = (
+    "n",
+    "method",
+    "case",
+    "success",
+    "collisions",
+    "travel",
+    "lower_bound",
+    "travel_ratio",
+    "time_s",
+    "steps",
+    "nc_success",
+    "note",
+)
+
+
+def env_id(n: int) -> str:
+    """The registered id of size ``n`` (the paper's Random5 at n = 5)."""
+    return f"StressBot-Random{n}-v0"
+
+
+@dataclass(frozen=True)
+class Method:
+    """One planner of the table: ``kind`` "nc" (one open-loop plan) or "ncca" (a closed-loop episode)."""
+
+    kind: str
+    options: Callable[[], dict[str, Any]]
+    description: str
+
+
+def _nc_scale() -> dict[str, Any]:
+    from stressbot_gym.planning.nc import SCALE_OPTIONS
+
+    return dict(SCALE_OPTIONS)
+
+
+def _ncca_paper() -> dict[str, Any]:
+    from agents.ncca import PAPER_OPTIONS
+
+    return dict(PAPER_OPTIONS)
+
+
+def _ncca_scale() -> dict[str, Any]:
+    from agents.ncca import SCALE_OPTIONS
+
+    return dict(SCALE_OPTIONS)
+
+
+METHODS: dict[str, Method] = {
+    "nc": Method("nc", dict, "today's NC solver (defaults): the baseline"),
+    "nc-scale": Method("nc", _nc_scale, "NC with planning.nc.SCALE_OPTIONS"),
+    "ncca-paper": Method("ncca", _ncca_paper, "NC-CA, the paper's Algorithm 1"),
+    "ncca": Method("ncca", dict, "NC-CA with its defaults"),
+    "ncca-scale": Method("ncca", _ncca_scale, "NC-CA with agents.ncca.SCALE_OPTIONS"),
+}
+
+
+def run_nc(n: int, case: int, options: dict[str, Any], time_limit: float | None) -> dict[str, Any]:
+    """One NC plan for case ``case`` of size ``n``, replay-verified."""
+    from stressbot_gym.planning.nc import solve_min_effort
+
+    env = gym.make(env_id(n))
+    _, info = env.reset(seed=case)
+    sc = env.unwrapped.scenario
+    s, h, g = info["positions"], info["headings"], info["goals"]
+    opts = dict(options)
+    if time_limit is not None:
+        opts.setdefault("time_limit", time_limit)
+    res = solve_min_effort(
+        s, h, g, sc.groups, u_max=sc.u_max, turning_radius=sc.turning_radius, seed=case, **opts
+    )
+    check = replay(sc, s, h, g, list(zip(res.sequence.tolist(), res.u.tolist(), strict=True)))
+    return {
+        "success": int(check.success and res.success),
+        "collisions": len(check.collisions),
+        "travel": check.travel,
+        "time_s": res.solve_time,
+        "steps": len(res.u),
+        "nc_success": int(res.success),
+        "note": f"{res.method}/{res.solver} seqs={res.n_sequences} viol={res.violation:.1e}",
+    }
+
+
+def run_ncca(n: int, case: int, options: dict[str, Any], time_budget: float | None) -> dict[str, Any]:
+    """One NC-CA episode on case ``case`` of size ``n``, replay-verified."""
+    from agents.ncca import NCCAPolicy
+    from agents.replay import record_episode
+
+    env = gym.make(env_id(n))
+    opts = dict(options)
+    if time_budget is not None:
+        opts.setdefault("time_budget", time_budget)
+    policy = NCCAPolicy(env, seed=case, **opts)
+    rec = record_episode(env, policy, seed=case, policy_seed=case)
+    check = replay(env.unwrapped.scenario, rec.starts, rec.headings, rec.goals, rec.actions)
+    pinfo = rec.policy_info
+    return {
+        "success": int(check.success and not check.collisions),
+        "collisions": len(check.collisions),
+        "travel": check.travel,
+        "time_s": float(pinfo.get("planning_time", rec.wall_time)),
+        "steps": rec.n_steps,
+        "nc_success": "",
+        "note": f"status={pinfo.get('status')} walks={pinfo.get('n_walks')} "
+        f"walk_steps={pinfo.get('n_random_walk_steps')} nc_calls={pinfo.get('n_nc_calls')}",
+    }
+
+
+def lower_bound(n: int, case: int) -> float:
+    """Straight-line bound of case ``case``: every robot drives straight to its goal."""
+    env = gym.make(env_id(n))
+    _, info = env.reset(seed=case)
+    return float(np.linalg.norm(info["goals"] - info["positions"], axis=1).sum())
+
+
+# ---------------------------------------------------------------------------------- storage
+def read_rows(path: Path) -> list[dict[str, str]]:
+    if not path.exists():
+        return []
+    with path.open(newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def append_row(path: Path, row: dict[str, Any]) -> None:
+    new = not path.exists()
+    with path.open("a", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=FIELDS)
+        if new:
+            w.writeheader()
+        w.writerow({k: row.get(k, "") for k in FIELDS})
+
+
+def _median(xs: Sequence[float]) -> float:
+    return float(statistics.median(xs)) if xs else math.nan
+
+
+def summarise(rows: list[dict[str, str]]) -> list[dict[str, Any]]:
+    """Medians per (n, method): success rate, collisions, travel ratio and planning time."""
+    groups: dict[tuple[int, str], list[dict[str, str]]] = {}
+    for r in rows:
+        groups.setdefault((int(r["n"]), r["method"]), []).append(r)
+    order = list(METHODS)
+    table = []
+    for (n, method), rs in sorted(groups.items(), key=lambda kv: (kv[0][0], order.index(kv[0][1]))):
+        ok = [r for r in rs if r["success"] == "1"]
+        table.append(
+            {
+                "n": n,
+                "method": method,
+                "cases": len(rs),
+                "success_rate": len(ok) / len(rs),
+                "collision_free": sum(r["collisions"] == "0" for r in rs) / len(rs),
+                "median_travel_ratio": _median([float(r["travel_ratio"]) for r in ok]),
+                "median_time_s": _median([float(r["time_s"]) for r in rs]),
+                "max_time_s": max(float(r["time_s"]) for r in rs),
+                "median_steps": _median([float(r["steps"]) for r in rs]),
+            }
+        )
+    return table
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, float):
+        if math.isnan(v):
+            return "-"
+        return f"{v:.3g}" if abs(v) < 1000 else f"{v:.0f}"
+    return str(v)
+
+
+def markdown(table: list[dict[str, Any]]) -> str:
+    if not table:
+        return ""
+    cols = list(table[0])
+    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    lines += ["| " + " | ".join(_fmt(r[c]) for c in cols) + " |" for r in table]
+    return "\n".join(lines) + "\n"
+
+
+def plot(table: list[dict[str, Any]], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax_t, ax_r) = plt.subplots(1, 2, figsize=(10, 4))
+    for method in METHODS:
+        rs = [r for r in table if r["method"] == method]
+        if not rs:
+            continue
+        ns = [r["n"] for r in rs]
+        ax_t.plot(ns, [r["median_time_s"] for r in rs], "o-", label=method)
+        ax_r.plot(ns, [r["median_travel_ratio"] for r in rs], "o-", label=method)
+    for ax, ylabel in ((ax_t, "median planning time [s]"), (ax_r, "median travel / straight-line bound")):
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("robots n")
+        ax.set_ylabel(ylabel)
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle("NC and NC-CA at the 5-robot density (r = 0.05): solved cases only for travel")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def write_outputs(out: Path, rows: list[dict[str, str]], plots: bool = True) -> list[dict[str, Any]]:
+    table = summarise(rows)
+    if not table:
+        return table
+    with (out / "scale.csv").open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(table[0]))
+        w.writeheader()
+        w.writerows(table)
+    (out / "scale.md").write_text(markdown(table))
+    if plots:
+        plot(table, out / "scale.png")
+    return table
+
+
+# ---------------------------------------------------------------------------------- main
+def _ints(text: str, name: str) -> list[int]:
+    try:
+        return [int(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise SystemExit(f"scale.py: error: --{name} must be comma-separated integers, got {text!r}") from None
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--n", default=",".join(map(str, SIZES)), help="swarm sizes, from " + ",".join(map(str, SIZES)))
+    p.add_argument("--methods", default=",".join(METHODS), help="comma separated, from " + ",".join(METHODS))
+    p.add_argument("--cases", type=int, default=5, help="cases per size (reset seeds 0 .. cases-1)")
+    p.add_argument("--first-case", type=int, default=0, help="first reset seed")
+    p.add_argument("--nc-time-limit", type=float, default=900.0, help="time_limit of every NC solve [s]")
+    p.add_argument("--ncca-budget", type=float, default=None, help="NC-CA time_budget [s] (default its own)")
+    p.add_argument("--out", default="results/scale", help="output folder (resumes what is there)")
+    p.add_argument("--no-plots", action="store_true", help="skip scale.png")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    ns = _ints(args.n, "n")
+    bad = [n for n in ns if n not in SIZES]
+    methods = [m for m in args.methods.split(",") if m]
+    unknown = [m for m in methods if m not in METHODS]
+    if bad or unknown or args.cases < 1:
+        what = f"sizes {bad} (choose from {list(SIZES)})" if bad else ""
+        what += f" methods {unknown} (choose from {list(METHODS)})" if unknown else ""
+        what += " --cases must be >= 1" if args.cases < 1 else ""
+        raise SystemExit(f"scale.py: error: unknown{what}")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    runs = out / "scale_runs.csv"
+    rows = read_rows(runs)
+    done = {(r["n"], r["method"], r["case"]) for r in rows}
+    cases = range(args.first_case, args.first_case + args.cases)
+    todo = [(n, m, i) for n in ns for m in methods for i in cases if (str(n), m, str(i)) not in done]
+    print(f"{len(done)} rows in {runs}; {len(todo)} to run ({os.getloadavg()[0]:.1f} load)")
+    for n, name, i in tqdm(todo, desc="scale", disable=args.no_progress):
+        method = METHODS[name]
+        t0 = time.perf_counter()
+        if method.kind == "nc":
+            row = run_nc(n, i, method.options(), args.nc_time_limit)
+        else:
+            row = run_ncca(n, i, method.options(), args.ncca_budget)
+        lb = lower_bound(n, i)
+        row.update(n=n, method=name, case=i, lower_bound=lb, travel_ratio=row["travel"] / lb)
+        row["note"] += f" wall={time.perf_counter() - t0:.1f}s load={os.getloadavg()[0]:.1f}"
+        append_row(runs, row)
+        rows.append({k: str(v) for k, v in row.items()})
+        write_outputs(out, rows, plots=False)
+    table = write_outputs(out, rows, plots=not args.no_plots)
+    print(markdown(table))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
