@@ -57,7 +57,14 @@ from stressbot_gym.sim.geometry import CollisionWorld
 from stressbot_gym.sim.robot import RobotModel
 from stressbot_gym.types import FloatArray
 
-__all__ = ["DEFAULT_NC_OPTIONS", "FOLLOW_MODES", "PAPER_OPTIONS", "NCCAPolicy", "SweepChecker"]
+__all__ = [
+    "DEFAULT_NC_OPTIONS",
+    "FOLLOW_MODES",
+    "PAPER_OPTIONS",
+    "SCALE_OPTIONS",
+    "NCCAPolicy",
+    "SweepChecker",
+]
 
 FOLLOW_MODES = ("collision", "progress")
 """Values of :class:`NCCAPolicy`'s ``follow`` option."""
@@ -78,6 +85,19 @@ was this with ``walk_candidates=4``.)"""
 
 DEFAULT_NC_OPTIONS: dict[str, Any] = {"max_iter": 20}
 """Solver keywords NC-CA passes unless overridden (see ``nc_options``)."""
+
+
+def _scale_options() -> dict[str, Any]:
+    from stressbot_gym.planning.nc import SCALE_OPTIONS as NC_SCALE
+
+    return {"subgoal": 3.0, "nc_options": {**DEFAULT_NC_OPTIONS, **NC_SCALE}}
+
+
+SCALE_OPTIONS: dict[str, Any] = _scale_options()
+"""``NCCAPolicy(env, **SCALE_OPTIONS)``: the large-swarm variant of issue 14.  NC plans towards
+sub-goals at most ``subgoal`` ahead of every robot (so a plan sweeps a small area and its first
+predicted collision comes later) with NC's own large-swarm settings
+(:data:`stressbot_gym.planning.nc.SCALE_OPTIONS`); everything else is the default."""
 
 
 class NCCAPolicy(NCPolicyBase):
@@ -166,6 +186,12 @@ class NCCAPolicy(NCPolicyBase):
             robot left facing a wall turns only while another group drives.
         potential_grid: cell size of the shortest-path grid of the goal potential when the scenario
             has obstacles [length units] (default 0.2).
+        subgoal: NC plans towards sub-goals: every robot's target is moved onto the straight line
+            from the robot to its (spread) target, at most ``subgoal`` [length units] from the robot
+            (default ``None``: the targets themselves).  In a large swarm a plan to the far goals
+            crosses paths within its first few steps (at n = 14 the median NC plan has its first
+            overlap after 8 % of its steps, ``benchmarks/scale.py``), so NC-CA re-plans almost every
+            step; short hops keep each plan local.
         n_steps: NC plan length k; ``None`` uses the solver's default (8 n).
         solver: the NC solver, default :func:`stressbot_gym.planning.nc.solve_min_effort` (same signature).
         nc_options: extra keywords for the solver, over the default ``{"max_iter": 20}``: most plans
@@ -223,6 +249,7 @@ class NCCAPolicy(NCPolicyBase):
         potential_grid: float = 0.2,
         wall_clearance: float = 1.0,
         walk_stall: float | None = 0.01,
+        subgoal: float | None = None,
         n_steps: int | None = None,
         solver: Callable[..., Any] | None = None,
         nc_options: Mapping[str, Any] | None = None,
@@ -262,6 +289,8 @@ class NCCAPolicy(NCPolicyBase):
             check_positive("walk_stall", walk_stall, allow_zero=True)
         if walk_max_steps is not None:
             check_positive("walk_max_steps", walk_max_steps, integer=True)
+        if subgoal is not None:
+            check_positive("subgoal", subgoal)
         if goal_slack >= 1.0:
             raise ValueError(
                 f"goal_slack must be below 1 (a fraction of the goal tolerance), got {goal_slack!r}"
@@ -303,6 +332,7 @@ class NCCAPolicy(NCPolicyBase):
         self.potential_grid = float(potential_grid)
         self.wall_clearance = float(wall_clearance)
         self.walk_stall = None if walk_stall is None else float(walk_stall)
+        self.subgoal = None if subgoal is None else float(subgoal)
         self.checker = SweepChecker(sc, margin)
         self.margin = self.checker.margin
         # The true footprints (no margin), for the separation test that ends a walk.
@@ -392,6 +422,12 @@ class NCCAPolicy(NCPolicyBase):
             self.info["n_replans"] += 1
         phi0 = self._potential(P, G)
         T = self._plan_targets(G)
+        if self.subgoal is not None:
+            # Each target at most `subgoal` ahead of its robot, on the straight line towards it.
+            off = T - P
+            dist = np.hypot(off[:, 0], off[:, 1])
+            scale = np.minimum(1.0, self.subgoal / np.maximum(dist, 1e-12))
+            T = P + off * scale[:, None]
         best: tuple[tuple[float, float], NCPlan, int | None] | None = None
         for _ in range(self.n_candidates):
             plan = self._solve_reaching(P, H, T)

@@ -67,6 +67,9 @@ FIELDS = (
     "time_s",
     "steps",
     "nc_success",
+    "first_collision",
+    "nc_calls",
+    "walk_steps",
     "note",
 )
 
@@ -127,7 +130,11 @@ def run_nc(n: int, case: int, options: dict[str, Any], time_limit: float | None)
         s, h, g, sc.groups, u_max=sc.u_max, turning_radius=sc.turning_radius, seed=case, **opts
     )
     check = replay(sc, s, h, g, list(zip(res.sequence.tolist(), res.u.tolist(), strict=True)))
+    # How far NC-CA could follow this plan: the first step at which two robots overlap, as a
+    # fraction of the plan (1: never).  It shrinks with n, and NC-CA re-plans at every such point.
+    hits = [c.step for c in check.collisions if c.kind == "robot" and c.step >= 0]
     return {
+        "first_collision": (min(hits) / len(res.u)) if hits else 1.0,
         "success": int(check.success and res.success),
         "collisions": len(check.collisions),
         "travel": check.travel,
@@ -158,6 +165,9 @@ def run_ncca(n: int, case: int, options: dict[str, Any], time_budget: float | No
         "time_s": float(pinfo.get("planning_time", rec.wall_time)),
         "steps": rec.n_steps,
         "nc_success": "",
+        "first_collision": "",
+        "nc_calls": pinfo.get("n_nc_calls", ""),
+        "walk_steps": pinfo.get("n_random_walk_steps", ""),
         "note": f"status={pinfo.get('status')} walks={pinfo.get('n_walks')} "
         f"walk_steps={pinfo.get('n_random_walk_steps')} nc_calls={pinfo.get('n_nc_calls')}",
     }
@@ -211,6 +221,10 @@ def summarise(rows: list[dict[str, str]]) -> list[dict[str, Any]]:
                 "median_time_s": _median([float(r["time_s"]) for r in rs]),
                 "max_time_s": max(float(r["time_s"]) for r in rs),
                 "median_steps": _median([float(r["steps"]) for r in rs]),
+                "median_first_collision": _median(
+                    [float(r["first_collision"]) for r in rs if r.get("first_collision")]
+                ),
+                "median_nc_calls": _median([float(r["nc_calls"]) for r in rs if r.get("nc_calls")]),
             }
         )
     return table
@@ -279,12 +293,16 @@ def _ints(text: str, name: str) -> list[int]:
     try:
         return [int(x) for x in text.split(",") if x.strip()]
     except ValueError:
-        raise SystemExit(f"scale.py: error: --{name} must be comma-separated integers, got {text!r}") from None
+        raise SystemExit(
+            f"scale.py: error: --{name} must be comma-separated integers, got {text!r}"
+        ) from None
 
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--n", default=",".join(map(str, SIZES)), help="swarm sizes, from " + ",".join(map(str, SIZES)))
+    p.add_argument(
+        "--n", default=",".join(map(str, SIZES)), help="swarm sizes, from " + ",".join(map(str, SIZES))
+    )
     p.add_argument("--methods", default=",".join(METHODS), help="comma separated, from " + ",".join(METHODS))
     p.add_argument("--cases", type=int, default=5, help="cases per size (reset seeds 0 .. cases-1)")
     p.add_argument("--first-case", type=int, default=0, help="first reset seed")

@@ -60,6 +60,8 @@ class SwarmModel:
         self.k = int(sequence.shape[0])
         self.u_max = float(u_max)
         self.radii = radii
+        self.groups = np.asarray(groups)
+        self.sequence = np.asarray(sequence)
         member = np.asarray(groups, dtype=np.float64)[sequence]
         self.A = member
         self.turn = 1.0 - member
@@ -155,6 +157,28 @@ class SwarmModel:
         J = np.hstack((jphi, self.lattice * jd))
         self._rkey, self._rF, self._rJ = x, F, J
         return F, J
+
+    def relaxed_residual_vjp(self, x: FloatArray) -> tuple[FloatArray, Callable[[FloatArray], FloatArray]]:
+        """Residual of the lattice relaxation at ``x`` and ``v -> J(x)^T v``, without forming ``J``.
+
+        The augmented Lagrangian only needs ``J^T (lam + mu F)``: contracting the per-step arrays
+        directly skips the ``(2n, 2k)`` Jacobian and its copies (a third of an evaluation at n = 62).
+        """
+        x = np.array(x, dtype=np.float64)
+        self.n_evals += 1
+        k = self.k
+        phi, w = x[:k], x[k:]
+        drive = self.r * phi + self.lattice * w
+        H = self._step_headings(self.turn * phi[:, None])
+        ecs, F, rem = self._path(drive, H)
+
+        def vjp(v: FloatArray) -> FloatArray:
+            V = v.reshape(self.n, 2)
+            gd = ecs[..., 0] @ V[:, 0] + ecs[..., 1] @ V[:, 1]
+            grot = (self.turn * (rem[..., 0] * V[:, 1] - rem[..., 1] * V[:, 0])).sum(axis=1)
+            return np.concatenate((grot + self.r * gd, self.lattice * gd))
+
+        return F, vjp
 
     def relaxed_residual(self, x: FloatArray) -> FloatArray:
         return self.relaxed_residual_jacobian(x)[0]
@@ -277,6 +301,8 @@ class EffortProblem:
     fun_jac: FunJac
     lo: FloatArray
     hi: FloatArray
+    fun_vjp: Callable[[FloatArray], tuple[FloatArray, Callable[[FloatArray], FloatArray]]] | None = None
+    """Optional ``x -> (F, v -> J^T v)``: lets :func:`effort_alm` skip forming the Jacobian."""
 
     def fun(self, x: FloatArray) -> FloatArray:
         return self.fun_jac(x)[0]
@@ -358,6 +384,9 @@ def effort_alm(
         m = mu
 
         def fg(x: FloatArray, y0: FloatArray = y0, m: float = m) -> tuple[float, FloatArray]:
+            if p.fun_vjp is not None:
+                F, vjp = p.fun_vjp(x)
+                return float(cost @ x + y0 @ F + 0.5 * m * (F @ F)), cost + vjp(y0 + m * F)
             F, J = p.fun_jac(x)
             return float(cost @ x + y0 @ F + 0.5 * m * (F @ F)), cost + J.T @ (y0 + m * F)
 

@@ -66,11 +66,13 @@ from stressbot_gym.sim.groups import validate_groups
 from stressbot_gym.types import FloatArray, GroupMatrix, IntArray
 
 __all__ = [
+    "SCALE_OPTIONS",
     "NCOptions",
     "NCResult",
     "SwarmModel",
     "bounded_newton",
     "default_n_steps",
+    "group_drive_bound",
     "random_sequence",
     "solve_min_effort",
 ]
@@ -112,6 +114,15 @@ class NCOptions:
         blas_threads: OpenBLAS threads while solving (``None``: leave NumPy/SciPy's setting).  The
             matrices are small; with one thread per core, SLSQP ran 55x slower on a loaded 2-core
             machine, so the default is 1 (restored afterwards).
+        init: lattice starting point.  ``"random"``: heading changes uniform in ``[0, init_turn]``
+            and whole-turn counts uniform in ``[0, 1]``.  ``"group-lp"``: the same heading changes,
+            and whole turns that give each group its share of the travel lower bound
+            :func:`group_drive_bound` (its total drive spread evenly over its steps).
+        init_turn: largest initial heading change per step [rad] (default ``2 pi``).
+        steps_per_robot: sequence length ``k = steps_per_robot * n`` when neither ``sequence`` nor
+            ``n_steps`` is given (default 8, :func:`default_n_steps`; at least 2).
+        adjoint: the augmented Lagrangian contracts ``J^T v`` directly instead of forming the
+            Jacobian (same iterates up to round-off, about 25 % less time per evaluation).
     """
 
     method: Method = "auto"
@@ -125,6 +136,36 @@ class NCOptions:
     time_limit: float | None = None
     warm_start: FloatArray | None = field(default=None, repr=False)
     blas_threads: int | None = 1
+    init: Literal["random", "group-lp"] = "random"
+    init_turn: float = 2.0 * np.pi
+    steps_per_robot: int = 8
+    adjoint: bool = False
+
+
+SCALE_OPTIONS: dict[str, Any] = {"adjoint": True, "steps_per_robot": 6}
+"""``solve_min_effort(..., **SCALE_OPTIONS)``: the large-swarm settings of issue 14 (see the README,
+"Large swarms"); the defaults stay today's solver, the baseline of ``benchmarks/scale.py``."""
+
+
+def group_drive_bound(groups: GroupMatrix, distances: FloatArray) -> tuple[float, FloatArray]:
+    """Least travel of any group-based plan: ``(bound, D)`` with ``D`` the drive of every group.
+
+    A robot drives only while one of its groups is active, and each active step drives every member
+    by the same ``u``; so robot j's path length is ``sum_{g owns j} D_g`` (``D_g``: the summed ``u`` of
+    group g's steps) and must reach its straight-line distance ``d_j``, while the travel is
+    ``sum_g |G_g| D_g``.  The linear programme ``min sum_g |G_g| D_g`` s.t. ``A^T D >= d, D >= 0``
+    therefore bounds the travel of every plan from below, whatever the sequence or solver; it is
+    1.5 times the straight-line bound at n = 5 and grows with the number of groups (about 3 at
+    n = 30 and 4.4 at n = 254 on the registered cases, ``benchmarks/scale.py``).
+    """
+    from scipy.optimize import linprog
+
+    A = np.asarray(groups, dtype=np.float64)
+    d = np.asarray(distances, dtype=np.float64)
+    res = linprog(A.sum(axis=1), A_ub=-A.T, b_ub=-d, bounds=(0.0, None), method="highs")
+    if res.status != 0:  # cannot happen: every robot belongs to a group, so large D is feasible
+        raise RuntimeError(f"group-drive LP failed: {res.message}")
+    return float(res.fun), np.asarray(res.x, dtype=np.float64)
 
 
 @dataclass(frozen=True)
@@ -217,6 +258,8 @@ def _parse_options(options: dict[str, Any]) -> NCOptions:
         )
     if not (np.isfinite(opts.tol) and opts.tol > 0):
         raise ValueError(f"tol must be finite and > 0, got {opts.tol!r}")
+    if int(opts.steps_per_robot) != opts.steps_per_robot or opts.steps_per_robot < 2:
+        raise ValueError(f"steps_per_robot must be an integer >= 2, got {opts.steps_per_robot!r}")
     for name in ("n_sequences", "max_sequences", "n_restarts", "n_roundings"):
         v = getattr(opts, name)
         if int(v) != v or v < 1:
@@ -229,6 +272,10 @@ def _parse_options(options: dict[str, Any]) -> NCOptions:
         raise ValueError(f"blas_threads must be a positive integer or None, got {opts.blas_threads!r}")
     if opts.time_limit is not None and not (np.isfinite(opts.time_limit) and opts.time_limit > 0):
         raise ValueError(f"time_limit must be > 0 seconds or None, got {opts.time_limit!r}")
+    if opts.init not in ("random", "group-lp"):
+        raise ValueError(f"init must be 'random' or 'group-lp', got {opts.init!r}")
+    if not (isinstance(opts.init_turn, (int, float)) and 0 < opts.init_turn <= 2.0 * np.pi):
+        raise ValueError(f"init_turn must be in (0, 2 pi] [rad], got {opts.init_turn!r}")
     return opts
 
 
@@ -241,6 +288,7 @@ def _validate(
     n_steps: int | None,
     u_max: float,
     turning_radius: Any,
+    steps_per_robot: int = 8,
 ) -> tuple[FloatArray, FloatArray, FloatArray, GroupMatrix, IntArray | None, int, float, FloatArray]:
     p0 = np.asarray(starts, dtype=np.float64)
     if p0.ndim != 2 or p0.shape[1] != 2 or p0.shape[0] < 1:
@@ -280,7 +328,7 @@ def _validate(
             raise ValueError(f"n_steps={n_steps} disagrees with the sequence length {seq.size}")
         k = seq.size
     else:
-        k = default_n_steps(n) if n_steps is None else n_steps
+        k = steps_per_robot * n if n_steps is None else n_steps
         if int(k) != k or k < 1:
             raise ValueError(f"n_steps must be a positive integer, got {n_steps!r}")
         k = int(k)
@@ -369,8 +417,9 @@ def _lattice_attempt(
     k = model.k
     lo, hi = model.relaxed_bounds()
     if x0 is None:
-        x0 = np.concatenate((rng.uniform(0.0, 2.0 * np.pi, k), rng.uniform(0.0, min(1.0, model.w_max), k)))
-    problem = EffortProblem(model.relaxed_cost(), model.relaxed_residual_jacobian, lo, hi)
+        x0 = _lattice_start(model, rng, opts)
+    vjp = model.relaxed_residual_vjp if opts.adjoint else None
+    problem = EffortProblem(model.relaxed_cost(), model.relaxed_residual_jacobian, lo, hi, vjp)
 
     def ipopt(x_init: FloatArray, max_iter: int) -> FloatArray:
         from stressbot_gym.planning._nc_casadi import solve_relaxed_ipopt
@@ -397,6 +446,20 @@ def _lattice_attempt(
         if ok or cand.error <= _accept_tol(opts):
             return cand
     return best
+
+
+def _lattice_start(model: SwarmModel, rng: np.random.Generator, opts: NCOptions) -> FloatArray:
+    """Starting point ``(phi, w)`` of a lattice attempt (see ``NCOptions.init``)."""
+    k = model.k
+    phi = rng.uniform(0.0, opts.init_turn, k)
+    if opts.init == "random":
+        return np.concatenate((phi, rng.uniform(0.0, min(1.0, model.w_max), k)))
+    groups = model.groups
+    _, D = group_drive_bound(groups, np.hypot(*(model.goals - model.starts).T))
+    steps = np.bincount(model.sequence, minlength=groups.shape[0])
+    per_step = D[model.sequence] / np.maximum(steps[model.sequence], 1)
+    w = np.clip((per_step - model.r * phi) / model.lattice, 0.0, model.w_max)
+    return np.concatenate((phi, w))
 
 
 def _direct_attempt(
@@ -534,7 +597,7 @@ def solve_min_effort(
     t_start = time.perf_counter()
     opts = _parse_options(options)
     p0, th0, g, grp, seq, k, umax, radii = _validate(
-        starts, headings, goals, groups, sequence, n_steps, u_max, turning_radius
+        starts, headings, goals, groups, sequence, n_steps, u_max, turning_radius, int(opts.steps_per_robot)
     )
     warm = None
     if opts.warm_start is not None:
