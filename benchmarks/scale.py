@@ -115,7 +115,15 @@ METHODS: dict[str, Method] = {
 }
 
 
-def run_nc(n: int, case: int, options: dict[str, Any], time_limit: float | None) -> dict[str, Any]:
+REPLAY_SUBSTEP = 0.25
+"""``max_substep`` of the replay [length units].  The replay certifies the continuous motion between
+samples either way (Lipschitz bound, refined where it is not conclusive); finer samples only cost
+time: on a 30-robot NC plan 0.01 took 25 s and 0.5 took 0.6 s, finding the same 820 overlaps."""
+
+
+def run_nc(
+    n: int, case: int, options: dict[str, Any], time_limit: float | None, substep: float = REPLAY_SUBSTEP
+) -> dict[str, Any]:
     """One NC plan for case ``case`` of size ``n``, replay-verified."""
     from stressbot_gym.planning.nc import solve_min_effort
 
@@ -129,7 +137,8 @@ def run_nc(n: int, case: int, options: dict[str, Any], time_limit: float | None)
     res = solve_min_effort(
         s, h, g, sc.groups, u_max=sc.u_max, turning_radius=sc.turning_radius, seed=case, **opts
     )
-    check = replay(sc, s, h, g, list(zip(res.sequence.tolist(), res.u.tolist(), strict=True)))
+    actions = list(zip(res.sequence.tolist(), res.u.tolist(), strict=True))
+    check = replay(sc, s, h, g, actions, max_substep=substep)
     # How far NC-CA could follow this plan: the first step at which two robots overlap, as a
     # fraction of the plan (1: never).  It shrinks with n, and NC-CA re-plans at every such point.
     hits = [c.step for c in check.collisions if c.kind == "robot" and c.step >= 0]
@@ -145,7 +154,9 @@ def run_nc(n: int, case: int, options: dict[str, Any], time_limit: float | None)
     }
 
 
-def run_ncca(n: int, case: int, options: dict[str, Any], time_budget: float | None) -> dict[str, Any]:
+def run_ncca(
+    n: int, case: int, options: dict[str, Any], time_budget: float | None, substep: float = REPLAY_SUBSTEP
+) -> dict[str, Any]:
     """One NC-CA episode on case ``case`` of size ``n``, replay-verified."""
     from agents.ncca import NCCAPolicy
     from agents.replay import record_episode
@@ -156,7 +167,9 @@ def run_ncca(n: int, case: int, options: dict[str, Any], time_budget: float | No
         opts.setdefault("time_budget", time_budget)
     policy = NCCAPolicy(env, seed=case, **opts)
     rec = record_episode(env, policy, seed=case, policy_seed=case)
-    check = replay(env.unwrapped.scenario, rec.starts, rec.headings, rec.goals, rec.actions)
+    check = replay(
+        env.unwrapped.scenario, rec.starts, rec.headings, rec.goals, rec.actions, max_substep=substep
+    )
     pinfo = rec.policy_info
     return {
         "success": int(check.success and not check.collisions),
@@ -308,6 +321,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--first-case", type=int, default=0, help="first reset seed")
     p.add_argument("--nc-time-limit", type=float, default=900.0, help="time_limit of every NC solve [s]")
     p.add_argument("--ncca-budget", type=float, default=None, help="NC-CA time_budget [s] (default its own)")
+    p.add_argument("--replay-substep", type=float, default=REPLAY_SUBSTEP, help="replay max_substep")
     p.add_argument("--out", default="results/scale", help="output folder (resumes what is there)")
     p.add_argument("--no-plots", action="store_true", help="skip scale.png")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -337,9 +351,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         method = METHODS[name]
         t0 = time.perf_counter()
         if method.kind == "nc":
-            row = run_nc(n, i, method.options(), args.nc_time_limit)
+            row = run_nc(n, i, method.options(), args.nc_time_limit, args.replay_substep)
         else:
-            row = run_ncca(n, i, method.options(), args.ncca_budget)
+            row = run_ncca(n, i, method.options(), args.ncca_budget, args.replay_substep)
         lb = lower_bound(n, i)
         row.update(n=n, method=name, case=i, lower_bound=lb, travel_ratio=row["travel"] / lb)
         row["note"] += f" wall={time.perf_counter() - t0:.1f}s load={os.getloadavg()[0]:.1f}"
