@@ -41,6 +41,7 @@ under actuation noise, re-plan from the observed state (NC-CA does).
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.util
 import time
 from dataclasses import dataclass, field, fields
@@ -121,6 +122,12 @@ class NCOptions:
         init_turn: largest initial heading change per step [rad] (default ``2 pi``).
         steps_per_robot: sequence length ``k = steps_per_robot * n`` when neither ``sequence`` nor
             ``n_steps`` is given (default 8, :func:`default_n_steps`; at least 2).
+        lp_rounds: lattice only: after the effort phase, re-allocate the whole turns by a linear
+            programme (``lp_rounds`` >= 1) and, for every further round, run the effort phase again
+            from there (``max_iter`` 50) and re-allocate again.  With the heading changes fixed, the
+            whole turns move the members linearly, so the LP finds the least-travel turns that put
+            every robot exactly on its goal for those headings; the effort phase stops as soon as it
+            is feasible and leaves 10-15 % of travel there at n >= 30.  0 (default): off.
         adjoint: the augmented Lagrangian contracts ``J^T v`` directly instead of forming the
             Jacobian (same iterates up to round-off, about 25 % less time per evaluation).
     """
@@ -139,10 +146,11 @@ class NCOptions:
     init: Literal["random", "group-lp"] = "random"
     init_turn: float = 2.0 * np.pi
     steps_per_robot: int = 8
+    lp_rounds: int = 0
     adjoint: bool = False
 
 
-SCALE_OPTIONS: dict[str, Any] = {"adjoint": True, "steps_per_robot": 6}
+SCALE_OPTIONS: dict[str, Any] = {"adjoint": True, "steps_per_robot": 6, "lp_rounds": 1}
 """``solve_min_effort(..., **SCALE_OPTIONS)``: the large-swarm settings of issue 14 (see the README,
 "Large swarms"); the defaults stay today's solver, the baseline of ``benchmarks/scale.py``."""
 
@@ -260,6 +268,8 @@ def _parse_options(options: dict[str, Any]) -> NCOptions:
         raise ValueError(f"tol must be finite and > 0, got {opts.tol!r}")
     if int(opts.steps_per_robot) != opts.steps_per_robot or opts.steps_per_robot < 2:
         raise ValueError(f"steps_per_robot must be an integer >= 2, got {opts.steps_per_robot!r}")
+    if int(opts.lp_rounds) != opts.lp_rounds or opts.lp_rounds < 0:
+        raise ValueError(f"lp_rounds must be an integer >= 0, got {opts.lp_rounds!r}")
     for name in ("n_sequences", "max_sequences", "n_restarts", "n_roundings"):
         v = getattr(opts, name)
         if int(v) != v or v < 1:
@@ -430,6 +440,12 @@ def _lattice_attempt(
     x = _run_effort(solver, problem, x0, opts, deadline, 1e-2, ipopt)
     if not np.all(np.isfinite(x)):
         return None
+    for r in range(opts.lp_rounds):
+        if r > 0:
+            if deadline is not None and time.perf_counter() > deadline:
+                break
+            x = _run_effort(solver, problem, x, dataclasses.replace(opts, max_iter=50), deadline, 1e-2, ipopt)
+        x = _whole_turn_lp(model, x)
     phi = np.clip(x[:k], 0.0, 2.0 * np.pi)
     w = x[k:]
     best: _Candidate | None = None
@@ -446,6 +462,25 @@ def _lattice_attempt(
         if ok or cand.error <= _accept_tol(opts):
             return cand
     return best
+
+
+def _whole_turn_lp(model: SwarmModel, x: FloatArray) -> FloatArray:
+    """``x = (phi, w)`` with ``w`` replaced by the least-travel whole turns for the headings of ``phi``.
+
+    For fixed heading changes the final positions are linear in ``w`` (a whole turn moves only the
+    members, by ``L e(theta)``), so ``min cost @ w`` s.t. the relaxed model ends exactly on the goals,
+    ``0 <= w <= w_max``, is a linear programme.  Returns ``x`` unchanged if it has no solution.
+    """
+    from scipy.optimize import linprog
+
+    k = model.k
+    phi = x[:k]
+    G = model.lattice_columns(phi)  # (2n, k): L * e(theta) of the members, per step
+    rhs = (model.goals - model.starts).ravel() - G @ (model.r * phi / model.lattice)
+    res = linprog(model.cost, A_eq=G, b_eq=rhs, bounds=(0.0, model.w_max), method="highs")
+    if res.status != 0:
+        return x
+    return np.concatenate((phi, np.clip(res.x, 0.0, model.w_max)))
 
 
 def _lattice_start(model: SwarmModel, rng: np.random.Generator, opts: NCOptions) -> FloatArray:

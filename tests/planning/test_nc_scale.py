@@ -91,9 +91,33 @@ def test_group_lp_start_and_steps_per_robot():
         ({"init_turn": 7.0}, "init_turn"),
         ({"steps_per_robot": 1}, "steps_per_robot"),
         ({"steps_per_robot": 2.5}, "steps_per_robot"),
+        ({"lp_rounds": -1}, "lp_rounds"),
     ],
 )
 def test_bad_scale_options_raise(options, match):
     s, h, g = density_case(5, 0)
     with pytest.raises(ValueError, match=match):
         solve_min_effort(s, h, g, group_matrix(5), **options)
+
+
+def test_whole_turn_lp_keeps_the_goals_and_never_adds_travel():
+    from stressbot_gym.planning.nc import _whole_turn_lp
+
+    n = 14
+    G = group_matrix(n)
+    s, h, _ = density_case(n, 5)
+    rng = np.random.default_rng(5)
+    k = 6 * n
+    seq = random_sequence(G.shape[0], k, rng)
+    x = np.concatenate((rng.uniform(0, 2 * np.pi, k), rng.uniform(0, 4, k)))
+    # Goals where the relaxed model ends from x, so that x itself is feasible.
+    probe = SwarmModel(s, h, s, G, seq, 3.5, np.full(n, 0.05))
+    goals = s + probe.relaxed_residual(x).reshape(n, 2)
+    model = SwarmModel(s, h, goals, G, seq, 3.5, np.full(n, 0.05))
+    assert np.abs(model.relaxed_residual(x)).max() < 1e-9
+    y = _whole_turn_lp(model, x)
+    np.testing.assert_array_equal(y[:k], x[:k])  # the headings are kept
+    assert np.abs(model.relaxed_residual(y)).max() < 1e-7
+    cost = model.relaxed_cost()
+    assert cost @ y <= cost @ x + 1e-9
+    assert np.all(y[k:] >= 0) and np.all(y[k:] <= model.w_max + 1e-12)
