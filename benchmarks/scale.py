@@ -20,7 +20,9 @@ Every NC plan and every NC-CA episode is re-checked by the independent replay ch
 (:func:`stressbot_gym.verification.replay.replay`): ``success`` is the replay's goal test (every
 robot within the tolerance), ``collisions`` the overlaps it finds along the continuous motion (NC
 alone ignores collisions, so its plans usually have some; NC-CA's must have none).  ``travel`` is
-divided by the straight-line bound ``sum_j |g_j - p_j|``.  ``time_s`` is planning time: the NC
+divided by the straight-line bound ``sum_j |g_j - p_j|``; ``group_bound_ratio`` is the same for the
+group-drive bound (:func:`stressbot_gym.planning.nc.group_drive_bound`), below which no
+group-based plan can go.  ``time_s`` is planning time: the NC
 call, or NC-CA's time inside ``predict``.
 
 Outputs under ``--out`` (default ``results/scale``): ``scale_runs.csv`` (one row per case and
@@ -39,6 +41,7 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import argparse  # noqa: E402
 import csv  # noqa: E402
+import functools  # noqa: E402
 import math  # noqa: E402
 import statistics  # noqa: E402
 import time  # noqa: E402
@@ -193,6 +196,21 @@ def lower_bound(n: int, case: int) -> float:
     return float(np.linalg.norm(info["goals"] - info["positions"], axis=1).sum())
 
 
+@functools.cache
+def group_bound_ratio(n: int, case: int) -> float:
+    """:func:`~stressbot_gym.planning.nc.group_drive_bound` of the case over its straight-line bound.
+
+    No group-based plan can travel less than the group-drive bound (each robot drives only with its
+    groups), so this is the floor of ``travel_ratio`` for every method.
+    """
+    from stressbot_gym.planning.nc import group_drive_bound
+
+    env = gym.make(env_id(n))
+    _, info = env.reset(seed=case)
+    d = np.linalg.norm(info["goals"] - info["positions"], axis=1)
+    return group_drive_bound(env.unwrapped.scenario.groups, d)[0] / float(d.sum())
+
+
 # ---------------------------------------------------------------------------------- storage
 def read_rows(path: Path) -> list[dict[str, str]]:
     if not path.exists():
@@ -231,6 +249,7 @@ def summarise(rows: list[dict[str, str]]) -> list[dict[str, Any]]:
                 "success_rate": len(ok) / len(rs),
                 "collision_free": sum(r["collisions"] == "0" for r in rs) / len(rs),
                 "median_travel_ratio": _median([float(r["travel_ratio"]) for r in ok]),
+                "group_bound_ratio": _median([group_bound_ratio(n, int(r["case"])) for r in rs]),
                 "median_time_s": _median([float(r["time_s"]) for r in rs]),
                 "max_time_s": max(float(r["time_s"]) for r in rs),
                 "median_steps": _median([float(r["steps"]) for r in rs]),

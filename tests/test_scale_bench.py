@@ -1,0 +1,42 @@
+"""benchmarks/scale.py on the smallest size: outputs, replay-verified rows, resuming."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import pytest
+
+from benchmarks import scale
+
+
+def _rows(path: Path) -> list[dict[str, str]]:
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def test_small_run_writes_csv_table_and_plot_and_resumes(tmp_path, capsys):
+    out = tmp_path / "scale"
+    argv = ["--n", "5", "--methods", "nc,nc-scale", "--cases", "1", "--out", str(out), "--no-progress"]
+    assert scale.main(argv) == 0
+    rows = _rows(out / "scale_runs.csv")
+    assert [(r["n"], r["method"], r["case"]) for r in rows] == [("5", "nc", "0"), ("5", "nc-scale", "0")]
+    for r in rows:
+        assert r["success"] == "1" and r["nc_success"] == "1"
+        assert float(r["travel_ratio"]) >= 1.0
+        assert float(r["travel_ratio"]) == pytest.approx(float(r["travel"]) / float(r["lower_bound"]))
+    table = _rows(out / "scale.csv")
+    assert {t["method"] for t in table} == {"nc", "nc-scale"}
+    assert all(float(t["median_travel_ratio"]) >= float(t["group_bound_ratio"]) - 1e-9 for t in table)
+    assert (out / "scale.png").stat().st_size > 0 and "| n | method |" in (out / "scale.md").read_text()
+    capsys.readouterr()
+    assert scale.main(argv) == 0  # everything is there: nothing runs again
+    assert "0 to run" in capsys.readouterr().out
+    assert len(_rows(out / "scale_runs.csv")) == 2
+
+
+def test_bad_sizes_and_methods_are_refused(tmp_path):
+    with pytest.raises(SystemExit, match="sizes"):
+        scale.main(["--n", "7", "--out", str(tmp_path)])
+    with pytest.raises(SystemExit, match="methods"):
+        scale.main(["--methods", "nc,magic", "--out", str(tmp_path)])
