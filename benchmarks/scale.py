@@ -14,7 +14,9 @@ Methods (``--methods``, comma separated; see :data:`METHODS`):
 * ``nc-scale``    NC with :data:`stressbot_gym.planning.nc.SCALE_OPTIONS` (issue 14);
 * ``ncca-paper``  NC-CA as the paper's Algorithm 1 (:data:`agents.ncca.PAPER_OPTIONS`);
 * ``ncca``        NC-CA with its defaults (issue 12);
-* ``ncca-scale``  NC-CA with :data:`agents.ncca.SCALE_OPTIONS` (issue 14).
+* ``ncca-scale``  NC-CA with :data:`agents.ncca.SCALE_OPTIONS` (issue 14);
+* ``--variant NAME:key=value,...`` adds an NC method with those options (ablations), e.g.
+  ``--variant nc-nolp:adjoint=True,steps_per_robot=6``.
 
 Every NC plan and every NC-CA episode is re-checked by the independent replay checker
 (:func:`stressbot_gym.verification.replay.replay`): ``success`` is the replay's goal test (every
@@ -40,6 +42,7 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")  # small dense problems: BLAS threads only fight the other jobs
 
 import argparse  # noqa: E402
+import ast  # noqa: E402
 import csv  # noqa: E402
 import functools  # noqa: E402
 import math  # noqa: E402
@@ -122,6 +125,29 @@ REPLAY_SUBSTEP = 0.25
 """``max_substep`` of the replay [length units].  The replay certifies the continuous motion between
 samples either way (Lipschitz bound, refined where it is not conclusive); finer samples only cost
 time: on a 30-robot NC plan 0.01 took 25 s and 0.5 took 0.6 s, finding the same 820 overlaps."""
+
+
+def parse_variant(text: str) -> tuple[str, Method]:
+    """``"NAME:key=value,key=value"`` -> an extra NC method with those ``solve_min_effort`` options.
+
+    Values are Python literals read by :func:`ast.literal_eval` (numbers, booleans, strings), never
+    evaluated as code.
+    """
+    name, sep, spec = text.partition(":")
+    if not sep or not name or name in METHODS:
+        raise SystemExit(
+            f"scale.py: error: --variant must be NAME:key=value,... with a new NAME, got {text!r}"
+        )
+    options: dict[str, Any] = {}
+    for item in filter(None, spec.split(",")):
+        key, eq, value = item.partition("=")
+        try:
+            options[key.strip()] = ast.literal_eval(value.strip())
+        except (ValueError, SyntaxError):
+            raise SystemExit(f"scale.py: error: --variant value {item!r} is not key=<literal>") from None
+        if not eq:
+            raise SystemExit(f"scale.py: error: --variant item {item!r} is not key=value")
+    return name, Method("nc", lambda: dict(options), f"NC with {options}")
 
 
 def run_nc(
@@ -238,8 +264,9 @@ def summarise(rows: list[dict[str, str]]) -> list[dict[str, Any]]:
     for r in rows:
         groups.setdefault((int(r["n"]), r["method"]), []).append(r)
     order = list(METHODS)
+    rank = {m: order.index(m) if m in order else len(order) for _, m in groups}
     table = []
-    for (n, method), rs in sorted(groups.items(), key=lambda kv: (kv[0][0], order.index(kv[0][1]))):
+    for (n, method), rs in sorted(groups.items(), key=lambda kv: (kv[0][0], rank[kv[0][1]], kv[0][1])):
         ok = [r for r in rs if r["success"] == "1"]
         table.append(
             {
@@ -286,7 +313,7 @@ def plot(table: list[dict[str, Any]], path: Path) -> None:
     import matplotlib.pyplot as plt
 
     fig, (ax_t, ax_r) = plt.subplots(1, 2, figsize=(10, 4))
-    for method in METHODS:
+    for method in dict.fromkeys(r["method"] for r in table):
         rs = [r for r in table if r["method"] == method]
         if not rs:
             continue
@@ -341,6 +368,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--nc-time-limit", type=float, default=900.0, help="time_limit of every NC solve [s]")
     p.add_argument("--ncca-budget", type=float, default=None, help="NC-CA time_budget [s] (default its own)")
     p.add_argument("--replay-substep", type=float, default=REPLAY_SUBSTEP, help="replay max_substep")
+    p.add_argument(
+        "--variant",
+        action="append",
+        default=[],
+        help="extra NC method NAME:key=value,... (solve_min_effort options), e.g. nc-k8:adjoint=True",
+    )
     p.add_argument("--out", default="results/scale", help="output folder (resumes what is there)")
     p.add_argument("--no-plots", action="store_true", help="skip scale.png")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -349,13 +382,15 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    known = dict(METHODS)
+    known.update(parse_variant(text) for text in args.variant)
     ns = _ints(args.n, "n")
     bad = [n for n in ns if n not in SIZES]
     methods = [m for m in args.methods.split(",") if m]
-    unknown = [m for m in methods if m not in METHODS]
+    unknown = [m for m in methods if m not in known]
     if bad or unknown or args.cases < 1:
         what = f"sizes {bad} (choose from {list(SIZES)})" if bad else ""
-        what += f" methods {unknown} (choose from {list(METHODS)})" if unknown else ""
+        what += f" methods {unknown} (choose from {list(known)})" if unknown else ""
         what += " --cases must be >= 1" if args.cases < 1 else ""
         raise SystemExit(f"scale.py: error: unknown{what}")
     out = Path(args.out)
@@ -367,7 +402,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     todo = [(n, m, i) for n in ns for m in methods for i in cases if (str(n), m, str(i)) not in done]
     print(f"{len(done)} rows in {runs}; {len(todo)} to run ({os.getloadavg()[0]:.1f} load)")
     for n, name, i in tqdm(todo, desc="scale", disable=args.no_progress):
-        method = METHODS[name]
+        method = known[name]
         t0 = time.perf_counter()
         if method.kind == "nc":
             row = run_nc(n, i, method.options(), args.nc_time_limit, args.replay_substep)

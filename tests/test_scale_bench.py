@@ -40,3 +40,13 @@ def test_bad_sizes_and_methods_are_refused(tmp_path):
         scale.main(["--n", "7", "--out", str(tmp_path)])
     with pytest.raises(SystemExit, match="methods"):
         scale.main(["--methods", "nc,magic", "--out", str(tmp_path)])
+
+
+def test_variant_adds_an_nc_method_from_literals_only(tmp_path):
+    out = tmp_path / "v"
+    argv = ["--n", "5", "--methods", "nc-k5", "--variant", "nc-k5:steps_per_robot=5,adjoint=True"]
+    assert scale.main([*argv, "--cases", "1", "--out", str(out), "--no-progress", "--no-plots"]) == 0
+    (row,) = _rows(out / "scale_runs.csv")
+    assert row["method"] == "nc-k5" and row["steps"] == "25" and row["success"] == "1"
+    with pytest.raises(SystemExit, match="literal"):
+        scale.main(["--variant", "bad:tol=__import__('os')", "--out", str(tmp_path)])
