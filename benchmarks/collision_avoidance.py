@@ -42,7 +42,6 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import argparse  # noqa: E402
-import csv  # noqa: E402
 import math  # noqa: E402
 import statistics  # noqa: E402
 import sys  # noqa: E402
@@ -62,6 +61,8 @@ from agents.open_loop import OpenLoopNCPolicy  # noqa: E402
 from agents.replay import EpisodeRecord, replay  # noqa: E402
 from agents.replay import record_episode as replay_record  # noqa: E402
 from agents.rrt import CompositionRRTPolicy  # noqa: E402
+from stressbot_gym.io import append_csv_row  # noqa: E402
+from stressbot_gym.io import read_csv_rows as read_rows  # noqa: E402
 
 RANDOM5 = "StressBot-Random5-v0"
 OBSTACLES = ("StressBot-ObstaclesA-v0", "StressBot-ObstaclesB-v0")
@@ -176,22 +177,8 @@ def record_episode(env: Any, policy: Any, seed: int) -> EpisodeRecord:
     return replay_record(env, policy, seed=seed, policy_seed=seed)
 
 
-def read_rows(path: Path) -> list[dict[str, str]]:
-    if not path.exists():
-        return []
-    with path.open(newline="") as f:
-        return list(csv.DictReader(f))
-
-
 def append_row(path: Path, row: dict[str, Any]) -> None:
-    new = not path.exists()
-    with path.open("a", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=FIELDS)
-        if new:
-            w.writeheader()
-        w.writerow({k: row.get(k, "") for k in FIELDS})
-        f.flush()
-        os.fsync(f.fileno())
+    append_csv_row(path, row, FIELDS)
 
 
 # -------------------------------------------------------------------------------------------- tables

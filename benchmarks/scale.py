@@ -58,6 +58,8 @@ import numpy as np  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
 import stressbot_gym  # noqa: E402, F401  (registers the ids)
+from stressbot_gym.io import append_csv_row  # noqa: E402
+from stressbot_gym.io import read_csv_rows as read_rows  # noqa: E402
 from stressbot_gym.verification.replay import replay  # noqa: E402
 
 SIZES: tuple[int, ...] = (5, 14, 30, 62, 126, 254)
@@ -238,20 +240,8 @@ def group_bound_ratio(n: int, case: int) -> float:
 
 
 # ---------------------------------------------------------------------------------- storage
-def read_rows(path: Path) -> list[dict[str, str]]:
-    if not path.exists():
-        return []
-    with path.open(newline="") as f:
-        return list(csv.DictReader(f))
-
-
 def append_row(path: Path, row: dict[str, Any]) -> None:
-    new = not path.exists()
-    with path.open("a", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=FIELDS)
-        if new:
-            w.writeheader()
-        w.writerow({k: row.get(k, "") for k in FIELDS})
+    append_csv_row(path, row, FIELDS)
 
 
 def _median(xs: Sequence[float]) -> float:

@@ -378,3 +378,33 @@ class JsonlWriter:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def read_csv_rows(path: str | os.PathLike[str]) -> list[dict[str, str]]:
+    """Every row of a CSV file with a header, as strings (``[]`` when the file does not exist yet)."""
+    import csv
+
+    p = Path(path)
+    if not p.exists():
+        return []
+    with p.open(newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def append_csv_row(path: str | os.PathLike[str], row: dict[str, Any], fields: Sequence[str]) -> None:
+    """Append one row (``fields`` only, missing ones empty), writing the header first into a new file.
+
+    The row is flushed to disk before returning, so a benchmark interrupted later keeps it and can
+    resume from the rows already there.
+    """
+    import csv
+
+    p = Path(path)
+    new = not p.exists()
+    with p.open("a", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(fields))
+        if new:
+            w.writeheader()
+        w.writerow({k: row.get(k, "") for k in fields})
+        f.flush()
+        os.fsync(f.fileno())
