@@ -138,17 +138,20 @@ class SwarmModel:
     def relaxed_cost(self) -> FloatArray:
         return np.concatenate((self.r * self.cost, self.lattice * self.cost))
 
+    def _relaxed_path(self, x: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """:meth:`_path` of the relaxation at ``x = (phi, w)`` (one counted evaluation)."""
+        self.n_evals += 1
+        phi, w = x[: self.k], x[self.k :]
+        H = self._step_headings(self.turn * phi[:, None])
+        return self._path(self.r * phi + self.lattice * w, H)
+
     def relaxed_residual_jacobian(self, x: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Residual and Jacobian of the lattice relaxation at ``x = (phi, w)``."""
         if self._rkey is not None and np.array_equal(x, self._rkey):
             return self._rF, self._rJ  # type: ignore[return-value]
         x = np.array(x, dtype=np.float64)
-        self.n_evals += 1
         k = self.k
-        phi, w = x[:k], x[k:]
-        drive = self.r * phi + self.lattice * w
-        H = self._step_headings(self.turn * phi[:, None])
-        ecs, F, rem = self._path(drive, H)
+        ecs, F, rem = self._relaxed_path(x)
         jd = ecs.reshape(k, 2 * self.n).T
         rot = np.empty_like(rem)
         rot[..., 0] = -self.turn * rem[..., 1]
@@ -164,13 +167,7 @@ class SwarmModel:
         The augmented Lagrangian only needs ``J^T (lam + mu F)``: contracting the per-step arrays
         directly skips the ``(2n, 2k)`` Jacobian and its copies (a third of an evaluation at n = 62).
         """
-        x = np.array(x, dtype=np.float64)
-        self.n_evals += 1
-        k = self.k
-        phi, w = x[:k], x[k:]
-        drive = self.r * phi + self.lattice * w
-        H = self._step_headings(self.turn * phi[:, None])
-        ecs, F, rem = self._path(drive, H)
+        ecs, F, rem = self._relaxed_path(np.array(x, dtype=np.float64))
 
         def vjp(v: FloatArray) -> FloatArray:
             V = v.reshape(self.n, 2)

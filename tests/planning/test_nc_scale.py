@@ -21,14 +21,21 @@ def density_case(n: int, seed: int):
     return rng.uniform(0, side, (n, 2)), rng.uniform(0, 2 * np.pi, n), rng.uniform(0, side, (n, 2))
 
 
+def relaxed_case(n: int, seed: int, goals=None):
+    """A 6n-step model of a density case (goals replaced by ``goals`` when given), a relaxed point, a rng."""
+    G = group_matrix(n)
+    s, h, g = density_case(n, seed)
+    rng = np.random.default_rng(seed + 1)
+    k = 6 * n
+    seq = random_sequence(G.shape[0], k, rng)
+    x = np.concatenate((rng.uniform(0, 2 * np.pi, k), rng.uniform(0, 3, k)))
+    model = SwarmModel(s, h, g if goals is None else goals, G, seq, 3.5, np.full(n, 0.05))
+    return model, x, rng
+
+
 def test_adjoint_product_equals_the_jacobian_transpose():
     n = 14
-    G = group_matrix(n)
-    s, h, g = density_case(n, 0)
-    rng = np.random.default_rng(1)
-    k = 6 * n
-    model = SwarmModel(s, h, g, G, random_sequence(G.shape[0], k, rng), 3.5, np.full(n, 0.05))
-    x = np.concatenate((rng.uniform(0, 2 * np.pi, k), rng.uniform(0, 3, k)))
+    model, x, rng = relaxed_case(n, 0)
     v = rng.normal(size=2 * n)
     F, J = model.relaxed_residual_jacobian(x)
     F2, vjp = model.relaxed_residual_vjp(x)
@@ -104,16 +111,11 @@ def test_whole_turn_lp_keeps_the_goals_and_never_adds_travel():
     from stressbot_gym.planning.nc import _whole_turn_lp
 
     n = 14
-    G = group_matrix(n)
-    s, h, _ = density_case(n, 5)
-    rng = np.random.default_rng(5)
-    k = 6 * n
-    seq = random_sequence(G.shape[0], k, rng)
-    x = np.concatenate((rng.uniform(0, 2 * np.pi, k), rng.uniform(0, 4, k)))
+    probe, x, _ = relaxed_case(n, 5)
     # Goals where the relaxed model ends from x, so that x itself is feasible.
-    probe = SwarmModel(s, h, s, G, seq, 3.5, np.full(n, 0.05))
-    goals = s + probe.relaxed_residual(x).reshape(n, 2)
-    model = SwarmModel(s, h, goals, G, seq, 3.5, np.full(n, 0.05))
+    goals = probe.goals + probe.relaxed_residual(x).reshape(n, 2)
+    model, _, _ = relaxed_case(n, 5, goals=goals)
+    k = model.k
     assert np.abs(model.relaxed_residual(x)).max() < 1e-9
     y = _whole_turn_lp(model, x)
     np.testing.assert_array_equal(y[:k], x[:k])  # the headings are kept
