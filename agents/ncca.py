@@ -90,14 +90,17 @@ DEFAULT_NC_OPTIONS: dict[str, Any] = {"max_iter": 20}
 def _scale_options() -> dict[str, Any]:
     from stressbot_gym.planning.nc import SCALE_OPTIONS as NC_SCALE
 
-    return {"subgoal": 3.0, "nc_options": {**DEFAULT_NC_OPTIONS, **NC_SCALE}}
+    # Not NC's lp_rounds: its whole turns sit at the LP's vertices (a few long drives), which NC-CA's
+    # sweeps cut early; with it, 2 of 3 14-robot episodes ran out of steps (benchmarks/scale.py).
+    nc = {key: value for key, value in NC_SCALE.items() if key != "lp_rounds"}
+    return {"subgoal": 3.0, "nc_options": {**DEFAULT_NC_OPTIONS, **nc}}
 
 
 SCALE_OPTIONS: dict[str, Any] = _scale_options()
 """``NCCAPolicy(env, **SCALE_OPTIONS)``: the large-swarm variant of issue 14.  NC plans towards
 sub-goals at most ``subgoal`` ahead of every robot (so a plan sweeps a small area and its first
 predicted collision comes later) with NC's own large-swarm settings
-(:data:`stressbot_gym.planning.nc.SCALE_OPTIONS`); everything else is the default."""
+(:data:`stressbot_gym.planning.nc.SCALE_OPTIONS` less ``lp_rounds``); everything else is the default."""
 
 
 class NCCAPolicy(NCPolicyBase):
