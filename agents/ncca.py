@@ -91,7 +91,7 @@ def _scale_options() -> dict[str, Any]:
     from stressbot_gym.planning.nc import SCALE_OPTIONS as NC_SCALE
 
     # Not NC's lp_rounds: its whole turns sit at the LP's vertices (a few long drives), which NC-CA's
-    # sweeps cut early; with it, 2 of 3 14-robot episodes ran out of steps (benchmarks/scale.py).
+    # sweeps cut early; with it, the two 14-robot episodes tried both ran to the step limit.
     nc = {key: value for key, value in NC_SCALE.items() if key != "lp_rounds"}
     return {"subgoal": 3.0, "nc_options": {**DEFAULT_NC_OPTIONS, **nc}}
 
