@@ -90,8 +90,8 @@ DEFAULT_NC_OPTIONS: dict[str, Any] = {"max_iter": 20}
 def _scale_options() -> dict[str, Any]:
     from stressbot_gym.planning.nc import SCALE_OPTIONS as NC_SCALE
 
-    # Not NC's lp_rounds: its whole turns sit at the LP's vertices (a few long drives), which NC-CA's
-    # sweeps cut early; with it, the two 14-robot episodes tried both ran to the step limit.
+    # Not NC's lp_rounds: with it, the two 14-robot episodes tried both ran to the step limit (cause not
+    # measured; the LP puts the whole turns on a few long drives, which may be cut early).
     nc = {key: value for key, value in NC_SCALE.items() if key != "lp_rounds"}
     return {"subgoal": 3.0, "nc_options": {**DEFAULT_NC_OPTIONS, **nc}}
 
