@@ -88,19 +88,16 @@ DEFAULT_NC_OPTIONS: dict[str, Any] = {"max_iter": 20}
 
 
 def _scale_options() -> dict[str, Any]:
-    from stressbot_gym.planning.nc import SCALE_OPTIONS as NC_SCALE
-
-    # Not NC's lp_rounds: with it, the two 14-robot episodes tried both ran to the step limit (cause not
-    # measured; the LP puts the whole turns on a few long drives, which may be cut early).
-    nc = {key: value for key, value in NC_SCALE.items() if key != "lp_rounds"}
-    return {"subgoal": 3.0, "nc_options": {**DEFAULT_NC_OPTIONS, **nc}}
+    # Only NC's adjoint gradient (same plans, less time), not its steps_per_robot or lp_rounds: with
+    # those, 14-robot episodes ran to the step limit (two tried with both, one with steps_per_robot
+    # alone; the cause is not measured).
+    return {"subgoal": 3.0, "nc_options": {**DEFAULT_NC_OPTIONS, "adjoint": True}}
 
 
 SCALE_OPTIONS: dict[str, Any] = _scale_options()
 """``NCCAPolicy(env, **SCALE_OPTIONS)``: the large-swarm variant of issue 14.  NC plans towards
 sub-goals at most ``subgoal`` ahead of every robot (so a plan sweeps a small area and its first
-predicted collision comes later) with NC's own large-swarm settings
-(:data:`stressbot_gym.planning.nc.SCALE_OPTIONS` less ``lp_rounds``); everything else is the default."""
+predicted collision comes later) and NC's adjoint gradient; everything else is the default."""
 
 
 class NCCAPolicy(NCPolicyBase):
