@@ -190,8 +190,8 @@ class NCCAPolicy(NCPolicyBase):
             from the robot to its (spread) target, at most ``subgoal`` [length units] from the robot
             (default ``None``: the targets themselves).  In a large swarm a plan to the far goals
             crosses paths within its first few steps (at n = 14 the median NC plan has its first
-            overlap after 8 % of its steps, ``benchmarks/scale.py``), so NC-CA re-plans almost every
-            step; short hops keep each plan local.
+            overlap within the first 10 % of its steps, ``benchmarks/scale.py``), so NC-CA re-plans
+            almost every step; short hops keep each plan local.
         n_steps: NC plan length k; ``None`` uses the solver's default (8 n).
         solver: the NC solver, default :func:`stressbot_gym.planning.nc.solve_min_effort` (same signature).
         nc_options: extra keywords for the solver, over the default ``{"max_iter": 20}``: most plans
