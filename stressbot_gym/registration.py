@@ -71,7 +71,7 @@ def scale_kwargs(n_robots: int) -> dict[str, Any]:
 
 
 # Step limits of the scale ids, about 290 n: one NC plan is 6-8 n steps, and NC-CA, which re-plans and
-# walks, took 350-950 steps on the solved 14-robot cases of benchmarks/scale.py; at n >= 30 its time
+# walks, took 350-1,200 steps on the solved 14-robot cases of benchmarks/scale.py; at n >= 30 its time
 # budget, not the step limit, is what ends the unsolved episodes.
 _SCALE_STEPS: dict[int, int] = {14: 4000, 30: 8000, 62: 16000, 126: 32000, 254: 64000}
 
