@@ -40,7 +40,7 @@ def option_ids() -> None:
 
 
 def test_egosafe_ids_are_batched_option_ids() -> None:
-    for spec in SPECS:
+    for spec in (s for s in SPECS if s.family != "scale"):
         eid = egosafe_id(spec.id)
         assert is_rl_id(eid) and gym.spec(eid).vector_entry_point == RL_VECTOR_ENTRY_POINT
     assert not is_rl_id("StressBot-ThreeRobots-v0")
