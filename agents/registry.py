@@ -38,8 +38,13 @@ from agents.base import Policy
 REPO_ROOT = Path(__file__).resolve().parent.parent
 MODELS_DIR = REPO_ROOT / "models"
 """The shipped models, each named ``<algo>_<env id>.zip``."""
-DEFAULT_MODEL = MODELS_DIR / "ppo_StressBot-TwoRobots-v0.zip"
-"""The model shipped in the repository, made by ``python train.py`` on its defaults."""
+DEFAULT_MODEL = MODELS_DIR / "maskable_ppo_StressBot-TwoRobots-EgoSafe-v0.zip"
+"""The default rung's shipped model (what ``default-model`` is on ``StressBot-TwoRobots-v0``): seed 0 of
+``python train.py --algo maskable_ppo --env StressBot-TwoRobots-EgoSafe-v0 --seeds 0 1 2``.
+``models/ppo_StressBot-TwoRobots-v0.zip`` (``python train.py`` on its defaults) stays shipped as
+the plain-PPO reference (:data:`PPO_MODEL`)."""
+PPO_MODEL = MODELS_DIR / "ppo_StressBot-TwoRobots-v0.zip"
+"""The shipped model of ``python train.py`` on its defaults (PPO on ``StressBot-TwoRobots-Discrete-v0``)."""
 DEFAULT_MODEL_ALGOS: tuple[str, ...] = ("maskable_ppo", "ppo", "a2c", "dqn", "sac", "td3")
 """The order in which :func:`default_model` tries algorithms for one env id."""
 

@@ -172,20 +172,29 @@ def test_registry_names_and_paths(ppo_file, tmp_path):
         algo_class("ddpg")
 
 
-def test_shipped_default_model_matches_the_default_rung():
-    """The shipped model is small, made by train.py's defaults, and runs on evaluate.py's default env."""
+def test_shipped_default_models_match_the_default_rung():
+    """The shipped models are small, data only, and run on evaluate.py's default env: the default one
+    (MaskablePPO on the rung's EgoSafe id) and train.py's defaults' PPO model."""
     import evaluate
     import train
 
-    assert registry.DEFAULT_MODEL.is_file(), "the default model must be shipped in models/"
-    assert registry.DEFAULT_MODEL.stat().st_size < 2 * 1024 * 1024
-    meta = read_metadata(registry.DEFAULT_MODEL)
-    assert meta["env_id"] == train.DEFAULT_ENV == evaluate.DEFAULT_ENV
-    assert meta["algo"] == train.DEFAULT_ALGO
-    assert meta["format"] == 2  # data only: loads without trust_model
-    assert (
-        len(_rollout(SB3Policy(gym.make(train.DEFAULT_ENV), registry.DEFAULT_MODEL), train.DEFAULT_ENV)) > 0
-    )
+    for path, algo in ((registry.DEFAULT_MODEL, "maskable_ppo"), (registry.PPO_MODEL, train.DEFAULT_ALGO)):
+        assert path.is_file(), "the default models must be shipped in models/"
+        assert path.stat().st_size < 2 * 1024 * 1024
+        meta = read_metadata(path)
+        assert meta["env_id"] == train.DEFAULT_ENV == evaluate.DEFAULT_ENV
+        assert meta["algo"] == algo
+        assert meta["format"] == 2  # data only: loads without trust_model
+        env = gym.make(train.DEFAULT_ENV)  # the policy reads the state of the env it is given: step that one
+        policy = SB3Policy(env, path)
+        obs, _ = env.reset(seed=5)
+        policy.reset(seed=5)
+        for _ in range(15):
+            action, _ = policy.predict(obs)
+            env.unwrapped.check_action(action)  # a valid native action
+            obs, _, term, trunc, _ = env.step(action)
+            if term or trunc:
+                break
 
 
 def test_stochastic_predict_is_seeded(ppo_file):

@@ -15,7 +15,9 @@ from stressbot_gym.model_files import save_model
 THREE = "StressBot-ThreeRobots-v0"
 
 
-def test_the_default_rung_keeps_its_shipped_ppo_model():
+def test_the_default_rung_prefers_its_shipped_maskable_model():
+    assert registry.DEFAULT_MODEL.name == "maskable_ppo_StressBot-TwoRobots-EgoSafe-v0.zip"
+    assert registry.PPO_MODEL.is_file()  # the plain-PPO reference stays shipped
     assert registry.default_model("StressBot-TwoRobots-v0") == registry.DEFAULT_MODEL
     assert registry.resolve("default-model") == str(registry.DEFAULT_MODEL)  # no env: as before
     assert registry.resolve("default-model", "StressBot-TwoRobots-v0") == str(registry.DEFAULT_MODEL)
