@@ -39,14 +39,14 @@ def env_creator(env_id: str) -> Callable[[Mapping[str, Any]], gym.Env]:
 
 
 def register(env_ids: Iterable[str] | None = None) -> list[str]:
-    """Register ``env_ids`` (default: every native and adapter id) with ``ray.tune.register_env``.
+    """Register ``env_ids`` (default: every native, adapter and RL option id) with ``ray.tune.register_env``.
 
     Safe to call before or after ``ray.init`` and more than once.  Returns the ids registered.
     """
     tune_registry = require("ray.tune.registry", "rllib")
-    from stressbot_gym.registration import adapter_ids, registered_ids
+    from stressbot_gym.registration import adapter_ids, registered_ids, rl_option_ids
 
-    ids = [*registered_ids(), *adapter_ids()] if env_ids is None else list(env_ids)
+    ids = [*registered_ids(), *adapter_ids(), *rl_option_ids()] if env_ids is None else list(env_ids)
     known = set(gym.registry)
     unknown = [i for i in ids if i not in known]
     if unknown:

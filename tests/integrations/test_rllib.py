@@ -9,7 +9,7 @@ import pytest
 import ray
 
 from stressbot_gym.integrations import rllib
-from stressbot_gym.registration import adapter_ids, registered_ids
+from stressbot_gym.registration import adapter_ids, registered_ids, rl_option_ids
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -30,7 +30,7 @@ def cluster():
 
 
 def test_register_covers_every_id_and_checks_names():
-    assert rllib.register() == [*registered_ids(), *adapter_ids()]
+    assert rllib.register() == [*registered_ids(), *adapter_ids(), *rl_option_ids()]
     with pytest.raises(ValueError, match="not registered"):
         rllib.register(["StressBot-Nope-v0"])
 

@@ -31,7 +31,7 @@ def test_unknown_option_uses_pythons_wording_with_a_hint():
         gym.make("StressBot-v0", n_robot=3)
 
 
-@pytest.mark.parametrize("env_id", adapter_ids())
+@pytest.mark.parametrize("env_id", [*adapter_ids(), "StressBot-ThreeRobots-EgoSafe-v0"])
 def test_gymenv_for_every_adapter_id(env_id):
     env = GymEnv(f"stressbot_gym:{env_id}")
     check_env_specs(env)
