@@ -315,8 +315,16 @@ class EgocentricObservation(gym.ObservationWrapper, gym.utils.RecordConstructorA
         self.observation_space = spaces.Box(-1.0, 1.0, shape=(size,), dtype=np.float32)
 
     def observation(self, observation: Any) -> np.ndarray:
-        """The features of the current state (the wrapped observation is not used)."""
+        """The features of the current state (the wrapped observation is not used).
+
+        Raises ``RuntimeError`` before the env's first ``reset`` (e.g. a policy built on one env instance
+        and fed the observations of another: it reads the state of the env it wraps)."""
         base = self.env.unwrapped
+        if base.positions is None:
+            raise RuntimeError(
+                "EgocentricObservation: the wrapped env has no state yet; call reset() on it first "
+                "(the features are read from the env this wrapper wraps, not from the observation passed)"
+            )
         return self.encode(base.positions, base.headings, base.goals)
 
     def encode(self, positions: np.ndarray, headings: np.ndarray, goals: np.ndarray) -> np.ndarray:

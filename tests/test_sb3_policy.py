@@ -208,3 +208,15 @@ def test_stochastic_predict_is_seeded(ppo_file):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert [x[0] for x in a] == [x[0] for x in b]
+
+
+def test_an_option_model_on_an_env_never_reset_says_so():
+    """An EgoSafe model reads the state of the env it was built with: unreset, one clear error."""
+    import train
+
+    built_on = gym.make(train.DEFAULT_ENV)
+    policy = SB3Policy(built_on, registry.DEFAULT_MODEL)
+    other = gym.make(train.DEFAULT_ENV)
+    obs, _ = other.reset(seed=0)
+    with pytest.raises(RuntimeError, match="no state yet; call reset"):
+        policy.predict(obs)
