@@ -12,7 +12,7 @@ re-planning NC and random), the rung's shipped model (``default-model``, resolve
 ``evaluate.py`` does; :func:`agents.registry.default_model`) and, when present, the per-training-seed
 runs of train.py: ``runs/train/<algo>_<id>_s<seed>/model.zip``, the final model, as ``train.py --seeds``'s
 summary evaluates it (``--run-model best_model`` for the one its periodic evaluation picked), for the
-shipped model's ``<algo>_<id>`` and for ``maskable_ppo`` on the rung's EgoSafe id,
+shipped model's ``<algo>_<id>`` and for ``maskable_ppo`` on each of the rung's RL option ids,
 ``--seeds`` choosing the training seeds (default: every one found).  Per-seed figures are summarised as
 the mean and the 95 % Student t interval over the seeds.  Every policy plays episodes
 ``reset(seed=seed + i)``, ``i < --episodes`` (held out: training uses seeds from 100000, its periodic
@@ -56,7 +56,7 @@ from stressbot_gym.cli import UsageError, report_usage_error  # noqa: E402
 from stressbot_gym.evaluation import sweep as ev  # noqa: E402
 from stressbot_gym.evaluation.stats import summarize, t_mean_half_width, write_csv  # noqa: E402
 from stressbot_gym.io import read_json, write_json_atomic  # noqa: E402
-from stressbot_gym.registration import SPECS, rl_option_id  # noqa: E402
+from stressbot_gym.registration import RL_OPTIONS, SPECS, rl_option_id  # noqa: E402
 
 FAMILIES: dict[str, list[str]] = {
     fam: [s.id for s in sorted(SPECS, key=lambda s: s.rung or 0) if s.rung is not None and s.family == fam]
@@ -67,7 +67,8 @@ ORDER = [*FAMILIES["ladder"], *FAMILIES["paper"]]
 BASELINES = ("ncca", "nc", "random")
 NAMES = {"ncca": "NC-CA", "nc": "NC (re-planning)", "random": "random", "nc-open-loop": "NC (open loop)"}
 LEARNER = "maskable_ppo"
-"""The per-seed runs looked for beside the shipped model's: MaskablePPO on the rung's EgoSafe id."""
+"""The per-seed runs looked for beside the shipped model's: MaskablePPO on each of the rung's RL option
+ids (EgoSafe, LiveSafe, PathSafe)."""
 SUCCESS_FOR_RUN_SH = 0.8
 FIELDS = (
     "rung", "policy", "kind", "seeds", "episodes", "success", "success_hw", "collisions", "collisions_hw",
@@ -122,7 +123,7 @@ def learned(
         shipped: Path | None = registry.default_model(rung)
     except NoShippedModelError:
         shipped = None
-    families = [f"{LEARNER}_{rl_option_id(rung, 'EgoSafe')}"]
+    families = [f"{LEARNER}_{rl_option_id(rung, option)}" for option in RL_OPTIONS]
     if shipped is not None and model_family(shipped) not in families:
         families.insert(0, model_family(shipped))
     runs = {fam: seed_runs(fam, runs_dir, seeds, run_model) for fam in families}

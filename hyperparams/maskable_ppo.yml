@@ -35,6 +35,7 @@ StressBot-TwoRobots-EgoSafe-v0:
 StressBot-ThreeRobots-EgoSafe-v0:
   <<: *default
   n_timesteps: !!float 1.5e6
+  n_epochs: 10
 
 StressBot-Random5Easy-EgoSafe-v0:
   <<: *default
@@ -43,6 +44,19 @@ StressBot-Random5Easy-EgoSafe-v0:
 StressBot-ObstaclesEasy-EgoSafe-v0:
   <<: *default
   n_timesteps: !!float 2e6
+
+# LiveSafe (the mask also refuses actions that lock the swarm one step ahead) on the 5-robot rungs,
+# with 10 epochs per update (Random5Easy, seed 0, 1M steps, EgoSafe: 62 % held-out with 4 epochs, 73 %
+# with 10; README "RL results").
+StressBot-Random5Easy-LiveSafe-v0:
+  <<: *default
+  n_timesteps: !!float 1e6
+  n_epochs: 10
+
+StressBot-ObstaclesEasy-LiveSafe-v0:
+  <<: *default
+  n_timesteps: !!float 2e6
+  n_epochs: 10
 
 StressBot-Random5-EgoSafe-v0:
   <<: *default

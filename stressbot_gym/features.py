@@ -17,6 +17,19 @@ Per robot ``j`` the feature row is (see :func:`feature_names`):
 | ``gap_obstacle`` | surface gap to the nearest obstacle (normalised length) |
 | ``gap_wall`` | surface gap to the nearest wall (= pivot's distance to the arena edge) |
 
+With ``paths`` (a :class:`stressbot_gym.sim.paths.PathField`, the ``"egocentric-path"`` observation)
+``goal_dist`` is the length of the shortest path that keeps the footprint off the obstacles and the goal
+bearing is that of the path's first waypoint (the goal itself when the straight line is clear, so
+without obstacles in the way the features are the Euclidean ones), and six bearings follow the gaps:
+
+| Feature | Value |
+|---|---|
+| ``robot_cos``, ``robot_sin`` | bearing of the nearest other robot's pivot, relative to the heading |
+| ``obstacle_cos``, ``obstacle_sin`` | bearing of the nearest obstacle's closest point (circle: centre) |
+| ``wall_cos``, ``wall_sin`` | bearing of the nearest wall (perpendicular to it) |
+
+A bearing of something that is not there (a single robot, no obstacle) is ``(0, 0)``.
+
 A *normalised length* is ``clip(d / (scale * cap), 0, 1)``: lengths are measured in units of
 ``scale`` [length units] and saturate at ``cap`` such units.  With ``scale`` the arena's diagonal
 and ``cap = 1`` (:data:`ARENA` option) features never saturate inside the arena; with a scale that
@@ -38,6 +51,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from stressbot_gym.sim.geometry import polygon_signed_distance
+from stressbot_gym.sim.paths import PathField
 from stressbot_gym.types import Circle, FloatArray
 
 __all__ = [
@@ -50,6 +64,7 @@ __all__ = [
     "feature_names",
     "length_scale",
     "n_features",
+    "nearest_bearings",
     "nearest_gaps",
     "pad_robots",
 ]
@@ -67,17 +82,19 @@ DEFAULT_CAP: dict[str, float] = {ARENA: 1.0, U_MAX: 8.0, FOOTPRINT: 40.0}
 (the diagonal of the 20 x 20 arenas), 40 R = 12 [length units] for R = 0.3."""
 
 _GAP_FEATURES = ("gap_robot", "gap_obstacle", "gap_wall")
+_BEARING_FEATURES = ("robot_cos", "robot_sin", "obstacle_cos", "obstacle_sin", "wall_cos", "wall_sin")
 
 
-def feature_names(n_groups: int) -> tuple[str, ...]:
-    """Names of one robot's feature row, in order (``5 + n_groups + 3`` of them)."""
+def feature_names(n_groups: int, paths: bool = False) -> tuple[str, ...]:
+    """Names of one robot's feature row, in order (``5 + n_groups + 3``, and 6 more with ``paths``)."""
     members = tuple(f"member_{g}" for g in range(n_groups))
-    return ("goal_dist", "goal_cos", "goal_sin", "cos_theta", "sin_theta", *members, *_GAP_FEATURES)
+    names = ("goal_dist", "goal_cos", "goal_sin", "cos_theta", "sin_theta", *members, *_GAP_FEATURES)
+    return (*names, *_BEARING_FEATURES) if paths else names
 
 
-def n_features(n_groups: int) -> int:
+def n_features(n_groups: int, paths: bool = False) -> int:
     """Length of one robot's feature row."""
-    return 8 + n_groups
+    return 8 + n_groups + (len(_BEARING_FEATURES) if paths else 0)
 
 
 def length_scale(scale: str | float, arena_size: Sequence[float], u_max: float, robot_radius: float) -> float:
@@ -138,6 +155,61 @@ def nearest_gaps(
     return robot, obstacle, wall
 
 
+def nearest_bearings(
+    positions: FloatArray,
+    arena_size: Sequence[float],
+    obstacles: Sequence[Circle] = (),
+    polygons: Sequence[FloatArray] = (),
+) -> FloatArray:
+    """``(..., n, 3, 2)`` world-frame unit vectors from each pivot toward the nearest other robot's
+    pivot, the nearest obstacle (a circle's centre, a polygon's closest point) and the nearest wall;
+    ``(0, 0)`` where there is nothing.  Nearest as in :func:`nearest_gaps`."""
+    p = np.asarray(positions, dtype=np.float64)
+    n = p.shape[-2]
+    out = np.zeros((*p.shape[:-1], 3, 2))
+    if n > 1:
+        diff = p[..., None, :, :] - p[..., :, None, :]  # [j, k] = p_k - p_j
+        d = np.einsum("...ijk,...ijk->...ij", diff, diff)
+        idx = np.arange(n)
+        d[..., idx, idx] = np.inf
+        near = np.take_along_axis(diff, d.argmin(axis=-1)[..., None, None], axis=-2)[..., 0, :]
+        out[..., 0, :] = near
+    best = np.full(p.shape[:-1], np.inf)
+    vec = np.zeros(p.shape)
+    if len(obstacles):
+        circ = np.asarray(obstacles, dtype=np.float64).reshape(-1, 3)
+        to_c = circ[:, :2] - p[..., :, None, :]
+        gap = np.sqrt(np.einsum("...ck,...ck->...c", to_c, to_c)) - circ[:, 2]
+        k = gap.argmin(axis=-1)
+        best = np.take_along_axis(gap, k[..., None], axis=-1)[..., 0]
+        vec = np.take_along_axis(to_c, k[..., None, None], axis=-2)[..., 0, :]
+    flat = p.reshape(-1, 2)
+    for hull in polygons:
+        h = np.asarray(hull, dtype=np.float64)
+        e = np.roll(h, -1, axis=0) - h
+        rel = flat[:, None, :] - h[None, :, :]
+        s = np.clip(np.einsum("kej,ej->ke", rel, e) / np.einsum("ej,ej->e", e, e), 0.0, 1.0)
+        to_edge = s[:, :, None] * e[None, :, :] - rel  # pivot -> closest point of each edge
+        dist = np.sqrt(np.einsum("kej,kej->ke", to_edge, to_edge))
+        k = dist.argmin(axis=1)
+        gap = dist[np.arange(len(flat)), k].reshape(best.shape)
+        closer = gap < best
+        best = np.where(closer, gap, best)
+        vec = np.where(closer[..., None], to_edge[np.arange(len(flat)), k].reshape(vec.shape), vec)
+    out[..., 1, :] = vec
+    w, h = float(arena_size[0]), float(arena_size[1])
+    walls = np.stack((p[..., 0], w - p[..., 0], p[..., 1], h - p[..., 1]), axis=-1)
+    normals = np.array([[-1.0, 0.0], [1.0, 0.0], [0.0, -1.0], [0.0, 1.0]])
+    out[..., 2, :] = normals[walls.argmin(axis=-1)]
+    length = np.sqrt(np.einsum("...k,...k->...", out, out))
+    return np.divide(out, length[..., None], out=np.zeros_like(out), where=length[..., None] > 0.0)
+
+
+def _relative(vec: FloatArray, cos_t: FloatArray, sin_t: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """World-frame vectors ``(..., 2)`` in the frame of headings ``(cos_t, sin_t)``: (forward, left)."""
+    return vec[..., 0] * cos_t + vec[..., 1] * sin_t, -vec[..., 0] * sin_t + vec[..., 1] * cos_t
+
+
 def egocentric_features(
     positions: FloatArray,
     headings: FloatArray,
@@ -149,8 +221,10 @@ def egocentric_features(
     cap: float = 1.0,
     obstacles: Sequence[Circle] = (),
     polygons: Sequence[FloatArray] = (),
+    paths: PathField | None = None,
 ) -> FloatArray:
-    """``(..., n, 8 + m)`` feature rows (see the module table), every entry in ``[-1, 1]``.
+    """``(..., n, 8 + m)`` feature rows (``8 + m + 6`` with ``paths``; see the module tables), every
+    entry in ``[-1, 1]``.
 
     Args:
         positions, goals: ``(..., n, 2)`` pivots and goals [length units].
@@ -158,6 +232,8 @@ def egocentric_features(
         members: ``(m, n)`` 0/1 or bool group matrix (shared by the batch).
         arena_size, robot_radius, obstacles, polygons: the static world.
         unit: the length unit [length units] (see :func:`length_scale`); ``cap`` its saturation.
+        paths: the world's :class:`~stressbot_gym.sim.paths.PathField`, for path-aware goal features
+            and the bearings.
     """
     p = np.asarray(positions, dtype=np.float64)
     g = np.asarray(goals, dtype=np.float64)
@@ -165,23 +241,32 @@ def egocentric_features(
     mem = np.asarray(members, dtype=np.float64)
     m, _n = mem.shape
     span = float(unit) * float(cap)
-    out = np.empty((*p.shape[:-1], 8 + m))
-    delta = g - p
-    dist = np.hypot(delta[..., 0], delta[..., 1])
+    out = np.empty((*p.shape[:-1], n_features(m, paths is not None)))
+    if paths is None:
+        delta = g - p
+        dist = np.hypot(delta[..., 0], delta[..., 1])
+    else:
+        dist, target = paths.query(p, g)
+        delta = target - p
+    heading = np.hypot(delta[..., 0], delta[..., 1])
     cos_t, sin_t = np.cos(th), np.sin(th)
     # Bearing relative to the heading: rotate the goal vector by -theta.
-    fwd = delta[..., 0] * cos_t + delta[..., 1] * sin_t
-    left = -delta[..., 0] * sin_t + delta[..., 1] * cos_t
-    safe = np.where(dist > 0.0, dist, 1.0)
+    fwd, left = _relative(delta, cos_t, sin_t)
+    safe = np.where(heading > 0.0, heading, 1.0)
     out[..., 0] = np.minimum(dist / span, 1.0)
-    out[..., 1] = np.where(dist > 0.0, fwd / safe, 1.0)
-    out[..., 2] = np.where(dist > 0.0, left / safe, 0.0)
+    out[..., 1] = np.where(heading > 0.0, fwd / safe, 1.0)
+    out[..., 2] = np.where(heading > 0.0, left / safe, 0.0)
     out[..., 3] = cos_t
     out[..., 4] = sin_t
     out[..., 5 : 5 + m] = mem.T
     gaps = nearest_gaps(p, arena_size, robot_radius, obstacles, polygons)
     for k, gap in enumerate(gaps):
         out[..., 5 + m + k] = np.clip(gap / span, 0.0, 1.0)
+    if paths is not None:
+        bearings = nearest_bearings(p, arena_size, obstacles, polygons)
+        for k in range(3):
+            out[..., 8 + m + 2 * k], out[..., 9 + m + 2 * k] = _relative(bearings[..., k, :], cos_t, sin_t)
+        np.clip(out[..., 8 + m :], -1.0, 1.0, out=out[..., 8 + m :])
     # Rounding can push a unit-vector component a hair past 1.
     np.clip(out[..., 1:3], -1.0, 1.0, out=out[..., 1:3])
     return out

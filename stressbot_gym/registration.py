@@ -16,11 +16,13 @@ Four families, all registered by :func:`register_envs`:
   :mod:`stressbot_gym.wrappers`, so SB3 and rl-zoo3 can train on them as they are;
 * RL option ids (:data:`RL_OPTION_IDS`): for every native id ``StressBot-X-v0``, the ids of the RL
   options of :data:`RL_OPTIONS`, built by :func:`stressbot_gym.structured.make_rl_env` on the
-  native id with the native time limit.  Today one: ``StressBot-X-EgoSafe-v0`` = egocentric
-  observation, the native 7-bin ``Discrete`` action, the collision-aware clip of ``u`` and the
-  collision-free action mask (``action_masks()``, for sb3-contrib's ``MaskablePPO``), the
-  configuration that learns ThreeRobots (docs/rl.md).  These ids have no vector entry point (the
-  batched SB3 env, :mod:`stressbot_gym.batched.sb3`, builds them its own way where it can).
+  native id with the native time limit: ``StressBot-X-EgoSafe-v0`` = egocentric observation, the
+  native 7-bin ``Discrete`` action, the collision-aware clip of ``u`` and the collision-free action
+  mask (``action_masks()``, for sb3-contrib's ``MaskablePPO``), the configuration that learns
+  ThreeRobots (docs/rl.md); ``StressBot-X-LiveSafe-v0``, the same with a mask that also refuses the
+  actions that lock the swarm one step ahead; ``StressBot-X-PathSafe-v0``, EgoSafe with the goal
+  measured along obstacle-avoiding paths and the nearest bearings (``"egocentric-path"``).  Their
+  vector entry point is the batched option stack (:data:`RL_VECTOR_ENTRY_POINT`).
 
 Native ids, their options and time limits are one table, :data:`SPECS` (:class:`ScenarioSpec`);
 :data:`SCENARIOS`, :data:`LADDER` and :data:`LADDER_ORDER` are views of it.  Time limits come from
@@ -222,12 +224,32 @@ RL_VECTOR_ENTRY_POINT = "stressbot_gym.batched.rl:StressBotRLVectorEnv"
 (a string, so numba loads only when a vector env is made)."""
 RL_OPTIONS: dict[str, dict[str, Any]] = {
     "EgoSafe": {"observation": "egocentric", "action": "discrete", "collision_aware": "clip", "mask": True},
+    "LiveSafe": {
+        "observation": "egocentric",
+        "action": "discrete",
+        "collision_aware": "clip",
+        "mask": "live",
+    },
+    "PathSafe": {
+        "observation": "egocentric-path",
+        "action": "discrete",
+        "collision_aware": "clip",
+        "mask": True,
+    },
 }
 """RL option name (the id suffix) -> keywords of :func:`stressbot_gym.structured.make_rl_env`.
 
 ``EgoSafe``: egocentric features (arena scale), the native ``Discrete(m * 7)`` adapter, ``u`` clipped
 to the activated group's collision-free input, and ``action_masks()`` allowing only collision-free
-actions; trained with ``train.py --algo maskable_ppo`` (docs/rl.md)."""
+actions; trained with ``train.py --algo maskable_ppo`` (docs/rl.md).
+
+``LiveSafe``: EgoSafe whose mask also refuses the actions that lock the swarm one step ahead (every
+group with a member pressed against something: :mod:`stressbot_gym.batched.live`), the failure of
+every EgoSafe episode measured on ObstaclesEasy.
+
+``PathSafe``: EgoSafe with the ``"egocentric-path"`` observation: goal distance and bearing along the
+shortest obstacle-avoiding path (:mod:`stressbot_gym.sim.paths`), plus the bearings of the nearest
+robot, obstacle and wall (the rungs with obstacles)."""
 
 
 def rl_option_id(env_id: str, option: str) -> str:

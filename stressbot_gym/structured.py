@@ -5,7 +5,9 @@
   ``2 pi``), as ``MultiDiscrete([m, n_c, n_phi])``, ``Discrete(m n_c n_phi)`` or ``Box``.
 * :class:`EgocentricObservation`: per robot, goal distance and bearing relative to its heading, its
   heading, group bits and gaps to the nearest robot, obstacle and wall (:mod:`stressbot_gym.features`);
-  ``scale="u_max"`` or ``"footprint"`` makes it invariant to the arena size.
+  ``scale="u_max"`` or ``"footprint"`` makes it invariant to the arena size; ``paths=True`` measures
+  the goal along the shortest obstacle-avoiding path and adds the bearings of the nearest robot,
+  obstacle and wall.
 * :class:`CollisionAwareAction`: limits the native ``u`` to the activated group's collision-free input
   (the env's own swept geometry), so no commanded motion ends in a contact.
 * :class:`CollisionFreeMask`: ``action_masks()`` for sb3-contrib's ``MaskablePPO``: only the
@@ -34,6 +36,7 @@ from gymnasium import spaces
 
 from stressbot_gym import features
 from stressbot_gym.sim.geometry import _convex_hull_ccw
+from stressbot_gym.sim.paths import PathField
 from stressbot_gym.structured_core import (
     TWO_PI,
     common_radius,
@@ -47,6 +50,7 @@ from stressbot_gym.wrappers import DEFAULT_N_BINS, _native_space, wrap
 
 __all__ = [
     "ACTION_FORMS",
+    "OBSERVATIONS",
     "CollisionAwareAction",
     "CollisionFreeMask",
     "EgocentricObservation",
@@ -59,6 +63,10 @@ __all__ = [
 
 ACTION_FORMS = ("multidiscrete", "discrete", "box")
 """Forms of :class:`StructuredAction`: ``MultiDiscrete`` (PPO, A2C), ``Discrete`` (DQN too), ``Box``."""
+
+OBSERVATIONS = ("default", "egocentric", "egocentric-path")
+"""Observation options of :func:`make_rl_env`: the env's own, :class:`EgocentricObservation`, and
+the same with ``paths=True``."""
 
 DEFAULT_N_PHI = 8
 """Heading-change bins of the discrete structured forms: ``phi in {0, pi/4, ..., 7 pi/4}``."""
@@ -246,40 +254,76 @@ class CollisionFreeMask(gym.Wrapper, gym.utils.RecordConstructorArgs):
     never wastes a step on an input the collision-aware option would cut to zero.  When every action
     is blocked (every group has a member pressed against something, possible with no empty group)
     all actions are allowed and the :class:`CollisionAwareAction` inside, if any, limits ``u``.
+
+    Args:
+        live: also refuse the collision-free actions after which the swarm is *locked* (every group
+            blocked; one step of look-ahead, :mod:`stressbot_gym.batched.live`), unless none is left.
     """
 
-    def __init__(self, env: gym.Env) -> None:
-        gym.utils.RecordConstructorArgs.__init__(self)
+    def __init__(self, env: gym.Env, live: bool = False) -> None:
+        gym.utils.RecordConstructorArgs.__init__(self, live=live)
         super().__init__(env)
         space = env.action_space
         if not isinstance(space, spaces.Discrete) or not isinstance(env, gym.ActionWrapper):
             raise TypeError(f"CollisionFreeMask needs a Discrete action adapter around the env, got {space}")
-        _base(env)
+        if not isinstance(live, bool):
+            raise ValueError(f"live must be True or False, got {live!r}")
+        base = _base(env)
         decoded = [env.action(i) for i in range(int(space.n))]
         self._group = np.array([g for g, _ in decoded])
         self._u = np.array([float(np.asarray(u).reshape(())) for _, u in decoded])
+        self.live = live
+        if live:
+            from stressbot_gym.batched.contact import static_world
+
+            sc = base.scenario
+            self._static = static_world(base.world)
+            self._members = np.asarray(sc.members, dtype=bool)
+            self._radius = np.broadcast_to(np.asarray(sc.turning_radius, dtype=np.float64), (sc.n_robots,))
+            positive = self._u[self._u > 0.0]
+            self.u_live = float(positive.min()) if positive.size else float(sc.u_max)
 
     def action_masks(self) -> np.ndarray:
-        """``(n_actions,)`` bool: True where the action is collision-free now."""
-        return self.masks_from_free(group_free_inputs(self.env))
+        """``(n_actions,)`` bool: True where the action is collision-free now (and keeps the swarm live)."""
+        base = self.env.unwrapped
+        if not self.live:
+            return self.masks_from_free(group_free_inputs(self.env))
+        free = group_free_inputs(self.env)[None]
+        return self.masks_from_free(free, base.positions[None], base.headings[None])[0]
 
-    def masks_from_free(self, free: np.ndarray) -> np.ndarray:
+    def masks_from_free(
+        self, free: np.ndarray, positions: np.ndarray | None = None, headings: np.ndarray | None = None
+    ) -> np.ndarray:
         """``(..., n_actions)`` bool masks from ``(..., m)`` group free inputs (:func:`group_free_inputs`
-        of one state, or of a batch of them); a row with no allowed action allows every action."""
+        of one state, or of a batch of them); a row with no allowed action allows every action.  With
+        ``live`` the ``(N, n, 2)`` positions and ``(N, n)`` headings of the ``N`` states are needed."""
         mask = self._u <= free[..., self._group]
-        return np.where(mask.any(axis=-1, keepdims=True), mask, True)
+        if not self.live:
+            return np.where(mask.any(axis=-1, keepdims=True), mask, True)
+        if positions is None or headings is None:
+            raise ValueError("a live mask needs the states' positions and headings")
+        from stressbot_gym.batched.live import live_masks
+
+        return live_masks(
+            self._static, positions, headings, self._members, self._radius, self._group, self._u,
+            mask.reshape(-1, mask.shape[-1]), self.u_live,
+        ).reshape(mask.shape)  # fmt: skip
 
 
 class EgocentricObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArgs):
     """Replace the observation by the egocentric features of :mod:`stressbot_gym.features`.
 
-    ``Box(-1, 1, (n (8 + m),), float32)``, robot-major (``feature_names`` per robot).
+    ``Box(-1, 1, (n (8 + m),), float32)``, robot-major (``feature_names`` per robot); with ``paths``
+    ``n (14 + m)``.
 
     Args:
         scale: length unit: ``"arena"`` (the diagonal, default), ``"u_max"`` or ``"footprint"`` (both
             invariant to the arena size), or a number [length units].
         cap: saturation in units of ``scale`` (default :data:`stressbot_gym.features.DEFAULT_CAP`,
             8 for a numeric scale).
+        paths: goal distance and bearing along the shortest obstacle-avoiding path (the Euclidean ones
+            when the straight line is clear) and the bearings of the nearest robot, obstacle and wall
+            (:class:`stressbot_gym.sim.paths.PathField`; the ``"egocentric-path"`` observation).
         pad_robots: ``None`` (default) or a swarm size ``N >= n``: every row gains a presence bit
             (``present``) and the rows are padded with zeros to ``N`` robots
             (:func:`stressbot_gym.features.pad_robots`), ``Box(-1, 1, (N (9 + m),))``: rungs with the
@@ -292,8 +336,11 @@ class EgocentricObservation(gym.ObservationWrapper, gym.utils.RecordConstructorA
         scale: str | float = features.ARENA,
         cap: float | None = None,
         pad_robots: int | None = None,
+        paths: bool = False,
     ) -> None:
-        gym.utils.RecordConstructorArgs.__init__(self, scale=scale, cap=cap, pad_robots=pad_robots)
+        gym.utils.RecordConstructorArgs.__init__(
+            self, scale=scale, cap=cap, pad_robots=pad_robots, paths=paths
+        )
         super().__init__(env)
         sc = _base(env).scenario
         self._sc = sc
@@ -302,7 +349,10 @@ class EgocentricObservation(gym.ObservationWrapper, gym.utils.RecordConstructorA
         if not (math.isfinite(self.cap) and self.cap > 0):
             raise ValueError(f"cap must be finite and > 0, got {cap!r}")
         self._hulls = [np.asarray(_convex_hull_ccw(p), dtype=np.float64) for p in sc.polygons]
-        self.feature_names = features.feature_names(sc.n_groups)
+        if not isinstance(paths, bool):
+            raise ValueError(f"paths must be True or False, got {paths!r}")
+        self._paths = PathField(sc.arena_size, sc.robot_radius, sc.obstacles, sc.polygons) if paths else None
+        self.feature_names = features.feature_names(sc.n_groups, paths)
         self.pad_robots = None if pad_robots is None else int(pad_robots)
         if pad_robots is not None:
             if isinstance(pad_robots, bool) or self.pad_robots != pad_robots or self.pad_robots < sc.n_robots:
@@ -329,7 +379,8 @@ class EgocentricObservation(gym.ObservationWrapper, gym.utils.RecordConstructorA
 
     def encode(self, positions: np.ndarray, headings: np.ndarray, goals: np.ndarray) -> np.ndarray:
         """The observation of any batch of states of this scenario: ``(..., n, 2)`` positions and goals,
-        ``(..., n)`` headings -> ``(..., n (8 + m))`` float32 (a batched vector env passes ``N`` states)."""
+        ``(..., n)`` headings -> ``(..., n (8 + m))`` float32 (a batched vector env passes ``N`` states;
+        ``n (14 + m)`` with ``paths``)."""
         sc = self._sc
         f = features.egocentric_features(
             positions,
@@ -342,6 +393,7 @@ class EgocentricObservation(gym.ObservationWrapper, gym.utils.RecordConstructorA
             self.cap,
             sc.obstacles,
             self._hulls,
+            self._paths,
         )
         if self.pad_robots is not None:
             f = features.pad_robots(f, self.pad_robots)
@@ -427,7 +479,7 @@ def make_rl_env(
     scale: str | float = features.ARENA,
     n_bins: int = DEFAULT_N_BINS,
     n_phi: int = DEFAULT_N_PHI,
-    mask: bool = False,
+    mask: bool | str = False,
     pad_robots: int | None = None,
     **env_kwargs: Any,
 ) -> gym.Env:
@@ -459,14 +511,16 @@ _STRUCTURED_FORMS = {
 }
 
 
-def _check_rl_options(observation: str, action: str, mask: bool) -> None:
-    if observation not in ("default", "egocentric"):
-        raise ValueError(f"observation must be 'default' or 'egocentric', got {observation!r}")
+def _check_rl_options(observation: str, action: str, mask: bool | str) -> None:
+    if observation not in OBSERVATIONS:
+        raise ValueError(f"observation must be one of {', '.join(OBSERVATIONS)}; got {observation!r}")
     if action not in (*_STRUCTURED_FORMS, "discrete", "multidiscrete", "box"):
         raise ValueError(
             f"action must be one of discrete, multidiscrete, box, {', '.join(_STRUCTURED_FORMS)}; "
             f"got {action!r}"
         )
+    if mask not in (False, True, "live"):
+        raise ValueError(f"mask must be False, True or 'live', got {mask!r}")
     if mask and action not in ("discrete", "structured-discrete"):
         raise ValueError(f"mask=True needs action 'discrete' or 'structured-discrete', got {action!r}")
 
@@ -480,7 +534,7 @@ def wrap_rl_env(
     scale: str | float = features.ARENA,
     n_bins: int = DEFAULT_N_BINS,
     n_phi: int = DEFAULT_N_PHI,
-    mask: bool = False,
+    mask: bool | str = False,
     pad_robots: int | None = None,
 ) -> gym.Env:
     """Wrap an existing native StressBot env in the options of this module, in the documented order
@@ -488,23 +542,28 @@ def wrap_rl_env(
 
     Args:
         env: a StressBot env with the native ``(group, u)`` action (possibly wrapped).
-        observation: ``"default"`` (the env's) or ``"egocentric"`` (with ``scale``).
+        observation: ``"default"`` (the env's), ``"egocentric"`` (with ``scale``) or
+            ``"egocentric-path"`` (the egocentric features along obstacle-avoiding paths, with the
+            nearest bearings: :class:`EgocentricObservation` ``paths=True``).
         action: ``"discrete"`` / ``"multidiscrete"`` / ``"box"`` (the adapters of ``wrappers.py``, with
             ``n_bins``), or ``"structured"`` / ``"structured-discrete"`` / ``"structured-box"``
             (:class:`StructuredAction` with ``n_phi``).
         collision_aware: ``None``, ``"clip"`` or ``"turns"`` (:class:`CollisionAwareAction`).
         reward: keyword weights of :class:`RewardOptions` (``shaping``, ``paper_effort``, ``contact``,
             ``gamma``, ``unit``), or None for the env's reward.
-        mask: add :class:`CollisionFreeMask` (``action_masks()`` for ``MaskablePPO``); needs
+        mask: add :class:`CollisionFreeMask` (``action_masks()`` for ``MaskablePPO``): ``True`` or
+            ``"live"`` (its ``live=True``: no action that locks the swarm one step ahead); needs
             ``action="discrete"`` or ``"structured-discrete"``.
         pad_robots: pad the egocentric rows to this many robots with a presence bit
-            (:class:`EgocentricObservation`); needs ``observation="egocentric"``.
+            (:class:`EgocentricObservation`); needs an egocentric observation.
     """
     _check_rl_options(observation, action, mask)
-    if pad_robots is not None and observation != "egocentric":
-        raise ValueError(f"pad_robots needs observation='egocentric', got {observation!r}")
-    if observation == "egocentric":
-        env = EgocentricObservation(env, scale=scale, pad_robots=pad_robots)
+    if pad_robots is not None and observation == "default":
+        raise ValueError(f"pad_robots needs an egocentric observation, got {observation!r}")
+    if observation != "default":
+        env = EgocentricObservation(
+            env, scale=scale, pad_robots=pad_robots, paths=observation == "egocentric-path"
+        )
     if reward:
         env = RewardOptions(env, **reward)
     if collision_aware is not None:
@@ -513,4 +572,4 @@ def wrap_rl_env(
         env = StructuredAction(env, form=_STRUCTURED_FORMS[action], n_phi=n_phi)
     else:
         env = wrap(env, action, n_bins) if action != "box" else wrap(env, action)
-    return CollisionFreeMask(env) if mask else env
+    return CollisionFreeMask(env, live=mask == "live") if mask else env

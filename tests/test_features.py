@@ -145,3 +145,60 @@ def test_feature_names_of_the_wrapper():
     assert env.observation_space.shape == (3 * 11,)
     with pytest.raises(ValueError, match="cap"):
         EgocentricObservation(gym.make("StressBot-ThreeRobots-v0"), cap=0.0)
+
+
+def test_nearest_bearings_by_hand():
+    square = np.array(_convex_hull_ccw([(5.0, 5.0), (6.0, 5.0), (6.0, 6.0), (5.0, 6.0)]), dtype=np.float64)
+    p = np.array([[1.0, 2.0], [3.0, 2.0], [10.0, 10.0], [5.5, 3.0]])
+    b = features.nearest_bearings(p, (20.0, 20.0), [(10.0, 13.0, 2.0)], [square])
+    assert b.shape == (4, 3, 2)
+    np.testing.assert_allclose(b[0], [[1.0, 0.0], [0.8, 0.6], [-1.0, 0.0]], atol=1e-12)
+    np.testing.assert_allclose(b[2, 1], [0.0, 1.0])  # the disc's centre, closer than the square
+    np.testing.assert_allclose(b[3, 1], [0.0, 1.0])  # straight up to the square's bottom edge
+    np.testing.assert_allclose(b[1, 2], [0.0, -1.0])  # y = 2 is the nearest wall of (3, 2)
+    alone = features.nearest_bearings(np.array([[4.0, 4.0]]), (20.0, 20.0))
+    np.testing.assert_array_equal(alone[0, :2], np.zeros((2, 2)))  # nothing there: (0, 0)
+
+
+def test_path_features_without_obstacles_in_the_way_extend_the_euclidean_ones():
+    from stressbot_gym.sim.paths import PathField
+
+    rng = np.random.default_rng(3)
+    p = rng.uniform(0, 10, (4, 5, 2))
+    g = rng.uniform(0, 10, (4, 5, 2))
+    th = rng.uniform(0, 2 * math.pi, (4, 5))
+    mem = rng.integers(0, 2, (3, 5))
+    args = ((10.0, 10.0), 0.3, 3.5, 8.0)
+    plain = features.egocentric_features(p, th, g, mem, *args)
+    paths = features.egocentric_features(p, th, g, mem, *args, paths=PathField((10.0, 10.0), 0.3))
+    assert paths.shape == (4, 5, features.n_features(3, paths=True)) == (4, 5, 17)
+    np.testing.assert_array_equal(paths[..., :11], plain)
+    assert features.feature_names(3, paths=True)[11:] == (
+        "robot_cos", "robot_sin", "obstacle_cos", "obstacle_sin", "wall_cos", "wall_sin",
+    )  # fmt: skip
+    np.testing.assert_array_equal(paths[..., 13:15], 0.0)  # no obstacle
+    np.testing.assert_allclose(np.hypot(paths[..., 11], paths[..., 12]), 1.0)
+    for i in range(4):  # batch rows equal single calls
+        single = features.egocentric_features(
+            p[i], th[i], g[i], mem, *args, paths=PathField((10.0, 10.0), 0.3)
+        )
+        np.testing.assert_array_equal(paths[i], single)
+
+
+def test_path_wrapper_points_round_the_obstacle():
+    env = EgocentricObservation(gym.make("StressBot-ObstaclesEasy-v0"), paths=True)
+    env.reset(seed=0)
+    base = env.unwrapped
+    m = base.scenario.n_groups
+    assert env.feature_names == features.feature_names(m, paths=True)
+    assert env.observation_space.shape == (base.scenario.n_robots * (14 + m),)
+    # robot 0 straight left of the big disc, goal straight right of it, heading +x
+    positions, goals, headings = base.positions.copy(), base.goals.copy(), base.headings.copy()
+    positions[0], goals[0], headings[0] = (6.0, 13.0), (16.0, 13.0), 0.0
+    row = env.encode(positions, headings, goals).reshape(base.scenario.n_robots, -1)[0]
+    names = dict(zip(env.feature_names, row, strict=True))
+    assert abs(names["goal_sin"]) > 0.3  # not straight ahead: round the disc
+    assert names["goal_dist"] * env.unit * env.cap > 10.0
+    assert names["obstacle_cos"] == pytest.approx(1.0)
+    with pytest.raises(ValueError, match="paths"):
+        EgocentricObservation(gym.make("StressBot-ObstaclesEasy-v0"), paths="yes")

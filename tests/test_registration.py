@@ -55,6 +55,7 @@ def test_rl_option_ids_are_the_contract():
         ADAPTED,
         RL_ENTRY_POINT,
         RL_OPTION_IDS,
+        RL_OPTIONS,
         RL_VECTOR_ENTRY_POINT,
         SPECS,
         native_id,
@@ -63,19 +64,23 @@ def test_rl_option_ids_are_the_contract():
     )
 
     with_options = [s for s in SPECS if s.family in ("paper", "ladder")]
-    assert rl_option_ids() == [rl_option_id(s.id, "EgoSafe") for s in with_options]
-    assert not any(f"{s.id[:-3]}-EgoSafe-v0" in gym.registry
-                   for s in SPECS if s.family == "scale")  # fmt: skip
+    observations = {"EgoSafe": "egocentric", "LiveSafe": "egocentric", "PathSafe": "egocentric-path"}
+    assert list(RL_OPTIONS) == list(observations)
+    assert rl_option_ids() == [rl_option_id(s.id, o) for s in with_options for o in observations]
+    assert not any(f"{s.id[:-3]}-{o}-v0" in gym.registry
+                   for s in SPECS if s.family == "scale" for o in observations)  # fmt: skip
     assert rl_option_id("StressBot-ThreeRobots-v0", "EgoSafe") == "StressBot-ThreeRobots-EgoSafe-v0"
     assert not set(rl_option_ids()) & (set(stressbot_gym.registered_ids()) | set(ADAPTED))
     for s in with_options:
-        oid = rl_option_id(s.id, "EgoSafe")
-        spec = gym.spec(oid)
-        assert RL_OPTION_IDS[oid] == (s.id, "EgoSafe") and native_id(oid) == s.id
-        assert spec.entry_point == RL_ENTRY_POINT and spec.vector_entry_point == RL_VECTOR_ENTRY_POINT
-        assert spec.max_episode_steps == s.max_episode_steps
-        assert spec.kwargs == {"env_id": s.id, "observation": "egocentric", "action": "discrete",
-                               "collision_aware": "clip", "mask": True, **s.kwargs}  # fmt: skip
+        for option, observation in observations.items():
+            oid = rl_option_id(s.id, option)
+            spec = gym.spec(oid)
+            assert RL_OPTION_IDS[oid] == (s.id, option) and native_id(oid) == s.id
+            assert spec.entry_point == RL_ENTRY_POINT and spec.vector_entry_point == RL_VECTOR_ENTRY_POINT
+            assert spec.max_episode_steps == s.max_episode_steps
+            mask = "live" if option == "LiveSafe" else True
+            assert spec.kwargs == {"env_id": s.id, "observation": observation, "action": "discrete",
+                                   "collision_aware": "clip", "mask": mask, **s.kwargs}  # fmt: skip
     env = gym.make("StressBot-ThreeRobots-EgoSafe-v0")
     env.reset(seed=0)
     assert env.get_wrapper_attr("action_masks")().dtype == bool

@@ -337,3 +337,72 @@ def test_smoke_training_maskable_ppo():
     mask = env.get_wrapper_attr("action_masks")()
     action, _ = model.predict(obs, deterministic=True, action_masks=mask)
     assert mask[int(action)]
+
+
+def _locked(env, u_live: float) -> bool:
+    sc = env.unwrapped.scenario
+    free = group_free_inputs(env)[np.asarray(sc.members).any(axis=1)]
+    return bool(np.all(free < u_live * (1.0 - 1e-9)))
+
+
+def test_live_mask_keeps_the_swarm_unlocked_one_step_ahead():
+    from stressbot_gym.batched.live import nominal_successors
+
+    live = make_rl_env(
+        "StressBot-ObstaclesEasy-v0", observation="egocentric", collision_aware="clip", mask="live"
+    )
+    plain = make_rl_env(
+        "StressBot-ObstaclesEasy-v0", observation="egocentric", collision_aware="clip", mask=True
+    )
+    masker = live.get_wrapper_attr("action_masks")
+    u_live = live.get_wrapper_attr("u_live")
+    decoded = [live.get_wrapper_attr("action")(a)[1] for a in range(live.action_space.n)]
+    assert u_live == min(float(u[0]) for u in decoded if u[0] > 0)  # the smallest positive bin
+    rng = np.random.default_rng(1)
+    narrowed = checked = 0
+    for seed in range(4):
+        live.reset(seed=seed)
+        plain.reset(seed=seed)
+        for _ in range(120):
+            m_live, m_free = masker(), plain.get_wrapper_attr("action_masks")()
+            np.testing.assert_array_equal(m_free, plain.get_wrapper_attr("action_masks")())
+            assert m_live.any() and not (m_live & ~m_free).any()  # a subset of the collision-free mask
+            narrowed += int((m_free & ~m_live).any())
+            a = int(rng.choice(np.flatnonzero(m_live)))
+            base = live.unwrapped
+            g, u = base.check_action(live.get_wrapper_attr("action")(a))
+            radius = np.broadcast_to(base.scenario.turning_radius, (base.scenario.n_robots,))
+            P2, cs2 = nominal_successors(
+                base.positions[None],
+                base.headings[None],
+                base.scenario.members,
+                radius,
+                np.array([g]),
+                np.array([u]),
+            )
+            _, _, term, trunc, info = live.step(a)
+            assert info["collisions"] == 0
+            if info["u_applied"] == info["u_requested"]:  # not a fallback cut by the clip
+                np.testing.assert_allclose(P2[0, 0], live.unwrapped.positions, atol=1e-9)
+                np.testing.assert_allclose(cs2[0, 0, :, 0], np.cos(live.unwrapped.headings), atol=1e-9)
+            if m_live.sum() < m_free.sum():
+                assert not _locked(live, u_live)  # the shield was active: no lock after its pick
+                checked += 1
+            plain.step(a)
+            if term or trunc:
+                break
+    assert narrowed > 0 and checked > 0
+
+
+def test_live_mask_options_are_validated():
+    with pytest.raises(ValueError, match="mask must be"):
+        make_rl_env("StressBot-ThreeRobots-v0", mask="alive")
+    env = gym.make("StressBot-ThreeRobots-LiveSafe-v0")
+    env.reset(seed=0)
+    assert env.get_wrapper_attr("live") is True
+    # an empty group (ThreeRobots' G1) turns everyone without contact: the live mask is the plain one
+    ego = gym.make("StressBot-ThreeRobots-EgoSafe-v0")
+    ego.reset(seed=0)
+    np.testing.assert_array_equal(
+        env.get_wrapper_attr("action_masks")(), ego.get_wrapper_attr("action_masks")()
+    )

@@ -111,7 +111,7 @@ class StressBotRLVectorEnv(StressBotVectorEnv):
         scale: str | float = features.ARENA,
         n_bins: int = DEFAULT_N_BINS,
         n_phi: int = DEFAULT_N_PHI,
-        mask: bool = False,
+        mask: bool | str = False,
         max_episode_steps: int | None = None,
         *,
         autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
@@ -186,7 +186,7 @@ class StressBotRLVectorEnv(StressBotVectorEnv):
             raise AttributeError("this env has no action mask: build it with mask=True")
         if not self._has_reset:
             raise ValueError("action_masks() called before reset(); call envs.reset() first")
-        return self._masker.masks_from_free(self.group_free_inputs())
+        return self._masker.masks_from_free(self.group_free_inputs(), self.sim.positions, self.sim.headings)
 
     def group_free_inputs(self) -> FloatArray:
         """``(N, m)``: ``structured.group_free_inputs`` of every sub-env (cached until the state changes)."""

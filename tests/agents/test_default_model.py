@@ -26,6 +26,8 @@ def test_the_default_rung_prefers_its_shipped_maskable_model():
 def test_model_ids_order_rl_options_then_native_then_adapters():
     assert registry.model_ids(THREE) == [
         "StressBot-ThreeRobots-EgoSafe-v0",
+        "StressBot-ThreeRobots-LiveSafe-v0",
+        "StressBot-ThreeRobots-PathSafe-v0",
         THREE,
         "StressBot-ThreeRobots-Discrete-v0",
         "StressBot-ThreeRobots-MultiDiscrete-v0",

@@ -58,10 +58,17 @@ def _assert_info_equal(batched: dict[str, Any], single: dict[str, Any]) -> None:
         assert np.asarray(batched[k]).dtype == np.asarray(v).dtype, k
 
 
-@pytest.mark.parametrize("rung", RUNGS)
-@pytest.mark.parametrize("mode", ["same_step", "next_step"])
-def test_equals_single_wrapped_envs(rung: str, mode: str) -> None:
-    eid, N, limit, steps = egosafe_id(rung), 4, 60, 240
+@pytest.mark.parametrize(
+    ("eid", "mode"),
+    [
+        *((egosafe_id(r), m) for r in RUNGS for m in ("same_step", "next_step")),
+        (rl_option_id("StressBot-ObstaclesEasy-v0", "PathSafe"), "same_step"),
+        (rl_option_id("StressBot-ObstaclesEasy-v0", "LiveSafe"), "next_step"),
+        (rl_option_id("StressBot-Random5Easy-v0", "LiveSafe"), "same_step"),
+    ],
+)
+def test_equals_single_wrapped_envs(eid: str, mode: str) -> None:
+    N, limit, steps = 4, 60, 240
     venv = make_rl_vector_env(eid, N, autoreset_mode=mode, max_episode_steps=limit)
     singles = [gym.make(eid, max_episode_steps=limit) for _ in range(N)]
     obs, info = venv.reset(seed=11)

@@ -13,7 +13,7 @@ from stressbot_gym.wrappers import BoxAction, DiscreteAction
 
 IDS = stressbot_gym.registered_ids()
 RL_IDS = rl_option_ids()
-"""The EgoSafe ids: the determinism and pickle checks cover them too (their steps are cheap)."""
+"""The RL option ids (EgoSafe, PathSafe): the determinism and pickle checks cover them too."""
 
 
 def _rollout(env, seed, n_steps):
