@@ -55,6 +55,10 @@ from collections.abc import Sequence  # noqa: E402
 from pathlib import Path  # noqa: E402
 from typing import Any  # noqa: E402
 
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:  # run as a script too, not only with -m
+    sys.path.insert(0, str(ROOT))
+
 import numpy as np  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
