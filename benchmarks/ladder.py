@@ -325,7 +325,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--hardest-shipped",
         action="store_true",
-        help=f"print the hardest rung whose shipped model scored >= {SUCCESS_FOR_RUN_SH * 100:.0f} %% there, and exit",
+        help=f"print the hardest rung whose shipped model scored >= {SUCCESS_FOR_RUN_SH * 100:.0f} %% there, "
+        "and exit",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     return p

@@ -10,6 +10,10 @@
 # with dummy envs (rl_ablation measured 1.5M steps in ~25 min on ThreeRobots and 1M in ~20 min on
 # Random5Easy at load average 8-10): OneRobot 0.2M, TwoRobots 0.5M, ThreeRobots 1.5M, the 5-robot rungs
 # 2M; the paper's scenarios (a stretch goal) 2M as well.
+# Since issue 12's third round ThreeRobots and the LiveSafe ids (StressBot-X-LiveSafe-v0: the mask also
+# refuses actions that lock the swarm one step ahead) take 10 epochs per update: on Random5Easy, seed 0,
+# 1M steps, EgoSafe held-out success went from 62 % (4 epochs) to 73 % (10), on ThreeRobots from 82 % to
+# 90 % (1.5M); a 256x256 network did not help (57 %). Figures: README "RL results", docs/rl.md.
 default: &default
   n_envs: 8
   n_timesteps: !!float 2e6
@@ -45,9 +49,8 @@ StressBot-ObstaclesEasy-EgoSafe-v0:
   <<: *default
   n_timesteps: !!float 2e6
 
-# LiveSafe (the mask also refuses actions that lock the swarm one step ahead) on the 5-robot rungs,
-# with 10 epochs per update (Random5Easy, seed 0, 1M steps, EgoSafe: 62 % held-out with 4 epochs, 73 %
-# with 10; README "RL results").
+# LiveSafe on the 5-robot rungs (no empty group there, so the swarm can lock; on ThreeRobots, whose G1 is
+# empty, LiveSafe is EgoSafe).
 StressBot-Random5Easy-LiveSafe-v0:
   <<: *default
   n_timesteps: !!float 1e6

@@ -230,6 +230,12 @@ RL_OPTIONS: dict[str, dict[str, Any]] = {
         "collision_aware": "clip",
         "mask": "live",
     },
+    "SteerSafe": {
+        "observation": "egocentric",
+        "action": "discrete",
+        "collision_aware": "clip",
+        "mask": "steerable",
+    },
     "PathSafe": {
         "observation": "egocentric-path",
         "action": "discrete",
@@ -246,6 +252,9 @@ actions; trained with ``train.py --algo maskable_ppo`` (docs/rl.md).
 ``LiveSafe``: EgoSafe whose mask also refuses the actions that lock the swarm one step ahead (every
 group with a member pressed against something: :mod:`stressbot_gym.batched.live`), the failure of
 every EgoSafe episode measured on ObstaclesEasy.
+
+``SteerSafe``: LiveSafe whose look-ahead also asks that every blocked robot can be turned at the next
+step (some free group leaves it out), where LiveSafe still locked 76 % of its ObstaclesEasy episodes.
 
 ``PathSafe``: EgoSafe with the ``"egocentric-path"`` observation: goal distance and bearing along the
 shortest obstacle-avoiding path (:mod:`stressbot_gym.sim.paths`), plus the bearings of the nearest

@@ -257,17 +257,18 @@ class CollisionFreeMask(gym.Wrapper, gym.utils.RecordConstructorArgs):
 
     Args:
         live: also refuse the collision-free actions after which the swarm is *locked* (every group
-            blocked; one step of look-ahead, :mod:`stressbot_gym.batched.live`), unless none is left.
+            blocked; one step of look-ahead, :mod:`stressbot_gym.batched.live`), unless none is left;
+            ``"steerable"``: also those after which some blocked robot could not be turned next step.
     """
 
-    def __init__(self, env: gym.Env, live: bool = False) -> None:
+    def __init__(self, env: gym.Env, live: bool | str = False) -> None:
         gym.utils.RecordConstructorArgs.__init__(self, live=live)
         super().__init__(env)
         space = env.action_space
         if not isinstance(space, spaces.Discrete) or not isinstance(env, gym.ActionWrapper):
             raise TypeError(f"CollisionFreeMask needs a Discrete action adapter around the env, got {space}")
-        if not isinstance(live, bool):
-            raise ValueError(f"live must be True or False, got {live!r}")
+        if live not in (False, True, "steerable") or not isinstance(live, (bool, str)):
+            raise ValueError(f"live must be True, False or 'steerable', got {live!r}")
         base = _base(env)
         decoded = [env.action(i) for i in range(int(space.n))]
         self._group = np.array([g for g, _ in decoded])
@@ -306,7 +307,7 @@ class CollisionFreeMask(gym.Wrapper, gym.utils.RecordConstructorArgs):
 
         return live_masks(
             self._static, positions, headings, self._members, self._radius, self._group, self._u,
-            mask.reshape(-1, mask.shape[-1]), self.u_live,
+            mask.reshape(-1, mask.shape[-1]), self.u_live, steerable=self.live == "steerable",
         ).reshape(mask.shape)  # fmt: skip
 
 
@@ -519,8 +520,8 @@ def _check_rl_options(observation: str, action: str, mask: bool | str) -> None:
             f"action must be one of discrete, multidiscrete, box, {', '.join(_STRUCTURED_FORMS)}; "
             f"got {action!r}"
         )
-    if mask not in (False, True, "live"):
-        raise ValueError(f"mask must be False, True or 'live', got {mask!r}")
+    if mask not in (False, True, "live", "steerable") or not isinstance(mask, (bool, str)):
+        raise ValueError(f"mask must be False, True, 'live' or 'steerable', got {mask!r}")
     if mask and action not in ("discrete", "structured-discrete"):
         raise ValueError(f"mask=True needs action 'discrete' or 'structured-discrete', got {action!r}")
 
@@ -551,8 +552,9 @@ def wrap_rl_env(
         collision_aware: ``None``, ``"clip"`` or ``"turns"`` (:class:`CollisionAwareAction`).
         reward: keyword weights of :class:`RewardOptions` (``shaping``, ``paper_effort``, ``contact``,
             ``gamma``, ``unit``), or None for the env's reward.
-        mask: add :class:`CollisionFreeMask` (``action_masks()`` for ``MaskablePPO``): ``True`` or
-            ``"live"`` (its ``live=True``: no action that locks the swarm one step ahead); needs
+        mask: add :class:`CollisionFreeMask` (``action_masks()`` for ``MaskablePPO``): ``True``,
+            ``"live"`` (its ``live=True``: no action that locks the swarm one step ahead) or
+            ``"steerable"`` (its ``live="steerable"``); needs
             ``action="discrete"`` or ``"structured-discrete"``.
         pad_robots: pad the egocentric rows to this many robots with a presence bit
             (:class:`EgocentricObservation`); needs an egocentric observation.
@@ -572,4 +574,5 @@ def wrap_rl_env(
         env = StructuredAction(env, form=_STRUCTURED_FORMS[action], n_phi=n_phi)
     else:
         env = wrap(env, action, n_bins) if action != "box" else wrap(env, action)
-    return CollisionFreeMask(env, live=mask == "live") if mask else env
+    live = {True: False, "live": True, "steerable": "steerable"}[mask] if mask else False
+    return CollisionFreeMask(env, live=live) if mask else env

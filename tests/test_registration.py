@@ -64,7 +64,12 @@ def test_rl_option_ids_are_the_contract():
     )
 
     with_options = [s for s in SPECS if s.family in ("paper", "ladder")]
-    observations = {"EgoSafe": "egocentric", "LiveSafe": "egocentric", "PathSafe": "egocentric-path"}
+    observations = {
+        "EgoSafe": "egocentric",
+        "LiveSafe": "egocentric",
+        "SteerSafe": "egocentric",
+        "PathSafe": "egocentric-path",
+    }
     assert list(RL_OPTIONS) == list(observations)
     assert rl_option_ids() == [rl_option_id(s.id, o) for s in with_options for o in observations]
     assert not any(f"{s.id[:-3]}-{o}-v0" in gym.registry
@@ -78,7 +83,7 @@ def test_rl_option_ids_are_the_contract():
             assert RL_OPTION_IDS[oid] == (s.id, option) and native_id(oid) == s.id
             assert spec.entry_point == RL_ENTRY_POINT and spec.vector_entry_point == RL_VECTOR_ENTRY_POINT
             assert spec.max_episode_steps == s.max_episode_steps
-            mask = "live" if option == "LiveSafe" else True
+            mask = {"LiveSafe": "live", "SteerSafe": "steerable"}.get(option, True)
             assert spec.kwargs == {"env_id": s.id, "observation": observation, "action": "discrete",
                                    "collision_aware": "clip", "mask": mask, **s.kwargs}  # fmt: skip
     env = gym.make("StressBot-ThreeRobots-EgoSafe-v0")

@@ -394,9 +394,72 @@ def test_live_mask_keeps_the_swarm_unlocked_one_step_ahead():
     assert narrowed > 0 and checked > 0
 
 
+def test_steerable_mask_narrows_the_live_one_and_keeps_blocked_robots_turnable():
+    from stressbot_gym.batched.contact import static_world
+    from stressbot_gym.batched.live import _free, nominal_successors
+
+    steer = make_rl_env(
+        "StressBot-ObstaclesEasy-v0", observation="egocentric", collision_aware="clip", mask="steerable"
+    )
+    live = make_rl_env(
+        "StressBot-ObstaclesEasy-v0", observation="egocentric", collision_aware="clip", mask="live"
+    )
+    assert steer.get_wrapper_attr("live") == "steerable"
+    u_live = steer.get_wrapper_attr("u_live")
+    base = steer.unwrapped
+    sc = base.scenario
+    members = np.asarray(sc.members, dtype=bool)
+    static = static_world(base.world)
+    radius = np.broadcast_to(sc.turning_radius, (sc.n_robots,))
+    decode = steer.get_wrapper_attr("action")
+    rng = np.random.default_rng(2)
+    narrower = checked = 0
+    for seed in range(3):
+        steer.reset(seed=seed)
+        live.reset(seed=seed)
+        for _ in range(100):
+            m_steer, m_live = (
+                steer.get_wrapper_attr("action_masks")(),
+                live.get_wrapper_attr("action_masks")(),
+            )
+            assert not (m_steer & ~m_live).any()  # a subset of the live mask
+            narrower += int((m_live & ~m_steer).any())
+            if (m_live & ~m_steer).any():
+                # every action it keeps leaves each blocked robot outside some free group
+                for a in np.flatnonzero(m_steer):
+                    g, u = base.check_action(decode(int(a)))
+                    P2, cs2 = nominal_successors(
+                        base.positions[None],
+                        base.headings[None],
+                        members,
+                        radius,
+                        np.array([g]),
+                        np.array([u]),
+                    )
+                    P2, cs2 = np.ascontiguousarray(P2[0]), np.ascontiguousarray(cs2[0])
+                    group_free = _free(static, P2, cs2, members, u_live, True)[0] >= u_live
+                    robot_free = (
+                        _free(static, P2, cs2, np.eye(sc.n_robots, dtype=bool), u_live, True)[0] >= u_live
+                    )
+                    for j in np.flatnonzero(~robot_free):
+                        assert (group_free & ~members[:, j]).any()
+                    checked += 1
+            a = int(rng.choice(np.flatnonzero(m_steer)))
+            _, _, term, trunc, info = steer.step(a)
+            live.step(a)
+            assert info["collisions"] == 0
+            if term or trunc:
+                break
+    assert narrower > 0 and checked > 0
+
+
 def test_live_mask_options_are_validated():
     with pytest.raises(ValueError, match="mask must be"):
         make_rl_env("StressBot-ThreeRobots-v0", mask="alive")
+    with pytest.raises(ValueError, match="live must be"):
+        from stressbot_gym.structured import CollisionFreeMask
+
+        CollisionFreeMask(make_rl_env("StressBot-ThreeRobots-v0"), live="always")
     env = gym.make("StressBot-ThreeRobots-LiveSafe-v0")
     env.reset(seed=0)
     assert env.get_wrapper_attr("live") is True

@@ -14,6 +14,11 @@ or the swarm has an empty group (which turns everyone and never collides).  When
 action keeps the swarm live the collision-free mask stands; a one-step look-ahead cannot see a lock
 that is two steps away, so this is a shield, not a guarantee.
 
+``steerable=True`` asks more of the successor: besides a free group, every *blocked* robot (one that
+cannot drive ``u_live`` alone without a contact) must be outside some free group, so the next step can
+turn it away from what blocks it.  Where no action gives that, the live actions stand, then the
+collision-free ones.
+
 The free inputs of the successors are the compiled sweep :func:`stressbot_gym.batched.contact.free_inputs`,
 so the single env's :class:`~stressbot_gym.structured.CollisionFreeMask` (``live=True``) and the batched
 option env call this same function and agree bit for bit.  No gymnasium here.
@@ -65,6 +70,7 @@ def live_masks(
     free_masks: np.ndarray,
     u_live: float,
     jit: bool = True,
+    steerable: bool = False,
 ) -> np.ndarray:
     """``(N, A)`` bool: the collision-free masks ``free_masks`` (``(N, A)``, before any fallback)
     narrowed to the actions whose successor is live (module docstring); rows where that leaves
@@ -77,6 +83,7 @@ def live_masks(
         action_group, action_u: what each flat action decodes to, ``(A,)``.
         u_live: the input a live group must be able to drive [length units].
         jit: the compiled kernel (False: its Python function, for tests).
+        steerable: the stronger test of the module docstring.
     """
     mem = np.asarray(members, dtype=bool)
     free = np.asarray(free_masks, dtype=bool)
@@ -87,20 +94,38 @@ def live_masks(
     elif free.any():
         P2, cs2 = nominal_successors(positions, headings, mem, turning_radius, action_group, action_u)
         env_k, act_k = np.nonzero(free)  # only the allowed actions' successors are swept
-        K, G = env_k.size, nonempty.size
         succ_P = np.ascontiguousarray(P2[env_k, act_k])
         succ_cs = np.ascontiguousarray(cs2[env_k, act_k])
-        row_env = np.repeat(np.arange(K, dtype=np.int64), G)
-        row_group = np.tile(nonempty.astype(np.int64), K)
-        got = np.empty(row_env.size)
-        w, h, r, boxes, C, V, Nrm, S = static
-        fn = contact.free_inputs if jit else contact.free_inputs.py_func
-        fn(
-            succ_P, succ_cs, mem, row_env, row_group, np.full(row_env.size, float(u_live)),
-            w, h, r, boxes, C, V, Nrm, S, got,
-        )  # fmt: skip
-        live = (got.reshape(K, G) >= u_live).any(axis=1)
+        group_free = _free(static, succ_P, succ_cs, mem[nonempty], u_live, jit) >= u_live  # (K, G)
+        live = group_free.any(axis=1)
         out[env_k[~live], act_k[~live]] = False
+        if steerable:
+            n = mem.shape[1]
+            robot_free = _free(static, succ_P, succ_cs, np.eye(n, dtype=bool), u_live, jit) >= u_live
+            # robot j can be turned next step iff some free group leaves it out
+            turnable = (group_free[:, :, None] & ~mem[nonempty][None, :, :]).any(axis=1)  # (K, n)
+            steer = live & (robot_free | turnable).all(axis=1)
+            strict = out.copy()
+            strict[env_k[~steer], act_k[~steer]] = False
+            rows = strict.any(axis=1)
+            out[rows] = strict[rows]
         keep = ~out.any(axis=1)
         out[keep] = free[keep]
     return np.where(out.any(axis=1, keepdims=True), out, True)
+
+
+def _free(
+    static: contact.StaticWorld, P: FloatArray, cs: FloatArray, members: np.ndarray, u: float, jit: bool
+) -> FloatArray:
+    """``(K, len(members))``: each row of ``members`` driven by ``u`` in each of the ``K`` states."""
+    K, G = P.shape[0], members.shape[0]
+    row_env = np.repeat(np.arange(K, dtype=np.int64), G)
+    row_group = np.tile(np.arange(G, dtype=np.int64), K)
+    got = np.empty(row_env.size)
+    w, h, r, boxes, C, V, Nrm, S = static
+    fn = contact.free_inputs if jit else contact.free_inputs.py_func
+    fn(
+        P, cs, np.ascontiguousarray(members), row_env, row_group, np.full(row_env.size, float(u)),
+        w, h, r, boxes, C, V, Nrm, S, got,
+    )  # fmt: skip
+    return got.reshape(K, G)
