@@ -345,111 +345,88 @@ def _locked(env, u_live: float) -> bool:
     return bool(np.all(free < u_live * (1.0 - 1e-9)))
 
 
-def test_live_mask_keeps_the_swarm_unlocked_one_step_ahead():
+def _successor(env, action: int) -> tuple[np.ndarray, np.ndarray]:
+    """The nominal successor (positions, (cos, sin)) of ``action`` in ``env``'s state."""
     from stressbot_gym.batched.live import nominal_successors
 
-    live = make_rl_env(
-        "StressBot-ObstaclesEasy-v0", observation="egocentric", collision_aware="clip", mask="live"
+    base = env.unwrapped
+    sc = base.scenario
+    g, u = base.check_action(env.get_wrapper_attr("action")(int(action)))
+    radius = np.broadcast_to(sc.turning_radius, (sc.n_robots,))
+    P2, cs2 = nominal_successors(
+        base.positions[None], base.headings[None], sc.members, radius, np.array([g]), np.array([u])
     )
-    plain = make_rl_env(
-        "StressBot-ObstaclesEasy-v0", observation="egocentric", collision_aware="clip", mask=True
-    )
-    masker = live.get_wrapper_attr("action_masks")
-    u_live = live.get_wrapper_attr("u_live")
-    decoded = [live.get_wrapper_attr("action")(a)[1] for a in range(live.action_space.n)]
-    assert u_live == min(float(u[0]) for u in decoded if u[0] > 0)  # the smallest positive bin
-    rng = np.random.default_rng(1)
-    narrowed = checked = 0
-    for seed in range(4):
-        live.reset(seed=seed)
-        plain.reset(seed=seed)
-        for _ in range(120):
-            m_live, m_free = masker(), plain.get_wrapper_attr("action_masks")()
-            np.testing.assert_array_equal(m_free, plain.get_wrapper_attr("action_masks")())
-            assert m_live.any() and not (m_live & ~m_free).any()  # a subset of the collision-free mask
-            narrowed += int((m_free & ~m_live).any())
-            a = int(rng.choice(np.flatnonzero(m_live)))
-            base = live.unwrapped
-            g, u = base.check_action(live.get_wrapper_attr("action")(a))
-            radius = np.broadcast_to(base.scenario.turning_radius, (base.scenario.n_robots,))
-            P2, cs2 = nominal_successors(
-                base.positions[None],
-                base.headings[None],
-                base.scenario.members,
-                radius,
-                np.array([g]),
-                np.array([u]),
-            )
-            _, _, term, trunc, info = live.step(a)
+    return P2[0, 0], cs2[0, 0]
+
+
+def _lockstep(narrow_mask, wide_mask, seeds, steps, rng_seed):
+    """Random play with the narrower mask's actions on two ObstaclesEasy envs in lock step.
+
+    Yields ``(narrow env, narrow mask, wide mask, action)`` before each step, then the step's ``info``
+    (the caller takes it with ``next``); checks that the narrow mask is a non-empty subset of the wide
+    one and that no step collides."""
+    kw = {"observation": "egocentric", "collision_aware": "clip"}
+    narrow = make_rl_env("StressBot-ObstaclesEasy-v0", mask=narrow_mask, **kw)
+    wide = make_rl_env("StressBot-ObstaclesEasy-v0", mask=wide_mask, **kw)
+    rng = np.random.default_rng(rng_seed)
+    for seed in seeds:
+        narrow.reset(seed=seed)
+        wide.reset(seed=seed)
+        for _ in range(steps):
+            m_n, m_w = narrow.get_wrapper_attr("action_masks")(), wide.get_wrapper_attr("action_masks")()
+            assert m_n.any() and not (m_n & ~m_w).any()
+            a = int(rng.choice(np.flatnonzero(m_n)))
+            yield narrow, m_n, m_w, a
+            _, _, term, trunc, info = narrow.step(a)
+            wide.step(a)
             assert info["collisions"] == 0
-            if info["u_applied"] == info["u_requested"]:  # not a fallback cut by the clip
-                np.testing.assert_allclose(P2[0, 0], live.unwrapped.positions, atol=1e-9)
-                np.testing.assert_allclose(cs2[0, 0, :, 0], np.cos(live.unwrapped.headings), atol=1e-9)
-            if m_live.sum() < m_free.sum():
-                assert not _locked(live, u_live)  # the shield was active: no lock after its pick
-                checked += 1
-            plain.step(a)
+            yield info
             if term or trunc:
                 break
+
+
+def test_live_mask_keeps_the_swarm_unlocked_one_step_ahead():
+    narrowed = checked = 0
+    walk = _lockstep("live", True, range(4), 120, 1)
+    for env, m_live, m_free, a in walk:
+        u_live = env.get_wrapper_attr("u_live")
+        decoded = [env.get_wrapper_attr("action")(i)[1] for i in range(env.action_space.n)]
+        assert u_live == min(float(u[0]) for u in decoded if u[0] > 0)  # the smallest positive bin
+        narrowed += int((m_free & ~m_live).any())
+        P2, cs2 = _successor(env, a)
+        info = next(walk)
+        if info["u_applied"] == info["u_requested"]:  # not a fallback cut by the clip
+            np.testing.assert_allclose(P2, env.unwrapped.positions, atol=1e-9)
+            np.testing.assert_allclose(cs2[:, 0], np.cos(env.unwrapped.headings), atol=1e-9)
+        if m_live.sum() < m_free.sum():
+            assert not _locked(env, u_live)  # the shield was active: no lock after its pick
+            checked += 1
     assert narrowed > 0 and checked > 0
 
 
 def test_steerable_mask_narrows_the_live_one_and_keeps_blocked_robots_turnable():
     from stressbot_gym.batched.contact import static_world
-    from stressbot_gym.batched.live import _free, nominal_successors
+    from stressbot_gym.batched.live import _free
 
-    steer = make_rl_env(
-        "StressBot-ObstaclesEasy-v0", observation="egocentric", collision_aware="clip", mask="steerable"
-    )
-    live = make_rl_env(
-        "StressBot-ObstaclesEasy-v0", observation="egocentric", collision_aware="clip", mask="live"
-    )
-    assert steer.get_wrapper_attr("live") == "steerable"
-    u_live = steer.get_wrapper_attr("u_live")
-    base = steer.unwrapped
-    sc = base.scenario
-    members = np.asarray(sc.members, dtype=bool)
-    static = static_world(base.world)
-    radius = np.broadcast_to(sc.turning_radius, (sc.n_robots,))
-    decode = steer.get_wrapper_attr("action")
-    rng = np.random.default_rng(2)
     narrower = checked = 0
-    for seed in range(3):
-        steer.reset(seed=seed)
-        live.reset(seed=seed)
-        for _ in range(100):
-            m_steer, m_live = (
-                steer.get_wrapper_attr("action_masks")(),
-                live.get_wrapper_attr("action_masks")(),
-            )
-            assert not (m_steer & ~m_live).any()  # a subset of the live mask
-            narrower += int((m_live & ~m_steer).any())
-            if (m_live & ~m_steer).any():
-                # every action it keeps leaves each blocked robot outside some free group
-                for a in np.flatnonzero(m_steer):
-                    g, u = base.check_action(decode(int(a)))
-                    P2, cs2 = nominal_successors(
-                        base.positions[None],
-                        base.headings[None],
-                        members,
-                        radius,
-                        np.array([g]),
-                        np.array([u]),
-                    )
-                    P2, cs2 = np.ascontiguousarray(P2[0]), np.ascontiguousarray(cs2[0])
-                    group_free = _free(static, P2, cs2, members, u_live, True)[0] >= u_live
-                    robot_free = (
-                        _free(static, P2, cs2, np.eye(sc.n_robots, dtype=bool), u_live, True)[0] >= u_live
-                    )
-                    for j in np.flatnonzero(~robot_free):
-                        assert (group_free & ~members[:, j]).any()
-                    checked += 1
-            a = int(rng.choice(np.flatnonzero(m_steer)))
-            _, _, term, trunc, info = steer.step(a)
-            live.step(a)
-            assert info["collisions"] == 0
-            if term or trunc:
-                break
+    walk = _lockstep("steerable", "live", range(3), 100, 2)
+    for env, m_steer, m_live, _a in walk:
+        assert env.get_wrapper_attr("live") == "steerable"
+        u_live = env.get_wrapper_attr("u_live")
+        sc = env.unwrapped.scenario
+        members = np.asarray(sc.members, dtype=bool)
+        static = static_world(env.unwrapped.world)
+        narrower += int((m_live & ~m_steer).any())
+        if (m_live & ~m_steer).any():
+            # every action it keeps leaves each blocked robot outside some free group
+            for kept in np.flatnonzero(m_steer):
+                P2, cs2 = (np.ascontiguousarray(x[None]) for x in _successor(env, kept))
+                group_free = _free(static, P2, cs2, members, u_live, True)[0] >= u_live
+                robot_free = _free(static, P2, cs2, np.eye(sc.n_robots, dtype=bool), u_live, True)[0]
+                for j in np.flatnonzero(robot_free < u_live):
+                    assert (group_free & ~members[:, j]).any()
+                checked += 1
+        next(walk)
     assert narrower > 0 and checked > 0
 
 
