@@ -195,13 +195,22 @@ def test_the_hyperparameter_file_covers_the_egosafe_rungs_with_rl_ablations_sett
     from stressbot_gym.registration import LADDER_ORDER, rl_option_id
     from stressbot_gym.training.hyperparams import check_hyperparams, load_hyperparams
 
+    # rl_ablation's settings, with 10 epochs where they measured better (README "RL results")
+    epochs = {"StressBot-ThreeRobots-v0": 10}
     for rung in LADDER_ORDER:
         ego = rl_option_id(rung, "EgoSafe")
         hp, source = load_hyperparams("maskable_ppo", ego, rung, None)
         assert source == f"maskable_ppo.yml:{ego}"
         hp = check_hyperparams("maskable_ppo", hp, source)
-        want = {"n_envs": 8, "n_steps": 256, "batch_size": 256, "n_epochs": 4, "learning_rate": 3e-4,
-                "gamma": 0.99, "gae_lambda": 0.95, "ent_coef": 0.01}  # fmt: skip
+        want = {"n_envs": 8, "n_steps": 256, "batch_size": 256, "n_epochs": epochs.get(rung, 4),
+                "learning_rate": 3e-4, "gamma": 0.99, "gae_lambda": 0.95, "ent_coef": 0.01}  # fmt: skip
         assert {k: hp[k] for k in want} == want
         assert hp["policy_kwargs"]["net_arch"] == {"pi": [64, 64], "vf": [64, 64]}
         assert 1e5 <= hp["n_timesteps"] <= 2e6
+    # the LiveSafe 5-robot rungs: their own entries, 10 epochs, the shipped models' budgets
+    for rung, steps in (("StressBot-Random5Easy-v0", 1e6), ("StressBot-ObstaclesEasy-v0", 2e6)):
+        live = rl_option_id(rung, "LiveSafe")
+        hp, source = load_hyperparams("maskable_ppo", live, rung, None)
+        assert source == f"maskable_ppo.yml:{live}"
+        hp = check_hyperparams("maskable_ppo", hp, source)
+        assert hp["n_epochs"] == 10 and hp["n_timesteps"] == steps and hp["n_envs"] == 8
