@@ -248,14 +248,15 @@ def egocentric_features(
     else:
         dist, target = paths.query(p, g)
         delta = target - p
-    heading = np.hypot(delta[..., 0], delta[..., 1])
+    # the length of the vector whose bearing is taken: the goal's, or the path's first waypoint's
+    reach = dist if paths is None else np.hypot(delta[..., 0], delta[..., 1])
     cos_t, sin_t = np.cos(th), np.sin(th)
     # Bearing relative to the heading: rotate the goal vector by -theta.
     fwd, left = _relative(delta, cos_t, sin_t)
-    safe = np.where(heading > 0.0, heading, 1.0)
+    safe = np.where(reach > 0.0, reach, 1.0)
     out[..., 0] = np.minimum(dist / span, 1.0)
-    out[..., 1] = np.where(heading > 0.0, fwd / safe, 1.0)
-    out[..., 2] = np.where(heading > 0.0, left / safe, 0.0)
+    out[..., 1] = np.where(reach > 0.0, fwd / safe, 1.0)
+    out[..., 2] = np.where(reach > 0.0, left / safe, 0.0)
     out[..., 3] = cos_t
     out[..., 4] = sin_t
     out[..., 5 : 5 + m] = mem.T

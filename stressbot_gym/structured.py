@@ -256,25 +256,29 @@ class CollisionFreeMask(gym.Wrapper, gym.utils.RecordConstructorArgs):
     all actions are allowed and the :class:`CollisionAwareAction` inside, if any, limits ``u``.
 
     Args:
-        live: also refuse the collision-free actions after which the swarm is *locked* (every group
-            blocked; one step of look-ahead, :mod:`stressbot_gym.batched.live`), unless none is left;
-            ``"steerable"``: also those after which some blocked robot could not be turned next step.
+        lookahead: ``None`` (default), ``"live"``: also refuse the collision-free actions after which
+            the swarm is *locked* (every group blocked; one step of look-ahead,
+            :mod:`stressbot_gym.batched.live`), unless none is left; ``"steerable"``: also those after
+            which some blocked robot could not be turned next step.  ``make_rl_env``'s ``mask`` names
+            the same values.
     """
 
-    def __init__(self, env: gym.Env, live: bool | str = False) -> None:
-        gym.utils.RecordConstructorArgs.__init__(self, live=live)
+    LOOKAHEADS = (None, "live", "steerable")
+
+    def __init__(self, env: gym.Env, lookahead: str | None = None) -> None:
+        gym.utils.RecordConstructorArgs.__init__(self, lookahead=lookahead)
         super().__init__(env)
         space = env.action_space
         if not isinstance(space, spaces.Discrete) or not isinstance(env, gym.ActionWrapper):
             raise TypeError(f"CollisionFreeMask needs a Discrete action adapter around the env, got {space}")
-        if live not in (False, True, "steerable") or not isinstance(live, (bool, str)):
-            raise ValueError(f"live must be True, False or 'steerable', got {live!r}")
+        if lookahead not in self.LOOKAHEADS:
+            raise ValueError(f"lookahead must be one of {self.LOOKAHEADS}, got {lookahead!r}")
         base = _base(env)
         decoded = [env.action(i) for i in range(int(space.n))]
         self._group = np.array([g for g, _ in decoded])
         self._u = np.array([float(np.asarray(u).reshape(())) for _, u in decoded])
-        self.live = live
-        if live:
+        self.lookahead = lookahead
+        if lookahead is not None:
             from stressbot_gym.batched.contact import static_world
 
             sc = base.scenario
@@ -286,9 +290,9 @@ class CollisionFreeMask(gym.Wrapper, gym.utils.RecordConstructorArgs):
 
     def action_masks(self) -> np.ndarray:
         """``(n_actions,)`` bool: True where the action is collision-free now (and keeps the swarm live)."""
-        base = self.env.unwrapped
-        if not self.live:
+        if self.lookahead is None:
             return self.masks_from_free(group_free_inputs(self.env))
+        base = self.env.unwrapped
         free = group_free_inputs(self.env)[None]
         return self.masks_from_free(free, base.positions[None], base.headings[None])[0]
 
@@ -297,17 +301,17 @@ class CollisionFreeMask(gym.Wrapper, gym.utils.RecordConstructorArgs):
     ) -> np.ndarray:
         """``(..., n_actions)`` bool masks from ``(..., m)`` group free inputs (:func:`group_free_inputs`
         of one state, or of a batch of them); a row with no allowed action allows every action.  With
-        ``live`` the ``(N, n, 2)`` positions and ``(N, n)`` headings of the ``N`` states are needed."""
+        a ``lookahead`` the ``(N, n, 2)`` positions and ``(N, n)`` headings of the ``N`` states are needed."""
         mask = self._u <= free[..., self._group]
-        if not self.live:
+        if self.lookahead is None:
             return np.where(mask.any(axis=-1, keepdims=True), mask, True)
         if positions is None or headings is None:
-            raise ValueError("a live mask needs the states' positions and headings")
+            raise ValueError("a look-ahead mask needs the states' positions and headings")
         from stressbot_gym.batched.live import live_masks
 
         return live_masks(
             self._static, positions, headings, self._members, self._radius, self._group, self._u,
-            mask.reshape(-1, mask.shape[-1]), self.u_live, steerable=self.live == "steerable",
+            mask.reshape(-1, mask.shape[-1]), self.u_live, steerable=self.lookahead == "steerable",
         ).reshape(mask.shape)  # fmt: skip
 
 
@@ -553,8 +557,8 @@ def wrap_rl_env(
         reward: keyword weights of :class:`RewardOptions` (``shaping``, ``paper_effort``, ``contact``,
             ``gamma``, ``unit``), or None for the env's reward.
         mask: add :class:`CollisionFreeMask` (``action_masks()`` for ``MaskablePPO``): ``True``,
-            ``"live"`` (its ``live=True``: no action that locks the swarm one step ahead) or
-            ``"steerable"`` (its ``live="steerable"``); needs
+            ``"live"`` or ``"steerable"`` (its ``lookahead``: no action that locks the swarm one step
+            ahead, or that leaves a blocked robot unturnable); needs
             ``action="discrete"`` or ``"structured-discrete"``.
         pad_robots: pad the egocentric rows to this many robots with a presence bit
             (:class:`EgocentricObservation`); needs an egocentric observation.
@@ -574,5 +578,4 @@ def wrap_rl_env(
         env = StructuredAction(env, form=_STRUCTURED_FORMS[action], n_phi=n_phi)
     else:
         env = wrap(env, action, n_bins) if action != "box" else wrap(env, action)
-    live = {True: False, "live": True, "steerable": "steerable"}[mask] if mask else False
-    return CollisionFreeMask(env, live=live) if mask else env
+    return CollisionFreeMask(env, lookahead=None if mask is True else mask) if mask else env

@@ -411,7 +411,7 @@ def test_steerable_mask_narrows_the_live_one_and_keeps_blocked_robots_turnable()
     narrower = checked = 0
     walk = _lockstep("steerable", "live", range(3), 100, 2)
     for env, m_steer, m_live, _a in walk:
-        assert env.get_wrapper_attr("live") == "steerable"
+        assert env.get_wrapper_attr("lookahead") == "steerable"
         u_live = env.get_wrapper_attr("u_live")
         sc = env.unwrapped.scenario
         members = np.asarray(sc.members, dtype=bool)
@@ -433,13 +433,13 @@ def test_steerable_mask_narrows_the_live_one_and_keeps_blocked_robots_turnable()
 def test_live_mask_options_are_validated():
     with pytest.raises(ValueError, match="mask must be"):
         make_rl_env("StressBot-ThreeRobots-v0", mask="alive")
-    with pytest.raises(ValueError, match="live must be"):
+    with pytest.raises(ValueError, match="lookahead must be"):
         from stressbot_gym.structured import CollisionFreeMask
 
-        CollisionFreeMask(make_rl_env("StressBot-ThreeRobots-v0"), live="always")
+        CollisionFreeMask(make_rl_env("StressBot-ThreeRobots-v0"), lookahead="always")
     env = gym.make("StressBot-ThreeRobots-LiveSafe-v0")
     env.reset(seed=0)
-    assert env.get_wrapper_attr("live") is True
+    assert env.get_wrapper_attr("lookahead") == "live"
     # an empty group (ThreeRobots' G1) turns everyone without contact: the live mask is the plain one
     ego = gym.make("StressBot-ThreeRobots-EgoSafe-v0")
     ego.reset(seed=0)

@@ -19,9 +19,10 @@ cannot drive ``u_live`` alone without a contact) must be outside some free group
 turn it away from what blocks it.  Where no action gives that, the live actions stand, then the
 collision-free ones.
 
-The free inputs of the successors are the compiled sweep :func:`stressbot_gym.batched.contact.free_inputs`,
-so the single env's :class:`~stressbot_gym.structured.CollisionFreeMask` (``live=True``) and the batched
-option env call this same function and agree bit for bit.  No gymnasium here.
+The free inputs of the successors are the compiled sweep
+:func:`stressbot_gym.batched.contact.free_inputs`, so the single env's
+:class:`~stressbot_gym.structured.CollisionFreeMask` (``lookahead="live"`` / ``"steerable"``) and the
+batched option env call this same function and agree bit for bit.  No gymnasium here.
 """
 
 from __future__ import annotations

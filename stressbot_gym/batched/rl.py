@@ -20,10 +20,12 @@ and every info key; tested on ThreeRobots, Random5Easy and ObstaclesEasy).  The 
 smaller of the option id's and the native id's (``make_rl_env`` wraps ``gym.make(native id)``, so
 both ``TimeLimit`` s act).
 
-Supported options: ``observation`` ``"default"`` / ``"egocentric"`` (any ``scale``), ``action``
-``"discrete"`` (the binned adapter), ``collision_aware`` ``None`` / ``"clip"``, ``mask``, no
-``reward`` options.  Anything else raises ``NotImplementedError`` naming the option (callers fall back
-to single envs).
+Supported options: ``observation`` ``"default"`` / ``"egocentric"`` / ``"egocentric-path"`` (any
+``scale``), ``action`` ``"discrete"`` (the binned adapter), ``collision_aware`` ``None`` / ``"clip"``,
+``mask`` ``False`` / ``True`` / ``"live"`` / ``"steerable"`` (the look-ahead masks are
+:func:`stressbot_gym.batched.live.live_masks`, the single env's very function), no ``reward``
+options.  Anything else raises ``NotImplementedError`` naming the option (callers fall back to single
+envs).
 
 The option ids (``StressBot-X-EgoSafe-v0``) are registered by :mod:`stressbot_gym.registration` with
 this class as their vector entry point.  Unlike the rest of

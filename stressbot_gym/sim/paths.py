@@ -71,6 +71,16 @@ def _sees(
 
 
 @_jit
+def _waypoint(
+    s: int, w: int, gx: float, gy: float, cells: np.ndarray, dist: np.ndarray
+) -> tuple[float, float, float]:
+    """Waypoint ``w`` of goal table ``s``: its point and its path length to the goal."""
+    if w == _GOAL:
+        return gx, gy, 0.0
+    return cells[w, 0], cells[w, 1], dist[s, w]
+
+
+@_jit
 def _resolve(
     s: int,
     c: int,
@@ -112,10 +122,7 @@ def _resolve(
             dist[s, c] = np.inf
             continue
         w = way[s, p]
-        if w == _GOAL:
-            wx, wy, dw = gx, gy, 0.0
-        else:
-            wx, wy, dw = cells[w, 0], cells[w, 1], dist[s, w]
+        wx, wy, dw = _waypoint(s, w, gx, gy, cells, dist)
         if _sees(cx, cy, wx, wy, free, sx, sy, nx, ny):
             way[s, c] = w
             dist[s, c] = math.hypot(wx - cx, wy - cy) + dw
@@ -157,16 +164,16 @@ def _query(
                 if d < best:
                     best, c = d, f
             ox, oy = cells[c, 0], cells[c, 1]
-        _resolve(s, c, pred, way, dist, gx, gy, cells, free, sx, sy, nx, ny, stack)
-        w = way[s, c]
-        if w == _NONE or _sees(ox, oy, gx, gy, free, sx, sy, nx, ny):
+        # a clear line needs no table: the common case resolves nothing
+        clear = _sees(ox, oy, gx, gy, free, sx, sy, nx, ny)
+        if not clear:
+            _resolve(s, c, pred, way, dist, gx, gy, cells, free, sx, sy, nx, ny, stack)
+        if clear or way[s, c] == _NONE:
             out_d[k] = math.hypot(gx - px, gy - py)
             out_t[k, 0], out_t[k, 1] = gx, gy
             continue
-        if w == _GOAL:
-            wx, wy, dw = gx, gy, 0.0
-        else:
-            wx, wy, dw = cells[w, 0], cells[w, 1], dist[s, w]
+        w = way[s, c]
+        wx, wy, dw = _waypoint(s, w, gx, gy, cells, dist)
         if _sees(ox, oy, wx, wy, free, sx, sy, nx, ny):
             out_d[k] = math.hypot(wx - px, wy - py) + dw
             out_t[k, 0], out_t[k, 1] = wx, wy
