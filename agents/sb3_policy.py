@@ -85,6 +85,11 @@ class SB3Policy(Policy):
         Torch device for inference (``"cpu"``: a batch of one is fastest there).
     trust_model:
         Allow a legacy file with pickled content (SB3's own loader runs; code in the file may run).
+    lookahead:
+        For a model trained on a masked RL option id (``EgoSafe``, ``LiveSafe``, ...): act behind this
+        mask instead of the option's own (a ``CollisionFreeMask.LOOKAHEADS`` value, ``True`` for the
+        plain collision-free mask), e.g. a LiveSafe model behind the 8-step ``"live8"`` shield; the
+        spaces are the same, only the allowed actions change.  ``ValueError`` for any other model.
 
     Raises ``FileNotFoundError`` / ``ValueError`` / ``UnsafeModelError`` as
     :func:`stressbot_gym.model_files.load_model`, and
@@ -112,8 +117,10 @@ class SB3Policy(Policy):
         deterministic: bool = True,
         device: str = "cpu",
         trust_model: bool = False,
+        lookahead: bool | str | None = None,
     ) -> None:
         super().__init__(env, seed)
+        self.lookahead = lookahead
         self.path = Path(path)
         checked = inspect_model(self.path, trust_model=trust_model)
         self.metadata = {**checked.metadata, "algo": checked.algo}
@@ -144,9 +151,18 @@ class SB3Policy(Policy):
     def _option_stack(self, env: Any) -> gym.Wrapper | None:
         """The RL option wrappers of the model's training id around ``env`` (None: not an option id)."""
         trained = self.metadata.get("train_env_id")
+        if self.lookahead is not None and not (
+            trained in RL_OPTION_IDS and RL_OPTIONS[RL_OPTION_IDS[trained][1]].get("mask")
+        ):
+            raise ValueError(
+                f"lookahead={self.lookahead!r} needs a model trained on a masked RL option id "
+                f"(StressBot-X-EgoSafe-v0, -LiveSafe-v0, ...); {str(self.path)!r} was trained on {trained}"
+            )
         if trained not in RL_OPTION_IDS:
             return None
         options = dict(RL_OPTIONS[RL_OPTION_IDS[trained][1]])
+        if self.lookahead is not None:
+            options["mask"] = self.lookahead
         if options.get("action") in ("discrete", "multidiscrete"):
             options["n_bins"] = int(self.metadata.get("n_bins") or DEFAULT_N_BINS)
         try:

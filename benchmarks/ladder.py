@@ -68,7 +68,7 @@ BASELINES = ("ncca", "nc", "random")
 NAMES = {"ncca": "NC-CA", "nc": "NC (re-planning)", "random": "random", "nc-open-loop": "NC (open loop)"}
 LEARNER = "maskable_ppo"
 """The per-seed runs looked for beside the shipped model's: MaskablePPO on each of the rung's RL option
-ids (EgoSafe, LiveSafe, PathSafe)."""
+ids (every option of RL_OPTIONS: EgoSafe, LiveSafe, Live8Safe, SteerSafe, PathSafe)."""
 SUCCESS_FOR_RUN_SH = 0.8
 FIELDS = (
     "rung", "policy", "kind", "seeds", "episodes", "success", "success_hw", "collisions", "collisions_hw",

@@ -11,6 +11,14 @@ group_free_inputs`): nothing moves without a collision and a collision-aware pol
 evaluate.py's default episodes) it prints success, collisions per episode, the share of episodes that
 were ever locked, the share of the *failed* episodes that were, and the median step of the first lock.
 Scenarios with an empty group never lock.  Progress goes to stderr; ``--csv`` writes one row per episode.
+
+``--lookaheads live live8`` plays every model policy behind each of these masks instead of its own
+(``SB3Policy(lookahead=...)``: a model trained on LiveSafe, say, behind the 8-step search of
+:func:`stressbot_gym.batched.live.live_masks`), one row per model and mask; ``own`` keeps the model's.
+
+    .venv/bin/python -m benchmarks.locks --env StressBot-ObstaclesEasy-v0 --episodes 100 \
+        --policies runs/train/maskable_ppo_StressBot-ObstaclesEasy-LiveSafe-v0_s0/model.zip \
+        --lookaheads own live2 live4 live8
 """
 
 from __future__ import annotations
@@ -29,10 +37,12 @@ import numpy as np
 import stressbot_gym
 from agents import registry
 from stressbot_gym.evaluation.runner import run_episode
-from stressbot_gym.structured import group_free_inputs
+from stressbot_gym.structured import CollisionFreeMask, group_free_inputs
 from stressbot_gym.wrappers import DEFAULT_N_BINS
 
 FIELDS = ("policy", "seed", "success", "collisions", "steps", "locked_steps", "first_lock")
+OWN = "own"
+"""``--lookaheads`` value: the model's own mask."""
 
 
 def locked(env: gym.Env, u_live: float) -> bool:
@@ -44,11 +54,13 @@ def locked(env: gym.Env, u_live: float) -> bool:
     return bool(np.all(group_free_inputs(env)[nonempty] < u_live))
 
 
-def play(spec: str, env_id: str, seed: int) -> dict[str, Any]:
-    """One episode of ``spec`` with the lock count of every state it passed through."""
+def play(spec: str, env_id: str, seed: int, lookahead: str = OWN) -> dict[str, Any]:
+    """One episode of ``spec`` (behind the mask ``lookahead``, a model only) with the lock count of
+    every state it passed through."""
     env = gym.make(env_id)
     u_live = float(env.unwrapped.scenario.u_max) / DEFAULT_N_BINS
-    policy = registry.make_policy(spec, env, seed=seed)
+    options = {} if lookahead == OWN else {"lookahead": _mask_value(lookahead)}
+    policy = registry.make_policy(spec, env, seed=seed, **options)
     lock_steps: list[int] = []
 
     def on_step(step: int, _action: Any, _obs: Any, _reward: float, _info: dict[str, Any]) -> None:
@@ -59,7 +71,7 @@ def play(spec: str, env_id: str, seed: int) -> dict[str, Any]:
     if row["error"]:
         raise RuntimeError(f"{spec} failed on seed {seed}: {row['error']}")
     return {
-        "policy": registry.label(spec),
+        "policy": _label(spec, lookahead),
         "seed": seed,
         "success": bool(row["success"]),
         "collisions": int(row["collisions"]),
@@ -67,6 +79,14 @@ def play(spec: str, env_id: str, seed: int) -> dict[str, Any]:
         "locked_steps": len(lock_steps),
         "first_lock": lock_steps[0] if lock_steps else "",
     }
+
+
+def _mask_value(lookahead: str) -> bool | str:
+    return True if lookahead == "collision-free" else lookahead
+
+
+def _label(spec: str, lookahead: str) -> str:
+    return registry.label(spec) + ("" if lookahead == OWN else f" [{lookahead}]")
 
 
 def summarize(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
@@ -95,6 +115,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--episodes", type=int, default=20)
     ap.add_argument("--seed", type=int, default=0, help="episode i is reset(seed=seed + i)")
     ap.add_argument("--csv", type=Path, help="write one row per episode here")
+    ap.add_argument(
+        "--lookaheads",
+        nargs="+",
+        default=[OWN],
+        choices=[OWN, "collision-free", *CollisionFreeMask.LOOKAHEADS[1:]],
+        help="play every model behind each of these masks (own: its training id's; collision-free: the "
+        "plain mask; live, live2, live4, live8: look-ahead depths); scripted policies play once",
+    )
     args = ap.parse_args(argv)
     if args.episodes < 1:
         ap.error("--episodes must be >= 1")
@@ -103,11 +131,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     for spec in args.policies:
         if not registry.available(spec):
             ap.error(f"unknown policy or missing model file {spec!r}")
+    runs = [
+        (spec, la)
+        for spec in args.policies
+        for la in (args.lookaheads if registry.is_model_path(registry.resolve(spec)) else [OWN])
+    ]
     rows: list[dict[str, Any]] = []
-    for spec in args.policies:
+    for spec, la in runs:
         for i in range(args.episodes):
-            rows.append(play(spec, args.env, args.seed + i))
-            print(f"\r{registry.label(spec)}: {i + 1}/{args.episodes}", end="", file=sys.stderr, flush=True)
+            rows.append(play(spec, args.env, args.seed + i, la))
+            print(f"\r{_label(spec, la)}: {i + 1}/{args.episodes}", end="", file=sys.stderr, flush=True)
         print(file=sys.stderr)
     if args.csv is not None:
         with args.csv.open("w", newline="") as f:
@@ -119,8 +152,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         "| policy | success | collisions / ep | episodes locked | failed ones locked | first lock (median) |"
     )
     print("|---|---|---|---|---|---|")
-    for spec in args.policies:
-        label = registry.label(spec)
+    for spec, la in runs:
+        label = _label(spec, la)
         s = summarize([r for r in rows if r["policy"] == label])
         failed = f"{s['failed_locked']:.0%} of {s['failed']}" if s["failed"] else "no failure"
         print(

@@ -61,6 +61,19 @@ StressBot-ObstaclesEasy-LiveSafe-v0:
   n_timesteps: !!float 2e6
   n_epochs: 10
 
+# Live8Safe (the mask keeps the actions whose successor starts the longest chain of unlocking steps,
+# searched 8 steps deep): 1M steps on both 5-robot rungs; as a shield alone, on the LiveSafe models, it
+# raised ObstaclesEasy from 14/40 to 34/40 (seed 1; docs/rl.md "Deeper look-ahead").
+StressBot-Random5Easy-Live8Safe-v0:
+  <<: *default
+  n_timesteps: !!float 1e6
+  n_epochs: 10
+
+StressBot-ObstaclesEasy-Live8Safe-v0:
+  <<: *default
+  n_timesteps: !!float 1e6
+  n_epochs: 10
+
 StressBot-Random5-EgoSafe-v0:
   <<: *default
 

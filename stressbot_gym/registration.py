@@ -230,6 +230,12 @@ RL_OPTIONS: dict[str, dict[str, Any]] = {
         "collision_aware": "clip",
         "mask": "live",
     },
+    "Live8Safe": {
+        "observation": "egocentric",
+        "action": "discrete",
+        "collision_aware": "clip",
+        "mask": "live8",
+    },
     "SteerSafe": {
         "observation": "egocentric",
         "action": "discrete",
@@ -252,6 +258,10 @@ actions; trained with ``train.py --algo maskable_ppo`` (docs/rl.md).
 ``LiveSafe``: EgoSafe whose mask also refuses the actions that lock the swarm one step ahead (every
 group with a member pressed against something: :mod:`stressbot_gym.batched.live`), the failure of
 every EgoSafe episode measured on ObstaclesEasy.
+
+``Live8Safe``: LiveSafe whose look-ahead searches 8 steps deep (``mask="live8"``): it keeps the actions
+whose successor starts the longest chain of collision-free, unlocking steps that a depth-first search
+finds; LiveSafe's models, put behind it unchanged, lock far less on ObstaclesEasy (docs/rl.md).
 
 ``SteerSafe``: LiveSafe whose look-ahead also asks that every blocked robot can be turned at the next
 step (some free group leaves it out), where LiveSafe still locked 76 % of its ObstaclesEasy episodes.

@@ -28,7 +28,7 @@ wrapper outside them; the observation wrapper may sit anywhere.  The arithmetic 
 from __future__ import annotations
 
 import math
-from typing import Any, SupportsFloat
+from typing import Any, ClassVar, SupportsFloat
 
 import gymnasium as gym
 import numpy as np
@@ -258,12 +258,17 @@ class CollisionFreeMask(gym.Wrapper, gym.utils.RecordConstructorArgs):
     Args:
         lookahead: ``None`` (default), ``"live"``: also refuse the collision-free actions after which
             the swarm is *locked* (every group blocked; one step of look-ahead,
-            :mod:`stressbot_gym.batched.live`), unless none is left; ``"steerable"``: also those after
-            which some blocked robot could not be turned next step.  ``make_rl_env``'s ``mask`` names
+            :mod:`stressbot_gym.batched.live`), unless none is left; ``"live2"`` / ``"live4"`` /
+            ``"live8"``: keep the actions after which the longest chain of collision-free, unlocking
+            steps that a depth-first search finds (up to 2, 4 or 8 steps in all) is longest;
+            ``"steerable"``: the one-step test, and also refuse the actions after which some blocked
+            robot could not be turned next step.  ``make_rl_env``'s ``mask`` names
             the same values.
     """
 
-    LOOKAHEADS = (None, "live", "steerable")
+    LOOKAHEADS = (None, "live", "live2", "live4", "live8", "steerable")
+    DEPTHS: ClassVar[dict[str, int]] = {"live": 1, "live2": 2, "live4": 4, "live8": 8, "steerable": 1}
+    """Steps of look-ahead of each ``lookahead`` (:func:`stressbot_gym.batched.live.live_masks`)."""
 
     def __init__(self, env: gym.Env, lookahead: str | None = None) -> None:
         gym.utils.RecordConstructorArgs.__init__(self, lookahead=lookahead)
@@ -312,6 +317,7 @@ class CollisionFreeMask(gym.Wrapper, gym.utils.RecordConstructorArgs):
         return live_masks(
             self._static, positions, headings, self._members, self._radius, self._group, self._u,
             mask.reshape(-1, mask.shape[-1]), self.u_live, steerable=self.lookahead == "steerable",
+            depth=self.DEPTHS[self.lookahead],
         ).reshape(mask.shape)  # fmt: skip
 
 
@@ -524,8 +530,11 @@ def _check_rl_options(observation: str, action: str, mask: bool | str) -> None:
             f"action must be one of discrete, multidiscrete, box, {', '.join(_STRUCTURED_FORMS)}; "
             f"got {action!r}"
         )
-    if mask not in (False, True, "live", "steerable") or not isinstance(mask, (bool, str)):
-        raise ValueError(f"mask must be False, True, 'live' or 'steerable', got {mask!r}")
+    if mask not in (False, True, *CollisionFreeMask.LOOKAHEADS[1:]) or not isinstance(mask, (bool, str)):
+        raise ValueError(
+            f"mask must be False, True or one of {', '.join(map(repr, CollisionFreeMask.LOOKAHEADS[1:]))}, "
+            f"got {mask!r}"
+        )
     if mask and action not in ("discrete", "structured-discrete"):
         raise ValueError(f"mask=True needs action 'discrete' or 'structured-discrete', got {action!r}")
 
@@ -557,8 +566,9 @@ def wrap_rl_env(
         reward: keyword weights of :class:`RewardOptions` (``shaping``, ``paper_effort``, ``contact``,
             ``gamma``, ``unit``), or None for the env's reward.
         mask: add :class:`CollisionFreeMask` (``action_masks()`` for ``MaskablePPO``): ``True``,
-            ``"live"`` or ``"steerable"`` (its ``lookahead``: no action that locks the swarm one step
-            ahead, or that leaves a blocked robot unturnable); needs
+            ``"live"``, ``"live2"``, ``"live4"``, ``"live8"`` or ``"steerable"`` (its ``lookahead``: no
+            action that locks the swarm one step ahead, or within 2, 4 or 8 steps as far as a search
+            sees, or that leaves a blocked robot unturnable); needs
             ``action="discrete"`` or ``"structured-discrete"``.
         pad_robots: pad the egocentric rows to this many robots with a presence bit
             (:class:`EgocentricObservation`); needs an egocentric observation.

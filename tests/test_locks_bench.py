@@ -47,3 +47,16 @@ def test_command_prints_the_table_and_writes_the_csv(tmp_path, capsys):
         locks.main(["--env", "StressBot-TwoRobots-EgoSafe-v0"])
     with pytest.raises(SystemExit):
         locks.main(["--policies", "no-such-policy"])
+
+
+def test_lookaheads_play_each_model_behind_each_mask_and_scripted_policies_once(capsys):
+    from agents import registry
+
+    model = str(registry.DEFAULT_MODEL)  # MaskablePPO on TwoRobots-EgoSafe
+    argv = ["--env", "StressBot-TwoRobots-v0", "--episodes", "1", "--policies", model, "random"]
+    assert locks.main([*argv, "--lookaheads", "own", "live8"]) == 0
+    rows = [line for line in capsys.readouterr().out.splitlines() if line.startswith("| ") and "%" in line]
+    labels = [line.split("|")[1].strip() for line in rows]
+    assert labels == [registry.label(model), registry.label(model) + " [live8]", "random"]
+    with pytest.raises(SystemExit):
+        locks.main([*argv, "--lookaheads", "live3"])

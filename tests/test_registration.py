@@ -67,6 +67,7 @@ def test_rl_option_ids_are_the_contract():
     observations = {
         "EgoSafe": "egocentric",
         "LiveSafe": "egocentric",
+        "Live8Safe": "egocentric",
         "SteerSafe": "egocentric",
         "PathSafe": "egocentric-path",
     }
@@ -83,7 +84,7 @@ def test_rl_option_ids_are_the_contract():
             assert RL_OPTION_IDS[oid] == (s.id, option) and native_id(oid) == s.id
             assert spec.entry_point == RL_ENTRY_POINT and spec.vector_entry_point == RL_VECTOR_ENTRY_POINT
             assert spec.max_episode_steps == s.max_episode_steps
-            mask = {"LiveSafe": "live", "SteerSafe": "steerable"}.get(option, True)
+            mask = {"LiveSafe": "live", "Live8Safe": "live8", "SteerSafe": "steerable"}.get(option, True)
             assert spec.kwargs == {"env_id": s.id, "observation": observation, "action": "discrete",
                                    "collision_aware": "clip", "mask": mask, **s.kwargs}  # fmt: skip
     env = gym.make("StressBot-ThreeRobots-EgoSafe-v0")

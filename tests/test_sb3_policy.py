@@ -220,3 +220,20 @@ def test_an_option_model_on_an_env_never_reset_says_so():
     obs, _ = other.reset(seed=0)
     with pytest.raises(RuntimeError, match="no state yet; call reset"):
         policy.predict(obs)
+
+
+def test_a_masked_model_can_act_behind_another_lookahead(ppo_file):
+    """``lookahead`` swaps the mask of a model trained on a masked RL option id (same spaces)."""
+    env = gym.make("StressBot-TwoRobots-v0")
+    own = SB3Policy(env, registry.DEFAULT_MODEL)
+    deep = SB3Policy(env, registry.DEFAULT_MODEL, lookahead="live8")
+    assert own.stack.get_wrapper_attr("lookahead") is None  # EgoSafe: the plain collision-free mask
+    assert deep.stack.get_wrapper_attr("lookahead") == "live8"
+    obs, _ = env.reset(seed=3)
+    deep.reset(seed=3)
+    action, _ = deep.predict(obs)
+    env.unwrapped.check_action(action)
+    with pytest.raises(ValueError, match="masked RL option id"):
+        SB3Policy(gym.make("StressBot-OneRobot-v0"), ppo_file, lookahead="live8")
+    with pytest.raises(ValueError, match="mask must be"):
+        SB3Policy(env, registry.DEFAULT_MODEL, lookahead="live3")

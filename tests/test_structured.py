@@ -430,9 +430,103 @@ def test_steerable_mask_narrows_the_live_one_and_keeps_blocked_robots_turnable()
     assert narrower > 0 and checked > 0
 
 
+def _reference_chain(static, P, th, members, radius, group, u, u_live, depth):
+    """The longest chain (<= depth) of collision-free actions each reaching an unlocked state, by trying
+    every action at every level (what live._ahead_kernel searches depth-first)."""
+    import math
+
+    from stressbot_gym.batched.live import _free
+
+    def cos_sin(t):
+        return np.array([[[math.cos(x), math.sin(x)] for x in t]])
+
+    nonempty = members.any(axis=1)
+    free = _free(static, P[None], cos_sin(th), members, float(u.max()), True)[0]
+    best = 0
+    for a in range(len(u)):
+        if not u[a] <= free[group[a]]:
+            continue
+        drive = members[group[a]]
+        cs = cos_sin(th)[0]
+        P2 = np.where(drive[:, None], P + u[a] * cs, P)
+        th2 = np.where(drive, th, th + u[a] / radius)
+        f2 = _free(static, np.ascontiguousarray(P2[None]), cos_sin(th2), members, float(u.max()), True)[0]
+        if not (f2[nonempty] >= u_live).any():
+            continue
+        below = (
+            _reference_chain(static, P2, th2, members, radius, group, u, u_live, depth - 1)
+            if depth > 1
+            else 0
+        )
+        best = max(best, 1 + below)
+        if best == depth:
+            break
+    return best
+
+
+def test_deep_live_search_finds_the_longest_chain_that_trying_every_action_finds(monkeypatch):
+    """The depth-first kernel (compiled and as Python) against exhaustive search, on the states of random
+    play with the plain mask on ObstaclesEasy (which locks, so short chains occur), and its node cap."""
+    from stressbot_gym.batched import live
+    from stressbot_gym.batched.contact import static_world
+
+    env = make_rl_env(
+        "StressBot-ObstaclesEasy-v0", observation="egocentric", collision_aware="clip", mask=True
+    )
+    mask = env.get_wrapper_attr("action_masks")
+    decoded = [env.get_wrapper_attr("action")(i) for i in range(env.action_space.n)]
+    group = np.array([g for g, _ in decoded])
+    u = np.array([float(np.asarray(x).reshape(())) for _, x in decoded])
+    u_live = float(u.min())
+    rng = np.random.default_rng(3)
+    P, TH = [], []
+    for seed in range(3):
+        env.reset(seed=seed)
+        for _ in range(60):
+            P.append(env.unwrapped.positions.copy())
+            TH.append(env.unwrapped.headings.copy())
+            env.step(int(rng.choice(np.flatnonzero(mask()))))
+    sc = env.unwrapped.scenario
+    static = static_world(env.unwrapped.world)
+    members = np.asarray(sc.members, dtype=bool)
+    radius = np.broadcast_to(np.asarray(sc.turning_radius, dtype=np.float64), (sc.n_robots,))
+    P, TH = np.array(P), np.array(TH)
+    args = (static, P, TH, members, radius, group, u, u_live)
+    for depth in (1, 2):
+        got = live._live_ahead(*args, depth, True)
+        np.testing.assert_array_equal(got, live._live_ahead(*args, depth, False))
+        want = [
+            _reference_chain(static, P[k], TH[k], members, radius, group, u, u_live, depth)
+            for k in range(len(P))
+        ]
+        np.testing.assert_array_equal(got, want)
+        assert (got < depth).any() and (got == depth).any()  # both kinds of state were met
+    deep = live._live_ahead(*args, 6, True)
+    monkeypatch.setattr(live, "MAX_NODES", 3)
+    capped = live._live_ahead(*args, 6, True)
+    assert (capped <= deep).all() and (capped < deep).any()
+    np.testing.assert_array_equal(capped, live._live_ahead(*args, 6, True))  # the cap is deterministic
+    with pytest.raises(ValueError, match="depth must be"):
+        live.live_masks(
+            static, P[:1], TH[:1], members, radius, group, u, np.ones((1, len(u)), bool), u_live, depth=0
+        )
+
+
+def test_live8_mask_narrows_the_live_one_and_never_collides():
+    narrower = 0
+    walk = _lockstep("live8", "live", range(3), 100, 4)
+    for env, m_deep, m_live, _a in walk:
+        assert env.get_wrapper_attr("lookahead") == "live8"
+        narrower += int((m_live & ~m_deep).any())
+        next(walk)
+    assert narrower > 0
+
+
 def test_live_mask_options_are_validated():
     with pytest.raises(ValueError, match="mask must be"):
         make_rl_env("StressBot-ThreeRobots-v0", mask="alive")
+    with pytest.raises(ValueError, match="'live8'"):  # the message lists the depths there are
+        make_rl_env("StressBot-ThreeRobots-v0", mask="live3")
     with pytest.raises(ValueError, match="lookahead must be"):
         from stressbot_gym.structured import CollisionFreeMask
 

@@ -14,6 +14,17 @@ or the swarm has an empty group (which turns everyone and never collides).  When
 action keeps the swarm live the collision-free mask stands; a one-step look-ahead cannot see a lock
 that is two steps away, so this is a shield, not a guarantee.
 
+``depth=d > 1`` looks further: from each live successor a depth-first search
+(:func:`_ahead_kernel`, compiled) follows collision-free actions (the env's own mask: ``u`` at most the
+group's free input) whose successors are live, and reports the longest such chain it finds, up to
+``d - 1`` more steps; the mask keeps the actions whose chains are longest.  The search stops at the first
+chain of full length, so an easily live state costs about ``d`` sweeps of the groups, and it expands at
+most :data:`MAX_NODES` states per action (a deterministic cap for the states near a lock, where every
+chain fails and trying them all would cost ``A ** d``).  Where nothing is live it keeps the collision-free
+mask, as ``depth=1`` does, so the deeper mask is always a non-empty subset of the one-step one.  Measured
+as a shield alone, on the LiveSafe models of ObstaclesEasy, it is what turns most of their locked
+episodes into successes (docs/rl.md, "Deeper look-ahead").
+
 ``steerable=True`` asks more of the successor: besides a free group, every *blocked* robot (one that
 cannot drive ``u_live`` alone without a contact) must be outside some free group, so the next step can
 turn it away from what blocks it.  Where no action gives that, the live actions stand, then the
@@ -21,12 +32,15 @@ collision-free ones.
 
 The free inputs of the successors are the compiled sweep
 :func:`stressbot_gym.batched.contact.free_inputs`, so the single env's
-:class:`~stressbot_gym.structured.CollisionFreeMask` (``lookahead="live"`` / ``"steerable"``) and the
+:class:`~stressbot_gym.structured.CollisionFreeMask` (``lookahead="live"`` / ``"live8"`` / ...) and the
 batched option env call this same function and agree bit for bit.  No gymnasium here.
 """
 
 from __future__ import annotations
 
+import math
+
+import numba as nb
 import numpy as np
 
 from stressbot_gym.batched import contact
@@ -72,6 +86,7 @@ def live_masks(
     u_live: float,
     jit: bool = True,
     steerable: bool = False,
+    depth: int = 1,
 ) -> np.ndarray:
     """``(N, A)`` bool: the collision-free masks ``free_masks`` (``(N, A)``, before any fallback)
     narrowed to the actions whose successor is live (module docstring); rows where that leaves
@@ -85,7 +100,14 @@ def live_masks(
         u_live: the input a live group must be able to drive [length units].
         jit: the compiled kernel (False: its Python function, for tests).
         steerable: the stronger test of the module docstring.
+        depth: steps of look-ahead: 1 refuses the actions whose successor is locked; ``d`` keeps
+            those whose successor starts the longest chain of live, collision-free steps (up to
+            ``d - 1`` more) that the search finds (module docstring); not with ``steerable``.
     """
+    if depth < 1:
+        raise ValueError(f"depth must be >= 1, got {depth}")
+    if steerable and depth > 1:
+        raise ValueError("steerable is a one-step test; it does not combine with depth > 1")
     mem = np.asarray(members, dtype=bool)
     free = np.asarray(free_masks, dtype=bool)
     nonempty = np.flatnonzero(mem.any(axis=1))
@@ -99,6 +121,19 @@ def live_masks(
         succ_cs = np.ascontiguousarray(cs2[env_k, act_k])
         group_free = _free(static, succ_P, succ_cs, mem[nonempty], u_live, jit) >= u_live  # (K, G)
         live = group_free.any(axis=1)
+        if depth > 1 and live.any():
+            turn = np.where(
+                mem[action_group], 0.0, np.asarray(action_u, dtype=np.float64)[:, None] / turning_radius
+            )
+            succ_th = np.asarray(headings, dtype=np.float64)[env_k] + turn[act_k]  # as nominal_successors
+            score = live.astype(np.int64)
+            score[live] += _live_ahead(
+                static, succ_P[live], succ_th[live], mem, turning_radius, action_group, action_u, u_live,
+                depth - 1, jit,
+            )  # fmt: skip
+            best = np.zeros(free.shape[0], dtype=np.int64)
+            np.maximum.at(best, env_k, score)
+            live = score == best[env_k]  # the longest live chains; all of them where none is live
         out[env_k[~live], act_k[~live]] = False
         if steerable:
             n = mem.shape[1]
@@ -113,6 +148,130 @@ def live_masks(
         keep = ~out.any(axis=1)
         out[keep] = free[keep]
     return np.where(out.any(axis=1, keepdims=True), out, True)
+
+
+MAX_NODES = 2000
+"""States one root's search may expand before it settles for the longest chain found so far (a
+deterministic cap: near a lock every chain fails and the search would otherwise try ``A ** depth``)."""
+
+
+def _live_ahead(
+    static: contact.StaticWorld,
+    P: FloatArray,
+    headings: FloatArray,
+    members: np.ndarray,
+    turning_radius: FloatArray,
+    action_group: np.ndarray,
+    action_u: FloatArray,
+    u_live: float,
+    depth: int,
+    jit: bool,
+) -> np.ndarray:
+    """``(K,)`` int: for each of the ``K`` states (``P`` ``(K, n, 2)``, ``headings`` ``(K, n)``) the
+    longest chain (at most ``depth``) of actions in a row that the search finds, each collision-free
+    (the env's mask: ``u <=`` the group's free input at ``u_max``) and each reaching a state where some
+    non-empty group's free input is ``>= u_live``."""
+    u = np.ascontiguousarray(action_u, dtype=np.float64)
+    w, h, r, boxes, C, V, Nrm, S = static
+    out = np.zeros(P.shape[0], dtype=np.int64)
+    fn = _ahead_kernel if jit else _ahead_kernel.py_func
+    fn(
+        np.ascontiguousarray(P, dtype=np.float64), np.ascontiguousarray(headings, dtype=np.float64),
+        np.ascontiguousarray(members, dtype=np.bool_), np.ascontiguousarray(members.any(axis=1)),
+        np.ascontiguousarray(np.broadcast_to(turning_radius, (P.shape[1],)), dtype=np.float64),
+        np.ascontiguousarray(action_group, dtype=np.int64), u, float(u_live), float(u.max()), int(depth),
+        MAX_NODES, w, h, r, boxes, C, V, Nrm, S, out,
+    )  # fmt: skip
+    return out
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy")
+def _ahead_kernel(
+    P, th, members, nonempty, radius, act_group, act_u, u_live, u_max, depth, max_nodes,
+    w, h, r, boxes, C, V, Nrm, S, out,
+):  # fmt: skip
+    """Depth-first search for :func:`_live_ahead`, one state at a time; it stops at the first chain
+    found, so a state that is easily live costs about ``depth`` sweeps of the ``m`` groups, where
+    trying every action at every level would cost ``A ** depth``."""
+    K, n = P.shape[0], P.shape[1]
+    m, A = members.shape[0], act_u.shape[0]
+    bufP = np.empty((depth + 1, n, 2))
+    bufth = np.empty((depth + 1, n))
+    free = np.empty((depth + 1, m))
+    nxt = np.zeros(depth + 1, dtype=np.int64)
+    cur = np.empty((1, n, 2))
+    cs = np.empty((1, n, 2))
+    row_env = np.zeros(m, dtype=np.int64)
+    row_group = np.arange(m)
+    uq = np.full(m, u_max)
+    got = np.empty(m)
+    for k in range(K):
+        for i in range(n):
+            bufP[0, i, 0] = P[k, i, 0]
+            bufP[0, i, 1] = P[k, i, 1]
+            bufth[0, i] = th[k, i]
+        _group_free(
+            bufP, bufth, 0, cur, cs, members, row_env, row_group, uq, w, h, r, boxes, C, V, Nrm, S, got
+        )
+        free[0, :] = got
+        lvl = 0
+        nxt[0] = 0
+        longest = 0
+        nodes = 0
+        while nodes < max_nodes:
+            a = nxt[lvl]
+            if a >= A:
+                if lvl == 0:
+                    break
+                lvl -= 1
+                nxt[lvl] += 1
+                continue
+            g = act_group[a]
+            ua = act_u[a]
+            if not ua <= free[lvl, g]:
+                nxt[lvl] += 1
+                continue
+            c = lvl + 1
+            nodes += 1
+            for i in range(n):  # eq. (2), as nominal_successors
+                if members[g, i]:
+                    bufP[c, i, 0] = bufP[lvl, i, 0] + ua * math.cos(bufth[lvl, i])
+                    bufP[c, i, 1] = bufP[lvl, i, 1] + ua * math.sin(bufth[lvl, i])
+                    bufth[c, i] = bufth[lvl, i]
+                else:
+                    bufP[c, i, 0] = bufP[lvl, i, 0]
+                    bufP[c, i, 1] = bufP[lvl, i, 1]
+                    bufth[c, i] = bufth[lvl, i] + ua / radius[i]
+            _group_free(
+                bufP, bufth, c, cur, cs, members, row_env, row_group, uq, w, h, r, boxes, C, V, Nrm, S, got
+            )
+            live = False
+            for q in range(m):
+                free[c, q] = got[q]
+                if nonempty[q] and got[q] >= u_live:
+                    live = True
+            if not live:
+                nxt[lvl] += 1
+                continue
+            longest = c if c > longest else longest
+            if c == depth:
+                break
+            lvl = c
+            nxt[lvl] = 0
+        out[k] = longest
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy")
+def _group_free(
+    bufP, bufth, lvl, cur, cs, members, row_env, row_group, uq, w, h, r, boxes, C, V, Nrm, S, got
+):
+    """Every group's free input at ``u_max`` in the state at level ``lvl`` of the search, into ``got``."""
+    for i in range(bufP.shape[1]):
+        cur[0, i, 0] = bufP[lvl, i, 0]
+        cur[0, i, 1] = bufP[lvl, i, 1]
+        cs[0, i, 0] = math.cos(bufth[lvl, i])
+        cs[0, i, 1] = math.sin(bufth[lvl, i])
+    contact.free_inputs(cur, cs, members, row_env, row_group, uq, w, h, r, boxes, C, V, Nrm, S, got)
 
 
 def _free(

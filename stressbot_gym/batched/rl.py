@@ -22,8 +22,9 @@ both ``TimeLimit`` s act).
 
 Supported options: ``observation`` ``"default"`` / ``"egocentric"`` / ``"egocentric-path"`` (any
 ``scale``), ``action`` ``"discrete"`` (the binned adapter), ``collision_aware`` ``None`` / ``"clip"``,
-``mask`` ``False`` / ``True`` / ``"live"`` / ``"steerable"`` (the look-ahead masks are
-:func:`stressbot_gym.batched.live.live_masks`, the single env's very function), no ``reward``
+``mask`` ``False`` / ``True`` / ``"live"`` / ``"live2"`` / ``"live4"`` / ``"live8"`` / ``"steerable"``
+(the look-ahead masks are :func:`stressbot_gym.batched.live.live_masks`, the single env's very
+function), no ``reward``
 options.  Anything else raises ``NotImplementedError`` naming the option (callers fall back to single
 envs).
 

@@ -27,6 +27,7 @@ def test_model_ids_order_rl_options_then_native_then_adapters():
     assert registry.model_ids(THREE) == [
         "StressBot-ThreeRobots-EgoSafe-v0",
         "StressBot-ThreeRobots-LiveSafe-v0",
+        "StressBot-ThreeRobots-Live8Safe-v0",
         "StressBot-ThreeRobots-SteerSafe-v0",
         "StressBot-ThreeRobots-PathSafe-v0",
         THREE,

@@ -66,6 +66,8 @@ def _assert_info_equal(batched: dict[str, Any], single: dict[str, Any]) -> None:
         (rl_option_id("StressBot-ObstaclesEasy-v0", "LiveSafe"), "next_step"),
         (rl_option_id("StressBot-Random5Easy-v0", "LiveSafe"), "same_step"),
         (rl_option_id("StressBot-ObstaclesEasy-v0", "SteerSafe"), "same_step"),
+        (rl_option_id("StressBot-ObstaclesEasy-v0", "Live8Safe"), "next_step"),
+        (rl_option_id("StressBot-Random5Easy-v0", "Live8Safe"), "same_step"),
     ],
 )
 def test_equals_single_wrapped_envs(eid: str, mode: str) -> None:

@@ -207,10 +207,26 @@ def test_the_hyperparameter_file_covers_the_egosafe_rungs_with_rl_ablations_sett
         assert {k: hp[k] for k in want} == want
         assert hp["policy_kwargs"]["net_arch"] == {"pi": [64, 64], "vf": [64, 64]}
         assert 1e5 <= hp["n_timesteps"] <= 2e6
-    # the LiveSafe 5-robot rungs: their own entries, 10 epochs, the shipped models' budgets
-    for rung, steps in (("StressBot-Random5Easy-v0", 1e6), ("StressBot-ObstaclesEasy-v0", 2e6)):
-        live = rl_option_id(rung, "LiveSafe")
+    # the LiveSafe and Live8Safe 5-robot rungs: their own entries, 10 epochs, the shipped models' budgets
+    budgets = {("StressBot-Random5Easy-v0", "LiveSafe"): 1e6, ("StressBot-ObstaclesEasy-v0", "LiveSafe"): 2e6}
+    budgets |= {
+        ("StressBot-Random5Easy-v0", "Live8Safe"): 1e6,
+        ("StressBot-ObstaclesEasy-v0", "Live8Safe"): 1e6,
+    }
+    for (rung, option), steps in budgets.items():
+        live = rl_option_id(rung, option)
         hp, source = load_hyperparams("maskable_ppo", live, rung, None)
         assert source == f"maskable_ppo.yml:{live}"
         hp = check_hyperparams("maskable_ppo", hp, source)
         assert hp["n_epochs"] == 10 and hp["n_timesteps"] == steps and hp["n_envs"] == 8
+
+
+def test_smoke_training_on_a_live8safe_rung(tmp_path):
+    """The 8-step look-ahead mask trains through the batched env on a rung that can lock."""
+    out = tmp_path / "live8"
+    fast = [a if a != EGO else "StressBot-Random5Easy-Live8Safe-v0" for a in FAST]
+    assert train.main([*fast, "-n", "256", "--out", str(out)]) == 0
+    cfg = json.loads((out / "config.json").read_text())
+    assert (cfg["train_env_id"], cfg["vec_env"]) == ("StressBot-Random5Easy-Live8Safe-v0", "batched")
+    _model, meta, _ = load_model(out / "model.zip")
+    assert meta["train_env_id"] == "StressBot-Random5Easy-Live8Safe-v0"
