@@ -268,8 +268,10 @@ def markdown(rows: Sequence[dict[str, Any]]) -> str:
 def record_scores(
     path: Path, rung: str, shipped: Path, row: dict[str, Any], args: argparse.Namespace
 ) -> None:
-    """Merge the shipped model's score on ``rung`` into the scores file (keyed by the model's name)."""
+    """Merge the shipped model's score on ``rung`` into the scores file (keyed by the model's name);
+    the entries of models no longer shipped beside it are dropped."""
     scores = read_json(path, "scores") if path.is_file() else {}
+    scores = {name: entry for name, entry in scores.items() if (shipped.parent / name).is_file()}
     scores[shipped.name] = {
         "env_id": rung,
         "success_rate": row["success"],

@@ -62,8 +62,9 @@ StressBot-ObstaclesEasy-LiveSafe-v0:
   n_epochs: 10
 
 # Live8Safe (the mask keeps the actions whose successor starts the longest chain of unlocking steps,
-# searched 8 steps deep): 1M steps on both 5-robot rungs; as a shield alone, on the LiveSafe models, it
-# raised ObstaclesEasy from 14/40 to 34/40 (seed 1; docs/rl.md "Deeper look-ahead").
+# searched 8 steps deep): 1M steps, 10 epochs on both 5-robot rungs; held-out over 3 seeds 98.7 %
+# (Random5Easy) and 95.7 % (ObstaclesEasy), against LiveSafe's 81.7 % (1M) and 32.3 % (2M)
+# (docs/rl.md "Deeper look-ahead").
 StressBot-Random5Easy-Live8Safe-v0:
   <<: *default
   n_timesteps: !!float 1e6

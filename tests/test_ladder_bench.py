@@ -67,6 +67,8 @@ def _main(tiny, monkeypatch, *extra: str) -> int:
 
 
 def test_tiny_ladder_run(tiny, monkeypatch, capsys):
+    # a score of a model no longer shipped beside it is dropped when the file is rewritten
+    tiny["scores"].write_text(json.dumps({"maskable_ppo_gone-v0.zip": {"env_id": ONE, "success_rate": 1.0}}))
     assert _main(tiny, monkeypatch, "--seeds", "0", "1") == 0
     printed = capsys.readouterr().out
     assert "| rung | policy | episodes | success |" in printed
@@ -83,6 +85,7 @@ def test_tiny_ladder_run(tiny, monkeypatch, capsys):
     # ncca, random, the shipped model and the two seed models, 3 episodes each
     assert len(episodes) == 5 * 3
     scores = json.loads(tiny["scores"].read_text())
+    assert list(scores) == [f"maskable_ppo_{EGO}.zip"]
     entry = scores[f"maskable_ppo_{EGO}.zip"]
     assert entry["env_id"] == ONE and entry["episodes"] == 3 and len(entry["sha256"]) == 64
 
