@@ -69,7 +69,9 @@ predicted collision, no tolerance cut, the walk of 4 draws).  Under noise every 
 its prediction, and MPC keeps the plan by a warm correction to the goals; the issue-12 plans (prefixes
 cut at the state of least goal potential, or where the tolerance is entered) do not end on the goals,
 so no correction could keep them and every step became a cold solve of up to 4 candidates (ObstaclesA
-at level 0.05: 30-97 s of planning per episode instead of about 9 s).  Any of them can be overridden."""
+at level 0.05: 30-97 s of planning per episode instead of about 9 s).  Any of them can be overridden.
+They apply only when the noise model has an imperfection: for exact robots nothing ever deviates, no
+correction is needed, and MPC plans with NC-CA's own defaults (so it travels what NC-CA travels)."""
 
 _POLISH_TOL = 1e-10  # [length units] residual the Newton corrections aim for (the NC solver's own)
 # [rad] spread of the turns at u_max across the estimated radii beyond which coarse plans go per robot
@@ -86,7 +88,8 @@ class MPCPolicy(NCCAPolicy):
     ``walk_min_steps``, ``nc_retries``, ``n_steps``, ``solver``, ``nc_options``, ``max_steps``,
     ``time_budget``, ``check_values``, and issue 12's ``n_candidates``, ``follow``, ...), except the
     ones below.  Where NC-CA's issue-12 planning options differ, MPC defaults to
-    :data:`MPC_NCCA_DEFAULTS` (its measured configuration; see there why).
+    :data:`MPC_NCCA_DEFAULTS` when its noise model has any imperfection (its measured configuration;
+    see there why), and to NC-CA's own defaults for exact robots.
 
     Args:
         env: a StressBot environment.
@@ -187,7 +190,7 @@ class MPCPolicy(NCCAPolicy):
             margin=max(float(margin), grown),
             replan_tolerance=replan_tolerance,
             solver=None,
-            **{**MPC_NCCA_DEFAULTS, **ncca_options},
+            **{**(MPC_NCCA_DEFAULTS if not noise.exact else {}), **ncca_options},
         )
         if solver is not None and not callable(solver):
             raise TypeError(f"solver must be callable like agents.nc.solve_min_effort, got {solver!r}")

@@ -8,7 +8,7 @@ import pytest
 
 import stressbot_gym  # noqa: F401  (registers the ids)
 from agents import registry
-from agents.mpc import MPC_NCCA_DEFAULTS, MPCPolicy
+from agents.mpc import MPCPolicy
 from agents.ncca import NCCAPolicy
 from agents.replay import record_episode
 from benchmarks import robustness_mpc as bench
@@ -30,10 +30,15 @@ def _actions(env, policy, seed):
 
 
 def test_mpc_uses_its_nc_ca_defaults_and_accepts_the_new_ones():
-    env = gym.make("StressBot-Random5-v0")
+    env = gym.make("StressBot-Random5-v0", **LEVEL_005)
     policy = MPCPolicy(env, seed=0)
     assert policy.follow == "collision" and policy.n_candidates == 1 and not policy.stop_in_tolerance
     assert policy.walk_candidates == 4 and policy.time_budget == NCCAPolicy(env).time_budget
+    # exact robots: nothing to correct, so NC-CA's own (issue-12) defaults
+    exact, ncca = MPCPolicy(gym.make("StressBot-Random5-v0"), seed=0), NCCAPolicy(env)
+    assert (exact.follow, exact.n_candidates, exact.walk_candidates) == (
+        ncca.follow, ncca.n_candidates, ncca.walk_candidates
+    )  # fmt: skip
     tuned = MPCPolicy(env, seed=0, follow="progress", n_candidates=4)
     assert tuned.follow == "progress" and tuned.n_candidates == 4
 
@@ -44,7 +49,7 @@ def test_noise_free_mpc_takes_ncca_actions(seed):
     # estimate is ever used: the same seed gives NC-CA's episode, action for action.
     env = gym.make("StressBot-Random5-v0")
     rec_m, acts_m = _actions(env, MPCPolicy(env, seed=seed), seed)
-    rec_n, acts_n = _actions(env, NCCAPolicy(env, seed=seed, **MPC_NCCA_DEFAULTS), seed)
+    rec_n, acts_n = _actions(env, NCCAPolicy(env, seed=seed), seed)
     assert acts_m == acts_n
     assert rec_m.terminated and rec_n.terminated
     assert rec_m.env_collisions == 0 == rec_n.env_collisions
