@@ -266,9 +266,9 @@ class CollisionFreeMask(gym.Wrapper, gym.utils.RecordConstructorArgs):
             the same values.
     """
 
-    LOOKAHEADS = (None, "live", "live2", "live4", "live8", "steerable")
     DEPTHS: ClassVar[dict[str, int]] = {"live": 1, "live2": 2, "live4": 4, "live8": 8, "steerable": 1}
     """Steps of look-ahead of each ``lookahead`` (:func:`stressbot_gym.batched.live.live_masks`)."""
+    LOOKAHEADS = (None, *DEPTHS)
 
     def __init__(self, env: gym.Env, lookahead: str | None = None) -> None:
         gym.utils.RecordConstructorArgs.__init__(self, lookahead=lookahead)

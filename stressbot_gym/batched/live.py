@@ -60,6 +60,19 @@ def nominal_successors(
     """Eq. (2) for every action of every swarm: ``(N, n, 2)`` positions and ``(N, n)`` headings, actions
     ``group (A,)`` / ``u (A,)`` -> successor positions and ``(cos, sin)`` of the headings, ``(N, A, n, 2)``
     each.  ``members`` is the ``(m, n)`` bool group matrix, ``turning_radius`` ``(n,)`` [length units]."""
+    P2, th2 = _successors(positions, headings, members, turning_radius, group, u)
+    return P2, np.stack((np.cos(th2), np.sin(th2)), axis=-1)
+
+
+def _successors(
+    positions: FloatArray,
+    headings: FloatArray,
+    members: np.ndarray,
+    turning_radius: FloatArray,
+    group: np.ndarray,
+    u: FloatArray,
+) -> tuple[FloatArray, FloatArray]:
+    """:func:`nominal_successors` with the successor headings as angles ``(N, A, n)``."""
     P = np.asarray(positions, dtype=np.float64)
     th = np.asarray(headings, dtype=np.float64)
     drive = np.asarray(members, dtype=bool)[np.asarray(group)]  # (A, n)
@@ -70,8 +83,7 @@ def nominal_successors(
     P2 = np.empty((P.shape[0], len(uu), P.shape[1], 2))
     P2[..., 0] = P[:, None, :, 0] + step * cos0
     P2[..., 1] = P[:, None, :, 1] + step * sin0
-    th2 = th[:, None, :] + turn
-    return P2, np.stack((np.cos(th2), np.sin(th2)), axis=-1)
+    return P2, th[:, None, :] + turn
 
 
 def live_masks(
@@ -115,17 +127,14 @@ def live_masks(
     if len(nonempty) < mem.shape[0]:
         pass  # an empty group always turns everyone collision-free: nothing locks
     elif free.any():
-        P2, cs2 = nominal_successors(positions, headings, mem, turning_radius, action_group, action_u)
+        P2, th2 = _successors(positions, headings, mem, turning_radius, action_group, action_u)
         env_k, act_k = np.nonzero(free)  # only the allowed actions' successors are swept
         succ_P = np.ascontiguousarray(P2[env_k, act_k])
-        succ_cs = np.ascontiguousarray(cs2[env_k, act_k])
+        succ_th = th2[env_k, act_k]
+        succ_cs = np.ascontiguousarray(np.stack((np.cos(succ_th), np.sin(succ_th)), axis=-1))
         group_free = _free(static, succ_P, succ_cs, mem[nonempty], u_live, jit) >= u_live  # (K, G)
         live = group_free.any(axis=1)
         if depth > 1 and live.any():
-            turn = np.where(
-                mem[action_group], 0.0, np.asarray(action_u, dtype=np.float64)[:, None] / turning_radius
-            )
-            succ_th = np.asarray(headings, dtype=np.float64)[env_k] + turn[act_k]  # as nominal_successors
             score = live.astype(np.int64)
             score[live] += _live_ahead(
                 static, succ_P[live], succ_th[live], mem, turning_radius, action_group, action_u, u_live,

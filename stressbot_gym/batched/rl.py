@@ -24,9 +24,8 @@ Supported options: ``observation`` ``"default"`` / ``"egocentric"`` / ``"egocent
 ``scale``), ``action`` ``"discrete"`` (the binned adapter), ``collision_aware`` ``None`` / ``"clip"``,
 ``mask`` ``False`` / ``True`` / ``"live"`` / ``"live2"`` / ``"live4"`` / ``"live8"`` / ``"steerable"``
 (the look-ahead masks are :func:`stressbot_gym.batched.live.live_masks`, the single env's very
-function), no ``reward``
-options.  Anything else raises ``NotImplementedError`` naming the option (callers fall back to single
-envs).
+function), no ``reward`` options.  Anything else raises ``NotImplementedError`` naming the option
+(callers fall back to single envs).
 
 The option ids (``StressBot-X-EgoSafe-v0``) are registered by :mod:`stressbot_gym.registration` with
 this class as their vector entry point.  Unlike the rest of
