@@ -56,23 +56,12 @@ def nominal_successors(
     turning_radius: FloatArray,
     group: np.ndarray,
     u: FloatArray,
+    angles: bool = False,
 ) -> tuple[FloatArray, FloatArray]:
     """Eq. (2) for every action of every swarm: ``(N, n, 2)`` positions and ``(N, n)`` headings, actions
     ``group (A,)`` / ``u (A,)`` -> successor positions and ``(cos, sin)`` of the headings, ``(N, A, n, 2)``
-    each.  ``members`` is the ``(m, n)`` bool group matrix, ``turning_radius`` ``(n,)`` [length units]."""
-    P2, th2 = _successors(positions, headings, members, turning_radius, group, u)
-    return P2, np.stack((np.cos(th2), np.sin(th2)), axis=-1)
-
-
-def _successors(
-    positions: FloatArray,
-    headings: FloatArray,
-    members: np.ndarray,
-    turning_radius: FloatArray,
-    group: np.ndarray,
-    u: FloatArray,
-) -> tuple[FloatArray, FloatArray]:
-    """:func:`nominal_successors` with the successor headings as angles ``(N, A, n)``."""
+    each (with ``angles`` the headings themselves, ``(N, A, n)``).  ``members`` is the ``(m, n)`` bool
+    group matrix, ``turning_radius`` ``(n,)`` [length units]."""
     P = np.asarray(positions, dtype=np.float64)
     th = np.asarray(headings, dtype=np.float64)
     drive = np.asarray(members, dtype=bool)[np.asarray(group)]  # (A, n)
@@ -83,7 +72,8 @@ def _successors(
     P2 = np.empty((P.shape[0], len(uu), P.shape[1], 2))
     P2[..., 0] = P[:, None, :, 0] + step * cos0
     P2[..., 1] = P[:, None, :, 1] + step * sin0
-    return P2, th[:, None, :] + turn
+    th2 = th[:, None, :] + turn
+    return (P2, th2) if angles else (P2, np.stack((np.cos(th2), np.sin(th2)), axis=-1))
 
 
 def live_masks(
@@ -127,7 +117,7 @@ def live_masks(
     if len(nonempty) < mem.shape[0]:
         pass  # an empty group always turns everyone collision-free: nothing locks
     elif free.any():
-        P2, th2 = _successors(positions, headings, mem, turning_radius, action_group, action_u)
+        P2, th2 = nominal_successors(positions, headings, mem, turning_radius, action_group, action_u, True)
         env_k, act_k = np.nonzero(free)  # only the allowed actions' successors are swept
         succ_P = np.ascontiguousarray(P2[env_k, act_k])
         succ_th = th2[env_k, act_k]
