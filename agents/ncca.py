@@ -89,16 +89,19 @@ DEFAULT_NC_OPTIONS: dict[str, Any] = {"max_iter": 20}
 
 
 def _scale_options() -> dict[str, Any]:
-    # Only NC's adjoint gradient (same plans, less time), not its steps_per_robot or lp_rounds: with
-    # those, 14-robot episodes ran to the step limit (two tried with both, one with steps_per_robot
-    # alone; the cause is not measured).
-    return {"subgoal": 3.0, "nc_options": {**DEFAULT_NC_OPTIONS, "adjoint": True}}
+    # NC's adjoint gradient (its compiled kernels: the same problem to round-off, a twentieth of the
+    # time per evaluation), not its steps_per_robot or lp_rounds: with those, 14-robot episodes ran to
+    # the step limit (two tried with both, one with steps_per_robot alone; the cause is not measured).
+    # Four candidates per re-plan instead of eight: at n = 30 the planning time is the NC solves, and
+    # half of them reached the goals in 3 of 3 cases against 2 of 3 (README, "Large swarms").
+    return {"subgoal": 3.0, "n_candidates": 4, "nc_options": {**DEFAULT_NC_OPTIONS, "adjoint": True}}
 
 
 SCALE_OPTIONS: dict[str, Any] = _scale_options()
 """``NCCAPolicy(env, **SCALE_OPTIONS)``: the large-swarm variant of issue 14.  NC plans towards
 sub-goals at most ``subgoal`` ahead of every robot (so a plan sweeps a small area and its first
-predicted collision comes later) and NC's adjoint gradient; everything else is the default."""
+predicted collision comes later), with NC's adjoint gradient (compiled kernels) and four candidate
+plans per re-plan; everything else is the default."""
 
 
 class NCCAPolicy(NCPolicyBase):

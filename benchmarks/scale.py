@@ -16,7 +16,9 @@ Methods (``--methods``, comma separated; see :data:`METHODS`):
 * ``ncca``        NC-CA with its defaults (issue 12);
 * ``ncca-scale``  NC-CA with :data:`agents.ncca.SCALE_OPTIONS` (issue 14);
 * ``--variant NAME:key=value,...`` adds an NC method with those options (ablations), e.g.
-  ``--variant nc-nolp:adjoint=True,steps_per_robot=6``.
+  ``--variant nc-nolp:adjoint=True,steps_per_robot=6``;
+* ``--ncca-variant NAME:key=value,...`` adds an NC-CA method: ``ncca-scale`` with those
+  :class:`~agents.ncca.NCCAPolicy` options changed, e.g. ``--ncca-variant ncca-c8:n_candidates=8``.
 
 Every NC plan and every NC-CA episode is re-checked by the independent replay checker
 (:func:`stressbot_gym.verification.replay.replay`): ``success`` is the replay's goal test (every
@@ -129,27 +131,38 @@ samples either way (Lipschitz bound, refined where it is not conclusive); finer 
 time: on a 30-robot NC plan 0.01 took 25 s and 0.5 took 0.6 s, finding the same 820 overlaps."""
 
 
-def parse_variant(text: str) -> tuple[str, Method]:
-    """``"NAME:key=value,key=value"`` -> an extra NC method with those ``solve_min_effort`` options.
+def parse_variant(text: str, kind: str = "nc") -> tuple[str, Method]:
+    """``"NAME:key=value,key=value"`` -> an extra method with those options.
 
-    Values are Python literals read by :func:`ast.literal_eval` (numbers, booleans, strings), never
-    evaluated as code.
+    ``kind="nc"`` (``--variant``): ``solve_min_effort`` options.  ``kind="ncca"``
+    (``--ncca-variant``): :class:`agents.ncca.NCCAPolicy` keywords over ``ncca-scale``'s
+    (:data:`agents.ncca.SCALE_OPTIONS`), e.g. ``ncca-c8:n_candidates=8``.  Values are Python literals
+    read by :func:`ast.literal_eval` (numbers, booleans, strings), never evaluated as code.
     """
+    flag = "--variant" if kind == "nc" else "--ncca-variant"
     name, sep, spec = text.partition(":")
     if not sep or not name or name in METHODS:
-        raise SystemExit(
-            f"scale.py: error: --variant must be NAME:key=value,... with a new NAME, got {text!r}"
-        )
+        raise SystemExit(f"scale.py: error: {flag} must be NAME:key=value,... with a new NAME, got {text!r}")
     options: dict[str, Any] = {}
     for item in filter(None, spec.split(",")):
         key, eq, value = item.partition("=")
         try:
             options[key.strip()] = ast.literal_eval(value.strip())
         except (ValueError, SyntaxError):
-            raise SystemExit(f"scale.py: error: --variant value {item!r} is not key=<literal>") from None
+            raise SystemExit(f"scale.py: error: {flag} value {item!r} is not key=<literal>") from None
         if not eq:
-            raise SystemExit(f"scale.py: error: --variant item {item!r} is not key=value")
-    return name, Method("nc", lambda: dict(options), f"NC with {options}")
+            raise SystemExit(f"scale.py: error: {flag} item {item!r} is not key=value")
+    if kind == "nc":
+        return name, Method("nc", lambda: dict(options), f"NC with {options}")
+    import inspect
+
+    from agents.ncca import NCCAPolicy
+
+    known = set(inspect.signature(NCCAPolicy.__init__).parameters) - {"self", "env", "seed"}
+    unknown = sorted(set(options) - known)
+    if unknown:
+        raise SystemExit(f"scale.py: error: {flag} {name}: unknown NCCAPolicy option(s) {unknown}")
+    return name, Method("ncca", lambda: {**_ncca_scale(), **options}, f"ncca-scale with {options}")
 
 
 def run_nc(
@@ -364,6 +377,13 @@ def build_parser() -> argparse.ArgumentParser:
         default=[],
         help="extra NC method NAME:key=value,... (solve_min_effort options), e.g. nc-k8:adjoint=True",
     )
+    p.add_argument(
+        "--ncca-variant",
+        action="append",
+        default=[],
+        help="extra NC-CA method NAME:key=value,... (NCCAPolicy options over ncca-scale's), "
+        "e.g. ncca-c8:n_candidates=8",
+    )
     p.add_argument("--out", default="results/scale", help="output folder (resumes what is there)")
     p.add_argument("--no-plots", action="store_true", help="skip scale.png")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -374,6 +394,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     known = dict(METHODS)
     known.update(parse_variant(text) for text in args.variant)
+    known.update(parse_variant(text, "ncca") for text in args.ncca_variant)
     ns = _ints(args.n, "n")
     bad = [n for n in ns if n not in SIZES]
     methods = [m for m in args.methods.split(",") if m]

@@ -50,3 +50,20 @@ def test_variant_adds_an_nc_method_from_literals_only(tmp_path):
     assert row["method"] == "nc-k5" and row["steps"] == "25" and row["success"] == "1"
     with pytest.raises(SystemExit, match="literal"):
         scale.main(["--variant", "bad:tol=__import__('os')", "--out", str(tmp_path)])
+
+
+def test_ncca_variant_changes_ncca_scale_options(tmp_path):
+    from agents.ncca import SCALE_OPTIONS
+
+    name, method = scale.parse_variant("ncca-c8:n_candidates=8", "ncca")
+    assert name == "ncca-c8" and method.kind == "ncca"
+    assert method.options() == {**SCALE_OPTIONS, "n_candidates": 8}
+    out = tmp_path / "v"
+    argv = ["--n", "5", "--methods", "ncca-c2", "--ncca-variant", "ncca-c2:n_candidates=2"]
+    assert scale.main([*argv, "--cases", "1", "--out", str(out), "--no-progress", "--no-plots"]) == 0
+    (row,) = _rows(out / "scale_runs.csv")
+    assert row["method"] == "ncca-c2" and row["success"] == "1" and row["collisions"] == "0"
+    with pytest.raises(SystemExit, match="unknown NCCAPolicy option"):
+        scale.parse_variant("ncca-x:warp=9", "ncca")
+    with pytest.raises(SystemExit, match="literal"):
+        scale.parse_variant("ncca-x:d=__import__('os')", "ncca")

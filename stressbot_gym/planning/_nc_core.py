@@ -77,6 +77,8 @@ class SwarmModel:
         self._rF: FloatArray | None = None
         self._rJ: FloatArray | None = None
         self.n_evals = 0
+        self._buffers: tuple[FloatArray, ...] | None = None
+        self._generation = 0
 
     # -- true model ---------------------------------------------------------------------------
     def _step_headings(self, dtheta: FloatArray) -> FloatArray:
@@ -164,16 +166,38 @@ class SwarmModel:
     def relaxed_residual_vjp(self, x: FloatArray) -> tuple[FloatArray, Callable[[FloatArray], FloatArray]]:
         """Residual of the lattice relaxation at ``x`` and ``v -> J(x)^T v``, without forming ``J``.
 
-        The augmented Lagrangian only needs ``J^T (lam + mu F)``: contracting the per-step arrays
-        directly skips the ``(2n, 2k)`` Jacobian and its copies (a third of an evaluation at n = 62).
+        The augmented Lagrangian only needs ``J^T (lam + mu F)``: the compiled kernels
+        (:mod:`stressbot_gym.planning._nc_kernels`) make one pass forward and one back instead of
+        building the ``(2n, 2k)`` Jacobian.  The kernels reuse one set of buffers per model, so a
+        ``vjp`` called after a later evaluation re-runs its own forward pass first.
         """
-        ecs, F, rem = self._relaxed_path(np.array(x, dtype=np.float64))
+        from stressbot_gym.planning._nc_kernels import relaxed_forward, relaxed_vjp
+
+        x = np.array(x, dtype=np.float64)
+        k = self.k
+        if self._buffers is None:
+            self._buffers = tuple(np.empty((k, self.n)) for _ in range(4))
+        C, S, cx, cy = self._buffers
+        args = (self.A, self.headings, self.starts, self.goals, self.r, self.lattice, C, S, cx, cy)
+
+        def forward() -> FloatArray:
+            self.n_evals += 1
+            self._generation += 1
+            F = np.empty(2 * self.n)
+            relaxed_forward(x[:k], x[k:], *args, F)
+            return F
+
+        F = forward()
+        generation = self._generation
 
         def vjp(v: FloatArray) -> FloatArray:
-            V = v.reshape(self.n, 2)
-            gd = ecs[..., 0] @ V[:, 0] + ecs[..., 1] @ V[:, 1]
-            grot = (self.turn * (rem[..., 0] * V[:, 1] - rem[..., 1] * V[:, 0])).sum(axis=1)
-            return np.concatenate((grot + self.r * gd, self.lattice * gd))
+            if self._generation != generation:
+                forward()
+            out = np.empty(2 * k)
+            relaxed_vjp(
+                np.ascontiguousarray(v, dtype=np.float64), self.A, self.r, self.lattice, C, S, cx, cy, out
+            )
+            return out
 
         return F, vjp
 
@@ -364,11 +388,14 @@ def effort_alm(
     feas_tol: float,
     deadline: float | None = None,
     mu: float = 1.0,
+    extra_rounds: int = 0,
 ) -> FloatArray:
     """Augmented Lagrangian with L-BFGS-B inner solves: O(n k) per iteration, so it scales.
 
     ``max_iter`` bounds the inner L-BFGS-B iterations of each outer round (at most 40 rounds);
-    stops once ``max|F| <= feas_tol``.
+    stops once ``max|F| <= feas_tol``, or, with ``extra_rounds``, that many rounds later (the
+    multipliers go on moving the point towards the least-effort one); it returns the feasible point
+    of least cost it met.
     """
     x = np.clip(x0, p.lo, p.hi)
     F = p.fun(x)
@@ -376,6 +403,8 @@ def effort_alm(
     worst = float(np.max(np.abs(F)))
     bounds = list(zip(p.lo, p.hi, strict=True))
     cost = p.cost
+    best: tuple[float, FloatArray] | None = None
+    left = extra_rounds
     for _ in range(40):
         y0 = lam.copy()
         m = mu
@@ -391,12 +420,18 @@ def effort_alm(
         F = p.fun(x)
         now = float(np.max(np.abs(F)))
         lam = lam + mu * F
-        if now <= feas_tol or (deadline is not None and time.perf_counter() > deadline):
+        if now <= feas_tol:
+            if best is None or float(cost @ x) < best[0]:
+                best = (float(cost @ x), x)
+            if left <= 0:
+                break
+            left -= 1
+        if deadline is not None and time.perf_counter() > deadline:
             break
-        if now > 0.25 * worst:
+        if now > 0.25 * worst and best is None:
             mu *= 10.0
         worst = now
-    return x
+    return x if best is None else best[1]
 
 
 # ----------------------------------------------------------------------------------------------

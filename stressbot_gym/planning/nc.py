@@ -128,8 +128,13 @@ class NCOptions:
             whole turns move the members linearly, so the LP finds the least-travel turns that put
             every robot exactly on its goal for those headings; the effort phase stops as soon as it
             is feasible and leaves 10-15 % of travel there at n >= 30.  0 (default): off.
-        adjoint: the augmented Lagrangian contracts ``J^T v`` directly instead of forming the
-            Jacobian (same iterates up to round-off, about 25 % less time per evaluation).
+        adjoint: the augmented Lagrangian gets ``F`` and ``J^T v`` from compiled kernels
+            (:mod:`stressbot_gym.planning._nc_kernels`, one pass each way) instead of forming the
+            numpy Jacobian: the same problem to round-off, about 20x less time per evaluation
+            (``benchmarks/nc_kernels.py``).
+        alm_extra_rounds: solver ``"alm"``: outer rounds run after the first feasible one (the
+            multipliers keep moving the point towards the least-effort one; the feasible point of
+            least cost is kept).  0 (default): stop at the first feasible point.
     """
 
     method: Method = "auto"
@@ -148,9 +153,10 @@ class NCOptions:
     steps_per_robot: int = 8
     lp_rounds: int = 0
     adjoint: bool = False
+    alm_extra_rounds: int = 0
 
 
-SCALE_OPTIONS: dict[str, Any] = {"adjoint": True, "steps_per_robot": 6, "lp_rounds": 1}
+SCALE_OPTIONS: dict[str, Any] = {"adjoint": True, "steps_per_robot": 6, "lp_rounds": 6}
 """``solve_min_effort(..., **SCALE_OPTIONS)``: the large-swarm settings of issue 14 (see the README,
 "Large swarms"); the defaults stay today's solver, the baseline of ``benchmarks/scale.py``."""
 
@@ -270,6 +276,8 @@ def _parse_options(options: dict[str, Any]) -> NCOptions:
         raise ValueError(f"steps_per_robot must be an integer >= 2, got {opts.steps_per_robot!r}")
     if int(opts.lp_rounds) != opts.lp_rounds or opts.lp_rounds < 0:
         raise ValueError(f"lp_rounds must be an integer >= 0, got {opts.lp_rounds!r}")
+    if int(opts.alm_extra_rounds) != opts.alm_extra_rounds or opts.alm_extra_rounds < 0:
+        raise ValueError(f"alm_extra_rounds must be an integer >= 0, got {opts.alm_extra_rounds!r}")
     for name in ("n_sequences", "max_sequences", "n_restarts", "n_roundings"):
         v = getattr(opts, name)
         if int(v) != v or v < 1:
@@ -408,7 +416,14 @@ def _run_effort(
     if solver == "slsqp":
         return effort_slsqp(problem, x0, max_iter=opts.max_iter or 50, deadline=deadline)
     if solver == "alm":
-        return effort_alm(problem, x0, max_iter=opts.max_iter or 200, feas_tol=feas_tol, deadline=deadline)
+        return effort_alm(
+            problem,
+            x0,
+            max_iter=opts.max_iter or 200,
+            feas_tol=feas_tol,
+            deadline=deadline,
+            extra_rounds=opts.alm_extra_rounds,
+        )
     if solver == "trust-constr":
         return effort_trust_constr(problem, x0, max_iter=opts.max_iter or 300, deadline=deadline)
     if solver == "ipopt":
@@ -616,7 +631,8 @@ def solve_min_effort(
             (unless ``time_limit`` cuts a run short).
         **options: see :class:`NCOptions` (``method``, ``solver``, ``tol``, ``n_sequences``,
             ``max_sequences``, ``n_restarts``, ``n_roundings``, ``max_iter``, ``time_limit``,
-            ``warm_start``, ``blas_threads``).
+            ``warm_start``, ``blas_threads``, ``init``, ``init_turn``, ``steps_per_robot``,
+            ``lp_rounds``, ``adjoint``, ``alm_extra_rounds``).
 
     Returns:
         An :class:`NCResult`.  ``success`` is judged on the replay through

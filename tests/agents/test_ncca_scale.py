@@ -39,3 +39,14 @@ def test_scale_variant_on_random5_is_collision_free_and_reaches_the_goals():
     rec = record_episode(env, policy, seed=1, policy_seed=1)
     res = replay(env.unwrapped.scenario, rec.starts, rec.headings, rec.goals, rec.actions)
     assert res.collision_free and res.success and rec.terminated
+
+
+def test_scale_variant_solves_a_14_robot_case_collision_free():
+    # A large-swarm case in the suite (issue 14): case 2 of Random14 takes about 60 NC solves.  The
+    # budget is generous so that a loaded machine cannot change the episode.
+    env = gym.make("StressBot-Random14-v0")
+    policy = NCCAPolicy(env, seed=2, **{**SCALE_OPTIONS, "time_budget": 600.0})
+    rec = record_episode(env, policy, seed=2, policy_seed=2)
+    res = replay(env.unwrapped.scenario, rec.starts, rec.headings, rec.goals, rec.actions)
+    assert rec.terminated and res.success and res.collision_free
+    assert policy.info["status"] == "done" and rec.n_steps < env.spec.max_episode_steps

@@ -33,14 +33,44 @@ def relaxed_case(n: int, seed: int, goals=None):
     return model, x, rng
 
 
-def test_adjoint_product_equals_the_jacobian_transpose():
-    n = 14
+def _long_double_residual(model: SwarmModel, x: np.ndarray) -> np.ndarray:
+    """The relaxed residual summed in long double: the reference both evaluations are held to."""
+    L = np.longdouble
+    k = model.k
+    phi, w, A = x[:k].astype(L), x[k:].astype(L), model.A.astype(L)
+    H = np.empty((k, model.n), L)
+    H[0] = model.headings.astype(L)
+    H[1:] = np.cumsum(np.mod((1 - A[:-1]) * phi[:-1, None], L(2 * np.pi)), axis=0) + H[0]
+    drive = (L(model.r) * phi + L(model.lattice) * w)[:, None] * A
+    total = np.stack(((np.cos(H) * drive).sum(0), (np.sin(H) * drive).sum(0)), axis=-1)
+    return (model.starts.astype(L) + total - model.goals.astype(L)).ravel()
+
+
+@pytest.mark.parametrize("n", [14, 126])
+def test_adjoint_product_equals_the_jacobian_transpose(n):
     model, x, rng = relaxed_case(n, 0)
     v = rng.normal(size=2 * n)
     F, J = model.relaxed_residual_jacobian(x)
     F2, vjp = model.relaxed_residual_vjp(x)
-    np.testing.assert_array_equal(F, F2)
-    np.testing.assert_allclose(vjp(v), J.T @ v, rtol=1e-12, atol=1e-12 * np.abs(J).max())
+    scale = np.abs(F).max()
+    # The compiled path rotates unit vectors instead of summing angles: equal to round-off, and
+    # closer to the long-double reference than the numpy path (whose angles reach 10^3 rad).
+    np.testing.assert_allclose(F2, F, rtol=0, atol=1e-11 * scale)
+    ref = _long_double_residual(model, x)
+    err, err_numpy = float(np.abs(F2 - ref).max()), float(np.abs(F - ref).max())
+    assert err <= 1e-13 * scale * n and err <= max(err_numpy, 1e-14 * scale)
+    np.testing.assert_allclose(vjp(v), J.T @ v, rtol=0, atol=1e-11 * np.abs(J).max() * np.abs(v).max())
+
+
+def test_adjoint_product_after_a_later_evaluation_is_its_own():
+    model, x, rng = relaxed_case(14, 3)
+    v = rng.normal(size=28)
+    _, vjp = model.relaxed_residual_vjp(x)
+    expected = vjp(v)
+    # The kernels share one set of buffers; a stale product must not read the newer point's.
+    model.relaxed_residual_vjp(x + 0.1)
+    np.testing.assert_array_equal(vjp(v), expected)
+    np.testing.assert_allclose(expected, model.relaxed_jacobian(x).T @ v, rtol=1e-12, atol=1e-12)
 
 
 @pytest.mark.parametrize("n", [5, 14])
@@ -99,6 +129,8 @@ def test_group_lp_start_and_steps_per_robot():
         ({"steps_per_robot": 1}, "steps_per_robot"),
         ({"steps_per_robot": 2.5}, "steps_per_robot"),
         ({"lp_rounds": -1}, "lp_rounds"),
+        ({"alm_extra_rounds": -1}, "alm_extra_rounds"),
+        ({"alm_extra_rounds": 1.5}, "alm_extra_rounds"),
     ],
 )
 def test_bad_scale_options_raise(options, match):
@@ -123,3 +155,21 @@ def test_whole_turn_lp_keeps_the_goals_and_never_adds_travel():
     cost = model.relaxed_cost()
     assert cost @ y <= cost @ x + 1e-9
     assert np.all(y[k:] >= 0) and np.all(y[k:] <= model.w_max + 1e-12)
+
+
+def test_alm_extra_rounds_keep_the_least_effort_feasible_point():
+    from stressbot_gym.planning._nc_core import EffortProblem, effort_alm
+
+    n = 14
+    model, x0, _ = relaxed_case(n, 7)
+    lo, hi = model.relaxed_bounds()
+    p = EffortProblem(
+        model.relaxed_cost(), model.relaxed_residual_jacobian, lo, hi, model.relaxed_residual_vjp
+    )
+    first = effort_alm(p, x0, max_iter=200, feas_tol=1e-2)
+    more = effort_alm(p, x0, max_iter=200, feas_tol=1e-2, extra_rounds=4)
+    # Both feasible; the later rounds start from the first feasible point, and the best is kept.
+    assert np.abs(model.relaxed_residual(first)).max() <= 1e-2
+    assert np.abs(model.relaxed_residual(more)).max() <= 1e-2
+    assert p.cost @ more <= p.cost @ first + 1e-12
+    assert np.all(more >= lo) and np.all(more <= hi)
