@@ -315,21 +315,23 @@ def plot(table: list[dict[str, Any]], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, (ax_t, ax_r) = plt.subplots(1, 2, figsize=(10, 4))
-    for method in dict.fromkeys(r["method"] for r in table):
+    fig, (ax_t, ax_r) = plt.subplots(1, 2, figsize=(11, 4.5))
+    for i, method in enumerate(dict.fromkeys(r["method"] for r in table)):
         rs = [r for r in table if r["method"] == method]
         if not rs:
             continue
         ns = [r["n"] for r in rs]
-        ax_t.plot(ns, [r["median_time_s"] for r in rs], "o-", label=method)
-        ax_r.plot(ns, [r["median_travel_ratio"] for r in rs], "o-", label=method)
+        # Past ten methods the colour cycle repeats: markers and dashes keep every line apart.
+        style = {"marker": "os^Dv<>ph*"[i % 10], "ls": ("-", "--", ":")[(i // 10) % 3], "label": method}
+        ax_t.plot(ns, [r["median_time_s"] for r in rs], **style)
+        ax_r.plot(ns, [r["median_travel_ratio"] for r in rs], **style)
     for ax, ylabel in ((ax_t, "median planning time [s]"), (ax_r, "median travel / straight-line bound")):
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_xlabel("robots n")
         ax.set_ylabel(ylabel)
         ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize=8)
+        ax.legend(fontsize=7, ncol=2)
     fig.suptitle("NC and NC-CA at the 5-robot density (r = 0.05): solved cases only for travel")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
