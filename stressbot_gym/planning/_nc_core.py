@@ -397,8 +397,12 @@ def effort_alm(
     multipliers go on moving the point towards the least-effort one); it returns the feasible point
     of least cost it met.
     """
+    # The residual the rounds test and the multipliers follow is the one the inner solves see: with
+    # the kernels that is one forward pass (p.fun would form the numpy Jacobian for it, 8 % of an
+    # NC-CA episode at n = 30, and differ from the kernels' residual by round-off).
+    resid = p.fun if p.fun_vjp is None else (lambda x: p.fun_vjp(x)[0])
     x = np.clip(x0, p.lo, p.hi)
-    F = p.fun(x)
+    F = resid(x)
     lam = np.zeros_like(F)
     worst = float(np.max(np.abs(F)))
     bounds = list(zip(p.lo, p.hi, strict=True))
@@ -417,7 +421,7 @@ def effort_alm(
             return float(cost @ x + y0 @ F + 0.5 * m * (F @ F)), cost + J.T @ (y0 + m * F)
 
         x, _, _ = fmin_l_bfgs_b(fg, x, bounds=bounds, maxiter=max_iter, m=20, factr=10.0, pgtol=1e-10)
-        F = p.fun(x)
+        F = resid(x)
         now = float(np.max(np.abs(F)))
         lam = lam + mu * F
         if now <= feas_tol:
