@@ -93,7 +93,8 @@ def _scale_options() -> dict[str, Any]:
     # time per evaluation), not its steps_per_robot or lp_rounds: with those, 14-robot episodes ran to
     # the step limit (two tried with both, one with steps_per_robot alone; the cause is not measured).
     # Four candidates per re-plan instead of eight: at n = 30 the planning time is the NC solves, and
-    # half of them reached the goals in 3 of 3 cases against 2 of 3 (README, "Large swarms").
+    # eight solved no more of the first three 30-robot cases (2 of 3 each) with more solves per case
+    # (README, "Large swarms"; three cases do not rank them finely, the outcomes flip on round-off).
     return {"subgoal": 3.0, "n_candidates": 4, "nc_options": {**DEFAULT_NC_OPTIONS, "adjoint": True}}
 
 
