@@ -207,9 +207,13 @@ class SwarmModel:
     def relaxed_jacobian(self, x: FloatArray) -> FloatArray:
         return self.relaxed_residual_jacobian(x)[1]
 
+    def step_headings(self, phi: FloatArray) -> FloatArray:
+        """``(k, n)`` headings before every step of the relaxation with heading changes ``phi``."""
+        return self._step_headings(self.turn * phi[:, None])
+
     def lattice_columns(self, phi: FloatArray) -> FloatArray:
         """``(2n, k)``: exact displacement of one extra whole turn at each step, ``L * A_k e(theta_k)``."""
-        H = self._step_headings(self.turn * phi[:, None])
+        H = self.step_headings(phi)
         ecs = np.stack((np.cos(H), np.sin(H)), axis=-1) * self.A[..., None]
         return self.lattice * ecs.reshape(self.k, 2 * self.n).T
 
@@ -389,13 +393,16 @@ def effort_alm(
     deadline: float | None = None,
     mu: float = 1.0,
     extra_rounds: int = 0,
+    lam0: FloatArray | None = None,
+    max_rounds: int = 40,
 ) -> FloatArray:
     """Augmented Lagrangian with L-BFGS-B inner solves: O(n k) per iteration, so it scales.
 
-    ``max_iter`` bounds the inner L-BFGS-B iterations of each outer round (at most 40 rounds);
-    stops once ``max|F| <= feas_tol``, or, with ``extra_rounds``, that many rounds later (the
-    multipliers go on moving the point towards the least-effort one); it returns the feasible point
-    of least cost it met.
+    ``max_iter`` bounds the inner L-BFGS-B iterations of each outer round (at most ``max_rounds``
+    rounds); stops once ``max|F| <= feas_tol``, or, with ``extra_rounds``, that many rounds later
+    (the multipliers go on moving the point towards the least-effort one); it returns the feasible
+    point of least cost it met, else the last point.  ``lam0``: initial multipliers (e.g. an LP's
+    duals at a feasible ``x0``), zero by default.
     """
     # The residual the rounds test and the multipliers follow is the one the inner solves see: with
     # the kernels that is one forward pass (p.fun would form the numpy Jacobian for it, 8 % of an
@@ -403,13 +410,13 @@ def effort_alm(
     resid = p.fun if p.fun_vjp is None else (lambda x: p.fun_vjp(x)[0])
     x = np.clip(x0, p.lo, p.hi)
     F = resid(x)
-    lam = np.zeros_like(F)
+    lam = np.zeros_like(F) if lam0 is None else np.array(lam0, dtype=np.float64)
     worst = float(np.max(np.abs(F)))
     bounds = list(zip(p.lo, p.hi, strict=True))
     cost = p.cost
     best: tuple[float, FloatArray] | None = None
     left = extra_rounds
-    for _ in range(40):
+    for _ in range(max_rounds):
         y0 = lam.copy()
         m = mu
 

@@ -89,6 +89,7 @@ Solver = Literal["auto", "slsqp", "alm", "trust-constr", "ipopt"]
 # SLSQP needs ~5 s), measured with benchmarks/nc.py --sections solvers,scale.
 _SLSQP_MAX_VARS = 160
 _POLISH_TOL = 1e-10
+_ALM_REFINE_ROUNDS = 3
 
 
 @dataclass(frozen=True)
@@ -135,6 +136,16 @@ class NCOptions:
         alm_extra_rounds: solver ``"alm"``: outer rounds run after the first feasible one (the
             multipliers keep moving the point towards the least-effort one; the feasible point of
             least cost is kept).  0 (default): stop at the first feasible point.
+        lp_insert: with ``lp_rounds``: the whole-turn LP may also insert, before any step, steps of
+            any group that change no heading (whole turns only).  At that moment's headings such a
+            step moves only its members, linearly, so every round's LP chooses among ``m`` drive
+            directions per position instead of one, at no turning cost (column generation on the
+            LP's duals keeps it small).  The sequence then grows, by at most ``2 n`` steps a round
+            (plus splits of drives above ``u_max``), and the result's ``sequence`` is the one to
+            execute, also when a ``sequence`` was given.  Each round's effort phase then starts
+            from the LP's duals as multipliers (3 outer rounds of at most 50 iterations), and each
+            round's LP from the last one's optimal basis (HiGHS).  False (default): the sequence is
+            kept.
     """
 
     method: Method = "auto"
@@ -154,11 +165,14 @@ class NCOptions:
     lp_rounds: int = 0
     adjoint: bool = False
     alm_extra_rounds: int = 0
+    lp_insert: bool = False
 
 
-SCALE_OPTIONS: dict[str, Any] = {"adjoint": True, "steps_per_robot": 6, "lp_rounds": 6}
+SCALE_OPTIONS: dict[str, Any] = {"adjoint": True, "steps_per_robot": 6, "lp_rounds": 20, "lp_insert": True}
 """``solve_min_effort(..., **SCALE_OPTIONS)``: the large-swarm settings of issue 14 (see the README,
-"Large swarms"); the defaults stay today's solver, the baseline of ``benchmarks/scale.py``."""
+"Large swarms"); the defaults stay today's solver, the baseline of ``benchmarks/scale.py``.  With
+``lp_insert`` the plan's sequence grows (9 to 20 steps per robot instead of 6 on the benchmark): execute
+``result.sequence``."""
 
 
 def group_drive_bound(groups: GroupMatrix, distances: FloatArray) -> tuple[float, FloatArray]:
@@ -276,6 +290,8 @@ def _parse_options(options: dict[str, Any]) -> NCOptions:
         raise ValueError(f"steps_per_robot must be an integer >= 2, got {opts.steps_per_robot!r}")
     if int(opts.lp_rounds) != opts.lp_rounds or opts.lp_rounds < 0:
         raise ValueError(f"lp_rounds must be an integer >= 0, got {opts.lp_rounds!r}")
+    if not isinstance(opts.lp_insert, (bool, np.bool_)):
+        raise ValueError(f"lp_insert must be True or False, got {opts.lp_insert!r}")
     if int(opts.alm_extra_rounds) != opts.alm_extra_rounds or opts.alm_extra_rounds < 0:
         raise ValueError(f"alm_extra_rounds must be an integer >= 0, got {opts.alm_extra_rounds!r}")
     for name in ("n_sequences", "max_sequences", "n_restarts", "n_roundings"):
@@ -366,6 +382,7 @@ class _Candidate:
     u: FloatArray
     error: float
     travel: float
+    sequence: IntArray | None = None  # set when the attempt changed the sequence (lp_insert)
 
 
 def _polish_tol(opts: NCOptions) -> float:
@@ -412,6 +429,7 @@ def _run_effort(
     deadline: float | None,
     feas_tol: float,
     casadi_builder: Any,
+    lam0: FloatArray | None = None,
 ) -> FloatArray:
     if solver == "slsqp":
         return effort_slsqp(problem, x0, max_iter=opts.max_iter or 50, deadline=deadline)
@@ -423,6 +441,10 @@ def _run_effort(
             feas_tol=feas_tol,
             deadline=deadline,
             extra_rounds=opts.alm_extra_rounds,
+            lam0=lam0,
+            # From an LP round's feasible point and duals a few rounds find the new headings; the
+            # next LP restores feasibility exactly, so chasing it here would only cost time.
+            max_rounds=40 if lam0 is None else _ALM_REFINE_ROUNDS,
         )
     if solver == "trust-constr":
         return effort_trust_constr(problem, x0, max_iter=opts.max_iter or 300, deadline=deadline)
@@ -439,39 +461,63 @@ def _lattice_attempt(
     deadline: float | None,
     x0: FloatArray | None,
 ) -> _Candidate | None:
-    k = model.k
-    lo, hi = model.relaxed_bounds()
+    given = model
     if x0 is None:
         x0 = _lattice_start(model, rng, opts)
-    vjp = model.relaxed_residual_vjp if opts.adjoint else None
-    problem = EffortProblem(model.relaxed_cost(), model.relaxed_residual_jacobian, lo, hi, vjp)
 
-    def ipopt(x_init: FloatArray, max_iter: int) -> FloatArray:
-        from stressbot_gym.planning._nc_casadi import solve_relaxed_ipopt
+    def effort(
+        model: SwarmModel, x: FloatArray, run_opts: NCOptions, lam0: FloatArray | None = None
+    ) -> FloatArray:
+        lo, hi = model.relaxed_bounds()
+        vjp = model.relaxed_residual_vjp if opts.adjoint else None
+        problem = EffortProblem(model.relaxed_cost(), model.relaxed_residual_jacobian, lo, hi, vjp)
 
-        return solve_relaxed_ipopt(model, x_init, max_iter=max_iter)
+        def ipopt(x_init: FloatArray, max_iter: int) -> FloatArray:
+            from stressbot_gym.planning._nc_casadi import solve_relaxed_ipopt
 
-    # The rounding adds an error of about L/2 per step anyway, so 1e-2 is as good as exact here.
-    x = _run_effort(solver, problem, x0, opts, deadline, 1e-2, ipopt)
+            return solve_relaxed_ipopt(model, x_init, max_iter=max_iter)
+
+        # The rounding adds an error of about L/2 per step anyway, so 1e-2 is as good as exact here.
+        return _run_effort(solver, problem, x, run_opts, deadline, 1e-2, ipopt, lam0)
+
+    x = effort(model, x0, opts)
     if not np.all(np.isfinite(x)):
         return None
+    lam: FloatArray | None = None
+    basis: _Basis | None = None
     for r in range(opts.lp_rounds):
+        if opts.lp_insert:
+            if r > 0:
+                if deadline is not None and time.perf_counter() > deadline:
+                    break
+                x_try = effort(model, x, dataclasses.replace(opts, max_iter=50), lam)
+            else:
+                x_try = x
+            step = _insertion_lp(model, x_try, basis=basis)
+            if step is None:  # the LP found no whole turns for these headings: keep the last plan
+                if r == 0:
+                    break
+                continue
+            model, x, lam, basis = step
+            continue
         if r > 0:
             if deadline is not None and time.perf_counter() > deadline:
                 break
-            x = _run_effort(solver, problem, x, dataclasses.replace(opts, max_iter=50), deadline, 1e-2, ipopt)
+            x = effort(model, x, dataclasses.replace(opts, max_iter=50))
         x = _whole_turn_lp(model, x)
+    k = model.k
     phi = np.clip(x[:k], 0.0, 2.0 * np.pi)
     w = x[k:]
     best: _Candidate | None = None
     ulo, uhi = np.zeros(k), np.full(k, model.u_max)
+    sequence = None if model is given else model.sequence
     for v in range(opts.n_roundings):
         order = None if v == 0 else rng.permutation(k)
         N = refine_lattice(model, phi, diffuse_round(model, phi, w, order))
         u, ok = bounded_newton(
             model.residual_jacobian, model.r * phi + model.lattice * N, ulo, uhi, tol=_polish_tol(opts)
         )
-        cand = _Candidate(u, float(np.max(np.abs(model.residual(u)))), model.travel(u))
+        cand = _Candidate(u, float(np.max(np.abs(model.residual(u)))), model.travel(u), sequence)
         if best is None or cand.error < best.error:
             best = cand
         if ok or cand.error <= _accept_tol(opts):
@@ -496,6 +542,173 @@ def _whole_turn_lp(model: SwarmModel, x: FloatArray) -> FloatArray:
     if res.status != 0:
         return x
     return np.concatenate((phi, np.clip(res.x, 0.0, model.w_max)))
+
+
+_Basis = tuple[IntArray, IntArray]  # HiGHS basis status codes of an LP's columns and rows
+
+
+class _ColumnLP:
+    """``min c @ w`` s.t. ``A w = rhs``, ``0 <= w <= upper``, grown by columns (column generation).
+
+    HiGHS through highspy rather than :func:`scipy.optimize.linprog`, which always starts afresh:
+    after new columns the simplex goes on from the last basis, and a round's LP can start from the
+    previous round's basis (:meth:`set_basis`), so a pass costs a fraction of a fresh solve.
+    """
+
+    def __init__(self, rhs: FloatArray) -> None:
+        import highspy
+
+        self._highspy = highspy
+        self.at_upper = int(highspy.HighsBasisStatus.kUpper)  # status code of a column at its bound
+        self.h = highspy.Highs()
+        self.h.setOptionValue("output_flag", False)
+        self.h.setOptionValue("random_seed", 0)
+        rhs = np.asarray(rhs, dtype=np.float64)
+        none = np.zeros(0, np.int32)
+        self.h.addRows(len(rhs), rhs, rhs, 0, np.zeros(len(rhs), np.int32), none, np.zeros(0))
+
+    def add(self, cost: FloatArray, cols: FloatArray, upper: float | None) -> None:
+        """Dense columns ``cols`` (``(rows, c)``) of cost ``cost`` and bounds ``[0, upper]`` (None: none)."""
+        c = cols.shape[1]
+        nz = cols.T != 0.0  # column-major order: the entries of column 0, then column 1, ...
+        starts = np.concatenate(([0], np.cumsum(nz.sum(axis=1))[:-1])).astype(np.int32)
+        index = np.nonzero(nz)[1].astype(np.int32)
+        hi = np.full(c, self._highspy.kHighsInf if upper is None else float(upper))
+        self.h.addCols(
+            c, np.asarray(cost, np.float64), np.zeros(c), hi, int(index.size), starts, index, cols.T[nz]
+        )
+
+    def solve(self) -> tuple[FloatArray, FloatArray] | None:
+        """``(w, y)`` at the optimum (``y`` the row duals, d cost / d rhs), None when there is none."""
+        self.h.run()
+        if self.h.getModelStatus() != self._highspy.HighsModelStatus.kOptimal:
+            return None
+        sol = self.h.getSolution()
+        return np.asarray(sol.col_value, dtype=np.float64), np.asarray(sol.row_dual, dtype=np.float64)
+
+    def basis(self) -> _Basis:
+        """The last solve's basis: status codes (``HighsBasisStatus``) of the columns and the rows."""
+        b = self.h.getBasis()
+        return (
+            np.array([int(v) for v in b.col_status], dtype=np.int64),
+            np.array([int(v) for v in b.row_status], dtype=np.int64),
+        )
+
+    def set_basis(self, basis: _Basis) -> None:
+        """Start the next solve from ``basis``; HiGHS repairs it (alien) if it is not a square one."""
+        hs = self._highspy
+        b = hs.HighsBasis()
+        b.col_status = [hs.HighsBasisStatus(int(v)) for v in basis[0]]
+        b.row_status = [hs.HighsBasisStatus(int(v)) for v in basis[1]]
+        b.alien = True
+        b.valid = True
+        self.h.setBasis(b)
+
+
+def _insertion_lp(
+    model: SwarmModel, x: FloatArray, max_columns: int | None = None, basis: _Basis | None = None
+) -> tuple[SwarmModel, FloatArray, FloatArray, _Basis] | None:
+    """:func:`_whole_turn_lp` that may also insert heading-neutral steps (``NCOptions.lp_insert``).
+
+    Before step ``k`` every robot faces ``theta(k)``; a step of group ``g`` with ``phi = 0`` and
+    ``w`` whole turns moves g's members by ``w L e(theta(k))`` and turns nobody, so it is one more
+    linear column, of cost ``|G_g| w``.  All ``k m`` such columns are candidates; column generation
+    adds those whose reduced cost on the LP's duals is negative (at most ``max_columns`` per pass,
+    default ``2 n``) until none is.  Inserted columns have no upper bound: a drive above ``w_max``
+    becomes several steps.  Returns ``(model, x, lam, basis)`` of the new sequence (the same model
+    when nothing is inserted), ``lam`` the LP's duals as multipliers of the augmented Lagrangian's
+    residual and ``basis`` the optimal basis carried over to the new sequence's steps, or None when
+    the LP has no solution.  ``basis``: the one a previous call returned for ``model``; the next
+    round's headings differ a little, so its simplex starts near the optimum (a fraction of the
+    iterations of a fresh solve).
+    """
+    k, n = model.k, model.n
+    m = model.groups.shape[0]
+    phi = x[:k]
+    grp = np.asarray(model.groups, dtype=np.float64)
+    sizes = grp.sum(axis=1)
+    H = model.step_headings(phi)  # (k, n): headings before every step
+    C, S = np.cos(H), np.sin(H)
+    base = model.lattice_columns(phi)
+    rhs = (model.goals - model.starts).ravel() - base @ (model.r * phi / model.lattice)
+    per_pass = 2 * n if max_columns is None else int(max_columns)
+    lp = _ColumnLP(rhs)
+    lp.add(model.cost, base, model.w_max)
+    if basis is not None and len(basis[0]) == k:
+        lp.set_basis(basis)
+    chosen = np.zeros((k, m), dtype=bool)
+    picked: list[tuple[int, int]] = []
+
+    def offer(cells: IntArray) -> None:
+        ks, gs = cells // m, cells % m
+        chosen[ks, gs] = True
+        picked.extend(zip(ks.tolist(), gs.tolist(), strict=True))
+        cols = np.empty((2 * n, len(cells)))
+        cols[0::2] = (grp[gs] * C[ks]).T * model.lattice
+        cols[1::2] = (grp[gs] * S[ks]).T * model.lattice
+        lp.add(sizes[gs], cols, None)
+
+    sol = None
+    for _ in range(200):  # column generation ends long before (each pass adds <= per_pass columns)
+        sol = lp.solve()
+        if sol is None:
+            if picked:  # columns only widen the LP, so this is HiGHS giving up, not infeasibility
+                return None
+            # The sequence alone cannot reach the goals with these headings: offer every column.
+            offer(np.arange(k * m))
+            continue
+        y = sol[1]
+        # Reduced cost of "g drives one whole turn before step k": |G_g| - L sum_{j in g} <y_j, e_jk>.
+        gain = (C * y[0::2] + S * y[1::2]) @ grp.T * model.lattice
+        reduced = sizes[None, :] - gain
+        reduced[chosen] = np.inf
+        flat = np.flatnonzero(reduced.ravel() < -1e-9 * max(1.0, float(sizes.max())))
+        if flat.size == 0:
+            break
+        offer(flat[np.argsort(reduced.ravel()[flat], kind="stable")[:per_pass]])
+    assert sol is not None
+    xs, y = sol
+    w_base = np.clip(xs[:k], 0.0, model.w_max)
+    inserted: dict[int, list[tuple[int, float, int]]] = {}
+    for j, ((kk, gg), v) in enumerate(zip(picked, xs[k:], strict=True)):
+        if v > 1e-12:
+            inserted.setdefault(kk, []).append((gg, float(v), j))
+    # d(cost)/d(rhs) of the LP, in the relaxed cost's units (L |G| per whole turn): the residual is
+    # F = A w - rhs, so the augmented Lagrangian's multipliers are -L y.
+    lam = -model.lattice * y
+    col_status, row_status = lp.basis()
+    if not inserted:
+        return model, np.concatenate((phi, w_base)), lam, (col_status[:k], row_status)
+    seq: list[int] = []
+    new_phi: list[float] = []
+    new_w: list[float] = []
+    status: list[int] = []
+    for kk in range(k):
+        for gg, v, j in sorted(inserted.get(kk, [])):
+            parts = int(np.ceil(v / model.w_max - 1e-12))
+            seq.extend([gg] * parts)
+            new_phi.extend([0.0] * parts)
+            new_w.extend([v / parts] * parts)
+            # The basis reads a split drive as full parts at the bound and the rest basic.
+            status.extend([lp.at_upper] * (parts - 1) + [int(col_status[k + j])])
+        seq.append(int(model.sequence[kk]))
+        new_phi.append(float(phi[kk]))
+        new_w.append(float(w_base[kk]))
+        status.append(int(col_status[kk]))
+    grown = SwarmModel(
+        model.starts,
+        model.headings,
+        model.goals,
+        model.groups,
+        np.array(seq, dtype=np.int64),
+        model.u_max,
+        model.radii,
+    )
+    return grown, np.concatenate((new_phi, new_w)), lam, (np.array(status, dtype=np.int64), row_status)
+
+
+def _relaxed_travel(model: SwarmModel, x: FloatArray) -> float:
+    return float(model.relaxed_cost() @ x)
 
 
 def _lattice_start(model: SwarmModel, rng: np.random.Generator, opts: NCOptions) -> FloatArray:
@@ -632,7 +845,7 @@ def solve_min_effort(
         **options: see :class:`NCOptions` (``method``, ``solver``, ``tol``, ``n_sequences``,
             ``max_sequences``, ``n_restarts``, ``n_roundings``, ``max_iter``, ``time_limit``,
             ``warm_start``, ``blas_threads``, ``init``, ``init_turn``, ``steps_per_robot``,
-            ``lp_rounds``, ``adjoint``, ``alm_extra_rounds``).
+            ``lp_rounds``, ``adjoint``, ``alm_extra_rounds``, ``lp_insert``).
 
     Returns:
         An :class:`NCResult`.  ``success`` is judged on the replay through
@@ -714,7 +927,7 @@ def _solve(
         cand, a, solver = _solve_sequence(model, rng, opts, method, deadline, warm)
         attempts += a
         if cand is not None and (best is None or _better(cand, best[0], _accept_tol(opts))):
-            best = (cand, s)
+            best = (cand, s if cand.sequence is None else cand.sequence)
         out_of_time = deadline is not None and time.perf_counter() > deadline
         solved = best is not None and best[0].error <= _accept_tol(opts)
         cap = max(opts.max_sequences, opts.n_sequences)

@@ -57,12 +57,15 @@ def test_noise_free_mpc_takes_ncca_actions(seed):
     assert rec_m.policy_info["n_warm_replans"] == 0 and rec_m.policy_info["n_fine_plans"] == 0
 
 
-def test_noisy_episode_reaches_the_goals_with_feedback():
+def _noisy_mpc_episode(seed: int):
     env = gym.make("StressBot-Random5-v0", **LEVEL_005)
-    policy = MPCPolicy(env, seed=1000)
-    rec = record_episode(env, policy, seed=1000, policy_seed=1000)
+    return env, record_episode(env, MPCPolicy(env, seed=seed), seed=seed, policy_seed=seed)
+
+
+def test_noisy_episode_reaches_the_goals_with_feedback():
+    env, rec = _noisy_mpc_episode(1000)
     info = rec.policy_info
-    assert rec.terminated and not rec.truncated and rec.n_steps <= MPC_STEPS_SEED_1000
+    assert rec.terminated and not rec.truncated
     assert bool(np.all(np.hypot(*(rec.env_positions - env.unwrapped.goals).T) <= 0.1))
     assert rec.env_collisions == 0
     assert info["status"] == "done"
@@ -76,16 +79,17 @@ def test_noisy_episode_reaches_the_goals_with_feedback():
     assert np.abs(est / true_r - 1).max() < np.abs(0.05 / true_r - 1).max()
 
 
-MPC_STEPS_SEED_1000 = 100
-"""Steps within which mpc finishes the level-0.05 episode of seed 1000 (it takes 99)."""
-
-
-def test_ncca_fails_where_mpc_succeeds():
+@pytest.mark.parametrize("seed", [1000, 1001])
+def test_ncca_fails_where_mpc_succeeds(seed):
     # The issue's premise on the same episode: NC-CA's plans under this noise do not land within
-    # the steps mpc needs.  A step budget, not a wall-time one, so the verdict is machine-independent.
-    env = gym.make("StressBot-Random5-v0", **LEVEL_005, max_episode_steps=MPC_STEPS_SEED_1000)
-    policy = NCCAPolicy(env, seed=1000, time_budget=1e9)
-    rec = record_episode(env, policy, seed=1000, policy_seed=1000)
+    # the steps mpc needs.  A step budget, not a wall-time one; and mpc's own step count, not a
+    # fixed one: the episode is chaotic, so the step count moves with round-off (99 steps for seed
+    # 1000 on one CPU, 276 on another whose BLAS picks other kernels), but not the verdict.
+    _, mpc = _noisy_mpc_episode(seed)
+    assert mpc.terminated
+    env = gym.make("StressBot-Random5-v0", **LEVEL_005, max_episode_steps=mpc.n_steps)
+    policy = NCCAPolicy(env, seed=seed, time_budget=1e9)
+    rec = record_episode(env, policy, seed=seed, policy_seed=seed)
     assert not rec.terminated and rec.truncated
 
 

@@ -105,7 +105,8 @@ def test_scale_options_solve_a_30_robot_case_exactly():
     G = group_matrix(n)
     s, h, g = density_case(n, 3)
     res = solve_min_effort(s, h, g, G, seed=0, **SCALE_OPTIONS)
-    assert res.success and len(res.u) == SCALE_OPTIONS["steps_per_robot"] * n
+    # lp_insert grows the sequence beyond the k = 6 n it starts from; the plan is for that sequence.
+    assert res.success and len(res.sequence) == len(res.u) >= SCALE_OPTIONS["steps_per_robot"] * n
     P, _ = rollout(s, h, G, res.sequence, res.u, 0.05)
     assert np.max(np.abs(P[-1] - g)) <= res.tol
 
@@ -131,6 +132,8 @@ def test_group_lp_start_and_steps_per_robot():
         ({"lp_rounds": -1}, "lp_rounds"),
         ({"alm_extra_rounds": -1}, "alm_extra_rounds"),
         ({"alm_extra_rounds": 1.5}, "alm_extra_rounds"),
+        ({"lp_insert": 1}, "lp_insert"),
+        ({"lp_insert": "yes"}, "lp_insert"),
     ],
 )
 def test_bad_scale_options_raise(options, match):
@@ -173,3 +176,78 @@ def test_alm_extra_rounds_keep_the_least_effort_feasible_point():
     assert np.abs(model.relaxed_residual(more)).max() <= 1e-2
     assert p.cost @ more <= p.cost @ first + 1e-12
     assert np.all(more >= lo) and np.all(more <= hi)
+
+
+def _feasible_case(n: int, seed: int):
+    """A density case's model whose goals are where the relaxation ends from x: x is feasible."""
+    probe, x, _ = relaxed_case(n, seed)
+    goals = probe.goals + probe.relaxed_residual(x).reshape(n, 2)
+    model, _, _ = relaxed_case(n, seed, goals=goals)
+    return model, x
+
+
+def _is_subsequence(small: np.ndarray, big: np.ndarray) -> bool:
+    it = iter(big.tolist())
+    return all(any(b == a for b in it) for a in small.tolist())
+
+
+def test_insertion_lp_keeps_the_goals_and_beats_the_whole_turn_lp():
+    from stressbot_gym.planning.nc import _insertion_lp, _relaxed_travel, _whole_turn_lp
+
+    n = 14
+    model, x = _feasible_case(n, 5)
+    grown, y, lam, _ = _insertion_lp(model, x)
+    # Its LP holds the whole-turn LP's columns and more: never more travel than that LP.
+    assert _relaxed_travel(grown, y) <= _relaxed_travel(model, _whole_turn_lp(model, x)) + 1e-7
+    assert grown.k > model.k  # at these headings other groups' drives pay off
+    assert np.abs(grown.relaxed_residual(y)).max() < 1e-7
+    assert _is_subsequence(model.sequence, grown.sequence)
+    kk = grown.k
+    phi, w = y[:kk], y[kk:]
+    # Inserted steps turn nobody, so the original steps keep their headings and heading changes.
+    assert np.isclose(phi.sum(), x[: model.k].sum())
+    assert np.all(w >= 0) and np.all(w <= grown.w_max + 1e-9)
+    assert lam.shape == (2 * n,) and np.all(np.isfinite(lam))
+
+
+def test_insertion_lp_from_the_last_basis_finds_the_same_optimum():
+    from stressbot_gym.planning.nc import _insertion_lp, _relaxed_travel
+
+    n = 14
+    model, x = _feasible_case(n, 6)
+    grown, y, _, basis = _insertion_lp(model, x)
+    assert len(basis[0]) == grown.k and len(basis[1]) == 2 * n
+    # The next round's headings: the same sequence with heading changes moved a little.
+    rng = np.random.default_rng(0)
+    y2 = y.copy()
+    y2[: grown.k] = np.clip(y[: grown.k] + rng.normal(0, 0.01, grown.k), 0, 2 * np.pi)
+    cold = _insertion_lp(grown, y2)
+    warm = _insertion_lp(grown, y2, basis=basis)
+    assert cold is not None and warm is not None
+    # Both are optima of the same LP (column generation ends with no improving column either way).
+    assert _relaxed_travel(warm[0], warm[1]) == pytest.approx(_relaxed_travel(cold[0], cold[1]), rel=1e-7)
+    assert np.abs(warm[0].relaxed_residual(warm[1])).max() < 1e-7
+    # A basis of another shape is not used (it would belong to another sequence).
+    other = _insertion_lp(grown, y2, basis=(basis[0][:-1], basis[1]))
+    assert other is not None
+    assert _relaxed_travel(other[0], other[1]) == pytest.approx(_relaxed_travel(cold[0], cold[1]), rel=1e-7)
+
+
+def test_lp_insert_plans_replay_and_cost_less():
+    n = 30
+    G = group_matrix(n)
+    s, h, g = density_case(n, 4)
+    assert SCALE_OPTIONS["lp_insert"]
+    base = solve_min_effort(s, h, g, G, seed=0, **{**SCALE_OPTIONS, "lp_insert": False})
+    res = solve_min_effort(s, h, g, G, seed=0, **SCALE_OPTIONS)
+    assert base.success and res.success
+    # The sequence grew by inserted steps and the plan's u are for that sequence.
+    assert len(base.sequence) == SCALE_OPTIONS["steps_per_robot"] * n
+    assert len(res.sequence) == len(res.u) > len(base.sequence)
+    P, _ = rollout(s, h, G, res.sequence, res.u, 0.05)
+    assert np.max(np.abs(P[-1] - g)) <= res.tol
+    assert np.all(res.u >= 0) and np.all(res.u <= 3.5 + 1e-12)
+    assert res.travel < base.travel
+    again = solve_min_effort(s, h, g, G, seed=0, **SCALE_OPTIONS)
+    np.testing.assert_array_equal(again.sequence, res.sequence)
+    np.testing.assert_array_equal(again.u, res.u)
