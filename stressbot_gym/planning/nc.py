@@ -525,6 +525,16 @@ def _lattice_attempt(
     return best
 
 
+def _whole_turn_system(model: SwarmModel, phi: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """``(A, rhs)``: with heading changes ``phi`` the relaxation ends on the goals iff ``A w = rhs``.
+
+    ``A`` (``(2n, k)``) holds ``L e(theta)`` of every step's members, ``rhs`` the goal offsets less
+    the ``r phi`` drive of the turns.
+    """
+    A = model.lattice_columns(phi)
+    return A, (model.goals - model.starts).ravel() - A @ (model.r * phi / model.lattice)
+
+
 def _whole_turn_lp(model: SwarmModel, x: FloatArray) -> FloatArray:
     """``x = (phi, w)`` with ``w`` replaced by the least-travel whole turns for the headings of ``phi``.
 
@@ -536,8 +546,7 @@ def _whole_turn_lp(model: SwarmModel, x: FloatArray) -> FloatArray:
 
     k = model.k
     phi = x[:k]
-    G = model.lattice_columns(phi)  # (2n, k): L * e(theta) of the members, per step
-    rhs = (model.goals - model.starts).ravel() - G @ (model.r * phi / model.lattice)
+    G, rhs = _whole_turn_system(model, phi)
     res = linprog(model.cost, A_eq=G, b_eq=rhs, bounds=(0.0, model.w_max), method="highs")
     if res.status != 0:
         return x
@@ -606,15 +615,15 @@ class _ColumnLP:
 
 
 def _insertion_lp(
-    model: SwarmModel, x: FloatArray, max_columns: int | None = None, basis: _Basis | None = None
+    model: SwarmModel, x: FloatArray, basis: _Basis | None = None
 ) -> tuple[SwarmModel, FloatArray, FloatArray, _Basis] | None:
     """:func:`_whole_turn_lp` that may also insert heading-neutral steps (``NCOptions.lp_insert``).
 
     Before step ``k`` every robot faces ``theta(k)``; a step of group ``g`` with ``phi = 0`` and
     ``w`` whole turns moves g's members by ``w L e(theta(k))`` and turns nobody, so it is one more
     linear column, of cost ``|G_g| w``.  All ``k m`` such columns are candidates; column generation
-    adds those whose reduced cost on the LP's duals is negative (at most ``max_columns`` per pass,
-    default ``2 n``) until none is.  Inserted columns have no upper bound: a drive above ``w_max``
+    adds those whose reduced cost on the LP's duals is negative (the ``2 n`` most negative a pass)
+    until none is.  Inserted columns have no upper bound: a drive above ``w_max``
     becomes several steps.  Returns ``(model, x, lam, basis)`` of the new sequence (the same model
     when nothing is inserted), ``lam`` the LP's duals as multipliers of the augmented Lagrangian's
     residual and ``basis`` the optimal basis carried over to the new sequence's steps, or None when
@@ -629,9 +638,7 @@ def _insertion_lp(
     sizes = grp.sum(axis=1)
     H = model.step_headings(phi)  # (k, n): headings before every step
     C, S = np.cos(H), np.sin(H)
-    base = model.lattice_columns(phi)
-    rhs = (model.goals - model.starts).ravel() - base @ (model.r * phi / model.lattice)
-    per_pass = 2 * n if max_columns is None else int(max_columns)
+    base, rhs = _whole_turn_system(model, phi)
     lp = _ColumnLP(rhs)
     lp.add(model.cost, base, model.w_max)
     if basis is not None and len(basis[0]) == k:
@@ -649,7 +656,7 @@ def _insertion_lp(
         lp.add(sizes[gs], cols, None)
 
     sol = None
-    for _ in range(200):  # column generation ends long before (each pass adds <= per_pass columns)
+    for _ in range(200):  # column generation ends long before (each pass adds <= 2 n columns)
         sol = lp.solve()
         if sol is None:
             if picked:  # columns only widen the LP, so this is HiGHS giving up, not infeasibility
@@ -665,7 +672,7 @@ def _insertion_lp(
         flat = np.flatnonzero(reduced.ravel() < -1e-9 * max(1.0, float(sizes.max())))
         if flat.size == 0:
             break
-        offer(flat[np.argsort(reduced.ravel()[flat], kind="stable")[:per_pass]])
+        offer(flat[np.argsort(reduced.ravel()[flat], kind="stable")[: 2 * n]])
     assert sol is not None
     xs, y = sol
     w_base = np.clip(xs[:k], 0.0, model.w_max)
@@ -705,10 +712,6 @@ def _insertion_lp(
         model.radii,
     )
     return grown, np.concatenate((new_phi, new_w)), lam, (np.array(status, dtype=np.int64), row_status)
-
-
-def _relaxed_travel(model: SwarmModel, x: FloatArray) -> float:
-    return float(model.relaxed_cost() @ x)
 
 
 def _lattice_start(model: SwarmModel, rng: np.random.Generator, opts: NCOptions) -> FloatArray:

@@ -142,14 +142,22 @@ def test_bad_scale_options_raise(options, match):
         solve_min_effort(s, h, g, group_matrix(5), **options)
 
 
+def _feasible_case(n: int, seed: int):
+    """A density case's model with goals where the relaxation ends from x, so that x is feasible."""
+    probe, x, _ = relaxed_case(n, seed)
+    goals = probe.goals + probe.relaxed_residual(x).reshape(n, 2)
+    model, _, _ = relaxed_case(n, seed, goals=goals)
+    return model, x
+
+
+def _relaxed_travel(model: SwarmModel, x: np.ndarray) -> float:
+    return float(model.relaxed_cost() @ x)
+
+
 def test_whole_turn_lp_keeps_the_goals_and_never_adds_travel():
     from stressbot_gym.planning.nc import _whole_turn_lp
 
-    n = 14
-    probe, x, _ = relaxed_case(n, 5)
-    # Goals where the relaxed model ends from x, so that x itself is feasible.
-    goals = probe.goals + probe.relaxed_residual(x).reshape(n, 2)
-    model, _, _ = relaxed_case(n, 5, goals=goals)
+    model, x = _feasible_case(14, 5)
     k = model.k
     assert np.abs(model.relaxed_residual(x)).max() < 1e-9
     y = _whole_turn_lp(model, x)
@@ -178,21 +186,13 @@ def test_alm_extra_rounds_keep_the_least_effort_feasible_point():
     assert np.all(more >= lo) and np.all(more <= hi)
 
 
-def _feasible_case(n: int, seed: int):
-    """A density case's model whose goals are where the relaxation ends from x: x is feasible."""
-    probe, x, _ = relaxed_case(n, seed)
-    goals = probe.goals + probe.relaxed_residual(x).reshape(n, 2)
-    model, _, _ = relaxed_case(n, seed, goals=goals)
-    return model, x
-
-
 def _is_subsequence(small: np.ndarray, big: np.ndarray) -> bool:
     it = iter(big.tolist())
     return all(any(b == a for b in it) for a in small.tolist())
 
 
 def test_insertion_lp_keeps_the_goals_and_beats_the_whole_turn_lp():
-    from stressbot_gym.planning.nc import _insertion_lp, _relaxed_travel, _whole_turn_lp
+    from stressbot_gym.planning.nc import _insertion_lp, _whole_turn_lp
 
     n = 14
     model, x = _feasible_case(n, 5)
@@ -211,7 +211,7 @@ def test_insertion_lp_keeps_the_goals_and_beats_the_whole_turn_lp():
 
 
 def test_insertion_lp_from_the_last_basis_finds_the_same_optimum():
-    from stressbot_gym.planning.nc import _insertion_lp, _relaxed_travel
+    from stressbot_gym.planning.nc import _insertion_lp
 
     n = 14
     model, x = _feasible_case(n, 6)
