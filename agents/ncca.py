@@ -62,6 +62,7 @@ __all__ = [
     "FOLLOW_MODES",
     "PAPER_OPTIONS",
     "SCALE_OPTIONS",
+    "SUBGOAL_OPTIONS",
     "NCCAPolicy",
     "SweepChecker",
 ]
@@ -88,7 +89,7 @@ DEFAULT_NC_OPTIONS: dict[str, Any] = {"max_iter": 20}
 """Solver keywords NC-CA passes unless overridden (see ``nc_options``)."""
 
 
-def _scale_options() -> dict[str, Any]:
+def _subgoal_options() -> dict[str, Any]:
     # NC's adjoint gradient (its compiled kernels: the same problem to round-off, a twentieth of the
     # time per evaluation), not its steps_per_robot or lp_rounds: with those, 14-robot episodes ran to
     # the step limit (two tried with both, one with steps_per_robot alone; the cause is not measured).
@@ -98,11 +99,34 @@ def _scale_options() -> dict[str, Any]:
     return {"subgoal": 3.0, "n_candidates": 4, "nc_options": {**DEFAULT_NC_OPTIONS, "adjoint": True}}
 
 
+SUBGOAL_OPTIONS: dict[str, Any] = _subgoal_options()
+"""``NCCAPolicy(env, **SUBGOAL_OPTIONS)``: the first large-swarm variant of issue 14 (until
+2026-12-23 :data:`SCALE_OPTIONS`): NC plans towards sub-goals at most ``subgoal`` ahead of every robot,
+with NC's adjoint gradient and four candidate plans per re-plan (README, "Large swarms")."""
+
+
+def _scale_options() -> dict[str, Any]:
+    # Measured on Random30 (README, "Large swarms"): with the clearance term NC-CA's first plan has
+    # no predicted collision instead of one at step 9, so each hop can be longer (sub-goals 6 ahead
+    # instead of 3) and each plan shorter (4 steps per robot instead of 8: more progress per step);
+    # the effort phase then needs its iterations (with 20 the relaxation is not yet feasible when it
+    # stops, and the term changes nothing).  One candidate per re-plan: four solved the same ten
+    # 30-robot cases in about the same time.
+    nc = {
+        "adjoint": True,
+        "max_iter": 100,
+        "steps_per_robot": 4,
+        "clearance_samples": 2,
+        "clearance_weight": 100.0,
+    }
+    return {"subgoal": 6.0, "n_candidates": 1, "plan_clearance": 0.6, "nc_options": nc}
+
+
 SCALE_OPTIONS: dict[str, Any] = _scale_options()
 """``NCCAPolicy(env, **SCALE_OPTIONS)``: the large-swarm variant of issue 14.  NC plans towards
-sub-goals at most ``subgoal`` ahead of every robot (so a plan sweeps a small area and its first
-predicted collision comes later), with NC's adjoint gradient (compiled kernels) and four candidate
-plans per re-plan; everything else is the default."""
+sub-goals at most ``subgoal`` ahead of every robot and keeps the robots ``plan_clearance`` apart along
+its paths (NC's clearance term), one candidate plan per re-plan; everything else is the default.
+:data:`SUBGOAL_OPTIONS` is the variant before the clearance term."""
 
 
 class NCCAPolicy(NCPolicyBase):
@@ -208,6 +232,13 @@ class NCCAPolicy(NCPolicyBase):
             crosses paths within its first few steps (at n = 14 the median NC plan has its first
             overlap within the first 10 % of its steps, ``benchmarks/scale.py``), so NC-CA re-plans
             almost every step; short hops keep each plan local.
+        plan_clearance: NC plans keep every pair of pivots ``2 R + plan_clearance`` apart, and
+            pivots ``R + plan_clearance / 2`` from the walls and circular obstacles, through a soft
+            term in NC's effort phase (:class:`~stressbot_gym.planning.nc.NCOptions`, ``clearance``)
+            [length units] (default ``None``: NC ignores collisions, the paper's).  Plans that cross
+            fewer paths are followed further before their first predicted collision: at n = 30 an
+            episode took a median of 11.5 NC solves with it and about 1,300 without (README,
+            "Large swarms").  Polygon obstacles are left to the sweep.  Needs the default solver's options.
         n_steps: NC plan length k; ``None`` uses the solver's default (8 n).
         solver: the NC solver, default :func:`stressbot_gym.planning.nc.solve_min_effort` (same signature).
         nc_options: extra keywords for the solver, over the default ``{"max_iter": 20}``: most plans
@@ -270,6 +301,7 @@ class NCCAPolicy(NCPolicyBase):
         live_turn: float = math.pi,
         live_tries: int = 8,
         subgoal: float | None = None,
+        plan_clearance: float | None = None,
         n_steps: int | None = None,
         solver: Callable[..., Any] | None = None,
         nc_options: Mapping[str, Any] | None = None,
@@ -357,6 +389,11 @@ class NCCAPolicy(NCPolicyBase):
         self.live_turn = float(live_turn)
         self.live_tries = int(live_tries)
         self.subgoal = None if subgoal is None else float(subgoal)
+        if plan_clearance is not None:
+            check_positive("plan_clearance", plan_clearance, allow_zero=True)
+        self.plan_clearance = None if plan_clearance is None else float(plan_clearance)
+        if self.plan_clearance is not None:
+            self.nc_options.update(self._clearance_options(self.plan_clearance))
         self.checker = SweepChecker(sc, margin)
         self.margin = self.checker.margin
         # The true footprints (no margin), for the separation test that ends a walk.
@@ -367,6 +404,19 @@ class NCCAPolicy(NCPolicyBase):
         self._mode = "plan"
         self._walked = 0
         self._collision_at: int | None = None
+
+    def _clearance_options(self, c: float) -> dict[str, Any]:
+        """NC's ``clearance*`` keywords for ``plan_clearance = c`` in this scenario."""
+        sc = self.scenario
+        R = float(sc.robot_radius)
+        w, h = (float(v) for v in sc.arena_size)
+        wall = R + 0.5 * c
+        circles = tuple((float(x), float(y), float(rad) + wall) for x, y, rad in sc.obstacles)
+        return {
+            "clearance": 2.0 * R + c,
+            "clearance_box": (wall, w - wall, wall, h - wall),
+            "clearance_circles": circles,
+        }
 
     def _clear_info(self) -> None:
         super()._clear_info()

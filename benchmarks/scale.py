@@ -14,11 +14,16 @@ Methods (``--methods``, comma separated; see :data:`METHODS`):
 * ``nc-scale``    NC with :data:`stressbot_gym.planning.nc.SCALE_OPTIONS` (issue 14);
 * ``ncca-paper``  NC-CA as the paper's Algorithm 1 (:data:`agents.ncca.PAPER_OPTIONS`);
 * ``ncca``        NC-CA with its defaults (issue 12);
-* ``ncca-scale``  NC-CA with :data:`agents.ncca.SCALE_OPTIONS` (issue 14);
+* ``ncca-subgoal`` NC-CA with :data:`agents.ncca.SUBGOAL_OPTIONS` (issue 14's sub-goals alone, the
+  ``ncca-scale`` of the 2026-12-15 table);
+* ``ncca-scale``  NC-CA with :data:`agents.ncca.SCALE_OPTIONS` (issue 14: sub-goals and NC's clearance
+  term);
 * ``--variant NAME:key=value,...`` adds an NC method with those options (ablations), e.g.
   ``--variant nc-nolp:adjoint=True,steps_per_robot=6``;
 * ``--ncca-variant NAME:key=value,...`` adds an NC-CA method: ``ncca-scale`` with those
-  :class:`~agents.ncca.NCCAPolicy` options changed, e.g. ``--ncca-variant ncca-c8:n_candidates=8``.
+  :class:`~agents.ncca.NCCAPolicy` options changed, e.g. ``--ncca-variant ncca-c8:n_candidates=8``;
+  ``nc.KEY=value`` changes one of its ``nc_options``, ``base='ncca-subgoal'`` starts from another
+  NC-CA method.
 
 Every NC plan and every NC-CA episode is re-checked by the independent replay checker
 (:func:`stressbot_gym.verification.replay.replay`): ``success`` is the replay's goal test (every
@@ -116,11 +121,18 @@ def _ncca_scale() -> dict[str, Any]:
     return dict(SCALE_OPTIONS)
 
 
+def _ncca_subgoal() -> dict[str, Any]:
+    from agents.ncca import SUBGOAL_OPTIONS
+
+    return dict(SUBGOAL_OPTIONS)
+
+
 METHODS: dict[str, Method] = {
     "nc": Method("nc", dict, "today's NC solver (defaults): the baseline"),
     "nc-scale": Method("nc", _nc_scale, "NC with planning.nc.SCALE_OPTIONS"),
     "ncca-paper": Method("ncca", _ncca_paper, "NC-CA, the paper's Algorithm 1"),
     "ncca": Method("ncca", dict, "NC-CA with its defaults"),
+    "ncca-subgoal": Method("ncca", _ncca_subgoal, "NC-CA with agents.ncca.SUBGOAL_OPTIONS (sub-goals only)"),
     "ncca-scale": Method("ncca", _ncca_scale, "NC-CA with agents.ncca.SCALE_OPTIONS"),
 }
 
@@ -131,20 +143,36 @@ samples either way (Lipschitz bound, refined where it is not conclusive); finer 
 time: on a 30-robot NC plan 0.01 took 25 s and 0.5 took 0.6 s, finding the same 820 overlaps."""
 
 
+def _split_items(spec: str) -> list[str]:
+    """``spec`` split at the commas outside brackets, so that tuple values keep theirs."""
+    items, depth, start = [], 0, 0
+    for i, ch in enumerate(spec):
+        depth += ch in "([{"
+        depth -= ch in ")]}"
+        if ch == "," and depth == 0:
+            items.append(spec[start:i])
+            start = i + 1
+    items.append(spec[start:])
+    return items
+
+
 def parse_variant(text: str, kind: str = "nc") -> tuple[str, Method]:
     """``"NAME:key=value,key=value"`` -> an extra method with those options.
 
     ``kind="nc"`` (``--variant``): ``solve_min_effort`` options.  ``kind="ncca"``
     (``--ncca-variant``): :class:`agents.ncca.NCCAPolicy` keywords over ``ncca-scale``'s
-    (:data:`agents.ncca.SCALE_OPTIONS`), e.g. ``ncca-c8:n_candidates=8``.  Values are Python literals
-    read by :func:`ast.literal_eval` (numbers, booleans, strings), never evaluated as code.
+    (:data:`agents.ncca.SCALE_OPTIONS`), e.g. ``ncca-c8:n_candidates=8``; a key ``nc.NAME`` sets
+    one of its ``nc_options`` (``ncca-w10:nc.clearance_weight=10.0``), and ``base=METHOD`` starts from
+    another NC-CA method's options (``ncca-c8:base='ncca-subgoal',n_candidates=8``).  Values are
+    Python literals read by :func:`ast.literal_eval` (numbers, booleans, strings, None), never
+    evaluated as code.
     """
     flag = "--variant" if kind == "nc" else "--ncca-variant"
     name, sep, spec = text.partition(":")
     if not sep or not name or name in METHODS:
         raise SystemExit(f"scale.py: error: {flag} must be NAME:key=value,... with a new NAME, got {text!r}")
     options: dict[str, Any] = {}
-    for item in filter(None, spec.split(",")):
+    for item in filter(None, _split_items(spec)):
         key, eq, value = item.partition("=")
         try:
             options[key.strip()] = ast.literal_eval(value.strip())
@@ -157,12 +185,28 @@ def parse_variant(text: str, kind: str = "nc") -> tuple[str, Method]:
     import inspect
 
     from agents.ncca import NCCAPolicy
+    from stressbot_gym.planning.nc import NCOptions
 
+    base_name = options.pop("base", "ncca-scale")
+    if base_name not in METHODS or METHODS[base_name].kind != "ncca":
+        ncca = [k for k, m in METHODS.items() if m.kind == "ncca"]
+        raise SystemExit(f"scale.py: error: {flag} {name}: base must be one of {ncca}, got {base_name!r}")
+    base_options = METHODS[base_name].options
+    nc = {k[3:]: options.pop(k) for k in [k for k in options if k.startswith("nc.")]}
     known = set(inspect.signature(NCCAPolicy.__init__).parameters) - {"self", "env", "seed"}
-    unknown = sorted(set(options) - known)
+    unknown = sorted(set(options) - known) + sorted(
+        f"nc.{k}" for k in set(nc) - set(NCOptions.__dataclass_fields__)
+    )
     if unknown:
         raise SystemExit(f"scale.py: error: {flag} {name}: unknown NCCAPolicy option(s) {unknown}")
-    return name, Method("ncca", lambda: {**_ncca_scale(), **options}, f"ncca-scale with {options}")
+
+    def merged() -> dict[str, Any]:
+        base = {**base_options(), **options}
+        if nc:
+            base["nc_options"] = {**dict(base.get("nc_options") or {}), **nc}
+        return base
+
+    return name, Method("ncca", merged, f"{base_name} with {options}" + (f", nc_options {nc}" if nc else ""))
 
 
 def run_nc(

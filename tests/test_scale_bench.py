@@ -50,6 +50,8 @@ def test_variant_adds_an_nc_method_from_literals_only(tmp_path):
     assert row["method"] == "nc-k5" and row["steps"] == "25" and row["success"] == "1"
     with pytest.raises(SystemExit, match="literal"):
         scale.main(["--variant", "bad:tol=__import__('os')", "--out", str(tmp_path)])
+    _, boxed = scale.parse_variant("nc-box:clearance=1.2,clearance_box=(0.6, 9.0, 0.6, 9.0),tol=1e-6")
+    assert boxed.options() == {"clearance": 1.2, "clearance_box": (0.6, 9.0, 0.6, 9.0), "tol": 1e-6}
 
 
 def test_ncca_variant_changes_ncca_scale_options(tmp_path):
@@ -65,5 +67,29 @@ def test_ncca_variant_changes_ncca_scale_options(tmp_path):
     assert row["method"] == "ncca-c2" and row["success"] == "1" and row["collisions"] == "0"
     with pytest.raises(SystemExit, match="unknown NCCAPolicy option"):
         scale.parse_variant("ncca-x:warp=9", "ncca")
+    with pytest.raises(SystemExit, match=r"nc\.warp"):
+        scale.parse_variant("ncca-x:nc.warp=9", "ncca")
+    _, nested = scale.parse_variant("ncca-w:nc.clearance_weight=10.0,plan_clearance=None", "ncca")
+    opts = nested.options()
+    assert opts["plan_clearance"] is None
+    assert opts["nc_options"] == {**SCALE_OPTIONS["nc_options"], "clearance_weight": 10.0}
+    from agents.ncca import SUBGOAL_OPTIONS
+
+    _, old = scale.parse_variant("ncca-c8:base='ncca-subgoal',n_candidates=8", "ncca")
+    assert old.options() == {**SUBGOAL_OPTIONS, "n_candidates": 8}
+    with pytest.raises(SystemExit, match="base must be"):
+        scale.parse_variant("ncca-x:base='nc'", "ncca")
     with pytest.raises(SystemExit, match="literal"):
         scale.parse_variant("ncca-x:d=__import__('os')", "ncca")
+
+
+def test_nc_clearance_benchmark_compares_the_first_plans(capsys):
+    from benchmarks import nc_clearance
+
+    assert nc_clearance.main(["--n", "14", "--cases", "1", "--no-progress", "--nc", "max_iter=60"]) == 0
+    out = capsys.readouterr().out
+    assert "| 14 | off | 1/1 |" in out and "| 14 | on | 1/1 |" in out and "max_iter" in out
+    with pytest.raises(SystemExit, match="KEY=<literal>"):
+        nc_clearance.main(["--nc", "max_iter=__import__('os')"])
+    with pytest.raises(SystemExit, match="sizes"):
+        nc_clearance.main(["--n", "5"])

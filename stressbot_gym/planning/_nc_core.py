@@ -34,6 +34,27 @@ from stressbot_gym.types import FloatArray, GroupMatrix, IntArray
 TWO_PI = 2.0 * np.pi
 
 FunJac = Callable[[FloatArray], tuple[FloatArray, FloatArray]]
+Penalty = Callable[[FloatArray], tuple[float, FloatArray]]
+
+
+@dataclass(frozen=True)
+class Clearance:
+    """A soft collision term for the effort phase of the lattice relaxation (issue 14).
+
+    ``weight * sum (distance - |p_i - p_j|)^2`` over the pairs of pivots closer than ``distance``,
+    at ``samples`` evenly spaced points of every step (pairs with at least one member of the step:
+    the others stand still), plus ``weight`` times the squared violation of every moving pivot
+    outside ``box`` (a robot that starts or ends outside it may go as far out as it is there) or
+    within ``circles[c, 2]`` of a circle's centre.  It shapes the paths of the relaxation, and
+    again those of the rounded whole turns (``nc._clearance_headings``); nothing here certifies a
+    plan collision-free (the callers sweep it).
+    """
+
+    distance: float  # [length units] pivot to pivot
+    weight: float  # [1 / length units]: travel per squared length unit of overlap
+    samples: int = 4  # points per step
+    box: tuple[float, float, float, float] | None = None  # (x_lo, x_hi, y_lo, y_hi) [length units]
+    circles: tuple[tuple[float, float, float], ...] = ()  # (x, y, least pivot distance) [length units]
 
 
 class SwarmModel:
@@ -52,7 +73,9 @@ class SwarmModel:
         sequence: IntArray,
         u_max: float,
         radii: FloatArray,
+        clearance: Clearance | None = None,
     ) -> None:
+        self.clearance = clearance
         self.starts = starts
         self.headings = headings
         self.goals = goals
@@ -201,6 +224,48 @@ class SwarmModel:
 
         return F, vjp
 
+    def clearance_penalty(self, x: FloatArray) -> tuple[float, FloatArray]:
+        """The :class:`Clearance` term of the relaxation at ``x`` and its gradient (2k,)."""
+        from stressbot_gym.planning._nc_kernels import clearance_penalty, path_vjp, relaxed_forward
+
+        c = self.clearance
+        if c is None:
+            return 0.0, np.zeros(2 * self.k)
+        x = np.array(x, dtype=np.float64)
+        k = self.k
+        if self._buffers is None:
+            self._buffers = tuple(np.empty((k, self.n)) for _ in range(4))
+        C, S, cx, cy = self._buffers
+        self._generation += 1  # the buffers now hold this x: a pending vjp must re-run its forward pass
+        relaxed_forward(
+            x[:k], x[k:], self.A, self.headings, self.starts, self.goals, self.r, self.lattice,
+            C, S, cx, cy, np.empty(2 * self.n),
+        )  # fmt: skip
+        gx, gy = np.empty((k, self.n)), np.empty((k, self.n))
+        if c.box is None:
+            box = np.zeros((0, 4))
+        else:
+            # A robot that starts or ends outside the box may stay as far out as it is there.
+            lo = np.minimum(np.minimum(self.starts, self.goals), [c.box[0], c.box[2]])
+            hi = np.maximum(np.maximum(self.starts, self.goals), [c.box[1], c.box[3]])
+            box = np.stack((lo[:, 0], hi[:, 0], lo[:, 1], hi[:, 1]), axis=1)
+        circles = np.array(c.circles, dtype=np.float64).reshape(-1, 3)
+        pen = clearance_penalty(
+            self.starts,
+            self.A,
+            cx,
+            cy,
+            float(c.distance),
+            int(c.samples),
+            box,
+            circles,
+            gx,
+            gy,
+        )
+        out = np.empty(2 * k)
+        path_vjp(gx, gy, self.A, self.r, self.lattice, C, S, cx, cy, out)
+        return c.weight * pen, c.weight * out
+
     def relaxed_residual(self, x: FloatArray) -> FloatArray:
         return self.relaxed_residual_jacobian(x)[0]
 
@@ -328,6 +393,8 @@ class EffortProblem:
     hi: FloatArray
     fun_vjp: Callable[[FloatArray], tuple[FloatArray, Callable[[FloatArray], FloatArray]]] | None = None
     """Optional ``x -> (F, v -> J^T v)``: lets :func:`effort_alm` skip forming the Jacobian."""
+    penalty: Penalty | None = None
+    """Optional ``x -> (value, gradient)`` added to the cost (:func:`effort_alm` only)."""
 
     def fun(self, x: FloatArray) -> FloatArray:
         return self.fun_jac(x)[0]
@@ -423,17 +490,23 @@ def effort_alm(
         def fg(x: FloatArray, y0: FloatArray = y0, m: float = m) -> tuple[float, FloatArray]:
             if p.fun_vjp is not None:
                 F, vjp = p.fun_vjp(x)
-                return float(cost @ x + y0 @ F + 0.5 * m * (F @ F)), cost + vjp(y0 + m * F)
-            F, J = p.fun_jac(x)
-            return float(cost @ x + y0 @ F + 0.5 * m * (F @ F)), cost + J.T @ (y0 + m * F)
+                val, grad = float(cost @ x + y0 @ F + 0.5 * m * (F @ F)), cost + vjp(y0 + m * F)
+            else:
+                F, J = p.fun_jac(x)
+                val, grad = float(cost @ x + y0 @ F + 0.5 * m * (F @ F)), cost + J.T @ (y0 + m * F)
+            if p.penalty is not None:
+                pv, pg = p.penalty(x)
+                val, grad = val + pv, grad + pg
+            return val, grad
 
         x, _, _ = fmin_l_bfgs_b(fg, x, bounds=bounds, maxiter=max_iter, m=20, factr=10.0, pgtol=1e-10)
         F = resid(x)
         now = float(np.max(np.abs(F)))
         lam = lam + mu * F
         if now <= feas_tol:
-            if best is None or float(cost @ x) < best[0]:
-                best = (float(cost @ x), x)
+            total = float(cost @ x) + (p.penalty(x)[0] if p.penalty is not None else 0.0)
+            if best is None or total < best[0]:
+                best = (total, x)
             if left <= 0:
                 break
             left -= 1

@@ -20,7 +20,7 @@ import numpy as np
 
 from stressbot_gym.types import FloatArray
 
-__all__ = ["relaxed_forward", "relaxed_vjp"]
+__all__ = ["clearance_penalty", "path_vjp", "relaxed_forward", "relaxed_vjp"]
 
 TWO_PI = 2.0 * math.pi
 
@@ -109,5 +109,199 @@ def relaxed_vjp(
                 rx = cx[k - 1, j] - cx[s, j]
                 ry = cy[k - 1, j] - cy[s, j]
                 grot += rx * vy - ry * vx
+        out[s] = grot + r * gd
+        out[k + s] = lattice * gd
+
+
+@_jit
+def clearance_penalty(
+    starts: FloatArray,
+    member: FloatArray,
+    cx: FloatArray,
+    cy: FloatArray,
+    dist: float,
+    samples: int,
+    box: FloatArray,
+    circles: FloatArray,
+    gx: FloatArray,
+    gy: FloatArray,
+) -> float:
+    """``sum (dist - |p_i - p_j|)^2`` over close pairs, plus the moving pivots' squared violations.
+
+    Sampled at ``samples`` evenly spaced points of every step (a member moves on a straight line
+    during its step, a non-member stands), over the pairs with at least one member of that step.
+    The moving pivots are also kept inside ``box[j] = (x_lo, x_hi, y_lo, y_hi)`` (``(n, 4)``, one per
+    robot; ``(0, 4)``: no box) and
+    ``circles[c, 2]`` from the centre ``circles[c, :2]`` (``(0, 3)``: none), each violation squared.
+    ``gx, gy`` (k, n) are filled with the gradient with respect to ``cx, cy`` (the positions after
+    every step).
+    """
+    k, n = member.shape
+    walls = box.shape[0] == n
+    d2 = dist * dist
+    pen = 0.0
+    ax = np.empty(n)
+    ay = np.empty(n)
+    bx = np.empty(n)
+    by = np.empty(n)
+    reach = np.empty(n)
+    cell = np.empty(n, dtype=np.int64)
+    order = np.empty(n, dtype=np.int64)
+    start = np.zeros(2 * n + 2, dtype=np.int64)
+    fill = np.zeros(2 * n + 2, dtype=np.int64)
+    for s in range(k):
+        for j in range(n):
+            gx[s, j] = 0.0
+            gy[s, j] = 0.0
+    for s in range(k):
+        for j in range(n):
+            bx[j] = starts[j, 0] + cx[s, j]
+            by[j] = starts[j, 1] + cy[s, j]
+            if member[s, j] != 0.0:
+                ax[j] = starts[j, 0] + (cx[s - 1, j] if s > 0 else 0.0)
+                ay[j] = starts[j, 1] + (cy[s - 1, j] if s > 0 else 0.0)
+            else:
+                ax[j] = bx[j]
+                ay[j] = by[j]
+            reach[j] = math.hypot(bx[j] - ax[j], by[j] - ay[j])
+        # A grid of cells no smaller than any pair's reach (dist plus both drives): a pair that can
+        # come within dist during the step is in the same or adjacent cells at its start.
+        # No more cells than robots: the grid is rebuilt at every step.
+        x0 = ax.min()
+        y0 = ay.min()
+        h = max(dist + 2.0 * reach.max(), math.sqrt((ax.max() - x0) * (ay.max() - y0) / n)) + 1e-9
+        nx = int((ax.max() - x0) / h) + 1
+        ny = int((ay.max() - y0) / h) + 1
+        if start.shape[0] < nx * ny + 1:
+            start = np.zeros(nx * ny + 1, dtype=np.int64)
+            fill = np.zeros(nx * ny + 1, dtype=np.int64)
+        start[: nx * ny + 1] = 0
+        for j in range(n):
+            cell[j] = int((ax[j] - x0) / h) * ny + int((ay[j] - y0) / h)
+            start[cell[j] + 1] += 1
+        for c in range(nx * ny):
+            start[c + 1] += start[c]
+        fill[: nx * ny] = start[: nx * ny]
+        for j in range(n):
+            order[fill[cell[j]]] = j
+            fill[cell[j]] += 1
+        for j in range(n):
+            if member[s, j] == 0.0:
+                continue
+            cj = cell[j]
+            ci, cj2 = cj // ny, cj % ny
+            for ii in range(max(ci - 1, 0), min(ci + 2, nx)):
+                for jj in range(max(cj2 - 1, 0), min(cj2 + 2, ny)):
+                    cc = ii * ny + jj
+                    for o in range(start[cc], start[cc + 1]):
+                        i = order[o]
+                        if i == j or (member[s, i] != 0.0 and i < j):
+                            continue
+                        # Pairs that stay apart whatever the sample: most of them, in a sparse swarm.
+                        ex = ax[j] - ax[i]
+                        ey = ay[j] - ay[i]
+                        lim = dist + reach[j] + reach[i]
+                        if ex * ex + ey * ey >= lim * lim:
+                            continue
+                        for q in range(1, samples + 1):
+                            t = q / samples
+                            dx = ax[j] + t * (bx[j] - ax[j]) - ax[i] - t * (bx[i] - ax[i])
+                            dy = ay[j] + t * (by[j] - ay[j]) - ay[i] - t * (by[i] - ay[i])
+                            e2 = dx * dx + dy * dy
+                            if e2 >= d2:
+                                continue
+                            e = math.sqrt(e2)
+                            gap = dist - e
+                            pen += gap * gap
+                            # d/dp_j of gap^2 is -2 gap (p_j - p_i) / |p_j - p_i|, and d/dp_i its opposite
+                            cg = -2.0 * gap / max(e, 1e-9)
+                            if s > 0:
+                                gx[s - 1, j] += (1.0 - t) * cg * dx
+                                gy[s - 1, j] += (1.0 - t) * cg * dy
+                            gx[s, j] += t * cg * dx
+                            gy[s, j] += t * cg * dy
+                            if member[s, i] != 0.0:
+                                if s > 0:
+                                    gx[s - 1, i] -= (1.0 - t) * cg * dx
+                                    gy[s - 1, i] -= (1.0 - t) * cg * dy
+                                gx[s, i] -= t * cg * dx
+                                gy[s, i] -= t * cg * dy
+                            else:
+                                gx[s, i] -= cg * dx
+                                gy[s, i] -= cg * dy
+            if not walls and circles.shape[0] == 0:
+                continue
+            for q in range(1, samples + 1):
+                t = q / samples
+                px = ax[j] + t * (bx[j] - ax[j])
+                py = ay[j] + t * (by[j] - ay[j])
+                fx = 0.0
+                fy = 0.0
+                if walls:
+                    ox = min(px - box[j, 0], 0.0) + max(px - box[j, 1], 0.0)
+                    oy = min(py - box[j, 2], 0.0) + max(py - box[j, 3], 0.0)
+                    pen += ox * ox + oy * oy
+                    fx += 2.0 * ox
+                    fy += 2.0 * oy
+                for c in range(circles.shape[0]):
+                    dx = px - circles[c, 0]
+                    dy = py - circles[c, 1]
+                    rad = circles[c, 2]
+                    e2 = dx * dx + dy * dy
+                    if e2 >= rad * rad:
+                        continue
+                    e = math.sqrt(e2)
+                    gap = rad - e
+                    pen += gap * gap
+                    cc = -2.0 * gap / max(e, 1e-9)
+                    fx += cc * dx
+                    fy += cc * dy
+                if s > 0:
+                    gx[s - 1, j] += (1.0 - t) * fx
+                    gy[s - 1, j] += (1.0 - t) * fy
+                gx[s, j] += t * fx
+                gy[s, j] += t * fy
+    return pen
+
+
+@_jit
+def path_vjp(
+    gx: FloatArray,
+    gy: FloatArray,
+    member: FloatArray,
+    r: float,
+    lattice: float,
+    C: FloatArray,
+    S: FloatArray,
+    cx: FloatArray,
+    cy: FloatArray,
+    out: FloatArray,
+) -> None:
+    """``out`` (2k,): the gradient in ``(phi, w)`` of a function of every step's positions.
+
+    ``gx, gy`` (k, n) are its gradient with respect to ``cx, cy`` (from :func:`relaxed_forward`).
+    A step's drive moves its members' positions from that step on; its turn rotates every
+    non-member's later displacements, ``c(s') - c(s)`` for ``s' > s``, by 90 degrees.  Suffix sums
+    of the gradient (``G``) and of ``c x g`` (``X``) make that one backward pass.
+    :func:`relaxed_vjp` is the case with a gradient on the final positions only.
+    """
+    k, n = member.shape
+    Gx = np.zeros(n)
+    Gy = np.zeros(n)
+    X = np.zeros(n)
+    for s in range(k - 1, -1, -1):
+        gd = 0.0
+        grot = 0.0
+        for j in range(n):
+            if member[s, j] != 0.0:
+                Gx[j] += gx[s, j]
+                Gy[j] += gy[s, j]
+                X[j] += cx[s, j] * gy[s, j] - cy[s, j] * gx[s, j]
+                gd += C[s, j] * Gx[j] + S[s, j] * Gy[j]
+            else:
+                grot += X[j] - (cx[s, j] * Gy[j] - cy[s, j] * Gx[j])
+                Gx[j] += gx[s, j]
+                Gy[j] += gy[s, j]
+                X[j] += cx[s, j] * gy[s, j] - cy[s, j] * gx[s, j]
         out[s] = grot + r * gd
         out[k + s] = lattice * gd

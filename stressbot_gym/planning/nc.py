@@ -50,6 +50,7 @@ from typing import Any, Literal
 import numpy as np
 
 from stressbot_gym.planning._nc_core import (
+    Clearance,
     EffortProblem,
     SwarmModel,
     bounded_newton,
@@ -146,6 +147,25 @@ class NCOptions:
             from the LP's duals as multipliers (3 outer rounds of at most 50 iterations), and each
             round's LP from the last one's optimal basis (HiGHS).  False (default): the sequence is
             kept.
+        clearance: lattice only: the effort phase also keeps every pair of pivots this far apart
+            [length units], as a soft term ``clearance_weight * overlap^2`` sampled at
+            ``clearance_samples`` points of every step (:class:`~stressbot_gym.planning._nc_core.Clearance`),
+            so that plans cross fewer paths.  NC-CA uses it (``agents.ncca``, issue 14).  The
+            effort solver is then the augmented Lagrangian, and after rounding the heading changes
+            are optimised once more with the term for the rounded whole turns (rounding moves a
+            path by about a length unit at n = 30); the polish and the direct last resort ignore
+            it, so nothing here makes a plan collision-free.  0 (default): off, NC ignores
+            collisions (the paper's).
+        clearance_weight: weight of the clearance term [1 / length units]: travel per squared
+            length unit of overlap.
+        clearance_samples: points per step at which the clearance term is evaluated.
+        clearance_box: ``(x_lo, x_hi, y_lo, y_hi)`` [length units]: with ``clearance``, moving
+            pivots outside this box are penalised too (the arena shrunk by a robot's radius and a
+            margin; a robot that starts or ends outside it may go as far out as it is there).
+            ``None`` (default): no walls.
+        clearance_circles: ``((x, y, rho), ...)`` [length units]: with ``clearance``, moving pivots
+            closer than ``rho`` to ``(x, y)`` are penalised too (circular obstacles, ``rho`` their
+            radius plus a robot's and a margin).  Default ``()``.
     """
 
     method: Method = "auto"
@@ -166,6 +186,11 @@ class NCOptions:
     adjoint: bool = False
     alm_extra_rounds: int = 0
     lp_insert: bool = False
+    clearance: float = 0.0
+    clearance_weight: float = 10.0
+    clearance_samples: int = 4
+    clearance_box: tuple[float, float, float, float] | None = None
+    clearance_circles: tuple[tuple[float, float, float], ...] = ()
 
 
 SCALE_OPTIONS: dict[str, Any] = {"adjoint": True, "steps_per_robot": 6, "lp_rounds": 20, "lp_insert": True}
@@ -306,6 +331,26 @@ def _parse_options(options: dict[str, Any]) -> NCOptions:
         raise ValueError(f"blas_threads must be a positive integer or None, got {opts.blas_threads!r}")
     if opts.time_limit is not None and not (np.isfinite(opts.time_limit) and opts.time_limit > 0):
         raise ValueError(f"time_limit must be > 0 seconds or None, got {opts.time_limit!r}")
+    for name in ("clearance", "clearance_weight"):
+        v = getattr(opts, name)
+        if not (isinstance(v, (int, float)) and np.isfinite(v) and v >= 0):
+            raise ValueError(f"{name} must be a finite number >= 0 [length units], got {v!r}")
+    if int(opts.clearance_samples) != opts.clearance_samples or opts.clearance_samples < 1:
+        raise ValueError(f"clearance_samples must be a positive integer, got {opts.clearance_samples!r}")
+    if opts.clearance_box is not None:
+        box = tuple(opts.clearance_box)
+        if len(box) != 4 or not all(np.isfinite(b) for b in box) or box[0] > box[1] or box[2] > box[3]:
+            raise ValueError(f"clearance_box must be (x_lo, x_hi, y_lo, y_hi) with lo <= hi, got {box!r}")
+    try:
+        circles = np.array(opts.clearance_circles, dtype=np.float64).reshape(-1, 3)
+    except (TypeError, ValueError):
+        raise ValueError(
+            f"clearance_circles must be a sequence of (x, y, rho) triples, got {opts.clearance_circles!r}"
+        ) from None
+    if not np.isfinite(circles).all() or (circles[:, 2] < 0).any():
+        raise ValueError(f"clearance_circles must be finite (x, y, rho >= 0), got {opts.clearance_circles!r}")
+    if opts.clearance > 0 and opts.solver not in ("auto", "alm"):
+        raise ValueError(f"clearance needs solver 'alm' (or 'auto'), got solver={opts.solver!r}")
     if opts.init not in ("random", "group-lp"):
         raise ValueError(f"init must be 'random' or 'group-lp', got {opts.init!r}")
     if not (isinstance(opts.init_turn, (int, float)) and 0 < opts.init_turn <= 2.0 * np.pi):
@@ -414,6 +459,8 @@ def _choose_method(opts: NCOptions, model: SwarmModel) -> str:
 def _choose_solver(opts: NCOptions, method: str, n_vars: int) -> str:
     if opts.solver != "auto":
         return opts.solver
+    if opts.clearance > 0 and method == "lattice":
+        return "alm"  # the only effort solver that takes the clearance term
     # From a feasible start on the true dynamics (direct), the augmented Lagrangian stalls on the
     # ill-conditioned long-path Jacobian while SLSQP keeps improving, so direct always uses SLSQP.
     if method == "direct":
@@ -470,7 +517,8 @@ def _lattice_attempt(
     ) -> FloatArray:
         lo, hi = model.relaxed_bounds()
         vjp = model.relaxed_residual_vjp if opts.adjoint else None
-        problem = EffortProblem(model.relaxed_cost(), model.relaxed_residual_jacobian, lo, hi, vjp)
+        penalty = model.clearance_penalty if model.clearance is not None else None
+        problem = EffortProblem(model.relaxed_cost(), model.relaxed_residual_jacobian, lo, hi, vjp, penalty)
 
         def ipopt(x_init: FloatArray, max_iter: int) -> FloatArray:
             from stressbot_gym.planning._nc_casadi import solve_relaxed_ipopt
@@ -513,9 +561,14 @@ def _lattice_attempt(
     sequence = None if model is given else model.sequence
     for v in range(opts.n_roundings):
         order = None if v == 0 else rng.permutation(k)
+        if v == 0 and model.clearance is not None:
+            # In step order the carried error is every robot's position error so far, so the rounded
+            # path stays near the relaxed one that the clearance term shaped.
+            order = np.arange(k)
         N = refine_lattice(model, phi, diffuse_round(model, phi, w, order))
+        phi_v = phi if model.clearance is None else _clearance_headings(model, phi, N, opts, deadline)
         u, ok = bounded_newton(
-            model.residual_jacobian, model.r * phi + model.lattice * N, ulo, uhi, tol=_polish_tol(opts)
+            model.residual_jacobian, model.r * phi_v + model.lattice * N, ulo, uhi, tol=_polish_tol(opts)
         )
         cand = _Candidate(u, float(np.max(np.abs(model.residual(u)))), model.travel(u), sequence)
         if best is None or cand.error < best.error:
@@ -523,6 +576,36 @@ def _lattice_attempt(
         if ok or cand.error <= _accept_tol(opts):
             return cand
     return best
+
+
+def _clearance_headings(
+    model: SwarmModel, phi: FloatArray, N: FloatArray, opts: NCOptions, deadline: float | None
+) -> FloatArray:
+    """Heading changes re-optimised with the clearance term for the rounded whole turns ``N``.
+
+    Rounding moves every step's drive by up to ``L / 2``, and the errors random-walk along a
+    member's path (about a length unit at n = 30), more than the clearance the relaxation kept.
+    With integer turns the relaxation *is* the true model, so the same augmented Lagrangian over
+    ``phi`` alone, ``w`` fixed at ``N``, shapes the paths that will be executed.
+    """
+    k = model.k
+    lo, hi = model.relaxed_bounds()
+    lo[k:] = hi[k:] = N
+    # r phi + L N <= u_max for every phi in the box (N came from lattice_max, so phi fits).
+    hi[:k] = np.minimum(hi[:k], np.maximum((model.u_max - model.lattice * N) / model.r, 0.0))
+    x0 = np.concatenate((np.clip(phi, lo[:k], hi[:k]), N))
+    problem = EffortProblem(
+        model.relaxed_cost(),
+        model.relaxed_residual_jacobian,
+        lo,
+        hi,
+        model.relaxed_residual_vjp if opts.adjoint else None,
+        model.clearance_penalty,
+    )
+    x = effort_alm(
+        problem, x0, max_iter=opts.max_iter or 200, feas_tol=1e-3, deadline=deadline, max_rounds=10
+    )
+    return np.clip(x[:k], lo[:k], hi[:k]) if np.all(np.isfinite(x)) else phi
 
 
 def _whole_turn_system(model: SwarmModel, phi: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -710,6 +793,7 @@ def _insertion_lp(
         np.array(seq, dtype=np.int64),
         model.u_max,
         model.radii,
+        model.clearance,
     )
     return grown, np.concatenate((new_phi, new_w)), lam, (np.array(status, dtype=np.int64), row_status)
 
@@ -848,7 +932,8 @@ def solve_min_effort(
         **options: see :class:`NCOptions` (``method``, ``solver``, ``tol``, ``n_sequences``,
             ``max_sequences``, ``n_restarts``, ``n_roundings``, ``max_iter``, ``time_limit``,
             ``warm_start``, ``blas_threads``, ``init``, ``init_turn``, ``steps_per_robot``,
-            ``lp_rounds``, ``adjoint``, ``alm_extra_rounds``, ``lp_insert``).
+            ``lp_rounds``, ``adjoint``, ``alm_extra_rounds``, ``lp_insert``, ``clearance``,
+            ``clearance_weight``, ``clearance_samples``, ``clearance_box``, ``clearance_circles``).
 
     Returns:
         An :class:`NCResult`.  ``success`` is judged on the replay through
@@ -893,6 +978,17 @@ def _solve(
     deadline = None if opts.time_limit is None else t_start + opts.time_limit
     root = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
     seq_rng = np.random.default_rng(root.spawn(1)[0])
+    clearance = None
+    if opts.clearance > 0:
+        box = None if opts.clearance_box is None else tuple(float(b) for b in opts.clearance_box)
+        circles = tuple(tuple(float(v) for v in c) for c in np.reshape(opts.clearance_circles, (-1, 3)))
+        clearance = Clearance(
+            float(opts.clearance),
+            float(opts.clearance_weight),
+            int(opts.clearance_samples),
+            box,
+            circles,
+        )
 
     if np.max(np.abs(g - p0)) <= opts.tol:
         s = seq if seq is not None else random_sequence(m, k, seq_rng)
@@ -924,8 +1020,13 @@ def _solve(
     while sequences:
         s = sequences.pop(0)
         tried += 1
-        model = SwarmModel(p0, th0, g, grp, s, umax, radii)
+        model = SwarmModel(p0, th0, g, grp, s, umax, radii, clearance)
         method = _choose_method(opts, model)
+        if clearance is not None and method != "lattice":
+            raise ValueError(
+                "clearance needs the lattice method (one turning radius r with 2 pi r <= u_max); "
+                f"this problem uses {method!r}"
+            )
         rng = np.random.default_rng(root.spawn(1)[0])
         cand, a, solver = _solve_sequence(model, rng, opts, method, deadline, warm)
         attempts += a

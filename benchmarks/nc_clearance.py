@@ -1,0 +1,119 @@
+"""NC's clearance term (issue 14): how far NC-CA could follow a plan, with and without it.
+
+    python benchmarks/nc_clearance.py                       # n = 14, 30, 62; 3 cases each
+    python benchmarks/nc_clearance.py --n 30 --cases 5 --subgoal 6
+    python benchmarks/nc_clearance.py --n 62 --nc max_iter=300     # NC-CA's nc_options changed
+
+NC-CA (``agents.ncca.SCALE_OPTIONS``) plans towards sub-goals at most ``--subgoal`` ahead of every
+robot and leaves a plan at its first predicted collision.  For case ``i`` of ``StressBot-Random<n>-v0``
+(``reset(seed=i)``) this solves that first plan twice on the same seed, NC with NC-CA's solver options
+without and with the clearance term (``plan_clearance``, as :class:`agents.ncca.NCCAPolicy` sets it),
+and reports per method the medians of: ``first_collision`` (the first step the policy's own sweep
+predicts to collide, margin 0.01; the plan length when none), ``overlaps`` (pairs of footprints
+overlapping at the ends of steps, summed over the plan), ``steps`` (plan length), ``travel`` and
+``time_s``.  Side by side in one process; timings are wall-clock, so compare them within a run.
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import argparse  # noqa: E402
+import ast  # noqa: E402
+import statistics  # noqa: E402
+import time  # noqa: E402
+from typing import Any  # noqa: E402
+
+import gymnasium as gym  # noqa: E402
+import numpy as np  # noqa: E402
+from tqdm import tqdm  # noqa: E402
+
+import stressbot_gym  # noqa: E402, F401  (registers the ids)
+
+
+def first_plan(
+    n: int, case: int, subgoal: float, clearance: bool, nc: dict[str, Any] | None = None
+) -> dict[str, Any]:
+    """NC-CA's first NC plan on case ``case`` of size ``n`` (sub-goals), without or with the term.
+
+    ``nc`` changes entries of NC-CA's ``nc_options`` (:data:`agents.ncca.SCALE_OPTIONS`).
+    """
+    from agents.ncca import SCALE_OPTIONS, NCCAPolicy
+    from stressbot_gym.planning.nc import solve_min_effort
+
+    env = gym.make(f"StressBot-Random{n}-v0")
+    _, info = env.reset(seed=case)
+    sc = env.unwrapped.scenario
+    options = {**SCALE_OPTIONS, "subgoal": subgoal}
+    options["nc_options"] = {**SCALE_OPTIONS["nc_options"], **(nc or {})}
+    if not clearance:
+        options["plan_clearance"] = None
+    policy = NCCAPolicy(env, seed=case, **options)
+    P, H, G = info["positions"], info["headings"], info["goals"]
+    off = policy._plan_targets(G) - P
+    T = P + off * np.minimum(1.0, subgoal / np.maximum(np.hypot(*off.T), 1e-12))[:, None]
+    t0 = time.perf_counter()
+    res = solve_min_effort(
+        P, H, T, sc.groups, u_max=sc.u_max, turning_radius=sc.turning_radius, seed=case, **policy.nc_options
+    )
+    elapsed = time.perf_counter() - t0
+    c = policy.checker.first_collision(res.positions, res.headings, res.sequence, res.u)
+    Q = res.positions
+    d = np.linalg.norm(Q[:, :, None] - Q[:, None], axis=-1)
+    iu = np.triu_indices(n, 1)
+    return {
+        "success": bool(res.success),
+        "first_collision": len(res.u) if c is None else c,
+        "overlaps": int((d[:, iu[0], iu[1]] < 2.0 * float(sc.robot_radius)).sum()),
+        "steps": len(res.u),
+        "travel": res.travel,
+        "time_s": elapsed,
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--n", default="14,30,62", help="sizes, comma separated, from 14, 30, 62, 126, 254")
+    p.add_argument("--cases", type=int, default=3, help="cases per size (reset seeds 0 .. cases-1)")
+    p.add_argument("--subgoal", type=float, default=6.0, help="sub-goal distance [length units]")
+    p.add_argument(
+        "--nc", action="append", default=[], metavar="KEY=VALUE", help="change one of NC-CA's nc_options"
+    )
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    args = p.parse_args(argv)
+    nc: dict[str, Any] = {}
+    for item in args.nc:
+        key, eq, value = item.partition("=")
+        try:
+            nc[key.strip()] = ast.literal_eval(value.strip())  # literals only, never code
+        except (ValueError, SyntaxError):
+            raise SystemExit(f"nc_clearance.py: error: --nc {item!r} is not KEY=<literal>") from None
+        if not eq or not key.strip():
+            raise SystemExit(f"nc_clearance.py: error: --nc {item!r} is not KEY=<literal>")
+    sizes = [int(v) for v in args.n.split(",") if v]
+    if not sizes or any(v not in (14, 30, 62, 126, 254) for v in sizes) or args.cases < 1:
+        raise SystemExit("nc_clearance.py: error: sizes must be from 14, 30, 62, 126, 254 and --cases >= 1")
+    if not args.subgoal > 0:
+        raise SystemExit("nc_clearance.py: error: --subgoal must be > 0")
+    jobs = [(n, i, c) for n in sizes for i in range(args.cases) for c in (False, True)]
+    rows: dict[tuple[int, bool], list[dict[str, Any]]] = {}
+    for n, i, c in tqdm(jobs, disable=args.no_progress, desc="nc_clearance"):
+        rows.setdefault((n, c), []).append(first_plan(n, i, args.subgoal, c, nc))
+    cols = ("first_collision", "overlaps", "steps", "travel", "time_s")
+    extra = f", nc_options changed: {nc}" if nc else ""
+    print(f"\nNC-CA's first plan, sub-goals {args.subgoal} ahead, {args.cases} cases (medians){extra}\n")
+    print("| n | clearance | solved | " + " | ".join(cols) + " |")
+    print("|---|---|---|" + "---|" * len(cols))
+    for (n, c), rs in rows.items():
+        med = [statistics.median(r[k] for r in rs) for k in cols]
+        solved = sum(r["success"] for r in rs)
+        cells = [f"{v:.3g}" if isinstance(v, float) else str(v) for v in med]
+        print(f"| {n} | {'on' if c else 'off'} | {solved}/{len(rs)} | " + " | ".join(cells) + " |")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
