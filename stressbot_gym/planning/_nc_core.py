@@ -263,7 +263,7 @@ class SwarmModel:
             gy,
         )
         out = np.empty(2 * k)
-        path_vjp(gx, gy, self.A, self.r, self.lattice, C, S, cx, cy, out)
+        path_vjp(gx, gy, self.A, C, S, cx, cy, self.r, self.lattice, out)
         return c.weight * pen, c.weight * out
 
     def relaxed_residual(self, x: FloatArray) -> FloatArray:

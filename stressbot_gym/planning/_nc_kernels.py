@@ -269,12 +269,12 @@ def path_vjp(
     gx: FloatArray,
     gy: FloatArray,
     member: FloatArray,
-    r: float,
-    lattice: float,
     C: FloatArray,
     S: FloatArray,
     cx: FloatArray,
     cy: FloatArray,
+    r: float,
+    lattice: float,
     out: FloatArray,
 ) -> None:
     """``out`` (2k,): the gradient in ``(phi, w)`` of a function of every step's positions.

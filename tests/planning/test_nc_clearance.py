@@ -94,7 +94,7 @@ def test_path_product_with_final_positions_only_is_the_residual_product():
     gx, gy = np.zeros((k, n)), np.zeros((k, n))
     gx[-1], gy[-1] = v[0::2], v[1::2]
     a, b = np.empty(2 * k), np.empty(2 * k)
-    path_vjp(gx, gy, model.A, model.r, model.lattice, C, S, cx, cy, a)
+    path_vjp(gx, gy, model.A, C, S, cx, cy, model.r, model.lattice, a)
     relaxed_vjp(v, model.A, model.r, model.lattice, C, S, cx, cy, b)
     np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12 * np.abs(b).max())
 
