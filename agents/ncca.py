@@ -496,13 +496,7 @@ class NCCAPolicy(NCPolicyBase):
         if self.info["n_nc_calls"] > 0:
             self.info["n_replans"] += 1
         phi0 = self._potential(P, G)
-        T = self._plan_targets(G)
-        if self.subgoal is not None:
-            # Each target at most `subgoal` ahead of its robot, on the straight line towards it.
-            off = T - P
-            dist = np.hypot(off[:, 0], off[:, 1])
-            scale = np.minimum(1.0, self.subgoal / np.maximum(dist, 1e-12))
-            T = P + off * scale[:, None]
+        T = self.hop_targets(P, G)
         best: tuple[tuple[float, float], NCPlan, int | None] | None = None
         for _ in range(self.n_candidates):
             plan = self._solve_reaching(P, H, T)
@@ -621,6 +615,16 @@ class NCCAPolicy(NCPolicyBase):
         d = np.hypot(*(plan.positions[1:] - G[None]).transpose(2, 0, 1))
         inside = np.flatnonzero((d <= tol).all(axis=1))
         return int(inside[0]) + 1 if inside.size else None
+
+    def hop_targets(self, P: FloatArray, G: FloatArray) -> FloatArray:
+        """Where a re-plan from positions ``P`` sends the robots: the spread goals
+        (:meth:`_plan_targets`), each at most ``subgoal`` ahead of its robot on the straight line."""
+        T = self._plan_targets(G)
+        if self.subgoal is None:
+            return T
+        off = T - P
+        dist = np.hypot(off[:, 0], off[:, 1])
+        return P + off * np.minimum(1.0, self.subgoal / np.maximum(dist, 1e-12))[:, None]
 
     def _plan_targets(self, G: FloatArray) -> FloatArray:
         """Where NC plans to put the robots: the goals, moved apart inside ``goal_slack`` of the tolerance.

@@ -53,8 +53,7 @@ def first_plan(
         options["plan_clearance"] = None
     policy = NCCAPolicy(env, seed=case, **options)
     P, H, G = info["positions"], info["headings"], info["goals"]
-    off = policy._plan_targets(G) - P
-    T = P + off * np.minimum(1.0, subgoal / np.maximum(np.hypot(*off.T), 1e-12))[:, None]
+    T = policy.hop_targets(P, G)
     t0 = time.perf_counter()
     res = solve_min_effort(
         P, H, T, sc.groups, u_max=sc.u_max, turning_radius=sc.turning_radius, seed=case, **policy.nc_options

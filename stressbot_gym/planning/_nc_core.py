@@ -101,7 +101,9 @@ class SwarmModel:
         self._rJ: FloatArray | None = None
         self.n_evals = 0
         self._buffers: tuple[FloatArray, ...] | None = None
+        self._buffer_x: FloatArray | None = None  # the x whose forward pass the buffers hold
         self._generation = 0
+        self._clearance_arrays: tuple[FloatArray, ...] | None = None
 
     # -- true model ---------------------------------------------------------------------------
     def _step_headings(self, dtheta: FloatArray) -> FloatArray:
@@ -206,6 +208,7 @@ class SwarmModel:
         def forward() -> FloatArray:
             self.n_evals += 1
             self._generation += 1
+            self._buffer_x = x
             F = np.empty(2 * self.n)
             relaxed_forward(x[:k], x[k:], *args, F)
             return F
@@ -231,36 +234,32 @@ class SwarmModel:
         c = self.clearance
         if c is None:
             return 0.0, np.zeros(2 * self.k)
-        x = np.array(x, dtype=np.float64)
         k = self.k
         if self._buffers is None:
             self._buffers = tuple(np.empty((k, self.n)) for _ in range(4))
         C, S, cx, cy = self._buffers
-        self._generation += 1  # the buffers now hold this x: a pending vjp must re-run its forward pass
-        relaxed_forward(
-            x[:k], x[k:], self.A, self.headings, self.starts, self.goals, self.r, self.lattice,
-            C, S, cx, cy, np.empty(2 * self.n),
-        )  # fmt: skip
-        gx, gy = np.empty((k, self.n)), np.empty((k, self.n))
-        if c.box is None:
-            box = np.zeros((0, 4))
-        else:
-            # A robot that starts or ends outside the box may stay as far out as it is there.
-            lo = np.minimum(np.minimum(self.starts, self.goals), [c.box[0], c.box[2]])
-            hi = np.maximum(np.maximum(self.starts, self.goals), [c.box[1], c.box[3]])
-            box = np.stack((lo[:, 0], hi[:, 0], lo[:, 1], hi[:, 1]), axis=1)
-        circles = np.array(c.circles, dtype=np.float64).reshape(-1, 3)
+        # The effort phase asks for the residual's product first, at the same x: reuse its pass.
+        if self._buffer_x is None or not np.array_equal(self._buffer_x, x):
+            x = np.array(x, dtype=np.float64)
+            self._generation += 1  # the buffers now hold this x: a pending vjp must re-run its pass
+            self._buffer_x = x
+            relaxed_forward(
+                x[:k], x[k:], self.A, self.headings, self.starts, self.goals, self.r, self.lattice,
+                C, S, cx, cy, np.empty(2 * self.n),
+            )  # fmt: skip
+        if self._clearance_arrays is None:
+            if c.box is None:
+                box = np.zeros((0, 4))
+            else:
+                # A robot that starts or ends outside the box may stay as far out as it is there.
+                lo = np.minimum(np.minimum(self.starts, self.goals), [c.box[0], c.box[2]])
+                hi = np.maximum(np.maximum(self.starts, self.goals), [c.box[1], c.box[3]])
+                box = np.stack((lo[:, 0], hi[:, 0], lo[:, 1], hi[:, 1]), axis=1)
+            circles = np.array(c.circles, dtype=np.float64).reshape(-1, 3)
+            self._clearance_arrays = (box, circles, np.empty((k, self.n)), np.empty((k, self.n)))
+        box, circles, gx, gy = self._clearance_arrays
         pen = clearance_penalty(
-            self.starts,
-            self.A,
-            cx,
-            cy,
-            float(c.distance),
-            int(c.samples),
-            box,
-            circles,
-            gx,
-            gy,
+            self.starts, self.A, cx, cy, float(c.distance), int(c.samples), box, circles, gx, gy
         )
         out = np.empty(2 * k)
         path_vjp(gx, gy, self.A, C, S, cx, cy, self.r, self.lattice, out)

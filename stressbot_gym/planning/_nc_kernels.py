@@ -130,9 +130,9 @@ def clearance_penalty(
 
     Sampled at ``samples`` evenly spaced points of every step (a member moves on a straight line
     during its step, a non-member stands), over the pairs with at least one member of that step.
-    The moving pivots are also kept inside ``box[j] = (x_lo, x_hi, y_lo, y_hi)`` (``(n, 4)``, one per
-    robot; ``(0, 4)``: no box) and
-    ``circles[c, 2]`` from the centre ``circles[c, :2]`` (``(0, 3)``: none), each violation squared.
+    The moving pivots are also kept inside ``box[j] = (x_lo, x_hi, y_lo, y_hi)`` (``(n, 4)``, one
+    per robot; ``(0, 4)``: no box) and ``circles[c, 2]`` from the centre ``circles[c, :2]``
+    (``(0, 3)``: none), each violation squared.
     ``gx, gy`` (k, n) are filled with the gradient with respect to ``cx, cy`` (the positions after
     every step).
     """
