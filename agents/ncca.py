@@ -105,28 +105,41 @@ SUBGOAL_OPTIONS: dict[str, Any] = _subgoal_options()
 with NC's adjoint gradient and four candidate plans per re-plan (README, "Large swarms")."""
 
 
+_WALL_SLACK = 0.05
+"""How far beyond ``wall_clearance`` NC's clearance box keeps the pivots [length units]: the term is
+soft, so a box right at the cut line would be crossed by a hair and cut the plan there."""
+
+
 def _scale_options() -> dict[str, Any]:
     # Measured on Random30 (README, "Large swarms"): with the clearance term NC-CA's first plan has
-    # no predicted collision instead of one at step 9, so each hop can be longer (sub-goals 6 ahead
-    # instead of 3) and each plan shorter (4 steps per robot instead of 8: more progress per step);
-    # the effort phase then needs its iterations (with 20 the relaxation is not yet feasible when it
-    # stops, and the term changes nothing).  One candidate per re-plan: four solved the same ten
-    # 30-robot cases in about the same time.
+    # no predicted collision instead of one at step 9, so each plan can be shorter (4 steps per
+    # robot instead of 8: more progress per step); the effort phase then needs its iterations (with
+    # 20 the relaxation is not yet feasible when it stops, and the term changes nothing).  Four
+    # candidates per re-plan solved the same ten 30-robot cases in about the same time as one.
+    # On Random62 (2026-12-24, README): plans are followed whole or hardly at all (the potential
+    # falls mostly in their last steps), so what counts is a collision-free plan.  Hops of 3 instead
+    # of 6 wander less (first plans: penalty 400 against 4,100 on case 0); capped leading drives
+    # (lead_margin) keep robots that start facing a wall or a neighbour from driving into it; and
+    # the repairs (clearance_repairs) remove the overlaps the soft term leaves: 8 of 8 first plans
+    # collision-free, against 0 of 8 before.  A second candidate is solved only when the first is
+    # not final, and then saves a random walk, which at n = 62 undoes more than a hop's progress.
     nc = {
         "adjoint": True,
         "max_iter": 100,
         "steps_per_robot": 4,
         "clearance_samples": 2,
         "clearance_weight": 100.0,
+        "clearance_repairs": 3,
     }
-    return {"subgoal": 6.0, "n_candidates": 1, "plan_clearance": 0.6, "nc_options": nc}
+    return {"subgoal": 3.0, "n_candidates": 2, "plan_clearance": 0.6, "lead_margin": 0.25, "nc_options": nc}
 
 
 SCALE_OPTIONS: dict[str, Any] = _scale_options()
 """``NCCAPolicy(env, **SCALE_OPTIONS)``: the large-swarm variant of issue 14.  NC plans towards
-sub-goals at most ``subgoal`` ahead of every robot and keeps the robots ``plan_clearance`` apart along
-its paths (NC's clearance term), one candidate plan per re-plan; everything else is the default.
-:data:`SUBGOAL_OPTIONS` is the variant before the clearance term."""
+sub-goals at most ``subgoal`` ahead of every robot, keeps the robots ``plan_clearance`` apart along
+its paths (NC's clearance term, repaired where it leaves contacts) and caps the drives of robots
+that start facing a contact (``lead_margin``), a second candidate plan only when the first is not
+final; everything else is the default.  :data:`SUBGOAL_OPTIONS` is the variant before the clearance term."""
 
 
 class NCCAPolicy(NCPolicyBase):
@@ -214,7 +227,8 @@ class NCCAPolicy(NCPolicyBase):
         wall_clearance: with ``follow="progress"``, a plan that is not final is cut before the first
             step that brings a pivot closer than this to a wall [length units] (a robot already
             closer may only move away; default 1; 0: no cut).  The plans of NC ignore the arena, and a
-            robot left facing a wall turns only while another group drives.
+            robot left facing a wall turns only while another group drives.  With
+            ``plan_clearance`` a robot may come as close as it starts or as the plan ends it.
         live_turn: a plan prefix that is not final, and a walk step, must leave the swarm *live*:
             some group can drive ``live_turn * r`` (capped at ``u_max``), which turns every
             non-member by up to ``live_turn`` [rad] (default pi; 0 switches the test off).  A robot
@@ -231,7 +245,10 @@ class NCCAPolicy(NCPolicyBase):
             (default ``None``: the targets themselves).  In a large swarm a plan to the far goals
             crosses paths within its first few steps (at n = 14 the median NC plan has its first
             overlap within the first 10 % of its steps, ``benchmarks/scale.py``), so NC-CA re-plans
-            almost every step; short hops keep each plan local.
+            almost every step; short hops keep each plan local.  With ``plan_clearance`` the
+            sub-goals of robots still more than ``subgoal`` from their targets are pushed apart
+            as the goals are (``2 R + d``, each by at most ``subgoal / 4``): straight-line sub-goals
+            can lie on top of each other, and a plan that must end there collides in its last steps.
         plan_clearance: NC plans keep every pair of pivots ``2 R + plan_clearance`` apart, and
             pivots ``R + plan_clearance / 2`` from the walls and circular obstacles, through a soft
             term in NC's effort phase (:class:`~stressbot_gym.planning.nc.NCOptions`, ``clearance``)
@@ -239,6 +256,16 @@ class NCCAPolicy(NCPolicyBase):
             fewer paths are followed further before their first predicted collision: at n = 30 an
             episode took a median of 11.5 NC solves with it and about 1,300 without (README,
             "Large swarms").  Polygon obstacles are left to the sweep.  Needs the default solver's options.
+            The box keeps the pivots just beyond ``wall_clearance`` of the walls (where
+            ``follow="progress"`` cuts a plan), and NC's ``clearance_repairs`` (if set in
+            ``nc_options``) test the sweep's own limits: footprints ``margin`` apart, pivots inside
+            the arena.
+        lead_margin: NC caps every robot's drives before its first turn (NC's ``lead_room``) at how
+            far it can drive along its heading before it comes within ``margin`` of a robot, a
+            circular obstacle or a wall (the others standing), less ``lead_margin`` [length units]
+            (default ``None``: no caps).  A robot that starts facing a neighbour or a wall close by
+            otherwise drives into it in the plan's first steps: at n = 62 that was the first
+            predicted collision of most first plans (README, "Large swarms").
         n_steps: NC plan length k; ``None`` uses the solver's default (8 n).
         solver: the NC solver, default :func:`stressbot_gym.planning.nc.solve_min_effort` (same signature).
         nc_options: extra keywords for the solver, over the default ``{"max_iter": 20}``: most plans
@@ -302,6 +329,7 @@ class NCCAPolicy(NCPolicyBase):
         live_tries: int = 8,
         subgoal: float | None = None,
         plan_clearance: float | None = None,
+        lead_margin: float | None = None,
         n_steps: int | None = None,
         solver: Callable[..., Any] | None = None,
         nc_options: Mapping[str, Any] | None = None,
@@ -392,10 +420,13 @@ class NCCAPolicy(NCPolicyBase):
         if plan_clearance is not None:
             check_positive("plan_clearance", plan_clearance, allow_zero=True)
         self.plan_clearance = None if plan_clearance is None else float(plan_clearance)
-        if self.plan_clearance is not None:
-            self.nc_options.update(self._clearance_options(self.plan_clearance))
+        if lead_margin is not None:
+            check_positive("lead_margin", lead_margin, allow_zero=True)
+        self.lead_margin = None if lead_margin is None else float(lead_margin)
         self.checker = SweepChecker(sc, margin)
         self.margin = self.checker.margin
+        if self.plan_clearance is not None:
+            self.nc_options.update(self._clearance_options(self.plan_clearance))
         # The true footprints (no margin), for the separation test that ends a walk.
         self._world = CollisionWorld(
             sc.arena_size, sc.robot_radius, obstacles=sc.obstacles, polygons=getattr(sc, "polygons", ())
@@ -405,17 +436,75 @@ class NCCAPolicy(NCPolicyBase):
         self._walked = 0
         self._collision_at: int | None = None
 
+    def _call_nc(self, P: FloatArray, H: FloatArray, G: FloatArray) -> tuple[Any, np.ndarray, FloatArray]:
+        if self.lead_margin is None:
+            return super()._call_nc(P, H, G)
+        base = self.nc_options
+        self.nc_options = {**base, "lead_room": tuple(self.lead_room(P, H).tolist())}
+        try:
+            return super()._call_nc(P, H, G)
+        finally:
+            self.nc_options = base
+
+    def lead_room(self, P: FloatArray, H: FloatArray) -> FloatArray:
+        """``(n,)`` [length units]: how far each robot can drive along its heading, the others
+        standing, before it comes within the sweep's margin of a robot, a circular obstacle or a
+        wall, less ``lead_margin`` (at least 0).  Polygon obstacles are left to the sweep."""
+        sc = self.scenario
+        R, m = float(sc.robot_radius), self.margin
+        e = np.stack((np.cos(H), np.sin(H)), axis=1)
+        room = np.full(P.shape[0], np.inf)
+
+        def discs(centres: FloatArray, reach: FloatArray, skip_self: bool) -> None:
+            # |p + t e - c| = reach: the first t >= 0 at which the pivot enters the disc.
+            d = P[:, None, :] - centres[None]
+            b = np.einsum("ijk,ik->ij", d, e)
+            c = np.einsum("ijk,ijk->ij", d, d) - reach[None] ** 2
+            disc = b * b - c
+            t = np.where(disc >= 0.0, -b - np.sqrt(np.maximum(disc, 0.0)), np.inf)
+            # Already inside and not leaving: no room; ahead of the disc or moving away: the root.
+            t = np.where(c < 0.0, np.where(b < 0.0, 0.0, np.inf), np.where(t >= 0.0, t, np.inf))
+            if skip_self:
+                np.fill_diagonal(t, np.inf)
+            np.minimum(room, t.min(axis=1), out=room)
+
+        if P.shape[0] > 1:
+            discs(P, np.full(P.shape[0], 2.0 * R + m), True)
+        if self._circles.shape[0]:
+            discs(self._circles[:, :2], self._circles[:, 2] + R + 0.5 * m, False)
+        w, h = (float(v) for v in sc.arena_size)
+        for dist, comp in (
+            (P[:, 0], -e[:, 0]),
+            (w - P[:, 0], e[:, 0]),
+            (P[:, 1], -e[:, 1]),
+            (h - P[:, 1], e[:, 1]),
+        ):
+            toward = comp > 1e-12
+            room[toward] = np.minimum(room[toward], np.maximum(dist[toward] - 0.5 * m, 0.0) / comp[toward])
+        return np.maximum(room - float(self.lead_margin or 0.0), 0.0)
+
     def _clearance_options(self, c: float) -> dict[str, Any]:
-        """NC's ``clearance*`` keywords for ``plan_clearance = c`` in this scenario."""
+        """NC's ``clearance*`` keywords for ``plan_clearance = c`` in this scenario.
+
+        Pairs of pivots ``2 R + c`` apart, pivots ``R + c / 2`` from circular obstacles, and from
+        the walls at least that, or just beyond ``wall_clearance`` with ``follow="progress"``: a plan
+        that is not final is cut where a pivot comes closer than that (:meth:`_wall_leave`).  The
+        hard limit of NC's repairs is the sweep's: footprints ``margin`` apart, pivots ``margin / 2``
+        inside the arena.
+        """
         sc = self.scenario
         R = float(sc.robot_radius)
         w, h = (float(v) for v in sc.arena_size)
-        wall = R + 0.5 * c
-        circles = tuple((float(x), float(y), float(rad) + wall) for x, y, rad in sc.obstacles)
+        rim = R + 0.5 * c
+        wall = max(rim, self.wall_clearance + _WALL_SLACK if self.follow == "progress" else 0.0)
+        circles = tuple((float(x), float(y), float(rad) + rim) for x, y, rad in sc.obstacles)
+        m = 0.5 * self.margin
         return {
             "clearance": 2.0 * R + c,
             "clearance_box": (wall, w - wall, wall, h - wall),
             "clearance_circles": circles,
+            "clearance_hard": min(2.0 * R + self.margin, 2.0 * R + c),
+            "clearance_hard_box": (m, w - m, m, h - m),
         }
 
     def _clear_info(self) -> None:
@@ -600,12 +689,19 @@ class NCCAPolicy(NCPolicyBase):
         A robot left facing a wall only turns away while another group drives, and if every group
         has such a member nobody can move: a plan that is not final may bring no robot closer than
         ``wall_clearance`` to a wall (a robot that already is closer may only move away from it).
+        With ``plan_clearance`` the test is NC's own box: a robot may come as close as it starts or
+        as the plan ends it (its sub-goal may lie near a wall), whatever it did in between.
         """
         if self.wall_clearance <= 0.0:
             return leave
         Q = plan.positions[: leave + 1]
         wall = self._world.wall_gaps(Q.reshape(-1, 2)).reshape(Q.shape[:2])
-        bad = (wall[1:] < np.minimum(wall[:-1], self.wall_clearance) - 1e-12).any(axis=1)
+        if self.plan_clearance is not None:
+            end = self._world.wall_gaps(plan.positions[-1])
+            ref = np.minimum(wall[:1], end[None])
+        else:
+            ref = wall[:-1]
+        bad = (wall[1:] < np.minimum(ref, self.wall_clearance) - 1e-12).any(axis=1)
         return int(np.argmax(bad)) if bad.any() else leave
 
     def _tolerance_index(self, plan: NCPlan, G: FloatArray) -> int | None:
@@ -624,7 +720,16 @@ class NCCAPolicy(NCPolicyBase):
             return T
         off = T - P
         dist = np.hypot(off[:, 0], off[:, 1])
-        return P + off * np.minimum(1.0, self.subgoal / np.maximum(dist, 1e-12))[:, None]
+        hop = P + off * np.minimum(1.0, self.subgoal / np.maximum(dist, 1e-12))[:, None]
+        if self.plan_clearance is None:
+            return hop
+        # Sub-goals on straight lines can lie on top of each other, and a plan that must end there
+        # collides in its last steps: spread the intermediate ones as the goals are spread.
+        slack = np.where(dist > self.subgoal, 0.25 * self.subgoal, 0.0)
+        sc = self.scenario
+        return _spread_targets(
+            hop, slack, float(sc.robot_radius), self.d, self._circles, tuple(float(v) for v in sc.arena_size)
+        )
 
     def _plan_targets(self, G: FloatArray) -> FloatArray:
         """Where NC plans to put the robots: the goals, moved apart inside ``goal_slack`` of the tolerance.
@@ -870,16 +975,18 @@ class _GeodesicField:
 
 def _spread_targets(
     G: FloatArray,
-    slack: float,
+    slack: float | FloatArray,
     R: float,
     d: float,
     circles: FloatArray,
     arena: tuple[float, float],
     rounds: int = 60,
 ) -> FloatArray:
-    """Goals pushed apart by pairwise repulsion, each moved at most ``slack`` (see ``_plan_targets``)."""
+    """Goals pushed apart by pairwise repulsion, each moved at most ``slack`` (see ``_plan_targets``;
+    a scalar or one per goal)."""
     T = np.array(G, dtype=np.float64)
-    if slack <= 0.0:
+    slack = np.broadcast_to(np.asarray(slack, dtype=np.float64), (T.shape[0],))
+    if not (slack > 0.0).any():
         return T
     w, h = arena
     for _ in range(rounds):
@@ -889,7 +996,8 @@ def _spread_targets(
         np.fill_diagonal(dist, np.inf)
         short = np.maximum(2.0 * R + d - dist, 0.0)
         # Coincident targets have no direction to push along; leave them to the other terms.
-        unit = np.divide(diff, dist[..., None], out=np.zeros_like(diff), where=np.isfinite(dist[..., None]))
+        ok = np.isfinite(dist) & (dist > 0.0)
+        unit = np.divide(diff, dist[..., None], out=np.zeros_like(diff), where=ok[..., None])
         move += 0.5 * (short[..., None] * unit).sum(axis=1)
         if circles.size:
             rel = T[:, None, :] - circles[None, :, :2]
@@ -905,7 +1013,7 @@ def _spread_targets(
         off = T - G
         norm = np.hypot(off[:, 0], off[:, 1])
         over = norm > slack
-        T[over] = G[over] + off[over] * (slack / norm[over])[:, None]
+        T[over] = G[over] + off[over] * (slack[over] / norm[over])[:, None]
     return T
 
 

@@ -16,8 +16,8 @@ Methods (``--methods``, comma separated; see :data:`METHODS`):
 * ``ncca``        NC-CA with its defaults (issue 12);
 * ``ncca-subgoal`` NC-CA with :data:`agents.ncca.SUBGOAL_OPTIONS` (issue 14's sub-goals alone, the
   ``ncca-scale`` of the 2026-12-15 table);
-* ``ncca-scale``  NC-CA with :data:`agents.ncca.SCALE_OPTIONS` (issue 14: sub-goals and NC's clearance
-  term);
+* ``ncca-scale``  NC-CA with :data:`agents.ncca.SCALE_OPTIONS` (issue 14: sub-goals, NC's clearance
+  term with repairs, capped leading drives);
 * ``--variant NAME:key=value,...`` adds an NC method with those options (ablations), e.g.
   ``--variant nc-nolp:adjoint=True,steps_per_robot=6``;
 * ``--ncca-variant NAME:key=value,...`` adds an NC-CA method: ``ncca-scale`` with those

@@ -86,10 +86,16 @@ def test_ncca_variant_changes_ncca_scale_options(tmp_path):
 def test_nc_clearance_benchmark_compares_the_first_plans(capsys):
     from benchmarks import nc_clearance
 
-    assert nc_clearance.main(["--n", "14", "--cases", "1", "--no-progress", "--nc", "max_iter=60"]) == 0
+    argv = ["--n", "14", "--cases", "1", "--no-progress", "--nc", "max_iter=60", "--set", "lead_margin=0.5"]
+    assert nc_clearance.main(argv) == 0
     out = capsys.readouterr().out
     assert "| 14 | off | 1/1 |" in out and "| 14 | on | 1/1 |" in out and "max_iter" in out
+    assert "lead_margin" in out and "collision-free" in out
     with pytest.raises(SystemExit, match="KEY=<literal>"):
         nc_clearance.main(["--nc", "max_iter=__import__('os')"])
+    with pytest.raises(SystemExit, match="KEY=<literal>"):
+        nc_clearance.main(["--set", "lead_margin"])
+    with pytest.raises(SystemExit, match="--nc and --subgoal"):
+        nc_clearance.main(["--set", "subgoal=2"])
     with pytest.raises(SystemExit, match="sizes"):
         nc_clearance.main(["--n", "5"])

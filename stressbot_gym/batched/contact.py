@@ -28,6 +28,7 @@ import math
 import numba as nb
 import numpy as np
 
+from stressbot_gym.sim._sort_kernels import insertion_sort_by
 from stressbot_gym.sim.geometry import HALT_GAP, SKIN, WALL, CollisionWorld
 from stressbot_gym.structured_core import SHRINK_STEPS
 from stressbot_gym.types import FloatArray
@@ -499,14 +500,7 @@ def sweep_batch(
                 loy[i] = min(py, qy)
                 hiy[i] = max(py, qy)
             order = order_state[e]
-            for q in range(1, n):
-                x = order[q]
-                key = lox[x]
-                p = q - 1
-                while p >= 0 and lox[order[p]] > key:
-                    order[p + 1] = order[p]
-                    p -= 1
-                order[p + 1] = x
+            insertion_sort_by(order, lox)
         else:
             order = identity
         for oi in range(n):

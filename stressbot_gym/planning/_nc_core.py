@@ -55,6 +55,8 @@ class Clearance:
     samples: int = 4  # points per step
     box: tuple[float, float, float, float] | None = None  # (x_lo, x_hi, y_lo, y_hi) [length units]
     circles: tuple[tuple[float, float, float], ...] = ()  # (x, y, least pivot distance) [length units]
+    hard: float = 0.0  # [length units] pivot to pivot: the limit clearance_violation tests
+    hard_box: tuple[float, float, float, float] | None = None  # None: box grown by (distance - hard) / 2
 
 
 class SwarmModel:
@@ -74,6 +76,7 @@ class SwarmModel:
         u_max: float,
         radii: FloatArray,
         clearance: Clearance | None = None,
+        lead_room: FloatArray | None = None,
     ) -> None:
         self.clearance = clearance
         self.starts = starts
@@ -93,6 +96,8 @@ class SwarmModel:
         self.uniform_radius = bool(np.all(radii == radii[0]))
         self.r = float(radii[0])
         self.lattice = TWO_PI * self.r
+        self.lead_room = None if lead_room is None else np.asarray(lead_room, dtype=np.float64)
+        self.u_hi = self._step_caps()
         self._key: FloatArray | None = None
         self._F: FloatArray | None = None
         self._J: FloatArray | None = None
@@ -104,6 +109,22 @@ class SwarmModel:
         self._buffer_x: FloatArray | None = None  # the x whose forward pass the buffers hold
         self._generation = 0
         self._clearance_arrays: tuple[FloatArray, ...] | None = None
+
+    def _step_caps(self) -> FloatArray:
+        """``(k,)`` upper bound of every step's ``u``: ``u_max``, less where ``lead_room`` caps a drive.
+
+        Robot ``i`` is a member of steps ``0 .. f_i - 1`` and first turns at step ``f_i``: those
+        drives all go along its start heading, so each is capped at ``lead_room[i] / f_i``.
+        """
+        caps = np.full(self.k, self.u_max)
+        if self.lead_room is None:
+            return caps
+        turns = self.A == 0.0
+        first = np.where(turns.any(axis=0), np.argmax(turns, axis=0), self.k)
+        for i in np.flatnonzero(np.isfinite(self.lead_room) & (first > 0)).tolist():
+            f = int(first[i])
+            caps[:f] = np.minimum(caps[:f], max(float(self.lead_room[i]), 0.0) / f)
+        return caps
 
     # -- true model ---------------------------------------------------------------------------
     def _step_headings(self, dtheta: FloatArray) -> FloatArray:
@@ -159,8 +180,13 @@ class SwarmModel:
 
     def relaxed_bounds(self) -> tuple[FloatArray, FloatArray]:
         lo = np.zeros(2 * self.k)
-        hi = np.concatenate((np.full(self.k, min(TWO_PI, self.u_max / self.r)), np.full(self.k, self.w_max)))
-        return lo, hi
+        phi_hi = np.full(self.k, min(TWO_PI, self.u_max / self.r))
+        w_hi = np.full(self.k, self.w_max)
+        capped = self.u_hi < self.u_max
+        # A capped step splits its cap between the two parts, so r phi + L w <= u_hi in the box.
+        phi_hi[capped] = np.minimum(phi_hi[capped], 0.5 * self.u_hi[capped] / self.r)
+        w_hi[capped] = np.minimum(w_hi[capped], 0.5 * self.u_hi[capped] / self.lattice)
+        return lo, np.concatenate((phi_hi, w_hi))
 
     def relaxed_cost(self) -> FloatArray:
         return np.concatenate((self.r * self.cost, self.lattice * self.cost))
@@ -248,13 +274,7 @@ class SwarmModel:
                 C, S, cx, cy, np.empty(2 * self.n),
             )  # fmt: skip
         if self._clearance_arrays is None:
-            if c.box is None:
-                box = np.zeros((0, 4))
-            else:
-                # A robot that starts or ends outside the box may stay as far out as it is there.
-                lo = np.minimum(np.minimum(self.starts, self.goals), [c.box[0], c.box[2]])
-                hi = np.maximum(np.maximum(self.starts, self.goals), [c.box[1], c.box[3]])
-                box = np.stack((lo[:, 0], hi[:, 0], lo[:, 1], hi[:, 1]), axis=1)
+            box = self._widened_box(c.box)
             circles = np.array(c.circles, dtype=np.float64).reshape(-1, 3)
             self._clearance_arrays = (box, circles, np.empty((k, self.n)), np.empty((k, self.n)))
         box, circles, gx, gy = self._clearance_arrays
@@ -264,6 +284,45 @@ class SwarmModel:
         out = np.empty(2 * k)
         path_vjp(gx, gy, self.A, C, S, cx, cy, self.r, self.lattice, out)
         return c.weight * pen, c.weight * out
+
+    def _widened_box(self, box: tuple[float, float, float, float] | None) -> FloatArray:
+        """``(n, 4)``: ``box`` grown per robot to hold its start and goal (``(0, 4)``: no box)."""
+        if box is None:
+            return np.zeros((0, 4))
+        # A robot that starts or ends outside the box may stay as far out as it is there.
+        lo = np.minimum(np.minimum(self.starts, self.goals), [box[0], box[2]])
+        hi = np.maximum(np.maximum(self.starts, self.goals), [box[1], box[3]])
+        return np.stack((lo[:, 0], hi[:, 0], lo[:, 1], hi[:, 1]), axis=1)
+
+    def clearance_violation(self, x: FloatArray) -> float:
+        """How far the relaxation at ``x`` breaks the :class:`Clearance` term's hard limit (0: not at all).
+
+        The term's own sum at the distance ``hard`` over 4 points of every step, with ``hard_box``
+        and the circles shrunk by ``(distance - hard) / 2``: a positive value means some pair came
+        closer than ``hard`` or some pivot crossed a hard wall.
+        """
+        from stressbot_gym.planning._nc_kernels import clearance_penalty, relaxed_forward
+
+        c = self.clearance
+        if c is None:
+            return 0.0
+        k = self.k
+        x = np.asarray(x, dtype=np.float64)
+        C, S, cx, cy = (np.empty((k, self.n)) for _ in range(4))
+        relaxed_forward(
+            np.ascontiguousarray(x[:k]), np.ascontiguousarray(x[k:]), self.A, self.headings, self.starts,
+            self.goals, self.r, self.lattice, C, S, cx, cy, np.empty(2 * self.n),
+        )  # fmt: skip
+        slack = 0.5 * (c.distance - c.hard)
+        box = c.hard_box
+        if box is None and c.box is not None:
+            box = (c.box[0] - slack, c.box[1] + slack, c.box[2] - slack, c.box[3] + slack)
+        circles = np.array(c.circles, dtype=np.float64).reshape(-1, 3)
+        circles[:, 2] = np.maximum(circles[:, 2] - slack, 0.0)
+        gx, gy = np.empty((k, self.n)), np.empty((k, self.n))
+        return float(
+            clearance_penalty(self.starts, self.A, cx, cy, c.hard, 4, self._widened_box(box), circles, gx, gy)
+        )
 
     def relaxed_residual(self, x: FloatArray) -> FloatArray:
         return self.relaxed_residual_jacobian(x)[0]
@@ -282,8 +341,8 @@ class SwarmModel:
         return self.lattice * ecs.reshape(self.k, 2 * self.n).T
 
     def lattice_max(self, phi: FloatArray) -> FloatArray:
-        """Largest whole-turn count per step that keeps ``u_k = r*phi_k + L*N_k <= u_max``."""
-        return np.floor((self.u_max - self.r * phi) / self.lattice + 1e-12)
+        """Largest whole-turn count per step that keeps ``u_k = r*phi_k + L*N_k <= u_hi_k``."""
+        return np.maximum(np.floor((self.u_hi - self.r * phi) / self.lattice + 1e-12), 0.0)
 
 
 # ----------------------------------------------------------------------------------------------

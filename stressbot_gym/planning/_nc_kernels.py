@@ -18,6 +18,7 @@ import math
 import numba as nb
 import numpy as np
 
+from stressbot_gym.sim._sort_kernels import insertion_sort_by
 from stressbot_gym.types import FloatArray
 
 __all__ = ["clearance_penalty", "path_vjp", "relaxed_forward", "relaxed_vjp"]
@@ -145,10 +146,8 @@ def clearance_penalty(
     bx = np.empty(n)
     by = np.empty(n)
     reach = np.empty(n)
-    cell = np.empty(n, dtype=np.int64)
-    order = np.empty(n, dtype=np.int64)
-    start = np.zeros(2 * n + 2, dtype=np.int64)
-    fill = np.zeros(2 * n + 2, dtype=np.int64)
+    lo = np.empty(n)
+    order = np.arange(n)
     for s in range(k):
         for j in range(n):
             gx[s, j] = 0.0
@@ -163,73 +162,62 @@ def clearance_penalty(
             else:
                 ax[j] = bx[j]
                 ay[j] = by[j]
-            reach[j] = math.hypot(bx[j] - ax[j], by[j] - ay[j])
-        # A grid of cells no smaller than any pair's reach (dist plus both drives): a pair that can
-        # come within dist during the step is in the same or adjacent cells at its start.
-        # No more cells than robots: the grid is rebuilt at every step.
-        x0 = ax.min()
-        y0 = ay.min()
-        h = max(dist + 2.0 * reach.max(), math.sqrt((ax.max() - x0) * (ay.max() - y0) / n)) + 1e-9
-        nx = int((ax.max() - x0) / h) + 1
-        ny = int((ay.max() - y0) / h) + 1
-        if start.shape[0] < nx * ny + 1:
-            start = np.zeros(nx * ny + 1, dtype=np.int64)
-            fill = np.zeros(nx * ny + 1, dtype=np.int64)
-        start[: nx * ny + 1] = 0
-        for j in range(n):
-            cell[j] = int((ax[j] - x0) / h) * ny + int((ay[j] - y0) / h)
-            start[cell[j] + 1] += 1
-        for c in range(nx * ny):
-            start[c + 1] += start[c]
-        fill[: nx * ny] = start[: nx * ny]
-        for j in range(n):
-            order[fill[cell[j]]] = j
-            fill[cell[j]] += 1
+            rx = bx[j] - ax[j]
+            ry = by[j] - ay[j]
+            reach[j] = math.sqrt(rx * rx + ry * ry)
+            lo[j] = ax[j] - reach[j]
+        # Sweep and prune along x: a pair can come within dist during the step only if the x
+        # intervals [ax - reach, ax + reach] of its pivots overlap by dist.
+        insertion_sort_by(order, lo)
+        for qa in range(n):
+            a = order[qa]
+            top = ax[a] + reach[a] + dist
+            for qb in range(qa + 1, n):
+                b = order[qb]
+                if lo[b] > top:
+                    break
+                if member[s, a] != 0.0:
+                    j, i = a, b
+                elif member[s, b] != 0.0:
+                    j, i = b, a
+                else:
+                    continue
+                # Pairs that stay apart whatever the sample: most of them, in a sparse swarm.
+                ex = ax[j] - ax[i]
+                ey = ay[j] - ay[i]
+                lim = dist + reach[j] + reach[i]
+                if ex * ex + ey * ey >= lim * lim:
+                    continue
+                for q in range(1, samples + 1):
+                    t = q / samples
+                    dx = ax[j] + t * (bx[j] - ax[j]) - ax[i] - t * (bx[i] - ax[i])
+                    dy = ay[j] + t * (by[j] - ay[j]) - ay[i] - t * (by[i] - ay[i])
+                    e2 = dx * dx + dy * dy
+                    if e2 >= d2:
+                        continue
+                    e = math.sqrt(e2)
+                    gap = dist - e
+                    pen += gap * gap
+                    # d/dp_j of gap^2 is -2 gap (p_j - p_i) / |p_j - p_i|, and d/dp_i its opposite
+                    cg = -2.0 * gap / max(e, 1e-9)
+                    if s > 0:
+                        gx[s - 1, j] += (1.0 - t) * cg * dx
+                        gy[s - 1, j] += (1.0 - t) * cg * dy
+                    gx[s, j] += t * cg * dx
+                    gy[s, j] += t * cg * dy
+                    if member[s, i] != 0.0:
+                        if s > 0:
+                            gx[s - 1, i] -= (1.0 - t) * cg * dx
+                            gy[s - 1, i] -= (1.0 - t) * cg * dy
+                        gx[s, i] -= t * cg * dx
+                        gy[s, i] -= t * cg * dy
+                    else:
+                        gx[s, i] -= cg * dx
+                        gy[s, i] -= cg * dy
+        if not walls and circles.shape[0] == 0:
+            continue
         for j in range(n):
             if member[s, j] == 0.0:
-                continue
-            cj = cell[j]
-            ci, cj2 = cj // ny, cj % ny
-            for ii in range(max(ci - 1, 0), min(ci + 2, nx)):
-                for jj in range(max(cj2 - 1, 0), min(cj2 + 2, ny)):
-                    cc = ii * ny + jj
-                    for o in range(start[cc], start[cc + 1]):
-                        i = order[o]
-                        if i == j or (member[s, i] != 0.0 and i < j):
-                            continue
-                        # Pairs that stay apart whatever the sample: most of them, in a sparse swarm.
-                        ex = ax[j] - ax[i]
-                        ey = ay[j] - ay[i]
-                        lim = dist + reach[j] + reach[i]
-                        if ex * ex + ey * ey >= lim * lim:
-                            continue
-                        for q in range(1, samples + 1):
-                            t = q / samples
-                            dx = ax[j] + t * (bx[j] - ax[j]) - ax[i] - t * (bx[i] - ax[i])
-                            dy = ay[j] + t * (by[j] - ay[j]) - ay[i] - t * (by[i] - ay[i])
-                            e2 = dx * dx + dy * dy
-                            if e2 >= d2:
-                                continue
-                            e = math.sqrt(e2)
-                            gap = dist - e
-                            pen += gap * gap
-                            # d/dp_j of gap^2 is -2 gap (p_j - p_i) / |p_j - p_i|, and d/dp_i its opposite
-                            cg = -2.0 * gap / max(e, 1e-9)
-                            if s > 0:
-                                gx[s - 1, j] += (1.0 - t) * cg * dx
-                                gy[s - 1, j] += (1.0 - t) * cg * dy
-                            gx[s, j] += t * cg * dx
-                            gy[s, j] += t * cg * dy
-                            if member[s, i] != 0.0:
-                                if s > 0:
-                                    gx[s - 1, i] -= (1.0 - t) * cg * dx
-                                    gy[s - 1, i] -= (1.0 - t) * cg * dy
-                                gx[s, i] -= t * cg * dx
-                                gy[s, i] -= t * cg * dy
-                            else:
-                                gx[s, i] -= cg * dx
-                                gy[s, i] -= cg * dy
-            if not walls and circles.shape[0] == 0:
                 continue
             for q in range(1, samples + 1):
                 t = q / samples

@@ -60,6 +60,7 @@ from stressbot_gym.planning._nc_core import (
     effort_trust_constr,
     levenberg_marquardt,
     refine_lattice,
+    relaxed_to_lattice,
 )
 from stressbot_gym.planning._nc_threads import blas_threads
 from stressbot_gym.sim.constants import TURNING_RADIUS, U_MAX
@@ -166,6 +167,27 @@ class NCOptions:
         clearance_circles: ``((x, y, rho), ...)`` [length units]: with ``clearance``, moving pivots
             closer than ``rho`` to ``(x, y)`` are penalised too (circular obstacles, ``rho`` their
             radius plus a robot's and a margin).  Default ``()``.
+        clearance_repairs: with ``clearance``, how many times a polished plan that breaks the hard
+            limits below is re-shaped: the term's weight times ten, the heading changes
+            re-optimised for its whole turns, polished again (default 0: never).  The soft term
+            trades overlap against travel; at n = 62 this took NC-CA's first plans from 5 of 8
+            collision-free to 8 of 8 (README, "Large swarms").
+        clearance_hard: the hard limit [length units]: a pair of pivots closer than this at any of
+            4 points of a step, a moving pivot outside ``clearance_hard_box`` or closer to a
+            circle's centre than its ``rho`` less ``(clearance - clearance_hard) / 2``, breaks it
+            (a robot that starts or ends outside the box may go as far out as it is there).
+            Default 0 (no pair limit).
+        clearance_hard_box: ``(x_lo, x_hi, y_lo, y_hi)`` of the hard limit [length units];
+            ``None`` (default): ``clearance_box`` grown by ``(clearance - clearance_hard) / 2``.
+        lead_room: ``(n,)`` [length units]: robot ``i`` may drive at most ``lead_room[i]`` before its
+            first turn (``inf``: no limit).  Those drives all go along its start heading, so a robot
+            that starts facing a wall or a neighbour close by can only get away by turning first;
+            the soft clearance term cannot make the drives small enough once they are rounded to
+            whole turns.  Each of robot ``i``'s ``f_i`` leading steps is capped at
+            ``lead_room[i] / f_i``, in the relaxation, the rounding and the polish.  NC-CA sets it
+            from the free length along each robot's heading (``agents.ncca``, issue 14).  Not
+            with ``lp_insert`` (inserted steps would drive the capped robots).  ``None``
+            (default): no caps.
     """
 
     method: Method = "auto"
@@ -191,6 +213,10 @@ class NCOptions:
     clearance_samples: int = 4
     clearance_box: tuple[float, float, float, float] | None = None
     clearance_circles: tuple[tuple[float, float, float], ...] = ()
+    clearance_repairs: int = 0
+    clearance_hard: float = 0.0
+    clearance_hard_box: tuple[float, float, float, float] | None = None
+    lead_room: tuple[float, ...] | None = None
 
 
 SCALE_OPTIONS: dict[str, Any] = {"adjoint": True, "steps_per_robot": 6, "lp_rounds": 20, "lp_insert": True}
@@ -351,6 +377,32 @@ def _parse_options(options: dict[str, Any]) -> NCOptions:
         raise ValueError(f"clearance_circles must be finite (x, y, rho >= 0), got {opts.clearance_circles!r}")
     if opts.clearance > 0 and opts.solver not in ("auto", "alm"):
         raise ValueError(f"clearance needs solver 'alm' (or 'auto'), got solver={opts.solver!r}")
+    if int(opts.clearance_repairs) != opts.clearance_repairs or opts.clearance_repairs < 0:
+        raise ValueError(f"clearance_repairs must be an integer >= 0, got {opts.clearance_repairs!r}")
+    hard = opts.clearance_hard
+    if not (isinstance(hard, (int, float)) and np.isfinite(hard) and 0 <= hard <= max(opts.clearance, 0)):
+        raise ValueError(
+            f"clearance_hard must be a number in [0, clearance = {opts.clearance!r}], got {hard!r}"
+        )
+    if opts.clearance_hard_box is not None:
+        box = tuple(opts.clearance_hard_box)
+        if len(box) != 4 or not all(np.isfinite(b) for b in box) or box[0] > box[1] or box[2] > box[3]:
+            raise ValueError(
+                f"clearance_hard_box must be (x_lo, x_hi, y_lo, y_hi) with lo <= hi, got {box!r}"
+            )
+    if opts.lead_room is not None:
+        try:
+            room = np.array(opts.lead_room, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(f"lead_room must be a sequence of numbers, got {opts.lead_room!r}") from None
+        if room.ndim != 1 or np.isnan(room).any() or (room < 0).any():
+            raise ValueError(
+                f"lead_room must be a 1-d sequence of numbers >= 0 (or inf), got {opts.lead_room!r}"
+            )
+        if opts.lp_insert:
+            raise ValueError(
+                "lead_room cannot be combined with lp_insert (inserted steps would drive capped robots)"
+            )
     if opts.init not in ("random", "group-lp"):
         raise ValueError(f"init must be 'random' or 'group-lp', got {opts.init!r}")
     if not (isinstance(opts.init_turn, (int, float)) and 0 < opts.init_turn <= 2.0 * np.pi):
@@ -557,7 +609,7 @@ def _lattice_attempt(
     phi = np.clip(x[:k], 0.0, 2.0 * np.pi)
     w = x[k:]
     best: _Candidate | None = None
-    ulo, uhi = np.zeros(k), np.full(k, model.u_max)
+    ulo, uhi = np.zeros(k), model.u_hi.copy()
     sequence = None if model is given else model.sequence
     for v in range(opts.n_roundings):
         order = None if v == 0 else rng.permutation(k)
@@ -570,12 +622,59 @@ def _lattice_attempt(
         u, ok = bounded_newton(
             model.residual_jacobian, model.r * phi_v + model.lattice * N, ulo, uhi, tol=_polish_tol(opts)
         )
+        if model.clearance is not None and opts.clearance_repairs:
+            u = _repair_clearance(model, u, ulo, uhi, opts, deadline)
         cand = _Candidate(u, float(np.max(np.abs(model.residual(u)))), model.travel(u), sequence)
         if best is None or cand.error < best.error:
             best = cand
         if ok or cand.error <= _accept_tol(opts):
             return cand
     return best
+
+
+def _repair_clearance(
+    model: SwarmModel,
+    u: FloatArray,
+    ulo: FloatArray,
+    uhi: FloatArray,
+    opts: NCOptions,
+    deadline: float | None,
+) -> FloatArray:
+    """``u`` re-shaped towards the clearance term's hard limit (``NCOptions.clearance_repairs``).
+
+    Each round multiplies the term's weight by ten and re-optimises the heading changes for the
+    plan's whole turns (:func:`_clearance_headings`), then polishes again.  Stops at a plan within
+    the limit, a failed polish or the deadline, and returns the polished plan that broke the limit
+    least.  The soft term trades overlap against travel: at n = 62, 3 of 8 first plans of NC-CA
+    still drove a pair into contact without the repairs (README, "Large swarms").
+    """
+    soft = model.clearance
+    assert soft is not None
+    k = model.k
+    x = relaxed_to_lattice(model, u)
+    best = (model.clearance_violation(x), u)
+    try:
+        for _ in range(opts.clearance_repairs):
+            if best[0] <= 0.0 or (deadline is not None and time.perf_counter() > deadline):
+                break
+            model.clearance = dataclasses.replace(model.clearance, weight=10.0 * model.clearance.weight)
+            phi = _clearance_headings(model, x[:k], x[k:], opts, deadline)
+            u2, ok = bounded_newton(
+                model.residual_jacobian,
+                model.r * phi + model.lattice * x[k:],
+                ulo,
+                uhi,
+                tol=_polish_tol(opts),
+            )
+            if not ok and float(np.max(np.abs(model.residual(u2)))) > _accept_tol(opts):
+                break
+            x = relaxed_to_lattice(model, u2)
+            v = model.clearance_violation(x)
+            if v < best[0]:
+                best = (v, u2)
+    finally:
+        model.clearance = soft
+    return best[1]
 
 
 def _clearance_headings(
@@ -591,8 +690,8 @@ def _clearance_headings(
     k = model.k
     lo, hi = model.relaxed_bounds()
     lo[k:] = hi[k:] = N
-    # r phi + L N <= u_max for every phi in the box (N came from lattice_max, so phi fits).
-    hi[:k] = np.minimum(hi[:k], np.maximum((model.u_max - model.lattice * N) / model.r, 0.0))
+    # r phi + L N <= u_hi for every phi in the box (N came from lattice_max, so phi fits).
+    hi[:k] = np.minimum(hi[:k], np.maximum((model.u_hi - model.lattice * N) / model.r, 0.0))
     x0 = np.concatenate((np.clip(phi, lo[:k], hi[:k]), N))
     problem = EffortProblem(
         model.relaxed_cost(),
@@ -630,10 +729,12 @@ def _whole_turn_lp(model: SwarmModel, x: FloatArray) -> FloatArray:
     k = model.k
     phi = x[:k]
     G, rhs = _whole_turn_system(model, phi)
-    res = linprog(model.cost, A_eq=G, b_eq=rhs, bounds=(0.0, model.w_max), method="highs")
+    w_hi = model.relaxed_bounds()[1][k:]
+    bounds = np.stack((np.zeros(k), w_hi), axis=1)
+    res = linprog(model.cost, A_eq=G, b_eq=rhs, bounds=bounds, method="highs")
     if res.status != 0:
         return x
-    return np.concatenate((phi, np.clip(res.x, 0.0, model.w_max)))
+    return np.concatenate((phi, np.clip(res.x, 0.0, w_hi)))
 
 
 _Basis = tuple[IntArray, IntArray]  # HiGHS basis status codes of an LP's columns and rows
@@ -821,7 +922,7 @@ def _direct_attempt(
     u0: FloatArray | None,
 ) -> _Candidate | None:
     k = model.k
-    lo, hi = np.zeros(k), np.full(k, model.u_max)
+    lo, hi = np.zeros(k), model.u_hi.copy()
     if u0 is None:
         # Large random inputs keep every robot driving and turning: from there the feasibility
         # problem is well conditioned, while small ones leave "dead" robots the solver cannot revive.
@@ -933,7 +1034,8 @@ def solve_min_effort(
             ``max_sequences``, ``n_restarts``, ``n_roundings``, ``max_iter``, ``time_limit``,
             ``warm_start``, ``blas_threads``, ``init``, ``init_turn``, ``steps_per_robot``,
             ``lp_rounds``, ``adjoint``, ``alm_extra_rounds``, ``lp_insert``, ``clearance``,
-            ``clearance_weight``, ``clearance_samples``, ``clearance_box``, ``clearance_circles``).
+            ``clearance_weight``, ``clearance_samples``, ``clearance_box``, ``clearance_circles``,
+            ``clearance_repairs``, ``clearance_hard``, ``clearance_hard_box``, ``lead_room``).
 
     Returns:
         An :class:`NCResult`.  ``success`` is judged on the replay through
@@ -978,16 +1080,28 @@ def _solve(
     deadline = None if opts.time_limit is None else t_start + opts.time_limit
     root = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
     seq_rng = np.random.default_rng(root.spawn(1)[0])
+    lead_room = None
+    if opts.lead_room is not None:
+        lead_room = np.array(opts.lead_room, dtype=np.float64)
+        if lead_room.shape != (p0.shape[0],):
+            raise ValueError(
+                f"lead_room must have one entry per robot ({p0.shape[0]}), got {lead_room.shape[0]}"
+            )
     clearance = None
     if opts.clearance > 0:
         box = None if opts.clearance_box is None else tuple(float(b) for b in opts.clearance_box)
         circles = tuple(tuple(float(v) for v in c) for c in np.reshape(opts.clearance_circles, (-1, 3)))
+        hard_box = (
+            None if opts.clearance_hard_box is None else tuple(float(b) for b in opts.clearance_hard_box)
+        )
         clearance = Clearance(
             float(opts.clearance),
             float(opts.clearance_weight),
             int(opts.clearance_samples),
             box,
             circles,
+            float(opts.clearance_hard),
+            hard_box,
         )
 
     if np.max(np.abs(g - p0)) <= opts.tol:
@@ -1020,7 +1134,7 @@ def _solve(
     while sequences:
         s = sequences.pop(0)
         tried += 1
-        model = SwarmModel(p0, th0, g, grp, s, umax, radii, clearance)
+        model = SwarmModel(p0, th0, g, grp, s, umax, radii, clearance, lead_room)
         method = _choose_method(opts, model)
         if clearance is not None and method != "lattice":
             raise ValueError(
