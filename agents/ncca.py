@@ -52,7 +52,7 @@ import numpy as np
 
 from agents.scripted import NCPolicyBase, check_positive
 from stressbot_gym.planning.plan import NCPlan
-from stressbot_gym.planning.sweep import SweepChecker
+from stressbot_gym.planning.sweep import SweepChecker, wall_room
 from stressbot_gym.sim.geometry import CollisionWorld
 from stressbot_gym.sim.robot import RobotModel
 from stressbot_gym.types import FloatArray
@@ -117,12 +117,12 @@ def _scale_options() -> dict[str, Any]:
     # 20 the relaxation is not yet feasible when it stops, and the term changes nothing).  Four
     # candidates per re-plan solved the same ten 30-robot cases in about the same time as one.
     # On Random62 (2026-12-24, README): plans are followed whole or hardly at all (the potential
-    # falls mostly in their last steps), so what counts is a collision-free plan.  Hops of 3 instead
-    # of 6 wander less (first plans: penalty 400 against 4,100 on case 0); capped leading drives
-    # (lead_margin) keep robots that start facing a wall or a neighbour from driving into it; and
-    # the repairs (clearance_repairs) remove the overlaps the soft term leaves: 8 of 8 first plans
-    # collision-free, against 0 of 8 before.  A second candidate is solved only when the first is
-    # not final, and then saves a random walk, which at n = 62 undoes more than a hop's progress.
+    # falls mostly in their last steps), so what counts is a collision-free plan.  Of eight first
+    # plans (benchmarks/nc_clearance.py --n 62 --cases 8) 6 are collision-free with these options,
+    # 2 with hops of 6 instead of 3, 4 without capped leading drives (lead_margin: robots that
+    # start facing a wall or a neighbour drive into it) and 3 without the repairs
+    # (clearance_repairs: the soft term leaves overlaps).  A second candidate is solved only when
+    # the first is not final, and then saves a random walk, which can undo a hop's progress.
     nc = {
         "adjoint": True,
         "max_iter": 100,
@@ -264,8 +264,8 @@ class NCCAPolicy(NCPolicyBase):
             far it can drive along its heading before it comes within ``margin`` of a robot, a
             circular obstacle or a wall (the others standing), less ``lead_margin`` [length units]
             (default ``None``: no caps).  A robot that starts facing a neighbour or a wall close by
-            otherwise drives into it in the plan's first steps: at n = 62 that was the first
-            predicted collision of most first plans (README, "Large swarms").
+            otherwise drives into it in the plan's first steps: at n = 62, 4 of 8 first plans were
+            collision-free without the caps and 6 of 8 with them (README, "Large swarms").
         n_steps: NC plan length k; ``None`` uses the solver's default (8 n).
         solver: the NC solver, default :func:`stressbot_gym.planning.nc.solve_min_effort` (same signature).
         nc_options: extra keywords for the solver, over the default ``{"max_iter": 20}``: most plans
@@ -436,15 +436,12 @@ class NCCAPolicy(NCPolicyBase):
         self._walked = 0
         self._collision_at: int | None = None
 
-    def _call_nc(self, P: FloatArray, H: FloatArray, G: FloatArray) -> tuple[Any, np.ndarray, FloatArray]:
+    def _solve_options(self, P: FloatArray, H: FloatArray) -> Mapping[str, Any]:
+        """``nc_options``, with ``lead_margin`` the free drive of every robot from this state (NC's
+        ``lead_room``)."""
         if self.lead_margin is None:
-            return super()._call_nc(P, H, G)
-        base = self.nc_options
-        self.nc_options = {**base, "lead_room": tuple(self.lead_room(P, H).tolist())}
-        try:
-            return super()._call_nc(P, H, G)
-        finally:
-            self.nc_options = base
+            return self.nc_options
+        return {**self.nc_options, "lead_room": tuple(self.lead_room(P, H).tolist())}
 
     def lead_room(self, P: FloatArray, H: FloatArray) -> FloatArray:
         """``(n,)`` [length units]: how far each robot can drive along its heading, the others
@@ -472,15 +469,7 @@ class NCCAPolicy(NCPolicyBase):
             discs(P, np.full(P.shape[0], 2.0 * R + m), True)
         if self._circles.shape[0]:
             discs(self._circles[:, :2], self._circles[:, 2] + R + 0.5 * m, False)
-        w, h = (float(v) for v in sc.arena_size)
-        for dist, comp in (
-            (P[:, 0], -e[:, 0]),
-            (w - P[:, 0], e[:, 0]),
-            (P[:, 1], -e[:, 1]),
-            (h - P[:, 1], e[:, 1]),
-        ):
-            toward = comp > 1e-12
-            room[toward] = np.minimum(room[toward], np.maximum(dist[toward] - 0.5 * m, 0.0) / comp[toward])
+        np.minimum(room, wall_room(P, H, self.checker.arena, 0.5 * m), out=room)
         return np.maximum(room - float(self.lead_margin or 0.0), 0.0)
 
     def _clearance_options(self, c: float) -> dict[str, Any]:

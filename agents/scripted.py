@@ -114,8 +114,9 @@ class ScriptedPolicy(Policy):
     def _call_nc(self, P: FloatArray, H: FloatArray, G: FloatArray) -> tuple[Any, np.ndarray, FloatArray]:
         """Run the subclass's NC ``solver`` from ``(P, H)`` to ``G``: ``(result, sequence, clipped u)``.
 
-        Uses the attributes ``solver``, ``n_steps`` and ``nc_options`` that the planning subclasses
-        set; draws the solver's seed from the policy's generator.  Raises whatever the solver raises.
+        Uses the attributes ``solver`` and ``n_steps`` that the planning subclasses set, and the
+        options of :meth:`_solve_options`; draws the solver's seed from the policy's generator.
+        Raises whatever the solver raises.
         """
         return call_nc(
             self.solver,  # type: ignore[attr-defined]
@@ -125,8 +126,13 @@ class ScriptedPolicy(Policy):
             G,
             n_steps=self.n_steps,  # type: ignore[attr-defined]
             seed=int(self.np_random.integers(2**31 - 1)),
-            options=self.nc_options,  # type: ignore[attr-defined]
+            options=self._solve_options(P, H),
         )
+
+    def _solve_options(self, P: FloatArray, H: FloatArray) -> Mapping[str, Any]:
+        """The solver keywords of one NC solve from ``(P, H)``: ``nc_options``, unless a subclass adds
+        options that depend on the state."""
+        return self.nc_options  # type: ignore[attr-defined, no-any-return]
 
     # -- predict ----------------------------------------------------------------------------------------
 

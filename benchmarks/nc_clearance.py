@@ -64,9 +64,7 @@ def first_plan(
     policy = NCCAPolicy(env, seed=case, **options)
     P, H, G = info["positions"], info["headings"], info["goals"]
     T = policy.hop_targets(P, G)
-    nc_options = dict(policy.nc_options)
-    if policy.lead_margin is not None:
-        nc_options["lead_room"] = tuple(policy.lead_room(P, H).tolist())  # as NCCAPolicy._call_nc
+    nc_options = policy._solve_options(P, H)  # what NC-CA's solve from this state gets
     t0 = time.perf_counter()
     res = solve_min_effort(
         P, H, T, sc.groups, u_max=sc.u_max, turning_radius=sc.turning_radius, seed=case, **nc_options

@@ -255,11 +255,29 @@ class SwarmModel:
 
     def clearance_penalty(self, x: FloatArray) -> tuple[float, FloatArray]:
         """The :class:`Clearance` term of the relaxation at ``x`` and its gradient (2k,)."""
-        from stressbot_gym.planning._nc_kernels import clearance_penalty, path_vjp, relaxed_forward
+        from stressbot_gym.planning._nc_kernels import clearance_penalty, path_vjp
 
         c = self.clearance
         if c is None:
             return 0.0, np.zeros(2 * self.k)
+        k = self.k
+        C, S, cx, cy = self._paths_at(x)
+        if self._clearance_arrays is None:
+            box = self._widened_box(c.box)
+            circles = np.array(c.circles, dtype=np.float64).reshape(-1, 3)
+            self._clearance_arrays = (box, circles, np.empty((k, self.n)), np.empty((k, self.n)))
+        box, circles, gx, gy = self._clearance_arrays
+        pen = clearance_penalty(
+            self.starts, self.A, cx, cy, float(c.distance), int(c.samples), box, circles, gx, gy
+        )
+        out = np.empty(2 * k)
+        path_vjp(gx, gy, self.A, C, S, cx, cy, self.r, self.lattice, out)
+        return c.weight * pen, c.weight * out
+
+    def _paths_at(self, x: FloatArray) -> tuple[FloatArray, ...]:
+        """The kernel buffers ``(C, S, cx, cy)`` holding the relaxation's forward pass at ``x``."""
+        from stressbot_gym.planning._nc_kernels import relaxed_forward
+
         k = self.k
         if self._buffers is None:
             self._buffers = tuple(np.empty((k, self.n)) for _ in range(4))
@@ -273,17 +291,7 @@ class SwarmModel:
                 x[:k], x[k:], self.A, self.headings, self.starts, self.goals, self.r, self.lattice,
                 C, S, cx, cy, np.empty(2 * self.n),
             )  # fmt: skip
-        if self._clearance_arrays is None:
-            box = self._widened_box(c.box)
-            circles = np.array(c.circles, dtype=np.float64).reshape(-1, 3)
-            self._clearance_arrays = (box, circles, np.empty((k, self.n)), np.empty((k, self.n)))
-        box, circles, gx, gy = self._clearance_arrays
-        pen = clearance_penalty(
-            self.starts, self.A, cx, cy, float(c.distance), int(c.samples), box, circles, gx, gy
-        )
-        out = np.empty(2 * k)
-        path_vjp(gx, gy, self.A, C, S, cx, cy, self.r, self.lattice, out)
-        return c.weight * pen, c.weight * out
+        return self._buffers
 
     def _widened_box(self, box: tuple[float, float, float, float] | None) -> FloatArray:
         """``(n, 4)``: ``box`` grown per robot to hold its start and goal (``(0, 4)``: no box)."""
@@ -301,18 +309,13 @@ class SwarmModel:
         and the circles shrunk by ``(distance - hard) / 2``: a positive value means some pair came
         closer than ``hard`` or some pivot crossed a hard wall.
         """
-        from stressbot_gym.planning._nc_kernels import clearance_penalty, relaxed_forward
+        from stressbot_gym.planning._nc_kernels import clearance_penalty
 
         c = self.clearance
         if c is None:
             return 0.0
         k = self.k
-        x = np.asarray(x, dtype=np.float64)
-        C, S, cx, cy = (np.empty((k, self.n)) for _ in range(4))
-        relaxed_forward(
-            np.ascontiguousarray(x[:k]), np.ascontiguousarray(x[k:]), self.A, self.headings, self.starts,
-            self.goals, self.r, self.lattice, C, S, cx, cy, np.empty(2 * self.n),
-        )  # fmt: skip
+        _, _, cx, cy = self._paths_at(x)
         slack = 0.5 * (c.distance - c.hard)
         box = c.hard_box
         if box is None and c.box is not None:

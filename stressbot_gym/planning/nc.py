@@ -170,8 +170,8 @@ class NCOptions:
         clearance_repairs: with ``clearance``, how many times a polished plan that breaks the hard
             limits below is re-shaped: the term's weight times ten, the heading changes
             re-optimised for its whole turns, polished again (default 0: never).  The soft term
-            trades overlap against travel; at n = 62 this took NC-CA's first plans from 5 of 8
-            collision-free to 8 of 8 (README, "Large swarms").
+            trades overlap against travel; at n = 62 this took NC-CA's first plans from 3 of 8
+            collision-free to 6 of 8 (README, "Large swarms").
         clearance_hard: the hard limit [length units]: a pair of pivots closer than this at any of
             4 points of a step, a moving pivot outside ``clearance_hard_box`` or closer to a
             circle's centre than its ``rho`` less ``(clearance - clearance_hard) / 2``, breaks it
@@ -363,10 +363,12 @@ def _parse_options(options: dict[str, Any]) -> NCOptions:
             raise ValueError(f"{name} must be a finite number >= 0 [length units], got {v!r}")
     if int(opts.clearance_samples) != opts.clearance_samples or opts.clearance_samples < 1:
         raise ValueError(f"clearance_samples must be a positive integer, got {opts.clearance_samples!r}")
-    if opts.clearance_box is not None:
-        box = tuple(opts.clearance_box)
-        if len(box) != 4 or not all(np.isfinite(b) for b in box) or box[0] > box[1] or box[2] > box[3]:
-            raise ValueError(f"clearance_box must be (x_lo, x_hi, y_lo, y_hi) with lo <= hi, got {box!r}")
+    for name in ("clearance_box", "clearance_hard_box"):
+        box = getattr(opts, name)
+        if box is not None and not (
+            len(box) == 4 and all(np.isfinite(b) for b in box) and box[0] <= box[1] and box[2] <= box[3]
+        ):
+            raise ValueError(f"{name} must be (x_lo, x_hi, y_lo, y_hi) with lo <= hi, got {tuple(box)!r}")
     try:
         circles = np.array(opts.clearance_circles, dtype=np.float64).reshape(-1, 3)
     except (TypeError, ValueError):
@@ -384,12 +386,6 @@ def _parse_options(options: dict[str, Any]) -> NCOptions:
         raise ValueError(
             f"clearance_hard must be a number in [0, clearance = {opts.clearance!r}], got {hard!r}"
         )
-    if opts.clearance_hard_box is not None:
-        box = tuple(opts.clearance_hard_box)
-        if len(box) != 4 or not all(np.isfinite(b) for b in box) or box[0] > box[1] or box[2] > box[3]:
-            raise ValueError(
-                f"clearance_hard_box must be (x_lo, x_hi, y_lo, y_hi) with lo <= hi, got {box!r}"
-            )
     if opts.lead_room is not None:
         try:
             room = np.array(opts.lead_room, dtype=np.float64)
@@ -645,8 +641,8 @@ def _repair_clearance(
     Each round multiplies the term's weight by ten and re-optimises the heading changes for the
     plan's whole turns (:func:`_clearance_headings`), then polishes again.  Stops at a plan within
     the limit, a failed polish or the deadline, and returns the polished plan that broke the limit
-    least.  The soft term trades overlap against travel: at n = 62, 3 of 8 first plans of NC-CA
-    still drove a pair into contact without the repairs (README, "Large swarms").
+    least.  The soft term trades overlap against travel: at n = 62, 5 of 8 first plans of NC-CA
+    still predicted a collision without the repairs, 2 with them (README, "Large swarms").
     """
     soft = model.clearance
     assert soft is not None

@@ -19,7 +19,23 @@ from stressbot_gym.sim.robot import RobotModel
 from stressbot_gym.types import FloatArray
 from stressbot_gym.validation import check_positive
 
-__all__ = ["SweepChecker"]
+__all__ = ["SweepChecker", "wall_room"]
+
+
+def wall_room(
+    positions: FloatArray, headings: FloatArray, arena: tuple[float, float], gap: float
+) -> FloatArray:
+    """``(n,)``: how far each pivot can drive along its heading before it comes within ``gap`` of
+    the arena's edge (``inf`` for none it heads towards; 0 for one already closer, heading further in).
+    """
+    w, h = arena
+    x, y = positions[:, 0], positions[:, 1]
+    c, s = np.cos(headings), np.sin(headings)
+    room = np.full(positions.shape[0], math.inf)
+    for dist, comp in ((x, -c), (w - x, c), (y, -s), (h - y, s)):
+        toward = comp > 0.0
+        room[toward] = np.minimum(room[toward], np.maximum(dist[toward] - gap, 0.0) / comp[toward])
+    return room
 
 
 class SweepChecker:
@@ -68,18 +84,10 @@ class SweepChecker:
     def _wall_room(self, positions: FloatArray, headings: FloatArray, group: int) -> float:
         """Largest drive the members of ``group`` can take before the wall margin is reached."""
         wm = 0.5 * self.margin
-        if wm == 0.0:
-            return math.inf
-        w, h = self.arena
         mem = self.members[group]
-        x, y = positions[mem, 0], positions[mem, 1]
-        c, s = np.cos(headings[mem]), np.sin(headings[mem])
-        room = math.inf
-        for dist, comp in ((x, -c), (w - x, c), (y, -s), (h - y, s)):
-            toward = comp > 0.0
-            if toward.any():
-                room = min(room, float((np.maximum(dist[toward] - wm, 0.0) / comp[toward]).min()))
-        return room
+        if wm == 0.0 or not mem.any():
+            return math.inf
+        return float(wall_room(positions[mem], headings[mem], self.arena, wm).min())
 
     def is_free(self, positions: FloatArray, headings: FloatArray, group: int, u: float) -> bool:
         """The step ``(group, u)`` from ``(positions, headings)`` has no contact (with the margin)."""
