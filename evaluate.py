@@ -228,6 +228,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
             print(f"writing the video of episode {args.video} ...", flush=True)
             video = record_video(config, policies, args.video, REGISTRY, out, args.video_format)
+    except UsageError as e:  # the folder changed under the run (a link planted in it, say)
+        return report_usage_error("evaluate.py", e)
     finally:
         lock.release()
     print()

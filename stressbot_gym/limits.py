@@ -119,7 +119,7 @@ def parse_json(data: bytes | str, what: str, max_bytes: int = JSON_BYTES, max_de
     try:
         value = json.loads(text, parse_constant=_refuse_constant, parse_float=_finite_float)
     except json.JSONDecodeError as e:
-        raise ValueError(f"{what} is not valid JSON ({e})") from None
+        raise ValueError(f"{what} is not readable JSON ({e})") from None
     except RecursionError:
         raise LimitError(f"{what} is nested too deeply to parse (JSON_DEPTH)") from None
     except MemoryError:

@@ -404,3 +404,107 @@ def test_folders_from_before_markers_resume_but_are_never_overwritten(tmp_path, 
     assert r.returncode == 2 and "--overwrite refused" in r.stderr and len(_rows(out)) == 2
     r = _main(capsys, ["--resume", str(out), "--no-progress"])  # its config.json says evaluate.py made it
     assert r.returncode == 0 and (out / MARKER).is_file() and "2 episodes in" in r.stdout
+
+
+# --------------------------------------------------------------------------- issue 28: links, files, rows
+def _tree(root: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(root)): p.read_bytes() for p in root.rglob("*") if p.is_file()}
+
+
+FAST_EVAL = ["--env", ENV, "--episodes", "2", "--policies", "random", "--no-progress"]
+
+
+def test_the_lock_file_never_follows_a_link(tmp_path, capsys):
+    """Item 1: a folder holding only a linked .stressbot.lock counted as empty; the target got a pid."""
+    target = tmp_path / "precious.txt"
+    target.write_text("keep me")
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / ".stressbot.lock").symlink_to(target)
+    for extra in ([], ["--overwrite"]):
+        r = _main(capsys, [*FAST_EVAL, "--out", str(out), *extra])
+        _one_line_error(r)
+        assert "symbolic link" in r.stderr
+    assert target.read_text() == "keep me"
+
+
+@pytest.mark.parametrize("inside", ["trajectories/my_notes.txt", "trajectories/mydata/f.txt"])
+def test_overwrite_keeps_a_users_file_inside_the_folder(inside, tmp_path, capsys):
+    """Item 2: only top-level names were checked, then trajectories/ went whole (exit 0)."""
+    out = tmp_path / "out"
+    assert _main(capsys, [*FAST_EVAL, "--out", str(out), "--no-plots"]).returncode == 0
+    (out / inside).parent.mkdir(parents=True, exist_ok=True)
+    (out / inside).write_text("mine")
+    before = _tree(out)
+    r = _main(capsys, [*FAST_EVAL, "--out", str(out), "--overwrite"])
+    _one_line_error(r)
+    assert inside in r.stderr and "nothing was deleted" in r.stderr
+    assert _tree(out) == before
+    (out / inside).unlink()  # without the user's entries the overwrite goes through
+    if (out / inside).parent.name == "mydata":
+        (out / inside).parent.rmdir()
+    assert _main(capsys, [*FAST_EVAL, "--out", str(out), "--overwrite", "--no-plots"]).returncode == 0
+
+
+@pytest.mark.parametrize("linked", ["episodes.jsonl", "trajectories"])
+def test_resume_never_writes_through_a_link(linked, tmp_path, capsys):
+    """Item 3: --resume cut and appended to a linked episodes.jsonl and overwrote a linked folder's npz."""
+    import shutil
+
+    out = tmp_path / "out"
+    args = ["--env", ENV, "--episodes", "4", "--policies", "random", "--no-progress", "--no-plots"]
+    assert _main(capsys, [*args, "--out", str(out)]).returncode == 0
+    lines = (out / "episodes.jsonl").read_text().splitlines(keepends=True)
+    (out / "episodes.jsonl").write_text("".join(lines[:2]))  # as if interrupted after two episodes
+    users = tmp_path / "users"
+    if linked == "trajectories":
+        shutil.copytree(out / "trajectories", users)
+        shutil.rmtree(out / "trajectories")
+    else:
+        users.write_text('{"a user": "row"}\n{"torn')
+        (out / linked).unlink()
+    (out / linked).symlink_to(users)
+    theirs = _tree(users) if users.is_dir() else users.read_bytes()
+    r = _main(capsys, ["--resume", str(out), "--no-progress"])
+    _one_line_error(r)
+    assert "symbolic link" in r.stderr
+    assert (_tree(users) if users.is_dir() else users.read_bytes()) == theirs
+
+
+def test_resume_refuses_rows_of_another_sweep(tmp_path, capsys):
+    """Item 4: a OneRobot episodes.jsonl in a TwoRobots folder gave a 'complete' TwoRobots summary."""
+    one, two = tmp_path / "one", tmp_path / "two"
+    base = ["--episodes", "3", "--policies", "random", "--no-progress", "--no-plots"]
+    assert _main(capsys, ["--env", "StressBot-OneRobot-v0", *base, "--out", str(one)]).returncode == 0
+    assert _main(capsys, ["--env", "StressBot-TwoRobots-v0", *base, "--out", str(two)]).returncode == 0
+    (two / "episodes.jsonl").write_bytes((one / "episodes.jsonl").read_bytes())
+    before = _tree(two)
+    r = _main(capsys, ["--resume", str(two), "--no-progress"])
+    _one_line_error(r)
+    assert "does not belong here" in r.stderr and "StressBot-OneRobot-v0" in r.stderr
+    assert _tree(two) == before
+
+
+@pytest.mark.parametrize("episode", [99, -1, "0", True])
+def test_resume_refuses_rows_outside_the_sweep(episode, tmp_path, capsys):
+    """Item 4: rows for episodes 99 and -1 in a 6-episode sweep reported 8 episodes and 25 % success."""
+    out = tmp_path / "out"
+    args = ["--env", ENV, "--episodes", "6", "--policies", "random", "--no-progress", "--no-plots"]
+    assert _main(capsys, [*args, "--out", str(out)]).returncode == 0
+    rows = [json.loads(line) for line in (out / "episodes.jsonl").read_text().splitlines()]
+    forged = {**rows[0], "episode": episode, "success": True}
+    with open(out / "episodes.jsonl", "a") as f:
+        f.write(json.dumps(forged) + "\n")
+    r = _main(capsys, ["--resume", str(out), "--no-progress"])
+    _one_line_error(r)
+    assert "does not belong here" in r.stderr
+
+
+def test_rows_name_their_sweep(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert _main(capsys, [*FAST_EVAL, "--out", str(out), "--no-plots"]).returncode == 0
+    rows = [json.loads(line) for line in (out / "episodes.jsonl").read_text().splitlines()]
+    from stressbot_gym.evaluation.sweep import run_key
+
+    config = json.loads((out / "config.json").read_text())
+    assert {r["env_id"] for r in rows} == {ENV} and {r["run"] for r in rows} == {run_key(config)}

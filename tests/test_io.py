@@ -9,10 +9,12 @@ from pathlib import Path
 import pytest
 
 from stressbot_gym.io import (
+    LOCK,
     MARKER,
     DirLock,
     JsonlWriter,
     OutputDirError,
+    atomic_write_bytes,
     check_own_dir,
     claim_locked_output_dir,
     claim_output_dir,
@@ -30,7 +32,7 @@ def test_claim_creates_marked_folder(tmp_path: Path) -> None:
 
 def test_existing_folder_needs_overwrite(tmp_path: Path) -> None:
     out = claim_output_dir(tmp_path / "run", "train.py", overwrite=False, owned=["model.zip"])
-    (out / "model.zip").write_text("x")
+    atomic_write_bytes(out / "model.zip", b"x")
     with pytest.raises(OutputDirError, match="already exists"):
         claim_output_dir(out, "train.py", overwrite=False, owned=["model.zip"])
     claim_output_dir(out, "train.py", overwrite=True, owned=["model.zip"])
@@ -39,7 +41,7 @@ def test_existing_folder_needs_overwrite(tmp_path: Path) -> None:
 
 def test_overwrite_never_deletes_foreign_folders_or_files(tmp_path: Path) -> None:
     run = claim_output_dir(tmp_path / "run", "train.py", overwrite=False, owned=["model.zip"])
-    (run / "model.zip").write_text("weights")
+    atomic_write_bytes(run / "model.zip", b"weights")
     with pytest.raises(OutputDirError, match=r"made by train\.py, not evaluate\.py"):
         claim_output_dir(run, "evaluate.py", overwrite=True, owned=["*"])
     (run / "thesis.tex").write_text("years of work")
@@ -82,7 +84,7 @@ def test_lock_refuses_second_process(tmp_path: Path) -> None:
 
 def test_overwrite_refused_while_locked(tmp_path: Path) -> None:
     out = claim_output_dir(tmp_path / "o", "evaluate.py", overwrite=False, owned=["*.csv"])
-    (out / "a.csv").write_text("rows")
+    atomic_write_bytes(out / "a.csv", b"rows")
     q: mp.Queue = mp.get_context("spawn").Queue()
     with DirLock(out):
         p = mp.get_context("spawn").Process(target=_try_lock, args=(str(out), q))
@@ -118,6 +120,9 @@ def test_read_json_errors_name_the_file(tmp_path: Path) -> None:
     with pytest.raises(OutputDirError, match="holds a list, expected a JSON dict"):
         read_json(p, "model metadata")
     p.write_bytes(b"\xff\xfe")
+    with pytest.raises(OutputDirError, match="not UTF-8 text"):
+        read_json(p, "model metadata")
+    p.write_text("{1: 2}")
     with pytest.raises(OutputDirError, match="not readable JSON"):
         read_json(p, "model metadata")
     write_json_atomic(p, {"x": float("nan")})

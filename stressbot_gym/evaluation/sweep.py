@@ -5,13 +5,16 @@ Owns the run folder of ``evaluate.py`` and its rules:
 - everything is checked before the first byte is written (env id and kwargs by building the env and
   resetting it, every policy by constructing it, the output folder by :func:`stressbot_gym.io.
   check_writable_dir`); bad input is a :class:`stressbot_gym.cli.UsageError` (one line, exit 2);
-- the folder carries evaluate.py's marker; ``--overwrite`` removes only evaluate.py's own entries of
-  a folder evaluate.py made (:func:`stressbot_gym.io.claim_output_dir`), so a training run or a
-  user's files are never deleted;
+- the folder carries evaluate.py's marker with the manifest of what it wrote; ``--overwrite`` removes
+  exactly those entries, at any depth, of a folder evaluate.py made and refuses while anything else is
+  there (:func:`stressbot_gym.io.claim_output_dir`), so a training run or a user's files are never
+  deleted, and no link inside the folder is ever followed;
 - the folder is locked (:class:`stressbot_gym.io.DirLock`) for the whole sweep: a second
   ``--overwrite`` or ``--resume`` on a running folder refuses instead of mixing rows;
 - ``episodes.jsonl`` is appended one flushed line per episode; on loading, a torn last line is cut off
-  before the next append and ``(policy, episode)`` duplicates are dropped;
+  before the next append and ``(policy, episode)`` duplicates are dropped; every row names the env id
+  and the fingerprint of the sweep's settings (:func:`run_key`), and a resume refuses a log holding a
+  row of another sweep, another policy, or an episode outside the sweep (:func:`check_rows`);
 - where episodes run is a :class:`stressbot_gym.evaluation.backends.Backend` (this process, worker
   processes that die with their parent, or Ray tasks): one loop saves every result as it comes back,
   whichever backend computed it, and a chunk of episodes is the same function call everywhere
@@ -21,6 +24,7 @@ Owns the run folder of ``evaluate.py`` and its rules:
 from __future__ import annotations
 
 import datetime as _dt
+import hashlib
 import io
 import json
 import math
@@ -39,7 +43,6 @@ from stressbot_gym.evaluation.stats import (
     SUMMARY_FIELDS,
     across_seeds,
     format_across,
-    load_rows,
     summarize,
     write_csv,
 )
@@ -51,9 +54,12 @@ from stressbot_gym.io import (
     check_own_dir,
     check_writable_dir,
     claim_locked_output_dir,
+    make_dirs,
     read_json,
+    read_jsonl,
     write_json_atomic,
 )
+from stressbot_gym.limits import short_repr
 from stressbot_gym.types import PolicySource
 
 TOOL = "evaluate.py"
@@ -70,13 +76,16 @@ OWNED = (
     "summary.json",
     "metrics.png",
     "trajectory_*.png",
-    "trajectories",
+    "trajectories/",
+    "trajectories/*.npz",
+    "trajectories/.*.tmp",
     "video_episode*.mp4",
     "video_episode*.gif",
     ".*.tmp",
     ".*.tmp.*",
 )
-"""The entries evaluate.py writes in its folder (all that ``--overwrite`` may remove)."""
+"""What evaluate.py writes in its folder, as path patterns (``/`` at the end: a folder). A folder's
+manifest says what ``--overwrite`` may remove; these patterns judge folders made before manifests."""
 RUNTIME_KEYS = ("trust_model",)
 """Settings of one invocation, not of the sweep: never saved, given again on ``--resume``."""
 
@@ -222,16 +231,16 @@ def lock_folder(out: Path) -> DirLock:
 def _looks_like_ours(path: Path) -> bool:
     """A folder from before markers: its config.json says evaluate.py made it."""
     try:
-        cfg = json.loads((path / "config.json").read_text())
-    except (OSError, ValueError):
+        cfg = read_json(path / "config.json", "config")
+    except OutputDirError:
         return False
-    return isinstance(cfg, dict) and cfg.get("tool") == TOOL
+    return cfg.get("tool") == TOOL
 
 
 def open_resume(out: Path) -> tuple[dict[str, Any], DirLock]:
     """Lock a folder to resume and read its checked config; ``UsageError`` for anything wrong."""
     try:
-        check_own_dir(out, TOOL, legacy=_looks_like_ours)
+        check_own_dir(out, TOOL, legacy=_looks_like_ours, owned=OWNED)
     except OutputDirError as e:
         raise UsageError(f"cannot resume: {one_line(e)}") from None
     lock = lock_folder(out)
@@ -240,7 +249,9 @@ def open_resume(out: Path) -> tuple[dict[str, Any], DirLock]:
             config = read_json(out / "config.json", "config", expect=object)
         except OutputDirError as e:
             raise UsageError(f"cannot resume: {one_line(e)}") from None
-        return check_config(config, f"cannot resume: {str(out / 'config.json')!r}"), lock
+        config = check_config(config, f"cannot resume: {str(out / 'config.json')!r}")
+        load_log(out / "episodes.jsonl", config, [label for _, label in config["policies"]])
+        return config, lock
     except BaseException:
         lock.release()
         raise
@@ -249,6 +260,73 @@ def open_resume(out: Path) -> tuple[dict[str, Any], DirLock]:
 def saved_config(config: dict[str, Any]) -> dict[str, Any]:
     """``config`` without the settings of one invocation (what ``config.json`` holds)."""
     return {k: v for k, v in config.items() if k not in RUNTIME_KEYS}
+
+
+RUN_KEYS = ("env_id", "env_kwargs", "seed", "max_steps")
+"""The settings that make two sweeps' episodes the same episodes (what :func:`run_key` hashes)."""
+
+
+def run_key(config: dict[str, Any]) -> str:
+    """A short fingerprint of the settings in :data:`RUN_KEYS`, stored in every row of the sweep."""
+    ident = json.dumps({k: config.get(k) for k in RUN_KEYS}, sort_keys=True, default=str)
+    return hashlib.sha256(ident.encode()).hexdigest()[:16]
+
+
+def _row_problem(row: dict[str, Any], config: dict[str, Any], labels: set[str], key: str) -> str | None:
+    """What is wrong with one row of this sweep's log (``None``: nothing)."""
+    if row.get("run") != key or row.get("env_id") != config["env_id"]:
+        env = row.get("env_id")
+        where = f"another sweep ({env})" if isinstance(env, str) else "no sweep this evaluate.py knows"
+        return f"it was recorded by {where}, not by this folder's {config['env_id']} sweep"
+    if row.get("policy") not in labels:
+        mine = ", ".join(sorted(labels))
+        return f"its policy {short_repr(row.get('policy'))} is none of this sweep's ({mine})"
+    ep = row.get("episode")
+    if isinstance(ep, bool) or not isinstance(ep, int) or not 0 <= ep < config["episodes"]:
+        return f"its episode {short_repr(ep)} is outside this sweep's 0..{config['episodes'] - 1}"
+    if row.get("seed") != config["seed"] + ep:
+        return f"its seed {short_repr(row.get('seed'))} is not episode {ep}'s ({config['seed'] + ep})"
+    for name in ("success", "terminated", "truncated"):
+        if not isinstance(row.get(name), bool):
+            return f"its {name} {short_repr(row.get(name))} is not true or false"
+    for name in ("steps", "collisions"):
+        v = row.get(name)
+        if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+            return f"its {name} {short_repr(v)} is not a count"
+    for name in ("travel", "return", "wall_time_s"):
+        v = row.get(name)
+        if v is not None and (isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v)):
+            return f"its {name} {short_repr(v)} is not a number"
+    return None
+
+
+def check_rows(rows: Sequence[dict[str, Any]], config: dict[str, Any], labels: Sequence[str]) -> None:
+    """``UsageError`` unless every row of a resumed log belongs to this sweep (nothing is mixed)."""
+    key, wanted = run_key(config), set(labels)
+    for k, row in enumerate(rows):
+        problem = _row_problem(row, config, wanted, key)
+        if problem is not None:
+            raise UsageError(
+                f"cannot resume: row {k + 1} of episodes.jsonl does not belong here: {problem}; "
+                "move episodes.jsonl away (or start a new --out); nothing was changed"
+            )
+
+
+def load_log(path: Path, config: dict[str, Any], labels: Sequence[str]) -> tuple[list[dict[str, Any]], int]:
+    """The rows of a sweep's ``episodes.jsonl``, checked (:func:`check_rows`), first row per
+    ``(policy, episode)`` kept; returns ``(rows, dropped lines)`` (torn lines and duplicates)."""
+    with folder_errors(f"read {str(path)!r}"):
+        raw, dropped = read_jsonl(path)
+    check_rows(raw, config, labels)  # before de-duplicating: a forged row never hides behind a real one
+    rows, seen = [], set()
+    for row in raw:
+        k = (row["policy"], row["episode"])
+        if k in seen:
+            dropped += 1
+            continue
+        seen.add(k)
+        rows.append(row)
+    return rows, dropped
 
 
 def default_out(config: dict[str, Any]) -> Path:
@@ -327,7 +405,8 @@ def sweep(
     caller holds the folder's lock and closes the backend. Returns ``(rows, interrupted)``.
     """
     log_path = out / "episodes.jsonl"
-    rows, bad = load_rows(log_path)
+    rows, bad = load_log(log_path, config, [lab for _, lab in policies])
+    key = run_key(config)
     if bad:
         print(
             f"{TOOL}: dropped {bad} unreadable or duplicate line(s) of episodes.jsonl (an interrupted write)"
@@ -336,7 +415,9 @@ def sweep(
     todo = [(s, lab, [i for i in range(config["episodes"]) if (lab, i) not in done]) for s, lab in policies]
     todo = [(s, lab, eps) for s, lab, eps in todo if eps]
     n_todo = sum(len(eps) for _, _, eps in todo)
-    (out / "trajectories").mkdir(exist_ok=True)
+    with folder_errors(f"write to {str(out)!r}"):
+        make_dirs(out / "trajectories")
+        log = JsonlWriter(log_path)  # cuts a torn last line off before appending
     pbar = None
     if progress and n_todo:
         from tqdm import tqdm
@@ -344,7 +425,6 @@ def sweep(
         pbar = tqdm(total=n_todo, unit="ep", dynamic_ncols=True, desc="episodes")
     errors_shown: set[str] = set()
     interrupted = False
-    log = JsonlWriter(log_path)  # cuts a torn last line off before appending
 
     def record(results: list[tuple[dict[str, Any], Any]]) -> None:
         for row, traj in results:
@@ -359,6 +439,7 @@ def sweep(
                     out / "trajectories" / f"{safe_name(row['policy'])}.npz",
                     {"positions": traj["positions"], "goals": traj["goals"]},
                 )
+            row.update(env_id=config["env_id"], run=key)
             log.write(row)
             rows.append(row)
             if pbar is not None:

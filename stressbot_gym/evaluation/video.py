@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from stressbot_gym.evaluation.runner import make_env, plain_action, run_episode
+from stressbot_gym.io import replace_path, reserve
 from stressbot_gym.types import PolicySource
 
 FORMATS = ("mp4", "gif")
@@ -156,6 +157,7 @@ def write_video(frame_iter: Iterator[np.ndarray], path: Path, fmt: str, fps: int
     """Write ``frame_iter`` to ``path`` (streamed: one frame in memory at a time, for MP4)."""
     check_writer(fmt)
     tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")  # ffmpeg picks the container by the suffix
+    reserve(tmp)  # listed in the folder's manifest, and no link in its place: ffmpeg writes it itself
     if fmt == "mp4":
         import imageio.v2 as imageio
 
@@ -169,7 +171,7 @@ def write_video(frame_iter: Iterator[np.ndarray], path: Path, fmt: str, fps: int
         first = Image.fromarray(next(frame_iter))
         rest = (Image.fromarray(f) for f in frame_iter)
         first.save(tmp, format="GIF", save_all=True, append_images=rest, duration=round(1000 / fps), loop=0)
-    tmp.replace(path)  # whole or not at all
+    replace_path(tmp, path)  # whole or not at all
     return path
 
 

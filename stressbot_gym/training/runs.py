@@ -7,10 +7,11 @@ A run folder (``runs/train/<algo>_<adapter id>_s<seed>`` by default) holds::
     config.json             every resolved setting (:class:`~.config.TrainConfig`; what --resume reuses)
     model.zip, best_model.zip, evaluations.csv, checkpoints/step_N/, tb/
 
-Every write goes through :mod:`stressbot_gym.io` (atomic files; a checkpoint appears as a whole
-folder), so an interruption never leaves a half-written file. ``--overwrite`` removes only the entries
-in :data:`OWNED` and only in a folder whose marker names train.py: a user's ``thesis.tex`` beside a run
-makes ``--overwrite`` refuse instead of deleting it.
+Every write goes through :mod:`stressbot_gym.io` (atomic files listed in the folder's manifest, no link
+followed; a checkpoint appears as a whole folder), so an interruption never leaves a half-written file.
+``--overwrite`` removes exactly what train.py wrote, at any depth, and only in a folder whose marker
+names train.py: a user's ``thesis.tex`` beside a run, or ``checkpoints/my_notes.txt`` and
+``tb/keep.txt`` inside it, make ``--overwrite`` refuse instead of deleting them.
 """
 
 from __future__ import annotations
@@ -18,7 +19,6 @@ from __future__ import annotations
 import csv
 import io
 import os
-import shutil
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
@@ -31,8 +31,12 @@ from stressbot_gym.io import (
     check_own_dir,
     check_writable_dir,
     claim_locked_output_dir,
+    make_dirs,
+    read_csv_rows,
     read_json,
     read_marker,
+    remove_tree,
+    replace_path,
     write_json_atomic,
 )
 from stressbot_gym.training.config import DEFAULT_RUNS, TrainConfig
@@ -43,12 +47,21 @@ OWNED = (
     "model.zip",
     "best_model.zip",
     "evaluations.csv",
-    "checkpoints",
-    "tb",
     "pretrain.json",
     ".*.tmp",
+    "checkpoints/",
+    "checkpoints/step_*/",
+    "checkpoints/step_*/*",
+    "checkpoints/.*_step_*/",
+    "checkpoints/.*_step_*/*",
 )
-"""The entries train.py writes in a run folder (glob patterns; ``.*.tmp``: atomic writes cut short)."""
+"""What train.py writes in a run folder, as path patterns (``/`` at the end: a folder; ``.*.tmp``: an
+atomic write cut short). A folder's manifest says what ``--overwrite`` may remove; these patterns
+judge run folders made before manifests."""
+TENSORBOARD = ("tb/", "tb/*_*/", "tb/*_*/events.out.tfevents.*")
+"""What SB3's TensorBoard writer makes in ``tb/`` (``PPO_1/events.out.tfevents...``): written by a
+library, not through the file layer, so it is recognised by name; anything else in ``tb/`` is a
+user's."""
 EVAL_FIELDS = ("step", "success_rate", "mean_reward", "mean_length", "train_time_s")
 KEEP_CHECKPOINTS = 2
 
@@ -71,7 +84,7 @@ def claim_run_dir(run_dir: Path, overwrite: bool) -> DirLock:
     is deleted, and stays locked, so no other run slips in between the claim and the training.
     """
     with folder_errors(f"create run folder {str(run_dir)!r}"):
-        return claim_locked_output_dir(run_dir, TOOL, overwrite, OWNED)
+        return claim_locked_output_dir(run_dir, TOOL, overwrite, OWNED, TENSORBOARD)
 
 
 def is_legacy_run(path: Path) -> bool:
@@ -104,7 +117,7 @@ def read_config(run_dir: Path) -> TrainConfig:
 def check_resumable(run_dir: Path) -> None:
     """``UsageError`` unless train.py made ``run_dir`` (a legacy run folder counts; it gets a marker)."""
     try:
-        check_own_dir(run_dir, TOOL, legacy=is_legacy_run)
+        check_own_dir(run_dir, TOOL, legacy=is_legacy_run, owned=OWNED, others=TENSORBOARD)
     except OutputDirError as e:
         raise UsageError(f"cannot resume: {e}") from None
 
@@ -143,7 +156,7 @@ def read_checkpoint_state(checkpoint: Path) -> dict[str, Any]:
 def remove_stale_checkpoints(run_dir: Path) -> None:
     """Remove the temporary checkpoint folders a kill mid-save left (call with the run locked)."""
     for stale in (run_dir / "checkpoints").glob(".*_step_*"):
-        shutil.rmtree(stale, ignore_errors=True)
+        remove_tree(stale)
 
 
 def write_checkpoint(
@@ -157,30 +170,26 @@ def write_checkpoint(
     root = run_dir / "checkpoints"
     final = root / f"step_{step:012d}"
     tmp = root / f".tmp_step_{step:012d}_{os.getpid()}"
-    shutil.rmtree(tmp, ignore_errors=True)
-    tmp.mkdir(parents=True)
+    remove_tree(tmp)
+    make_dirs(tmp)
     write_files(tmp)
     write_json_atomic(tmp / "state.json", dict(state))
     if final.exists():  # same step saved before (e.g. the end of a segment): replace it whole
         trash = root / f".old_step_{step:012d}_{os.getpid()}"
-        os.replace(final, trash)
-        os.replace(tmp, final)
-        shutil.rmtree(trash, ignore_errors=True)
+        replace_path(final, trash)
+        replace_path(tmp, final)
+        remove_tree(trash)
     else:
-        os.replace(tmp, final)
+        replace_path(tmp, final)
     for old_step, d in checkpoint_dirs(run_dir)[:-KEEP_CHECKPOINTS]:
         if old_step != step:
-            shutil.rmtree(d, ignore_errors=True)
+            remove_tree(d)
     return final
 
 
 # --------------------------------------------------------------------------- evaluations.csv
 def read_evaluations(run_dir: Path) -> list[dict[str, str]]:
-    path = run_dir / "evaluations.csv"
-    if not path.is_file():
-        return []
-    with open(path, newline="") as f:
-        return list(csv.DictReader(f))
+    return read_csv_rows(run_dir / "evaluations.csv")
 
 
 def write_evaluations(run_dir: Path, rows: list[Mapping[str, Any]]) -> None:

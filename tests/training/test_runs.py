@@ -15,7 +15,7 @@ import pytest
 import train
 from stressbot_gym.io import LOCK, MARKER, DirLock
 from stressbot_gym.training.config import build_config
-from stressbot_gym.training.runs import OWNED, latest_checkpoint
+from stressbot_gym.training.runs import OWNED, TENSORBOARD, latest_checkpoint
 
 ROOT = Path(__file__).resolve().parents[2]
 ENV = "StressBot-OneRobot-v0"
@@ -48,11 +48,22 @@ def _copy(run: Path, dst: Path) -> Path:
 
 
 def test_a_run_folder_holds_only_owned_entries(made_run):
-    import fnmatch
+    """Every file and folder of a run, at any depth, is in the marker's manifest or is TensorBoard's,
+    and matches the patterns that judge folders made before manifests."""
+    from stressbot_gym.io import _matches, walk
 
-    names = [p.name for p in made_run.iterdir()]
-    assert MARKER in names and json.loads((made_run / MARKER).read_text())["tool"] == "train.py"
-    assert all(n in (MARKER, LOCK) or any(fnmatch.fnmatch(n, pat) for pat in OWNED) for n in names), names
+    marker = json.loads((made_run / MARKER).read_text())
+    assert marker["tool"] == "train.py" and marker["format"] == 2
+    files, dirs, links = walk(made_run)
+    assert not links and "model.zip" in files and "checkpoints" in dirs
+    pats = (*OWNED, *TENSORBOARD)
+    for rel in files:
+        if rel not in (MARKER, LOCK):
+            assert rel in marker["files"] or any(_matches(rel, False, p) for p in TENSORBOARD), rel
+            assert any(_matches(rel, False, p) for p in pats), rel
+    for rel in dirs:
+        assert rel in marker["dirs"] or any(_matches(rel, True, p) for p in TENSORBOARD), rel
+        assert any(_matches(rel, True, p) for p in pats), rel
 
 
 def test_overwrite_keeps_a_users_file_beside_a_run(made_run, tmp_path, capsys):
@@ -134,3 +145,46 @@ def test_resume_from_a_damaged_checkpoint_is_one_line(made_run, tmp_path, capsys
     config_before = (run / "config.json").read_bytes()
     _refused(capsys, ["--resume", str(run), "-n", "128", "--no-progress"], "cannot resume from")
     assert (run / "config.json").read_bytes() == config_before
+
+
+# --------------------------------------------------------------------------- issue 28: links, files inside
+@pytest.mark.parametrize("inside", ["checkpoints/my_notes.txt", "tb/keep.txt", "checkpoints/mine/f.txt"])
+def test_overwrite_keeps_a_users_file_inside_a_run(made_run, tmp_path, capsys, inside):
+    """Item 2: only top-level names were checked, then whole subtrees went (exit 0)."""
+    run = _copy(made_run, tmp_path / "run")
+    (run / inside).parent.mkdir(parents=True, exist_ok=True)
+    (run / inside).write_text("mine")
+    before = _snapshot(run)
+    _refused(capsys, [*FAST, "-n", "64", "--out", str(run), "--overwrite"], inside)
+    assert _snapshot(run) == before
+
+
+def test_the_lock_file_never_follows_a_link(tmp_path, capsys):
+    """Item 1: a folder holding only a linked .stressbot.lock counted as empty; the target was truncated."""
+    target = tmp_path / "precious.txt"
+    target.write_text("keep me")
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / LOCK).symlink_to(target)
+    _refused(capsys, [*FAST, "-n", "64", "--out", str(run)], "symbolic link")
+    _refused(capsys, [*FAST, "-n", "64", "--out", str(run), "--overwrite"], "symbolic link")
+    assert target.read_text() == "keep me" and (run / LOCK).is_symlink()
+
+
+@pytest.mark.parametrize("linked", ["evaluations.csv", "checkpoints", "tb"])
+def test_resume_never_writes_through_a_link(made_run, tmp_path, capsys, linked):
+    """Item 3: --resume wrote through links to a user's files and folders."""
+    import shutil
+
+    run = _copy(made_run, tmp_path / "run")
+    elsewhere = tmp_path / "users"
+    if (run / linked).is_dir():
+        shutil.copytree(run / linked, elsewhere)
+        shutil.rmtree(run / linked)
+    else:
+        elsewhere.write_bytes((run / linked).read_bytes())
+        (run / linked).unlink()
+    (run / linked).symlink_to(elsewhere)
+    theirs = _snapshot(elsewhere) if elsewhere.is_dir() else elsewhere.read_bytes()
+    _refused(capsys, ["--resume", str(run), "-n", "128", "--no-progress"], "symbolic link")
+    assert (_snapshot(elsewhere) if elsewhere.is_dir() else elsewhere.read_bytes()) == theirs
