@@ -159,3 +159,138 @@ def test_foreign_folder_gets_no_lock_file(tmp_path: Path) -> None:
     with pytest.raises(OutputDirError):
         claim_locked_output_dir(mine, "evaluate.py", overwrite=True, owned=["*"])
     assert sorted(p.name for p in mine.iterdir()) == ["notes.txt"]
+
+
+# --------------------------------------------------------------------------- the manifest and links (#28)
+def _marker(root: Path) -> dict:
+    return json.loads((root / MARKER).read_text())
+
+
+def test_every_write_is_listed_before_it_lands(tmp_path: Path) -> None:
+    from stressbot_gym.io import JsonlWriter, make_dirs
+
+    out = claim_output_dir(tmp_path / "o", "evaluate.py", overwrite=False, owned=[])
+    atomic_write_bytes(out / "a" / "b" / "c.npz", b"x")
+    make_dirs(out / "d" / "e")
+    with JsonlWriter(out / "log.jsonl") as w:
+        w.write({"k": 1})
+    m = _marker(out)
+    assert m["format"] == 2 and m["files"] == ["a/b/c.npz", "log.jsonl"]
+    assert m["dirs"] == ["a", "a/b", "d", "d/e"]
+    claim_output_dir(out, "evaluate.py", overwrite=True, owned=[])  # removes exactly those
+    assert sorted(p.name for p in out.iterdir()) == [MARKER, LOCK]
+    assert _marker(out)["files"] == [] and _marker(out)["dirs"] == []
+
+
+def test_remove_tree_keeps_what_the_tool_did_not_write(tmp_path: Path) -> None:
+    from stressbot_gym.io import remove_tree
+
+    out = claim_output_dir(tmp_path / "o", "train.py", overwrite=False, owned=[])
+    atomic_write_bytes(out / "ck" / "model.zip", b"m")
+    atomic_write_bytes(out / "ck" / "deep" / "state.json", b"{}")
+    (out / "ck" / "deep" / "notes.txt").write_text("mine")
+    remove_tree(out / "ck")
+    assert sorted(str(p.relative_to(out / "ck")) for p in (out / "ck").rglob("*")) == [
+        "deep",
+        "deep/notes.txt",
+    ]
+    assert _marker(out)["files"] == []
+    remove_tree(tmp_path / "not-marked")  # outside any output folder: nothing, and no error
+
+
+def test_a_link_planted_during_a_run_is_never_written_through(tmp_path: Path) -> None:
+    """The layer walks each path from the folder with O_NOFOLLOW, so a link that appears after the
+    checks (a folder swapped for a link mid-run) is refused, not followed."""
+    import shutil
+
+    from stressbot_gym.io import make_dirs, read_bytes
+
+    out = claim_output_dir(tmp_path / "o", "evaluate.py", overwrite=False, owned=[])
+    make_dirs(out / "trajectories")
+    victim = tmp_path / "victim"
+    victim.mkdir()
+    (victim / "random.npz").write_bytes(b"user data")
+    shutil.rmtree(out / "trajectories")
+    (out / "trajectories").symlink_to(victim)
+    with pytest.raises(OutputDirError, match="symbolic link"):
+        atomic_write_bytes(out / "trajectories" / "random.npz", b"overwritten")
+    with pytest.raises(OutputDirError, match="symbolic link"):
+        read_bytes(out / "trajectories" / "random.npz", "trajectory", 100)
+    (tmp_path / "user.jsonl").write_text('{"a": 1}\n{"torn')
+    (out / "episodes.jsonl").symlink_to(tmp_path / "user.jsonl")
+    for act in (lambda: JsonlWriter(out / "episodes.jsonl"), lambda: repair_jsonl(out / "episodes.jsonl")):
+        with pytest.raises(OutputDirError, match="symbolic link"):
+            act()
+    (out / "config.json").symlink_to(tmp_path / "user.jsonl")
+    with pytest.raises(OutputDirError, match="symbolic link"):
+        atomic_write_bytes(out / "config.json", b"{}")
+    assert (victim / "random.npz").read_bytes() == b"user data"
+    assert (tmp_path / "user.jsonl").read_text() == '{"a": 1}\n{"torn'
+
+
+def test_links_inside_a_folder_block_resume_and_overwrite(tmp_path: Path) -> None:
+    out = claim_output_dir(tmp_path / "o", "evaluate.py", overwrite=False, owned=[])
+    atomic_write_bytes(out / "summary.json", b"{}")
+    (tmp_path / "elsewhere").write_text("x")
+    (out / "sub").mkdir()
+    (out / "sub" / "link").symlink_to(tmp_path / "elsewhere")
+    with pytest.raises(OutputDirError, match="symbolic links"):
+        check_own_dir(out, "evaluate.py")
+    with pytest.raises(OutputDirError, match="did not make"):
+        claim_output_dir(out, "evaluate.py", overwrite=True, owned=["*"])
+    assert (tmp_path / "elsewhere").read_text() == "x" and (out / "summary.json").exists()
+    (tmp_path / "linked").symlink_to(out)
+    with pytest.raises(OutputDirError, match="symbolic link"):
+        claim_output_dir(tmp_path / "linked", "evaluate.py", overwrite=True, owned=["*"])
+
+
+def test_a_folder_without_manifest_is_judged_by_its_patterns(tmp_path: Path) -> None:
+    """Folders made before manifests (marker format 1): the tool's path patterns, at any depth."""
+    out = tmp_path / "old"
+    (out / "trajectories" / "mine").mkdir(parents=True)
+    (out / MARKER).write_text(json.dumps({"tool": "evaluate.py", "format": 1}))
+    (out / "summary.json").write_text("{}")
+    (out / "trajectories" / "random.npz").write_bytes(b"x")
+    (out / "trajectories" / "mine" / "notes.txt").write_text("mine")
+    owned = ["summary.json", "trajectories/", "trajectories/*.npz"]
+    with pytest.raises(OutputDirError, match="trajectories/mine"):
+        claim_output_dir(out, "evaluate.py", overwrite=True, owned=owned)
+    check_own_dir(out, "evaluate.py", owned=owned)  # a resume lists what matches, nothing else
+    m = _marker(out)
+    assert m["format"] == 2 and m["files"] == ["summary.json", "trajectories/random.npz"]
+    assert m["dirs"] == ["trajectories"]
+    (out / "trajectories" / "mine" / "notes.txt").unlink()
+    (out / "trajectories" / "mine").rmdir()
+    claim_output_dir(out, "evaluate.py", overwrite=True, owned=owned)
+    assert sorted(p.name for p in out.iterdir()) == [MARKER, LOCK]
+
+
+def test_patterns_never_cross_a_slash() -> None:
+    from stressbot_gym.io import _matches
+
+    assert _matches("tb/PPO_1", True, "tb/*_*/") and not _matches("tb/my_notes.txt", False, "tb/*_*/")
+    assert _matches("tb/keep.txt", False, "tb/*") and not _matches("tb/keep.txt", False, "tb/*/")
+    assert not _matches("tb/a/b", False, "tb/*") and not _matches("tb/PPO_1", False, "tb/*_*/")
+
+
+def test_interrupted_atomic_writes_belong_to_the_tool(tmp_path: Path) -> None:
+    out = claim_output_dir(tmp_path / "o", "evaluate.py", overwrite=False, owned=[])
+    atomic_write_bytes(out / "summary.json", b"{}")
+    (out / ".summary.json.0123abcd.tmp").write_bytes(b"{")  # a kill between write and rename
+    (out / ".notes.txt.0123abcd.tmp").write_bytes(b"mine")  # not a listed file's: the user's
+    with pytest.raises(OutputDirError, match="notes"):
+        claim_output_dir(out, "evaluate.py", overwrite=True, owned=[])
+    (out / ".notes.txt.0123abcd.tmp").unlink()
+    claim_output_dir(out, "evaluate.py", overwrite=True, owned=[])
+    assert sorted(p.name for p in out.iterdir()) == [MARKER, LOCK]
+
+
+def test_jsonl_lines_are_bounded(tmp_path: Path) -> None:
+    from stressbot_gym import limits
+
+    log = tmp_path / "e.jsonl"
+    deep = "[" * 100_000 + "]" * 100_000
+    huge = json.dumps({"x": "y" * (limits.JSONL_LINE_BYTES + 10)})
+    log.write_text("\n".join(['{"k": 1}', deep, huge, '{"k": ' + "9" * 5000 + "}", '{"k": 2}']) + "\n")
+    rows, dropped = read_jsonl(log)
+    assert rows == [{"k": 1}, {"k": 2}] and dropped == 3
