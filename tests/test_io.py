@@ -7,6 +7,8 @@ import multiprocessing as mp
 from pathlib import Path
 
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from stressbot_gym.io import (
     LOCK,
@@ -294,3 +296,52 @@ def test_jsonl_lines_are_bounded(tmp_path: Path) -> None:
     log.write_text("\n".join(['{"k": 1}', deep, huge, '{"k": ' + "9" * 5000 + "}", '{"k": 2}']) + "\n")
     rows, dropped = read_jsonl(log)
     assert rows == [{"k": 1}, {"k": 2}] and dropped == 3
+
+
+_json_values = st.recursive(
+    st.none() | st.booleans() | st.integers() | st.floats(allow_nan=False) | st.text(max_size=20),
+    lambda kids: st.lists(kids, max_size=4) | st.dictionaries(st.text(max_size=8), kids, max_size=4),
+    max_leaves=20,
+)
+_lines = st.one_of(
+    st.binary(max_size=200),
+    st.text(max_size=200).map(str.encode),
+    _json_values.map(lambda v: json.dumps(v).encode()),
+    st.integers(1, 3000).map(lambda d: b"[" * d + b"]" * d),
+    st.integers(4000, 6000).map(lambda d: b'{"k": ' + b"9" * d + b"}"),
+)
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(lines=st.lists(_lines, max_size=8))
+def test_fuzz_jsonl_lines_never_raise(tmp_path: Path, lines: list[bytes]) -> None:
+    """Whatever bytes a log holds, reading it only ever keeps objects and counts the rest as dropped."""
+    log = tmp_path / "fuzz.jsonl"
+    log.write_bytes(b"\n".join(lines))
+    rows, dropped = read_jsonl(log, key=lambda r: repr(sorted(r)))
+    assert all(isinstance(r, dict) for r in rows)
+    assert len(rows) + dropped <= sum(1 for chunk in b"\n".join(lines).split(b"\n") if chunk.strip())
+    repair_jsonl(log)
+    assert log.read_bytes() == b"" or log.read_bytes().endswith(b"\n")
+
+
+@settings(max_examples=100, deadline=None)
+@given(row=st.dictionaries(st.sampled_from(["policy", "episode", "seed", "success", "steps", "run",
+                                             "env_id", "travel", "collisions", "terminated"]),
+                           _json_values, max_size=10))  # fmt: skip
+def test_fuzz_resumed_rows_are_checked_or_refused(row: dict) -> None:
+    """Any parsed row is either a whole row of this sweep or a one-line refusal, never a crash."""
+    from stressbot_gym.cli import UsageError
+    from stressbot_gym.evaluation.sweep import check_rows
+
+    config = {
+        "env_id": "StressBot-OneRobot-v0",
+        "env_kwargs": {},
+        "seed": 0,
+        "max_steps": None,
+        "episodes": 3,
+    }
+    try:
+        check_rows([row], config, ["random"])
+    except UsageError as e:
+        assert "\n" not in str(e) and "does not belong here" in str(e)
