@@ -21,9 +21,10 @@ the native env sees exactly the input the wrapped training env would have applie
 
 The model file is read by :mod:`stressbot_gym.model_files`, which owns the format and loads
 only data (no pickle runs); a legacy file with pickled content needs ``trust_model=True``
-(``evaluate.py --trust-model``).  A file that is missing, is no model, or whose spaces do not
-match the env is refused with ``ValueError`` (``FileNotFoundError`` when missing) before its
-weights are read.
+(``evaluate.py --trust-model``).  A file that is missing, is no model, whose spaces do not
+match the env, or whose metadata names another env (or an id that is not registered) is refused
+with ``ValueError`` (``FileNotFoundError`` when missing) before its weights are read; the last
+one plays with ``allow_env_mismatch=True`` (and a ``UserWarning``) when its spaces fit.
 """
 
 from __future__ import annotations
@@ -85,6 +86,9 @@ class SB3Policy(Policy):
         Torch device for inference (``"cpu"``: a batch of one is fastest there).
     trust_model:
         Allow a legacy file with pickled content (SB3's own loader runs; code in the file may run).
+    allow_env_mismatch:
+        Play a model whose metadata names another env than ``env`` (or an id that is not registered)
+        when its spaces fit, with a ``UserWarning`` instead of the ``ValueError``.
     lookahead:
         For a model trained on a masked RL option id (``EgoSafe``, ``LiveSafe``, ...): act behind this
         mask instead of the option's own (a ``CollisionFreeMask.LOOKAHEADS`` value, ``True`` for the
@@ -93,9 +97,10 @@ class SB3Policy(Policy):
 
     Raises ``FileNotFoundError`` / ``ValueError`` / ``UnsafeModelError`` as
     :func:`stressbot_gym.model_files.load_model`, and
-    ``ValueError`` when the model's observation or action space does not belong
-    to ``env`` (a model trained for another env).  A model trained on another id
-    with the same spaces loads with a ``UserWarning``.
+    ``ValueError`` when the model was trained for another env: its observation or
+    action space does not belong to ``env``, or its metadata's ``env_id`` (native id) or
+    ``train_env_id`` (adapter / RL option id) is not registered or is not an id of ``env``'s
+    native id (``allow_env_mismatch`` plays the latter with a ``UserWarning``).
 
     A model trained on an RL option id observes the env it was built on through the option's
     wrappers (the ``observation`` argument is checked, then each observation wrapper of the stack
@@ -118,6 +123,7 @@ class SB3Policy(Policy):
         device: str = "cpu",
         trust_model: bool = False,
         lookahead: bool | str | None = None,
+        allow_env_mismatch: bool = False,
     ) -> None:
         super().__init__(env, seed)
         self.lookahead = lookahead
@@ -125,6 +131,12 @@ class SB3Policy(Policy):
         checked = inspect_model(self.path, trust_model=trust_model)
         self.metadata = {**checked.metadata, "algo": checked.algo}
         self.algo = checked.algo
+        mismatch = self._env_mismatch(env)
+        if mismatch is not None and not allow_env_mismatch:
+            raise ValueError(
+                f"model {str(self.path)!r} was trained for another env: {mismatch}; pass "
+                "allow_env_mismatch=True (evaluate.py --allow-env-mismatch) to play it anyway"
+            )
         self.deterministic = deterministic
         self.name = self.path.stem
         self.stack = self._option_stack(env)
@@ -134,12 +146,9 @@ class SB3Policy(Policy):
         self.adapter = self._check_spaces(env, self.model.observation_space, self.model.action_space)
         self._chain = self._wrappers(self.adapter, env)
         self._masks = getattr(self.adapter, "action_masks", None) if self.algo in MASKABLE_ALGOS else None
-        trained_on = self.metadata.get("env_id")
-        spec = getattr(env, "spec", None)
-        here = native_id(spec.id) if spec is not None else None
-        if trained_on and here and trained_on != here:
+        if mismatch is not None:
             warnings.warn(
-                f"model {str(self.path)!r} was trained on {trained_on}, and is used on {here} "
+                f"model {str(self.path)!r} was {mismatch} "
                 "(same spaces, so it runs; results may not mean much)",
                 UserWarning,
                 stacklevel=2,
@@ -147,6 +156,31 @@ class SB3Policy(Policy):
         if seed is not None:
             self.model.set_random_seed(seed)
         self.info = self._fresh_info()
+
+    def _env_mismatch(self, env: Any) -> str | None:
+        """How the env ids of the model's metadata disagree with ``env``'s (None: they agree).
+
+        ``env_id`` is the native id the model plays, ``train_env_id`` the id it was trained on (an
+        adapter or RL option id of that native id, or the native id itself): both must be registered
+        and belong to ``env``'s native id.  Without metadata (an rl-zoo3 file) or an ``env`` without a
+        registered id there is nothing to compare, and only the spaces decide.
+        """
+        env_id, train_id = self.metadata.get("env_id"), self.metadata.get("train_env_id")
+        spec = getattr(env, "spec", None)
+        here = native_id(spec.id) if spec is not None and spec.id in gym.registry else None
+        used = f"used on {here}" if here else "used on an env without a registered id"
+        for mid in (env_id, train_id):
+            if mid and mid not in gym.registry:
+                return f"trained on {mid}, which is not a registered env id, and is {used}"
+        if env_id and train_id and native_id(train_id) != native_id(env_id):
+            return (
+                f"trained on {train_id}, an id of {native_id(train_id)}, though its env_id is {env_id}, "
+                f"and is {used}"
+            )
+        trained = native_id(env_id or train_id) if env_id or train_id else None
+        if trained and here and trained != here:
+            return f"trained on {trained}, and is {used}"
+        return None
 
     def _option_stack(self, env: Any) -> gym.Wrapper | None:
         """The RL option wrappers of the model's training id around ``env`` (None: not an option id)."""

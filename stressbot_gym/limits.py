@@ -53,8 +53,9 @@ NET_DEPTH = 16
 """Most layers in one ``net_arch`` list."""
 NET_PARAMS = 50_000_000
 """Most weights of the hidden layers that a ``net_arch`` asks for."""
-N_ENVS = 4096
-"""Most training envs (``n_envs``; the batched vector env steps 1,024 in the benchmarks)."""
+N_ENVS = 65_536
+"""Most training envs (``n_envs``): the batched vector env's limit, which holds 65,536 swarms in well under
+1 GiB (``training.config.MAX_N_ENVS`` caps the dummy and subprocess kinds lower)."""
 ROLLOUT_STEPS = 4_194_304
 """Most transitions in one on-policy rollout, ``n_envs x n_steps`` (2^22)."""
 BUFFER_SIZE = 10_000_000
@@ -67,6 +68,22 @@ POLYGONS = 256
 """Most polygonal obstacles in a scenario."""
 POLYGON_VERTICES = 256
 """Most vertices of one polygonal obstacle."""
+N_CRITICS = 64
+"""Most Q-networks of an off-policy policy (``n_critics``; SB3's default is 2): each is a whole network."""
+
+# --------------------------------------------------------------------------- inside a model zip
+SPACE_ELEMENTS = 1_000_000
+"""Most elements of a ``Box``, ``MultiDiscrete`` or ``MultiBinary`` space (the shipped models: under 100)."""
+SPACE_CHOICES = 1_000_000
+"""Most choices of a ``Discrete`` space, and of a ``MultiDiscrete`` space's entries together (shipped: 14)."""
+SPACE_DIMS = 32
+"""Most dimensions of a space's shape (numpy allows 64; the shipped models use 1)."""
+META_TEXT_CHARS = 200
+"""Longest ``algo``, ``env_id``, ``train_env_id`` or ``adapter`` text in ``stressbot.json``."""
+TENSOR_RECORDS = 4096
+"""Most records in one tensor archive (``policy.pth`` ...; the shipped optimizers hold about 40)."""
+ZIP_ENTRY_BYTES = 4 * KiB
+"""Most central-directory bytes per allowed member of a zip (SB3's entries take under 100 bytes)."""
 
 
 class LimitError(ValueError):
@@ -115,7 +132,7 @@ def parse_json(data: bytes | str, what: str, max_bytes: int = JSON_BYTES, max_de
     try:
         text = data.decode("utf-8") if isinstance(data, bytes | bytearray) else data
     except UnicodeDecodeError as e:
-        raise ValueError(f"{what} is not UTF-8 text (byte {e.start})") from None
+        raise ValueError(f"{what} is not readable JSON: it is not UTF-8 text (byte {e.start})") from None
     try:
         value = json.loads(text, parse_constant=_refuse_constant, parse_float=_finite_float)
     except json.JSONDecodeError as e:

@@ -23,17 +23,39 @@ the caller passes ``trust_model=True`` (``evaluate.py --trust-model``): then SB3
 with ``custom_objects`` replacing the run-time state it does not need. Sibling files are never read.
 ``python -m stressbot_gym.model_files convert OLD NEW --trust-model`` re-saves a trusted legacy file
 in this format and checks that both give the same actions.
+
+A model file is also bounded before and while it is read, each break a ``ValueError`` naming the value
+and what is allowed (:class:`~stressbot_gym.limits.LimitError` for a size; every limit named here is a
+constant of :mod:`stressbot_gym.limits`): the zip's central directory (``ZIP_ENTRY_BYTES`` per allowed
+member), its members (``MODEL_MEMBERS``, each and all unpacked sizes, ``MODEL_MEMBER_BYTES`` and
+``MODEL_TOTAL_BYTES``, read through bounded reads since a header can lie; stored or deflated only), the
+records of each tensor archive inside it (``TENSOR_RECORDS``, their unpacked sizes within
+``MODEL_MEMBER_BYTES``), the JSON members (:func:`stressbot_gym.limits.parse_json`: bytes, nesting
+depth, finite numbers), the spaces (``SPACE_ELEMENTS``, ``SPACE_CHOICES``, ``SPACE_DIMS``), the
+metadata's texts (``META_TEXT_CHARS``), and the networks and buffers the settings ask for
+(``NET_WIDTH``, ``NET_DEPTH``, ``NET_PARAMS``, ``N_CRITICS``, ``N_ENVS``, ``ROLLOUT_STEPS``,
+``BUFFER_SIZE``, ``BATCH_SIZE``). The ``data`` keys
+must be settings SB3 itself saves for the algorithm (never a method or attribute of its class, such as
+``predict``), the tensor members those SB3 writes, and every weight of the policy a finite number.
+``trust_model=True`` lifts the limits on the zip and its tensor archives (member count and sizes,
+central directory, compression method, tensor records) for a large file you trust; every other check
+stays as it is.
 """
 
 from __future__ import annotations
 
 import argparse
 import io
+import itertools
 import json
+import lzma
+import math
 import os
+import struct
 import sys
 import warnings
 import zipfile
+import zlib
 from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -43,6 +65,30 @@ from typing import Any
 import numpy as np
 
 from stressbot_gym.io import atomic_write_bytes
+from stressbot_gym.limits import (
+    BATCH_SIZE,
+    BUFFER_SIZE,
+    JSON_BYTES,
+    META_TEXT_CHARS,
+    MODEL_MEMBER_BYTES,
+    MODEL_MEMBERS,
+    MODEL_TOTAL_BYTES,
+    N_CRITICS,
+    N_ENVS,
+    NET_DEPTH,
+    NET_PARAMS,
+    NET_WIDTH,
+    ROLLOUT_STEPS,
+    SPACE_CHOICES,
+    SPACE_DIMS,
+    SPACE_ELEMENTS,
+    TENSOR_RECORDS,
+    ZIP_ENTRY_BYTES,
+    LimitError,
+    check_limit,
+    parse_json,
+    short_repr,
+)
 
 META_MEMBER = "stressbot.json"
 DATA_MEMBER = "data"
@@ -80,8 +126,60 @@ _RUNTIME = ("_last_obs", "_last_episode_starts", "_last_original_obs")
 _SCHEDULES = ("learning_rate", "clip_range", "clip_range_vf")
 
 
+_COMPRESSIONS = {zipfile.ZIP_STORED: "stored", zipfile.ZIP_DEFLATED: "deflate"}
+"""The compression methods of SB3's and this module's zips; bzip2 and lzma members inflate without the
+bound a deflate read has, and no writer of model files uses them."""
+_BOX_DTYPES = (
+    "float16",
+    "float32",
+    "float64",
+    "int8",
+    "int16",
+    "int32",
+    "int64",
+    "uint8",
+    "uint16",
+    "uint32",
+    "uint64",
+)
+
+# SB3 saves the instance's __dict__, and these it sets only in _setup_model / learn / from the env (SB3
+# 2.x, all of ALGOS: test_model_limits saves each and checks its data keys are allowed).
+_SAVED_LATER = (
+    "observation_space",
+    "action_space",
+    "n_envs",
+    "lr_schedule",
+    "exploration_schedule",
+    "batch_norm_stats",
+    "batch_norm_stats_target",
+    "actor_batch_norm_stats",
+    "actor_batch_norm_stats_target",
+    "critic_batch_norm_stats",
+    "critic_batch_norm_stats_target",
+)
+
+
 class UnsafeModelError(ValueError):
     """A model file holds pickled content (code could run on loading); the message says what to do."""
+
+
+class BadModelError(ValueError):
+    """A model file whose contents are no valid model (bad weights, settings, members); the message says
+    what is wrong and what is expected."""
+
+
+def _why(e: BaseException) -> str:
+    """An exception's message on one line, bounded (some repeat the offending value in full)."""
+    return " ".join(str(e).split())[:200]
+
+
+def _is_int(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _is_real(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
 
 
 def algo_class(name: str) -> type:
@@ -91,7 +189,7 @@ def algo_class(name: str) -> type:
 
     key = str(name).lower()
     if key not in ALGOS:
-        raise ValueError(f"unknown algorithm {name!r}; choose one of {', '.join(ALGOS)}")
+        raise ValueError(f"unknown algorithm {short_repr(name)}; choose one of {', '.join(ALGOS)}")
     if key in CONTRIB_ALGOS:
         try:
             import sb3_contrib
@@ -137,9 +235,13 @@ def _decode_kwargs(value: Any, what: str) -> Any:
     if isinstance(value, dict):
         if set(value) == {":class:"}:
             allowed = _allowed_classes()
-            if value[":class:"] not in allowed:
-                raise ValueError(f"{what} names class {value[':class:']!r}, which is not allowed")
-            return allowed[value[":class:"]]
+            name = value[":class:"]
+            if not isinstance(name, str) or name not in allowed:
+                raise ValueError(
+                    f"{what} names class {short_repr(name)}, which is not allowed "
+                    f"(allowed: {', '.join(allowed)})"
+                )
+            return allowed[name]
         return {k: _decode_kwargs(v, f"{what}.{k}") for k, v in value.items()}
     if isinstance(value, list):
         return [_decode_kwargs(v, what) for v in value]
@@ -162,28 +264,75 @@ def space_to_json(space: Any) -> dict[str, Any]:
     raise ValueError(f"cannot save a {type(space).__name__} space as data")
 
 
-def space_from_json(d: Any) -> Any:
-    """The space :func:`space_to_json` wrote (``ValueError`` for anything else)."""
+def _shape(value: Any, what: str) -> tuple[int, ...]:
+    """A space's shape: at most :data:`SPACE_DIMS` positive integers of at most :data:`SPACE_ELEMENTS`
+    elements in all (the allocation it asks for is bounded before anything is allocated)."""
+    dims = value if isinstance(value, list) else [value]
+    if not all(_is_int(n) and n >= 1 for n in dims):
+        raise ValueError(f"{what} is {short_repr(value)}; expected positive integers")
+    check_limit(len(dims), SPACE_DIMS, f"the number of dimensions of {what}", "SPACE_DIMS")
+    elements = math.prod(dims)
+    check_limit(elements, SPACE_ELEMENTS, f"the number of elements of {what}", "SPACE_ELEMENTS")
+    return tuple(dims)
+
+
+def _int_array(value: Any, what: str) -> np.ndarray:
+    """Integers from JSON as int64, refusing floats, booleans and integers beyond int64 (no silent cast)."""
+    arr = np.asarray(value)
+    if arr.dtype.kind not in "iu" or arr.size > SPACE_ELEMENTS:
+        raise ValueError(f"{what} is {short_repr(value)}; expected integers")
+    return arr.astype(np.int64)
+
+
+def _space(d: Any) -> Any:
     from gymnasium import spaces
 
+    if not isinstance(d, dict):
+        raise ValueError("expected a JSON object")
+    kind = d.get("type")
+    if kind == "Box":
+        if d.get("dtype") not in _BOX_DTYPES:
+            raise ValueError(f"dtype {short_repr(d.get('dtype'))}; expected one of {', '.join(_BOX_DTYPES)}")
+        dtype = np.dtype(d["dtype"])
+        shape = _shape(d.get("shape"), "the shape")
+        low = np.asarray(d["low"], dtype=dtype).reshape(shape)
+        return spaces.Box(low, np.asarray(d["high"], dtype=dtype).reshape(shape), shape, dtype)
+    if kind == "Discrete":
+        n, start = d.get("n"), d.get("start", 0)
+        if not (_is_int(n) and 1 <= n <= SPACE_CHOICES and _is_int(start) and abs(start) < 2**62):
+            raise ValueError(
+                f"n={short_repr(n)}, start={short_repr(start)}; expected 1 <= n <= {SPACE_CHOICES:,} "
+                "(SPACE_CHOICES) and an integer start"
+            )
+        return spaces.Discrete(n, start=start)
+    if kind == "MultiDiscrete":
+        nvec = _int_array(d.get("nvec"), "nvec")
+        if nvec.size == 0 or nvec.ndim > SPACE_DIMS or nvec.min() < 1 or nvec.max(initial=1) > SPACE_CHOICES:
+            raise ValueError(f"nvec {short_repr(d['nvec'])} must be positive and at most {SPACE_CHOICES:,}")
+        check_limit(int(nvec.sum()), SPACE_CHOICES, "the choices of nvec in all", "SPACE_CHOICES")
+        start = None if d.get("start") is None else _int_array(d["start"], "start")
+        if start is not None and (start.shape != nvec.shape or np.abs(start).max(initial=0) >= 2**62):
+            raise ValueError(f"start {short_repr(d['start'])} does not fit nvec {short_repr(d['nvec'])}")
+        return spaces.MultiDiscrete(nvec, start=start)
+    if kind == "MultiBinary":
+        n = d.get("n")
+        _shape(n, "n")
+        return spaces.MultiBinary(n)
+    raise ValueError(
+        f"unknown space type {short_repr(kind)}; expected Box, Discrete, MultiDiscrete or MultiBinary"
+    )
+
+
+def space_from_json(d: Any) -> Any:
+    """The space :func:`space_to_json` wrote (``ValueError`` for anything else, :class:`~stressbot_gym.
+    limits.LimitError` for a space larger than :data:`SPACE_ELEMENTS` / :data:`SPACE_CHOICES`)."""
     try:
-        kind = d["type"]
-        if kind == "Box":
-            dtype = np.dtype(d["dtype"])
-            if dtype.kind not in "fiu":
-                raise ValueError(f"dtype {dtype}")
-            shape = tuple(int(n) for n in d["shape"])
-            low = np.asarray(d["low"], dtype=dtype).reshape(shape)
-            return spaces.Box(low, np.asarray(d["high"], dtype=dtype).reshape(shape), shape, dtype)
-        if kind == "Discrete":
-            return spaces.Discrete(int(d["n"]), start=int(d.get("start", 0)))
-        if kind == "MultiDiscrete":
-            return spaces.MultiDiscrete(np.asarray(d["nvec"], dtype=np.int64), start=d.get("start"))
-        if kind == "MultiBinary":
-            return spaces.MultiBinary(d["n"])
-        raise ValueError(f"unknown space type {kind!r}")
-    except (KeyError, TypeError, ValueError) as e:
-        raise ValueError(f"bad space description {d!r}: {e}") from None
+        return _space(d)
+    except LimitError:
+        raise
+    # gymnasium asserts some of its rules, numpy raises OverflowError for a value beyond the dtype
+    except (KeyError, TypeError, ValueError, OverflowError, AssertionError, IndexError) as e:
+        raise ValueError(f"bad space description {short_repr(d)}: {_why(e)}") from None
 
 
 def _schedule_to_json(value: Any, what: str) -> Any:
@@ -203,11 +352,16 @@ def _schedule_to_json(value: Any, what: str) -> Any:
 def _schedule_from_json(value: Any, what: str) -> Any:
     from stable_baselines3.common.utils import LinearSchedule
 
-    if value is None or isinstance(value, int | float):
+    if value is None or _is_real(value):
         return value
-    if isinstance(value, dict) and set(value) == {"linear"} and len(value["linear"]) == 3:
-        return LinearSchedule(*(float(v) for v in value["linear"]))
-    raise ValueError(f"bad schedule {what}={value!r}")
+    if isinstance(value, dict) and set(value) == {"linear"}:
+        ends = value["linear"]
+        if isinstance(ends, list) and len(ends) == 3 and all(_is_real(v) for v in ends):
+            return LinearSchedule(*(float(v) for v in ends))
+    raise ValueError(
+        f"bad schedule {what}={short_repr(value)}; expected a number, null or "
+        '{"linear": [start, end, end_fraction]}'
+    )
 
 
 def _noise_to_json(noise: Any) -> Any:
@@ -228,15 +382,28 @@ def _noise_from_json(d: Any) -> Any:
 
     if d is None:
         return None
-    if d.get("type") == "normal":
-        return NormalActionNoise(np.asarray(d["mean"]), np.asarray(d["sigma"]))
-    if d.get("type") == "ornstein-uhlenbeck":
-        noise = OrnsteinUhlenbeckActionNoise(
-            np.asarray(d["mean"]), np.asarray(d["sigma"]), theta=float(d["theta"]), dt=float(d["dt"])
-        )
-        noise.noise_prev = np.asarray(d["prev"])
-        return noise
-    raise ValueError(f"bad action noise {d!r}")
+    try:
+        kind = d.get("type") if isinstance(d, dict) else None
+        if kind in ("normal", "ornstein-uhlenbeck"):
+            mean = np.asarray(d["mean"], dtype=np.float64)
+            sigma = np.asarray(d["sigma"], dtype=np.float64)
+            if mean.shape != sigma.shape or mean.size > SPACE_ELEMENTS:
+                raise ValueError(f"mean has shape {mean.shape}, sigma {sigma.shape}")
+            if kind == "normal":
+                return NormalActionNoise(mean, sigma)
+            if not (_is_real(d["theta"]) and _is_real(d["dt"])):
+                raise ValueError("theta and dt must be numbers")
+            noise = OrnsteinUhlenbeckActionNoise(mean, sigma, theta=float(d["theta"]), dt=float(d["dt"]))
+            prev = np.asarray(d["prev"], dtype=np.float64)
+            if prev.shape != mean.shape:
+                raise ValueError(f"prev has shape {prev.shape}, mean {mean.shape}")
+            noise.noise_prev = prev
+            return noise
+    except (KeyError, TypeError, ValueError, OverflowError) as e:
+        raise ValueError(f"bad action noise {short_repr(d)}: {_why(e)}") from None
+    raise ValueError(
+        f"bad action noise {short_repr(d)}; expected null or a normal / ornstein-uhlenbeck noise"
+    )
 
 
 def vecnormalize_to_json(vn: Any) -> dict[str, Any]:
@@ -266,25 +433,45 @@ def vecnormalize_from_json(d: dict[str, Any]) -> Any:
     from stable_baselines3.common.running_mean_std import RunningMeanStd
     from stable_baselines3.common.vec_env import VecNormalize
 
-    def rms(r: dict[str, Any]) -> RunningMeanStd:
-        out = RunningMeanStd(shape=np.asarray(r["mean"]).shape)
-        out.mean = np.asarray(r["mean"], dtype=np.float64)
-        out.var = np.asarray(r["var"], dtype=np.float64)
-        out.count = float(r["count"])
+    # Statistics that do not fit the observations would break normalize_obs in every episode: checked here.
+    def rms(r: Any, shape: tuple[int, ...], what: str) -> RunningMeanStd:
+        mean = np.asarray(r["mean"], dtype=np.float64)
+        var = np.asarray(r["var"], dtype=np.float64)
+        if mean.shape != shape or var.shape != shape:
+            raise ValueError(f"{what} mean / var have shapes {mean.shape} / {var.shape}, expected {shape}")
+        if not _is_real(r["count"]) or r["count"] <= 0 or (var < 0).any():
+            raise ValueError(f"{what} needs a positive count and variances >= 0")
+        out = RunningMeanStd(shape=shape)
+        out.mean, out.var, out.count = mean, var, float(r["count"])
         return out
 
     try:
-        state = {k: d[k] for k in ("clip_obs", "clip_reward", "norm_obs", "norm_reward", "gamma", "epsilon")}
+        if not isinstance(d, dict):
+            raise TypeError("expected a JSON object")
+        state: dict[str, Any] = {}
+        for k in ("clip_obs", "clip_reward", "gamma", "epsilon"):
+            if not _is_real(d[k]) or (k in ("clip_obs", "epsilon") and d[k] <= 0):
+                raise ValueError(
+                    f"{k} is {short_repr(d[k])}; expected a number (positive for clip_obs and epsilon)"
+                )
+            state[k] = float(d[k])
+        for k in ("norm_obs", "norm_reward", "training"):
+            value = d.get(k, False) if k == "training" else d[k]
+            if not isinstance(value, bool):
+                raise ValueError(f"{k} is {short_repr(value)}; expected true or false")
+            state[k] = value
+        obs_space = space_from_json(d["observation_space"])
         state.update(
-            obs_rms=rms(d["obs_rms"]),
-            ret_rms=rms(d["ret_rms"]),
-            training=bool(d.get("training", False)),
+            obs_rms=rms(d["obs_rms"], obs_space.shape, "obs_rms"),
+            ret_rms=rms(d["ret_rms"], (), "ret_rms"),
             norm_obs_keys=None,
-            observation_space=space_from_json(d["observation_space"]),
+            observation_space=obs_space,
             action_space=space_from_json(d["action_space"]),
         )
-    except (KeyError, TypeError, ValueError) as e:
-        raise ValueError(f"bad {VECNORM_MEMBER}: {e}") from None
+    except LimitError:
+        raise
+    except (KeyError, TypeError, ValueError, OverflowError) as e:
+        raise ValueError(f"bad {VECNORM_MEMBER}: {_why(e)}") from None
     vn = VecNormalize.__new__(VecNormalize)
     vn.__setstate__(state)
     return vn
@@ -426,38 +613,203 @@ def load_replay_buffer(model: Any, path: str | os.PathLike[str]) -> None:
 
 
 # --------------------------------------------------------------------------- reading
-def _open_zip(path: Path) -> zipfile.ZipFile:
+_EOCD, _ZIP64_LOCATOR, _ZIP64_EOCD = b"PK\x05\x06", b"PK\x06\x07", b"PK\x06\x06"
+
+
+def _directory_bytes(tail: bytes) -> int | None:
+    """The central-directory size that the end record in ``tail`` (a zip's last bytes) declares, found
+    as :mod:`zipfile` finds it (ZIP64 included); None when there is no end record.
+
+    ``zipfile`` reads the whole directory into ``ZipInfo`` objects on opening, however few members the
+    record claims, so a file of a few hundred MB could make millions of them: it is measured first.
+    """
+    i = tail.rfind(_EOCD)
+    if i < 0 or len(tail) - i < 22:
+        return None
+    size = int.from_bytes(tail[i + 12 : i + 16], "little")
+    j = i - 20 - 56  # zipfile reads a ZIP64 end record only right before its locator, itself right before
+    if j >= 0 and tail[i - 20 : i - 16] == _ZIP64_LOCATOR and tail[j : j + 4] == _ZIP64_EOCD:
+        size = int.from_bytes(tail[j + 40 : j + 48], "little")
+    return size
+
+
+def _check_directory(tail: bytes, members: int, what: str) -> None:
+    size = _directory_bytes(tail)
+    if size is None:
+        raise ValueError(f"{what} is a corrupt zip archive: it has no end record")
+    check_limit(
+        size,
+        members * ZIP_ENTRY_BYTES,
+        f"the central directory of {what} (bytes)",
+        f"{members} members x ZIP_ENTRY_BYTES",
+    )
+
+
+def _file_tail(path: Path) -> bytes:
+    with path.open("rb") as f:
+        f.seek(0, os.SEEK_END)
+        f.seek(max(0, f.tell() - (22 + 65535 + 20 + 56)))  # end record, longest comment, ZIP64 records
+        return f.read()
+
+
+def _trust_hint(e: LimitError) -> LimitError:
+    return LimitError(f"{e}; --trust-model (trust_model=True) lifts this limit for a file you trust")
+
+
+def _check_members(zf: zipfile.ZipFile, what: str) -> None:
+    """Member count, each member's and all members' unpacked sizes as the directory declares them, and
+    their compression (the reads are bounded too: :func:`_read_member`)."""
+    infos = zf.infolist()
+    check_limit(len(infos), MODEL_MEMBERS, f"the number of members of {what}", "MODEL_MEMBERS")
+    for info in infos:
+        name = short_repr(info.filename)
+        if info.compress_type not in _COMPRESSIONS:
+            raise ValueError(
+                f"member {name} of {what} uses compression method {info.compress_type}; "
+                f"model files use {' or '.join(_COMPRESSIONS.values())}"
+            )
+        check_limit(
+            info.file_size, MODEL_MEMBER_BYTES, f"the size of member {name} of {what}", "MODEL_MEMBER_BYTES"
+        )
+    total = sum(info.file_size for info in infos)
+    check_limit(total, MODEL_TOTAL_BYTES, f"the total size of the members of {what}", "MODEL_TOTAL_BYTES")
+
+
+def _open_zip(path: Path, bounded: bool = True) -> zipfile.ZipFile:
+    """The model zip at ``path``, checked against the limits unless ``bounded`` is False (trust)."""
+    where = repr(str(path))
     if not path.is_file():
-        raise FileNotFoundError(f"model file {str(path)!r} does not exist")
+        raise FileNotFoundError(f"model file {where} does not exist")
     if not zipfile.is_zipfile(path):
-        raise ValueError(f"{str(path)!r} is not an SB3 model file (not a zip archive); is it corrupt?")
+        raise ValueError(f"{where} is not an SB3 model file (not a zip archive); is it corrupt?")
     try:
-        return zipfile.ZipFile(path)
-    except (zipfile.BadZipFile, OSError) as e:
-        raise ValueError(f"{str(path)!r} is a corrupt model file: {e}") from None
+        if bounded:
+            # A zip's members never unpack to less than the zip (bar headers): a larger file is refused
+            # before its directory is parsed.
+            check_limit(
+                path.stat().st_size, MODEL_TOTAL_BYTES, f"the size of {where} (bytes)", "MODEL_TOTAL_BYTES"
+            )
+            _check_directory(_file_tail(path), MODEL_MEMBERS, where)
+    except LimitError as e:
+        raise _trust_hint(e) from None
+    try:
+        zf = zipfile.ZipFile(path)
+    except (zipfile.BadZipFile, OSError, EOFError, ValueError, struct.error, NotImplementedError) as e:
+        raise ValueError(f"{where} is a corrupt model file: {_why(e)}") from None
+    if bounded:
+        try:
+            _check_members(zf, where)
+        except LimitError as e:
+            zf.close()
+            raise _trust_hint(e) from None
+        except BaseException:
+            zf.close()
+            raise
+    return zf
+
+
+def _read_member(
+    zf: zipfile.ZipFile, name: str, path: Path, limit: int | None, limit_name: str = ""
+) -> bytes:
+    """Member ``name``, refused (``LimitError``) when it declares or unpacks to more than ``limit`` bytes."""
+    where = repr(str(path))
+    try:
+        info = zf.getinfo(name)
+        if limit is not None:
+            check_limit(info.file_size, limit, f"the size of member {name!r} of {where}", limit_name)
+        with zf.open(info) as f:
+            # Never f.read(limit + 1): zipfile inflates up to the size asked for before it cuts at the
+            # declared size, so a 1 KB header over a deflated bomb would still allocate the whole limit.
+            # One byte more than declared shows a header that understates (another zip reader's way).
+            data = f.read(info.file_size + 1)
+    except LimitError:
+        raise
+    except (
+        zipfile.BadZipFile,
+        OSError,
+        EOFError,
+        RuntimeError,
+        NotImplementedError,
+        ValueError,
+        KeyError,
+        zlib.error,
+        lzma.LZMAError,
+        MemoryError,
+    ) as e:
+        raise ValueError(f"{where} is a corrupt model file ({name}: {_why(e)})") from None
+    if len(data) > info.file_size:
+        raise LimitError(
+            f"member {name!r} of {where} unpacks to more than the {info.file_size:,} bytes its header says"
+        )
+    return data
 
 
 def _read_json_member(zf: zipfile.ZipFile, name: str, path: Path) -> Any:
-    try:
-        return json.loads(zf.read(name).decode("utf-8"))
-    except (zipfile.BadZipFile, json.JSONDecodeError, UnicodeDecodeError, OSError, EOFError) as e:
-        raise ValueError(f"{str(path)!r} is a corrupt model file ({name}: {e})") from None
+    return parse_json(_read_member(zf, name, path, JSON_BYTES, "JSON_BYTES"), f"{str(path)!r}: {name}")
 
 
-def read_metadata(path: str | os.PathLike[str]) -> dict[str, Any]:
+_META_TEXTS = ("algo", "env_id", "train_env_id", "adapter")
+_META_INTS = ("n_bins", "seed", "num_timesteps")
+
+
+def _check_metadata(meta: Any, path: Path) -> dict[str, Any]:
+    """``stressbot.json`` as a dict whose fields that the loader and its callers read have their types.
+
+    The policy, the evaluation's seed groups and ``train.py --resume`` use these fields as ids, dict keys
+    and counts; a wrong type there would be a traceback far from the file.
+    """
+    where = repr(str(path))
+    if not isinstance(meta, dict):
+        raise ValueError(f"{where}: {META_MEMBER} holds a {type(meta).__name__}, expected a JSON object")
+    fmt = meta.get("format")
+    if fmt is not None and not _is_int(fmt):
+        raise ValueError(
+            f"{where}: {META_MEMBER}'s format is {short_repr(fmt)}; expected an integer (this loader reads "
+            f"format {META_FORMAT} and, with --trust-model, older ones)"
+        )
+    if fmt is not None and fmt > META_FORMAT:
+        raise ValueError(
+            f"{where}: {META_MEMBER}'s format is {fmt}, newer than this loader's {META_FORMAT}; "
+            "update stressbot-gym to read it"
+        )
+    for key in _META_TEXTS:
+        value = meta.get(key)
+        if value is not None and not (isinstance(value, str) and len(value) <= META_TEXT_CHARS):
+            raise ValueError(
+                f"{where}: {META_MEMBER}'s {key} is {short_repr(value)}; expected a text of at most "
+                f"{META_TEXT_CHARS} characters (META_TEXT_CHARS)"
+            )
+    for key in _META_INTS:
+        value = meta.get(key)
+        if value is not None and not _is_int(value):
+            raise ValueError(f"{where}: {META_MEMBER}'s {key} is {short_repr(value)}; expected an integer")
+    n_bins = meta.get("n_bins")
+    if n_bins is not None and not 1 <= n_bins <= SPACE_CHOICES:
+        raise ValueError(f"{where}: {META_MEMBER}'s n_bins is {n_bins}; expected 1 to {SPACE_CHOICES:,}")
+    for key in ("env_kwargs", "sb3"):
+        if meta.get(key) is not None and not isinstance(meta[key], dict):
+            raise ValueError(
+                f"{where}: {META_MEMBER}'s {key!r} is {short_repr(meta[key])}; expected a JSON object"
+            )
+    return meta
+
+
+def _metadata(zf: zipfile.ZipFile, path: Path) -> dict[str, Any]:
+    if META_MEMBER not in zf.namelist():
+        return {}
+    return _check_metadata(_read_json_member(zf, META_MEMBER, path), path)
+
+
+def read_metadata(path: str | os.PathLike[str], trust_model: bool = False) -> dict[str, Any]:
     """The ``stressbot.json`` of a model file, or ``{}`` when it has none.
 
-    ``FileNotFoundError`` if ``path`` is missing, ``ValueError`` if it is no zip or the member is not
-    a JSON object.
+    ``FileNotFoundError`` if ``path`` is missing, ``ValueError`` if it is no zip, breaks a limit (lifted
+    by ``trust_model``, see the module docstring) or the member is not a JSON object of the expected
+    field types.
     """
     p = Path(path)
-    with _open_zip(p) as zf:
-        if META_MEMBER not in zf.namelist():
-            return {}
-        meta = _read_json_member(zf, META_MEMBER, p)
-    if not isinstance(meta, dict):
-        raise ValueError(f"{str(p)!r}: {META_MEMBER} holds a {type(meta).__name__}, expected a JSON object")
-    return meta
+    with _open_zip(p, bounded=not trust_model) as zf:
+        return _metadata(zf, p)
 
 
 @dataclass
@@ -473,6 +825,8 @@ class ModelFile:
     action_space: Any = None
     data: dict[str, Any] = field(default_factory=dict)
     legacy_reasons: list[str] = field(default_factory=list)
+    trusted: bool = False
+    """Whether the caller trusts the file (``trust_model=True``): the zip's size limits are lifted."""
 
 
 def _find_serialized(value: Any, where: str) -> list[str]:
@@ -497,7 +851,7 @@ def _guess_algo(data: dict[str, Any], path: Path) -> str:
     if module.startswith("stable_baselines3."):
         return "ppo" if "n_epochs" in data else "a2c"
     raise ValueError(
-        f"cannot tell which algorithm saved {str(path)!r} (policy class module {module!r}); "
+        f"cannot tell which algorithm saved {str(path)!r} (policy class module {short_repr(module)}); "
         f"it needs a stressbot.json member naming one of {', '.join(ALGOS)}"
     )
 
@@ -505,12 +859,13 @@ def _guess_algo(data: dict[str, Any], path: Path) -> str:
 def inspect_model(path: str | os.PathLike[str], trust_model: bool = False) -> ModelFile:
     """Check a model file reading only its JSON members; nothing pickled is read or run.
 
-    Raises ``FileNotFoundError`` (missing), ``ValueError`` (not a model file, corrupt, bad metadata) and,
-    unless ``trust_model``, :class:`UnsafeModelError` for a file with pickled content.
+    Raises ``FileNotFoundError`` (missing), ``ValueError`` (not a model file, corrupt, bad metadata,
+    a broken limit: :class:`~stressbot_gym.limits.LimitError`) and, unless ``trust_model``,
+    :class:`UnsafeModelError` for a file with pickled content.
     """
     p = Path(path)
-    meta = read_metadata(p)
-    with _open_zip(p) as zf:
+    with _open_zip(p, bounded=not trust_model) as zf:
+        meta = _metadata(zf, p)
         names = set(zf.namelist())
         if DATA_MEMBER not in names:
             raise ValueError(f"{str(p)!r} is not an SB3 model file or is corrupt: it has no {DATA_MEMBER!r}")
@@ -523,35 +878,75 @@ def inspect_model(path: str | os.PathLike[str], trust_model: bool = False) -> Mo
     found = _find_serialized(data, DATA_MEMBER)
     if found:
         shown = ", ".join(found[:4]) + (", ..." if len(found) > 4 else "")
-        reasons.append(f"pickled (':serialized:') entries in {DATA_MEMBER} ({shown})")
-    if int(meta.get("format", 0) or 0) < META_FORMAT or "sb3" not in meta:
+        reasons.append(f"pickled (':serialized:') entries in {DATA_MEMBER} ({short_repr(shown, 300)})")
+    current = (meta.get("format") or 0) >= META_FORMAT and "sb3" in meta
+    if not current:
         reasons.append(
             f"no data-only {META_MEMBER} (format {META_FORMAT}); it is not a stressbot-gym model file"
         )
-    algo = str(meta.get("algo") or "").lower()
-    data_only = not found and int(meta.get("format", 0) or 0) >= META_FORMAT and "sb3" in meta
+    algo = (meta.get("algo") or "").lower()
+    data_only = not found and current
     if reasons and not trust_model:
         raise UnsafeModelError(f"refusing to load {str(p)!r}: it holds {'; '.join(reasons)}; {TRUST_HINT}")
     if not data_only:
-        return ModelFile(p, meta, algo or _guess_algo(data, p), True, data=data, legacy_reasons=reasons)
+        return ModelFile(
+            p,
+            meta,
+            algo or _guess_algo(data, p),
+            True,
+            data=data,
+            legacy_reasons=reasons,
+            trusted=trust_model,
+        )
     algo_class(algo)  # ValueError for an unknown one
     sec = meta["sb3"]
-    if not isinstance(sec, dict):
-        raise ValueError(f"{str(p)!r}: {META_MEMBER}'s 'sb3' is not a JSON object")
     obs_space = space_from_json(sec.get("observation_space"))
     act_space = space_from_json(sec.get("action_space"))
-    return ModelFile(p, meta, algo, bool(reasons), obs_space, act_space, data, reasons)
+    return ModelFile(p, meta, algo, bool(reasons), obs_space, act_space, data, reasons, trust_model)
 
 
-def _load_tensors(zf: zipfile.ZipFile, device: str) -> tuple[dict[str, Any], dict[str, Any]]:
+def _check_tensor_archive(raw: bytes, name: str, path: Path) -> None:
+    """A tensor member is torch's zip format, with few records of bounded unpacked size: ``torch.load``
+    allocates each record's storage at the size its header declares."""
+    what = f"{name} of {str(path)!r}"
+    if not zipfile.is_zipfile(io.BytesIO(raw)):
+        # a plain ValueError: load_checked reports it as the corrupt file it most likely is
+        raise ValueError(f"{what} is not a tensor archive (the zip format of torch.save)")
+    _check_directory(raw[-(22 + 65535 + 20 + 56) :], TENSOR_RECORDS, what)
+    try:
+        with zipfile.ZipFile(io.BytesIO(raw)) as inner:
+            infos = inner.infolist()
+    except (zipfile.BadZipFile, OSError, EOFError, ValueError, struct.error) as e:
+        raise ValueError(f"{what} is a corrupt tensor archive: {_why(e)}") from None
+    check_limit(len(infos), TENSOR_RECORDS, f"the number of records of {what}", "TENSOR_RECORDS")
+    total = sum(i.file_size for i in infos)
+    check_limit(
+        total, MODEL_MEMBER_BYTES, f"the unpacked size of the records of {what}", "MODEL_MEMBER_BYTES"
+    )
+
+
+def _load_tensors(
+    zf: zipfile.ZipFile, mf: ModelFile, device: str, objects: Sequence[str]
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The state dicts (``objects``: SB3's names, ``policy``, ``policy.optimizer``, ...) and variables."""
     import torch
 
+    allowed = {f"{o}.pth" for o in objects} | {VARIABLES_MEMBER}
+    members = [name for name in zf.namelist() if name.endswith(".pth")]
+    for name in members:
+        if name not in allowed:  # SB3 would load_state_dict into whatever attribute the name reaches
+            raise BadModelError(
+                f"{str(mf.path)!r} holds the tensor member {short_repr(name)}; a {mf.algo.upper()} model has "
+                f"{', '.join(sorted(allowed))}"
+            )
     params: dict[str, Any] = {}
     variables: dict[str, Any] = {}
-    for name in zf.namelist():
-        if not name.endswith(".pth"):
-            continue
-        obj = torch.load(io.BytesIO(zf.read(name)), map_location=device, weights_only=True)
+    for name in members:
+        limit = None if mf.trusted else MODEL_MEMBER_BYTES
+        raw = _read_member(zf, name, mf.path, limit, "MODEL_MEMBER_BYTES")
+        if not mf.trusted:
+            _check_tensor_archive(raw, name, mf.path)
+        obj = torch.load(io.BytesIO(raw), map_location=device, weights_only=True)
         if name == VARIABLES_MEMBER:
             variables = obj
         else:
@@ -559,41 +954,202 @@ def _load_tensors(zf: zipfile.ZipFile, device: str) -> tuple[dict[str, Any], dic
     return params, variables
 
 
+def _check_weights(params: dict[str, Any], variables: Any, names: Sequence[str], mf: ModelFile) -> None:
+    """The policy's weights and SB3's variables are tensors of finite numbers (a NaN weight makes every
+    action NaN: the model would be accepted and then fail every episode)."""
+    import torch
+
+    where = repr(str(mf.path))
+    policy = params.get("policy")
+    if not isinstance(policy, dict):
+        raise BadModelError(
+            f"{where}: policy.pth holds {short_repr(policy)}, expected the policy's state dict of tensors"
+        )
+    if not isinstance(variables, dict) or not set(variables) <= set(names):
+        shown = short_repr(list(variables) if isinstance(variables, dict) else variables)
+        raise BadModelError(
+            f"{where}: {VARIABLES_MEMBER} holds {shown}; a {mf.algo.upper()} model's variables are "
+            f"{', '.join(names) or 'none'}"
+        )
+    for member, tensors in (("policy.pth", policy), (VARIABLES_MEMBER, variables)):
+        for key, t in tensors.items():
+            if not isinstance(t, torch.Tensor):
+                raise BadModelError(
+                    f"{where}: {member} holds {short_repr(t)} as {short_repr(key)}, expected a tensor"
+                )
+            if (t.is_floating_point() or t.is_complex()) and not bool(torch.isfinite(t).all()):
+                raise BadModelError(
+                    f"{where}: the weights {short_repr(key)} in {member} hold NaN or infinite values; "
+                    "a model's weights must be finite numbers"
+                )
+
+
+def _allowed_data_keys(model: Any) -> set[str]:
+    """The settings SB3's ``save`` writes for ``model``'s class, from an instance not yet set up.
+
+    ``save`` writes the instance's ``__dict__`` (set in ``__init__``, :data:`_SAVED_LATER` in
+    ``_setup_model`` / ``learn``) less ``_excluded_save_params`` and the torch objects it saves apart.
+    """
+    excluded = set(model._excluded_save_params())
+    state_dicts, variables = model._get_torch_save_params()
+    excluded |= {name.split(".")[0] for name in (*state_dicts, *variables)}
+    # _build_safe sets _REBUILT and _RUNTIME (to None) on every algorithm, so a model it loaded and saved
+    # again (train.py --resume) holds them all; their values in the file are never used.
+    keys = (*vars(model), *_SAVED_LATER, *_REBUILT, *_RUNTIME)
+    return {k for k in keys if k not in excluded and not hasattr(type(model), k)}
+
+
+def _check_data_keys(model: Any, data: dict[str, Any], mf: ModelFile) -> None:
+    # model.__dict__.update(data) would let a key shadow a method ("predict": 1) or replace the env.
+    allowed = _allowed_data_keys(model)
+    bad = sorted(k for k in data if k not in allowed)
+    if not bad:
+        return
+    cls = type(model)
+    kinds = ", ".join(
+        f"{k!r} (an attribute of {cls.__name__} itself)" if hasattr(cls, k) else repr(k) for k in bad
+    )
+    shown = kinds if len(kinds) <= 300 else kinds[:297] + "..."
+    raise BadModelError(
+        f"{str(mf.path)!r}: its {DATA_MEMBER} sets {shown}, which "
+        f"{'is not a setting' if len(bad) == 1 else 'are not settings'} SB3 saves for {cls.__name__}; "
+        f"the settings are {', '.join(sorted(allowed))}"
+    )
+
+
+def _check_sizes(data: dict[str, Any], kwargs: dict[str, Any], mf: ModelFile) -> None:
+    """The buffers and networks the settings ask ``_setup_model`` to allocate, within the limits."""
+    where = repr(str(mf.path))
+    for key, limit, name in (
+        ("n_envs", N_ENVS, "N_ENVS"),
+        ("buffer_size", BUFFER_SIZE, "BUFFER_SIZE"),
+        ("batch_size", BATCH_SIZE, "BATCH_SIZE"),
+    ):
+        if _is_int(data.get(key)):
+            check_limit(data[key], limit, f"{key} of {where}", name)
+    if _is_int(data.get("n_steps")) and _is_int(data.get("n_envs")):
+        check_limit(
+            data["n_steps"] * data["n_envs"], ROLLOUT_STEPS, f"n_steps x n_envs of {where}", "ROLLOUT_STEPS"
+        )
+    arch = kwargs.get("net_arch")
+    nets = [] if arch is None else [arch] if isinstance(arch, list) else arch
+    if not isinstance(nets, list | dict):
+        raise BadModelError(
+            f"{where}: policy_kwargs net_arch is {short_repr(arch)}; expected a list of layer widths "
+            "or an object of such lists"
+        )
+    weights = 0
+    for layers in nets.values() if isinstance(nets, dict) else nets:
+        if not isinstance(layers, list) or not all(_is_int(w) and w >= 1 for w in layers):
+            raise BadModelError(
+                f"{where}: policy_kwargs net_arch is {short_repr(arch)}; expected positive layer widths"
+            )
+        check_limit(len(layers), NET_DEPTH, f"the number of layers in net_arch of {where}", "NET_DEPTH")
+        check_limit(max(layers, default=0), NET_WIDTH, f"a layer width in net_arch of {where}", "NET_WIDTH")
+        weights += sum(a * b for a, b in itertools.pairwise(layers))
+    check_limit(weights, NET_PARAMS, f"the hidden-layer weights of net_arch of {where}", "NET_PARAMS")
+    # Each critic is a network of its own, and an extractor's width is a layer the net_arch omits.
+    if _is_int(kwargs.get("n_critics")):
+        check_limit(kwargs["n_critics"], N_CRITICS, f"n_critics of {where}", "N_CRITICS")
+    extractor = kwargs.get("features_extractor_kwargs")
+    for key, value in extractor.items() if isinstance(extractor, dict) else ():
+        if _is_int(value):
+            check_limit(value, NET_WIDTH, f"features_extractor_kwargs {key} of {where}", "NET_WIDTH")
+
+
+def _expect(value: Any, kind: type | tuple[type, ...], what: str, expected: str, mf: ModelFile) -> Any:
+    if not isinstance(value, kind):
+        raise BadModelError(f"{str(mf.path)!r}: {what} is {short_repr(value)}; expected {expected}")
+    return value
+
+
+def _train_freq(value: Any, mf: ModelFile) -> Any:
+    if _is_int(value) and value >= 1:
+        return value
+    if (
+        isinstance(value, list)
+        and len(value) == 2
+        and _is_int(value[0])
+        and value[0] >= 1
+        and value[1] in ("step", "episode")
+    ):
+        return tuple(value)
+    raise BadModelError(
+        f"{str(mf.path)!r}: train_freq is {short_repr(value)}; expected a positive integer or "
+        '[n, "step" | "episode"]'
+    )
+
+
+def _episode_buffer(value: Any, name: str, mf: ModelFile) -> deque | None:
+    if value is None:
+        return None
+    maxlen = value.get("maxlen") if isinstance(value, dict) else -1
+    if isinstance(value.get("items") if isinstance(value, dict) else None, list) and (
+        maxlen is None or (_is_int(maxlen) and maxlen >= 0)
+    ):
+        return deque(value["items"], maxlen=value["maxlen"])
+    raise BadModelError(
+        f"{str(mf.path)!r}: {name} is {short_repr(value)}; expected null or "
+        '{"maxlen": n or null, "items": [...]}'
+    )
+
+
 def _build_safe(mf: ModelFile, device: str) -> tuple[Any, Any]:
     from stable_baselines3.common.save_util import recursive_setattr
 
+    where = repr(str(mf.path))
     sec = mf.metadata["sb3"]
     cls = algo_class(mf.algo)
-    if sec.get("policy") not in cls.policy_aliases:
-        raise ValueError(f"{str(mf.path)!r}: unknown policy {sec.get('policy')!r} for {mf.algo.upper()}")
+    policy = sec.get("policy")
+    if not isinstance(policy, str) or policy not in cls.policy_aliases:
+        raise BadModelError(
+            f"{where}: unknown policy {short_repr(policy)} for {mf.algo.upper()}; expected one of "
+            f"{', '.join(cls.policy_aliases)}"
+        )
+    model = cls(policy=policy, env=None, device=device, _init_setup_model=False)
+    _check_data_keys(model, mf.data, mf)
+    raw_kwargs = _expect(sec.get("policy_kwargs") or {}, dict, "policy_kwargs", "a JSON object", mf)
+    policy_kwargs = _decode_kwargs(raw_kwargs, "policy_kwargs")
+    _check_sizes(mf.data, policy_kwargs, mf)
     data = dict(mf.data)
     data.update(
         observation_space=mf.observation_space,
         action_space=mf.action_space,
-        policy_kwargs=_decode_kwargs(sec.get("policy_kwargs") or {}, "policy_kwargs"),
+        policy_kwargs=policy_kwargs,
         **{k: None for k in (*_REBUILT[1:], *_RUNTIME)},
     )
     data.pop("policy_class", None)
-    for k, v in (sec.get("schedules") or {}).items():
+    schedules = _expect(sec.get("schedules") or {}, dict, "schedules", "a JSON object", mf)
+    for k, v in schedules.items():
         if k in _SCHEDULES:
             data[k] = _schedule_from_json(v, k)
     if "action_noise" in sec:
         data["action_noise"] = _noise_from_json(sec["action_noise"])
     if "train_freq" in sec:
-        data["train_freq"] = (
-            tuple(sec["train_freq"]) if isinstance(sec["train_freq"], list) else sec["train_freq"]
-        )
+        data["train_freq"] = _train_freq(sec["train_freq"], mf)
     for name in ("ep_info_buffer", "ep_success_buffer"):
-        b = sec.get(name)
-        data[name] = None if b is None else deque(b["items"], maxlen=b["maxlen"])
-    model = cls(policy=sec["policy"], env=None, device=device, _init_setup_model=False)
+        data[name] = _episode_buffer(sec.get(name), name, mf)
     model.__dict__.update(data)
     model._setup_model()
-    with zipfile.ZipFile(mf.path) as zf:
-        params, variables = _load_tensors(zf, device)
+    state_dicts, variable_names = model._get_torch_save_params()
+    # Known only once set up (SAC's log_ent_coef): SB3 saves these apart from data, never in it.
+    torch_objects = sorted({n.split(".")[0] for n in (*state_dicts, *variable_names)} & set(mf.data))
+    if torch_objects:
+        raise BadModelError(
+            f"{where}: its {DATA_MEMBER} sets {', '.join(map(repr, torch_objects))}, which SB3 saves as "
+            "tensors, not as settings"
+        )
+    with _open_zip(mf.path, bounded=not mf.trusted) as zf:
+        params, variables = _load_tensors(zf, mf, device, state_dicts)
         vn = None
         if VECNORM_MEMBER in zf.namelist():
             vn = vecnormalize_from_json(_read_json_member(zf, VECNORM_MEMBER, mf.path))
+    _check_weights(params, variables, variable_names, mf)
+    if vn is not None and vn.observation_space != model.observation_space:
+        raise BadModelError(
+            f"{where}: {VECNORM_MEMBER} holds statistics of {vn.observation_space}, the model observes "
+            f"{model.observation_space}"
+        )
     model.set_parameters(params, exact_match=True, device=device)
     for name, value in variables.items():
         recursive_setattr(model, f"{name}.data", value.data)
@@ -613,7 +1169,7 @@ def _build_trusted(mf: ModelFile, device: str) -> tuple[Any, Any]:
         model = algo_class(mf.algo).load(mf.path, device=device, custom_objects=custom)
         vn = None
     if vn is None:
-        with zipfile.ZipFile(mf.path) as zf:
+        with _open_zip(mf.path, bounded=False) as zf:
             if LEGACY_VECNORM_MEMBER in zf.namelist():
                 vn = pickle.loads(zf.read(LEGACY_VECNORM_MEMBER))  # trusted by the caller
     return model, vn
@@ -637,8 +1193,8 @@ def load_checked(mf: ModelFile, device: str = "cpu") -> tuple[Any, dict[str, Any
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # SB3's notes about old versions; irrelevant here
             model, vn = (_build_trusted if mf.legacy else _build_safe)(mf, device)
-    except FileNotFoundError:
-        raise
+    except (FileNotFoundError, BadModelError, LimitError, UnsafeModelError):
+        raise  # their messages already say what is wrong with the file
     except Exception as e:  # torch / SB3 raise many kinds on bad files; weights_only refusals included
         raise ValueError(
             f"{str(mf.path)!r} could not be loaded as a {mf.algo.upper()} model (corrupt?): "
