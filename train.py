@@ -44,8 +44,11 @@ from stressbot_gym.training import multiseed
 from stressbot_gym.training.config import (
     DEFAULT_ALGO,
     DEFAULT_CHECKPOINT_FREQ,
+    DEFAULT_DEVICE,
     DEFAULT_ENV,
+    DEFAULT_EVAL_EPISODES,
     DEFAULT_EVAL_FREQ,
+    DEFAULT_THREADS,
     DEFAULT_VEC_ENV,
     RESUME_CHANGEABLE,
     RESUME_FIXED,
@@ -56,14 +59,23 @@ from stressbot_gym.training.runs import default_run_dir
 from stressbot_gym.training.trainer import Trainer, dry_run, resume_run, start_run
 
 PROG = "train.py"
-CONFIG_OPTIONS = (*RESUME_FIXED, *RESUME_CHANGEABLE, "device")
+CONFIG_OPTIONS = (*RESUME_FIXED, *RESUME_CHANGEABLE)
+
+
+class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """argparse's defaults in the help, but not ``None`` / ``False`` (the help text says those)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        if action.default is None or action.default is False:
+            return action.help
+        return super()._get_help_string(action)
 
 
 def build_parser() -> argparse.ArgumentParser:
     p = ArgumentParser(
         prog=PROG,
         description="Train an SB3 agent (PPO, A2C, DQN, SAC, TD3, MaskablePPO) on a StressBot env.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        formatter_class=HelpFormatter,
     )
     p.add_argument("--algo", help=f"ppo | a2c | dqn | sac | td3 | maskable_ppo (default {DEFAULT_ALGO})")
     p.add_argument("--env", help=f"native, adapter or RL option (-EgoSafe-) env id (default {DEFAULT_ENV})")
@@ -94,13 +106,27 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="RUN",
         help="continue the run in RUN (default: the default folder)",
     )
-    p.add_argument("--eval-freq", type=int, default=DEFAULT_EVAL_FREQ, help="env steps between evaluations")
-    p.add_argument("--eval-episodes", type=int, default=100, help="episodes per evaluation (0: none)")
+    # No argparse defaults for what --resume may change: None means "not given", so a resume keeps the
+    # run's saved value; build_config applies these defaults to a new run.
     p.add_argument(
-        "--checkpoint-freq", type=int, default=DEFAULT_CHECKPOINT_FREQ, help="env steps between checkpoints"
+        "--eval-freq", type=int, help=f"env steps between evaluations (default {DEFAULT_EVAL_FREQ})"
     )
-    p.add_argument("--threads", type=int, default=1, help="torch threads (1 is fastest for these small nets)")
-    p.add_argument("--device", default="cpu", help="torch device: cpu, cuda, cuda:N, mps or auto")
+    p.add_argument(
+        "--eval-episodes",
+        type=int,
+        help=f"episodes per evaluation, 0: none (default {DEFAULT_EVAL_EPISODES})",
+    )
+    p.add_argument(
+        "--checkpoint-freq",
+        type=int,
+        help=f"env steps between checkpoints (default {DEFAULT_CHECKPOINT_FREQ})",
+    )
+    p.add_argument(
+        "--threads", type=int, help=f"torch threads (default {DEFAULT_THREADS}: fastest for these small nets)"
+    )
+    p.add_argument(
+        "--device", help=f"torch device: cpu, cuda, cuda:N, mps or auto (default {DEFAULT_DEVICE})"
+    )
     p.add_argument("--pretrain", metavar="EXPERT", help="behaviour cloning from EXPERT (ncca) before RL")
     p.add_argument("--pretrain-episodes", type=int, help="expert demonstration episodes (default 200)")
     p.add_argument("--pretrain-epochs", type=int, help="behaviour cloning epochs (default 20)")
@@ -144,7 +170,8 @@ def open_trainer(args: argparse.Namespace) -> Trainer | None:
     if dropped:
         raise UsageError(
             f"--resume reuses the run's settings; drop {', '.join(dropped)}"
-            " (only --total-steps, --vec-env, --threads, --eval-*, --checkpoint-freq, --no-progress change)"
+            " (only --total-steps, --vec-env, --threads, --device, --eval-*, --checkpoint-freq, --no-progress"
+            " change)"
         )
     if args.resume or args.out:
         run_dir = Path(args.resume or args.out)

@@ -16,9 +16,8 @@ import sys
 from collections.abc import Iterable, Iterator, Sequence
 from typing import Any, TextIO
 
-import yaml
-
 from stressbot_gym.io import OutputDirError
+from stressbot_gym.limits import parse_yaml, short_repr
 
 USAGE_EXIT = 2
 """The exit status of bad input (argparse's own)."""
@@ -61,17 +60,19 @@ def parse_key_values(items: Sequence[str] | None, what: str) -> dict[str, Any]:
     """``["a:1", "b:[1,2]"]`` -> ``{"a": 1, "b": [1, 2]}``; values are YAML (so ``1e-3`` is a float).
 
     ``what`` names the option in error messages (``"--env-kwargs"``). A malformed item or value is a
-    :class:`UsageError`. Values are parsed with ``yaml.safe_load``: data only, never code.
+    :class:`UsageError`. Values are parsed with :func:`stressbot_gym.limits.parse_yaml`: data only, never
+    code, and bounded in bytes, alias expansion, depth and digits like a hyperparameter file.
     """
     out: dict[str, Any] = {}
     for item in items or ():
         key, sep, raw = str(item).partition(":")
         if not sep or not key:
-            raise UsageError(f"{what} must be given as key:value, got {item!r}")
+            raise UsageError(f"{what} must be given as key:value, got {short_repr(item)}")
         try:
-            value = yaml.safe_load(raw) if raw.strip() else None
-        except yaml.YAMLError as e:
-            raise UsageError(f"{what} {key}: cannot parse value {raw!r}: {one_line(e)}") from None
+            name = f"{what} {key if len(key) <= 60 else short_repr(key)}"
+            value = parse_yaml(raw, name) if raw.strip() else None
+        except ValueError as e:  # bad YAML or a broken limit; the message names which
+            raise UsageError(f"{one_line(e)} (the value was {short_repr(raw)})") from None
         if isinstance(value, str):  # YAML reads 3e-4 as a string; numbers are meant here
             with contextlib.suppress(ValueError):
                 value = float(value)

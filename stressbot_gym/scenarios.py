@@ -18,14 +18,15 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping, Sequence, Sized
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Any
 
 import numpy as np
 
-from stressbot_gym import validation
+from stressbot_gym import limits, validation
+from stressbot_gym.limits import check_limit, short_repr
 from stressbot_gym.sim.constants import FOOTPRINT_RADIUS, TURNING_RADIUS, U_MAX
 from stressbot_gym.sim.dynamics import TWO_PI
 from stressbot_gym.sim.groups import group_matrix, min_groups, validate_groups
@@ -124,9 +125,9 @@ class ScenarioConfig:
         if unknown:
             hints = []
             for k in unknown:
-                close = difflib.get_close_matches(k, known, n=1)
+                close = difflib.get_close_matches(str(k), known, n=1)
                 hint = f" (did you mean {close[0]!r}?)" if close else ""
-                hints.append(f"an unexpected keyword argument {k!r}{hint}")
+                hints.append(f"an unexpected keyword argument {short_repr(k)}{hint}")
             raise TypeError(f"StressBot got {', '.join(hints)}; valid options: {', '.join(known)}")
         weights = kwargs.get("reward_weights")
         if "reward_weights" in kwargs and not isinstance(weights, Mapping):
@@ -138,7 +139,8 @@ class ScenarioConfig:
             bad = [k for k in weights if k not in REWARD_PARTS]
             if bad:
                 raise TypeError(
-                    f"unknown reward part(s) {bad} in reward_weights; valid parts: {list(REWARD_PARTS)}"
+                    f"unknown reward part(s) {short_repr(bad)} in reward_weights; valid parts: "
+                    f"{list(REWARD_PARTS)}"
                 )
             kwargs["reward_weights"] = {**DEFAULT_REWARD_WEIGHTS, **weights}
         return cls(**kwargs)
@@ -316,8 +318,23 @@ def _groups(c: ScenarioConfig, n: int) -> GroupMatrix:
     return groups
 
 
+def _count(value: Any, limit: int, what: str, name: str) -> None:
+    """``LimitError`` when the sequence ``value`` holds more than ``limit`` items, by ``len`` alone.
+
+    Counted before any element is looked at: every later check and the collision world cost time per
+    element (100,000 obstacles took minutes), so the count is refused first, in constant time.
+    """
+    if isinstance(value, Sized) and not isinstance(value, str | bytes):
+        try:
+            count = len(value)
+        except TypeError:  # a 0-d array: not a sequence, left to the shape checks
+            return
+        check_limit(count, limit, what, name)
+
+
 def _obstacles(value: Any) -> list[Circle]:
     expected = "a sequence of (x, y, radius) circles [length units]"
+    _count(value, limits.OBSTACLES, "the number of obstacles", "OBSTACLES")
     if isinstance(value, list | tuple) and len(value) == 0:
         return []
     arr = validation.real_array(value, "obstacles", expected)
@@ -335,9 +352,11 @@ def _polygons(value: Any) -> list[tuple[tuple[float, float], ...]]:
             f"polygons must be a sequence of polygons, each at least 3 (x, y) vertices, got "
             f"{validation.show(value)}"
         )
+    _count(value, limits.POLYGONS, "the number of polygons", "POLYGONS")
     polygons = []
     for k, poly in enumerate(value):
         expected = "a sequence of at least 3 (x, y) vertices [length units]"
+        _count(poly, limits.POLYGON_VERTICES, f"the number of vertices of polygons[{k}]", "POLYGON_VERTICES")
         arr = validation.real_array(poly, f"polygons[{k}]", expected)
         if arr.ndim != 2 or arr.shape[0] < 3 or arr.shape[1] != 2:
             raise ValueError(f"polygons[{k}] must be {expected}, got {validation.show(poly)}")
@@ -362,7 +381,9 @@ def _reward_weights(value: Any) -> dict[str, float]:
         )
     bad = [k for k in value if k not in REWARD_PARTS]
     if bad:
-        raise ValueError(f"unknown reward part(s) {bad} in reward_weights; valid parts: {list(REWARD_PARTS)}")
+        raise ValueError(
+            f"unknown reward part(s) {short_repr(bad)} in reward_weights; valid parts: {list(REWARD_PARTS)}"
+        )
     weights = {**DEFAULT_REWARD_WEIGHTS, **value}
     return {
         k: validation.real(weights[k], f"reward_weights[{k!r}]", lo=-MAX_WEIGHT, hi=MAX_WEIGHT)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Mapping
 from typing import Any, SupportsFloat
 
 import gymnasium as gym
@@ -12,6 +13,7 @@ from gymnasium import spaces
 from stressbot_gym import validation
 from stressbot_gym.envs.observation import OBS_FEATURES, ObservationEncoder
 from stressbot_gym.envs.state import EnvState
+from stressbot_gym.limits import short_repr
 from stressbot_gym.scenarios import REWARD_PARTS, Scenario, ScenarioConfig, build_scenario
 from stressbot_gym.sim import dynamics
 from stressbot_gym.sim.geometry import CollisionWorld, SweepResult
@@ -239,9 +241,12 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict]:
-        super().reset(seed=seed)
+        # checked before seeding: a refused reset leaves the env as it was
+        if options is not None and not isinstance(options, Mapping):
+            raise TypeError(f"reset options must be a dict or None, got {type(options).__name__}")
         if options:
-            raise ValueError(f"reset takes no options, got {sorted(options)}")
+            raise ValueError(f"reset takes no options, got {short_repr(sorted(options, key=str))}")
+        super().reset(seed=seed)
         self.positions, headings, self.goals = self.scenario.sample(self.np_random, self.world)
         self.positions.flags.writeable = False
         self._set_headings(headings)

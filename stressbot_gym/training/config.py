@@ -17,8 +17,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from stressbot_gym import limits
 from stressbot_gym.cli import UsageError, did_you_mean, one_line, parse_key_values
-from stressbot_gym.training.hyperparams import check_hyperparams, load_hyperparams
+from stressbot_gym.limits import short_repr
+from stressbot_gym.training.hyperparams import check_hyperparams, check_rollout, load_hyperparams
 
 DEFAULT_ALGO = "ppo"
 DEFAULT_ENV = "StressBot-TwoRobots-v0"
@@ -29,6 +31,10 @@ DEFAULT_TOTAL_STEPS = 1_000_000
 DEFAULT_EVAL_FREQ = 100_000
 """Env steps between periodic evaluations; 100 single-env episodes take longer than 100k batched steps."""
 DEFAULT_CHECKPOINT_FREQ = 50_000
+DEFAULT_EVAL_EPISODES = 100
+DEFAULT_THREADS = 1
+"""torch threads; 1 is fastest for these small nets."""
+DEFAULT_DEVICE = "cpu"
 DEFAULT_ADAPTER = {
     "ppo": "discrete", "a2c": "discrete", "dqn": "discrete", "sac": "box", "td3": "box",
     "maskable_ppo": "discrete",
@@ -124,7 +130,7 @@ class TrainConfig:
             f = names[name]
             kind = kinds.get(name) or (int if f.type == "int" else str)
             if not isinstance(value, kind) or isinstance(value, bool):
-                raise UsageError(f"{where}: {name} must be a {kind.__name__}, got {value!r}")
+                raise UsageError(f"{where}: {name} must be a {kind.__name__}, got {short_repr(value)}")
             values[name] = value
         extra = {k: v for k, v in data.items() if k not in names}
         return cls(**values, extra=extra)
@@ -173,15 +179,15 @@ def resolve_env(env_id: str, algo: str, adapter: str | None) -> tuple[str, str, 
         native, option = RL_OPTION_IDS[env_id]
         own = RL_OPTIONS[option]["action"]
         if adapter is not None and adapter.lower() != own:
-            raise UsageError(f"--adapter {adapter} contradicts {env_id}, whose action is {own!r}")
+            raise UsageError(f"--adapter {adapter} contradicts {env_id}, whose action is {short_repr(own)}")
         if algo in MASKABLE_ALGOS and not RL_OPTIONS[option].get("mask"):
             raise UsageError(f"{algo} needs action masks, which {env_id} has not")
         if own not in ALLOWED_ADAPTERS[algo]:
-            raise UsageError(f"{algo.upper()} cannot use the {own!r} action of {env_id}")
+            raise UsageError(f"{algo.upper()} cannot use the {short_repr(own)} action of {env_id}")
         return native, own, env_id
     if env_id not in known:
         raise UsageError(
-            f"unknown env id {env_id!r}{did_you_mean(env_id, known)}; use a StressBot id, "
+            f"unknown env id {short_repr(env_id)}{did_you_mean(env_id, known)}; use a StressBot id, "
             f"e.g. {', '.join(registered_ids()[1:4])} (list: python -c "
             '"import stressbot_gym; print(stressbot_gym.registered_ids())")'
         )
@@ -195,7 +201,7 @@ def resolve_env(env_id: str, algo: str, adapter: str | None) -> tuple[str, str, 
         adapter = (adapter or DEFAULT_ADAPTER[algo]).lower()
     if adapter not in ALLOWED_ADAPTERS[algo]:
         raise UsageError(
-            f"{algo.upper()} cannot use the {adapter!r} action adapter; it takes "
+            f"{algo.upper()} cannot use the {short_repr(adapter)} action adapter; it takes "
             f"{' or '.join(ALLOWED_ADAPTERS[algo])}"
         )
     return native, adapter, adapter_id(native, adapter)
@@ -236,7 +242,7 @@ def check_device(device: Any) -> str:
     """``device`` if torch (and SB3's ``auto``) understands it; ``UsageError`` otherwise."""
     accepted = "cpu, cuda, cuda:N, mps or auto"
     if not isinstance(device, str) or not device:
-        raise UsageError(f"--device must be {accepted}, got {device!r}")
+        raise UsageError(f"--device must be {accepted}, got {short_repr(device)}")
     if device == "auto":
         return device
     import torch
@@ -244,9 +250,9 @@ def check_device(device: Any) -> str:
     try:
         kind = torch.device(device).type
     except (RuntimeError, ValueError, TypeError):
-        raise UsageError(f"--device {device!r} is not a torch device; use {accepted}") from None
+        raise UsageError(f"--device {short_repr(device)} is not a torch device; use {accepted}") from None
     if kind not in DEVICE_TYPES:
-        raise UsageError(f"--device {device!r} is not a training device; use {accepted}")
+        raise UsageError(f"--device {short_repr(device)} is not a training device; use {accepted}")
     return device
 
 
@@ -256,7 +262,7 @@ def check_storable(value: Any, where: str) -> None:
         return
     if isinstance(value, float):
         if not math.isfinite(value):
-            raise UsageError(f"{where} is {value!r}; only finite numbers are accepted")
+            raise UsageError(f"{where} is {short_repr(value)}; only finite numbers are accepted")
         return
     if isinstance(value, list | tuple):
         for i, v in enumerate(value):
@@ -265,10 +271,17 @@ def check_storable(value: Any, where: str) -> None:
     if isinstance(value, dict):
         for k, v in value.items():
             if not isinstance(k, str):
-                raise UsageError(f"{where}: key {k!r} must be a string")
+                raise UsageError(f"{where}: key {short_repr(k)} must be a string")
             check_storable(v, f"{where}.{k}")
         return
-    raise UsageError(f"{where} is a {type(value).__name__} ({value!r}); expected numbers, strings, lists")
+    raise UsageError(
+        f"{where} is a {type(value).__name__} ({short_repr(value)}); expected numbers, strings, lists"
+    )
+
+
+def _or(value: int | None, default: int) -> int:
+    """``value`` as an int, or ``default`` for an option not given."""
+    return default if value is None else int(value)
 
 
 def _at_least(name: str, value: int, low: int) -> int:
@@ -277,7 +290,7 @@ def _at_least(name: str, value: int, low: int) -> int:
     return value
 
 
-MAX_N_ENVS = {"batched": 65_536, "dummy": 4_096, "subproc": 256}
+MAX_N_ENVS = {"batched": limits.N_ENVS, "dummy": 4_096, "subproc": 256}
 """The most training envs per kind: the batched env holds 65,536 swarms in well under 1 GiB, while every
 dummy env is a whole Python env object and every subprocess env a process (of which 2 cores run 2)."""
 
@@ -305,11 +318,11 @@ def build_config(
     seed: int | None = None,
     conf_file: str | None = None,
     hyperparams: Sequence[str] | None = None,
-    eval_freq: int = DEFAULT_EVAL_FREQ,
-    eval_episodes: int = 100,
-    checkpoint_freq: int = DEFAULT_CHECKPOINT_FREQ,
-    threads: int = 1,
-    device: str = "cpu",
+    eval_freq: int | None = None,
+    eval_episodes: int | None = None,
+    checkpoint_freq: int | None = None,
+    threads: int | None = None,
+    device: str | None = None,
     pretrain: str | None = None,
     pretrain_episodes: int | None = None,
     pretrain_epochs: int | None = None,
@@ -326,7 +339,8 @@ def build_config(
     name = (algo or DEFAULT_ALGO).lower()
     if name not in ALGOS:
         raise UsageError(
-            f"unknown algorithm {algo!r}{did_you_mean(name, ALGOS)}; choose one of {', '.join(ALGOS)}"
+            f"unknown algorithm {short_repr(algo)}{did_you_mean(name, ALGOS)}; "
+            f"choose one of {', '.join(ALGOS)}"
         )
     native, adapter_name, train_env_id = resolve_env(env or DEFAULT_ENV, name, adapter)
     if n_bins is not None and adapter_name == "box":
@@ -344,10 +358,15 @@ def build_config(
         raise UsageError("set the adapter with --adapter / --n-bins, not in --env-kwargs")
     check_storable(options, "--env-kwargs")
     if vec_env is not None and vec_env not in VEC_ENVS:
-        raise UsageError(f"--vec-env must be one of {', '.join(VEC_ENVS)}, got {vec_env!r}")
+        raise UsageError(f"--vec-env must be one of {', '.join(VEC_ENVS)}, got {short_repr(vec_env)}")
     seed = 0 if seed is None else int(seed)
     if not 0 <= seed <= MAX_SEED:
         raise UsageError(f"--seed must be in 0..{MAX_SEED}, got {seed}")
+    envs = _n_envs(
+        int(n_envs) if n_envs is not None else hp.get("n_envs", DEFAULT_N_ENVS), vec_env or DEFAULT_VEC_ENV
+    )
+    # the rollout of the envs run (--n-envs or the file's), before check_env_kwargs builds anything
+    check_rollout(name, hp, envs, source if n_envs is None else f"--n-envs and {source}")
     config = TrainConfig(
         algo=name,
         env_id=native,
@@ -362,17 +381,14 @@ def build_config(
             int(total_steps) if total_steps is not None else hp.get("n_timesteps", DEFAULT_TOTAL_STEPS),
             1,
         ),
-        n_envs=_n_envs(
-            int(n_envs) if n_envs is not None else hp.get("n_envs", DEFAULT_N_ENVS),
-            vec_env or DEFAULT_VEC_ENV,
-        ),
+        n_envs=envs,
         vec_env=vec_env or DEFAULT_VEC_ENV,
         seed=seed,
-        eval_freq=_at_least("--eval-freq", int(eval_freq), 1),
-        eval_episodes=_at_least("--eval-episodes", int(eval_episodes), 0),
-        checkpoint_freq=_at_least("--checkpoint-freq", int(checkpoint_freq), 1),
-        threads=_at_least("--threads", int(threads), 1),
-        device=check_device(device),
+        eval_freq=_at_least("--eval-freq", _or(eval_freq, DEFAULT_EVAL_FREQ), 1),
+        eval_episodes=_at_least("--eval-episodes", _or(eval_episodes, DEFAULT_EVAL_EPISODES), 0),
+        checkpoint_freq=_at_least("--checkpoint-freq", _or(checkpoint_freq, DEFAULT_CHECKPOINT_FREQ), 1),
+        threads=_at_least("--threads", _or(threads, DEFAULT_THREADS), 1),
+        device=check_device(DEFAULT_DEVICE if device is None else device),
     )
     check_env_kwargs(config)
     if pretrain is not None or any(
@@ -405,29 +421,47 @@ RESUME_FIXED = (
     "dagger_rounds",
 )
 """Command-line choices a resumed run takes from its config.json (giving one is an error)."""
-RESUME_CHANGEABLE = ("total_steps", "vec_env", "threads", "eval_freq", "eval_episodes", "checkpoint_freq")
+RESUME_CHANGEABLE = (
+    "total_steps",
+    "vec_env",
+    "threads",
+    "eval_freq",
+    "eval_episodes",
+    "checkpoint_freq",
+    "device",
+)
+"""Command-line choices a resume may change; one not given (``None``) keeps the run's saved value."""
+_RESUME_LOWS = {"total_steps": 1, "eval_freq": 1, "eval_episodes": 0, "checkpoint_freq": 1, "threads": 1}
 
 
 def resume_changes(saved: TrainConfig, **given: Any) -> TrainConfig:
-    """``saved`` with the settings a resume may change (``None`` keeps the saved one), checked."""
+    """``saved`` with the settings a resume may change (``None`` keeps the saved one), checked.
+
+    The saved settings are checked too: config.json is a file, and may have been edited since.
+    """
+    from stressbot_gym.model_files import ALGOS
+
     changes = {k: v for k, v in given.items() if v is not None}
     unknown = [k for k in changes if k not in RESUME_CHANGEABLE]
     if unknown:
         raise UsageError(f"--resume cannot change {', '.join(unknown)}")
-    if "vec_env" in changes and changes["vec_env"] not in VEC_ENVS:
-        raise UsageError(f"--vec-env must be one of {', '.join(VEC_ENVS)}, got {changes['vec_env']!r}")
-    if "vec_env" in changes:  # a resume may switch the kind, within that kind's limit
-        _n_envs(saved.n_envs, changes["vec_env"])
-    for key, low in (
-        ("total_steps", 1),
-        ("eval_freq", 1),
-        ("eval_episodes", 0),
-        ("checkpoint_freq", 1),
-        ("threads", 1),
-    ):
-        if key in changes:
-            changes[key] = _at_least("--" + key.replace("_", "-"), int(changes[key]), low)
-    hyperparams = check_hyperparams(saved.algo, saved.hyperparams, "config.json")  # a file: check it again
-    config = saved.replace(hyperparams=hyperparams, **changes)
+
+    def where(key: str) -> str:
+        return "--" + key.replace("_", "-") if key in changes else f"config.json {key}"
+
+    if saved.algo not in ALGOS:
+        raise UsageError(f"config.json algo must be one of {', '.join(ALGOS)}, got {short_repr(saved.algo)}")
+    config = saved.replace(**changes)
+    if config.vec_env not in VEC_ENVS:
+        raise UsageError(
+            f"{where('vec_env')} must be one of {', '.join(VEC_ENVS)}, got {short_repr(config.vec_env)}"
+        )
+    _n_envs(config.n_envs, config.vec_env)  # a resume may switch the kind, within that kind's limit
+    numbers = {
+        key: _at_least(where(key), int(getattr(config, key)), low) for key, low in _RESUME_LOWS.items()
+    }
+    hyperparams = check_hyperparams(saved.algo, saved.hyperparams, "config.json")
+    check_rollout(saved.algo, hyperparams, config.n_envs, "config.json")
+    config = config.replace(hyperparams=hyperparams, **numbers)
     check_device(config.device)
     return config

@@ -2,10 +2,12 @@
 
 A hyperparameter file (``hyperparams/<algo>.yml``, rl-zoo3's layout: one entry per env id, keyed by the
 adapter id trained on, falling back to ``default``) is data someone may have shared: it is read with
-``yaml.safe_load`` and every value is checked here, by key, before anything is written or built
+:func:`stressbot_gym.limits.parse_yaml` (``yaml.safe_load`` bounded in bytes, alias expansion, depth and
+digits) and every value is checked here, by key, before anything is written or built
 (:func:`check_hyperparams`), so a bad value is one :class:`~stressbot_gym.cli.UsageError` naming the key
-and what it takes. :func:`build_model_kwargs` turns checked values into SB3 constructor keywords
-(schedules, ``policy_kwargs`` classes, action noise).
+and what it takes. The sizes a file may ask for (envs, rollout, buffers, batches, networks) are capped by
+the limits of :mod:`stressbot_gym.limits` before anything is allocated. :func:`build_model_kwargs` turns
+checked values into SB3 constructor keywords (schedules, ``policy_kwargs`` classes, action noise).
 """
 
 from __future__ import annotations
@@ -18,9 +20,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
+from stressbot_gym import limits
 from stressbot_gym.cli import UsageError, did_you_mean, one_line
+from stressbot_gym.limits import short_repr
 from stressbot_gym.training.policy_kwargs import check_policy_kwargs, policy_kwargs_objects
 
 HYPERPARAMS_DIR = Path(__file__).resolve().parents[2] / "hyperparams"
@@ -48,26 +51,35 @@ def load_hyperparams(
     path = hyperparams_file(algo, conf_file)
     if not path.is_file():
         if conf_file:
-            what = "is a folder" if path.is_dir() else "does not exist"
+            what = "is a folder" if path.is_dir() else "is not a file" if path.exists() else "does not exist"
             raise UsageError(f"hyperparameter file {str(path)!r} {what}")
         return {}, "SB3 defaults (no hyperparams file)"
     try:
-        text = path.read_bytes().decode("utf-8")
-        # rl-zoo3 files use YAML merge keys and !!float tags; safe_load handles both and builds no objects.
-        table = yaml.safe_load(text) or {}
+        with path.open("rb") as f:  # read no more than the limit: the file may be anything
+            data = f.read(limits.YAML_BYTES + 1)
     except OSError as e:
         raise UsageError(f"cannot read {str(path)!r}: {e.strerror or e}") from None
+    if len(data) > limits.YAML_BYTES:
+        raise UsageError(
+            f"hyperparameter file {str(path)!r} is larger than the limit of {limits.YAML_BYTES:,} bytes "
+            "(YAML_BYTES)"
+        )
+    try:
+        text = data.decode("utf-8")
     except UnicodeDecodeError as e:
         raise UsageError(f"{str(path)!r} is not UTF-8 text (byte {e.start}); save it as UTF-8 YAML") from None
-    except yaml.YAMLError as e:
-        raise UsageError(f"cannot parse {str(path)!r}: {one_line(e)}") from None
+    try:
+        # rl-zoo3 files use YAML merge keys and !!float tags; safe_load handles both and builds no objects.
+        table = limits.parse_yaml(text, f"hyperparameter file {str(path)!r}") or {}
+    except ValueError as e:  # bad YAML or a broken limit; the message names which
+        raise UsageError(one_line(e)) from None
     if not isinstance(table, dict):
         raise UsageError(f"{str(path)!r} must map env ids to hyperparameters")
     for key in (train_env_id, native, "default"):
         if key in table:
             entry = table[key] or {}
             if not isinstance(entry, dict):
-                raise UsageError(f"{str(path)!r}: entry {key!r} must be a mapping")
+                raise UsageError(f"{str(path)!r}: entry {short_repr(key)} must be a mapping")
             return dict(entry), f"{path.name}:{key}"
     return {}, f"SB3 defaults ({path.name} has no entry for {train_env_id} or default)"
 
@@ -81,13 +93,15 @@ def check_keys(algo: str, hyperparams: Mapping[Any, Any], source: str) -> None:
     for key in hyperparams:
         if key in ZOO_UNSUPPORTED:
             raise UsageError(
-                f"hyperparameter {key!r} ({source}) is rl-zoo3 only; train.py does not support it"
+                f"hyperparameter {short_repr(key)} ({source}) is rl-zoo3 only; train.py does not support it"
             )
         if key in OWNED_KWARGS:
-            raise UsageError(f"hyperparameter {key!r} ({source}) is set by train.py (use its options)")
+            raise UsageError(
+                f"hyperparameter {short_repr(key)} ({source}) is set by train.py (use its options)"
+            )
         if key not in valid:
             raise UsageError(
-                f"unknown hyperparameter {key!r} for {algo.upper()} ({source})"
+                f"unknown hyperparameter {short_repr(key)} for {algo.upper()} ({source})"
                 f"{did_you_mean(str(key), valid)}; "
                 f"valid keys: {', '.join(valid)}"
             )
@@ -106,8 +120,11 @@ def _number(v: Any) -> float | None:
             v = float(v)
         except ValueError:
             return None
-    if isinstance(v, int | float) and math.isfinite(v):
-        return float(v)
+    try:  # an integer beyond float range (from a config.json) is out of range like inf
+        if isinstance(v, int | float) and math.isfinite(v):
+            return float(v)
+    except OverflowError:
+        return None
     return None
 
 
@@ -122,7 +139,9 @@ def real(low: float | None = None, high: float | None = None, low_open: bool = F
             lo = "" if low is None else f"{'>' if low_open else '>='} {low:g}"
             hi = "" if high is None else f"<= {high:g}"
             rng = " and ".join(s for s in (lo, hi) if s)
-            raise UsageError(f"hyperparameter {key} must be a number{' ' + rng if rng else ''}, got {v!r}")
+            raise UsageError(
+                f"hyperparameter {key} must be a number{' ' + rng if rng else ''}, got {short_repr(v)}"
+            )
         return x  # type: ignore[return-value]
 
     return check
@@ -134,7 +153,7 @@ def integer(low: int) -> Check:
     def check(key: str, v: Any) -> int:
         x = _number(v)
         if x is None or x != int(x) or x < low:
-            raise UsageError(f"hyperparameter {key} must be an integer >= {low}, got {v!r}")
+            raise UsageError(f"hyperparameter {key} must be an integer >= {low}, got {short_repr(v)}")
         return int(x)
 
     return check
@@ -143,7 +162,7 @@ def integer(low: int) -> Check:
 def boolean(key: str, v: Any) -> bool:
     if isinstance(v, bool):
         return v
-    raise UsageError(f"hyperparameter {key} must be true or false, got {v!r}")
+    raise UsageError(f"hyperparameter {key} must be true or false, got {short_repr(v)}")
 
 
 def optional(check: Check) -> Check:
@@ -165,7 +184,7 @@ def schedule(check: Check) -> Check:
         except UsageError:
             raise UsageError(
                 f"hyperparameter {key} must be a positive number or lin_<number> (a linear schedule), "
-                f"got {v!r}"
+                f"got {short_repr(v)}"
             ) from None
 
     return inner
@@ -181,7 +200,7 @@ def auto_or(check: Check) -> Check:
             return check(key, v)
         except UsageError:
             raise UsageError(
-                f"hyperparameter {key} must be 'auto', 'auto_<number>' or a number, got {v!r}"
+                f"hyperparameter {key} must be 'auto', 'auto_<number>' or a number, got {short_repr(v)}"
             ) from None
 
     return inner
@@ -194,7 +213,7 @@ def train_freq(key: str, v: Any) -> int | list[Any]:
         return integer(1)(key, v)
     except UsageError:
         raise UsageError(
-            f"hyperparameter {key} must be an integer >= 1 or [n, step|episode], got {v!r}"
+            f"hyperparameter {key} must be an integer >= 1 or [n, step|episode], got {short_repr(v)}"
         ) from None
 
 
@@ -206,11 +225,13 @@ def scalar_mapping(key: str, v: Any) -> dict[str, Any]:
         out: dict[str, Any] = {}
         for k, x in v.items():
             if not isinstance(x, bool) and _number(x) is None:
-                raise UsageError(f"hyperparameter {key}.{k} must be a number or true or false, got {x!r}")
+                raise UsageError(
+                    f"hyperparameter {key}.{k} must be a number or true or false, got {short_repr(x)}"
+                )
             out[k] = x if isinstance(x, bool) else _number(x)
         return out
     raise UsageError(
-        f"hyperparameter {key} must be a mapping of option names to numbers or booleans, got {v!r}"
+        f"hyperparameter {key} must be a mapping of option names to numbers or booleans, got {short_repr(v)}"
     )
 
 
@@ -229,17 +250,19 @@ def normalize(key: str, v: Any) -> bool | dict[str, Any]:
         try:
             v = ast.literal_eval(v)  # a literal only: literal_eval runs no code
         except (ValueError, SyntaxError, MemoryError, RecursionError):
-            raise UsageError(f"hyperparameter normalize must be a bool or a mapping, got {v!r}") from None
+            raise UsageError(
+                f"hyperparameter normalize must be a bool or a mapping, got {short_repr(v)}"
+            ) from None
     if v is None or isinstance(v, bool):
         return bool(v)
     if not isinstance(v, Mapping):
-        raise UsageError(f"hyperparameter normalize must be a bool or a mapping, got {v!r}")
+        raise UsageError(f"hyperparameter normalize must be a bool or a mapping, got {short_repr(v)}")
     out: dict[str, Any] = {}
     for k, x in v.items():
         if k not in NORMALIZE_KEYS:
             raise UsageError(
-                f"hyperparameter normalize: unknown option {k!r}{did_you_mean(str(k), NORMALIZE_KEYS)}; "
-                f"options: {', '.join(NORMALIZE_KEYS)}"
+                f"hyperparameter normalize: unknown option {short_repr(k)}"
+                f"{did_you_mean(str(k), NORMALIZE_KEYS)}; options: {', '.join(NORMALIZE_KEYS)}"
             )
         if k in ("norm_obs", "norm_reward"):
             out[k] = boolean(f"normalize.{k}", x)
@@ -253,7 +276,7 @@ def normalize(key: str, v: Any) -> bool | dict[str, Any]:
 def noise_type(key: str, v: Any) -> str | None:
     if v is None or v is False or v in NOISES:
         return v or None
-    raise UsageError(f"hyperparameter noise_type must be one of {', '.join(NOISES)}, got {v!r}")
+    raise UsageError(f"hyperparameter noise_type must be one of {', '.join(NOISES)}, got {short_repr(v)}")
 
 
 CHECKS: dict[str, Check] = {
@@ -313,7 +336,7 @@ def policy_class(algo: str, name: Any) -> type:
     aliases = algo_class(algo).policy_aliases
     if not isinstance(name, str) or name not in aliases:
         raise UsageError(
-            f"hyperparameter policy must be one of {', '.join(aliases)}, got {name!r}"
+            f"hyperparameter policy must be one of {', '.join(aliases)}, got {short_repr(name)}"
             f"{did_you_mean(str(name), aliases)}"
         )
     return aliases[name]
@@ -335,10 +358,56 @@ def check_hyperparams(algo: str, hyperparams: Mapping[Any, Any], source: str) ->
         elif key in CHECKS:
             out[key] = CHECKS[key](key, value)
         else:  # a constructor argument this SB3 version added: only plain data passes
-            raise UsageError(f"hyperparameter {key!r} ({source}) is not supported by train.py")
+            raise UsageError(f"hyperparameter {short_repr(key)} ({source}) is not supported by train.py")
     if "noise_type" in out and out["noise_type"] is not None and algo not in ("sac", "td3"):
         raise UsageError(f"hyperparameter noise_type applies to SAC and TD3, not {algo.upper()}")
+    _check_sizes(out, source)
     return out
+
+
+def within_limit(value: float, limit: float, what: str, name: str) -> None:
+    """:func:`stressbot_gym.limits.check_limit` as the one-line ``UsageError`` the tools print."""
+    try:
+        limits.check_limit(value, limit, what, name)
+    except limits.LimitError as e:
+        raise UsageError(one_line(e)) from None
+
+
+def default_n_steps(algo: str) -> int | None:
+    """The algorithm's own ``n_steps`` (its rollout length per env), or None for off-policy algorithms."""
+    from stressbot_gym.model_files import algo_class
+
+    param = inspect.signature(algo_class(algo).__init__).parameters.get("n_steps")
+    return None if param is None or not isinstance(param.default, int) else param.default
+
+
+def check_rollout(algo: str, hyperparams: Mapping[str, Any], n_envs: int, source: str) -> None:
+    """``UsageError`` when ``n_envs`` envs of ``n_steps`` each (the algorithm's default when not given)
+    make an on-policy rollout larger than :data:`~stressbot_gym.limits.ROLLOUT_STEPS` transitions.
+
+    The rollout buffer is allocated whole when the model is built, so this is checked before, with the
+    number of envs the run will have (``--n-envs`` or the file's ``n_envs``).
+    """
+    n_steps = hyperparams.get("n_steps", default_n_steps(algo))
+    if isinstance(n_steps, int):
+        what = f"the rollout, n_envs x n_steps = {n_envs:,} x {n_steps:,} ({source}),"
+        within_limit(n_envs * n_steps, limits.ROLLOUT_STEPS, what, "ROLLOUT_STEPS")
+
+
+def _check_sizes(hp: Mapping[str, Any], source: str) -> None:
+    """The sizes checked hyperparameters ask to allocate, each within its limit (values are numbers here).
+
+    ``n_steps`` alone is within the rollout limit here; with the run's number of envs (which
+    ``--n-envs`` may set) it is checked by :func:`check_rollout`.
+    """
+    for key, limit, name in (
+        ("n_envs", limits.N_ENVS, "N_ENVS"),
+        ("n_steps", limits.ROLLOUT_STEPS, "ROLLOUT_STEPS"),
+        ("buffer_size", limits.BUFFER_SIZE, "BUFFER_SIZE"),
+        ("batch_size", limits.BATCH_SIZE, "BATCH_SIZE"),
+    ):
+        if isinstance(hp.get(key), int):
+            within_limit(hp[key], limit, f"hyperparameter {key} ({source})", name)
 
 
 # --------------------------------------------------------------------------- SB3 keywords

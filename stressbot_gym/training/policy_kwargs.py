@@ -10,19 +10,24 @@ so here it is parsed with :mod:`ast` and only these forms are accepted:
   ``th.nn.Tanh``, ``torch.optim.AdamW``, ``RMSpropTFLike``), where a class is expected.
 
 Every key is checked against the policy class's constructor and :data:`KEY_KINDS` (what value each key
-takes). Anything else is a :class:`~stressbot_gym.cli.UsageError` naming the key and the accepted forms.
-The checked value is plain data (class names as their canonical strings) that goes into
+takes), and the network a ``net_arch`` asks for is capped in width, depth and weights
+(:data:`~stressbot_gym.limits.NET_WIDTH`, ``NET_DEPTH``, ``NET_PARAMS``) before anything is built.
+Anything else is a :class:`~stressbot_gym.cli.UsageError` naming the key and the accepted forms. The
+checked value is plain data (class names as their canonical strings) that goes into
 ``config.json``; :func:`policy_kwargs_objects` turns the names into classes when the model is built.
 """
 
 from __future__ import annotations
 
 import ast
+import itertools
 import math
 from collections.abc import Callable, Mapping
 from typing import Any
 
-from stressbot_gym.cli import UsageError, did_you_mean
+from stressbot_gym import limits
+from stressbot_gym.cli import UsageError, did_you_mean, one_line
+from stressbot_gym.limits import short_repr
 
 ACTIVATIONS = ("ReLU", "Tanh", "ELU", "LeakyReLU", "SiLU", "GELU", "Sigmoid", "Softplus", "Mish", "SELU")
 OPTIMIZERS = ("Adam", "AdamW", "RMSprop", "SGD")
@@ -49,6 +54,8 @@ def _literal(node: ast.AST, where: str) -> Any:
     if isinstance(node, ast.Constant) and (
         node.value is None or isinstance(node.value, bool | int | float | str)
     ):
+        if isinstance(node.value, int) and abs(node.value) >= 10**limits.INT_DIGITS:
+            raise UsageError(f"{where}: integers have at most {limits.INT_DIGITS} digits (INT_DIGITS)")
         return node.value
     if isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.USub | ast.UAdd):
         value = _literal(node.operand, where)
@@ -71,9 +78,12 @@ def _literal(node: ast.AST, where: str) -> Any:
     dotted = _dotted(node)
     if dotted is not None:
         return _Name(dotted)
-    shown = ast.unparse(node) if hasattr(ast, "unparse") else type(node).__name__
+    try:
+        shown = short_repr(ast.unparse(node))
+    except (RecursionError, MemoryError):  # a very deep expression: its kind says enough
+        shown = type(node).__name__
     raise UsageError(
-        f"{where}: {shown!r} is not data (no calls, operators or expressions are run); "
+        f"{where}: {shown} is not data (no calls, operators or expressions are run); "
         f"policy_kwargs takes {FORMS}, with class names from: {', '.join(sorted(set(CLASS_NAMES.values())))}"
     )
 
@@ -95,19 +105,23 @@ def parse_policy_kwargs_string(text: str) -> Any:
     """The data a policy_kwargs string spells, parsed with :mod:`ast` (never evaluated)."""
     try:
         tree = ast.parse(text.strip(), mode="eval")
+        return _literal(tree.body, "policy_kwargs")
     except (SyntaxError, ValueError) as e:
-        why = e.msg if isinstance(e, SyntaxError) else str(e)
+        why = e.msg if isinstance(e, SyntaxError) else one_line(e)[:200]
         raise UsageError(
-            f"policy_kwargs {text!r} does not parse ({why}); policy_kwargs takes {FORMS}"
+            f"policy_kwargs {short_repr(text)} does not parse ({why}); policy_kwargs takes {FORMS}"
         ) from None
-    return _literal(tree.body, "policy_kwargs")
+    except (RecursionError, MemoryError):  # "-" * 5000 + "1": nested beyond the parser's stack
+        raise UsageError(
+            f"policy_kwargs {short_repr(text)} is nested too deeply to parse; policy_kwargs takes {FORMS}"
+        ) from None
 
 
 # --------------------------------------------------------------------------- per-key checks
 def _bool(key: str, v: Any) -> bool:
     if isinstance(v, bool):
         return v
-    raise UsageError(f"policy_kwargs {key} must be true or false, got {v!r}")
+    raise UsageError(f"policy_kwargs {key} must be true or false, got {short_repr(v)}")
 
 
 def _real(key: str, v: Any) -> float:
@@ -115,22 +129,40 @@ def _real(key: str, v: Any) -> float:
         isinstance(v, int | float)
         and not isinstance(v, bool)
         and not isinstance(v, _Name)
+        and abs(v) < 10**limits.INT_DIGITS  # beyond float range, an int makes isfinite raise
         and math.isfinite(v)
     ):
         return float(v)
-    raise UsageError(f"policy_kwargs {key} must be a finite number, got {v!r}")
+    raise UsageError(f"policy_kwargs {key} must be a finite number, got {short_repr(v)}")
 
 
-def _positive_int(key: str, v: Any) -> int:
+def _n_critics(key: str, v: Any) -> int:
     if isinstance(v, int) and not isinstance(v, bool) and v >= 1:
+        _within(v, limits.N_CRITICS, f"policy_kwargs {key}", "N_CRITICS")  # each critic is a whole network
         return v
-    raise UsageError(f"policy_kwargs {key} must be an integer >= 1, got {v!r}")
+    raise UsageError(f"policy_kwargs {key} must be an integer >= 1, got {short_repr(v)}")
+
+
+def _within(value: int, limit: int, what: str, name: str) -> None:
+    try:
+        limits.check_limit(value, limit, what, name)
+    except limits.LimitError as e:
+        raise UsageError(one_line(e)) from None
 
 
 def _layers(key: str, v: Any) -> list[int]:
-    if isinstance(v, list) and all(isinstance(n, int) and not isinstance(n, bool) and n >= 1 for n in v):
-        return list(v)
-    raise UsageError(f"policy_kwargs {key} must be a list of layer sizes (integers >= 1), got {v!r}")
+    if not (
+        isinstance(v, list) and all(isinstance(n, int) and not isinstance(n, bool) and n >= 1 for n in v)
+    ):
+        raise UsageError(
+            f"policy_kwargs {key} must be a list of layer sizes (integers >= 1), got {short_repr(v)}"
+        )
+    # Checked here, before a policy is built: a net_arch of [40000, 40000] would allocate 6 GB.
+    _within(len(v), limits.NET_DEPTH, f"policy_kwargs {key}: the number of layers", "NET_DEPTH")
+    _within(max(v, default=0), limits.NET_WIDTH, f"policy_kwargs {key}: the widest layer", "NET_WIDTH")
+    weights = sum(a * b for a, b in itertools.pairwise(v))
+    _within(weights, limits.NET_PARAMS, f"policy_kwargs {key}: the hidden layers' weights", "NET_PARAMS")
+    return list(v)
 
 
 def _net_arch(key: str, v: Any) -> list[int] | dict[str, list[int]]:
@@ -138,7 +170,7 @@ def _net_arch(key: str, v: Any) -> list[int] | dict[str, list[int]]:
         unknown = [k for k in v if k not in ("pi", "vf", "qf")]
         if unknown:
             raise UsageError(
-                f"policy_kwargs net_arch: unknown part {unknown[0]!r}"
+                f"policy_kwargs net_arch: unknown part {short_repr(unknown[0])}"
                 f"{did_you_mean(str(unknown[0]), ('pi', 'vf', 'qf'))}"
                 "; net_arch is a list of layer sizes or a mapping of pi / vf / qf to such lists"
             )
@@ -153,7 +185,7 @@ def _class(kind: tuple[str, ...]) -> Callable[[str, Any], str]:
             accepted = ", ".join(CLASS_NAMES[n] for n in kind if n in CLASS_NAMES)
             raise UsageError(
                 f"policy_kwargs {key} must be one of {accepted} (with or without a th. / torch. prefix), "
-                f"got {v!r}{did_you_mean(str(v), CLASS_NAMES)}"
+                f"got {short_repr(v)}{did_you_mean(str(v), CLASS_NAMES)}"
             )
         return canonical
 
@@ -162,7 +194,7 @@ def _class(kind: tuple[str, ...]) -> Callable[[str, Any], str]:
 
 def _optimizer_kwargs(key: str, v: Any) -> dict[str, Any]:
     if not isinstance(v, Mapping):
-        raise UsageError(f"policy_kwargs {key} must be a mapping of optimiser options, got {v!r}")
+        raise UsageError(f"policy_kwargs {key} must be a mapping of optimiser options, got {short_repr(v)}")
     out: dict[str, Any] = {}
     for k, value in v.items():
         if isinstance(value, bool):
@@ -187,7 +219,7 @@ KEY_KINDS: dict[str, Callable[[str, Any], Any]] = {
     "share_features_extractor": _bool,
     "normalize_images": _bool,
     "clip_mean": _real,
-    "n_critics": _positive_int,
+    "n_critics": _n_critics,
 }
 """What each accepted key takes (``use_sde`` is an algorithm hyperparameter, not set here)."""
 
@@ -202,7 +234,9 @@ def check_policy_kwargs(value: Any, policy_class: type | None) -> dict[str, Any]
     if data is None:
         return {}
     if not isinstance(data, Mapping):
-        raise UsageError(f"policy_kwargs must be a mapping, got {data!r}; policy_kwargs takes {FORMS}")
+        raise UsageError(
+            f"policy_kwargs must be a mapping, got {short_repr(data)}; policy_kwargs takes {FORMS}"
+        )
     accepted = list(KEY_KINDS)
     if policy_class is not None:
         import inspect
@@ -214,11 +248,11 @@ def check_policy_kwargs(value: Any, policy_class: type | None) -> dict[str, Any]
         if key not in accepted:
             where = f" by {policy_class.__name__}" if policy_class is not None else ""
             raise UsageError(
-                f"policy_kwargs key {key!r} is not accepted{where}{did_you_mean(str(key), accepted)}; "
-                f"accepted keys: {', '.join(accepted)}"
+                f"policy_kwargs key {short_repr(key)} is not accepted{where}"
+                f"{did_you_mean(str(key), accepted)}; accepted keys: {', '.join(accepted)}"
             )
         if isinstance(v, _Name) and key not in ("activation_fn", "optimizer_class"):
-            raise UsageError(f"policy_kwargs {key}: {str(v)!r} is a name, not a value")
+            raise UsageError(f"policy_kwargs {key}: {short_repr(str(v))} is a name, not a value")
         out[str(key)] = KEY_KINDS[key](str(key), str(v) if isinstance(v, _Name) else v)
     return out
 

@@ -33,6 +33,7 @@ from stressbot_gym.training import runs
 from stressbot_gym.training.config import (
     EVAL_SEED_BASE,
     OFF_POLICY,
+    RESUME_CHANGEABLE,
     TRAIN_SEED_BASE,
     TrainConfig,
     env_make_kwargs,
@@ -452,10 +453,13 @@ def resume_run(run_dir: Path, progress: bool = True, **changes: Any) -> Trainer:
     """A :class:`Trainer` continuing the run in ``run_dir`` from its newest checkpoint, folder locked.
 
     ``changes`` are the settings a resume may change (``total_steps``, ``vec_env``, ``threads``,
-    ``eval_freq``, ``eval_episodes``, ``checkpoint_freq``; ``None`` keeps the run's).
+    ``eval_freq``, ``eval_episodes``, ``checkpoint_freq``, ``device``; ``None`` keeps the run's). Each
+    one that differs from the run's saved value is printed (``resuming with eval_episodes 10 (was 0)``)
+    once the run is open.
     """
     run_dir = Path(run_dir)
-    config = resume_changes(runs.read_config(run_dir), **changes)
+    saved = runs.read_config(run_dir)
+    config = resume_changes(saved, **changes)
     checkpoint = runs.latest_checkpoint(run_dir)
     if checkpoint is None:
         raise UsageError(f"cannot resume: {str(run_dir)!r} has no complete checkpoint yet; start it again")
@@ -484,4 +488,7 @@ def resume_run(run_dir: Path, progress: bool = True, **changes: Any) -> Trainer:
     except BaseException:
         trainer.close()
         raise
+    for key in RESUME_CHANGEABLE:  # said only now, once nothing refused: the run goes on with them
+        if changes.get(key) is not None and getattr(config, key) != getattr(saved, key):
+            print(f"resuming with {key} {getattr(config, key)} (was {getattr(saved, key)})", flush=True)
     return trainer

@@ -390,3 +390,22 @@ def test_sampling_failure_names_the_region():
     crowded = dataclasses.replace(env.scenario, goal_region=(0.0, 0.0, 1.5, 1.5))
     with pytest.raises(RuntimeError, match=r"in goal_region .*enlarge goal_region"):
         crowded.sample(np.random.default_rng(0), env.world)
+
+
+@pytest.mark.parametrize("options, kind", [(123, "int"), ("seed", "str"), ([("a", 1)], "list"), (0, "int")])
+def test_reset_options_that_are_no_mapping_are_a_clear_type_error(options, kind):
+    env = _paper6()
+    env.reset(seed=3)
+    before = _snapshot(env)
+    with pytest.raises(TypeError, match=f"reset options must be a dict or None, got {kind}$"):
+        env.reset(seed=5, options=options)
+    _assert_same(before, _snapshot(env))  # refused before seeding: nothing changed
+
+
+def test_reset_still_refuses_unknown_options_and_takes_none_or_empty():
+    env = _paper6()
+    with pytest.raises(ValueError, match=r"reset takes no options, got \['level'\]"):
+        env.reset(seed=0, options={"level": 2})
+    a, _ = env.reset(seed=0, options=None)
+    b, _ = env.reset(seed=0, options={})
+    assert np.array_equal(a, b)
