@@ -35,7 +35,8 @@ Episodes are saved as they finish, so an interrupted sweep (Ctrl-C) keeps them a
 kwargs that build no env, a missing, corrupt, unsafe or mismatched model file, an
 unusable output folder) is reported in one line ``evaluate.py: error: ...`` with exit
 status 2 before anything is written.  Model files are loaded as data only; a legacy file
-with pickled content needs ``--trust-model``.  ``--overwrite`` only empties a folder that
+with pickled content needs ``--trust-model``, and one whose metadata names another env id
+``--allow-env-mismatch`` (its spaces must still fit).  ``--overwrite`` only empties a folder that
 evaluate.py made, and a running sweep locks its folder.  The logic lives in
 :mod:`stressbot_gym.evaluation`.
 """
@@ -83,6 +84,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot-episode", type=int, default=0, help="the shared episode of the trajectory figures")
     p.add_argument("--trust-model", action="store_true", help="allow model files with pickled content "
                    "(legacy SB3 / rl-zoo3 files); loading them can run code")  # fmt: skip
+    p.add_argument("--allow-env-mismatch", action="store_true", help="play a model file whose "
+                   "metadata names another env id (when its spaces fit), "
+                   "with a warning, not an error")  # fmt: skip
     p.add_argument("--video", type=int, metavar="N", help="also write episode N of every policy side by side "
                    "as video_episodeN.mp4 (or .gif) in the run folder (replayed from its seed)")  # fmt: skip
     p.add_argument("--video-format", choices=VIDEO_FORMATS, default="mp4",
@@ -162,7 +166,12 @@ def _prepare(args: argparse.Namespace) -> tuple[dict[str, Any], list, list, Path
         out = Path(args.resume)
         config, lock = ev.open_resume(out)
         try:
-            config.update(workers=args.workers, backend=args.backend, trust_model=args.trust_model)
+            config.update(
+                workers=args.workers,
+                backend=args.backend,
+                trust_model=args.trust_model,
+                allow_env_mismatch=args.allow_env_mismatch,
+            )
             config.setdefault("plot_episode", 0)
             _check_video(args, config)
             ev.check_env(config)
@@ -176,6 +185,7 @@ def _prepare(args: argparse.Namespace) -> tuple[dict[str, Any], list, list, Path
         return config, policies, config.get("skipped", []), out, lock, backend
     config = _new_config(args)
     config["trust_model"] = args.trust_model
+    config["allow_env_mismatch"] = args.allow_env_mismatch
     _check_video(args, config)
     out = Path(args.out) if args.out else ev.default_out(config)
     ev.check_out(out)

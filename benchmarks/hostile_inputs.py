@@ -52,7 +52,9 @@ FIELDS = (
     "said",
 )
 EVAL_FAST = ["--episodes", "2", "--policies", "random", "--no-progress", "--no-plots"]
-TRAIN_FAST = ["--env", "StressBot-OneRobot-v0", "--n-envs", "1", "--no-progress", "--dry-run"]
+TRAIN_DRY = ["--env", "StressBot-OneRobot-v0", "--no-progress", "--dry-run"]
+"""train.py as a user runs it with a hyperparameter file: the file's n_envs decides the envs."""
+TRAIN_FAST = [*TRAIN_DRY, "--n-envs", "1"]
 TRAIN_HP = ["--hyperparams", "n_steps:32", "batch_size:32", "n_epochs:1"]
 
 
@@ -283,7 +285,7 @@ def yaml_case(text: str | Callable[[], str], *options: str) -> Callable:
         conf.write_text(text() if callable(text) else text)
         out = tmp / "run"
         return _train(
-            *TRAIN_FAST, "--conf-file", str(conf), *options, "--out", str(out)
+            *TRAIN_DRY, "--conf-file", str(conf), *options, "--out", str(out)
         ), lambda: not out.exists()
 
     return setup

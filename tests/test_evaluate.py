@@ -184,6 +184,21 @@ def test_corrupt_and_mismatched_model_files(tmp_path, model_file, capsys):
     assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
 
 
+def test_a_model_of_another_id_with_the_same_spaces_needs_allow_env_mismatch(tmp_path, model_file, capsys):
+    """StressBot-v0 with one robot and two groups has OneRobot's spaces: it plays only when asked to."""
+    args = ["--env", "StressBot-v0", "--env-kwargs", "n_robots:1", "n_groups:2", "--episodes", "2"]
+    args += ["--policies", str(model_file), "--no-plots", "--no-progress"]
+    r = _main(capsys, [*args, "--out", str(tmp_path / "a")])
+    assert r.returncode == 2 and "trained on StressBot-OneRobot-v0" in r.stderr, r.stderr
+    assert "--allow-env-mismatch" in r.stderr and not (tmp_path / "a").exists()
+    r = _main(capsys, [*args, "--out", str(tmp_path / "b"), "--allow-env-mismatch"])
+    assert r.returncode == 0, r.stderr
+    assert "evaluate.py: warning:" in r.stderr and "trained on StressBot-OneRobot-v0" in r.stderr
+    assert len(_rows(tmp_path / "b")) == 2
+    saved = json.loads((tmp_path / "b" / "config.json").read_text())
+    assert "allow_env_mismatch" not in saved  # a choice of this invocation, given again on --resume
+
+
 def test_existing_output_folder_is_refused_and_untouched(tmp_path, model_file, capsys):
     out = tmp_path / "out"
     out.mkdir()

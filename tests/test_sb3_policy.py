@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import warnings
 import zipfile
 from pathlib import Path
@@ -149,9 +150,41 @@ def test_model_for_another_env_is_refused(ppo_file):
         SB3Policy(gym.make("StressBot-v0", n_robots=1, n_groups=3), ppo_file)
 
 
-def test_same_spaces_other_id_warns(ppo_file):
+def test_same_spaces_other_id_is_refused_unless_allowed(ppo_file):
+    env = gym.make("StressBot-v0", n_robots=1, n_groups=2)  # the spaces of OneRobot, another id
+    with pytest.raises(ValueError, match=r"trained on StressBot-OneRobot-v0, and is used on StressBot-v0.*"
+                       r"allow_env_mismatch=True \(evaluate.py --allow-env-mismatch\)"):  # fmt: skip
+        SB3Policy(env, ppo_file)
     with pytest.warns(UserWarning, match="trained on StressBot-OneRobot-v0"):
-        SB3Policy(gym.make("StressBot-v0", n_robots=1, n_groups=2), ppo_file)
+        policy = SB3Policy(env, ppo_file, allow_env_mismatch=True)
+    obs, _ = env.reset(seed=0)
+    action, _ = policy.predict(obs)
+    assert env.action_space.contains(action)
+
+
+def _with_metadata(src, dst, **changes):
+    """``src`` with its stressbot.json metadata changed (a file someone edited or made)."""
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as zout:
+        for name in zin.namelist():
+            data = zin.read(name)
+            if name == "stressbot.json":
+                data = json.dumps({**json.loads(data), **changes}).encode()
+            zout.writestr(name, data)
+    return dst
+
+
+@pytest.mark.parametrize(
+    "changes, match",
+    [
+        ({"env_id": "StressBot-Nope-v0"}, "trained on StressBot-Nope-v0, which is not a registered env id"),
+        ({"train_env_id": "CartPole-v1"}, "trained on CartPole-v1, an id of CartPole-v1, though its env_id"),
+        ({"env_id": "StressBot-TwoRobots-v0"}, "trained on StressBot-TwoRobots-v0, and is used on"),
+    ],
+)
+def test_metadata_naming_another_or_unknown_env_is_refused(ppo_file, tmp_path, changes, match):
+    crafted = _with_metadata(ppo_file, tmp_path / "crafted.zip", **changes)
+    with pytest.raises(ValueError, match=match):
+        SB3Policy(gym.make(ENV), crafted)
 
 
 def test_registry_names_and_paths(ppo_file, tmp_path):

@@ -86,7 +86,7 @@ OWNED = (
 )
 """What evaluate.py writes in its folder, as path patterns (``/`` at the end: a folder). A folder's
 manifest says what ``--overwrite`` may remove; these patterns judge folders made before manifests."""
-RUNTIME_KEYS = ("trust_model",)
+RUNTIME_KEYS = ("trust_model", "allow_env_mismatch")
 """Settings of one invocation, not of the sweep: never saved, given again on ``--resume``."""
 
 
@@ -165,7 +165,9 @@ def resolve_policies(
 
 
 def make_policy(spec: str, env: Any, config: dict[str, Any], registry: PolicySource) -> Any:
-    options = {"trust_model": True} if registry.is_model_path(spec) and config.get("trust_model") else {}
+    options: dict[str, Any] = {}
+    if registry.is_model_path(spec):  # per-invocation choices about a model file (RUNTIME_KEYS)
+        options = {k: True for k in RUNTIME_KEYS if config.get(k)}
     return registry.make_policy(spec, env, seed=config["seed"], **options)
 
 
