@@ -7,8 +7,8 @@ Each case builds its input in a fresh temporary folder (a crafted model zip, YAM
 or link), runs ``evaluate.py`` / ``train.py`` / a library call in a child process, and checks what a
 user is owed: the exit status (2 for bad input), one ``tool: error:`` line on stderr and no traceback,
 nothing written through a link or deleted that the tool did not write (the case's own check), within
-:data:`MAX_SECONDS` and :data:`MAX_RSS_MB` of peak resident memory (the child's ``ru_maxrss``; importing
-torch and SB3 alone takes about 400 MB). The table has one row per case and a ``holds`` column; the
+:data:`MAX_SECONDS` and :data:`MAX_RSS_MB` of peak resident memory (the child's own ``VmHWM``, reported
+by :mod:`benchmarks.peak_rss`; importing torch and SB3 alone takes about 400 MB). The table has one row per case and a ``holds`` column; the
 exit status is 1 when any row does not hold. ``--csv`` also writes the rows.
 
 The cases are the failures listed in issue 28 and their neighbours; the limits they meet are those of
@@ -21,7 +21,6 @@ import argparse
 import csv
 import io
 import json
-import os
 import shutil
 import subprocess
 import sys
@@ -101,14 +100,17 @@ except (ValueError, TypeError) as e:
 """
 
 
-def _library(code: str) -> list[str]:
-    """A library call as a script a user writes: bad input must raise one clear exception."""
+def _library(code: str, tmp: Path) -> list[str]:
+    """A library call as a script a user writes (``tmp/case.py``): bad input must raise one clear
+    exception."""
     body = "".join(f"    {line}\n" for line in code.strip().splitlines())
-    return [PY, "-c", LIBRARY_WRAPPER.format(body=body.rstrip())]
+    script = tmp / "case.py"
+    script.write_text(LIBRARY_WRAPPER.format(body=body.rstrip()))
+    return [PY, str(script)]
 
 
 def _library_case(code: str) -> Callable[[Path], tuple[list[str], Callable[[], bool]]]:
-    return lambda tmp: (_library(code), lambda: True)
+    return lambda tmp: (_library(code, tmp), lambda: True)
 
 
 def _unchanged(path: Path) -> Callable[[], bool]:
@@ -404,28 +406,31 @@ def run_case(case: Case) -> dict[str, Any]:
 
 
 def run_child(argv: list[str], tmp: Path) -> tuple[float, int, float, str, str]:
-    """Run ``argv``: ``(seconds, exit status, peak RSS [MB], stdout, stderr)``.
+    """Run ``argv`` (``[python, SCRIPT, *args]``): ``(seconds, exit status, peak RSS [MB], stdout,
+    stderr)``.
 
-    The child is reaped with ``os.wait4`` for its own ``ru_maxrss`` (``RUSAGE_CHILDREN`` would report
-    the largest of every child so far); one that runs past ``3 x MAX_SECONDS`` is killed.
+    The script runs under :mod:`benchmarks.peak_rss`, which reports the child's own ``VmHWM``:
+    ``ru_maxrss`` from ``os.wait4`` carries the parent's memory over at fork and exec, so under a 1 GB
+    test runner every child would report 1 GB. A child that runs past ``3 x MAX_SECONDS`` is killed
+    (its peak is then unknown: ``inf``).
     """
-    import threading
-
+    report = tmp / ".peak_rss"
+    wrapped = [argv[0], "-m", "benchmarks.peak_rss", str(report), *argv[1:]]
     with open(tmp / ".stdout", "w+b") as fo, open(tmp / ".stderr", "w+b") as fe:
         t0 = time.perf_counter()
-        proc = subprocess.Popen(argv, cwd=ROOT, stdout=fo, stderr=fe)
-        timer = threading.Timer(MAX_SECONDS * 3, proc.kill)
-        timer.start()
+        proc = subprocess.Popen(wrapped, cwd=ROOT, stdout=fo, stderr=fe)
         try:
-            _, status, usage = os.wait4(proc.pid, 0)
-        finally:
-            timer.cancel()
+            code = proc.wait(timeout=MAX_SECONDS * 3)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            code = proc.wait()
         seconds = time.perf_counter() - t0
-        proc.returncode = os.waitstatus_to_exitcode(status)  # reaped here, so Popen must not wait again
         fo.seek(0)
         fe.seek(0)
         out, err = fo.read().decode(errors="replace"), fe.read().decode(errors="replace")
-    return seconds, proc.returncode, usage.ru_maxrss / 1024.0, out, err  # ru_maxrss: kB on Linux
+    text = report.read_text().strip() if report.is_file() else ""
+    rss_mb = int(text) / 1024.0 if text else float("inf")  # VmHWM: kB
+    return seconds, code, rss_mb, out, err
 
 
 def format_table(rows: list[dict[str, Any]]) -> str:
