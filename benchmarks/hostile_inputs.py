@@ -8,8 +8,9 @@ or link), runs ``evaluate.py`` / ``train.py`` / a library call in a child proces
 user is owed: the exit status (2 for bad input), one ``tool: error:`` line on stderr and no traceback,
 nothing written through a link or deleted that the tool did not write (the case's own check), within
 :data:`MAX_SECONDS` and :data:`MAX_RSS_MB` of peak resident memory (the child's own ``VmHWM``, reported
-by :mod:`benchmarks.peak_rss`; importing torch and SB3 alone takes about 400 MB). The table has one row per case and a ``holds`` column; the
-exit status is 1 when any row does not hold. ``--csv`` also writes the rows.
+by :mod:`benchmarks.peak_rss`; importing torch and SB3 alone takes about 400 MB). The table has one
+row per case and a ``holds`` column; the exit status is 1 when any row does not hold. ``--csv`` also
+writes the rows.
 
 The cases are the failures listed in issue 28 and their neighbours; the limits they meet are those of
 :mod:`stressbot_gym.limits` (the README's Security section).

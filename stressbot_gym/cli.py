@@ -17,7 +17,7 @@ from collections.abc import Iterable, Iterator, Sequence
 from typing import Any, TextIO
 
 from stressbot_gym.io import OutputDirError
-from stressbot_gym.limits import parse_yaml, short_repr
+from stressbot_gym.limits import LimitError, check_limit, parse_yaml, short_repr
 
 USAGE_EXIT = 2
 """The exit status of bad input (argparse's own)."""
@@ -54,6 +54,14 @@ class ArgumentParser(argparse.ArgumentParser):
     def error(self, message: str) -> Any:  # argparse's hook; never returns
         report_usage_error(self.prog, message)
         raise SystemExit(USAGE_EXIT)
+
+
+def within_limit(value: float, limit: float, what: str, name: str) -> None:
+    """:func:`stressbot_gym.limits.check_limit` as the one-line :class:`UsageError` the tools print."""
+    try:
+        check_limit(value, limit, what, name)
+    except LimitError as e:
+        raise UsageError(one_line(e)) from None
 
 
 def parse_key_values(items: Sequence[str] | None, what: str) -> dict[str, Any]:

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from stressbot_gym import limits
-from stressbot_gym.cli import UsageError, did_you_mean, one_line
+from stressbot_gym.cli import UsageError, did_you_mean, one_line, within_limit
 from stressbot_gym.limits import short_repr
 from stressbot_gym.training.policy_kwargs import check_policy_kwargs, policy_kwargs_objects
 
@@ -363,14 +363,6 @@ def check_hyperparams(algo: str, hyperparams: Mapping[Any, Any], source: str) ->
         raise UsageError(f"hyperparameter noise_type applies to SAC and TD3, not {algo.upper()}")
     _check_sizes(out, source)
     return out
-
-
-def within_limit(value: float, limit: float, what: str, name: str) -> None:
-    """:func:`stressbot_gym.limits.check_limit` as the one-line ``UsageError`` the tools print."""
-    try:
-        limits.check_limit(value, limit, what, name)
-    except limits.LimitError as e:
-        raise UsageError(one_line(e)) from None
 
 
 def default_n_steps(algo: str) -> int | None:

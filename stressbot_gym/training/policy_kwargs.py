@@ -26,7 +26,7 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 from stressbot_gym import limits
-from stressbot_gym.cli import UsageError, did_you_mean, one_line
+from stressbot_gym.cli import UsageError, did_you_mean, one_line, within_limit
 from stressbot_gym.limits import short_repr
 
 ACTIVATIONS = ("ReLU", "Tanh", "ELU", "LeakyReLU", "SiLU", "GELU", "Sigmoid", "Softplus", "Mish", "SELU")
@@ -138,16 +138,10 @@ def _real(key: str, v: Any) -> float:
 
 def _n_critics(key: str, v: Any) -> int:
     if isinstance(v, int) and not isinstance(v, bool) and v >= 1:
-        _within(v, limits.N_CRITICS, f"policy_kwargs {key}", "N_CRITICS")  # each critic is a whole network
+        # each critic is a whole network
+        within_limit(v, limits.N_CRITICS, f"policy_kwargs {key}", "N_CRITICS")
         return v
     raise UsageError(f"policy_kwargs {key} must be an integer >= 1, got {short_repr(v)}")
-
-
-def _within(value: int, limit: int, what: str, name: str) -> None:
-    try:
-        limits.check_limit(value, limit, what, name)
-    except limits.LimitError as e:
-        raise UsageError(one_line(e)) from None
 
 
 def _layers(key: str, v: Any) -> list[int]:
@@ -158,10 +152,10 @@ def _layers(key: str, v: Any) -> list[int]:
             f"policy_kwargs {key} must be a list of layer sizes (integers >= 1), got {short_repr(v)}"
         )
     # Checked here, before a policy is built: a net_arch of [40000, 40000] would allocate 6 GB.
-    _within(len(v), limits.NET_DEPTH, f"policy_kwargs {key}: the number of layers", "NET_DEPTH")
-    _within(max(v, default=0), limits.NET_WIDTH, f"policy_kwargs {key}: the widest layer", "NET_WIDTH")
+    within_limit(len(v), limits.NET_DEPTH, f"policy_kwargs {key}: the number of layers", "NET_DEPTH")
+    within_limit(max(v, default=0), limits.NET_WIDTH, f"policy_kwargs {key}: the widest layer", "NET_WIDTH")
     weights = sum(a * b for a, b in itertools.pairwise(v))
-    _within(weights, limits.NET_PARAMS, f"policy_kwargs {key}: the hidden layers' weights", "NET_PARAMS")
+    within_limit(weights, limits.NET_PARAMS, f"policy_kwargs {key}: the hidden layers' weights", "NET_PARAMS")
     return list(v)
 
 
