@@ -10,6 +10,7 @@ at ``fork`` / ``exec``, so every child of a 1 GB test runner reports at least 1 
 
 from __future__ import annotations
 
+import argparse
 import runpy
 import sys
 from pathlib import Path
@@ -27,16 +28,21 @@ def peak_kb() -> int | None:
 
 
 def main() -> None:
-    if len(sys.argv) < 3:
-        sys.exit("usage: python -m benchmarks.peak_rss REPORT SCRIPT [ARGS...]")
-    report, script = sys.argv[1], sys.argv[2]
-    sys.argv = sys.argv[2:]
-    sys.path[0] = str(Path(script).resolve().parent)  # as `python SCRIPT` sets it
+    p = argparse.ArgumentParser(
+        prog="python -m benchmarks.peak_rss",
+        description="Run SCRIPT as `python SCRIPT ARGS...` would, then write its peak RSS [kB] to REPORT.",
+    )
+    p.add_argument("report", metavar="REPORT", help="file to write the peak resident memory [kB] to")
+    p.add_argument("script", metavar="SCRIPT", help="the Python script to run")
+    p.add_argument("args", nargs=argparse.REMAINDER, metavar="ARGS", help="the script's own arguments")
+    ns = p.parse_args()
+    sys.argv = [ns.script, *ns.args]
+    sys.path[0] = str(Path(ns.script).resolve().parent)  # as `python SCRIPT` sets it
     try:
-        runpy.run_path(script, run_name="__main__")
+        runpy.run_path(ns.script, run_name="__main__")
     finally:
         kb = peak_kb()
-        Path(report).write_text("" if kb is None else str(kb))
+        Path(ns.report).write_text("" if kb is None else str(kb))
 
 
 if __name__ == "__main__":
