@@ -135,7 +135,8 @@ class SB3Policy(Policy):
         if mismatch is not None and not allow_env_mismatch:
             raise ValueError(
                 f"model {str(self.path)!r} was trained for another env: {mismatch}; pass "
-                "allow_env_mismatch=True (evaluate.py --allow-env-mismatch) to play it anyway"
+                "allow_env_mismatch=True (evaluate.py --allow-env-mismatch) to play it anyway, if its spaces "
+                "fit this env"
             )
         self.deterministic = deterministic
         self.name = self.path.stem
