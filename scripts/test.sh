@@ -1,8 +1,17 @@
 #!/usr/bin/env bash
-# Install everything (scripts/setup.sh), then lint and run the whole test suite.
+# Install everything (scripts/setup.sh), then lint and run the test suite on every core (pytest-xdist).
+#   bash scripts/test.sh           every test (what CI runs)
+#   bash scripts/test.sh --fast    the unit tier only: no `slow` or `integration` test (tests/conftest.py)
+# Other arguments go to pytest. Each test file runs whole in one worker (--dist loadfile), so its
+# module fixtures are built once; the 20 slowest tests are reported at the end.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+tier=()
+if [ "${1:-}" = "--fast" ]; then
+  shift
+  tier=(-m "not slow and not integration")
+fi
 bash scripts/setup.sh
 .venv/bin/ruff check .
 .venv/bin/ruff format --check .
-.venv/bin/python -m pytest "$@"
+.venv/bin/python -m pytest -n auto --dist loadfile --durations=20 ${tier[@]+"${tier[@]}"} "$@"

@@ -73,6 +73,7 @@ def sweep(tmp_path_factory, model_file) -> tuple[Path, list[str], str]:
     return out, [registry.label(p) for p in policies], result.stdout
 
 
+@pytest.mark.slow
 def test_every_policy_kind_gives_table_csv_json_and_plots(sweep):
     out, labels, stdout = sweep
     for label in labels:
@@ -92,6 +93,7 @@ def test_every_policy_kind_gives_table_csv_json_and_plots(sweep):
     assert len((out / "episodes.jsonl").read_text().splitlines()) == len(rows)
 
 
+@pytest.mark.slow
 def test_all_policies_see_the_same_episodes(sweep):
     out, labels, _ = sweep
     starts = [np.load(out / "trajectories" / f"{lab}.npz")["positions"][0] for lab in labels]
@@ -104,6 +106,7 @@ def test_all_policies_see_the_same_episodes(sweep):
     np.testing.assert_array_equal(info["positions"], starts[0])
 
 
+@pytest.mark.slow
 def test_workers_give_the_same_rows(sweep, model_file, tmp_path):
     out, _, _ = sweep
     out2 = tmp_path / "par"
@@ -117,6 +120,7 @@ def test_workers_give_the_same_rows(sweep, model_file, tmp_path):
         assert serial[(x["policy"], x["episode"])] == [x[k] for k in keys]
 
 
+@pytest.mark.slow
 def test_resume_runs_only_the_missing_episodes(model_file, tmp_path, capsys):
     out = tmp_path / "run"
     args = ["--env", ENV, "--episodes", "3", "--policies", str(model_file), "--no-plots", "--no-progress"]

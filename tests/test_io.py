@@ -314,6 +314,7 @@ _lines = st.one_of(
 
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(lines=st.lists(_lines, max_size=8))
+@pytest.mark.slow
 def test_fuzz_jsonl_lines_never_raise(tmp_path: Path, lines: list[bytes]) -> None:
     """Whatever bytes a log holds, reading it only ever keeps objects and counts the rest as dropped."""
     log = tmp_path / "fuzz.jsonl"

@@ -279,6 +279,7 @@ def test_egocentric_wrapper_reads_the_base_state_anywhere_in_the_stack():
     assert obs.shape == obs2.shape == env.observation_space.shape
 
 
+@pytest.mark.slow
 def test_ablation_script_quick_run_is_resumable(tmp_path, capsys):
     from benchmarks import rl_ablation as mod
 
@@ -385,6 +386,7 @@ def _lockstep(narrow_mask, wide_mask, seeds, steps, rng_seed):
                 break
 
 
+@pytest.mark.slow
 def test_live_mask_keeps_the_swarm_unlocked_one_step_ahead():
     narrowed = checked = 0
     walk = _lockstep("live", True, range(4), 120, 1)

@@ -63,6 +63,7 @@ def _evaluations(run: Path) -> list[dict]:
     ("algo", "vec_env"),
     [(a, "batched") for a in ("ppo", "a2c", "dqn", "sac", "td3")] + [("ppo", "dummy"), ("sac", "dummy")],
 )
+@pytest.mark.slow
 def test_smoke_run_per_algorithm(algo, vec_env, tmp_path):
     run = tmp_path / algo
     assert _train(run, "--vec-env", vec_env, algo=algo, steps=300) == 0
@@ -102,6 +103,7 @@ def test_save_load_round_trip(tmp_path):
 
 
 @pytest.mark.parametrize("algo", ["ppo", "sac"])
+@pytest.mark.slow
 def test_resume_continues_the_step_count(algo, tmp_path):
     run = tmp_path / "run"
     # PPO with VecNormalize: its statistics must carry over too
@@ -132,6 +134,7 @@ def test_resume_continues_the_step_count(algo, tmp_path):
             assert np.count_nonzero(z["actions"].reshape(len(z["actions"]), -1).any(axis=1)) > 0
 
 
+@pytest.mark.slow
 def test_resume_after_ctrl_c_keeps_the_checkpoint(tmp_path):
     """A real interrupted process: SIGINT saves a checkpoint, --resume finishes the run."""
     run = tmp_path / "run"
@@ -153,6 +156,7 @@ def test_resume_after_ctrl_c_keeps_the_checkpoint(tmp_path):
     assert read_metadata(run / "model.zip")["num_timesteps"] >= target
 
 
+@pytest.mark.slow
 def test_cli_entry_point_prints_usage():
     out = subprocess.run([sys.executable, "train.py", "--help"], cwd=ROOT, capture_output=True, text=True)
     assert out.returncode == 0 and "--resume" in out.stdout and "--hyperparams" in out.stdout

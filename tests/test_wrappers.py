@@ -259,6 +259,7 @@ def test_register_is_idempotent_for_adapter_ids():
     assert all(gym.registry[k] is spec for k, spec in before.items())
 
 
+@pytest.mark.slow
 def test_rl_zoo3_trains_on_an_adapter_id_with_the_repo_hyperparams(tmp_path):
     """``python -m rl_zoo3.train --gym-packages stressbot_gym`` works with no extra code."""
     pytest.importorskip("rl_zoo3")

@@ -44,6 +44,7 @@ def test_mpc_uses_its_nc_ca_defaults_and_accepts_the_new_ones():
 
 
 @pytest.mark.parametrize("seed", [0, 3])
+@pytest.mark.slow
 def test_noise_free_mpc_takes_ncca_actions(seed):
     # Without imperfections every step lands on its prediction, so no warm re-plan, fine plan or
     # estimate is ever used: the same seed gives NC-CA's episode, action for action.
@@ -62,6 +63,7 @@ def _noisy_mpc_episode(seed: int):
     return env, record_episode(env, MPCPolicy(env, seed=seed), seed=seed, policy_seed=seed)
 
 
+@pytest.mark.slow
 def test_noisy_episode_reaches_the_goals_with_feedback():
     env, rec = _noisy_mpc_episode(1000)
     info = rec.policy_info
@@ -80,6 +82,7 @@ def test_noisy_episode_reaches_the_goals_with_feedback():
 
 
 @pytest.mark.parametrize("seed", [1000, 1001])
+@pytest.mark.slow
 def test_ncca_fails_where_mpc_succeeds(seed):
     # The premise on the same episode: NC-CA's plans under this noise do not land within
     # the steps mpc needs.  A step budget, not a wall-time one; and mpc's own step count, not a

@@ -36,6 +36,7 @@ def test_random5_reaches_goals_without_collisions(seed):
 
 
 @pytest.mark.parametrize("env_id", ["StressBot-ObstaclesA-v0", "StressBot-ObstaclesB-v0"])
+@pytest.mark.slow
 def test_obstacle_episodes_reach_goals_without_collisions(env_id):
     env, _, rec, res = _check_episode(env_id, 1)
     assert res.ok, (res.collisions[:3], res.distances)
@@ -43,6 +44,7 @@ def test_obstacle_episodes_reach_goals_without_collisions(env_id):
     assert rec.n_steps < env.spec.max_episode_steps
 
 
+@pytest.mark.slow
 def test_random_walk_never_steps_into_a_collision():
     # A crowded arena with an obstacle and a separation d that no placement meets (every pivot must
     # keep 2.3 from the obstacle's centre, which leaves four corners for five robots): after the
@@ -105,6 +107,7 @@ def test_failing_solver_never_raises_mid_episode():
     assert rec.n_steps == 40 and rec.env_collisions == 0
 
 
+@pytest.mark.slow
 def test_deterministic_given_seed():
     env = gym.make("StressBot-Random5-v0")
     a = record_episode(env, NCCAPolicy(env, seed=7), seed=3)

@@ -31,6 +31,7 @@ from agents.replay import record_episode, replay
         ("StressBot-Random5Easy-v0", 5),
     ],
 )
+@pytest.mark.slow
 def test_easy_rungs_reach_the_goals_collision_free(env_id, seed):
     env, policy, rec, res = _check_episode(env_id, seed)
     assert rec.terminated and rec.is_success and not rec.truncated
@@ -42,6 +43,7 @@ def test_easy_rungs_reach_the_goals_collision_free(env_id, seed):
     assert policy.info["status"] == "done" and not policy.info["timed_out"]
 
 
+@pytest.mark.slow
 def test_obstacles_easy_lock_seeds_reach_the_goals():
     # Seeds 6 and 9 locked the swarm behind an obstacle before live_turn (the walk and the creep then
     # took ever smaller steps to the 300-step limit); 4 and 11 ran out of steps with 4 candidates.

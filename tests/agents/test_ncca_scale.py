@@ -35,6 +35,7 @@ def test_subgoal_must_be_positive():
         NCCAPolicy(env, subgoal=0.0)
 
 
+@pytest.mark.slow
 def test_scale_variant_on_random5_is_collision_free_and_reaches_the_goals():
     env = gym.make("StressBot-Random5-v0")
     policy = NCCAPolicy(env, seed=1, **SCALE_OPTIONS)
@@ -43,6 +44,7 @@ def test_scale_variant_on_random5_is_collision_free_and_reaches_the_goals():
     assert res.collision_free and res.success and rec.terminated
 
 
+@pytest.mark.slow
 def test_scale_variant_solves_a_14_robot_case_collision_free():
     # A large-swarm case in the suite (issue 14).  The budget is generous so that a loaded machine
     # cannot change the episode.
@@ -86,6 +88,7 @@ def test_plan_clearance_must_not_be_negative():
         NCCAPolicy(env, plan_clearance=-0.1)
 
 
+@pytest.mark.slow
 def test_clearance_plans_are_followed_further_than_plain_ones():
     # The point of the clearance term: NC-CA leaves a plan at its first predicted collision, so plans
     # that cross fewer paths need fewer re-plans for the same number of steps.

@@ -49,6 +49,7 @@ def test_interface_is_honoured(name):
 
 
 @pytest.mark.parametrize("name", sorted(POLICIES))
+@pytest.mark.slow
 def test_deterministic_given_seed(name):
     env = gym.make("StressBot-Random5-v0")
     runs = [record_episode(env, POLICIES[name](env, 5), seed=3, max_steps=25).actions for _ in range(2)]

@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
@@ -43,6 +44,7 @@ def scenarios(draw: st.DrawFn) -> dict[str, Any]:
 
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(kw=scenarios(), seed=st.integers(0, 2**31), jit=st.booleans())
+@pytest.mark.slow
 def test_batched_swarms_equal_single_envs(kw: dict[str, Any], seed: int, jit: bool) -> None:
     N, steps = 3, 12
     try:

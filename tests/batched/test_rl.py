@@ -70,6 +70,7 @@ def _assert_info_equal(batched: dict[str, Any], single: dict[str, Any]) -> None:
         (rl_option_id("StressBot-Random5Easy-v0", "Live8Safe"), "same_step"),
     ],
 )
+@pytest.mark.slow
 def test_equals_single_wrapped_envs(eid: str, mode: str) -> None:
     N, limit, steps = 4, 60, 240
     venv = make_rl_vector_env(eid, N, autoreset_mode=mode, max_episode_steps=limit)
@@ -111,6 +112,7 @@ def test_equals_single_wrapped_envs(eid: str, mode: str) -> None:
     assert clipped > 0 and ends >= N  # blocked actions and episode ends were crossed
 
 
+@pytest.mark.slow
 def test_sb3_vec_env_equals_dummy_vec_env_and_masks() -> None:
     for rung in RUNGS:
         eid, N = egosafe_id(rung), 3

@@ -105,6 +105,7 @@ def test_terminate_mode_ends_episode_with_penalty():
     assert info["reward_collision"] == -1.0
 
 
+@pytest.mark.slow
 def test_stop_mode_never_overlaps_or_leaves_arena():
     env = StressBotEnv(n_robots=14, arena_size=(8.0, 8.0), obstacles=[(4.0, 4.0, 1.0)], collision="stop")
     env.reset(seed=5)

@@ -14,6 +14,7 @@ from stressbot_gym.evaluation import backends
 from stressbot_gym.evaluation.backends import BackendError, InProcess, ProcessPool, make_backend
 
 
+@pytest.mark.slow
 def test_in_process_and_pool_give_the_same_results():
     tasks = [(3, k) for k in range(7)]
     serial = list(InProcess().map_unordered(pow, tasks))

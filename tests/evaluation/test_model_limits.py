@@ -449,6 +449,7 @@ def _tiny_model(algo: str):
 
 
 @pytest.mark.parametrize("algo", ALGOS)
+@pytest.mark.slow
 def test_every_setting_sb3_saves_is_allowed(algo, tmp_path):
     """The allow-list of data keys is what SB3's own save writes, for every algorithm, trained or not."""
     if algo == "maskable_ppo":

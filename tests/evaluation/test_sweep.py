@@ -40,6 +40,7 @@ def _alive(pid: int) -> bool:
 
 
 @pytest.mark.skipif(not Path("/proc").is_dir(), reason="needs /proc")
+@pytest.mark.slow
 def test_kill_9_of_the_parent_ends_the_workers(tmp_path):
     out = tmp_path / "run"
     # 4000 episodes: chunks of 500, so rows come back early and the sweep is far from done at the kill

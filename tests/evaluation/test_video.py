@@ -31,6 +31,7 @@ def test_frames_tile_the_policies_and_follow_the_episode():
     assert "reached the goals" in tracks[0].outcome
 
 
+@pytest.mark.slow
 def test_gif_on_a_resumed_run(tmp_path, capsys):
     out = tmp_path / "run"
     assert evaluate.main([*ARGS, "--out", str(out)]) == 0

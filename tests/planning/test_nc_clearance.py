@@ -118,6 +118,7 @@ def _overlaps(positions: np.ndarray, R: float) -> int:
     return int((d[:, iu[0], iu[1]] < 2 * R).sum())
 
 
+@pytest.mark.slow
 def test_clearance_plans_reach_the_goals_and_cross_fewer_paths():
     n, R = 14, 0.3
     G = group_matrix(n)

@@ -115,6 +115,7 @@ def test_clearance_violation_tests_the_hard_limit_only():
     assert model.clearance_violation(x) > 0.0
 
 
+@pytest.mark.slow
 def test_repairs_never_leave_a_plan_further_from_the_hard_limit():
     n, R = 30, 0.3
     G = group_matrix(n)

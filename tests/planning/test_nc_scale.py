@@ -74,6 +74,7 @@ def test_adjoint_product_after_a_later_evaluation_is_its_own():
 
 
 @pytest.mark.parametrize("n", [5, 14])
+@pytest.mark.slow
 def test_every_plan_respects_the_group_drive_bound(n):
     G = group_matrix(n)
     s, h, g = density_case(n, n)
@@ -100,6 +101,7 @@ def test_one_group_per_robot_bound_is_the_straight_line():
     assert bound == pytest.approx(d.sum()) and D == pytest.approx(d)
 
 
+@pytest.mark.slow
 def test_scale_options_solve_a_30_robot_case_exactly():
     n = 30
     G = group_matrix(n)
@@ -168,6 +170,7 @@ def test_whole_turn_lp_keeps_the_goals_and_never_adds_travel():
     assert np.all(y[k:] >= 0) and np.all(y[k:] <= model.w_max + 1e-12)
 
 
+@pytest.mark.slow
 def test_alm_extra_rounds_keep_the_least_effort_feasible_point():
     from stressbot_gym.planning._nc_core import EffortProblem, effort_alm
 
@@ -233,6 +236,7 @@ def test_insertion_lp_from_the_last_basis_finds_the_same_optimum():
     assert _relaxed_travel(other[0], other[1]) == pytest.approx(_relaxed_travel(cold[0], cold[1]), rel=1e-7)
 
 
+@pytest.mark.slow
 def test_lp_insert_plans_replay_and_cost_less():
     n = 30
     G = group_matrix(n)

@@ -297,6 +297,7 @@ def assert_stop_invariants(world: CollisionWorld, res: SweepResult, P: np.ndarra
 
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(scenes())
+@pytest.mark.slow
 def test_pass_events_match_bruteforce(scene) -> None:
     args, P, D = scene
     world = CollisionWorld(**args)
@@ -546,6 +547,7 @@ def test_stop_large_swarm_never_overlaps() -> None:
 
 @settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.integers(0, 2**32 - 1), st.integers(3, 9), st.integers(1, 4))
+@pytest.mark.slow
 def test_stop_matches_event_driven_reference(seed: int, n: int, steps: int) -> None:
     """Continuous random scenes (so tangencies and exact ties have probability ~0), a few chained steps."""
     rng = np.random.default_rng(seed)

@@ -102,6 +102,7 @@ def test_train_curriculum_refuses_rungs_of_other_spaces_before_writing(tmp_path,
     assert train.main([*argv, "--pretrain", "ncca", *FAST, "--out", str(out)]) == 2
 
 
+@pytest.mark.slow
 def test_ablation_curriculum_config(tmp_path):
     from benchmarks import rl_ablation as mod
 

@@ -136,6 +136,7 @@ def test_behaviour_cloning_fits_the_labels(maskable):
             pretrain_policy(_ppo(make_rl_env("StressBot-ThreeRobots-v0", **SAFE)), d, progress=False)
 
 
+@pytest.mark.slow
 def test_dagger_labels_the_learners_states():
     env = make_rl_env("StressBot-OneRobot-v0", **SAFE)
     d = collect_demos(env, 1, ncca, progress=False)
@@ -182,6 +183,7 @@ def test_train_pretrain_bad_input_is_one_line_and_writes_nothing(tmp_path, capsy
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_ablation_bc_config_and_demos_table(tmp_path, capsys):
     from benchmarks import rl_ablation as mod
 

@@ -102,6 +102,7 @@ def test_a_locked_run_folder_is_refused(made_run, tmp_path, capsys):
     assert train.main(["--resume", str(run), "-n", "128", "--no-progress"]) == 0  # free again
 
 
+@pytest.mark.slow
 def test_a_second_train_py_on_a_running_folder_refuses(tmp_path, capsys):
     run = tmp_path / "run"
     cmd = [sys.executable, str(ROOT / "train.py"), *FAST, "-n", "1000000", "--out", str(run)]

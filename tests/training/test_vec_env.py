@@ -45,6 +45,7 @@ def _assert_same_parameters(a: Trainer, b: Trainer) -> None:
         ("dqn", ["learning_starts:100", "buffer_size:2000", "batch_size:32", "train_freq:4"]),
     ],
 )
+@pytest.mark.slow
 def test_batched_and_dummy_train_the_same_model(algo, hyperparams, tmp_path):
     """Same seed, bit-equal envs: the same episodes, so the same gradients and parameters, bit for bit.
 
@@ -84,6 +85,7 @@ def test_default_is_batched_and_every_kind_is_accepted():
 
 
 @pytest.mark.parametrize("kind", ["batched", "dummy", "subproc"])
+@pytest.mark.slow
 def test_dry_run_builds_each_kind_and_writes_nothing(kind, tmp_path, capsys):
     import train
 
