@@ -30,7 +30,7 @@ from stressbot_gym.model_files import save_model
 ROOT = Path(__file__).resolve().parent.parent
 
 ENV = "StressBot-OneRobot-v0"
-SCRIPTED = [name for name in registry.SCRIPTED if registry.available(name)]
+SCRIPTED = list(registry.SCRIPTED)
 
 
 @pytest.fixture(scope="module")
@@ -270,8 +270,10 @@ def test_defaults_resolve():
 
 @pytest.mark.parametrize("name", list(registry.SCRIPTED))
 def test_scripted_policy_is_available(name):
-    if not registry.available(name):
-        pytest.skip(f"{registry.SCRIPTED[name][0]} is not in the tree yet")
+    # No skip: the dev install brings every optional dependency, so a policy that does not import is a
+    # broken import (policy_class raises it here, where available() would only say False).
+    registry.policy_class(name)
+    assert registry.available(name)
     env = gym.make(ENV)
     policy = registry.make_policy(name, env, seed=0)
     obs, _ = env.reset(seed=0)

@@ -72,9 +72,25 @@ def _assert_info_equal(batched: dict[str, Any], single: dict[str, Any]) -> None:
 )
 @pytest.mark.slow
 def test_equals_single_wrapped_envs(eid: str, mode: str) -> None:
+    _run_equal_to_singles(eid, mode)
+
+
+# A wide goal tolerance, so that uniform actions reach the goals: these runs cross success terminations
+# (and their autoresets), which the time-limited runs above never do.
+@pytest.mark.parametrize("mode", ["same_step", "next_step"])
+@pytest.mark.parametrize("option", ["EgoSafe", "Live8Safe"])
+def test_equals_single_wrapped_envs_across_successes(option: str, mode: str) -> None:
+    eid = rl_option_id("StressBot-ThreeRobots-v0", option)
+    counts = _run_equal_to_singles(eid, mode, goal_tolerance=6.0)
+    assert counts["successes"] >= 10 and counts["ends"] > counts["successes"], counts
+
+
+def _run_equal_to_singles(eid: str, mode: str, **kwargs: Any) -> dict[str, int]:
+    """Step the batched stack and 4 single envs on the same seeds and uniform actions, asserting equality
+    every step; returns how many episodes ended, and how many of them were successes."""
     N, limit, steps = 4, 60, 240
-    venv = make_rl_vector_env(eid, N, autoreset_mode=mode, max_episode_steps=limit)
-    singles = [gym.make(eid, max_episode_steps=limit) for _ in range(N)]
+    venv = make_rl_vector_env(eid, N, autoreset_mode=mode, max_episode_steps=limit, **kwargs)
+    singles = [gym.make(eid, max_episode_steps=limit, **kwargs) for _ in range(N)]
     obs, info = venv.reset(seed=11)
     for i, env in enumerate(singles):
         o, inf = env.reset(seed=11 + i)
@@ -84,7 +100,7 @@ def test_equals_single_wrapped_envs(eid: str, mode: str) -> None:
     assert venv.single_action_space == singles[0].action_space
     rng = np.random.default_rng(0)
     pending = np.zeros(N, dtype=bool)  # next_step: sub-envs whose reset comes with this step
-    clipped = ends = 0
+    clipped = ends = successes = 0
     for _ in range(steps):
         masks = venv.action_masks()
         for i, env in enumerate(singles):
@@ -99,6 +115,7 @@ def test_equals_single_wrapped_envs(eid: str, mode: str) -> None:
             else:
                 o, r, te, tr, inf = env.step(int(a[i]))
                 clipped += int(inf["u_applied"] < inf["u_requested"])
+                successes += bool(te and inf["is_success"])
             if mode == "same_step" and (te or tr):
                 np.testing.assert_array_equal(info["final_obs"][i], o)
                 _assert_info_equal(_info_row(info["final_info"], i), inf)
@@ -110,6 +127,7 @@ def test_equals_single_wrapped_envs(eid: str, mode: str) -> None:
         if mode == "next_step":
             pending = term | trunc
     assert clipped > 0 and ends >= N  # blocked actions and episode ends were crossed
+    return {"ends": ends, "successes": successes}
 
 
 @pytest.mark.slow

@@ -30,6 +30,17 @@ def test_every_id_equals_sync(env_id: str) -> None:
     assert counts["ends"] >= 6
 
 
+@pytest.mark.parametrize("same_step", [False, True])
+def test_equal_sync_across_successes(same_step: bool) -> None:
+    """A small arena and a wide goal tolerance, so that uniform actions reach the goals: episodes end by
+    success (and autoreset) as well as by the time limit."""
+    counts = run_side_by_side(
+        "StressBot-v0", 4, 60, seed=2, same_step=same_step, max_episode_steps=30,
+        n_robots=2, goal_tolerance=2.5, arena_size=(6.0, 6.0),
+    )  # fmt: skip
+    assert counts["successes"] >= 3 and counts["ends"] > counts["successes"], counts
+
+
 @pytest.mark.parametrize("collision", ["stop", "pass", "terminate"])
 def test_collisions_obstacles_polygons_equal_sync(collision: str) -> None:
     counts = run_side_by_side(

@@ -8,7 +8,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AutoresetMode
 
-STATE_KEYS = (
+INFO_KEYS = (
     "positions",
     "headings",
     "goals",
@@ -17,8 +17,6 @@ STATE_KEYS = (
     "distances",
     "realised_drive",
     "realised_turn",
-)
-EXACT_KEYS = (
     "collisions",
     "at_goal",
     "is_success",
@@ -28,19 +26,18 @@ EXACT_KEYS = (
     "reward_collision",
     "reward_success",
 )
+"""The info keys of the equality contract: each equal bit for bit, dtype included, as the README says."""
 
 
 def compare_infos(ours: dict[str, Any], ref: dict[str, Any], where: str) -> None:
-    for key in (*STATE_KEYS, *EXACT_KEYS):
+    for key in INFO_KEYS:
         assert key in ours, f"{where}: info lacks {key}"
         np.testing.assert_array_equal(ours["_" + key], ref["_" + key], err_msg=f"{where}: mask of {key}")
         mask = ref["_" + key]
         a, b = np.asarray(ours[key])[mask], np.asarray(ref[key])[mask]
-        assert a.dtype == b.dtype or key in STATE_KEYS, f"{where}: dtype of {key}: {a.dtype} vs {b.dtype}"
-        if key in STATE_KEYS:
-            np.testing.assert_allclose(a, b, rtol=0, atol=1e-12, err_msg=f"{where}: {key}")
-        else:
-            np.testing.assert_array_equal(a, b, err_msg=f"{where}: {key}")
+        assert a.dtype == b.dtype, f"{where}: dtype of {key}: {a.dtype} vs {b.dtype}"
+        np.testing.assert_array_equal(a, b, err_msg=f"{where}: {key}")
+        assert a.tobytes() == b.tobytes(), f"{where}: {key} equal in value but not in bits (-0.0, NaN)"
 
 
 def run_side_by_side(
@@ -54,7 +51,8 @@ def run_side_by_side(
 ) -> dict[str, int]:
     """Run both vector envs on the same seeds and actions, asserting the equality contract each step.
 
-    Returns counters (contacts, episode ends) so callers can check the run exercised what it should.
+    Returns counters (contacts, episode ends, terminations) so callers can check the run exercised what
+    it should.
     """
     mode = AutoresetMode.SAME_STEP if same_step else AutoresetMode.NEXT_STEP
     ours = gym.make_vec(
@@ -74,7 +72,7 @@ def run_side_by_side(
         np.testing.assert_array_equal(o1, o2, err_msg="reset obs")
         compare_infos(i1, i2, "reset")
         ours.action_space.seed(action_seed)
-        counts = {"contacts": 0, "ends": 0}
+        counts = {"contacts": 0, "ends": 0, "successes": 0}
         for t in range(steps):
             a = ours.action_space.sample()
             r1 = ours.step(a)
@@ -93,6 +91,7 @@ def run_side_by_side(
                 compare_infos(r1[4]["final_info"], r2[4]["final_info"], where + " final_info")
             counts["contacts"] += int(np.asarray(r2[4]["collisions"]).sum())
             counts["ends"] += int((r2[2] | r2[3]).sum())
+            counts["successes"] += int(r2[2].sum())
         return counts
     finally:
         ours.close()

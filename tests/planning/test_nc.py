@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import importlib.util
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -14,6 +15,7 @@ from stressbot_gym.planning._nc_core import SwarmModel
 from stressbot_gym.planning.nc import NCResult, default_n_steps, random_sequence, solve_min_effort
 from stressbot_gym.sim.dynamics import as_radii, rollout
 from stressbot_gym.sim.groups import group_matrix
+from stressbot_gym.verification.replay import replay
 
 PAPER_STARTS = np.array([[0.0, float(j)] for j in range(6)])
 PAPER_GOALS = np.array([[7, 4], [7, 17], [7, 13], [7, 12], [7, 7], [7, 15]], dtype=float)
@@ -37,6 +39,30 @@ def assert_replays(res: NCResult, starts, headings, goals, groups, u_max, r) -> 
     np.testing.assert_array_equal(H, res.headings)
     sizes = groups.sum(axis=1)
     assert res.travel == pytest.approx(float(sizes[res.sequence] @ res.u))
+    _assert_independent_replay(res, starts, headings, goals, groups, u_max, r)
+
+
+def _assert_independent_replay(res: NCResult, starts, headings, goals, groups, u_max, r) -> None:
+    """The plan, re-simulated by the independent checker (:mod:`stressbot_gym.verification.replay`,
+    which shares no code with the solver's ``rollout``), lands on the goals too.
+
+    NC plans ignore collisions, so only the checker's trajectory is used: the swarm is moved into an
+    arena that holds every position of the plan (the dynamics are translation invariant) and its
+    footprints are tiny, so that the overlaps it may report do not matter here.
+    """
+    lo = res.positions.reshape(-1, 2).min(axis=0) - 1.0
+    hi = res.positions.reshape(-1, 2).max(axis=0) + 1.0
+    scenario = SimpleNamespace(
+        groups=groups, turning_radius=r, arena_size=tuple(hi - lo), robot_radius=1e-6,
+        obstacles=(), polygons=(), goal_tolerance=res.tol, u_max=u_max,
+    )  # fmt: skip
+    actions = list(zip(res.sequence.tolist(), res.u.tolist(), strict=True))
+    rep = replay(
+        scenario, np.asarray(starts) - lo, headings, np.asarray(goals) - lo, actions, max_substep=0.5
+    )
+    final = rep.positions[-1] + lo
+    assert np.max(np.abs(final - goals)) <= res.tol + 1e-9
+    np.testing.assert_allclose(rep.positions + lo, res.positions, rtol=0, atol=1e-9)
 
 
 # ---------------------------------------------------------------------------------- Jacobians
