@@ -103,7 +103,8 @@ def test_vecnormalize_statistics_are_embedded_and_used(tmp_path):
     path = tmp_path / "norm.zip"
     save_model(model, path, _meta("ppo", "box"), vecnormalize=venv)
     policy = SB3Policy(gym.make(ENV), path)
-    assert policy.vecnormalize is not None
+    np.testing.assert_array_equal(policy.vecnormalize.obs_rms.mean, venv.obs_rms.mean)
+    np.testing.assert_array_equal(policy.vecnormalize.obs_rms.var, venv.obs_rms.var)
     with zipfile.ZipFile(path) as zf:  # statistics as data, never a pickle
         assert "vecnormalize.json" in zf.namelist() and "vecnormalize.pkl" not in zf.namelist()
     np.testing.assert_array_equal(policy.vecnormalize.obs_rms.mean, venv.obs_rms.mean)

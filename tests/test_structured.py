@@ -257,9 +257,12 @@ def test_smoke_training(name):
     env = make_rl_env("StressBot-ThreeRobots-v0", **COMBOS[name])
     model = PPO("MlpPolicy", env, n_steps=64, batch_size=64, n_epochs=1, seed=0, device="cpu")
     model.learn(total_timesteps=128)
+    assert model.num_timesteps == 128
     obs, _ = env.reset(seed=0)
     action, _ = model.predict(obs, deterministic=True)
-    env.step(action)
+    assert env.action_space.contains(action)
+    obs, reward, *_ = env.step(action)
+    assert env.observation_space.contains(obs) and np.isfinite(reward)
 
 
 def test_smoke_training_dqn_structured_discrete():
@@ -270,6 +273,10 @@ def test_smoke_training_dqn_structured_discrete():
     env = make_rl_env("StressBot-ThreeRobots-v0", observation="egocentric", action="structured-discrete")
     model = DQN("MlpPolicy", env, learning_starts=32, buffer_size=1000, seed=0, device="cpu")
     model.learn(total_timesteps=128)
+    assert model.num_timesteps == 128 and model.replay_buffer.size() == 128
+    obs, _ = env.reset(seed=0)
+    action, _ = model.predict(obs, deterministic=True)
+    assert env.action_space.contains(action)
 
 
 def test_egocentric_wrapper_reads_the_base_state_anywhere_in_the_stack():

@@ -55,7 +55,7 @@ def test_sb3_check_env_on_adapted_view(env_id, adapter):
 @pytest.mark.parametrize("env_id", IDS)
 def test_makeable_with_namespace_prefix(env_id):
     env = gym.make(f"stressbot_gym:{env_id}")
-    assert env.spec.max_episode_steps is not None
+    assert env.spec.max_episode_steps == gym.spec(env_id).max_episode_steps > 0
     env.close()
 
 

@@ -380,8 +380,11 @@ def test_layouts_that_work_still_work():
         {"obstacles": [(12.5, 12.5, 12.0)]},  # large, but the corners are free
     ):
         env = StressBotEnv(**kw)
-        env.reset(seed=3)
-        env.step((0, 1.0))
+        obs, _ = env.reset(seed=3)
+        assert env.observation_space.contains(obs), kw
+        obs, reward, *_, info = env.step((0, 1.0))
+        assert env.observation_space.contains(obs) and np.isfinite(reward), kw
+        assert info["positions"].shape == (env.scenario.n_robots, 2) and np.isfinite(info["travel"]), kw
 
 
 def test_sampling_failure_names_the_region():

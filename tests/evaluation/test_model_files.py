@@ -207,7 +207,8 @@ def test_legacy_file_needs_trust_and_converts_exactly(legacy, tmp_path, capsys):
     a_new, _ = new_model.predict(obs, deterministic=True)
     np.testing.assert_array_equal(a_old, a_new)
     env = gym.make(ENV)
-    assert SB3Policy(env, new).predict(env.reset(seed=0)[0])[0] is not None
+    action, _ = SB3Policy(env, new).predict(env.reset(seed=0)[0])
+    env.unwrapped.check_action(action)  # a valid native (group, u) action
 
 
 def test_save_load_keeps_training_state(tmp_path):
