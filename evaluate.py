@@ -36,9 +36,10 @@ kwargs that build no env, a missing, corrupt, unsafe or mismatched model file, a
 unusable output folder) is reported in one line ``evaluate.py: error: ...`` with exit
 status 2 before anything is written.  Model files are loaded as data only; a legacy file
 with pickled content needs ``--trust-model``, and one whose metadata names another env id
-``--allow-env-mismatch`` (its spaces must still fit).  ``--overwrite`` only empties a folder that
-evaluate.py made, and a running sweep locks its folder.  The logic lives in
-:mod:`stressbot_gym.evaluation`.
+``--allow-env-mismatch`` (its spaces must still fit).  ``--policy-options POLICY:KEY=VALUE``
+passes data options (or a ``preset``) to a policy and labels its rows with them.
+``--overwrite`` only empties a folder that evaluate.py made, and a running sweep locks its folder.
+The logic lives in :mod:`stressbot_gym.evaluation`.
 """
 
 from __future__ import annotations
@@ -52,7 +53,7 @@ from pathlib import Path
 from typing import Any
 
 from agents.registry import NAMES, REGISTRY
-from stressbot_gym.cli import UsageError, parse_key_values, report_usage_error
+from stressbot_gym.cli import UsageError, parse_key_values, parse_policy_options, report_usage_error
 from stressbot_gym.evaluation import sweep as ev
 from stressbot_gym.evaluation.backends import Backend, BackendError, add_backend_arguments, make_backend
 from stressbot_gym.evaluation.stats import format_table
@@ -60,7 +61,7 @@ from stressbot_gym.evaluation.video import FORMATS as VIDEO_FORMATS
 
 DEFAULT_POLICIES, DEFAULT_ENV = ev.DEFAULT_POLICIES, ev.DEFAULT_ENV
 DEFAULT_EPISODES, DEFAULT_SEED = ev.DEFAULT_EPISODES, ev.DEFAULT_SEED
-FIXED_BY_RESUME = ("policies", "env", "env_kwargs", "episodes", "seed", "max_steps")
+FIXED_BY_RESUME = ("policies", "policy_options", "env", "env_kwargs", "episodes", "seed", "max_steps")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -74,6 +75,9 @@ def build_parser() -> argparse.ArgumentParser:
                    f"or model .zip paths (default: {' '.join(DEFAULT_POLICIES)})")  # fmt: skip
     p.add_argument("--env", help=f"native env id (default {DEFAULT_ENV})")
     p.add_argument("--env-kwargs", nargs="*", metavar="KEY:VALUE", help="env options, e.g. n_robots:3")
+    p.add_argument("--policy-options", nargs="*", metavar="POLICY:KEY=VALUE", help="options of one of "
+                   "the --policies, e.g. ncca:preset=scale ncca:time_budget=300 (values are data; an "
+                   "unknown option names the nearest one)")  # fmt: skip
     p.add_argument("--episodes", type=int, help=f"episodes per policy (default {DEFAULT_EPISODES})")
     p.add_argument("--seed", type=int, help=f"episode i is reset(seed=seed + i) (default {DEFAULT_SEED})")
     p.add_argument("--max-steps", type=int, help="override the id's step limit (max_episode_steps)")
@@ -109,6 +113,7 @@ def _new_config(args: argparse.Namespace) -> dict[str, Any]:
         "backend": args.backend,
         "plot_episode": args.plot_episode,
         "policies": [["-", "-"]],  # checked below
+        "policy_options": parse_policy_options(args.policy_options),
     }
     checks = (("--episodes", episodes, 1), ("--max-steps", args.max_steps, 1), ("--seed", config["seed"], 0))
     for flag, value, low in checks:
@@ -162,7 +167,8 @@ def _prepare(args: argparse.Namespace) -> tuple[dict[str, Any], list, list, Path
         fixed = [k for k in FIXED_BY_RESUME if getattr(args, k) is not None]
         if fixed or args.overwrite or args.out:
             fixed += ["overwrite"] * args.overwrite + ["out"] * bool(args.out)
-            raise UsageError(f"--resume reuses the folder's settings; drop --{' --'.join(fixed)}")
+            flags = " ".join("--" + k.replace("_", "-") for k in fixed)
+            raise UsageError(f"--resume reuses the folder's settings; drop {flags}")
         out = Path(args.resume)
         config, lock = ev.open_resume(out)
         try:

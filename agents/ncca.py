@@ -46,7 +46,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Callable, Mapping
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -299,6 +299,9 @@ class NCCAPolicy(NCPolicyBase):
     """
 
     name = "ncca"
+    PRESETS: ClassVar[dict[str, Mapping[str, Any]]] = {"scale": SCALE_OPTIONS, "subgoal": SUBGOAL_OPTIONS}
+    """Named option sets (``evaluate.py --policy-options ncca:preset=scale``): :data:`SCALE_OPTIONS`,
+    :data:`SUBGOAL_OPTIONS`."""
 
     def __init__(
         self,

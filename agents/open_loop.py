@@ -16,9 +16,10 @@ re-exported here for old imports.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from typing import Any
+from typing import Any, ClassVar
 
 from agents.scripted import NCPolicyBase, ScriptedPolicy
+from stressbot_gym.planning.nc import SCALE_OPTIONS as NC_SCALE_OPTIONS
 from stressbot_gym.planning.plan import NCPlan
 from stressbot_gym.types import FloatArray
 
@@ -57,6 +58,9 @@ class ReplanningNCPolicy(NCPolicyBase):
     """
 
     name = "nc"
+    PRESETS: ClassVar[dict[str, Mapping[str, Any]]] = {"scale": {"nc_options": NC_SCALE_OPTIONS}}
+    """Named option sets (``evaluate.py --policy-options nc:preset=scale``): NC's large-swarm settings
+    (:data:`stressbot_gym.planning.nc.SCALE_OPTIONS`)."""
 
     def __init__(
         self,

@@ -29,7 +29,9 @@ from __future__ import annotations
 
 import difflib
 import importlib
+import inspect
 import os
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -171,6 +173,80 @@ def available(spec: str) -> bool:
     return True
 
 
+FLAG_OPTIONS = ("trust_model", "allow_env_mismatch")
+"""Model-file options that have flags of their own (``evaluate.py --trust-model``, ...), not options."""
+
+
+def _policy_type(spec: str) -> type:
+    s = resolve(spec)
+    if is_model_path(s):
+        from agents.sb3_policy import SB3Policy
+
+        return SB3Policy
+    return policy_class(s)
+
+
+def option_names(spec: str) -> list[str]:
+    """The options ``spec``'s policy takes as data (``NCCAPolicy``'s ``d``, ``subgoal``, ``nc_options``,
+    ...), from its constructor and, past a ``**options``, its base classes' constructors.
+
+    Left out: ``env`` and ``seed`` (the sweep sets them), options that take code (a ``Callable`` such as
+    ``solver``) and :data:`FLAG_OPTIONS`.
+    """
+    names: list[str] = []
+    for cls in _policy_type(spec).__mro__:
+        init = cls.__dict__.get("__init__")
+        if init is None:
+            continue
+        params = inspect.signature(init).parameters.values()
+        for p in params:
+            if p.kind not in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD) or p.name in ("self", "env", "seed"):
+                continue
+            if p.default is p.empty:  # a required argument (a model's path), not an option
+                continue
+            if p.name in names or p.name in FLAG_OPTIONS or "Callable" in str(p.annotation):
+                continue
+            names.append(p.name)
+        if not any(p.kind == p.VAR_KEYWORD for p in params):
+            break
+    return names
+
+
+def presets(spec: str) -> dict[str, Mapping[str, Any]]:
+    """The named option sets of ``spec``'s policy (its class's ``PRESETS``: ``ncca``'s ``scale``, ...)."""
+    return dict(getattr(_policy_type(spec), "PRESETS", {}))
+
+
+def policy_options(spec: str, given: Mapping[str, Any]) -> dict[str, Any]:
+    """``given`` (a ``preset`` name and options, as ``evaluate.py --policy-options`` takes them) as the
+    keyword arguments of ``spec``'s policy: the preset's options, then the given ones over them.
+
+    Raises ``ValueError`` for an unknown option or preset, naming the nearest valid one; the values
+    themselves are checked by the policy's constructor.
+    """
+    out: dict[str, Any] = {}
+    named = presets(spec)
+    if "preset" in given:
+        preset = given["preset"]
+        if not isinstance(preset, str) or preset not in named:
+            close = difflib.get_close_matches(str(preset), named, n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise ValueError(
+                f"policy {spec} has no preset {preset!r}{hint}; its presets: {', '.join(named) or 'none'}"
+            )
+        out.update(named[preset])
+    valid = option_names(spec)
+    for key, value in given.items():
+        if key == "preset":
+            continue
+        if key not in valid:
+            close = difflib.get_close_matches(str(key), valid, n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise ValueError(f"policy {spec} has no option {key!r}{hint}; its options: {', '.join(valid)}")
+        out[key] = value
+    return out
+
+
 def make_policy(spec: str, env: Any, seed: int | None = None, **options: Any) -> Policy:
     """Construct the policy ``spec`` (a name or a model path) for the native ``env``.
 
@@ -192,6 +268,7 @@ class PolicyRegistry:
     label = staticmethod(label)
     is_model_path = staticmethod(is_model_path)
     make_policy = staticmethod(make_policy)
+    policy_options = staticmethod(policy_options)
 
 
 REGISTRY = PolicyRegistry()

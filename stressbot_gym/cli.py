@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import difflib
+import json
 import sys
 from collections.abc import Iterable, Iterator, Sequence
 from typing import Any, TextIO
@@ -54,6 +55,31 @@ class ArgumentParser(argparse.ArgumentParser):
     def error(self, message: str) -> Any:  # argparse's hook; never returns
         report_usage_error(self.prog, message)
         raise SystemExit(USAGE_EXIT)
+
+
+def parse_policy_options(items: Sequence[str] | None) -> dict[str, dict[str, Any]]:
+    """``["ncca:preset=scale", "ncca:d=0.5"]`` -> ``{"ncca": {"preset": "scale", "d": 0.5}}``.
+
+    Values are data, parsed as :func:`parse_key_values` parses them (bounded YAML, never code), and must
+    be storable as JSON (they are saved in the run's ``config.json``); a malformed item is a
+    :class:`UsageError`. Which options a policy takes is checked where the policy is known.
+    """
+    out: dict[str, dict[str, Any]] = {}
+    for item in items or ():
+        name, sep, rest = str(item).partition(":")
+        key, eq, raw = rest.partition("=")
+        if not (sep and eq and name and key):
+            raise UsageError(f"--policy-options must be given as POLICY:KEY=VALUE, got {short_repr(item)}")
+        value = parse_key_values([f"{key}:{raw}"], f"--policy-options {short_repr(name)}")[key]
+        try:
+            json.dumps(value, allow_nan=False)
+        except (TypeError, ValueError):
+            raise UsageError(
+                f"--policy-options {short_repr(item)}: the value must be numbers, strings, true / false, "
+                "null, lists or mappings (finite numbers)"
+            ) from None
+        out.setdefault(name, {})[key] = value
+    return out
 
 
 def within_limit(value: float, limit: float, what: str, name: str) -> None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any, Literal, Protocol, TypeAlias
 
 import numpy as np
@@ -47,4 +48,9 @@ class PolicySource(Protocol):
 
     def make_policy(self, spec: str, env: Any, seed: int | None = None, **options: Any) -> Any:
         """A fresh policy for ``env``."""
+        ...
+
+    def policy_options(self, spec: str, given: Mapping[str, Any]) -> dict[str, Any]:
+        """The constructor options of ``spec`` that ``given`` (a ``preset`` name and options) asks for
+        (``ValueError`` for an unknown option or preset)."""
         ...

@@ -529,3 +529,49 @@ def test_rows_name_their_sweep(tmp_path, capsys):
 
     config = json.loads((out / "config.json").read_text())
     assert {r["env_id"] for r in rows} == {ENV} and {r["run"] for r in rows} == {run_key(config)}
+
+
+# --------------------------------------------------------------------------- --policy-options
+@pytest.mark.parametrize(
+    "items, match",
+    [
+        (["ncca:subgol=2"], "policy ncca has no option 'subgol' (did you mean 'subgoal'?)"),
+        (
+            ["ncca:preset=scal"],
+            "policy ncca has no preset 'scal' (did you mean 'scale'?); its presets: scale",
+        ),
+        (["nc:d=1"], "--policy-options names 'nc', which is not among the policies (ncca, random)"),
+        (["ncca"], "--policy-options must be given as POLICY:KEY=VALUE"),
+        (["ncca:time_budget=.nan"], "the value must be numbers, strings"),
+        (["ncca:solver=scipy"], "has no option 'solver'"),  # an option that takes code is no option here
+        (["ncca:d=-1"], "evaluate.py: error:"),  # the policy's own check of the value
+        (["random:u_low=[1, 2]"], "evaluate.py: error:"),
+    ],
+)
+def test_bad_policy_options_are_one_line_and_exit_2(items, match, tmp_path, capsys):
+    out = tmp_path / "out"
+    args = ["--env", ENV, "--episodes", "1", "--policies", "ncca", "random", "--policy-options", *items]
+    r = _main(capsys, [*args, "--out", str(out), "--no-progress"])
+    _one_line_error(r)
+    assert match in r.stderr, r.stderr
+    assert not out.exists()
+
+
+def test_policy_options_reach_the_policy_are_saved_and_label_the_rows(tmp_path, capsys):
+    out = tmp_path / "out"
+    args = ["--env", ENV, "--episodes", "2", "--policies", "random", "RANDOM", "--no-plots", "--no-progress"]
+    args += ["--policy-options", "RANDOM:u_high=0.0", "--out", str(out)]
+    r = _main(capsys, args)
+    assert r.returncode == 0, r.stderr
+    config = json.loads((out / "config.json").read_text())
+    assert config["policy_options"] == {"random": {"u_high": 0.0}}  # by the resolved name
+    # the options apply to every occurrence of the policy: its rows are labelled with them
+    assert [p[1] for p in config["policies"]] == ["random[u_high=0.0]", "random[u_high=0.0]#2"]
+    rows = _rows(out)
+    assert len(rows) == 4 and all(float(row["travel"]) == 0.0 for row in rows)  # u in [0, 0]: no drive
+    r = _main(capsys, ["--resume", str(out), "--policy-options", "random:u_high=1.0"])
+    assert r.returncode == 2 and "drop --policy-options" in r.stderr
+    (out / "episodes.jsonl").write_text((out / "episodes.jsonl").read_text().splitlines(keepends=True)[0])
+    r = _main(capsys, ["--resume", str(out), "--no-progress"])  # the saved options, the same labels
+    assert r.returncode == 0, r.stderr
+    assert len(_rows(out)) == 4 and all(float(row["travel"]) == 0.0 for row in _rows(out))

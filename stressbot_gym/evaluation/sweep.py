@@ -23,6 +23,7 @@ Owns the run folder of ``evaluate.py`` and its rules:
 
 from __future__ import annotations
 
+import contextlib
 import datetime as _dt
 import hashlib
 import io
@@ -127,6 +128,9 @@ def resolve_policies(
 
     A default policy whose module does not exist is skipped with a warning; one named on the command
     line is an error. Model files are checked as data before any of their content is loaded.
+    ``config["policy_options"]`` (``evaluate.py --policy-options``: by policy as given, a ``preset`` and
+    options) is re-keyed by resolved spec, checked by building each policy with them, and labels that
+    policy's rows (:func:`option_label`); options for a policy not among ``specs`` are an error.
     ``registry`` turns names into policies (``agents.registry.REGISTRY``; the library never imports
     the policies itself).
     """
@@ -134,6 +138,20 @@ def resolve_policies(
     out: list[tuple[str, str]] = []
     skipped: list[dict[str, str]] = []
     labels: set[str] = set()
+    given = dict(config.get("policy_options") or {})
+    options: dict[str, Any] = {}  # by resolved spec, which is what workers and --resume look up
+    for spec in specs:  # first, so that every occurrence of a policy gets (and is labelled with) them
+        with contextlib.suppress(ValueError, FileNotFoundError, ImportError):  # reported below
+            s = registry.resolve(spec, config["env_id"])
+            if spec in given or s in given:
+                options[s] = given.pop(spec) if spec in given else given.pop(s)
+    if given:
+        raise UsageError(
+            f"--policy-options names {', '.join(map(repr, given))}, which "
+            f"{'is' if len(given) == 1 else 'are'} not among the policies ({', '.join(specs)})"
+        )
+    if "policy_options" in config:
+        config["policy_options"] = options
     try:
         for spec in specs:
             try:
@@ -151,7 +169,7 @@ def resolve_policies(
                 continue
             except (ValueError, FileNotFoundError, TypeError, OSError) as e:
                 raise UsageError(str(e)) from None
-            label = registry.label(s)
+            label = option_label(registry.label(s), options.get(s))
             base, k = label, 2
             while label in labels:
                 label, k = f"{base}#{k}", k + 1
@@ -165,10 +183,24 @@ def resolve_policies(
 
 
 def make_policy(spec: str, env: Any, config: dict[str, Any], registry: PolicySource) -> Any:
-    options: dict[str, Any] = {}
-    if registry.is_model_path(spec):  # per-invocation choices about a model file (RUNTIME_KEYS)
-        options = {k: True for k in RUNTIME_KEYS if config.get(k)}
+    """``spec``'s policy on ``env`` with the sweep's seed, its ``--policy-options`` and, for a model
+    file, this invocation's choices about it (:data:`RUNTIME_KEYS`)."""
+    given = (config.get("policy_options") or {}).get(spec)
+    options = registry.policy_options(spec, given) if given else {}
+    if registry.is_model_path(spec):
+        options.update({k: True for k in RUNTIME_KEYS if config.get(k)})
     return registry.make_policy(spec, env, seed=config["seed"], **options)
+
+
+def option_label(label: str, given: dict[str, Any] | None) -> str:
+    """A policy's row label with its ``--policy-options`` (``ncca[preset=scale,d=0.5]``): rows of one
+    policy with other options are other rows."""
+    if not given:
+        return label
+    shown = ",".join(
+        f"{k}={v if isinstance(v, str) else json.dumps(v, separators=(',', ':'))}" for k, v in given.items()
+    )
+    return f"{label}[{shown if len(shown) <= 80 else shown[:77] + '...'}]"
 
 
 def _int(value: Any, what: str, low: int | None = None, none: bool = False) -> int | None:

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import stressbot_gym  # noqa: F401  (registers the ids)
-from agents import CompositionRRTPolicy, NCCAPolicy, OpenLoopNCPolicy, RandomPolicy
+from agents import CompositionRRTPolicy, NCCAPolicy, OpenLoopNCPolicy, RandomPolicy, registry
 from agents.base import Policy
 from agents.replay import record_episode, replay
 
@@ -182,3 +182,27 @@ def test_replay_certifies_a_near_miss_and_matches_the_environment():
     assert bool(res.collisions) == (rec.env_collisions > 0) or rec.env_collisions == 0
     with pytest.raises(ValueError, match="outside"):
         replay(env.unwrapped.scenario, rec.starts, rec.headings, rec.goals, [(5, 1.0)])
+
+
+def test_option_names_are_the_constructors_data_options():
+    ncca = registry.option_names("ncca")
+    assert {"d", "subgoal", "nc_options", "time_budget"} <= set(ncca)
+    assert not {"env", "seed", "solver"} & set(ncca)  # set by the sweep, or code
+    assert registry.option_names("nc-open-loop") == registry.option_names("nc")  # through its **options
+    assert {"margin_gain", "d", "subgoal"} <= set(registry.option_names("mpc"))  # its own and NC-CA's
+    model = registry.option_names(str(registry.DEFAULT_MODEL))
+    assert model == ["deterministic", "device", "lookahead"]  # trust_model / allow_env_mismatch: flags
+
+
+def test_presets_expand_and_given_options_win():
+    from agents.ncca import SCALE_OPTIONS
+
+    assert registry.policy_options("ncca", {"preset": "scale"}) == SCALE_OPTIONS
+    assert registry.policy_options("ncca", {"preset": "scale", "subgoal": 2.0})["subgoal"] == 2.0
+    assert registry.policy_options("mpc", {"preset": "scale"}) == SCALE_OPTIONS
+    nc = registry.policy_options("nc", {"preset": "scale"})
+    from stressbot_gym.planning.nc import SCALE_OPTIONS as NC_SCALE
+
+    assert nc == {"nc_options": NC_SCALE}
+    with pytest.raises(ValueError, match="policy random has no preset 'scale'; its presets: none"):
+        registry.policy_options("random", {"preset": "scale"})
