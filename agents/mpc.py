@@ -48,7 +48,7 @@ import math
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import fields, replace
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -135,6 +135,9 @@ class MPCPolicy(NCCAPolicy):
     """
 
     name = "mpc"
+    AUTO_PRESET: ClassVar[tuple[int, str] | None] = None
+    """No preset by swarm size: MPC's planning options were measured on 5-robot swarms only (its
+    ``scale`` preset is NC-CA's, given explicitly)."""
 
     def __init__(
         self,

@@ -302,6 +302,10 @@ class NCCAPolicy(NCPolicyBase):
     PRESETS: ClassVar[dict[str, Mapping[str, Any]]] = {"scale": SCALE_OPTIONS, "subgoal": SUBGOAL_OPTIONS}
     """Named option sets (``evaluate.py --policy-options ncca:preset=scale``): :data:`SCALE_OPTIONS`,
     :data:`SUBGOAL_OPTIONS`."""
+    AUTO_PRESET: ClassVar[tuple[int, str] | None] = (14, "scale")
+    """The preset ``evaluate.py`` (:func:`agents.registry.policy_options`) uses from 14 robots on when none
+    is given: on held-out Random14 episodes it was 3x faster than the defaults with less travel, on Random5
+    the defaults were faster and shorter (docs: the README's "Policy options")."""
 
     def __init__(
         self,

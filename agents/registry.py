@@ -217,23 +217,32 @@ def presets(spec: str) -> dict[str, Mapping[str, Any]]:
     return dict(getattr(_policy_type(spec), "PRESETS", {}))
 
 
-def policy_options(spec: str, given: Mapping[str, Any]) -> dict[str, Any]:
+def auto_preset(spec: str, n_robots: int) -> str | None:
+    """The preset ``spec``'s policy takes by itself for a swarm of ``n_robots`` (its class's
+    ``AUTO_PRESET = (from_n, name)``: ``ncca`` takes ``scale`` from 14 robots on), or None."""
+    auto = getattr(_policy_type(spec), "AUTO_PRESET", None)
+    return auto[1] if auto is not None and n_robots >= auto[0] else None
+
+
+def policy_options(spec: str, given: Mapping[str, Any], n_robots: int | None = None) -> dict[str, Any]:
     """``given`` (a ``preset`` name and options, as ``evaluate.py --policy-options`` takes them) as the
     keyword arguments of ``spec``'s policy: the preset's options, then the given ones over them.
 
-    Raises ``ValueError`` for an unknown option or preset, naming the nearest valid one; the values
-    themselves are checked by the policy's constructor.
+    Without a ``preset``, a swarm of ``n_robots`` gets the policy's :func:`auto_preset`;
+    ``preset="none"`` keeps the constructor's defaults. Raises ``ValueError`` for an unknown option or
+    preset, naming the nearest valid one; the values themselves are checked by the policy's constructor.
     """
     out: dict[str, Any] = {}
     named = presets(spec)
-    if "preset" in given:
-        preset = given["preset"]
+    preset = given.get("preset")
+    if "preset" not in given and n_robots is not None:
+        preset = auto_preset(spec, n_robots)
+    if preset is not None and preset != "none":
         if not isinstance(preset, str) or preset not in named:
             close = difflib.get_close_matches(str(preset), named, n=1)
             hint = f" (did you mean {close[0]!r}?)" if close else ""
-            raise ValueError(
-                f"policy {spec} has no preset {preset!r}{hint}; its presets: {', '.join(named) or 'none'}"
-            )
+            shown = ", ".join([*named, "none (the defaults)"])
+            raise ValueError(f"policy {spec} has no preset {preset!r}{hint}; its presets: {shown}")
         out.update(named[preset])
     valid = option_names(spec)
     for key, value in given.items():

@@ -50,7 +50,9 @@ class PolicySource(Protocol):
         """A fresh policy for ``env``."""
         ...
 
-    def policy_options(self, spec: str, given: Mapping[str, Any]) -> dict[str, Any]:
-        """The constructor options of ``spec`` that ``given`` (a ``preset`` name and options) asks for
-        (``ValueError`` for an unknown option or preset)."""
+    def policy_options(
+        self, spec: str, given: Mapping[str, Any], n_robots: int | None = None
+    ) -> dict[str, Any]:
+        """The constructor options of ``spec`` that ``given`` (a ``preset`` name and options) asks for,
+        on a swarm of ``n_robots`` (``ValueError`` for an unknown option or preset)."""
         ...

@@ -185,10 +185,12 @@ def resolve_policies(
 def make_policy(spec: str, env: Any, config: dict[str, Any], registry: PolicySource) -> Any:
     """``spec``'s policy on ``env`` with the sweep's seed, its ``--policy-options`` and, for a model
     file, this invocation's choices about it (:data:`RUNTIME_KEYS`)."""
-    given = (config.get("policy_options") or {}).get(spec)
-    options = registry.policy_options(spec, given) if given else {}
+    given = (config.get("policy_options") or {}).get(spec) or {}
     if registry.is_model_path(spec):
+        options = registry.policy_options(spec, given) if given else {}
         options.update({k: True for k in RUNTIME_KEYS if config.get(k)})
+    else:  # a scripted policy may choose a preset by swarm size (registry.auto_preset)
+        options = registry.policy_options(spec, given, env.unwrapped.scenario.n_robots)
     return registry.make_policy(spec, env, seed=config["seed"], **options)
 
 

@@ -206,3 +206,22 @@ def test_presets_expand_and_given_options_win():
     assert nc == {"nc_options": NC_SCALE}
     with pytest.raises(ValueError, match="policy random has no preset 'scale'; its presets: none"):
         registry.policy_options("random", {"preset": "scale"})
+
+
+def test_ncca_takes_its_scale_preset_from_14_robots_unless_told_otherwise():
+    from agents.ncca import SCALE_OPTIONS
+    from stressbot_gym.evaluation.sweep import make_policy
+
+    assert [registry.auto_preset("ncca", n) for n in (5, 13, 14, 254)] == [None, None, "scale", "scale"]
+    assert registry.auto_preset("mpc", 30) is None and registry.auto_preset("nc", 30) is None
+    assert registry.policy_options("ncca", {}, 14) == SCALE_OPTIONS
+    assert registry.policy_options("ncca", {"preset": "none"}, 14) == {}
+    assert registry.policy_options("ncca", {"d": 0.5}, 30) == {**SCALE_OPTIONS, "d": 0.5}
+
+    def subgoal(env_id: str, given: dict) -> float | None:
+        config = {"seed": 0, "policy_options": {"ncca": given} if given else {}}
+        return make_policy("ncca", gym.make(env_id), config, registry.REGISTRY).subgoal
+
+    assert subgoal("StressBot-Random14-v0", {}) == SCALE_OPTIONS["subgoal"]
+    assert subgoal("StressBot-Random14-v0", {"preset": "none"}) is None
+    assert subgoal("StressBot-Random5-v0", {}) is None
