@@ -7,7 +7,7 @@ Importing the package registers its Gymnasium ids, so
 from stressbot_gym.registration import register_envs, registered_ids
 from stressbot_gym.sim.groups import group_matrix, min_groups
 
-__version__ = "0.1.0"
+__version__ = "0.1.0"  # the one place of the version: pyproject.toml reads it (see CHANGELOG.md)
 __all__ = ["__version__", "group_matrix", "min_groups", "register_envs", "registered_ids"]
 
 register_envs()
