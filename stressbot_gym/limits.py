@@ -12,8 +12,10 @@ Nothing here imports gymnasium, torch or the policies.
 
 from __future__ import annotations
 
+import itertools
 import json
 import reprlib
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import yaml
@@ -94,6 +96,31 @@ def check_limit(value: float, limit: float, what: str, name: str) -> None:
     """``LimitError`` when ``value`` exceeds ``limit`` (the constant ``name`` of this module)."""
     if value > limit:
         raise LimitError(f"{what} is {value:,}, above the limit of {limit:,} ({name})")
+
+
+SETTING_LIMITS: dict[str, tuple[str, int]] = {
+    "n_envs": ("N_ENVS", N_ENVS),
+    "buffer_size": ("BUFFER_SIZE", BUFFER_SIZE),
+    "batch_size": ("BATCH_SIZE", BATCH_SIZE),
+}
+"""The SB3 settings that size an allocation, with their limits: ``{key: (limit name, limit)}``."""
+
+
+def check_settings(settings: Mapping[str, Any], what: Callable[[str], str]) -> None:
+    """``LimitError`` when an integer setting of :data:`SETTING_LIMITS` in ``settings`` (hyperparameters,
+    a model file's data) is above its limit; ``what(key)`` names it in the message."""
+    for key, (name, limit) in SETTING_LIMITS.items():
+        value = settings.get(key)
+        if isinstance(value, int) and not isinstance(value, bool):
+            check_limit(value, limit, what(key), name)
+
+
+def check_layers(layers: Sequence[int], what: str) -> int:
+    """``LimitError`` unless the hidden layer widths ``layers`` (one ``net_arch`` list) are within
+    :data:`NET_DEPTH` and :data:`NET_WIDTH`; returns their weight count, for :data:`NET_PARAMS`."""
+    check_limit(len(layers), NET_DEPTH, f"{what}: the number of layers", "NET_DEPTH")
+    check_limit(max(layers, default=0), NET_WIDTH, f"{what}: the widest layer", "NET_WIDTH")
+    return sum(a * b for a, b in itertools.pairwise(layers))
 
 
 def _depth(value: Any) -> int:

@@ -46,7 +46,6 @@ from __future__ import annotations
 
 import argparse
 import io
-import itertools
 import json
 import lzma
 import math
@@ -66,16 +65,12 @@ import numpy as np
 
 from stressbot_gym.io import atomic_write_bytes
 from stressbot_gym.limits import (
-    BATCH_SIZE,
-    BUFFER_SIZE,
     JSON_BYTES,
     META_TEXT_CHARS,
     MODEL_MEMBER_BYTES,
     MODEL_MEMBERS,
     MODEL_TOTAL_BYTES,
     N_CRITICS,
-    N_ENVS,
-    NET_DEPTH,
     NET_PARAMS,
     NET_WIDTH,
     ROLLOUT_STEPS,
@@ -85,7 +80,9 @@ from stressbot_gym.limits import (
     TENSOR_RECORDS,
     ZIP_ENTRY_BYTES,
     LimitError,
+    check_layers,
     check_limit,
+    check_settings,
     parse_json,
     short_repr,
 )
@@ -1020,13 +1017,7 @@ def _check_data_keys(model: Any, data: dict[str, Any], mf: ModelFile) -> None:
 def _check_sizes(data: dict[str, Any], kwargs: dict[str, Any], mf: ModelFile) -> None:
     """The buffers and networks the settings ask ``_setup_model`` to allocate, within the limits."""
     where = repr(str(mf.path))
-    for key, limit, name in (
-        ("n_envs", N_ENVS, "N_ENVS"),
-        ("buffer_size", BUFFER_SIZE, "BUFFER_SIZE"),
-        ("batch_size", BATCH_SIZE, "BATCH_SIZE"),
-    ):
-        if _is_int(data.get(key)):
-            check_limit(data[key], limit, f"{key} of {where}", name)
+    check_settings(data, lambda key: f"{key} of {where}")
     if _is_int(data.get("n_steps")) and _is_int(data.get("n_envs")):
         check_limit(
             data["n_steps"] * data["n_envs"], ROLLOUT_STEPS, f"n_steps x n_envs of {where}", "ROLLOUT_STEPS"
@@ -1044,9 +1035,7 @@ def _check_sizes(data: dict[str, Any], kwargs: dict[str, Any], mf: ModelFile) ->
             raise BadModelError(
                 f"{where}: policy_kwargs net_arch is {short_repr(arch)}; expected positive layer widths"
             )
-        check_limit(len(layers), NET_DEPTH, f"the number of layers in net_arch of {where}", "NET_DEPTH")
-        check_limit(max(layers, default=0), NET_WIDTH, f"a layer width in net_arch of {where}", "NET_WIDTH")
-        weights += sum(a * b for a, b in itertools.pairwise(layers))
+        weights += check_layers(layers, f"net_arch of {where}")
     check_limit(weights, NET_PARAMS, f"the hidden-layer weights of net_arch of {where}", "NET_PARAMS")
     # Each critic is a network of its own, and an extractor's width is a layer the net_arch omits.
     if _is_int(kwargs.get("n_critics")):

@@ -392,14 +392,14 @@ def _check_sizes(hp: Mapping[str, Any], source: str) -> None:
     ``n_steps`` alone is within the rollout limit here; with the run's number of envs (which
     ``--n-envs`` may set) it is checked by :func:`check_rollout`.
     """
-    for key, limit, name in (
-        ("n_envs", limits.N_ENVS, "N_ENVS"),
-        ("n_steps", limits.ROLLOUT_STEPS, "ROLLOUT_STEPS"),
-        ("buffer_size", limits.BUFFER_SIZE, "BUFFER_SIZE"),
-        ("batch_size", limits.BATCH_SIZE, "BATCH_SIZE"),
-    ):
-        if isinstance(hp.get(key), int):
-            within_limit(hp[key], limit, f"hyperparameter {key} ({source})", name)
+    try:
+        limits.check_settings(hp, lambda key: f"hyperparameter {key} ({source})")
+    except limits.LimitError as e:
+        raise UsageError(one_line(e)) from None
+    if isinstance(hp.get("n_steps"), int):
+        within_limit(
+            hp["n_steps"], limits.ROLLOUT_STEPS, f"hyperparameter n_steps ({source})", "ROLLOUT_STEPS"
+        )
 
 
 # --------------------------------------------------------------------------- SB3 keywords

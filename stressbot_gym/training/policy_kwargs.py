@@ -20,7 +20,6 @@ checked value is plain data (class names as their canonical strings) that goes i
 from __future__ import annotations
 
 import ast
-import itertools
 import math
 from collections.abc import Callable, Mapping
 from typing import Any
@@ -152,9 +151,10 @@ def _layers(key: str, v: Any) -> list[int]:
             f"policy_kwargs {key} must be a list of layer sizes (integers >= 1), got {short_repr(v)}"
         )
     # Checked here, before a policy is built: a net_arch of [40000, 40000] would allocate 6 GB.
-    within_limit(len(v), limits.NET_DEPTH, f"policy_kwargs {key}: the number of layers", "NET_DEPTH")
-    within_limit(max(v, default=0), limits.NET_WIDTH, f"policy_kwargs {key}: the widest layer", "NET_WIDTH")
-    weights = sum(a * b for a, b in itertools.pairwise(v))
+    try:
+        weights = limits.check_layers(v, f"policy_kwargs {key}")
+    except limits.LimitError as e:
+        raise UsageError(one_line(e)) from None
     within_limit(weights, limits.NET_PARAMS, f"policy_kwargs {key}: the hidden layers' weights", "NET_PARAMS")
     return list(v)
 

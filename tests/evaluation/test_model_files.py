@@ -15,15 +15,13 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from stable_baselines3 import PPO
+from tiny_model import ENV, META
 
 import evaluate
 from agents.registry import DEFAULT_MODEL
 from agents.sb3_policy import SB3Policy
 from stressbot_gym import model_files
 from stressbot_gym.model_files import UnsafeModelError, inspect_model, load_model, save_model
-
-ENV = "StressBot-OneRobot-v0"
-META = {"algo": "ppo", "env_id": ENV, "adapter": "discrete", "n_bins": 7, "env_kwargs": {}}
 
 
 class _Payload:
@@ -60,14 +58,6 @@ def _add_serialized(marker: Path):
         return json.dumps(d).encode()
 
     return edit
-
-
-@pytest.fixture(scope="module")
-def tiny(tmp_path_factory) -> Path:
-    model = PPO("MlpPolicy", gym.make("StressBot-OneRobot-Discrete-v0"), n_steps=32, batch_size=32, seed=0)
-    path = tmp_path_factory.mktemp("m") / "tiny.zip"
-    save_model(model, path, META)
-    return path
 
 
 @pytest.fixture(scope="module")

@@ -20,6 +20,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from stable_baselines3 import PPO
+from tiny_model import ENV, META
 
 import evaluate
 from agents.sb3_policy import SB3Policy
@@ -34,17 +35,6 @@ from stressbot_gym.model_files import (
     read_metadata,
     save_model,
 )
-
-ENV = "StressBot-OneRobot-v0"
-META = {"algo": "ppo", "env_id": ENV, "adapter": "discrete", "n_bins": 7, "env_kwargs": {}}
-
-
-@pytest.fixture(scope="module")
-def tiny(tmp_path_factory) -> Path:
-    model = PPO("MlpPolicy", gym.make("StressBot-OneRobot-Discrete-v0"), n_steps=32, batch_size=32, seed=0)
-    path = tmp_path_factory.mktemp("m") / "tiny.zip"
-    save_model(model, path, META)
-    return path
 
 
 @pytest.fixture
