@@ -10,18 +10,19 @@ Sections (``--sections``, default all):
 ``table2``
     StressBot-Random5-v0, cases = env seeds 0 .. N-1 (5 robots / 3 groups, starts and goals
     sampled in [0, 20]^2).  Per case: the collision-unaware minimum-effort plan
-    (:class:`agents.open_loop.OpenLoopNCPolicy` on ``collision="pass"``, so that its collisions are
-    counted rather than prevented) and NC-CA (:class:`agents.ncca.NCCAPolicy`, default options).
+    (:class:`stressbot_gym.agents.open_loop.OpenLoopNCPolicy` on ``collision="pass"``, so that its collisions
+    are
+    counted rather than prevented) and NC-CA (:class:`stressbot_gym.agents.ncca.NCCAPolicy`, default options).
 ``table3``
     StressBot-ObstaclesA-v0 and -B-v0, the same two policies (min travel added).
 ``rrt``
-    :class:`agents.rrt.CompositionRRTPolicy` on the first ``--rrt-cases`` Table II cases with a
+    :class:`stressbot_gym.agents.rrt.CompositionRRTPolicy` on the first ``--rrt-cases`` Table II cases with a
     ``--rrt-budget`` second search budget, pure (the paper's) and with NC goal connection.
 ``figures``
     Fig. 3 (composition RRT vs. Algorithm 1 on one case) and Fig. 4 (Algorithm 1 in the two obstacle
     environments) as PNG.
 
-Every NC-CA and RRT episode is re-checked by :func:`agents.replay.replay`, the independent fine
+Every NC-CA and RRT episode is re-checked by :func:`stressbot_gym.agents.replay.replay`, the independent fine
 sub-stepping replay of its actions (no use of the simulator's collision code); the tables count an
 episode as a success only if the replay finds it collision-free and at the goals.  A time-out is
 reported two ways: the policy's own (its step or time budget ran out, or it did not finish), and the
@@ -57,11 +58,11 @@ import numpy as np  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
 import stressbot_gym  # noqa: E402, F401  (registers the ids)
-from agents.ncca import NCCAPolicy  # noqa: E402
-from agents.open_loop import OpenLoopNCPolicy  # noqa: E402
-from agents.replay import EpisodeRecord, replay  # noqa: E402
-from agents.replay import record_episode as replay_record  # noqa: E402
-from agents.rrt import CompositionRRTPolicy  # noqa: E402
+from stressbot_gym.agents.ncca import NCCAPolicy  # noqa: E402
+from stressbot_gym.agents.open_loop import OpenLoopNCPolicy  # noqa: E402
+from stressbot_gym.agents.replay import EpisodeRecord, replay  # noqa: E402
+from stressbot_gym.agents.replay import record_episode as replay_record  # noqa: E402
+from stressbot_gym.agents.rrt import CompositionRRTPolicy  # noqa: E402
 from stressbot_gym.evaluation.backends import BackendError, add_backend_arguments, backend_from_args  # noqa: E402
 from stressbot_gym.io import append_csv_row  # noqa: E402
 from stressbot_gym.io import read_csv_rows as read_rows  # noqa: E402

@@ -35,7 +35,7 @@ from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
 PY = sys.executable
-MODEL = ROOT / "models" / "ppo_StressBot-TwoRobots-v0.zip"
+MODEL = ROOT / "stressbot_gym" / "models" / "ppo_StressBot-TwoRobots-v0.zip"
 """A shipped data-only model, the base of every crafted one (trained on StressBot-TwoRobots-v0)."""
 MAX_SECONDS = 60.0
 MAX_RSS_MB = 1200.0

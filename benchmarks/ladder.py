@@ -9,7 +9,8 @@
 Per rung (``--rungs``: ids, or ``ladder`` / ``paper`` for the registration's families, default
 ``ladder``; ``--paper`` adds ``paper``) the policies are the baselines (``--baselines``, default NC-CA,
 re-planning NC and random), the rung's shipped model (``default-model``, resolved per env as
-``evaluate.py`` does; :func:`agents.registry.default_model`) and, when present, the per-training-seed
+``evaluate.py`` does; :func:`stressbot_gym.agents.registry.default_model`) and, when present, the
+per-training-seed
 runs of train.py: ``runs/train/<algo>_<id>_s<seed>/model.zip``, the final model, as ``train.py --seeds``'s
 summary evaluates it (``--run-model best_model`` for the one its periodic evaluation picked), for the
 shipped model's ``<algo>_<id>`` and for ``maskable_ppo`` on each of the rung's RL option ids,
@@ -28,7 +29,8 @@ the training runs' ``evaluations.csv``), ``ladder.csv`` (the table as data, rewr
 and the markdown table printed at the end.  The run is resumable: an interrupted or repeated run plays
 only the missing (policy, episode) pairs; a model file's rows are keyed by its content hash, so a
 retrained model is played again.  The shipped models' scores go to ``--scores`` (default
-``models/scores.json``, keyed by file name, with the file's sha256): ``--hardest-shipped`` prints the
+``stressbot_gym/models/scores.json``, keyed by file name, with the file's sha256): ``--hardest-shipped``
+prints the
 hardest rung whose shipped model scored >= 80 % there and is still the same file (scripts/run.sh).
 
 Costs: NC-CA plans for seconds per episode on the 5-robot rungs (about 5 s on Random5Easy, 20 s on
@@ -50,8 +52,8 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from agents import registry  # noqa: E402
-from agents.registry import REGISTRY, NoShippedModelError  # noqa: E402
+from stressbot_gym.agents import registry  # noqa: E402
+from stressbot_gym.agents.registry import REGISTRY, NoShippedModelError  # noqa: E402
 from stressbot_gym.cli import UsageError, report_usage_error  # noqa: E402
 from stressbot_gym.evaluation import sweep as ev  # noqa: E402
 from stressbot_gym.evaluation.stats import summarize, t_mean_half_width, write_csv  # noqa: E402
@@ -322,7 +324,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, default=1, help="evaluation worker processes")
     p.add_argument("--out", default="results/ladder", help="output folder")
     p.add_argument(
-        "--scores", default=str(ROOT / "models" / "scores.json"), help="shipped models' scores file"
+        "--scores",
+        default=str(ROOT / "stressbot_gym" / "models" / "scores.json"),
+        help="shipped models' scores file",
     )
     p.add_argument(
         "--hardest-shipped",

@@ -35,7 +35,7 @@ import gymnasium as gym
 import numpy as np
 
 import stressbot_gym
-from agents import registry
+from stressbot_gym.agents import registry
 from stressbot_gym.evaluation.runner import run_episode
 from stressbot_gym.structured import CollisionFreeMask, group_free_inputs
 from stressbot_gym.wrappers import DEFAULT_N_BINS

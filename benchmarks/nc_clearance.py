@@ -5,10 +5,12 @@
     python benchmarks/nc_clearance.py --n 62 --nc clearance_repairs=0   # NC-CA's nc_options changed
     python benchmarks/nc_clearance.py --n 62 --set lead_margin=None     # another NCCAPolicy option
 
-NC-CA (``agents.ncca.SCALE_OPTIONS``) plans towards sub-goals at most ``--subgoal`` ahead of every
+NC-CA (``stressbot_gym.agents.ncca.SCALE_OPTIONS``) plans towards sub-goals at most ``--subgoal`` ahead of
+every
 robot and leaves a plan at its first predicted collision.  For case ``i`` of ``StressBot-Random<n>-v0``
 (``reset(seed=i)``) this solves that first plan twice on the same seed, NC with NC-CA's solver options
-without and with the clearance term (``plan_clearance``, as :class:`agents.ncca.NCCAPolicy` sets it),
+without and with the clearance term (``plan_clearance``, as :class:`stressbot_gym.agents.ncca.NCCAPolicy`
+sets it),
 and reports per method how many plans are solved and how many are collision-free (NC-CA follows
 those whole), and the medians of: ``first_collision`` (the first step the policy's own sweep
 predicts to collide, margin 0.01; the plan length when none), ``overlaps`` (pairs of footprints
@@ -47,9 +49,9 @@ def first_plan(
     """NC-CA's first NC plan on case ``case`` of size ``n`` (sub-goals), without or with the term.
 
     ``nc`` changes entries of NC-CA's ``nc_options`` and ``policy_options`` other options of
-    :data:`agents.ncca.SCALE_OPTIONS`; ``subgoal=None`` keeps its sub-goal distance.
+    :data:`stressbot_gym.agents.ncca.SCALE_OPTIONS`; ``subgoal=None`` keeps its sub-goal distance.
     """
-    from agents.ncca import SCALE_OPTIONS, NCCAPolicy
+    from stressbot_gym.agents.ncca import SCALE_OPTIONS, NCCAPolicy
     from stressbot_gym.planning.nc import solve_min_effort
 
     env = gym.make(f"StressBot-Random{n}-v0")
@@ -130,7 +132,7 @@ def main(argv: list[str] | None = None) -> int:
     for n, i, c in tqdm(jobs, disable=args.no_progress, desc="nc_clearance"):
         rows.setdefault((n, c), []).append(first_plan(n, i, args.subgoal, c, nc, policy_options))
     cols = ("first_collision", "overlaps", "steps", "travel", "time_s")
-    from agents.ncca import SCALE_OPTIONS
+    from stressbot_gym.agents.ncca import SCALE_OPTIONS
 
     extra = (f", nc_options changed: {nc}" if nc else "") + (
         f", options changed: {policy_options}" if policy_options else ""

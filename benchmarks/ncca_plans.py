@@ -4,10 +4,13 @@
     .venv/bin/python benchmarks/ncca_plans.py --env StressBot-Random5-v0 --starts 12 --plans 4 --k 40
 
 For each start ``env.reset(seed=i)`` (i < ``--starts``) it solves ``--plans`` NC plans of ``--k`` steps
-(NC-CA's own solver call: :meth:`agents.ncca.NCCAPolicy._solve_reaching`) and prints, over all plans:
+(NC-CA's own solver call: :meth:`stressbot_gym.agents.ncca.NCCAPolicy._solve_reaching`) and prints, over all
+plans:
 how many reach the goals, how many leave the arena, the mean index of the first predicted collision
-(:meth:`~agents.ncca.NCCAPolicy._first_collision`, the plan's end if none) and the mean step after which
-every robot is within the goal tolerance (:meth:`~agents.ncca.NCCAPolicy._tolerance_index`).  One row
+(:meth:`~stressbot_gym.agents.ncca.NCCAPolicy._first_collision`, the plan's end if none) and the mean step
+after which
+every robot is within the goal tolerance (:meth:`~stressbot_gym.agents.ncca.NCCAPolicy._tolerance_index`).
+One row
 per plan is written to ``--out`` (CSV) as it is solved.
 
 ``--replay N`` instead runs NC-CA (its defaults) on episodes ``0 .. N-1`` and re-checks each with the
@@ -28,7 +31,7 @@ import numpy as np
 from tqdm import tqdm
 
 import stressbot_gym  # noqa: F401  (registers the ids)
-from agents.ncca import NCCAPolicy
+from stressbot_gym.agents.ncca import NCCAPolicy
 
 FIELDS = ("start", "plan", "reaches", "leaves_arena", "first_collision", "tolerance_step", "k", "travel")
 
@@ -84,7 +87,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def replay_check(env_id: str, n: int, out: Path) -> int:
     """NC-CA on episodes ``0 .. n-1`` of ``env_id``, each re-checked by the independent replay."""
-    from agents.replay import record_episode, replay
+    from stressbot_gym.agents.replay import record_episode, replay
 
     env = gym.make(env_id)
     out.parent.mkdir(parents=True, exist_ok=True)

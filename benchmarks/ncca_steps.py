@@ -3,7 +3,8 @@
     .venv/bin/python benchmarks/ncca_steps.py --env StressBot-ObstaclesEasy-v0 --seeds 0 12
     .venv/bin/python benchmarks/ncca_steps.py --seeds 0 12 --options '{"live_turn": 0, "n_candidates": 4}'
 
-Plays NC-CA (:class:`agents.ncca.NCCAPolicy`, options ``--options`` as JSON over its defaults) on
+Plays NC-CA (:class:`stressbot_gym.agents.ncca.NCCAPolicy`, options ``--options`` as JSON over its defaults)
+on
 the seeds ``[a, b)`` of a rung with the one episode loop (:func:`stressbot_gym.evaluation.runner.run_episode`)
 and prints one line per episode: how it ended, its steps, the env's collisions, travel, and the
 policy's own counts (``n_plan_steps``, ``n_random_walk_steps``, ``n_walks``, ``n_creep_steps``,
@@ -22,7 +23,7 @@ from collections.abc import Sequence
 import gymnasium as gym
 
 import stressbot_gym  # noqa: F401  (registers the ids)
-from agents.ncca import NCCAPolicy
+from stressbot_gym.agents.ncca import NCCAPolicy
 from stressbot_gym.evaluation.runner import run_episode
 
 COUNTS = (

@@ -134,7 +134,7 @@ FIELDS = [
 
 def ncca_expert(env: Any, seed: int) -> Any:
     """The expert of the ``-bc`` configs: NC-CA with its defaults, reading the exact state."""
-    from agents.ncca import NCCAPolicy
+    from stressbot_gym.agents.ncca import NCCAPolicy
 
     return NCCAPolicy(env, seed=seed, check_values=False)
 

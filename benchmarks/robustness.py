@@ -22,11 +22,12 @@ and shared by every sweep.  Default levels: 0, 0.01, 0.05, 0.25, 1 (the suggeste
 are all past the point where every policy fails, see below).
 
 Policies (``--policies``)
-    ``nc``: :class:`agents.open_loop.ReplanningNCPolicy` with ``replan_on_deviation=False`` on
+    ``nc``: :class:`stressbot_gym.agents.open_loop.ReplanningNCPolicy` with ``replan_on_deviation=False`` on
     ``collision="pass"``: the paper's collision-unaware minimum-effort plan, solved once from the
     start and played blindly.  The episode ends when the plan is used up (or at the goals); its
     final error is where the imperfect robots end up.
-    ``ncca``: :class:`agents.ncca.NCCAPolicy` with its defaults on the default ``collision="stop"``
+    ``ncca``: :class:`stressbot_gym.agents.ncca.NCCAPolicy` with its defaults on the default
+    ``collision="stop"``
     (Algorithm 1; it re-plans from the actual state whenever the state deviates from the plan by
     more than ``replan_tolerance = 1e-6``).
     ``ncca_tol``: the same with ``replan_tolerance = --replan-tolerance`` (default 0.05, half the
@@ -176,19 +177,19 @@ class PolicySpec:
 
 
 def _nc(env: Any, seed: int, time_budget: float, replan_tolerance: float) -> Any:
-    from agents.open_loop import OpenLoopNCPolicy
+    from stressbot_gym.agents.open_loop import OpenLoopNCPolicy
 
     return OpenLoopNCPolicy(env, seed=seed, replan_on_deviation=False, time_budget=time_budget)
 
 
 def _ncca(env: Any, seed: int, time_budget: float, replan_tolerance: float) -> Any:
-    from agents.ncca import NCCAPolicy
+    from stressbot_gym.agents.ncca import NCCAPolicy
 
     return NCCAPolicy(env, seed=seed, time_budget=time_budget)
 
 
 def _ncca_tol(env: Any, seed: int, time_budget: float, replan_tolerance: float) -> Any:
-    from agents.ncca import NCCAPolicy
+    from stressbot_gym.agents.ncca import NCCAPolicy
 
     return NCCAPolicy(env, seed=seed, time_budget=time_budget, replan_tolerance=replan_tolerance)
 

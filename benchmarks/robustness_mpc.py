@@ -4,7 +4,8 @@
     .venv/bin/python -m benchmarks.robustness_mpc --quick       # 2 cases each, levels 0 and 0.05
     .venv/bin/python -m benchmarks.robustness_mpc --cases 10,5,5 --levels 0.05 0.25 --policies mpc
     .venv/bin/python -m benchmarks.robustness_mpc --sweeps misfire,drive,turn,radius --cases 10,5,5
-    .venv/bin/python -m benchmarks.robustness_mpc --policies models --model Random5=models/ppo_X.zip
+    .venv/bin/python -m benchmarks.robustness_mpc --policies models --model
+    Random5=stressbot_gym/models/ppo_X.zip
     .venv/bin/python -m benchmarks.robustness_mpc --resume      # finish an interrupted run
     .venv/bin/python -m benchmarks.robustness_mpc --resume --time-limit 0   # only the table and figure
 
@@ -19,11 +20,11 @@ table, the CSV and the figure.  Case ``i`` of a scenario is ``env.reset(seed=see
 policy reset to the same seed, so every policy and level faces the same layouts (``--seed``,
 default 0).
 
-Policies (``--policies``) are the registry's names (``agents/registry.py``): ``mpc``
-(:class:`agents.mpc.MPCPolicy`), ``ncca`` and ``nc`` (re-planning minimum effort), all on the
+Policies (``--policies``) are the registry's names (``stressbot_gym/agents/registry.py``): ``mpc``
+(:class:`stressbot_gym.agents.mpc.MPCPolicy`), ``ncca`` and ``nc`` (re-planning minimum effort), all on the
 scenario's default ``collision="stop"``, each with ``time_budget = --time-budget`` seconds of
 planning (default 30; NC-CA's own default is 120); and ``models``: the learned models that apply to
-a scenario, i.e. the shipped ``models/<algo>_<id>.zip`` whose id (native or adapter, e.g.
+a scenario, i.e. the shipped ``stressbot_gym/models/<algo>_<id>.zip`` whose id (native or adapter, e.g.
 ``StressBot-Random5-EgoSafe-v0``) belongs to it, plus any ``--model SCENARIO=PATH``.  None is
 shipped for these scenarios yet; the run says so and goes on.
 
@@ -62,7 +63,6 @@ if str(ROOT) not in sys.path:  # run as a script too, not only with -m
 import numpy as np  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
-from agents.registry import is_model_path, label  # noqa: E402
 from benchmarks.robustness import (  # noqa: E402
     NOISE_FIELDS,
     SWEEPS,
@@ -77,6 +77,7 @@ from benchmarks.robustness import (  # noqa: E402
     resumed_rows,
     write_summary,
 )
+from stressbot_gym.agents.registry import MODELS_DIR, is_model_path, label  # noqa: E402
 from stressbot_gym.registration import native_id  # noqa: E402
 from stressbot_gym.sim.uncertainty import Actuation  # noqa: E402
 
@@ -88,7 +89,7 @@ QUICK_LEVELS = (0.0, 0.05)
 POLICIES = ("mpc", "ncca", "nc", "models")
 TIME_BUDGET = 30.0
 OUT = Path("results/robustness_mpc")
-MODELS = Path(__file__).resolve().parent.parent / "models"
+MODELS = MODELS_DIR
 
 FIELDS = (
     "env",
@@ -195,10 +196,10 @@ def run_episode(
 ) -> dict[str, Any]:
     """Play one episode (:func:`benchmarks.robustness.play_case`) and return its :data:`FIELDS` row.
 
-    ``policy`` is the column label and ``spec`` what :func:`agents.registry.make_policy` builds
+    ``policy`` is the column label and ``spec`` what :func:`stressbot_gym.agents.registry.make_policy` builds
     (default: the label); scripted policies get ``time_budget = budget``, model files run as given.
     """
-    from agents.registry import make_policy
+    from stressbot_gym.agents.registry import make_policy
 
     spec = spec or policy
     act = actuation(sweep, level)

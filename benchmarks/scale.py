@@ -12,16 +12,19 @@ Methods (``--methods``, comma separated; see :data:`METHODS`):
 
 * ``nc``          today's NC solver as it stands (``solve_min_effort`` with its defaults): the baseline;
 * ``nc-scale``    NC with :data:`stressbot_gym.planning.nc.SCALE_OPTIONS` (issue 14);
-* ``ncca-paper``  NC-CA as the paper's Algorithm 1 (:data:`agents.ncca.PAPER_OPTIONS`);
+* ``ncca-paper``  NC-CA as the paper's Algorithm 1 (:data:`stressbot_gym.agents.ncca.PAPER_OPTIONS`);
 * ``ncca``        NC-CA with its defaults (issue 12);
-* ``ncca-subgoal`` NC-CA with :data:`agents.ncca.SUBGOAL_OPTIONS` (issue 14's sub-goals alone, the
+* ``ncca-subgoal`` NC-CA with :data:`stressbot_gym.agents.ncca.SUBGOAL_OPTIONS` (issue 14's sub-goals alone,
+the
   ``ncca-scale`` of the 2026-12-15 table);
-* ``ncca-scale``  NC-CA with :data:`agents.ncca.SCALE_OPTIONS` (issue 14: sub-goals, NC's clearance
+* ``ncca-scale``  NC-CA with :data:`stressbot_gym.agents.ncca.SCALE_OPTIONS` (issue 14: sub-goals, NC's
+clearance
   term with repairs, capped leading drives);
 * ``--variant NAME:key=value,...`` adds an NC method with those options (ablations), e.g.
   ``--variant nc-nolp:adjoint=True,steps_per_robot=6``;
 * ``--ncca-variant NAME:key=value,...`` adds an NC-CA method: ``ncca-scale`` with those
-  :class:`~agents.ncca.NCCAPolicy` options changed, e.g. ``--ncca-variant ncca-c8:n_candidates=8``;
+  :class:`~stressbot_gym.agents.ncca.NCCAPolicy` options changed, e.g. ``--ncca-variant
+  ncca-c8:n_candidates=8``;
   ``nc.KEY=value`` changes one of its ``nc_options``, ``base='ncca-subgoal'`` starts from another
   NC-CA method.
 
@@ -110,19 +113,19 @@ def _nc_scale() -> dict[str, Any]:
 
 
 def _ncca_paper() -> dict[str, Any]:
-    from agents.ncca import PAPER_OPTIONS
+    from stressbot_gym.agents.ncca import PAPER_OPTIONS
 
     return dict(PAPER_OPTIONS)
 
 
 def _ncca_scale() -> dict[str, Any]:
-    from agents.ncca import SCALE_OPTIONS
+    from stressbot_gym.agents.ncca import SCALE_OPTIONS
 
     return dict(SCALE_OPTIONS)
 
 
 def _ncca_subgoal() -> dict[str, Any]:
-    from agents.ncca import SUBGOAL_OPTIONS
+    from stressbot_gym.agents.ncca import SUBGOAL_OPTIONS
 
     return dict(SUBGOAL_OPTIONS)
 
@@ -132,8 +135,10 @@ METHODS: dict[str, Method] = {
     "nc-scale": Method("nc", _nc_scale, "NC with planning.nc.SCALE_OPTIONS"),
     "ncca-paper": Method("ncca", _ncca_paper, "NC-CA, the paper's Algorithm 1"),
     "ncca": Method("ncca", dict, "NC-CA with its defaults"),
-    "ncca-subgoal": Method("ncca", _ncca_subgoal, "NC-CA with agents.ncca.SUBGOAL_OPTIONS (sub-goals only)"),
-    "ncca-scale": Method("ncca", _ncca_scale, "NC-CA with agents.ncca.SCALE_OPTIONS"),
+    "ncca-subgoal": Method(
+        "ncca", _ncca_subgoal, "NC-CA with stressbot_gym.agents.ncca.SUBGOAL_OPTIONS (sub-goals only)"
+    ),
+    "ncca-scale": Method("ncca", _ncca_scale, "NC-CA with stressbot_gym.agents.ncca.SCALE_OPTIONS"),
 }
 
 
@@ -160,8 +165,8 @@ def parse_variant(text: str, kind: str = "nc") -> tuple[str, Method]:
     """``"NAME:key=value,key=value"`` -> an extra method with those options.
 
     ``kind="nc"`` (``--variant``): ``solve_min_effort`` options.  ``kind="ncca"``
-    (``--ncca-variant``): :class:`agents.ncca.NCCAPolicy` keywords over ``ncca-scale``'s
-    (:data:`agents.ncca.SCALE_OPTIONS`), e.g. ``ncca-c8:n_candidates=8``; a key ``nc.NAME`` sets
+    (``--ncca-variant``): :class:`stressbot_gym.agents.ncca.NCCAPolicy` keywords over ``ncca-scale``'s
+    (:data:`stressbot_gym.agents.ncca.SCALE_OPTIONS`), e.g. ``ncca-c8:n_candidates=8``; a key ``nc.NAME`` sets
     one of its ``nc_options`` (``ncca-w10:nc.clearance_weight=10.0``), and ``base=METHOD`` starts from
     another NC-CA method's options (``ncca-c8:base='ncca-subgoal',n_candidates=8``).  Values are
     Python literals read by :func:`ast.literal_eval` (numbers, booleans, strings, None), never
@@ -184,7 +189,7 @@ def parse_variant(text: str, kind: str = "nc") -> tuple[str, Method]:
         return name, Method("nc", lambda: dict(options), f"NC with {options}")
     import inspect
 
-    from agents.ncca import NCCAPolicy
+    from stressbot_gym.agents.ncca import NCCAPolicy
     from stressbot_gym.planning.nc import NCOptions
 
     base_name = options.pop("base", "ncca-scale")
@@ -246,8 +251,8 @@ def run_ncca(
     n: int, case: int, options: dict[str, Any], time_budget: float | None, substep: float = REPLAY_SUBSTEP
 ) -> dict[str, Any]:
     """One NC-CA episode on case ``case`` of size ``n``, replay-verified."""
-    from agents.ncca import NCCAPolicy
-    from agents.replay import record_episode
+    from stressbot_gym.agents.ncca import NCCAPolicy
+    from stressbot_gym.agents.replay import record_episode
 
     env = gym.make(env_id(n))
     opts = dict(options)

@@ -2,7 +2,7 @@
 # Install everything (scripts/setup.sh), then run the main job (results under results/):
 #  1. evaluate.py on its defaults: NC-CA, NC, random and the shipped model on the default rung;
 #  2. the hardest rung where a shipped learned model reached >= 80 % (the score benchmarks/ladder.py
-#     recorded in models/scores.json for that very file, checked by its sha256), NC-CA beside it,
+#     recorded in stressbot_gym/models/scores.json for that very file, checked by its sha256), NC-CA beside it,
 #     RUN_EPISODES (default 30) held-out episodes; skipped when that rung is the default one;
 #  3. the paper-scenario comparison: NC-CA and NC on the paper's Random5, ObstaclesA/B and Paper6,
 #     PAPER_EPISODES (default 3) episodes each, so the whole job stays a few minutes.
@@ -18,7 +18,7 @@ default_env="$(.venv/bin/python -c 'import evaluate; print(evaluate.DEFAULT_ENV)
 hardest="$(.venv/bin/python benchmarks/ladder.py --hardest-shipped || true)"
 echo
 if [ -z "$hardest" ]; then
-  echo "run.sh: no shipped learned model has a recorded score >= 80 % on any rung (models/scores.json)"
+  echo "run.sh: no shipped learned model has a recorded score >= 80 % on any rung (stressbot_gym/models/scores.json)"
 elif [ "$hardest" = "$default_env" ]; then
   echo "run.sh: the hardest rung where a shipped learned model reached >= 80 % is the default one, $hardest (above)"
 else

@@ -20,9 +20,8 @@ FAMILIES = {
     "scale": "large swarms",
 }
 TOOLS = (
-    ("evaluate.py", "every policy on the same seeded episodes: tables, CSV / JSON, plots, videos"),
-    ("train.py", "an SB3 agent (PPO, A2C, DQN, SAC, TD3, MaskablePPO) on a StressBot id"),
-    ("benchmarks/", "the scripts that measure every figure the README quotes"),
+    ("stressbot-evaluate", "every policy on the same seeded episodes: tables, CSV / JSON, plots, videos"),
+    ("stressbot-train", "an SB3 agent (PPO, A2C, DQN, SAC, TD3, MaskablePPO) on a StressBot id"),
 )
 
 
@@ -40,11 +39,12 @@ def overview() -> str:
         f"plus {len(adapter_ids())} adapter ids (actions SB3 accepts) and {len(rl_option_ids())} RL option "
         "ids (python -m stressbot_gym --ids lists them all)"
     )
-    lines += ["", "tools, run from the repository (each has --help):"]
-    lines += [f"  {name:<14} {what}" for name, what in TOOLS]
+    lines += ["", "tools (each has --help; in a checkout also python train.py / python evaluate.py):"]
+    lines += [f"  {name:<20} {what}" for name, what in TOOLS]
     lines += [
         "",
-        'gymnasium.make("StressBot-Paper6-v0") after `import stressbot_gym`; the README has the rest.',
+        'gymnasium.make("StressBot-Paper6-v0") after `import stressbot_gym`; the README and docs/ '
+        "have the rest.",
     ]
     return "\n".join(lines)
 

@@ -19,7 +19,8 @@ Owns the rules that make the tools safe to point at a folder someone else made, 
 - what is read back is bounded (:mod:`stressbot_gym.limits`): JSON files by size and depth, JSONL
   lines by length, folders by the number of entries walked.
 
-Paths outside any marked folder (a benchmark's CSV, ``models/scores.json``) are written atomically as
+Paths outside any marked folder (a benchmark's CSV, ``stressbot_gym/models/scores.json``) are written
+atomically as
 before; the folder rules apply below the nearest folder that carries a marker.
 
 Nothing here imports gymnasium, torch or the policies; the training and evaluation libraries build on it.

@@ -552,7 +552,8 @@ def wrap_rl_env(
     pad_robots: int | None = None,
 ) -> gym.Env:
     """Wrap an existing native StressBot env in the options of this module, in the documented order
-    (what :func:`make_rl_env` builds; ``agents.sb3_policy`` wraps the env it is evaluated on alike).
+    (what :func:`make_rl_env` builds; ``stressbot_gym.agents.sb3_policy`` wraps the env it is evaluated on
+    alike).
 
     Args:
         env: a StressBot env with the native ``(group, u)`` action (possibly wrapped).

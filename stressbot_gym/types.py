@@ -27,7 +27,8 @@ Action: TypeAlias = tuple[int, "FloatArray | float"]
 
 
 class PolicySource(Protocol):
-    """Turns policy names into policies: what the evaluation library asks of ``agents.registry``.
+    """Turns policy names into policies: what the evaluation library asks of
+    ``stressbot_gym.agents.registry``.
 
     The library takes one as an argument instead of importing the policies, so that imports run
     downward (``stressbot_gym`` never imports ``agents``). It must pickle (worker processes get it).

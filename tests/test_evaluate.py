@@ -22,7 +22,7 @@ from hypothesis import strategies as st
 from stable_baselines3 import PPO
 
 import evaluate
-from agents import registry
+from stressbot_gym.agents import registry
 from stressbot_gym.evaluation.stats import SUMMARY_FIELDS
 from stressbot_gym.io import MARKER, DirLock, claim_output_dir
 from stressbot_gym.model_files import save_model

@@ -10,8 +10,8 @@ from pathlib import Path
 import gymnasium as gym
 import pytest
 
-from agents import registry
 from benchmarks import ladder
+from stressbot_gym.agents import registry
 from stressbot_gym.model_files import save_model
 
 pytest.importorskip("sb3_contrib")

@@ -1,9 +1,10 @@
 """The house rules of the package layout: import edges run downward, public paths keep working.
 
-Layers, top to bottom: the CLIs (``train.py``, ``evaluate.py``) and ``benchmarks/``; the policies in
-``agents/``; the environment (``stressbot_gym.envs``, registration, wrappers, rendering); the
-planning maths (``stressbot_gym.planning``) and the analysis; the simulator (``stressbot_gym.sim``).
-The independent checker (``stressbot_gym.verification``) stands apart from all of them.
+Layers, top to bottom: the CLIs (``stressbot_gym.commands``, behind ``train.py`` and ``evaluate.py``) and
+``benchmarks/``; the policies in ``stressbot_gym.agents`` (``agents`` in a checkout); the environment
+(``stressbot_gym.envs``, registration, wrappers, rendering); the planning maths (``stressbot_gym.planning``)
+and the analysis; the simulator (``stressbot_gym.sim``). The independent checker
+(``stressbot_gym.verification``) stands apart from all of them.
 """
 
 from __future__ import annotations
@@ -20,6 +21,10 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 PKG = ROOT / "stressbot_gym"
+POLICIES = PKG / "agents"
+COMMANDS = PKG / "commands"
+TOOLS = ("agents", "stressbot_gym.commands", "train", "evaluate", "benchmarks")
+"""What no module of the package imports (``agents`` is the checkout's alias, never used inside)."""
 
 
 def _modules(folder: Path) -> list[Path]:
@@ -45,9 +50,18 @@ def _hits(path: Path, banned: tuple[str, ...]) -> list[str]:
     return sorted(m for m in _imports(path) if any(m == b or m.startswith(b + ".") for b in banned))
 
 
-@pytest.mark.parametrize("path", _modules(PKG), ids=lambda p: str(p.relative_to(ROOT)))
+def _library() -> list[Path]:
+    return [p for p in _modules(PKG) if not p.is_relative_to(POLICIES) and not p.is_relative_to(COMMANDS)]
+
+
+@pytest.mark.parametrize("path", _library(), ids=lambda p: str(p.relative_to(ROOT)))
 def test_library_never_imports_policies_or_scripts(path: Path) -> None:
-    assert not _hits(path, ("agents", "train", "evaluate", "benchmarks"))
+    assert not _hits(path, (*TOOLS, "stressbot_gym.agents"))
+
+
+@pytest.mark.parametrize("path", _modules(POLICIES), ids=lambda p: str(p.relative_to(ROOT)))
+def test_policies_never_import_the_tools(path: Path) -> None:
+    assert not _hits(path, TOOLS)
 
 
 LOWER = ("sim", "planning", "verification")
@@ -70,7 +84,7 @@ def test_simulator_imports_nothing_above_it(path: Path) -> None:
 
 @pytest.mark.parametrize("path", _modules(PKG / "analysis"), ids=lambda p: str(p.relative_to(ROOT)))
 def test_analysis_imports_planning_not_policies(path: Path) -> None:
-    assert not _hits(path, ("agents", "gymnasium", "stressbot_gym.envs"))
+    assert not _hits(path, ("agents", "stressbot_gym.agents", "gymnasium", "stressbot_gym.envs"))
 
 
 def test_checker_imports_only_numpy_and_shared_types() -> None:
@@ -119,7 +133,7 @@ def test_every_module_says_what_it_owns(path: Path) -> None:
     assert doc and len(doc.split()) >= 5, f"{path} has no opening docstring"
 
 
-@pytest.mark.parametrize("path", _modules(ROOT / "agents"), ids=lambda p: str(p.relative_to(ROOT)))
+@pytest.mark.parametrize("path", _modules(POLICIES), ids=lambda p: str(p.relative_to(ROOT)))
 def test_no_policy_imports_another_modules_private_helpers(path: Path) -> None:
     tree = ast.parse(path.read_text())
     for node in ast.walk(tree):
@@ -133,19 +147,24 @@ def test_no_policy_imports_another_modules_private_helpers(path: Path) -> None:
 
 
 PUBLIC = [
-    ("agents.nc", "solve_min_effort"),
-    ("agents.nc", "NCResult"),
-    ("agents.ncca", "NCCAPolicy"),
-    ("agents.ncca", "SweepChecker"),
-    ("agents.rrt", "CompositionRRTPolicy"),
-    ("agents.open_loop", "OpenLoopNCPolicy"),
-    ("agents.open_loop", "ScriptedPolicy"),
-    ("agents.scripted", "ScriptedPolicy"),
-    ("agents.random_policy", "RandomPolicy"),
-    ("agents.replay", "replay"),
-    ("agents.replay", "record_episode"),
+    ("stressbot_gym.agents.nc", "solve_min_effort"),
+    ("stressbot_gym.agents.nc", "NCResult"),
+    ("stressbot_gym.agents.ncca", "NCCAPolicy"),
+    ("stressbot_gym.agents.ncca", "SweepChecker"),
+    ("stressbot_gym.agents.rrt", "CompositionRRTPolicy"),
+    ("stressbot_gym.agents.open_loop", "OpenLoopNCPolicy"),
+    ("stressbot_gym.agents.open_loop", "ScriptedPolicy"),
+    ("stressbot_gym.agents.scripted", "ScriptedPolicy"),
+    ("stressbot_gym.agents.random_policy", "RandomPolicy"),
+    ("stressbot_gym.agents.replay", "replay"),
+    ("stressbot_gym.agents.replay", "record_episode"),
     ("agents", "NCCAPolicy"),
     ("agents", "ScriptedPolicy"),
+    ("agents.ncca", "NCCAPolicy"),
+    ("agents.registry", "REGISTRY"),
+    ("stressbot_gym.agents", "NCCAPolicy"),
+    ("stressbot_gym.commands.evaluate", "main"),
+    ("stressbot_gym.commands.train", "main"),
     ("stressbot_gym", "group_matrix"),
     ("stressbot_gym.analysis", "accessibility_rank"),
     ("stressbot_gym.sim", "pfsm"),
@@ -165,18 +184,39 @@ def test_public_import_paths_work(module: str, name: str) -> None:
 
 
 def test_moved_names_are_the_same_objects() -> None:
-    import agents.nc
-    import agents.ncca
-    import agents.open_loop
-    import agents.replay
-    import agents.scripted
+    import stressbot_gym.agents.nc
+    import stressbot_gym.agents.ncca
+    import stressbot_gym.agents.open_loop
+    import stressbot_gym.agents.replay
+    import stressbot_gym.agents.scripted
     import stressbot_gym.planning as planning
     import stressbot_gym.verification as verification
 
-    assert agents.nc.solve_min_effort is planning.solve_min_effort
-    assert agents.ncca.SweepChecker is planning.SweepChecker
-    assert agents.replay.replay is verification.replay
-    assert agents.open_loop.ScriptedPolicy is agents.scripted.ScriptedPolicy
+    assert stressbot_gym.agents.nc.solve_min_effort is planning.solve_min_effort
+    assert stressbot_gym.agents.ncca.SweepChecker is planning.SweepChecker
+    assert stressbot_gym.agents.replay.replay is verification.replay
+    assert stressbot_gym.agents.open_loop.ScriptedPolicy is stressbot_gym.agents.scripted.ScriptedPolicy
+
+
+def test_the_checkout_alias_is_the_package_itself() -> None:
+    # One module object under both names: classes compare equal and a pickle names one module.
+    import agents.ncca
+    import agents.registry
+
+    import agents
+    import stressbot_gym.agents
+    import stressbot_gym.agents.ncca
+    import stressbot_gym.agents.registry
+
+    assert agents is stressbot_gym.agents
+    assert agents.ncca is stressbot_gym.agents.ncca
+    assert agents.registry.REGISTRY is stressbot_gym.agents.registry.REGISTRY
+    assert agents.ncca.NCCAPolicy.__module__ == "stressbot_gym.agents.ncca"
+
+
+def test_the_checkout_alias_leaves_unknown_names_unknown() -> None:
+    with pytest.raises(ModuleNotFoundError):
+        importlib.import_module("agents.no_such_policy")
 
 
 def test_registered_ids_are_registered() -> None:

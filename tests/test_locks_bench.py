@@ -50,7 +50,7 @@ def test_command_prints_the_table_and_writes_the_csv(tmp_path, capsys):
 
 
 def test_lookaheads_play_each_model_behind_each_mask_and_scripted_policies_once(capsys):
-    from agents import registry
+    from stressbot_gym.agents import registry
 
     model = str(registry.DEFAULT_MODEL)  # MaskablePPO on TwoRobots-EgoSafe
     argv = ["--env", "StressBot-TwoRobots-v0", "--episodes", "1", "--policies", model, "random"]

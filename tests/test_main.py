@@ -20,7 +20,7 @@ def test_the_overview_names_every_native_id_and_the_tools(capsys):
     assert cli.main([]) == 0
     out = capsys.readouterr().out
     assert all(eid in out for eid in registered_ids())
-    assert "evaluate.py" in out and "train.py" in out and stressbot_gym.__version__ in out
+    assert "stressbot-evaluate" in out and "stressbot-train" in out and stressbot_gym.__version__ in out
 
 
 def test_python_dash_m_runs_it():

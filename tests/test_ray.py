@@ -81,7 +81,7 @@ RUN = "ppo_StressBot-OneRobot-Discrete-v0"
 
 
 def test_train_seeds_on_ray_make_what_seed_s_makes(cluster, tmp_path):
-    from agents.sb3_policy import load_model
+    from stressbot_gym.agents.sb3_policy import load_model
 
     out = tmp_path / "runs"
     ray_args = ["--backend", "ray", "--out", str(out), "--heldout-episodes", "2"]

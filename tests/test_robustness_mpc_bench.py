@@ -9,8 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from agents.registry import DEFAULT_MODEL
 from benchmarks import robustness_mpc as bench
+from stressbot_gym.agents.registry import DEFAULT_MODEL
 
 
 def _rows(path: Path) -> list[dict[str, str]]:

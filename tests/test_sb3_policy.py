@@ -14,8 +14,8 @@ from stable_baselines3 import DQN, PPO, SAC
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
 import stressbot_gym  # noqa: F401
-from agents import registry
-from agents.sb3_policy import SB3Policy
+from stressbot_gym.agents import registry
+from stressbot_gym.agents.sb3_policy import SB3Policy
 from stressbot_gym.model_files import UnsafeModelError, algo_class, load_model, read_metadata, save_model
 from stressbot_gym.wrappers import unwrap_adapter
 
@@ -213,7 +213,7 @@ def test_shipped_default_models_match_the_default_rung():
     import train
 
     for path, algo in ((registry.DEFAULT_MODEL, "maskable_ppo"), (registry.PPO_MODEL, train.DEFAULT_ALGO)):
-        assert path.is_file(), "the default models must be shipped in models/"
+        assert path.is_file(), "the default models must be shipped in stressbot_gym/models/"
         assert path.stat().st_size < 2 * 1024 * 1024
         meta = read_metadata(path)
         assert meta["env_id"] == train.DEFAULT_ENV == evaluate.DEFAULT_ENV

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 import train
-from agents.sb3_policy import SB3Policy, load_model, read_metadata
+from stressbot_gym.agents.sb3_policy import SB3Policy, load_model, read_metadata
 from stressbot_gym.training.config import DEFAULT_ADAPTER, DEFAULT_ALGO, DEFAULT_ENV, OFF_POLICY, build_config
 from stressbot_gym.training.hyperparams import build_model_kwargs, hyperparams_file, normalize_kwargs
 from stressbot_gym.training.runs import default_run_dir, latest_checkpoint

@@ -267,12 +267,17 @@ def test_rl_zoo3_trains_on_an_adapter_id_with_the_repo_hyperparams(tmp_path):
     import sys
     from pathlib import Path
 
-    from agents.sb3_policy import SB3Policy
+    from stressbot_gym.agents.sb3_policy import SB3Policy
 
     root = Path(__file__).resolve().parent.parent
     env_id = "StressBot-OneRobot-Discrete-v0"
     cmd = [sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo", "--env", env_id]
-    cmd += ["--gym-packages", "stressbot_gym", "-conf", str(root / "hyperparams" / "ppo.yml")]
+    cmd += [
+        "--gym-packages",
+        "stressbot_gym",
+        "-conf",
+        str(root / "stressbot_gym" / "hyperparams" / "ppo.yml"),
+    ]
     cmd += ["-n", "128", "-f", str(tmp_path), "--eval-freq", "-1", "--seed", "0", "--hyperparams", "n_envs:1"]
     cmd += ["n_steps:64", "batch_size:32"]
     result = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=300)

@@ -7,7 +7,8 @@
 * :func:`move_behind`: the 6-robot move of Fig. 2d, to goals behind robots that only drive forward.
 
 All solving goes through :func:`stressbot_gym.planning.nc.solve_min_effort` (imported downward: the
-analysis never imports :mod:`agents`).  :func:`solve_primitive` and :func:`repeat_primitive` take a
+analysis never imports :mod:`stressbot_gym.agents`).  :func:`solve_primitive` and :func:`repeat_primitive`
+take a
 :class:`~stressbot_gym.sim.robot.RobotModel` in place of ``groups`` (and :func:`move_behind` as
 ``robot=``): it supplies the allocation, radii and ``u_max``, and loose values passed beside it must
 agree with it (``ValueError`` otherwise).  This module imports no gymnasium.

@@ -1,7 +1,7 @@
 """The environment's public, frozen state snapshot: what planners read instead of private env fields.
 
 :meth:`stressbot_gym.envs.StressBotEnv.snapshot` returns an :class:`EnvState`; the scripted
-policies (:mod:`agents.scripted`) plan from it.  No gymnasium here.
+policies (:mod:`stressbot_gym.agents.scripted`) plan from it.  No gymnasium here.
 """
 
 from __future__ import annotations

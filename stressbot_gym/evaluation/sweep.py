@@ -131,7 +131,8 @@ def resolve_policies(
     ``config["policy_options"]`` (``evaluate.py --policy-options``: by policy as given, a ``preset`` and
     options) is re-keyed by resolved spec, checked by building each policy with them, and labels that
     policy's rows (:func:`option_label`); options for a policy not among ``specs`` are an error.
-    ``registry`` turns names into policies (``agents.registry.REGISTRY``; the library never imports
+    ``registry`` turns names into policies (``stressbot_gym.agents.registry.REGISTRY``; the library never
+    imports
     the policies itself).
     """
     env = make_env(config)

@@ -11,7 +11,7 @@
   estimates and misfire detection from observed motion (for closed-loop planners such as ``mpc``).
 
 Imports run downward only: this package uses :mod:`stressbot_gym.sim` and never imports gymnasium,
-the environment or :mod:`agents` (the policies built on it).
+the environment or :mod:`stressbot_gym.agents` (the policies built on it).
 """
 
 from stressbot_gym.planning.estimation import RobotEstimator

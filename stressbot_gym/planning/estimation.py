@@ -1,6 +1,7 @@
 """Online estimation of imperfect robots from the motion they are seen to make (pure numpy).
 
-:class:`RobotEstimator` owns two estimates that a closed-loop planner (:class:`agents.mpc.MPCPolicy`)
+:class:`RobotEstimator` owns two estimates that a closed-loop planner
+(:class:`stressbot_gym.agents.mpc.MPCPolicy`)
 updates after every step from the observed states before and after it:
 
 *Turning radii.*  A robot that turned in place by ``dtheta`` on a step of input ``u`` has curvature

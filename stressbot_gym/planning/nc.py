@@ -1,7 +1,8 @@
 """Minimum-effort numerical control (NC), paper Sec. IV-A, eq. (8): the solver's public entry point.
 
 This module owns the NC solver's interface (options, validation, the multi-sequence search and the
-verdict); the numerics live in :mod:`stressbot_gym.planning._nc_core`.  ``agents.nc`` re-exports it.
+verdict); the numerics live in :mod:`stressbot_gym.planning._nc_core`.  ``stressbot_gym.agents.nc``
+re-exports it.
 
 Given the swarm's start positions and headings, the goals, the group allocation and an activation
 sequence ``nu`` of length k, :func:`solve_min_effort` finds ``u`` in ``[0, u_max]^k`` that brings
@@ -80,7 +81,8 @@ __all__ = [
     "solve_min_effort",
 ]
 # SwarmModel (the fixed-sequence model and its Jacobian) and bounded_newton (the solver's polish) are
-# public here because closed-loop planners (agents.mpc) correct a remaining plan with the solver's own
+# public here because closed-loop planners (stressbot_gym.agents.mpc) correct a remaining plan with the
+# solver's own
 # Newton step; _nc_core stays private so its other numerics can change freely.
 
 Method = Literal["auto", "lattice", "direct"]
@@ -151,7 +153,7 @@ class NCOptions:
         clearance: lattice only: the effort phase also keeps every pair of pivots this far apart
             [length units], as a soft term ``clearance_weight * overlap^2`` sampled at
             ``clearance_samples`` points of every step (:class:`~stressbot_gym.planning._nc_core.Clearance`),
-            so that plans cross fewer paths.  NC-CA uses it (``agents.ncca``, issue 14).  The
+            so that plans cross fewer paths.  NC-CA uses it (``stressbot_gym.agents.ncca``, issue 14).  The
             effort solver is then the augmented Lagrangian, and after rounding the heading changes
             are optimised once more with the term for the rounded whole turns (rounding moves a
             path by about a length unit at n = 30); the polish and the direct last resort ignore
@@ -185,7 +187,7 @@ class NCOptions:
             the soft clearance term cannot make the drives small enough once they are rounded to
             whole turns.  Each of robot ``i``'s ``f_i`` leading steps is capped at
             ``lead_room[i] / f_i``, in the relaxation, the rounding and the polish.  NC-CA sets it
-            from the free length along each robot's heading (``agents.ncca``, issue 14).  Not
+            from the free length along each robot's heading (``stressbot_gym.agents.ncca``, issue 14).  Not
             with ``lp_insert`` (inserted steps would drive the capped robots).  ``None``
             (default): no caps.
     """

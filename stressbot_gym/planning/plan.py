@@ -4,7 +4,7 @@
 its signature) from a state with a :class:`~stressbot_gym.sim.robot.RobotModel`; :meth:`NCPlan.build`
 re-rolls its controls with the environment's own dynamics, so that predicted and actual states agree
 bit for bit; :func:`state_matches` tells whether the actual state is still the predicted one.  The
-policies in :mod:`agents` wrap these in their episode bookkeeping.  No gymnasium, no policies.
+policies in :mod:`stressbot_gym.agents` wrap these in their episode bookkeeping.  No gymnasium, no policies.
 """
 
 from __future__ import annotations

@@ -1,8 +1,9 @@
 """The swept plan checker: collision prediction for planned steps with the environment's own geometry.
 
 :class:`SweepChecker` answers "is this step ``(group, u)`` from this state collision-free, with a
-safety margin?" and "how far can this group drive?"; NC-CA (:mod:`agents.ncca`) sweeps whole plans
-with it and the composition RRT (:mod:`agents.rrt`) its extensions.  It composes
+safety margin?" and "how far can this group drive?"; NC-CA (:mod:`stressbot_gym.agents.ncca`) sweeps whole
+plans
+with it and the composition RRT (:mod:`stressbot_gym.agents.rrt`) its extensions.  It composes
 :class:`stressbot_gym.sim.geometry.CollisionWorld` and the scenario's
 :class:`~stressbot_gym.sim.robot.RobotModel`; no gymnasium, no policies.
 """

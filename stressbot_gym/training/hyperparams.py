@@ -1,6 +1,7 @@
 """Hyperparameters: rl-zoo3 YAML files, their special keys, schedules, and a check of every value.
 
-A hyperparameter file (``hyperparams/<algo>.yml``, rl-zoo3's layout: one entry per env id, keyed by the
+A hyperparameter file (``stressbot_gym/hyperparams/<algo>.yml``, rl-zoo3's layout: one entry per env id,
+keyed by the
 adapter id trained on, falling back to ``default``) is data someone may have shared: it is read with
 :func:`stressbot_gym.limits.parse_yaml` (``yaml.safe_load`` bounded in bytes, alias expansion, depth and
 digits) and every value is checked here, by key, before anything is written or built
@@ -26,8 +27,9 @@ from stressbot_gym.cli import UsageError, did_you_mean, one_line, within_limit
 from stressbot_gym.limits import short_repr
 from stressbot_gym.training.policy_kwargs import check_policy_kwargs, policy_kwargs_objects
 
-HYPERPARAMS_DIR = Path(__file__).resolve().parents[2] / "hyperparams"
-"""The repository's ``hyperparams/`` folder (one rl-zoo3 file per algorithm)."""
+HYPERPARAMS_DIR = Path(__file__).resolve().parents[1] / "hyperparams"
+"""``stressbot_gym/hyperparams/``, one rl-zoo3 file per algorithm (package data: an installed wheel
+has them too)."""
 
 ZOO_KEYS = ("n_timesteps", "n_envs", "policy", "normalize", "noise_type", "noise_std")
 """rl-zoo3's keys that are not SB3 constructor arguments (train.py implements them)."""
@@ -40,7 +42,7 @@ NORMALIZE_KEYS = ("norm_obs", "norm_reward", "clip_obs", "clip_reward", "gamma",
 
 
 def hyperparams_file(algo: str, conf_file: str | None) -> Path:
-    """``--conf-file`` if given, else ``hyperparams/<algo>.yml``."""
+    """``--conf-file`` if given, else ``stressbot_gym/hyperparams/<algo>.yml``."""
     return Path(conf_file) if conf_file else HYPERPARAMS_DIR / f"{algo}.yml"
 
 

@@ -3,9 +3,9 @@
 This module owns the project's independent check of planned episodes.  It lives in
 :mod:`stressbot_gym.verification`, apart from the simulator, and imports nothing from
 :mod:`stressbot_gym.sim`, :mod:`stressbot_gym.planning` or :mod:`stressbot_gym.envs` (a test
-enforces it); ``agents.replay`` re-exports :func:`replay`.
+enforces it); ``stressbot_gym.agents.replay`` re-exports :func:`replay`.
 
-The planners in :mod:`agents` predict collisions with the environment's own swept geometry
+The planners in :mod:`stressbot_gym.agents` predict collisions with the environment's own swept geometry
 (:meth:`stressbot_gym.sim.geometry.CollisionWorld.sweep`).  Trusting that prediction to certify
 the planners would be circular, so this module re-derives everything from first principles with
 numpy only: it does not import the simulator's dynamics or geometry, only reads the scenario's
@@ -31,7 +31,8 @@ What it does
 So ``collision_free`` is a proof for the continuous motion (up to float rounding), not just a sampled
 test, and ``success`` is the environment's own goal test (every robot within ``goal_tolerance``).
 
-Typical use, with :func:`agents.replay.record_episode` running a policy and keeping its actions::
+Typical use, with :func:`stressbot_gym.agents.replay.record_episode` running a policy and keeping its
+actions::
 
     rec = record_episode(env, policy, seed=3)
     res = replay(env.unwrapped.scenario, rec.starts, rec.headings, rec.goals, rec.actions)

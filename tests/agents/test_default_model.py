@@ -9,7 +9,7 @@ import gymnasium as gym
 import pytest
 
 import evaluate
-from agents import registry
+from stressbot_gym.agents import registry
 from stressbot_gym.model_files import save_model
 
 THREE = "StressBot-ThreeRobots-v0"

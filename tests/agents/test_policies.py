@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 import stressbot_gym  # noqa: F401  (registers the ids)
-from agents import CompositionRRTPolicy, NCCAPolicy, OpenLoopNCPolicy, RandomPolicy, registry
-from agents.base import Policy
-from agents.replay import record_episode, replay
+from stressbot_gym.agents import CompositionRRTPolicy, NCCAPolicy, OpenLoopNCPolicy, RandomPolicy, registry
+from stressbot_gym.agents.base import Policy
+from stressbot_gym.agents.replay import record_episode, replay
 
 POLICIES = {
     "random": lambda env, seed: RandomPolicy(env, seed=seed),
@@ -195,7 +195,7 @@ def test_option_names_are_the_constructors_data_options():
 
 
 def test_presets_expand_and_given_options_win():
-    from agents.ncca import SCALE_OPTIONS
+    from stressbot_gym.agents.ncca import SCALE_OPTIONS
 
     assert registry.policy_options("ncca", {"preset": "scale"}) == SCALE_OPTIONS
     assert registry.policy_options("ncca", {"preset": "scale", "subgoal": 2.0})["subgoal"] == 2.0
@@ -209,7 +209,7 @@ def test_presets_expand_and_given_options_win():
 
 
 def test_ncca_takes_its_scale_preset_from_14_robots_unless_told_otherwise():
-    from agents.ncca import SCALE_OPTIONS
+    from stressbot_gym.agents.ncca import SCALE_OPTIONS
     from stressbot_gym.evaluation.sweep import make_policy
 
     assert [registry.auto_preset("ncca", n) for n in (5, 13, 14, 254)] == [None, None, "scale", "scale"]

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 import stressbot_gym  # noqa: F401  (registers the ids)
-from agents.replay import record_episode, replay
-from agents.rrt import CompositionRRTPolicy
+from stressbot_gym.agents.replay import record_episode, replay
+from stressbot_gym.agents.rrt import CompositionRRTPolicy
 
 
 def _two_robots(**kw):

@@ -1,4 +1,5 @@
-"""Each shipped model, re-scored on the first held-out episodes of its recorded score (models/scores.json).
+"""Each shipped model, re-scored on the first held-out episodes of its recorded score
+(stressbot_gym/models/scores.json).
 
 ``benchmarks/ladder.py`` recorded every score on episodes ``reset(seed=seed + i)``, ``i < episodes``. The
 first :data:`EPISODES` of them are a subset of those, so what they give here must fit the record exactly:
@@ -18,7 +19,7 @@ import pytest
 import evaluate
 
 ROOT = Path(__file__).resolve().parents[2]
-SCORES = json.loads((ROOT / "models" / "scores.json").read_text())
+SCORES = json.loads((ROOT / "stressbot_gym" / "models" / "scores.json").read_text())
 EPISODES = 10
 
 
@@ -26,7 +27,7 @@ EPISODES = 10
 @pytest.mark.parametrize("name", sorted(SCORES))
 def test_a_shipped_model_re_scores_within_its_record(name: str, tmp_path: Path, capsys) -> None:
     record = SCORES[name]
-    path = ROOT / "models" / name
+    path = ROOT / "stressbot_gym" / "models" / name
     assert hashlib.sha256(path.read_bytes()).hexdigest() == record["sha256"], "the model file changed"
     out = tmp_path / "out"
     argv = ["--env", record["env_id"], "--episodes", str(EPISODES), "--seed", str(record["seed"])]

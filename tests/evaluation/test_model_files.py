@@ -18,9 +18,9 @@ from stable_baselines3 import PPO
 from tiny_model import ENV, META
 
 import evaluate
-from agents.registry import DEFAULT_MODEL
-from agents.sb3_policy import SB3Policy
 from stressbot_gym import model_files
+from stressbot_gym.agents.registry import DEFAULT_MODEL
+from stressbot_gym.agents.sb3_policy import SB3Policy
 from stressbot_gym.model_files import UnsafeModelError, inspect_model, load_model, save_model
 
 

@@ -23,8 +23,8 @@ from stable_baselines3 import PPO
 from tiny_model import ENV, META
 
 import evaluate
-from agents.sb3_policy import SB3Policy
 from stressbot_gym import model_files
+from stressbot_gym.agents.sb3_policy import SB3Policy
 from stressbot_gym.limits import LimitError
 from stressbot_gym.model_files import (
     ALGOS,

@@ -6,7 +6,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from agents.base import Policy
+from stressbot_gym.agents.base import Policy
 from stressbot_gym.evaluation.runner import ROW_FIELDS, run_episode
 
 ENV = "StressBot-OneRobot-v0"

@@ -8,7 +8,7 @@ import gymnasium as gym
 from stable_baselines3 import PPO
 
 import evaluate
-from agents.registry import REGISTRY
+from stressbot_gym.agents.registry import REGISTRY
 from stressbot_gym.evaluation import sweep
 from stressbot_gym.model_files import save_model
 

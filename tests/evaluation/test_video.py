@@ -10,7 +10,7 @@ import pytest
 from PIL import Image
 
 import evaluate
-from agents.registry import REGISTRY
+from stressbot_gym.agents.registry import REGISTRY
 from stressbot_gym.evaluation import video
 
 ENV = "StressBot-OneRobot-v0"

@@ -24,7 +24,7 @@ def test_rl_zoo3_cli_imports():
 def test_train_enjoy_record_video(run_script, tmp_path):
     run_script(
         ["-m", "rl_zoo3.train", "--algo", "ppo", "--env", ENV, "--gym-packages", "stressbot_gym",
-         "-conf", str(ROOT / "hyperparams" / "ppo.yml"), "-n", "128", *TINY,
+         "-conf", str(ROOT / "stressbot_gym" / "hyperparams" / "ppo.yml"), "-n", "128", *TINY,
          "--eval-freq", "-1", "--seed", "0", "-f", "logs"]
     )  # fmt: skip
     run_dir = tmp_path / "logs" / "ppo" / f"{ENV}_1"

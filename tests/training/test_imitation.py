@@ -26,7 +26,7 @@ SAFE = {"observation": "egocentric", "action": "discrete", "collision_aware": "c
 
 
 def ncca(env, seed):
-    from agents.ncca import NCCAPolicy
+    from stressbot_gym.agents.ncca import NCCAPolicy
 
     return NCCAPolicy(env, seed=seed, check_values=False)
 

@@ -14,8 +14,8 @@ import pytest
 pytest.importorskip("sb3_contrib")
 
 import train
-from agents.sb3_policy import SB3Policy
 from stressbot_gym import model_files
+from stressbot_gym.agents.sb3_policy import SB3Policy
 from stressbot_gym.model_files import inspect_model, load_model, read_metadata
 from stressbot_gym.training.config import build_config
 

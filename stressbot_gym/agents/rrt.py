@@ -35,7 +35,7 @@ from typing import Any, Literal
 import numpy as np
 from scipy.spatial import cKDTree
 
-from agents.scripted import ScriptedPolicy, check_positive, default_solver
+from stressbot_gym.agents.scripted import ScriptedPolicy, check_positive, default_solver
 from stressbot_gym.planning.plan import state_matches
 from stressbot_gym.planning.sweep import SweepChecker
 from stressbot_gym.types import FloatArray
@@ -100,7 +100,7 @@ class _Tree:
 
 
 class CompositionRRTPolicy(ScriptedPolicy):
-    """The paper's composition RRT as a :class:`agents.base.Policy`.
+    """The paper's composition RRT as a :class:`stressbot_gym.agents.base.Policy`.
 
     The whole search runs in the first :meth:`predict` of an episode (within ``time_budget``); then
     the found path is played one step per call.  If the state ever deviates from the path's
@@ -126,9 +126,10 @@ class CompositionRRTPolicy(ScriptedPolicy):
             [length units] (default 10).
         time_budget: wall-time budget of the search [s] (default 60).
         max_nodes: node budget of the tree (default 500,000).
-        n_steps, solver, nc_options: NC settings for ``connect="nc"`` (as in :class:`agents.ncca.NCCAPolicy`).
+        n_steps, solver, nc_options: NC settings for ``connect="nc"`` (as in
+        :class:`stressbot_gym.agents.ncca.NCCAPolicy`).
         replan_tolerance: deviation from the predicted path that triggers a new search.
-        check_values: see :class:`agents.scripted.ScriptedPolicy`.
+        check_values: see :class:`stressbot_gym.agents.scripted.ScriptedPolicy`.
 
     ``info``: ``planning_time, timed_out, status, n_steps, n_replans, n_nodes, n_iterations,
     n_extensions_blocked, n_connect_tries, best_distance`` (composite distance of the closest node

@@ -9,7 +9,7 @@ robot halted by a contact in ``"stop"`` mode, noise) it re-plans from the actual
 ``collision="pass"`` to reproduce the paper's "minimum effort" column of Table II (robots move
 through each other and the environment counts the contacts; the two then coincide).
 ``OpenLoopNCPolicy`` is the old name of :class:`ReplanningNCPolicy`, kept as an alias.  The
-scripted-policy base lives in :mod:`agents.scripted`; ``ScriptedPolicy`` and ``NCPlan`` are
+scripted-policy base lives in :mod:`stressbot_gym.agents.scripted`; ``ScriptedPolicy`` and ``NCPlan`` are
 re-exported here for old imports.
 """
 
@@ -18,7 +18,7 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from typing import Any, ClassVar
 
-from agents.scripted import NCPolicyBase, ScriptedPolicy
+from stressbot_gym.agents.scripted import NCPolicyBase, ScriptedPolicy
 from stressbot_gym.planning.nc import SCALE_OPTIONS as NC_SCALE_OPTIONS
 from stressbot_gym.planning.plan import NCPlan
 from stressbot_gym.types import FloatArray
@@ -51,7 +51,7 @@ class ReplanningNCPolicy(NCPolicyBase):
             (:class:`PurelyOpenLoopNCPolicy`).
         max_steps: step budget; default the environment's ``max_episode_steps`` (else 10,000).
         time_budget: wall-time budget of all ``predict`` calls of an episode [s] (default 30).
-        check_values: see :class:`agents.scripted.ScriptedPolicy`.
+        check_values: see :class:`stressbot_gym.agents.scripted.ScriptedPolicy`.
 
     ``info``: ``planning_time, timed_out, status, n_steps, n_replans, n_nc_calls, n_nc_failures,
     nc_time, plan_travel`` (travel of each plan), ``first_plan_travel``, ``nc_errors``.

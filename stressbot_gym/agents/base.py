@@ -5,7 +5,7 @@ Modelled on SB3's ``BasePolicy.predict``: ``evaluate.py`` calls
 alike and gets back a native ``(group, u)`` action.  Scripted planners are
 constructed with the environment, ``Policy(env, seed=..., **options)``, and read
 the exact float64 simulator state from ``env.unwrapped.snapshot()`` rather than
-the normalised observation (see :mod:`agents.scripted`).
+the normalised observation (see :mod:`stressbot_gym.agents.scripted`).
 """
 
 from __future__ import annotations

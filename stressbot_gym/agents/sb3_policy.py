@@ -1,4 +1,4 @@
-"""A trained stable-baselines3 model behind the shared :class:`agents.base.Policy` interface.
+"""A trained stable-baselines3 model behind the shared :class:`stressbot_gym.agents.base.Policy` interface.
 
 SB3 models act in an adapter's action space (``Discrete``, ``MultiDiscrete`` or
 ``Box``, see :mod:`stressbot_gym.wrappers`); :class:`SB3Policy` feeds them the
@@ -8,7 +8,7 @@ statistics, when it used any) and decodes their action exactly to the native
 scripted planners::
 
     env = gym.make("StressBot-TwoRobots-v0")
-    policy = SB3Policy(env, "models/ppo_StressBot-TwoRobots-v0.zip")
+    policy = SB3Policy(env, "stressbot_gym/models/ppo_StressBot-TwoRobots-v0.zip")
     obs, _ = env.reset(seed=0)
     action, _ = policy.predict(obs)        # (group, u)
 
@@ -38,7 +38,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from agents.base import Policy
+from stressbot_gym.agents.base import Policy
 from stressbot_gym.io import atomic_write_bytes
 from stressbot_gym.model_files import (
     ALGOS,

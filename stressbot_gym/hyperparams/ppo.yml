@@ -1,7 +1,7 @@
 # PPO hyperparameters in rl-zoo3's layout: one entry per env id trained on (the adapter ids).
 # train.py reads this file (default: the `default` entry for ids listed nowhere); rl-zoo3 reads it with
 #   python -m rl_zoo3.train --algo ppo --env StressBot-TwoRobots-Discrete-v0 --gym-packages stressbot_gym \
-#       -conf hyperparams/ppo.yml
+#       -conf stressbot_gym/hyperparams/ppo.yml
 # policy_kwargs may be a mapping or rl-zoo3's string form; train.py parses the string as data (literals,
 # dict(...), whitelisted nn.* / optim.* names; see stressbot_gym/training/policy_kwargs.py), never eval.
 # The defaults are for train.py's batched vector env (--vec-env batched) on 2 CPU cores: many envs and
@@ -34,7 +34,7 @@ StressBot-OneRobot-Box-v0:
   <<: *default
   n_timesteps: !!float 5e5
 
-# The default run of train.py (shipped as models/ppo_StressBot-TwoRobots-v0.zip).
+# The default run of train.py (shipped as stressbot_gym/models/ppo_StressBot-TwoRobots-v0.zip).
 StressBot-TwoRobots-Discrete-v0:
   <<: *default
   n_timesteps: !!float 1.5e6

@@ -1,9 +1,9 @@
 """The base of every scripted planner: environment checks, the exact state, timing, per-episode ``info``.
 
 :class:`ScriptedPolicy` is the common base of the paper's planners
-(:class:`agents.open_loop.ReplanningNCPolicy`, :class:`agents.ncca.NCCAPolicy`,
-:class:`agents.rrt.CompositionRRTPolicy`,
-:class:`agents.random_policy.RandomPolicy`): it checks that the environment is a StressBot
+(:class:`stressbot_gym.agents.open_loop.ReplanningNCPolicy`, :class:`stressbot_gym.agents.ncca.NCCAPolicy`,
+:class:`stressbot_gym.agents.rrt.CompositionRRTPolicy`,
+:class:`stressbot_gym.agents.random_policy.RandomPolicy`): it checks that the environment is a StressBot
 environment, plans from the environment's public state snapshot
 (:meth:`stressbot_gym.envs.StressBotEnv.snapshot`) at every :meth:`~ScriptedPolicy.predict`, checks
 the observation against the shared encoder (:func:`stressbot_gym.envs.observation.encode_observation`),
@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.base import Policy
+from stressbot_gym.agents.base import Policy
 from stressbot_gym.envs.observation import encode_observation
 from stressbot_gym.envs.state import EnvState
 from stressbot_gym.planning.plan import NCPlan, at_goals, call_nc
@@ -192,7 +192,7 @@ class ScriptedPolicy(Policy):
     def check_observation(self, observation: np.ndarray, snapshot: EnvState | None = None) -> None:
         """Raise ``ValueError`` if ``observation`` does not belong to this policy's environment.
 
-        Checks the shape (as :meth:`agents.base.Policy.check_observation`) and, with
+        Checks the shape (as :meth:`stressbot_gym.agents.base.Policy.check_observation`) and, with
         ``check_values``, that the values match the environment's current state (``snapshot``,
         default the environment's own; nothing is checked before the first reset).
         """
@@ -239,7 +239,8 @@ class ScriptedPolicy(Policy):
 class NCPolicyBase(ScriptedPolicy):
     """Plan with NC, execute step by step, re-plan on deviation or when the plan is used up.
 
-    The shared base of :class:`agents.open_loop.ReplanningNCPolicy` and :class:`agents.ncca.NCCAPolicy`
+    The shared base of :class:`stressbot_gym.agents.open_loop.ReplanningNCPolicy` and
+    :class:`stressbot_gym.agents.ncca.NCCAPolicy`
     (options as documented there).
     """
 
@@ -266,7 +267,9 @@ class NCPolicyBase(ScriptedPolicy):
         if nc_options is not None and not isinstance(nc_options, Mapping):
             raise TypeError(f"nc_options must be a mapping of solver keywords, got {nc_options!r}")
         if solver is not None and not callable(solver):
-            raise TypeError(f"solver must be callable like agents.nc.solve_min_effort, got {solver!r}")
+            raise TypeError(
+                f"solver must be callable like stressbot_gym.agents.nc.solve_min_effort, got {solver!r}"
+            )
         self.n_steps = None if n_steps is None else int(n_steps)
         self.solver = solver if solver is not None else default_solver()
         self.nc_options = dict(nc_options or {})

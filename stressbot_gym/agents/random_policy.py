@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from agents.scripted import ScriptedPolicy, check_positive
+from stressbot_gym.agents.scripted import ScriptedPolicy, check_positive
 from stressbot_gym.types import FloatArray
 
 __all__ = ["RandomPolicy"]
@@ -13,7 +13,8 @@ __all__ = ["RandomPolicy"]
 class RandomPolicy(ScriptedPolicy):
     """Uniformly random native actions: group uniform over the groups, ``u`` uniform in ``[u_low, u_high]``.
 
-    It ignores the state (and collisions), but is a full :class:`agents.base.Policy`: it checks the
+    It ignores the state (and collisions), but is a full :class:`stressbot_gym.agents.base.Policy`: it checks
+    the
     observation like every scripted policy, draws only from its own seeded generator, and fills
     ``info`` (``planning_time``, ``n_steps``; ``timed_out`` is always ``False``).
 
@@ -22,7 +23,7 @@ class RandomPolicy(ScriptedPolicy):
         seed: seed of the policy's generator; equal seeds give equal action sequences.
         u_low: smallest input drawn [length units] (default 0).
         u_high: largest input drawn [length units]; default the environment's ``u_max``.
-        check_values: see :class:`agents.scripted.ScriptedPolicy`.
+        check_values: see :class:`stressbot_gym.agents.scripted.ScriptedPolicy`.
 
     Raises:
         ValueError: ``u_low < 0``, ``u_high > u_max`` or ``u_low > u_high``.

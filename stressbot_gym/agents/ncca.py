@@ -50,7 +50,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from agents.scripted import NCPolicyBase, check_positive
+from stressbot_gym.agents.scripted import NCPolicyBase, check_positive
 from stressbot_gym.planning.plan import NCPlan
 from stressbot_gym.planning.sweep import SweepChecker, wall_room
 from stressbot_gym.sim.geometry import CollisionWorld
@@ -143,7 +143,7 @@ final; everything else is the default.  :data:`SUBGOAL_OPTIONS` is the variant b
 
 
 class NCCAPolicy(NCPolicyBase):
-    """Algorithm 1 of the paper (NC-CA) as a :class:`agents.base.Policy`.
+    """Algorithm 1 of the paper (NC-CA) as a :class:`stressbot_gym.agents.base.Policy`.
 
     Construct with the environment, ``NCCAPolicy(env, seed=0, **options)``, then call
     :meth:`predict` once per step; the policy reads the exact state from ``env.unwrapped.snapshot()``
@@ -280,7 +280,7 @@ class NCCAPolicy(NCPolicyBase):
             "15 times the average").  The easy obstacle rung solves NC a few hundred times per
             episode, and at a load of 9 on the 2-core machine 30 s cut half of its episodes short.
             When it is used up the policy reports ``timed_out`` and holds.
-        check_values: see :class:`agents.scripted.ScriptedPolicy`.
+        check_values: see :class:`stressbot_gym.agents.scripted.ScriptedPolicy`.
 
     ``info`` after an episode: ``planning_time`` (s in ``predict``), ``timed_out``, ``status``
     (``"running" | "done" | "timed_out"``), ``timeout_reason``, ``n_steps``, ``n_replans``
@@ -303,7 +303,8 @@ class NCCAPolicy(NCPolicyBase):
     """Named option sets (``evaluate.py --policy-options ncca:preset=scale``): :data:`SCALE_OPTIONS`,
     :data:`SUBGOAL_OPTIONS`."""
     AUTO_PRESET: ClassVar[tuple[int, str] | None] = (14, "scale")
-    """The preset ``evaluate.py`` (:func:`agents.registry.policy_options`) uses from 14 robots on when none
+    """The preset ``evaluate.py`` (:func:`stressbot_gym.agents.registry.policy_options`) uses from 14 robots
+    on when none
     is given: on held-out Random14 episodes it was 3x faster than the defaults with less travel, on Random5
     the defaults were faster and shorter (docs: the README's "Policy options")."""
 

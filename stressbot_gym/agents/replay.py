@@ -3,7 +3,7 @@
 :func:`record_episode` runs a policy on an environment and keeps what
 :func:`stressbot_gym.verification.replay.replay` needs to re-check the episode independently (its
 initial state and actions).  ``replay``, ``ReplayResult`` and ``ReplayCollision`` are re-exported
-here so that ``from agents.replay import record_episode, replay`` keeps working.
+here so that ``from stressbot_gym.agents.replay import record_episode, replay`` keeps working.
 
 Typical use::
 
@@ -71,7 +71,7 @@ def record_episode(
 
     Args:
         env: a (possibly wrapped) StressBot environment; its ``TimeLimit`` ends the episode.
-        policy: any :class:`agents.base.Policy`; ``policy.reset(policy_seed)`` is called after
+        policy: any :class:`stressbot_gym.agents.base.Policy`; ``policy.reset(policy_seed)`` is called after
             ``env.reset``.
         seed: passed to ``env.reset``.
         policy_seed: reseeds the policy for this episode (``None``: it continues its generator), so

@@ -3,7 +3,8 @@
 Under the robot imperfections of :mod:`stressbot_gym.sim.uncertainty` an open-loop NC plan is hopeless
 with the paper's ``r = 0.05``: one unit of ``u`` turns a robot by 20 rad, so 0.25 % turn noise on a
 70 rad turn is 0.18 rad of heading error per step.  The controller, however, observes the exact state
-after every step.  :class:`MPCPolicy` is :class:`agents.ncca.NCCAPolicy` (Algorithm 1: NC plans, swept
+after every step.  :class:`MPCPolicy` is :class:`stressbot_gym.agents.ncca.NCCAPolicy` (Algorithm 1: NC
+plans, swept
 collision checks, group-based random walks) with three additions:
 
 *Feedback with warm-started re-plans.*  After every step whose outcome leaves ``replan_tolerance`` of
@@ -52,7 +53,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from agents.ncca import PAPER_OPTIONS, NCCAPolicy
+from stressbot_gym.agents.ncca import PAPER_OPTIONS, NCCAPolicy
 from stressbot_gym.planning.estimation import RobotEstimator
 from stressbot_gym.planning.nc import SwarmModel, bounded_newton
 from stressbot_gym.planning.plan import NCPlan
@@ -83,7 +84,7 @@ class MPCPolicy(NCCAPolicy):
     """Receding-horizon NC-CA with online radius estimation and misfire detection (registry ``mpc``).
 
     Construct with the environment, ``MPCPolicy(env, seed=0, **options)``; every NC-CA option is
-    accepted with the same meaning (see :class:`agents.ncca.NCCAPolicy`: ``d``, ``d_wall``,
+    accepted with the same meaning (see :class:`stressbot_gym.agents.ncca.NCCAPolicy`: ``d``, ``d_wall``,
     ``lookahead``, ``walk_u``, ``walk_buffer``, ``walk_tries``, ``walk_candidates``,
     ``walk_min_steps``, ``nc_retries``, ``n_steps``, ``solver``, ``nc_options``, ``max_steps``,
     ``time_budget``, ``check_values``, and issue 12's ``n_candidates``, ``follow``, ...), except the
@@ -196,7 +197,9 @@ class MPCPolicy(NCCAPolicy):
             **{**(MPC_NCCA_DEFAULTS if not noise.exact else {}), **ncca_options},
         )
         if solver is not None and not callable(solver):
-            raise TypeError(f"solver must be callable like agents.nc.solve_min_effort, got {solver!r}")
+            raise TypeError(
+                f"solver must be callable like stressbot_gym.agents.nc.solve_min_effort, got {solver!r}"
+            )
         self._base_solver = solver if solver is not None else self.solver
         # The NC call of the base class passes the scenario's u_max: cap it for the fine plans here.
         self.solver = self._capped_solver

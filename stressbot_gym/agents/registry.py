@@ -1,23 +1,23 @@
-"""Policy names and model paths -> constructed :class:`agents.base.Policy` objects.
+"""Policy names and model paths -> constructed :class:`stressbot_gym.agents.base.Policy` objects.
 
 ``evaluate.py`` accepts the names below or paths to model files:
 
-| name | policy | module |
+| name | policy | class, in ``stressbot_gym.agents`` |
 |------|--------|--------|
-| ``ncca`` | NC-CA, the paper's Algorithm 1 (NC with group-based random walks) | ``agents.ncca.NCCAPolicy`` |
-| ``nc`` | min-effort NC, collision-unaware, re-plans on deviation | ``agents.open_loop.ReplanningNCPolicy`` |
-| ``nc-open-loop`` | one min-effort NC plan replayed blindly | ``agents.open_loop.PurelyOpenLoopNCPolicy`` |
-| ``random`` | uniformly random native actions | ``agents.random_policy.RandomPolicy`` |
-| ``rrt`` | composition RRT (paper Sec. V-C; slow) | ``agents.rrt.CompositionRRTPolicy`` |
-| ``mpc`` | receding-horizon NC-CA with online estimation, for imperfect robots | ``agents.mpc.MPCPolicy`` |
+| ``ncca`` | NC-CA, the paper's Algorithm 1 (NC with group-based random walks) | ``ncca.NCCAPolicy`` |
+| ``nc`` | min-effort NC, collision-unaware, re-plans on deviation | ``open_loop.ReplanningNCPolicy`` |
+| ``nc-open-loop`` | one min-effort NC plan replayed blindly | ``open_loop.PurelyOpenLoopNCPolicy`` |
+| ``random`` | uniformly random native actions | ``random_policy.RandomPolicy`` |
+| ``rrt`` | composition RRT (paper Sec. V-C; slow) | ``rrt.CompositionRRTPolicy`` |
+| ``mpc`` | receding-horizon NC-CA with online estimation, for imperfect robots | ``mpc.MPCPolicy`` |
 | ``default-model`` | the evaluated env's shipped model, :func:`default_model` | ``SB3Policy`` |
-| ``PATH.zip`` | a model file (rl-zoo3 / legacy: ``trust_model``) | :class:`agents.sb3_policy.SB3Policy` |
+| ``PATH.zip`` | a model file (rl-zoo3 / legacy: ``trust_model``) | ``sb3_policy.SB3Policy`` |
 
 A spec that ends in ``.zip`` or contains a path separator is a model path; any
 other spec must be one of the names, else ``ValueError`` lists them.
 
 ``default-model`` resolves per evaluated env (:func:`default_model`): the first file
-``models/<algo>_<id>.zip`` that exists, trying the ids of the native env in the order of
+``stressbot_gym/models/<algo>_<id>.zip`` that exists, trying the ids of the native env in the order of
 :func:`model_ids` (its RL option ids such as ``StressBot-X-EgoSafe-v0`` first, then the native id,
 then its adapter ids) and, for each id, the algorithms in :data:`DEFAULT_MODEL_ALGOS`
 (``maskable_ppo`` first).  With none shipped it is a :class:`NoShippedModelError` listing the
@@ -35,15 +35,15 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from agents.base import Policy
+from stressbot_gym.agents.base import Policy
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
-MODELS_DIR = REPO_ROOT / "models"
-"""The shipped models, each named ``<algo>_<env id>.zip``."""
+MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
+"""The shipped models (``stressbot_gym/models/``, package data: an installed wheel has them too), each
+named ``<algo>_<env id>.zip``, with their recorded scores in ``scores.json``."""
 DEFAULT_MODEL = MODELS_DIR / "maskable_ppo_StressBot-TwoRobots-EgoSafe-v0.zip"
 """The default rung's shipped model (what ``default-model`` is on ``StressBot-TwoRobots-v0``): seed 0 of
 ``python train.py --algo maskable_ppo --env StressBot-TwoRobots-EgoSafe-v0 --seeds 0 1 2``.
-``models/ppo_StressBot-TwoRobots-v0.zip`` (``python train.py`` on its defaults) stays shipped as
+``stressbot_gym/models/ppo_StressBot-TwoRobots-v0.zip`` (``python train.py`` on its defaults) stays shipped as
 the plain-PPO reference (:data:`PPO_MODEL`)."""
 PPO_MODEL = MODELS_DIR / "ppo_StressBot-TwoRobots-v0.zip"
 """The shipped model of ``python train.py`` on its defaults (PPO on ``StressBot-TwoRobots-Discrete-v0``)."""
@@ -91,12 +91,12 @@ def default_model(env_id: str, models_dir: Path | None = None) -> Path:
 
 
 SCRIPTED: dict[str, tuple[str, str]] = {
-    "ncca": ("agents.ncca", "NCCAPolicy"),
-    "nc": ("agents.open_loop", "ReplanningNCPolicy"),
-    "nc-open-loop": ("agents.open_loop", "PurelyOpenLoopNCPolicy"),
-    "random": ("agents.random_policy", "RandomPolicy"),
-    "rrt": ("agents.rrt", "CompositionRRTPolicy"),
-    "mpc": ("agents.mpc", "MPCPolicy"),
+    "ncca": ("stressbot_gym.agents.ncca", "NCCAPolicy"),
+    "nc": ("stressbot_gym.agents.open_loop", "ReplanningNCPolicy"),
+    "nc-open-loop": ("stressbot_gym.agents.open_loop", "PurelyOpenLoopNCPolicy"),
+    "random": ("stressbot_gym.agents.random_policy", "RandomPolicy"),
+    "rrt": ("stressbot_gym.agents.rrt", "CompositionRRTPolicy"),
+    "mpc": ("stressbot_gym.agents.mpc", "MPCPolicy"),
 }
 """Name -> (module, class) of the scripted policies, imported on first use."""
 
@@ -180,7 +180,7 @@ FLAG_OPTIONS = ("trust_model", "allow_env_mismatch")
 def _policy_type(spec: str) -> type:
     s = resolve(spec)
     if is_model_path(s):
-        from agents.sb3_policy import SB3Policy
+        from stressbot_gym.agents.sb3_policy import SB3Policy
 
         return SB3Policy
     return policy_class(s)
@@ -264,7 +264,7 @@ def make_policy(spec: str, env: Any, seed: int | None = None, **options: Any) ->
     """
     s = resolve(spec)
     if is_model_path(s):
-        from agents.sb3_policy import SB3Policy
+        from stressbot_gym.agents.sb3_policy import SB3Policy
 
         return SB3Policy(env, s, seed=seed, **options)
     return policy_class(s)(env, seed=seed, **options)
