@@ -2,16 +2,36 @@
 
 ``evaluate.py`` accepts the names below or paths to model files:
 
-| name | policy | module |
-|------|--------|--------|
-| ``ncca`` | NC-CA, the paper's Algorithm 1 (NC with group-based random walks) | ``agents.ncca.NCCAPolicy`` |
-| ``nc`` | min-effort NC, collision-unaware, re-plans on deviation | ``agents.open_loop.ReplanningNCPolicy`` |
-| ``nc-open-loop`` | one min-effort NC plan replayed blindly | ``agents.open_loop.PurelyOpenLoopNCPolicy`` |
-| ``random`` | uniformly random native actions | ``agents.random_policy.RandomPolicy`` |
-| ``rrt`` | composition RRT (paper Sec. V-C; slow) | ``agents.rrt.CompositionRRTPolicy`` |
-| ``mpc`` | receding-horizon NC-CA with online estimation, for imperfect robots | ``agents.mpc.MPCPolicy`` |
-| ``default-model`` | the evaluated env's shipped model, :func:`default_model` | ``SB3Policy`` |
-| ``PATH.zip`` | a model file (rl-zoo3 / legacy: ``trust_model``) | :class:`agents.sb3_policy.SB3Policy` |
+.. list-table::
+   :header-rows: 1
+
+   * - name
+     - policy
+     - module
+   * - ``ncca``
+     - NC-CA, the paper's Algorithm 1 (NC with group-based random walks)
+     - ``agents.ncca.NCCAPolicy``
+   * - ``nc``
+     - min-effort NC, collision-unaware, re-plans on deviation
+     - ``agents.open_loop.ReplanningNCPolicy``
+   * - ``nc-open-loop``
+     - one min-effort NC plan replayed blindly
+     - ``agents.open_loop.PurelyOpenLoopNCPolicy``
+   * - ``random``
+     - uniformly random native actions
+     - ``agents.random_policy.RandomPolicy``
+   * - ``rrt``
+     - composition RRT (paper Sec. V-C; slow)
+     - ``agents.rrt.CompositionRRTPolicy``
+   * - ``mpc``
+     - receding-horizon NC-CA with online estimation, for imperfect robots
+     - ``agents.mpc.MPCPolicy``
+   * - ``default-model``
+     - the evaluated env's shipped model, :func:`default_model`
+     - ``SB3Policy``
+   * - ``PATH.zip``
+     - a model file (rl-zoo3 / legacy: ``trust_model``)
+     - :class:`agents.sb3_policy.SB3Policy`
 
 A spec that ends in ``.zip`` or contains a path separator is a model path; any
 other spec must be one of the names, else ``ValueError`` lists them.

@@ -95,6 +95,8 @@ class SB3Policy(Policy):
         plain collision-free mask), e.g. a LiveSafe model behind the 8-step ``"live8"`` shield; the
         spaces are the same, only the allowed actions change.  ``ValueError`` for any other model.
 
+    Notes
+    -----
     Raises ``FileNotFoundError`` / ``ValueError`` / ``UnsafeModelError`` as
     :func:`stressbot_gym.model_files.load_model`, and
     ``ValueError`` when the model was trained for another env: its observation or

@@ -15,7 +15,7 @@ import stressbot_gym  # noqa: E402
 
 project = "stressbot-gym"
 author = "stressbot-gym contributors"
-copyright = "2026, stressbot-gym contributors"  # noqa: A001
+copyright = "2026, stressbot-gym contributors"
 release = stressbot_gym.__version__
 version = release
 
@@ -33,10 +33,13 @@ exclude_patterns = ["_build", "Thumbs.db", ".DS_Store"]
 myst_enable_extensions = ["colon_fence", "dollarmath"]
 myst_heading_anchors = 4  # [text](page.md#a-heading) links, as GitHub writes them
 
-autodoc_default_options = {"members": True, "show-inheritance": True}
+# members defined in each module only: the re-exports (agents.nc, stressbot_gym.verification, ...) are
+# documented where they are defined
+autodoc_default_options = {"members": True, "show-inheritance": True, "ignore-module-all": True}
 autodoc_member_order = "bysource"
 autodoc_typehints = "none"  # signatures as written; the docstrings say what each argument is
 autodoc_preserve_defaults = True
+autodoc_inherit_docstrings = False  # a method without its own docstring shows none (not gymnasium's or SB3's)
 napoleon_google_docstring = True
 napoleon_numpy_docstring = True
 

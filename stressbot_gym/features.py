@@ -7,26 +7,38 @@ the wrapper that uses these functions on one env.
 
 Per robot ``j`` the feature row is (see :func:`feature_names`):
 
-| Feature | Value |
-|---|---|
-| ``goal_dist`` | distance from pivot to goal, as a normalised length |
-| ``goal_cos``, ``goal_sin`` | cos / sin of the goal's bearing relative to the robot's heading |
-| ``cos_theta``, ``sin_theta`` | the heading |
-| ``member_0 .. member_{m-1}`` | 1.0 if robot j belongs to group g, else 0.0 |
-| ``gap_robot`` | surface gap to the nearest other footprint (normalised length) |
-| ``gap_obstacle`` | surface gap to the nearest obstacle (normalised length) |
-| ``gap_wall`` | surface gap to the nearest wall (= pivot's distance to the arena edge) |
++------------------------------+------------------------------------------------------------------------+
+| Feature                      | Value                                                                  |
++==============================+========================================================================+
+| ``goal_dist``                | distance from pivot to goal, as a normalised length                    |
++------------------------------+------------------------------------------------------------------------+
+| ``goal_cos``, ``goal_sin``   | cos / sin of the goal's bearing relative to the robot's heading        |
++------------------------------+------------------------------------------------------------------------+
+| ``cos_theta``, ``sin_theta`` | the heading                                                            |
++------------------------------+------------------------------------------------------------------------+
+| ``member_0 .. member_{m-1}`` | 1.0 if robot j belongs to group g, else 0.0                            |
++------------------------------+------------------------------------------------------------------------+
+| ``gap_robot``                | surface gap to the nearest other footprint (normalised length)         |
++------------------------------+------------------------------------------------------------------------+
+| ``gap_obstacle``             | surface gap to the nearest obstacle (normalised length)                |
++------------------------------+------------------------------------------------------------------------+
+| ``gap_wall``                 | surface gap to the nearest wall (= pivot's distance to the arena edge) |
++------------------------------+------------------------------------------------------------------------+
 
 With ``paths`` (a :class:`stressbot_gym.sim.paths.PathField`, the ``"egocentric-path"`` observation)
 ``goal_dist`` is the length of the shortest path that keeps the footprint off the obstacles and the goal
 bearing is that of the path's first waypoint (the goal itself when the straight line is clear, so
 without obstacles in the way the features are the Euclidean ones), and six bearings follow the gaps:
 
-| Feature | Value |
-|---|---|
-| ``robot_cos``, ``robot_sin`` | bearing of the nearest other robot's pivot, relative to the heading |
-| ``obstacle_cos``, ``obstacle_sin`` | bearing of the nearest obstacle's closest point (circle: centre) |
-| ``wall_cos``, ``wall_sin`` | bearing of the nearest wall (perpendicular to it) |
++------------------------------------+---------------------------------------------------------------------+
+| Feature                            | Value                                                               |
++====================================+=====================================================================+
+| ``robot_cos``, ``robot_sin``       | bearing of the nearest other robot's pivot, relative to the heading |
++------------------------------------+---------------------------------------------------------------------+
+| ``obstacle_cos``, ``obstacle_sin`` | bearing of the nearest obstacle's closest point (circle: centre)    |
++------------------------------------+---------------------------------------------------------------------+
+| ``wall_cos``, ``wall_sin``         | bearing of the nearest wall (perpendicular to it)                   |
++------------------------------------+---------------------------------------------------------------------+
 
 A bearing of something that is not there (a single robot, no obstacle) is ``(0, 0)``.
 

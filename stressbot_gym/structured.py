@@ -416,11 +416,13 @@ class RewardOptions(gym.Wrapper, gym.utils.RecordConstructorArgs):
 
     Parts, each ``weight * value`` added to the reward and reported as ``info["reward_<part>"]``:
 
-    | Part | Value before weighting |
-    |---|---|
-    | ``shaping`` | ``gamma Phi(s') - Phi(s)``, ``Phi = -sum_j d_j / unit`` (``Phi = 0`` at termination) |
-    | ``paper_effort`` | ``-|G_g| u``: eq. (8)'s objective for the commanded native action |
-    | ``contact`` | ``-info["collisions"]``: a penalty on top of the env's ``collision`` part |
+    ================  ======================================================================================
+    Part              Value before weighting
+    ================  ======================================================================================
+    ``shaping``       ``gamma Phi(s') - Phi(s)``, ``Phi = -sum_j d_j / unit`` (``Phi = 0`` at termination)
+    ``paper_effort``  ``-|G_g| u``: eq. (8)'s objective for the commanded native action
+    ``contact``       ``-info["collisions"]``: a penalty on top of the env's ``collision`` part
+    ================  ======================================================================================
 
     Potential-based shaping leaves the optimal policy unchanged (Ng et al. 1999) when ``gamma`` is the
     learner's discount.  Must wrap an env that takes the native ``(group, u)`` action.

@@ -22,17 +22,15 @@ Details:
 * Which algorithm takes which: DQN needs ``"discrete"``; PPO and A2C take any of
   the three; SAC and TD3 need ``"box"``.
 
-Ways to get an adapted env:
+Ways to get an adapted env::
 
-```python
-import gymnasium as gym
-from stressbot_gym.wrappers import DiscreteAction, make_adapted
+    import gymnasium as gym
+    from stressbot_gym.wrappers import DiscreteAction, make_adapted
 
-env = DiscreteAction(gym.make("StressBot-Random5-v0"), n_bins=7)          # wrap any StressBot env
-env = gym.make("StressBot-Random5-Discrete-v0")                           # registered adapter id
-env = gym.make("StressBot-Random5-Box-v0", n_robots=4)                    # ... with env kwargs
-env = make_adapted("discrete", n_bins=5, n_robots=3)                      # the ids' entry point
-```
+    env = DiscreteAction(gym.make("StressBot-Random5-v0"), n_bins=7)          # wrap any StressBot env
+    env = gym.make("StressBot-Random5-Discrete-v0")                           # registered adapter id
+    env = gym.make("StressBot-Random5-Box-v0", n_robots=4)                    # ... with env kwargs
+    env = make_adapted("discrete", n_bins=5, n_robots=3)                      # the ids' entry point
 
 Every native id ``StressBot-X-v0`` has the adapter ids ``StressBot-X-Discrete-v0``,
 ``StressBot-X-MultiDiscrete-v0`` and ``StressBot-X-Box-v0`` (same scenario, same

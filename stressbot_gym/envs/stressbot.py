@@ -36,7 +36,7 @@ def make_world(scenario: Scenario) -> CollisionWorld:
 class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
     r"""A swarm of MicroStressBots under group-based control (Li, Žefran, Paprotny).
 
-    ## Description
+    .. rubric:: Description
 
     ``n`` robots share one global control signal.  Each robot carries on-board
     physical finite-state machines that make it a member of a fixed subset of
@@ -49,14 +49,17 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
     handled by a pymunk collision world with swept (continuous) detection, so a
     long step never tunnels through anything.
 
-    ## Action space
+    .. rubric:: Action space
 
     ``Tuple(Discrete(m), Box(0, u_max, (1,), float64))``
 
-    | Index | Action | Range | Unit |
-    |-------|--------|-------|------|
-    | 0 | group g (g selects G(g+1)) | ``{0, ..., m-1}`` | - |
-    | 1 | input u (members drive u, others turn u / r) | ``[0, u_max]`` | length units |
+    +-------+----------------------------------------------+-------------------+--------------+
+    | Index | Action                                       | Range             | Unit         |
+    +=======+==============================================+===================+==============+
+    | 0     | group g (g selects G(g+1))                   | ``{0, ..., m-1}`` | -            |
+    +-------+----------------------------------------------+-------------------+--------------+
+    | 1     | input u (members drive u, others turn u / r) | ``[0, u_max]``    | length units |
+    +-------+----------------------------------------------+-------------------+--------------+
 
     ``group`` is an integer (Python or numpy, not a bool); ``u`` is a real
     number (Python int/float or numpy integer/floating scalar) or a real array
@@ -66,41 +69,51 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
     ``ValueError`` saying what was expected, and leaves the state (positions,
     headings, step count, random generator, episode statistics) unchanged.
 
-    ## Observation space
+    .. rubric:: Observation space
 
     ``Box(-1, 1, (8 n,), float32)``, robot-major: entries ``8j .. 8j+7`` describe robot j.
 
-    | Offset | Observation | Normalisation |
-    |--------|-------------|---------------|
-    | 0, 1 | pivot position x, y | ``2 x / w - 1``, ``2 y / h - 1`` |
-    | 2, 3 | heading | ``cos theta``, ``sin theta`` |
-    | 4, 5 | goal position | as the position |
-    | 6, 7 | goal minus position | divided by ``(w, h)`` |
+    +--------+---------------------+----------------------------------+
+    | Offset | Observation         | Normalisation                    |
+    +========+=====================+==================================+
+    | 0, 1   | pivot position x, y | ``2 x / w - 1``, ``2 y / h - 1`` |
+    +--------+---------------------+----------------------------------+
+    | 2, 3   | heading             | ``cos theta``, ``sin theta``     |
+    +--------+---------------------+----------------------------------+
+    | 4, 5   | goal position       | as the position                  |
+    +--------+---------------------+----------------------------------+
+    | 6, 7   | goal minus position | divided by ``(w, h)``            |
+    +--------+---------------------+----------------------------------+
 
     Values are clipped to ``[-1, 1]`` (only relevant in ``"pass"`` mode, where
     robots may leave the arena).  The exact float64 state is in ``info`` and in
     ``env.unwrapped.positions / headings / goals``.
 
-    ## Rewards
+    .. rubric:: Rewards
 
     A sum of named parts, each multiplied by its weight from ``reward_weights``
     and reported as ``info["reward_<part>"]`` (and, with ``detailed_info=True``,
     also as the dict ``info["reward_parts"]``):
 
-    | Part | Value before weighting | Default weight |
-    |------|------------------------|----------------|
-    | progress | decrease this step of the summed robot-goal distances | 1.0 |
-    | effort | minus the distance driven this step, summed over robots | 0.1 |
-    | collision | minus the number of contact events this step | 1.0 |
-    | success | 1 on the step that reaches every goal, else 0 | 10.0 |
+    +-----------+---------------------------------------------------------+----------------+
+    | Part      | Value before weighting                                  | Default weight |
+    +===========+=========================================================+================+
+    | progress  | decrease this step of the summed robot-goal distances   | 1.0            |
+    +-----------+---------------------------------------------------------+----------------+
+    | effort    | minus the distance driven this step, summed over robots | 0.1            |
+    +-----------+---------------------------------------------------------+----------------+
+    | collision | minus the number of contact events this step            | 1.0            |
+    +-----------+---------------------------------------------------------+----------------+
+    | success   | 1 on the step that reaches every goal, else 0           | 10.0           |
+    +-----------+---------------------------------------------------------+----------------+
 
-    ## Starting state
+    .. rubric:: Starting state
 
     Fixed or sampled from the env's seeded generator ``self.np_random`` (see
     ``starts``, ``goals``, ``headings`` below): sampled footprints keep
     ``sample_clearance`` from each other, from obstacles and from the walls.
 
-    ## Episode end
+    .. rubric:: Episode end
 
     * Terminated: every robot is within ``goal_tolerance`` of its goal, or
       (``collision="terminate"`` only) a collision happened.
@@ -112,7 +125,7 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
       does not stop further steps; reset after ``terminated or truncated``, as
       SB3's vector envs and gymnasium's autoreset do.
 
-    ## Info
+    .. rubric:: Info
 
     At reset and every step: ``positions`` (n, 2), ``headings`` (n,), ``goals``
     (n, 2), all float64; ``collisions`` (int64, contact events this step);
@@ -133,17 +146,15 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
     ``Contact(time, robot, other)`` records, one per contact event counted in
     ``collisions``.
 
-    ## Arguments
+    .. rubric:: Arguments
 
     Every option of :class:`stressbot_gym.scenarios.ScenarioConfig` is a keyword
     argument (unknown keywords raise ``TypeError`` worded as Python's "got an
     unexpected keyword argument 'k'", with a did-you-mean), plus ``render_mode``
     (``"rgb_array"`` or ``"human"``) and ``detailed_info`` (default ``False``;
-    see Info):
+    see Info)::
 
-    ```python
-    gym.make("stressbot_gym:StressBot-v0", n_robots=14, collision="pass", turning_radius=1.0)
-    ```
+        gym.make("stressbot_gym:StressBot-v0", n_robots=14, collision="pass", turning_radius=1.0)
 
     Main options: ``n_robots``, ``n_groups``, ``groups``, ``arena_size``
     [length units], ``obstacles`` ((x, y, radius) circles), ``polygons``,
@@ -162,7 +173,7 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
     (relative std of the true radii, drawn per episode and hidden from the
     policy: ``env.unwrapped.true_turning_radius``).
 
-    ## Registered ids
+    .. rubric:: Registered ids
 
     ``StressBot-v0`` (generic), ``StressBot-Paper6-v0`` (Sec. V-A),
     ``StressBot-Random5-v0`` (Sec. V-B, Table II), ``StressBot-ObstaclesA-v0``
@@ -170,9 +181,10 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
     ``StressBot-OneRobot-v0``, ``-TwoRobots-``, ``-ThreeRobots-``,
     ``-Random5Easy-``, ``-ObstaclesEasy-v0``; and for every native id the
     action-adapter variants ``-Discrete-v0``, ``-MultiDiscrete-v0`` and
-    ``-Box-v0``.  See the README for their parameters and episode limits.
+    ``-Box-v0``.  The documentation's environment page (``docs/environment.md``) lists
+    their parameters and episode limits.
 
-    ## Version history
+    .. rubric:: Version history
 
     * v0: initial release.
     * v0 (issue 10, no change to any episode): ``step`` after termination raises
