@@ -1,4 +1,4 @@
-"""The limits module: its bounded parsers, and the README's Security table kept in step with it."""
+"""The limits module: its bounded parsers, and the Security page's table (docs/security.md) kept in step."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import pytest
 from stressbot_gym import limits
 from stressbot_gym.limits import LimitError, check_limit, parse_json, parse_yaml, short_repr
 
-README = Path(__file__).resolve().parents[1] / "README.md"
+SECURITY = Path(__file__).resolve().parents[1] / "docs" / "security.md"
 UNITS = {"GiB": limits.GiB, "MiB": limits.MiB, "KiB": limits.KiB}
 
 
@@ -24,9 +24,8 @@ def _public_limits() -> dict[str, int]:
 
 
 def _security_table() -> dict[str, int]:
-    text = README.read_text(encoding="utf-8")
-    section = text[text.index("### Security\n") :]
-    section = section[: section.index("\n### ", 1)]
+    section = SECURITY.read_text(encoding="utf-8")
+    assert section.startswith("# Security\n")
     rows = {}
     for name, shown in re.findall(r"^\| `([A-Z_]+)` \| ([^|]+) \|", section, flags=re.M):
         number, _, unit = shown.strip().partition(" ")
@@ -34,7 +33,7 @@ def _security_table() -> dict[str, int]:
     return rows
 
 
-def test_the_readme_security_table_lists_every_limit_with_its_value():
+def test_the_security_page_table_lists_every_limit_with_its_value():
     assert _security_table() == _public_limits()
 
 

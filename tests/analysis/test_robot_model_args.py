@@ -35,7 +35,7 @@ def test_lie_functions_equal_with_robot_and_loose(radius: float | np.ndarray) ->
             bracket_vectors(G5, HEADINGS, radius, family=family),
         )
     assert accessibility_rank(robot, HEADINGS) == accessibility_rank(G5, HEADINGS, radius) == 10
-    # the public re-export takes the robot too, and the README's loose form is unchanged
+    # the public re-export takes the robot too, and the loose form of docs/planners.md is unchanged
     assert analysis.accessibility_rank(robot, HEADINGS) == analysis.accessibility_rank(G5, HEADINGS, radius)
     # an agreeing loose value beside the robot is accepted
     assert accessibility_rank(robot, HEADINGS, radius) == 10

@@ -26,7 +26,7 @@ INFO_KEYS = (
     "reward_collision",
     "reward_success",
 )
-"""The info keys of the equality contract: each equal bit for bit, dtype included, as the README says."""
+"""The info keys of the equality contract: each equal bit for bit, dtype included (docs/vector_env.md)."""
 
 
 def compare_infos(ours: dict[str, Any], ref: dict[str, Any], where: str) -> None:

@@ -1,4 +1,4 @@
-"""rl-zoo3 end to end with a tiny budget: train, enjoy, record_video (the README's commands)."""
+"""rl-zoo3 end to end with a tiny budget: train, enjoy, record_video (as docs/integrations.md runs them)."""
 
 from __future__ import annotations
 

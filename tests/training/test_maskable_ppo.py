@@ -195,7 +195,7 @@ def test_the_hyperparameter_file_covers_the_egosafe_rungs_with_rl_ablations_sett
     from stressbot_gym.registration import LADDER_ORDER, rl_option_id
     from stressbot_gym.training.hyperparams import check_hyperparams, load_hyperparams
 
-    # rl_ablation's settings, with 10 epochs where they measured better (README "RL results")
+    # rl_ablation's settings, with 10 epochs where they measured better (docs/training.md, MaskablePPO)
     epochs = {"StressBot-ThreeRobots-v0": 10}
     for rung in LADDER_ORDER:
         ego = rl_option_id(rung, "EgoSafe")

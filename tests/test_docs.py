@@ -1,0 +1,91 @@
+"""The documentation site (docs/): it builds without a warning, and its pages keep up with the code.
+
+The build is what ``bash scripts/docs.sh`` runs (``sphinx-build -W --keep-going``), with Sphinx's
+``dummy`` builder: every page is read and resolved (toctrees, cross-references, images, every
+``automodule`` and so every docstring), and no HTML is written. The other tests are fast checks of what
+a build cannot see: every module is in the API reference, the gallery's GIFs are small and each comes
+from ``scripts/gallery.sh``, and the README stays an overview whose links resolve.
+"""
+
+from __future__ import annotations
+
+import io
+import pkgutil
+import re
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+DOCS = ROOT / "docs"
+README = ROOT / "README.md"
+GALLERY_BYTES = 300 * 1024
+
+
+@pytest.mark.slow
+@pytest.mark.filterwarnings("ignore::DeprecationWarning", "ignore::PendingDeprecationWarning")
+def test_the_docs_build_without_a_warning(tmp_path):
+    pytest.importorskip("myst_parser")
+    from sphinx.application import Sphinx
+
+    warnings = io.StringIO()
+    app = Sphinx(
+        srcdir=DOCS,
+        confdir=DOCS,
+        outdir=tmp_path / "out",
+        doctreedir=tmp_path / "doctrees",
+        buildername="dummy",
+        status=None,
+        warning=warnings,
+        freshenv=True,
+        keep_going=True,
+    )
+    app.build()
+    assert app.statuscode == 0
+    assert warnings.getvalue() == "", "the docs build warned:\n" + warnings.getvalue()
+
+
+def _documented_modules() -> set[str]:
+    text = "\n".join(p.read_text(encoding="utf-8") for p in (DOCS / "api").glob("*.md"))
+    return set(re.findall(r"^\.\. automodule:: (\S+)$", text, flags=re.M))
+
+
+def _public_modules(package: str) -> set[str]:
+    root = ROOT.joinpath(*package.split("."))
+    names = {package}
+    for info in pkgutil.walk_packages([str(root)], prefix=f"{package}."):
+        if not any(part.startswith("_") for part in info.name.split(".")):
+            names.add(info.name)
+    return names
+
+
+def test_every_public_module_is_in_the_api_reference():
+    documented = _documented_modules()
+    packages = [p for p in ("stressbot_gym", "agents") if (ROOT / p / "__init__.py").is_file()]
+    missing = set().union(*(_public_modules(p) for p in packages)) - documented
+    # stressbot_gym.agents (where agents/ is moving) is documented under its alias, docs/api/agents.md
+    missing = {m for m in missing if m.replace("stressbot_gym.agents", "agents", 1) not in documented}
+    assert not missing, f"add these modules to docs/api/: {sorted(missing)}"
+
+
+def test_the_gallery_gifs_are_small_and_each_comes_from_gallery_sh():
+    page = (DOCS / "gallery.md").read_text(encoding="utf-8")
+    script = (ROOT / "scripts" / "gallery.sh").read_text(encoding="utf-8")
+    shown = re.findall(r"\]\(_static/gallery/([\w-]+)\.gif\)", page)
+    made = re.findall(r"^render (\S+) ", script, flags=re.M)
+    assert shown and sorted(shown) == sorted(made)
+    for name in made:
+        gif = DOCS / "_static" / "gallery" / f"{name}.gif"
+        assert gif.stat().st_size < GALLERY_BYTES, f"{gif.name}: {gif.stat().st_size} bytes"
+        # the page shows the command that made it: the same env, seed and policies as the script's line
+        env, seed, *policies = re.search(rf"^render {name} (.+)$", script, flags=re.M).group(1).split()
+        command = f"--env {env} --seed {seed} --episodes 1 --policies {' '.join(policies)}"
+        assert command in page.replace("\\\n   ", ""), f"docs/gallery.md lacks the command of {name}"
+
+
+def test_the_readme_is_an_overview_whose_links_resolve():
+    text = README.read_text(encoding="utf-8")
+    assert len(text.splitlines()) <= 200
+    for target in re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", text):
+        if "://" not in target:
+            assert (ROOT / target).exists(), f"README links to a missing {target}"
