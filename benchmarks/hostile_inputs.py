@@ -13,7 +13,7 @@ row per case and a ``holds`` column; the exit status is 1 when any row does not 
 writes the rows.
 
 The cases are the failures listed in issue 28 and their neighbours; the limits they meet are those of
-:mod:`stressbot_gym.limits` (the README's Security section).
+:mod:`stressbot_gym.limits` (the Security page, ``docs/security.md``).
 """
 
 from __future__ import annotations

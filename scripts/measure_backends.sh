@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# evaluate.py's backends side by side on the same NC-CA episodes (README, "Ray: what scales"):
+# evaluate.py's backends side by side on the same NC-CA episodes (docs/ray.md, "What scales"):
 # in-process, 2 worker processes, a local 2-CPU Ray cluster; ROUNDS rounds, niced, with the load.
 #   bash scripts/measure_backends.sh [EPISODES=6] [ROUNDS=3]
 set -euo pipefail

@@ -3,8 +3,8 @@
 A model zip, a hyperparameter YAML, a ``config.json`` or an ``episodes.jsonl`` line may come from anyone.
 Each is data (never pickle or ``eval``), and each is also bounded here: in bytes before it is parsed, in
 nesting depth while it is parsed, and in the sizes it may ask the tools to allocate once it is parsed.
-Every limit is a named constant below; the README's Security section lists them all (a test keeps the
-two in step), and breaking one is a :class:`LimitError` whose message names the limit, the value asked
+Every limit is a named constant below; the Security page (``docs/security.md``) lists them all (a test keeps
+the two in step), and breaking one is a :class:`LimitError` whose message names the limit, the value asked
 for and what is allowed, which the command-line tools print as one ``tool: error:`` line (exit 2).
 
 Nothing here imports gymnasium, torch or the policies.

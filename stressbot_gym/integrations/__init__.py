@@ -7,5 +7,5 @@
 * :mod:`stressbot_gym.integrations.common`: what the ``examples/`` share (the held-out evaluation,
   the seeds, the "install the extra" error).
 
-CleanRL-style PPO and rl-zoo3 need no glue: see ``examples/cleanrl_ppo.py`` and the README.
+CleanRL-style PPO and rl-zoo3 need no glue: see ``examples/cleanrl_ppo.py`` and ``docs/integrations.md``.
 """

@@ -171,7 +171,7 @@ class NCOptions:
             limits below is re-shaped: the term's weight times ten, the heading changes
             re-optimised for its whole turns, polished again (default 0: never).  The soft term
             trades overlap against travel; at n = 62 this took NC-CA's first plans from 3 of 8
-            collision-free to 6 of 8 (README, "Large swarms").
+            collision-free to 6 of 8 (``docs/scale.md``).
         clearance_hard: the hard limit [length units]: a pair of pivots closer than this at any of
             4 points of a step, a moving pivot outside ``clearance_hard_box`` or closer to a
             circle's centre than its ``rho`` less ``(clearance - clearance_hard) / 2``, breaks it
@@ -220,8 +220,8 @@ class NCOptions:
 
 
 SCALE_OPTIONS: dict[str, Any] = {"adjoint": True, "steps_per_robot": 6, "lp_rounds": 20, "lp_insert": True}
-"""``solve_min_effort(..., **SCALE_OPTIONS)``: the large-swarm settings of issue 14 (see the README,
-"Large swarms"); the defaults stay today's solver, the baseline of ``benchmarks/scale.py``.  With
+"""``solve_min_effort(..., **SCALE_OPTIONS)``: the large-swarm settings of issue 14 (see
+``docs/scale.md``); the defaults stay today's solver, the baseline of ``benchmarks/scale.py``.  With
 ``lp_insert`` the plan's sequence grows (9 to 20 steps per robot instead of 6 on the benchmark): execute
 ``result.sequence``."""
 
@@ -642,7 +642,7 @@ def _repair_clearance(
     plan's whole turns (:func:`_clearance_headings`), then polishes again.  Stops at a plan within
     the limit, a failed polish or the deadline, and returns the polished plan that broke the limit
     least.  The soft term trades overlap against travel: at n = 62, 5 of 8 first plans of NC-CA
-    still predicted a collision without the repairs, 2 with them (README, "Large swarms").
+    still predicted a collision without the repairs, 2 with them (``docs/scale.md``).
     """
     soft = model.clearance
     assert soft is not None
