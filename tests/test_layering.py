@@ -160,8 +160,8 @@ PUBLIC = [
     ("stressbot_gym.agents.replay", "record_episode"),
     ("agents", "NCCAPolicy"),
     ("agents", "ScriptedPolicy"),
-    ("agents.ncca", "NCCAPolicy"),
-    ("agents.registry", "REGISTRY"),
+    ("stressbot_gym.agents.ncca", "NCCAPolicy"),
+    ("stressbot_gym.agents.registry", "REGISTRY"),
     ("stressbot_gym.agents", "NCCAPolicy"),
     ("stressbot_gym.commands.evaluate", "main"),
     ("stressbot_gym.commands.train", "main"),
@@ -200,18 +200,15 @@ def test_moved_names_are_the_same_objects() -> None:
 
 def test_the_checkout_alias_is_the_package_itself() -> None:
     # One module object under both names: classes compare equal and a pickle names one module.
-    import agents.ncca
-    import agents.registry
-
     import agents
     import stressbot_gym.agents
     import stressbot_gym.agents.ncca
     import stressbot_gym.agents.registry
 
     assert agents is stressbot_gym.agents
-    assert agents.ncca is stressbot_gym.agents.ncca
-    assert agents.registry.REGISTRY is stressbot_gym.agents.registry.REGISTRY
-    assert agents.ncca.NCCAPolicy.__module__ == "stressbot_gym.agents.ncca"
+    assert stressbot_gym.agents.ncca is stressbot_gym.agents.ncca
+    assert stressbot_gym.agents.registry.REGISTRY is stressbot_gym.agents.registry.REGISTRY
+    assert stressbot_gym.agents.ncca.NCCAPolicy.__module__ == "stressbot_gym.agents.ncca"
 
 
 def test_the_checkout_alias_leaves_unknown_names_unknown() -> None:

@@ -127,7 +127,7 @@ class CompositionRRTPolicy(ScriptedPolicy):
         time_budget: wall-time budget of the search [s] (default 60).
         max_nodes: node budget of the tree (default 500,000).
         n_steps, solver, nc_options: NC settings for ``connect="nc"`` (as in
-        :class:`stressbot_gym.agents.ncca.NCCAPolicy`).
+            :class:`stressbot_gym.agents.ncca.NCCAPolicy`).
         replan_tolerance: deviation from the predicted path that triggers a new search.
         check_values: see :class:`stressbot_gym.agents.scripted.ScriptedPolicy`.
 
