@@ -39,6 +39,9 @@ with pickled content needs ``--trust-model``, and one whose metadata names anoth
 ``--allow-env-mismatch`` (its spaces must still fit).  ``--policy-options POLICY:KEY=VALUE``
 passes data options (or a ``preset``) to a policy and labels its rows with them.
 ``--overwrite`` only empties a folder that evaluate.py made, and a running sweep locks its folder.
+``--protocol`` runs the benchmark protocol instead (fixed seeds per task, normalized scores 0 = random,
+100 = NC-CA, IQM / mean with stratified-bootstrap intervals; :mod:`stressbot_gym.evaluation.protocol`,
+docs/protocol.md), ``--write-references`` measures its references.
 The logic lives in :mod:`stressbot_gym.evaluation`.
 """
 
@@ -54,6 +57,7 @@ from typing import Any
 
 from agents.registry import NAMES, REGISTRY
 from stressbot_gym.cli import UsageError, parse_key_values, parse_policy_options, report_usage_error
+from stressbot_gym.evaluation import protocol
 from stressbot_gym.evaluation import sweep as ev
 from stressbot_gym.evaluation.backends import Backend, BackendError, add_backend_arguments, make_backend
 from stressbot_gym.evaluation.stats import format_table
@@ -97,6 +101,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="mp4 (needs pip install -e '.[video]') or gif (Pillow)")  # fmt: skip
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    protocol.add_arguments(p)
     return p
 
 
@@ -217,6 +222,10 @@ def _raise_keyboard_interrupt(signum: int, frame: Any) -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI; returns the exit status (0 done, 2 bad input, 130 interrupted)."""
     args = build_parser().parse_args(argv)
+    if args.protocol or args.write_references:  # the benchmark protocol (docs/protocol.md)
+        return protocol.main(args, REGISTRY)
+    if args.references:
+        return report_usage_error("evaluate.py", "--references goes with --protocol or --write-references")
     try:
         config, policies, skipped, out, lock, backend = _prepare(args)
     except UsageError as e:
