@@ -605,6 +605,7 @@ def _resolve(args: argparse.Namespace, registry: PolicySource) -> _Plan:
         specs = list(REFERENCE_POLICIES)
     else:
         specs = saved.get("policies") or args.policies or [*SCRIPTED_DEFAULTS, *map(str, shipped_models())]
+    explicit = bool(saved.get("policies") or args.policies)
     config = {"trust_model": args.trust_model}
     plan: dict[str, list[tuple[str, str, str]]] = {t: [] for t in tasks}
     for spec in specs:
@@ -628,6 +629,8 @@ def _resolve(args: argparse.Namespace, registry: PolicySource) -> _Plan:
                 raise UsageError(f"{s}: {one_line(e)}") from None
             if fit == "own" or (fit == "transfer" and args.allow_env_mismatch):
                 fits[t] = fit
+        if not fits and not explicit:  # a default shipped model of another task: not in this run
+            continue
         if not fits:
             raise UsageError(
                 f"model {s!r} plays none of the tasks ({', '.join(tasks)}): it was trained for another env"
@@ -697,7 +700,9 @@ def _sweep_task(task: str, pl: _Plan, args: argparse.Namespace, registry: Policy
                                                                     "policies": all_policies}))  # fmt: skip
         backend = ev.make_backend(args.backend or "local", args.workers, getattr(args, "ray_address", None))
         try:
-            rows, interrupted = ev.sweep(config, policies, out, not args.no_progress, registry, backend)
+            whole = {**config, "episodes": episodes}  # the folder's log may hold more episodes
+            progress = not args.no_progress
+            rows, interrupted = ev.sweep(whole, policies, out, progress, registry, backend, pl.episodes[task])
         finally:
             backend.close()
         labels = [lab for _, lab in policies]

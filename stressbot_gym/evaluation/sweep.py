@@ -434,11 +434,14 @@ def sweep(
     progress: bool,
     registry: PolicySource,
     backend: Backend | None = None,
+    play: int | None = None,
 ) -> tuple[list[dict[str, Any]], bool]:
     """Run every missing (policy, episode) pair, appending each row to ``episodes.jsonl``.
 
     ``backend`` runs the episodes (default: this process, or ``config["workers"]`` processes); the
-    caller holds the folder's lock and closes the backend. Returns ``(rows, interrupted)``.
+    caller holds the folder's lock and closes the backend. ``play`` plays only episodes ``< play`` of
+    a folder whose log may hold up to ``config["episodes"]`` (the protocol's first ``--episodes N``).
+    Returns ``(rows, interrupted)``.
     """
     log_path = out / "episodes.jsonl"
     rows, bad = load_log(log_path, config, [lab for _, lab in policies])
@@ -448,7 +451,8 @@ def sweep(
             f"{TOOL}: dropped {bad} unreadable or duplicate line(s) of episodes.jsonl (an interrupted write)"
         )
     done = {(r["policy"], r["episode"]) for r in rows}
-    todo = [(s, lab, [i for i in range(config["episodes"]) if (lab, i) not in done]) for s, lab in policies]
+    n_play = config["episodes"] if play is None else min(play, config["episodes"])
+    todo = [(s, lab, [i for i in range(n_play) if (lab, i) not in done]) for s, lab in policies]
     todo = [(s, lab, eps) for s, lab, eps in todo if eps]
     n_todo = sum(len(eps) for _, _, eps in todo)
     with folder_errors(f"write to {str(out)!r}"):

@@ -9,7 +9,8 @@ settings differ from the command's is refused, not mixed in (``--overwrite`` sta
 After training, each seed's *final* model (``model.zip``) is evaluated on held-out episodes through the
 evaluation library (:mod:`stressbot_gym.evaluation.sweep`): episodes ``reset(seed=k)`` for
 ``k < --heldout-episodes`` (evaluate.py's default seeds), disjoint from every training env's seeds
-(``>= TRAIN_SEED_BASE``) and from the periodic evaluations' (``EVAL_SEED_BASE + k``); see
+(``>= TRAIN_SEED_BASE``), from the benchmark protocol's (``90000 ..``,
+:mod:`~stressbot_gym.evaluation.protocol`) and from the periodic evaluations' (``EVAL_SEED_BASE + k``); see
 :mod:`stressbot_gym.training.config`. Those sweeps are evaluate.py folders under
 ``<runs>/<algo>_<adapter id>_seeds/heldout_s<S>/`` (resumable; redone when the model changes), and
 the summary over seeds goes beside them as ``seeds_summary.json`` / ``seeds_summary.csv`` and is printed:
@@ -34,6 +35,7 @@ from typing import Any
 from stressbot_gym.cli import UsageError
 from stressbot_gym.evaluation import sweep as ev
 from stressbot_gym.evaluation.backends import BACKENDS, Backend, BackendError, make_backend
+from stressbot_gym.evaluation.protocol import SEED_BASE as PROTOCOL_SEED_BASE
 from stressbot_gym.evaluation.stats import across_seeds, format_across, write_csv
 from stressbot_gym.io import DirLock, write_json_atomic
 from stressbot_gym.training import runs
@@ -250,10 +252,11 @@ def check_args(args: argparse.Namespace) -> None:
         )
     if len(set(args.seeds)) != len(args.seeds):
         raise UsageError(f"--seeds has repeats: {' '.join(map(str, args.seeds))}")
-    if not 0 <= args.heldout_episodes <= TRAIN_SEED_BASE:
+    if not 0 <= args.heldout_episodes <= PROTOCOL_SEED_BASE:
         raise UsageError(
-            f"--heldout-episodes must be in 0..{TRAIN_SEED_BASE} (held-out seeds stay below the "
-            f"training envs' seeds), got {args.heldout_episodes}"
+            f"--heldout-episodes must be in 0..{PROTOCOL_SEED_BASE} (held-out seeds stay below the "
+            f"benchmark protocol's seeds {PROTOCOL_SEED_BASE}.. and the training envs' {TRAIN_SEED_BASE}..), "
+            f"got {args.heldout_episodes}"
         )
     if args.ray_address and args.backend != "ray":
         raise UsageError("--ray-address needs --backend ray")
