@@ -51,7 +51,7 @@ import subprocess
 import sys
 import time
 import warnings
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -65,7 +65,6 @@ from stressbot_gym.evaluation.stats import (
     BOOTSTRAP_SAMPLES,
     BOOTSTRAP_SEED,
     iqm,
-    stratified_bootstrap_interval,
     summarize,
     write_csv,
 )
@@ -173,10 +172,6 @@ def iqm_rows(x: Any) -> np.ndarray:
     return a[:, cut : a.shape[1] - cut].mean(axis=1)
 
 
-def _mean(x: Any) -> float:
-    return float(np.mean(x))
-
-
 @dataclass
 class Aggregate:
     """Normalized scores of one policy: per task (value, interval) and over tasks (IQM, mean)."""
@@ -232,21 +227,25 @@ def run_bootstrap(
 ) -> Aggregate:
     """Normalized scores ``(runs, tasks)`` of two or more training runs: per task the mean over runs and
     over everything the IQM and mean, each with the stratified bootstrap over runs (rliable's
-    ``StratifiedBootstrap``: runs redrawn within every task,
-    :func:`~.stats.stratified_bootstrap_interval`)."""
+    ``StratifiedBootstrap``: every resample redraws the runs within every task), vectorized; the draws
+    are those of :func:`~.stats.stratified_bootstrap_interval` with the same seed."""
     x = np.asarray(scores, dtype=float)
     if x.ndim != 2 or x.shape[0] < 2 or x.shape[1] < 1:
         raise ValueError(f"scores must be (runs >= 2, tasks >= 1), got shape {x.shape}")
+    runs, tasks = x.shape
+    idx = np.random.default_rng(seed).integers(0, runs, size=(samples, runs, tasks))
+    boot = np.take_along_axis(x[None], idx, axis=1)  # boot[s, r, t] = x[idx[s, r, t], t]
+    q = [(1 - level) / 2, (1 + level) / 2]
 
-    def stat(values: Any, fn: Callable[[Any], float]) -> tuple[float, float, float]:
-        lo, hi = stratified_bootstrap_interval(values, fn, level, samples, seed)
-        return fn(values), lo, hi
+    def ci(values: np.ndarray, centre: float) -> tuple[float, float, float]:
+        lo, hi = np.quantile(values, q)
+        return float(centre), float(lo), float(hi)
 
     return Aggregate(
-        per_task=[stat(x[:, t], _mean) for t in range(x.shape[1])],
-        iqm=stat(x, iqm),
-        mean=stat(x, _mean),
-        interval_over=f"training runs ({x.shape[0]})",
+        per_task=[ci(boot[:, :, t].mean(axis=1), float(x[:, t].mean())) for t in range(tasks)],
+        iqm=ci(iqm_rows(boot.reshape(samples, -1)), iqm(x)),
+        mean=ci(boot.mean(axis=(1, 2)), float(x.mean())),
+        interval_over=f"training runs ({runs})",
     )
 
 
@@ -431,8 +430,12 @@ def score_run(
                 done.append((row, per_run, (float(ref["random"]), float(ref["ncca"]))))
         agg = None
         if done and len(labels) >= 2:
-            matrix = np.array([[normalize(x.mean(), *refs) for _, per_run, refs in done for x in [run]]
-                               for run in zip(*(p for _, p, _ in done), strict=True)])  # fmt: skip
+            matrix = np.array(  # (runs, tasks)
+                [
+                    [normalize(per_run[k].mean(), *refs) for _, per_run, refs in done]
+                    for k in range(len(labels))
+                ]
+            )
             agg = run_bootstrap(matrix)
         elif done:
             agg = episode_bootstrap([p[0] for _, p, _ in done], [refs for _, _, refs in done])
@@ -700,7 +703,11 @@ def _sweep_task(task: str, pl: _Plan, args: argparse.Namespace, registry: Policy
                                                                     "policies": all_policies}))  # fmt: skip
         backend = ev.make_backend(args.backend or "local", args.workers, getattr(args, "ray_address", None))
         try:
-            whole = {**config, "episodes": episodes}  # the folder's log may hold more episodes
+            whole = {
+                **config,
+                "episodes": episodes,
+                "policies": all_policies,
+            }  # the folder's log may hold more
             progress = not args.no_progress
             rows, interrupted = ev.sweep(whole, policies, out, progress, registry, backend, pl.episodes[task])
         finally:

@@ -440,11 +440,13 @@ def sweep(
 
     ``backend`` runs the episodes (default: this process, or ``config["workers"]`` processes); the
     caller holds the folder's lock and closes the backend. ``play`` plays only episodes ``< play`` of
-    a folder whose log may hold up to ``config["episodes"]`` (the protocol's first ``--episodes N``).
+    a folder whose log may hold up to ``config["episodes"]`` (the protocol's first ``--episodes N``);
+    the log may hold rows of the other policies in ``config["policies"]``, which are returned too.
     Returns ``(rows, interrupted)``.
     """
     log_path = out / "episodes.jsonl"
-    rows, bad = load_log(log_path, config, [lab for _, lab in policies])
+    known = [lab for _, lab in policies] + [p[1] for p in config.get("policies") or () if len(p) == 2]
+    rows, bad = load_log(log_path, config, known)  # the folder's rows: of these policies or its others
     key = run_key(config)
     if bad:
         print(
