@@ -101,7 +101,7 @@ SCRIPTED_DEFAULTS = ("ncca", "mpc", "random")
 """The default policies, before every shipped model."""
 SCORE_FIELDS = (
     "policy", "task", "fit", "runs", "episodes", "planned", "cf_success", "score", "score_ci_low",
-    "score_ci_high", "interval_over", "success_rate", "collision_episode_rate", "collisions_mean",
+    "score_ci_high", "interval_over", "success_rate", "collision_episode_rate", "collisions_mean", "time_s",
 )  # fmt: skip
 AGGREGATE_FIELDS = (
     "policy", "runs", "tasks", "iqm", "iqm_ci_low", "iqm_ci_high", "mean", "mean_ci_low", "mean_ci_high",
@@ -419,6 +419,7 @@ def score_run(
                 "success_rate": s.get("success_rate", math.nan),
                 "collision_episode_rate": s.get("collision_episode_rate", math.nan),
                 "collisions_mean": s.get("collisions_mean", math.nan),
+                "time_s": round(sum(float(r["wall_time_s"]) for r in rows), 1),
             }  # fmt: skip
             scores.append(row)
             complete = all(x.size == n for x in per_run) and len(per_run) == len(labels)
@@ -476,10 +477,21 @@ def format_tables(scores: Sequence[dict[str, Any]], aggregates: Sequence[dict[st
         [s["task"], s["policy"], s["fit"], f"{s['episodes']}/{s['planned']}",
          "-" if math.isnan(s["cf_success"]) else f"{s['cf_success']:.1%}",
          "-" if math.isnan(s["success_rate"]) else f"{s['success_rate']:.1%}",
-         _num(s["score"], (s["score_ci_low"], s["score_ci_high"])), s["interval_over"] or "-"]
+         _num(s["score"], (s["score_ci_low"], s["score_ci_high"])), s["interval_over"] or "-",
+         f"{s['time_s']:.0f}"]
         for s in scores
     ]  # fmt: skip
-    head = ["task", "policy", "fit", "eps", "cf-success", "success", "score [95% CI]", "interval over"]
+    head = [
+        "task",
+        "policy",
+        "fit",
+        "eps",
+        "cf-success",
+        "success",
+        "score [95% CI]",
+        "interval over",
+        "time [s]",
+    ]
     out = [f"{PROTOCOL}: normalized score, 0 = random, 100 = NC-CA (collision-free success per episode)"]
     out += table(head, body)
     body = [
