@@ -576,19 +576,51 @@ def _check_flags(args: argparse.Namespace) -> None:
         )
 
 
-def _model_fit(spec: str, task: str, config: dict[str, Any], registry: PolicySource) -> str | None:
-    """``own`` / ``transfer`` when the model's spaces fit ``task``, else None."""
+def _model_fit(
+    spec: str, task: str, config: dict[str, Any], registry: PolicySource
+) -> tuple[str | None, str]:
+    """``(own / transfer, "")`` when the model's spaces fit ``task``, else ``(None, why not)``."""
     env = make_env({"env_id": task, "env_kwargs": {}})
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             registry.make_policy(spec, env, seed=SEED_BASE, allow_env_mismatch=True,
                                  trust_model=bool(config.get("trust_model")))  # fmt: skip
-    except ValueError:
-        return None
+    except ValueError as e:
+        return None, one_line(e)
     finally:
         env.close()
-    return "transfer" if any("was trained on" in str(w.message) for w in caught) else "own"
+    return ("transfer" if any("was trained on" in str(w.message) for w in caught) else "own"), ""
+
+
+def _model_tasks(spec: str, tasks: Sequence[str], args: argparse.Namespace, registry: PolicySource) -> dict:
+    """``{task: own / transfer}``: where the model file ``spec`` plays (its own task; with
+    ``--allow-env-mismatch`` every task whose spaces it fits). ``UsageError`` for a file that does not
+    load or does not fit its own task."""
+    from stressbot_gym.model_files import read_metadata
+    from stressbot_gym.registration import native_id
+
+    try:
+        meta = read_metadata(spec, trust_model=args.trust_model)
+    except (OSError, ValueError) as e:
+        raise UsageError(f"model file {spec!r}: {one_line(e)}") from None
+    named = meta.get("env_id") or meta.get("train_env_id")
+    try:
+        own = native_id(named) if isinstance(named, str) else None
+    except (KeyError, ValueError):
+        own = None
+    candidates = list(tasks) if args.allow_env_mismatch or own is None else [t for t in tasks if t == own]
+    fits = {}
+    for t in candidates:
+        try:
+            fit, why = _model_fit(spec, t, {"trust_model": args.trust_model}, registry)
+        except (OSError, TypeError) as e:
+            raise UsageError(f"model file {spec!r}: {one_line(e)}") from None
+        if fit is None and t == own:
+            raise UsageError(why)
+        if fit == "own" or (fit == "transfer" and args.allow_env_mismatch):
+            fits[t] = fit
+    return fits
 
 
 def _resolve(args: argparse.Namespace, registry: PolicySource) -> _Plan:
@@ -621,7 +653,6 @@ def _resolve(args: argparse.Namespace, registry: PolicySource) -> _Plan:
     else:
         specs = saved.get("policies") or args.policies or [*SCRIPTED_DEFAULTS, *map(str, shipped_models())]
     explicit = bool(saved.get("policies") or args.policies)
-    config = {"trust_model": args.trust_model}
     plan: dict[str, list[tuple[str, str, str]]] = {t: [] for t in tasks}
     for spec in specs:
         try:
@@ -636,14 +667,7 @@ def _resolve(args: argparse.Namespace, registry: PolicySource) -> _Plan:
             label = _label(s, registry.label(s), registry)
         except OSError as e:
             raise UsageError(f"cannot read model file {s!r}: {e.strerror or e}") from None
-        fits = {}
-        for t in tasks:
-            try:
-                fit = _model_fit(s, t, config, registry)
-            except (OSError, TypeError) as e:
-                raise UsageError(f"{s}: {one_line(e)}") from None
-            if fit == "own" or (fit == "transfer" and args.allow_env_mismatch):
-                fits[t] = fit
+        fits = _model_tasks(s, tasks, args, registry)
         if not fits and not explicit:  # a default shipped model of another task: not in this run
             continue
         if not fits:

@@ -287,3 +287,12 @@ def test_references_flag_goes_with_the_protocol(tmp_path, capsys):
     assert evaluate.main(["--references", str(tmp_path / "r.json"), "--out", str(tmp_path / "o")]) == 2
     assert "--references goes with --protocol" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()
+
+
+def test_a_corrupt_model_file_is_named(tmp_path, capsys):
+    bad = tmp_path / "bad.zip"
+    bad.write_bytes(b"not a zip")
+    args = ["--protocol", "--env", TASK, "--references", str(_refs(tmp_path / "r.json"))]
+    assert evaluate.main([*args, "--out", str(tmp_path / "o"), "--policies", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"evaluate.py: error: model file {str(bad)!r}") and not (tmp_path / "o").exists()
