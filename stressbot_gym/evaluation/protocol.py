@@ -654,11 +654,16 @@ def _resolve(args: argparse.Namespace, registry: PolicySource) -> _Plan:
         specs = saved.get("policies") or args.policies or [*SCRIPTED_DEFAULTS, *map(str, shipped_models())]
     explicit = bool(saved.get("policies") or args.policies)
     plan: dict[str, list[tuple[str, str, str]]] = {t: [] for t in tasks}
+    seen: set[str] = set()
     for spec in specs:
         try:
             s = registry.resolve(spec)
         except (ValueError, FileNotFoundError, ImportError) as e:
             raise UsageError(one_line(e)) from None
+        key = str(Path(s).resolve()) if registry.is_model_path(s) else s
+        if key in seen:
+            raise UsageError(f"policy {spec!r} is listed twice; name each policy once")
+        seen.add(key)
         if not registry.is_model_path(s):
             for t in tasks:
                 plan[t].append((s, registry.label(s), "any"))

@@ -240,6 +240,7 @@ def test_write_references_then_score(tmp_path, capsys, monkeypatch):
         (["--episodes", "0"], "--episodes must be >= 1, got 0"),
         (["--policies", "ncc"], "unknown policy 'ncc' (did you mean 'ncca'?)"),
         (["--policies", "models/none.zip"], "does not exist"),
+        (["--policies", "ncca", "random", "ncca"], "policy 'ncca' is listed twice"),
         (["--write-references", "--policies", "mpc"], "drop --policies"),
         (["--write-references", "--episodes", "3"], "drop --episodes"),
         (["--resume", "nowhere", "--env", TASK], "drop --policies, --env"),
