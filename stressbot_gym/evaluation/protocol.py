@@ -60,6 +60,7 @@ import numpy as np
 
 from stressbot_gym.cli import UsageError, did_you_mean, folder_errors, one_line, report_usage_error
 from stressbot_gym.evaluation import sweep as ev
+from stressbot_gym.evaluation.backends import BackendError
 from stressbot_gym.evaluation.runner import make_env
 from stressbot_gym.evaluation.stats import (
     BOOTSTRAP_SAMPLES,
@@ -564,6 +565,15 @@ def _check_flags(args: argparse.Namespace) -> None:
         raise UsageError(f"--protocol does not take {', '.join(given)}")
     if args.workers is not None and args.workers < 1:
         raise UsageError(f"--workers must be >= 1, got {args.workers}")
+    if getattr(args, "ray_address", None) and args.backend != "ray":
+        raise UsageError("--ray-address needs --backend ray")
+    if args.backend == "ray":
+        from stressbot_gym.evaluation.backends import import_ray
+
+        try:
+            import_ray()
+        except BackendError as e:
+            raise UsageError(str(e)) from None
     if args.episodes is not None and args.episodes < 1:
         raise UsageError(f"--episodes must be >= 1, got {args.episodes}")
     if args.write_references and args.policies:
@@ -742,7 +752,12 @@ def _sweep_task(task: str, pl: _Plan, args: argparse.Namespace, registry: Policy
     try:
         ev.write_json_atomic(out / "config.json", ev.saved_config({**config, "episodes": episodes,
                                                                     "policies": all_policies}))  # fmt: skip
-        backend = ev.make_backend(args.backend or "local", args.workers, getattr(args, "ray_address", None))
+        try:
+            backend = ev.make_backend(
+                args.backend or "local", args.workers, getattr(args, "ray_address", None)
+            )
+        except (ValueError, BackendError) as e:
+            raise UsageError(one_line(e)) from None
         try:
             whole = {
                 **config,

@@ -94,13 +94,14 @@ def test_normalization_and_the_degenerate_case():
             pr.normalize(0.5, random_score, ncca)
     # a degenerate task keeps its raw score but no normalized one, and is left out of the aggregates
     row = {"policy": "p", "collisions": 0, "error": "", "travel": 1.0, "steps": 3, "timed_out": False,
-           "policy_time_s": 0.0, "planning_time_s": 0.0}  # fmt: skip
+           "wall_time_s": 0.5, "policy_time_s": 0.0, "planning_time_s": 0.0}  # fmt: skip
     rows = [{**row, "episode": k, "success": k < 2} for k in range(4)]
     plan = {"A": [("p", "p", "any")], "B": [("p", "p", "any")]}
     refs = {"A": {"random": 0.0, "ncca": 1.0}, "B": {"random": 0.5, "ncca": 0.5}}
     scores, agg = pr.score_run({"A": rows, "B": rows}, plan, {"A": 4, "B": 4}, refs, {})
     assert scores[0]["score"] == 50.0 and np.isnan(scores[1]["score"])
     assert scores[1]["cf_success"] == 0.5
+    assert scores[0]["time_s"] == 2.0
     assert agg[0]["tasks"] == 1 and agg[0]["left_out"] == "B (degenerate)" and agg[0]["mean"] == 50.0
 
 
@@ -198,7 +199,6 @@ def test_tiny_protocol_run_end_to_end_and_resumed(tmp_path, capsys):
     assert not (tmp_path / "o").exists()
 
 
-@pytest.mark.slow
 def test_write_references_then_score(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(pr, "TASKS", {TASK: 4})
     refs, out = tmp_path / "refs.json", tmp_path / "run"
@@ -241,6 +241,7 @@ def test_write_references_then_score(tmp_path, capsys, monkeypatch):
         (["--policies", "ncc"], "unknown policy 'ncc' (did you mean 'ncca'?)"),
         (["--policies", "models/none.zip"], "does not exist"),
         (["--policies", "ncca", "random", "ncca"], "policy 'ncca' is listed twice"),
+        (["--ray-address", "auto"], "--ray-address needs --backend ray"),
         (["--write-references", "--policies", "mpc"], "drop --policies"),
         (["--write-references", "--episodes", "3"], "drop --episodes"),
         (["--resume", "nowhere", "--env", TASK], "drop --policies, --env"),
