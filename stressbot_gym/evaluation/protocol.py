@@ -545,7 +545,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    "protocol seeds of every task (or --env's) and store them in --references "
                    "(implies --protocol)")  # fmt: skip
     p.add_argument(
-        "--references", metavar="JSON", help=f"the protocol references (default {REFERENCES_PATH})"
+        "--references",
+        metavar="JSON",
+        help=f"the protocol references (default: the package's {REFERENCES_PATH.name})",
     )
 
 
