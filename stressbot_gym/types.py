@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any, Literal, Protocol, TypeAlias
 
 import numpy as np
@@ -31,7 +32,7 @@ class PolicySource(Protocol):
     ``stressbot_gym.agents.registry``.
 
     The library takes one as an argument instead of importing the policies, so that imports run
-    downward (``stressbot_gym`` never imports ``agents``). It must pickle (worker processes get it).
+    downward (the library never imports ``stressbot_gym.agents``). It must pickle (worker processes get it).
     """
 
     def resolve(self, spec: str, env_id: str | None = None) -> str:
@@ -56,4 +57,8 @@ class PolicySource(Protocol):
     ) -> dict[str, Any]:
         """The constructor options of ``spec`` that ``given`` (a ``preset`` name and options) asks for,
         on a swarm of ``n_robots`` (``ValueError`` for an unknown option or preset)."""
+        ...
+
+    def shipped_models(self) -> list[Path]:
+        """Every shipped model file, sorted by name (what the benchmark protocol plays by default)."""
         ...

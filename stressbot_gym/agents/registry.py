@@ -298,6 +298,7 @@ class PolicyRegistry:
     is_model_path = staticmethod(is_model_path)
     make_policy = staticmethod(make_policy)
     policy_options = staticmethod(policy_options)
+    shipped_models = staticmethod(shipped_models)
 
 
 REGISTRY = PolicyRegistry()

@@ -638,7 +638,6 @@ def _model_tasks(spec: str, tasks: Sequence[str], args: argparse.Namespace, regi
 def _resolve(args: argparse.Namespace, registry: PolicySource) -> _Plan:
     """Every input checked (nothing written): tasks, episodes, policies and where each one plays."""
     import stressbot_gym  # noqa: F401  (registers the ids)
-    from stressbot_gym.agents.registry import shipped_models
 
     saved: dict[str, Any] = {}
     if args.resume:
@@ -663,7 +662,8 @@ def _resolve(args: argparse.Namespace, registry: PolicySource) -> _Plan:
     if args.write_references:
         specs = list(REFERENCE_POLICIES)
     else:
-        specs = saved.get("policies") or args.policies or [*SCRIPTED_DEFAULTS, *map(str, shipped_models())]
+        shipped = [str(p) for p in registry.shipped_models()]
+        specs = saved.get("policies") or args.policies or [*SCRIPTED_DEFAULTS, *shipped]
     explicit = bool(saved.get("policies") or args.policies)
     plan: dict[str, list[tuple[str, str, str]]] = {t: [] for t in tasks}
     seen: set[str] = set()
