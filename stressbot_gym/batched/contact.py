@@ -830,8 +830,8 @@ def post_step(
 ) -> None:
     """Everything of a step after the sweep that is per robot, fused (same doubles as the numpy path).
 
-    Headings ``mod(h + dtheta, 2 pi)`` (numba's float ``%`` is numpy's ``mod``) and their cosines and
-    sines, recomputed only where the robot turned (for ``h`` in ``[0, 2 pi)``, ``mod(h + 0, 2 pi) == h``);
+    Headings ``mod(h + dtheta, 2 pi)`` (numba's float ``%`` is numpy's ``mod``) for every robot, as the
+    single env's ``np.mod``, and their cosines and sines, recomputed only where the heading changed;
     realised drives, goal distances (``hypot``) and the float32 observation rows.
     """
     two_pi = 2.0 * np.pi
@@ -840,16 +840,17 @@ def post_step(
     wx, wy = scale[0], scale[1]
     for e in range(n_env):
         for j in range(n):
-            dth = dtheta[e, j]
-            if dth != 0.0:
-                h = (headings[e, j] + dth) % two_pi
-                c = math.cos(h)
-                s = math.sin(h)
-            else:
-                # headings stay in [0, 2 pi), where mod(h + 0, 2 pi) == h exactly
-                h = headings[e, j]
+            h0 = headings[e, j]
+            # Always taken, also for dtheta = 0: a fixed heading of exactly 2 pi (np.mod(-1e-20, 2 pi))
+            # becomes 0.0 here as in the single env.
+            h = (h0 + dtheta[e, j]) % two_pi
+            if h == h0 and h != 0.0:
+                # the same double (0.0 excluded: 0.0 == -0.0, whose sine differs) has the same cos, sin
                 c = cos_sin[e, j, 0]
                 s = cos_sin[e, j, 1]
+            else:
+                c = math.cos(h)
+                s = math.sin(h)
             out_headings[e, j] = h
             out_cos_sin[e, j, 0] = c
             out_cos_sin[e, j, 1] = s
@@ -958,3 +959,101 @@ def rewards(
             f = ((f + p1) + p2) + p3
         reward[e] = f
         terminated[e] = success > 0.0 or (terminate_on_contact and ncoll[e] > 0)
+
+
+@_jit
+def step_single(
+    exact: bool,
+    group: int,
+    u: float,
+    drive_unit: FloatArray,
+    turn_radius: FloatArray,
+    drive: FloatArray,
+    dtheta: FloatArray,
+    P: FloatArray,
+    headings: FloatArray,
+    cos_sin: FloatArray,
+    goals: FloatArray,
+    goal_obs: FloatArray,
+    old_dist: FloatArray,
+    old_dist_sum: float,
+    stop: bool,
+    static: StaticWorld,
+    order: np.ndarray,
+    rec_t: FloatArray,
+    rec_a: np.ndarray,
+    rec_b: np.ndarray,
+    obs_scale: FloatArray,
+    scale: FloatArray,
+    clip: bool,
+    tol: float,
+    weights: FloatArray,
+    compensated: bool,
+    terminate_on_contact: bool,
+    disp: FloatArray,
+    frac: FloatArray,
+    end: FloatArray,
+    out_headings: FloatArray,
+    out_cos_sin: FloatArray,
+    out_drive: FloatArray,
+    out_dist: FloatArray,
+    out_obs: np.ndarray,
+    at_goal: np.ndarray,
+) -> tuple[int, float, float, float, float, float, float, float, bool]:
+    """One :class:`~stressbot_gym.envs.stressbot.StressBotEnv` step after the action check, in one call.
+
+    The batched step of one swarm (the kernels above on 1-row views, so the doubles are the batched
+    env's, which the tests hold equal to the single env's numpy code): with ``exact``, eq. (2) writes
+    ``drive = u * drive_unit[group]`` and ``dtheta = u / turn_radius[group]``; otherwise ``drive`` and
+    ``dtheta`` hold the uncertainty path's actuation.  Then the sweep from ``P`` (``(n, 2)``) by
+    ``drive * cos_sin`` (contacts to ``rec_*[0]`` if they have a row), :func:`post_step`, the sums and
+    :func:`rewards`.  ``disp`` and ``frac`` are scratch; ``end`` .. ``at_goal`` receive the new state.
+
+    Returns ``(collisions, step_travel, dist_sum, part_0 .. part_3, reward, terminated)``, the parts
+    weighted in the order of ``REWARD_PARTS``.
+    """
+    n = P.shape[0]
+    if exact:
+        for j in range(n):
+            drive[j] = u * drive_unit[group, j]
+            dtheta[j] = u / turn_radius[group, j]
+    for j in range(n):
+        disp[j, 0] = drive[j] * cos_sin[j, 0]
+        disp[j, 1] = drive[j] * cos_sin[j, 1]
+    w, h, r, boxes, C, V, Nrm, S = static
+    ncoll = np.empty(1, dtype=np.int64)
+    P1 = P.reshape((1, n, 2))
+    end1 = end.reshape((1, n, 2))
+    frac1 = frac.reshape((1, n))
+    sweep_batch(
+        P1, disp.reshape((1, n, 2)), stop, w, h, r, boxes, C, V, Nrm, S,
+        end1, frac1, ncoll, rec_t, rec_a, rec_b, order.reshape((1, n)),
+    )  # fmt: skip
+    post_step(
+        end1, frac1, drive.reshape((1, n)), dtheta.reshape((1, n)), headings.reshape((1, n)),
+        cos_sin.reshape((1, n, 2)), goals.reshape((1, n, 2)), goal_obs.reshape((1, n, 2)),
+        obs_scale, scale, clip, P1, old_dist.reshape((1, n)),
+        out_headings.reshape((1, n)), out_cos_sin.reshape((1, n, 2)), out_drive.reshape((1, n)),
+        out_dist.reshape((1, n)), out_obs.reshape((1, 8 * n)),
+    )  # fmt: skip
+    step_travel = row_sums(out_drive.reshape((1, n)))[0]
+    dist_sum = row_sums(out_dist.reshape((1, n)))[0]
+    parts = np.empty((4, 1))
+    reward = np.empty(1)
+    terminated = np.empty(1, dtype=np.bool_)
+    rewards(
+        out_dist.reshape((1, n)), tol, np.full(1, old_dist_sum), np.full(1, dist_sum),
+        np.full(1, step_travel), ncoll, weights, compensated, terminate_on_contact,
+        at_goal.reshape((1, n)), np.empty(1, dtype=np.bool_), parts, reward, terminated,
+    )  # fmt: skip
+    return (
+        ncoll[0],
+        step_travel,
+        dist_sum,
+        parts[0, 0],
+        parts[1, 0],
+        parts[2, 0],
+        parts[3, 0],
+        reward[0],
+        terminated[0],
+    )

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from collections import deque
 from collections.abc import Mapping
 from typing import Any, SupportsFloat
@@ -11,12 +12,12 @@ import numpy as np
 from gymnasium import spaces
 
 from stressbot_gym import validation
+from stressbot_gym.batched import contact
 from stressbot_gym.envs.observation import OBS_FEATURES, ObservationEncoder
 from stressbot_gym.envs.state import EnvState
 from stressbot_gym.limits import short_repr
 from stressbot_gym.scenarios import REWARD_PARTS, Scenario, ScenarioConfig, build_scenario
-from stressbot_gym.sim import dynamics
-from stressbot_gym.sim.geometry import CollisionWorld, SweepResult
+from stressbot_gym.sim.geometry import CollisionWorld, Contact
 from stressbot_gym.types import FloatArray
 
 __all__ = ["OBS_FEATURES", "REWARD_INFO_KEYS", "StressBotEnv", "make_world"]
@@ -24,6 +25,8 @@ __all__ = ["OBS_FEATURES", "REWARD_INFO_KEYS", "StressBotEnv", "make_world"]
 REWARD_INFO_KEYS = ("reward_progress", "reward_effort", "reward_collision", "reward_success")
 """``info`` keys of the weighted reward parts, ``"reward_" + part`` in the order of ``REWARD_PARTS``."""
 _COUNTS = tuple(np.int64(k) for k in range(64))  # info["collisions"] without a numpy call per step
+# Python 3.12's sum() of floats is compensated; the step kernel adds the reward parts as sum(parts) does.
+_COMPENSATED_SUM = sys.version_info >= (3, 12)
 
 
 def make_world(scenario: Scenario) -> CollisionWorld:
@@ -215,6 +218,22 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
         # Positions stay in the arena except in "pass" mode, so only then can features leave [-1, 1].
         self._encoder = ObservationEncoder(sc.arena_size, clip=sc.collision == "pass")
         self._cos_sin = np.zeros((n, 2))
+        # The step runs as one compiled call (contact.step_single: the batched env's kernels on one
+        # swarm, the same doubles as the numpy code they replace), so everything it needs that cannot
+        # change during the env's life is prepared once here.
+        self._static = contact.static_world(self.world)
+        self._stop = sc.collision != "pass"
+        self._terminate_on_contact = sc.collision == "terminate"
+        self._weight_arr = np.array([float(sc.reward_weights[p]) for p in REWARD_PARTS])
+        self._order = np.arange(n, dtype=np.int64)  # the sweep's broad-phase order, kept between steps
+        self._scratch = (np.empty(n), np.empty((n, 2)), np.empty(n))  # drive, displacements, fractions
+        # Contacts are recorded (a row with room for every contact of a step, the batched env's
+        # capacity) only for detailed_info; otherwise the kernel only counts them.
+        rows, cap = (1, n * (n + self._static[3].shape[0] + 1) + n * n + 1) if detailed_info else (0, 0)
+        shape = (rows, cap)
+        self._record = (np.empty(shape), np.empty(shape, np.int64), np.empty(shape, np.int64))
+        self._goal_obs = np.zeros((n, 2))
+        self._contacts: tuple[Contact, ...] = ()
         # "pfsm" control always goes through the waveform path, even with every error off
         self._exact = sc.actuation.exact and sc.actuation.control == "abstract"
         self._no_misfire = np.zeros(n, dtype=bool)
@@ -251,6 +270,7 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
         self.positions.flags.writeable = False
         self._set_headings(headings)
         self._encoder.set_goals(self.goals)
+        self._goal_obs = self.goals * self._encoder.obs_scale - 1.0  # the encoder's goal columns
         # True radii are drawn after the episode's layout so that the layout of a seed does not
         # depend on the uncertainty options.
         self.true_turning_radius = self.scenario.actuation.sample_radii(self.np_random, self.scenario.robot)
@@ -262,9 +282,10 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
         self._at_goal = self._dist <= self.scenario.goal_tolerance
         self._misfire = self._no_misfire
         self._realised = (np.zeros(self.scenario.n_robots), np.zeros(self.scenario.n_robots))
+        self._contacts = ()
         self._trail.clear()
         self._trail.append(self.positions)
-        info = self._info(None, (0.0,) * len(REWARD_PARTS))
+        info = self._info(0, (0.0,) * len(REWARD_PARTS))
         if self.render_mode == "human":
             self.render()
         return self._observation(), info
@@ -277,17 +298,12 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
                 "call reset() to start a new episode"
             )
         group, u = self.check_action(action)
-        sweep, step_travel = self._simulate(group, u)
-        obs = self._observation()
-        raw = self._reward_parts(sweep, step_travel)
-        parts = tuple(w * v for w, v in zip(self._weights, raw, strict=True))
-        terminated = raw[3] > 0 or (self.scenario.collision == "terminate" and sweep.n_collisions > 0)
-        truncated = False
+        obs, collisions, step_travel, parts, reward, terminated = self._simulate(group, u)
         self._terminated = terminated
-        info = self._info(sweep, parts, step_travel)
+        info = self._info(collisions, parts, step_travel)
         if self.render_mode == "human":
             self.render()
-        return obs, sum(parts), terminated, truncated, info
+        return obs, reward, terminated, False, info
 
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:
@@ -358,31 +374,57 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
         return self._distances()
 
     # ------------------------------------------------------------------ step stages
-    def _simulate(self, group: int, u: float) -> tuple[SweepResult, float]:
-        assert self.positions is not None and self.headings is not None
+    def _simulate(
+        self, group: int, u: float
+    ) -> tuple[np.ndarray, int, float, tuple[float, float, float, float], float, bool]:
+        """Advance the state by one checked action.
+
+        Returns the observation, the number of contact events, the distance driven, the weighted
+        reward parts (order of ``REWARD_PARTS``), their ``sum`` and whether the episode terminated.
+        """
+        assert self.positions is not None and self.headings is not None and self.goals is not None
         sc = self.scenario
-        members = self._members[group]
+        n = sc.n_robots
+        drive, disp, frac = self._scratch
         if self._exact:
-            drive, dtheta = u * self._drive_unit[group], u / self._turn_radius[group]
+            dtheta = np.empty(n)  # written by the kernel (eq. 2); new each step: it is info's realised_turn
             self._misfire = self._no_misfire
         else:
+            # the uncertainty options draw from np_random here, in python, exactly as before
             act = sc.actuation(
-                self.np_random, members, u, self.true_turning_radius, group=group, robot=sc.robot
+                self.np_random, self._members[group], u, self.true_turning_radius, group=group, robot=sc.robot
             )
-            drive, dtheta, self._misfire = act.drive, act.dtheta, act.misfire
-        disp = drive[:, None] * self._cos_sin
-        sweep = self.world.sweep(self.positions, disp, self.scenario.collision)
-        # A disc turning in place sweeps nothing, so turning robots always complete their turn.
+            np.copyto(drive, act.drive)
+            dtheta = np.ascontiguousarray(act.dtheta, dtype=np.float64)
+            self._misfire = act.misfire
         # State arrays are replaced, never written in place, so info and the trail may share them.
-        self.positions = sweep.positions
-        self.positions.flags.writeable = False
-        self._set_headings(np.mod(self.headings + dtheta, dynamics.TWO_PI))
-        self._realised = (drive * sweep.fraction, dtheta)
-        step_travel = float(self._realised[0].sum())
+        positions, headings, cos_sin = np.empty((n, 2)), np.empty(n), np.empty((n, 2))
+        realised, dist = np.empty(n), np.empty(n)
+        obs = np.empty(8 * n, dtype=np.float32)
+        at_goal = np.empty(n, dtype=bool)
+        rec_t, rec_a, rec_b = self._record
+        collisions, step_travel, dist_sum, p0, p1, p2, p3, reward, terminated = contact.step_single(
+            self._exact, group, u, self._drive_unit, self._turn_radius, drive, dtheta,
+            self.positions, self.headings, self._cos_sin, self.goals, self._goal_obs, self._dist,
+            self._dist_sum, self._stop, self._static, self._order, rec_t, rec_a, rec_b,
+            self._encoder.obs_scale, self._encoder.scale, self._encoder.clip, sc.goal_tolerance,
+            self._weight_arr, _COMPENSATED_SUM, self._terminate_on_contact,
+            disp, frac, positions, headings, cos_sin, realised, dist, obs, at_goal,
+        )  # fmt: skip
+        if self.detailed_info:  # the sweep's contacts in SweepResult's order: (time, robot, other)
+            k = collisions
+            rows = zip(rec_t[0, :k].tolist(), rec_a[0, :k].tolist(), rec_b[0, :k].tolist(), strict=True)
+            self._contacts = tuple(Contact(t, a, b) for t, a, b in sorted(rows))
+        # A disc turning in place sweeps nothing, so turning robots always complete their turn.
+        positions.flags.writeable = False
+        headings.flags.writeable = False
+        self.positions, self.headings, self._cos_sin = positions, headings, cos_sin
+        self._realised = (realised, dtheta)
+        self._dist, self._dist_sum, self._at_goal = dist, dist_sum, at_goal
         self.travel += step_travel
         self.steps += 1
-        self._trail.append(self.positions)
-        return sweep, step_travel
+        self._trail.append(positions)
+        return obs, collisions, step_travel, (p0, p1, p2, p3), reward, terminated
 
     def _set_headings(self, headings: FloatArray) -> None:
         headings.flags.writeable = False
@@ -395,21 +437,9 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
         assert self.positions is not None and self.goals is not None
         return self._encoder.encode(self.positions, cos_sin=self._cos_sin)
 
-    def _reward_parts(self, sweep: SweepResult, step_travel: float) -> tuple[float, float, float, float]:
-        dist = self._distances()
-        dist_sum = float(dist.sum())
-        progress = self._dist_sum - dist_sum
-        self._dist, self._dist_sum = dist, dist_sum
-        self._at_goal = dist <= self.scenario.goal_tolerance
-        success = float(self._at_goal.all())
-        return (progress, -step_travel, -float(sweep.n_collisions), success)
-
-    def _info(
-        self, sweep: SweepResult | None, parts: tuple[float, ...], step_travel: float = 0.0
-    ) -> dict[str, Any]:
+    def _info(self, c: int, parts: tuple[float, ...], step_travel: float = 0.0) -> dict[str, Any]:
         assert self.positions is not None and self.headings is not None and self.goals is not None
         at_goal = self._at_goal
-        c = 0 if sweep is None else sweep.n_collisions
         f64 = np.float64
         # Numpy values of fixed shape only, so vector envs and TorchRL/RLlib can stack infos; reward
         # parts are flat keys (as Gymnasium's own envs report reward terms): TorchRL stacks no nested dict.
@@ -437,7 +467,7 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
         if self.detailed_info:
             info["reward_parts"] = {p: info[k] for p, k in zip(REWARD_PARTS, REWARD_INFO_KEYS, strict=True)}
             # variable length: one Contact record per contact event, which no batcher can stack
-            info["contacts"] = () if sweep is None else sweep.contacts
+            info["contacts"] = self._contacts
         return info
 
     def _distances(self) -> FloatArray:
