@@ -1,7 +1,14 @@
 """Steps per second of ``env.unwrapped.step`` with collisions on, and memory over 10^6 steps.
 
     .venv/bin/python benchmarks/env_step.py            # full run (about 3 minutes)
+    .venv/bin/python benchmarks/env_step.py --ratio    # only the CartPole ratio (about 30 s)
     .venv/bin/python benchmarks/env_step.py --quick    # smoke run
+
+First, the ratio to CartPole (issue #25, goal >= 0.2): ``StressBot-Random5-v0`` and ``CartPole-v1``
+(both ``gym.make(id).unwrapped``, random actions from their own seeded action spaces, reset on
+termination) are timed alternately in the same process, after a warm-up of each; the ratio of every
+repeat's pair is taken and the median of those ratios printed, so machine load, which moves both
+rates, largely cancels.
 
 Random actions are drawn up front so that only the env is timed.  Each swarm
 lives in a square arena at the density of the paper's 5 robots in 20 x 20, with
@@ -17,8 +24,10 @@ import resource
 import statistics
 import time
 
+import gymnasium as gym
 import numpy as np
 
+import stressbot_gym  # noqa: F401  (registers the ids)
 from stressbot_gym.envs import StressBotEnv
 
 
@@ -44,6 +53,36 @@ def run(env: StressBotEnv, n_steps: int, seed: int) -> float:
     return n_steps / (time.perf_counter() - t0)
 
 
+def rate_of(env: gym.Env, n_steps: int, seed: int) -> float:
+    """Steps per second of ``env.step`` on ``n_steps`` actions of its seeded action space."""
+    env.action_space.seed(seed)
+    actions = [env.action_space.sample() for _ in range(n_steps)]
+    env.reset(seed=seed)
+    step, reset = env.step, env.reset
+    t0 = time.perf_counter()
+    for a in actions:
+        if step(a)[2]:
+            reset()
+    return n_steps / (time.perf_counter() - t0)
+
+
+def cartpole_ratio(n_steps: int, repeats: int) -> None:
+    """Print the rates of Random5 and CartPole and the median ratio of side-by-side repeats."""
+    ours = gym.make("StressBot-Random5-v0").unwrapped
+    cart = gym.make("CartPole-v1").unwrapped
+    for env in (ours, cart):
+        rate_of(env, min(n_steps, 2_000), seed=0)  # warm-up (and the kernels' first call)
+    pairs = [(rate_of(ours, n_steps, s), rate_of(cart, n_steps, s)) for s in range(repeats)]
+    ratios = [a / b for a, b in pairs]
+    print(f"{'env.unwrapped.step':<24} {'steps/s (median)':>17} {'min':>9} {'max':>9}")
+    for name, rates in zip(("StressBot-Random5-v0", "CartPole-v1"), zip(*pairs, strict=True), strict=True):
+        print(f"{name:<24} {statistics.median(rates):>17,.0f} {min(rates):>9,.0f} {max(rates):>9,.0f}")
+    print(
+        f"ratio Random5 / CartPole: {statistics.median(ratios):.3f} (median of {repeats}; "
+        f"{min(ratios):.3f} - {max(ratios):.3f}; goal >= 0.2)\n"
+    )
+
+
 def rss_mib() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
@@ -51,8 +90,12 @@ def rss_mib() -> float:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="few steps, for a smoke run")
+    ap.add_argument("--ratio", action="store_true", help="only the ratio to CartPole")
     ap.add_argument("--repeats", type=int, default=5)
     args = ap.parse_args()
+    cartpole_ratio(1_000 if args.quick else 20_000, 1 if args.quick else max(args.repeats, 7))
+    if args.ratio:
+        return
     sizes = (6, 30, 62, 254)
     goal = {6: 20_000, 254: 1_000}
     print(f"{'n':>5} {'steps/s (median)':>17} {'min':>9} {'max':>9} {'goal':>8}")

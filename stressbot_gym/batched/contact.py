@@ -999,7 +999,7 @@ def step_single(
     out_dist: FloatArray,
     out_obs: np.ndarray,
     at_goal: np.ndarray,
-) -> tuple[int, float, float, float, float, float, float, float, bool]:
+) -> tuple[int, float, float, float, float, float, float, float, bool, bool]:
     """One :class:`~stressbot_gym.envs.stressbot.StressBotEnv` step after the action check, in one call.
 
     The batched step of one swarm (the kernels above on 1-row views, so the doubles are the batched
@@ -1009,8 +1009,8 @@ def step_single(
     ``drive * cos_sin`` (contacts to ``rec_*[0]`` if they have a row), :func:`post_step`, the sums and
     :func:`rewards`.  ``disp`` and ``frac`` are scratch; ``end`` .. ``at_goal`` receive the new state.
 
-    Returns ``(collisions, step_travel, dist_sum, part_0 .. part_3, reward, terminated)``, the parts
-    weighted in the order of ``REWARD_PARTS``.
+    Returns ``(collisions, step_travel, dist_sum, part_0 .. part_3, reward, terminated, success)``,
+    the parts weighted in the order of ``REWARD_PARTS``; ``success``: every robot at its goal.
     """
     n = P.shape[0]
     if exact:
@@ -1041,10 +1041,11 @@ def step_single(
     parts = np.empty((4, 1))
     reward = np.empty(1)
     terminated = np.empty(1, dtype=np.bool_)
+    success = np.empty(1, dtype=np.bool_)
     rewards(
         out_dist.reshape((1, n)), tol, np.full(1, old_dist_sum), np.full(1, dist_sum),
         np.full(1, step_travel), ncoll, weights, compensated, terminate_on_contact,
-        at_goal.reshape((1, n)), np.empty(1, dtype=np.bool_), parts, reward, terminated,
+        at_goal.reshape((1, n)), success, parts, reward, terminated,
     )  # fmt: skip
     return (
         ncoll[0],
@@ -1056,4 +1057,5 @@ def step_single(
         parts[3, 0],
         reward[0],
         terminated[0],
+        success[0],
     )

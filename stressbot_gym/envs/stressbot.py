@@ -280,6 +280,7 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
         self._dist = self._distances()
         self._dist_sum = float(self._dist.sum())
         self._at_goal = self._dist <= self.scenario.goal_tolerance
+        self._success = bool(self._at_goal.all())
         self._misfire = self._no_misfire
         self._realised = (np.zeros(self.scenario.n_robots), np.zeros(self.scenario.n_robots))
         self._contacts = ()
@@ -390,7 +391,7 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
             dtheta = np.empty(n)  # written by the kernel (eq. 2); new each step: it is info's realised_turn
             self._misfire = self._no_misfire
         else:
-            # the uncertainty options draw from np_random here, in python, exactly as before
+            # the uncertainty options draw from np_random in python (the kernel draws nothing)
             act = sc.actuation(
                 self.np_random, self._members[group], u, self.true_turning_radius, group=group, robot=sc.robot
             )
@@ -398,12 +399,13 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
             dtheta = np.ascontiguousarray(act.dtheta, dtype=np.float64)
             self._misfire = act.misfire
         # State arrays are replaced, never written in place, so info and the trail may share them.
+        # A disc turning in place sweeps nothing, so turning robots always complete their turn.
         positions, headings, cos_sin = np.empty((n, 2)), np.empty(n), np.empty((n, 2))
         realised, dist = np.empty(n), np.empty(n)
         obs = np.empty(8 * n, dtype=np.float32)
         at_goal = np.empty(n, dtype=bool)
         rec_t, rec_a, rec_b = self._record
-        collisions, step_travel, dist_sum, p0, p1, p2, p3, reward, terminated = contact.step_single(
+        collisions, step_travel, dist_sum, p0, p1, p2, p3, reward, terminated, success = contact.step_single(
             self._exact, group, u, self._drive_unit, self._turn_radius, drive, dtheta,
             self.positions, self.headings, self._cos_sin, self.goals, self._goal_obs, self._dist,
             self._dist_sum, self._stop, self._static, self._order, rec_t, rec_a, rec_b,
@@ -415,12 +417,11 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
             k = collisions
             rows = zip(rec_t[0, :k].tolist(), rec_a[0, :k].tolist(), rec_b[0, :k].tolist(), strict=True)
             self._contacts = tuple(Contact(t, a, b) for t, a, b in sorted(rows))
-        # A disc turning in place sweeps nothing, so turning robots always complete their turn.
         positions.flags.writeable = False
         headings.flags.writeable = False
         self.positions, self.headings, self._cos_sin = positions, headings, cos_sin
         self._realised = (realised, dtheta)
-        self._dist, self._dist_sum, self._at_goal = dist, dist_sum, at_goal
+        self._dist, self._dist_sum, self._at_goal, self._success = dist, dist_sum, at_goal, success
         self.travel += step_travel
         self.steps += 1
         self._trail.append(positions)
@@ -454,7 +455,7 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
             "at_goal": at_goal,
             # A 0-d bool array, not np.bool_: gymnasium's vector envs batch it as bool (np.bool_ is
             # not a np.number, so they would make an object array); == the success part (SB3's Monitor)
-            "is_success": np.asarray(at_goal.all()),
+            "is_success": np.array(self._success),
             "misfires": self._misfire.copy(),
             # every array below is new each step, so infos never share data
             "realised_drive": self._realised[0],
