@@ -49,6 +49,12 @@ def test_collisions_obstacles_polygons_equal_sync(collision: str) -> None:
     assert counts["contacts"] > 20
 
 
+def test_fixed_heading_of_two_pi_equals_sync() -> None:
+    # np.mod(-1e-20, 2 pi) is exactly 2 pi: a robot that does not turn still gets mod(2 pi, 2 pi) = 0.0
+    # (cos and sin of 0.0, not of 2 pi) on its first step, in the single env and the batched kernel alike.
+    run_side_by_side("StressBot-v0", 2, 6, seed=4, max_episode_steps=4, n_robots=3, headings=-1e-20)
+
+
 @pytest.mark.parametrize(
     "option",
     [
