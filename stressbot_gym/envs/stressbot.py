@@ -191,6 +191,11 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
       unknown options raise Python's "unexpected keyword argument" wording;
       ``render_mode="rgb_array"`` draws with the fast numpy rasteriser of
       :mod:`stressbot_gym.raster` (``"human"`` stays matplotlib).
+    * v0 (issue 25, no change to any episode, observation, reward or info, bit
+      for bit): a step after the action check is one compiled call
+      (:func:`stressbot_gym.batched.contact.step_single`, the batched env's
+      kernels on one swarm, whose obstacle queries transcribe pymunk's), several
+      times faster; the first step of a process loads numba.
     """
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 10}  # noqa: RUF012
@@ -224,7 +229,7 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
         self._static = contact.static_world(self.world)
         self._stop = sc.collision != "pass"
         self._terminate_on_contact = sc.collision == "terminate"
-        self._weight_arr = np.array([float(sc.reward_weights[p]) for p in REWARD_PARTS])
+        self._weight_arr = np.array([float(sc.reward_weights[p]) for p in REWARD_PARTS])  # REWARD_PARTS order
         self._order = np.arange(n, dtype=np.int64)  # the sweep's broad-phase order, kept between steps
         self._scratch = (np.empty(n), np.empty((n, 2)), np.empty(n))  # drive, displacements, fractions
         # Contacts are recorded (a row with room for every contact of a step, the batched env's
@@ -241,7 +246,6 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
         self._misfire = self._no_misfire
         self._realised = (np.zeros(n), np.zeros(n))
         self.true_turning_radius = robot.turning_radius
-        self._weights = tuple(float(sc.reward_weights[p]) for p in REWARD_PARTS)
         self.action_space = spaces.Tuple(
             (spaces.Discrete(sc.n_groups), spaces.Box(0.0, sc.u_max, shape=(1,), dtype=np.float64))
         )
