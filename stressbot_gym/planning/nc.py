@@ -69,6 +69,7 @@ from stressbot_gym.sim.groups import validate_groups
 from stressbot_gym.types import FloatArray, GroupMatrix, IntArray
 
 __all__ = [
+    "SCALE_FROM_N",
     "SCALE_OPTIONS",
     "NCOptions",
     "NCResult",
@@ -188,6 +189,12 @@ class NCOptions:
             from the free length along each robot's heading (``agents.ncca``, issue 14).  Not
             with ``lp_insert`` (inserted steps would drive the capped robots).  ``None``
             (default): no caps.
+        scale: which settings the options not given take.  ``None`` (default): by swarm size, the
+            large-swarm settings :data:`SCALE_OPTIONS` from :data:`SCALE_FROM_N` robots on when the
+            solver draws its own sequences (no ``sequence`` given), else the defaults above.
+            ``True``: :data:`SCALE_OPTIONS` at any size; ``False``: the defaults above at any size
+            (the solver before issue 30).  Options given explicitly always win over either set; with
+            ``lead_room`` the set's ``lp_insert`` is left out (the two cannot be combined).
     """
 
     method: Method = "auto"
@@ -217,13 +224,39 @@ class NCOptions:
     clearance_hard: float = 0.0
     clearance_hard_box: tuple[float, float, float, float] | None = None
     lead_room: tuple[float, ...] | None = None
+    scale: bool | None = None
 
 
 SCALE_OPTIONS: dict[str, Any] = {"adjoint": True, "steps_per_robot": 6, "lp_rounds": 20, "lp_insert": True}
 """``solve_min_effort(..., **SCALE_OPTIONS)``: the large-swarm settings of issue 14 (see the README,
-"Large swarms"); the defaults stay today's solver, the baseline of ``benchmarks/scale.py``.  With
+"Large swarms"); ``scale=False`` keeps the solver before them, the baseline of ``benchmarks/scale.py``.  With
 ``lp_insert`` the plan's sequence grows (9 to 20 steps per robot instead of 6 on the benchmark): execute
-``result.sequence``."""
+``result.sequence``.  Since issue 30 the solver takes them by itself from :data:`SCALE_FROM_N` robots on
+(``scale=None``, :class:`NCOptions`); ``scale=False`` keeps the defaults."""
+
+SCALE_FROM_N: int = 62
+"""Swarm size from which :func:`solve_min_effort` takes :data:`SCALE_OPTIONS` unless told otherwise
+(``scale``): the smallest size measured at which they were both faster and shorter on held-out cases
+(docs/presets.md, ``benchmarks/nc_auto_scale.py``)."""
+
+
+def _settings(options: dict[str, Any], n_robots: int, own_sequences: bool) -> dict[str, Any]:
+    """``options`` over the settings their ``scale`` picks for ``n_robots`` robots (see :class:`NCOptions`).
+
+    The defaults are the :class:`NCOptions` fields themselves, so below :data:`SCALE_FROM_N`, or with
+    ``scale=False``, the options pass unchanged and a solve is what it was before ``scale`` existed.
+    """
+    scale = options.get("scale")
+    if scale is not None and not isinstance(scale, (bool, np.bool_)):
+        raise ValueError(f"scale must be True, False or None (by swarm size), got {scale!r}")
+    if scale is None:
+        scale = own_sequences and n_robots >= SCALE_FROM_N
+    if not scale:
+        return options
+    base = dict(SCALE_OPTIONS)
+    if options.get("lead_room") is not None:
+        base.pop("lp_insert")  # inserted steps would drive the capped robots: lead_room wins
+    return {**base, **options}
 
 
 def group_drive_bound(groups: GroupMatrix, distances: FloatArray) -> tuple[float, FloatArray]:
@@ -1031,7 +1064,9 @@ def solve_min_effort(
             ``warm_start``, ``blas_threads``, ``init``, ``init_turn``, ``steps_per_robot``,
             ``lp_rounds``, ``adjoint``, ``alm_extra_rounds``, ``lp_insert``, ``clearance``,
             ``clearance_weight``, ``clearance_samples``, ``clearance_box``, ``clearance_circles``,
-            ``clearance_repairs``, ``clearance_hard``, ``clearance_hard_box``, ``lead_room``).
+            ``clearance_repairs``, ``clearance_hard``, ``clearance_hard_box``, ``lead_room``,
+            ``scale``).  From :data:`SCALE_FROM_N` robots on, the options not given take
+            :data:`SCALE_OPTIONS` (``scale=False``: the defaults at any size).
 
     Returns:
         An :class:`NCResult`.  ``success`` is judged on the replay through
@@ -1045,7 +1080,9 @@ def solve_min_effort(
         ImportError: ``solver="ipopt"`` without CasADi installed.
     """
     t_start = time.perf_counter()
-    opts = _parse_options(options)
+    # The robot count only picks the settings here; a malformed ``starts`` is reported by _validate.
+    n_robots = int(np.shape(starts)[0]) if np.ndim(starts) == 2 else 0
+    opts = _parse_options(_settings(options, n_robots, sequence is None))
     p0, th0, g, grp, seq, k, umax, radii = _validate(
         starts, headings, goals, groups, sequence, n_steps, u_max, turning_radius, int(opts.steps_per_robot)
     )
