@@ -85,8 +85,12 @@ PAPER_OPTIONS: dict[str, Any] = {
 to its first predicted collision, then a pure group-based random walk.  (Until issue 12 the default
 was this with ``walk_candidates=4``.)"""
 
-DEFAULT_NC_OPTIONS: dict[str, Any] = {"max_iter": 20}
-"""Solver keywords NC-CA passes unless overridden (see ``nc_options``)."""
+DEFAULT_NC_OPTIONS: dict[str, Any] = {"max_iter": 20, "scale": False}
+"""Solver keywords NC-CA passes unless overridden (see ``nc_options``).  ``scale=False`` keeps NC's
+defaults at every swarm size: NC-CA's options (these, :data:`SUBGOAL_OPTIONS`, :data:`SCALE_OPTIONS`)
+were measured on them, and NC's own large-swarm settings (``lp_rounds``, ``lp_insert``, which it takes
+by itself from :data:`stressbot_gym.planning.nc.SCALE_FROM_N` robots on) re-allocate the drives by a
+linear programme that knows nothing of NC-CA's clearance term or capped leading drives."""
 
 
 def _subgoal_options() -> dict[str, Any]:
@@ -268,9 +272,10 @@ class NCCAPolicy(NCPolicyBase):
             collision-free without the caps and 6 of 8 with them (README, "Large swarms").
         n_steps: NC plan length k; ``None`` uses the solver's default (8 n).
         solver: the NC solver, default :func:`stressbot_gym.planning.nc.solve_min_effort` (same signature).
-        nc_options: extra keywords for the solver, over the default ``{"max_iter": 20}``: most plans
-            are left at a predicted collision, so a coarser effort optimisation (20 SLSQP
-            iterations instead of 50) halves the time per case for about 3% more travel.
+        nc_options: extra keywords for the solver, over the default ``{"max_iter": 20, "scale": False}``
+            (:data:`DEFAULT_NC_OPTIONS`): most plans are left at a predicted collision, so a coarser
+            effort optimisation (20 SLSQP iterations instead of 50) halves the time per case for
+            about 3% more travel; ``scale=False``: NC's defaults at every size (see there).
         replan_tolerance: deviation of the state from the plan's prediction that triggers a
             re-plan [length units / rad] (default 1e-6; without noise the two agree exactly).
         max_steps: step budget of an episode; default the environment's ``max_episode_steps``

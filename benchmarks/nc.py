@@ -344,7 +344,11 @@ def section_scale(
             rng = np.random.default_rng([seed, n])
             n_cases = cases_for(n)
             cases = [sample_random_case(rng, n, density_side(n)) for _ in range(n_cases)]
-            opts: dict[str, Any] = {} if time_limit is None else {"time_limit": time_limit}
+            # scale=False: this table is of the solver's defaults before issue 30 at every size (from
+            # SCALE_FROM_N robots on it would take SCALE_OPTIONS by itself).
+            opts: dict[str, Any] = {"scale": False}
+            if time_limit is not None:
+                opts["time_limit"] = time_limit
             tasks = [
                 (i, solve_min_effort, (s, h, g, G), {"turning_radius": r, "seed": i, **opts})
                 for i, (s, h, g) in enumerate(cases)

@@ -10,7 +10,7 @@ arena of side ``sqrt(80 n)``, r = 0.05, tolerance 0.1, the fewest groups of Tabl
 
 Methods (``--methods``, comma separated; see :data:`METHODS`):
 
-* ``nc``          today's NC solver as it stands (``solve_min_effort`` with its defaults): the baseline;
+* ``nc``          NC's solver before issue 30 (``solve_min_effort(..., scale=False)``): the baseline;
 * ``nc-scale``    NC with :data:`stressbot_gym.planning.nc.SCALE_OPTIONS` (issue 14);
 * ``ncca-paper``  NC-CA as the paper's Algorithm 1 (:data:`agents.ncca.PAPER_OPTIONS`);
 * ``ncca``        NC-CA with its defaults (issue 12);
@@ -128,7 +128,7 @@ def _ncca_subgoal() -> dict[str, Any]:
 
 
 METHODS: dict[str, Method] = {
-    "nc": Method("nc", dict, "today's NC solver (defaults): the baseline"),
+    "nc": Method("nc", dict, "NC's solver before issue 30 (scale=False): the baseline"),
     "nc-scale": Method("nc", _nc_scale, "NC with planning.nc.SCALE_OPTIONS"),
     "ncca-paper": Method("ncca", _ncca_paper, "NC-CA, the paper's Algorithm 1"),
     "ncca": Method("ncca", dict, "NC-CA with its defaults"),
@@ -219,7 +219,9 @@ def run_nc(
     _, info = env.reset(seed=case)
     sc = env.unwrapped.scenario
     s, h, g = info["positions"], info["headings"], info["goals"]
-    opts = dict(options)
+    # Every NC method starts from the solver's defaults before issue 30 (scale=False), at every size:
+    # ``nc`` is that baseline and the variants are options over it (nc-scale gives SCALE_OPTIONS).
+    opts = {"scale": False, **options}
     if time_limit is not None:
         opts.setdefault("time_limit", time_limit)
     res = solve_min_effort(

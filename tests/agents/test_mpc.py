@@ -43,12 +43,25 @@ def test_mpc_uses_its_nc_ca_defaults_and_accepts_the_new_ones():
     assert tuned.follow == "progress" and tuned.n_candidates == 4
 
 
-@pytest.mark.parametrize("seed", [0, 3])
+# Episode seeds that no tuning of mpc or NC-CA used (mpc was tuned on 1000..1007; NC-CA's benchmarks and
+# evaluate.py's test runs take 0..199; the preset tables 1000..1003).
+HELD_OUT_SEEDS = (3000, 3001)
+
+
+@pytest.mark.parametrize(
+    ("env_id", "seed"),
+    [
+        ("StressBot-Random5-v0", 0),
+        ("StressBot-Random5-v0", 3),
+        *(("StressBot-Random5-v0", s) for s in HELD_OUT_SEEDS),
+        ("StressBot-ObstaclesA-v0", HELD_OUT_SEEDS[0]),
+    ],
+)
 @pytest.mark.slow
-def test_noise_free_mpc_takes_ncca_actions(seed):
+def test_noise_free_mpc_takes_ncca_actions(env_id, seed):
     # Without imperfections every step lands on its prediction, so no warm re-plan, fine plan or
     # estimate is ever used: the same seed gives NC-CA's episode, action for action.
-    env = gym.make("StressBot-Random5-v0")
+    env = gym.make(env_id)
     rec_m, acts_m = _actions(env, MPCPolicy(env, seed=seed), seed)
     rec_n, acts_n = _actions(env, NCCAPolicy(env, seed=seed), seed)
     assert acts_m == acts_n
@@ -63,9 +76,10 @@ def _noisy_mpc_episode(seed: int):
     return env, record_episode(env, MPCPolicy(env, seed=seed), seed=seed, policy_seed=seed)
 
 
+@pytest.mark.parametrize("seed", [1000, *HELD_OUT_SEEDS])  # 1000: a tuning seed
 @pytest.mark.slow
-def test_noisy_episode_reaches_the_goals_with_feedback():
-    env, rec = _noisy_mpc_episode(1000)
+def test_noisy_episode_reaches_the_goals_with_feedback(seed):
+    env, rec = _noisy_mpc_episode(seed)
     info = rec.policy_info
     assert rec.terminated and not rec.truncated
     assert bool(np.all(np.hypot(*(rec.env_positions - env.unwrapped.goals).T) <= 0.1))
@@ -81,7 +95,7 @@ def test_noisy_episode_reaches_the_goals_with_feedback():
     assert np.abs(est / true_r - 1).max() < np.abs(0.05 / true_r - 1).max()
 
 
-@pytest.mark.parametrize("seed", [1000, 1001])
+@pytest.mark.parametrize("seed", [1000, 1001, *HELD_OUT_SEEDS])  # 1000, 1001: tuning seeds
 @pytest.mark.slow
 def test_ncca_fails_where_mpc_succeeds(seed):
     # The premise on the same episode: NC-CA's plans under this noise do not land within

@@ -35,10 +35,16 @@ def test_random5_reaches_goals_without_collisions(seed):
     assert res.min_gap >= policy.margin / 2 - 1e-9  # every step keeps the safety margin
 
 
+# Episode seeds that no tuning or benchmark of the planners used: NC-CA's benchmarks and evaluate.py's
+# test runs take seeds 0..199, mpc was tuned on 1000..1007 and the preset tables use 1000..1003.
+HELD_OUT_SEEDS = (3000, 3001)
+
+
+@pytest.mark.parametrize("seed", [1, *HELD_OUT_SEEDS])
 @pytest.mark.parametrize("env_id", ["StressBot-ObstaclesA-v0", "StressBot-ObstaclesB-v0"])
 @pytest.mark.slow
-def test_obstacle_episodes_reach_goals_without_collisions(env_id):
-    env, _, rec, res = _check_episode(env_id, 1)
+def test_obstacle_episodes_reach_goals_without_collisions(env_id, seed):
+    env, _, rec, res = _check_episode(env_id, seed)
     assert res.ok, (res.collisions[:3], res.distances)
     assert rec.terminated and rec.env_collisions == 0
     assert rec.n_steps < env.spec.max_episode_steps
