@@ -95,7 +95,9 @@ def test_noisy_episode_reaches_the_goals_with_feedback(seed):
     assert np.abs(est / true_r - 1).max() < np.abs(0.05 / true_r - 1).max()
 
 
-@pytest.mark.parametrize("seed", [1000, 1001, *HELD_OUT_SEEDS])  # 1000, 1001: tuning seeds
+# 1000, 1001: tuning seeds.  One held-out seed, not both: NC-CA's side re-plans cold after every noisy
+# step for mpc's step count, 15-35 s of CPU a seed (3001: 15 s; 3000 also passed, in 32 s).
+@pytest.mark.parametrize("seed", [1000, 1001, HELD_OUT_SEEDS[1]])
 @pytest.mark.slow
 def test_ncca_fails_where_mpc_succeeds(seed):
     # The premise on the same episode: NC-CA's plans under this noise do not land within
