@@ -19,6 +19,7 @@ from collections.abc import Callable, Mapping
 from typing import Any, ClassVar
 
 from agents.scripted import NCPolicyBase, ScriptedPolicy
+from stressbot_gym.planning.nc import SCALE_FROM_N
 from stressbot_gym.planning.nc import SCALE_OPTIONS as NC_SCALE_OPTIONS
 from stressbot_gym.planning.plan import NCPlan
 from stressbot_gym.types import FloatArray
@@ -61,6 +62,15 @@ class ReplanningNCPolicy(NCPolicyBase):
     PRESETS: ClassVar[dict[str, Mapping[str, Any]]] = {"scale": {"nc_options": NC_SCALE_OPTIONS}}
     """Named option sets (``evaluate.py --policy-options nc:preset=scale``): NC's large-swarm settings
     (:data:`stressbot_gym.planning.nc.SCALE_OPTIONS`)."""
+    AUTO_PRESET: ClassVar[tuple[int, str] | None] = (SCALE_FROM_N, "scale")
+    """The preset ``evaluate.py`` (:func:`agents.registry.policy_options`) uses when none is given: ``scale``
+    from the solver's own threshold :data:`stressbot_gym.planning.nc.SCALE_FROM_N` on, where
+    :func:`~stressbot_gym.planning.nc.solve_min_effort` takes those settings by itself anyway (so
+    ``preset=none`` there is the same solve; ``nc_options={"scale": False}`` asks for the old one).
+    On held-out episodes with ``collision="pass"`` (the paper's minimum-effort setting) ``scale`` lost at
+    14 and 30 robots (as short or shorter, but slower) and won at 62 and 126 (plans within the 30 s
+    budget); on the registered ids (``collision="stop"``) neither solves 14 or more robots, and at 5
+    the defaults solved more (docs/presets.md)."""
 
     def __init__(
         self,

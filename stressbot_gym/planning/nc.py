@@ -234,10 +234,12 @@ SCALE_OPTIONS: dict[str, Any] = {"adjoint": True, "steps_per_robot": 6, "lp_roun
 ``result.sequence``.  Since issue 30 the solver takes them by itself from :data:`SCALE_FROM_N` robots on
 (``scale=None``, :class:`NCOptions`); ``scale=False`` keeps the defaults."""
 
-SCALE_FROM_N: int = 62
+SCALE_FROM_N: int = 38
 """Swarm size from which :func:`solve_min_effort` takes :data:`SCALE_OPTIONS` unless told otherwise
-(``scale``): the smallest size measured at which they were both faster and shorter on held-out cases
-(docs/presets.md, ``benchmarks/nc_auto_scale.py``)."""
+(``scale``).  On held-out cases (``benchmarks/nc_auto_scale.py``, docs/presets.md) they always travelled
+less (4 % at n = 14, 20 % at 30, 26-34 % from 38 to 126), but were faster only from about 38 robots on:
+in 13 of the 15 cases at n = 38, 46, 54, 62 and 126 (median time 0.70-1.03 times the defaults'),
+against 2 of 6 at n = 31 and 34 and none at 14 and 30 (1.26-1.74 times at 14 and 30)."""
 
 
 def _settings(options: dict[str, Any], n_robots: int, own_sequences: bool) -> dict[str, Any]:
