@@ -213,7 +213,7 @@ def test_ncca_takes_its_scale_preset_from_14_robots_unless_told_otherwise():
     from stressbot_gym.evaluation.sweep import make_policy
 
     assert [registry.auto_preset("ncca", n) for n in (5, 13, 14, 254)] == [None, None, "scale", "scale"]
-    assert registry.auto_preset("mpc", 30) is None and registry.auto_preset("nc", 30) is None
+    assert registry.auto_preset("mpc", 13) is None and registry.auto_preset("nc", 30) is None
     assert registry.policy_options("ncca", {}, 14) == SCALE_OPTIONS
     assert registry.policy_options("ncca", {"preset": "none"}, 14) == {}
     assert registry.policy_options("ncca", {"d": 0.5}, 30) == {**SCALE_OPTIONS, "d": 0.5}
@@ -225,3 +225,16 @@ def test_ncca_takes_its_scale_preset_from_14_robots_unless_told_otherwise():
     assert subgoal("StressBot-Random14-v0", {}) == SCALE_OPTIONS["subgoal"]
     assert subgoal("StressBot-Random14-v0", {"preset": "none"}) is None
     assert subgoal("StressBot-Random5-v0", {}) is None
+
+
+def test_nc_takes_its_scale_preset_where_the_solver_takes_its_scale_settings():
+    from stressbot_gym.planning.nc import SCALE_FROM_N
+    from stressbot_gym.planning.nc import SCALE_OPTIONS as NC_SCALE
+
+    for name in ("nc", "nc-open-loop"):
+        assert registry.auto_preset(name, SCALE_FROM_N - 1) is None
+        assert registry.auto_preset(name, SCALE_FROM_N) == "scale"
+        assert registry.policy_options(name, {}, 126) == {"nc_options": NC_SCALE}
+        # The old solver on a large swarm: no preset, and the solver told to keep its defaults.
+        old = {"preset": "none", "nc_options": {"scale": False}}
+        assert registry.policy_options(name, old, 126) == {"nc_options": {"scale": False}}
