@@ -68,9 +68,11 @@ class ReplanningNCPolicy(NCPolicyBase):
     :func:`~stressbot_gym.planning.nc.solve_min_effort` takes those settings by itself anyway (so
     ``preset=none`` there is the same solve; ``nc_options={"scale": False}`` asks for the old one).
     On held-out episodes with ``collision="pass"`` (the paper's minimum-effort setting) ``scale`` lost at
-    14 and 30 robots (as short or shorter, but slower) and won at 62 and 126 (plans within the 30 s
-    budget); on the registered ids (``collision="stop"``) neither solves 14 or more robots, and at 5
-    the defaults solved more (docs/presets.md)."""
+    14 and 30 robots (4 and 10 % shorter, but slower) and won at 62 (3 of 4 planned within the 30 s
+    budget, the defaults none).  On the registered ids (``collision="stop"``) it never won: the defaults
+    finished more Random5 episodes (``nc`` 3 against 1 of 4, ``nc-open-loop`` 4 against 2) and Random14
+    ones (``nc-open-loop`` 3 against 1, ``nc`` none with either), and neither finished a Random30 one
+    (docs/presets.md)."""
 
     def __init__(
         self,
