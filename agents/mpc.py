@@ -135,9 +135,11 @@ class MPCPolicy(NCCAPolicy):
     """
 
     name = "mpc"
-    AUTO_PRESET: ClassVar[tuple[int, str] | None] = None
-    """No preset by swarm size: MPC's planning options were measured on 5-robot swarms only (its
-    ``scale`` preset is NC-CA's, given explicitly)."""
+    AUTO_PRESET: ClassVar[tuple[int, str] | None] = (14, "scale")
+    """The preset ``evaluate.py`` (:func:`agents.registry.policy_options`) uses from 14 robots on when none
+    is given: NC-CA's ``scale``, at NC-CA's threshold.  On held-out Random5 / Random14 / Random30 episodes
+    of exact robots ``mpc`` travelled exactly what NC-CA travels with either preset (it takes NC-CA's
+    actions there), and ``scale`` won from 14 robots on; NOISY_CLAIM (docs/presets.md)."""
 
     def __init__(
         self,

@@ -214,6 +214,7 @@ def test_ncca_takes_its_scale_preset_from_14_robots_unless_told_otherwise():
 
     assert [registry.auto_preset("ncca", n) for n in (5, 13, 14, 254)] == [None, None, "scale", "scale"]
     assert registry.auto_preset("mpc", 13) is None and registry.auto_preset("nc", 30) is None
+    assert registry.policy_options("mpc", {}, 14) == SCALE_OPTIONS  # NC-CA's preset, at its threshold
     assert registry.policy_options("ncca", {}, 14) == SCALE_OPTIONS
     assert registry.policy_options("ncca", {"preset": "none"}, 14) == {}
     assert registry.policy_options("ncca", {"d": 0.5}, 30) == {**SCALE_OPTIONS, "d": 0.5}
