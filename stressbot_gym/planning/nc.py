@@ -229,10 +229,10 @@ class NCOptions:
 
 SCALE_OPTIONS: dict[str, Any] = {"adjoint": True, "steps_per_robot": 6, "lp_rounds": 20, "lp_insert": True}
 """``solve_min_effort(..., **SCALE_OPTIONS)``: the large-swarm settings of issue 14 (see the README,
-"Large swarms"); ``scale=False`` keeps the solver before them, the baseline of ``benchmarks/scale.py``.  With
-``lp_insert`` the plan's sequence grows (9 to 20 steps per robot instead of 6 on the benchmark): execute
-``result.sequence``.  Since issue 30 the solver takes them by itself from :data:`SCALE_FROM_N` robots on
-(``scale=None``, :class:`NCOptions`); ``scale=False`` keeps the defaults."""
+"Large swarms").  With ``lp_insert`` the plan's sequence grows (9 to 20 steps per robot instead of 6 on
+the benchmark): execute ``result.sequence``.  Since issue 30 the solver takes them by itself from
+:data:`SCALE_FROM_N` robots on (``scale=None``, :class:`NCOptions`); ``scale=False`` keeps the defaults,
+the baseline of ``benchmarks/scale.py``."""
 
 SCALE_FROM_N: int = 38
 """Swarm size from which :func:`solve_min_effort` takes :data:`SCALE_OPTIONS` unless told otherwise
