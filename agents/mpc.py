@@ -139,7 +139,9 @@ class MPCPolicy(NCCAPolicy):
     """The preset ``evaluate.py`` (:func:`agents.registry.policy_options`) uses from 14 robots on when none
     is given: NC-CA's ``scale``, at NC-CA's threshold.  On held-out Random5 / Random14 / Random30 episodes
     of exact robots ``mpc`` travelled exactly what NC-CA travels with either preset (it takes NC-CA's
-    actions there), and ``scale`` won from 14 robots on; NOISY_CLAIM (docs/presets.md)."""
+    actions there), and ``scale`` won from 14 robots on.  With noisy robots (level 0.05) neither preset
+    finished a Random14 episode in 120 s, and ``scale`` moved the swarm less (docs/presets.md): for noisy
+    large swarms the threshold is not measured."""
 
     def __init__(
         self,
