@@ -19,6 +19,7 @@ from collections.abc import Callable, Mapping
 from typing import Any, ClassVar
 
 from stressbot_gym.agents.scripted import NCPolicyBase, ScriptedPolicy
+from stressbot_gym.planning.nc import SCALE_FROM_N
 from stressbot_gym.planning.nc import SCALE_OPTIONS as NC_SCALE_OPTIONS
 from stressbot_gym.planning.plan import NCPlan
 from stressbot_gym.types import FloatArray
@@ -61,6 +62,18 @@ class ReplanningNCPolicy(NCPolicyBase):
     PRESETS: ClassVar[dict[str, Mapping[str, Any]]] = {"scale": {"nc_options": NC_SCALE_OPTIONS}}
     """Named option sets (``evaluate.py --policy-options nc:preset=scale``): NC's large-swarm settings
     (:data:`stressbot_gym.planning.nc.SCALE_OPTIONS`)."""
+    AUTO_PRESET: ClassVar[tuple[int, str] | None] = (SCALE_FROM_N, "scale")
+    """The preset ``evaluate.py`` (:func:`stressbot_gym.agents.registry.policy_options`) uses when none is
+    given: ``scale``
+    from the solver's own threshold :data:`stressbot_gym.planning.nc.SCALE_FROM_N` on, where
+    :func:`~stressbot_gym.planning.nc.solve_min_effort` takes those settings by itself anyway (so
+    ``preset=none`` there is the same solve; ``nc_options={"scale": False}`` asks for the old one).
+    On held-out episodes with ``collision="pass"`` (the paper's minimum-effort setting) ``scale`` lost at
+    14 and 30 robots (4 and 10 % shorter, but slower) and won at 62 (3 of 4 planned within the 30 s
+    budget, the defaults none).  On the registered ids (``collision="stop"``) it never won: the defaults
+    finished more Random5 episodes (``nc`` 3 against 1 of 4, ``nc-open-loop`` 4 against 2) and Random14
+    ones (``nc-open-loop`` 3 against 1, ``nc`` none with either), and neither finished a Random30 one
+    (docs/presets.md)."""
 
     def __init__(
         self,
