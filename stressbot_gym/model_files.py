@@ -876,7 +876,8 @@ def inspect_model(path: str | os.PathLike[str], trust_model: bool = False) -> Mo
     if found:
         shown = ", ".join(found[:4]) + (", ..." if len(found) > 4 else "")
         reasons.append(f"pickled (':serialized:') entries in {DATA_MEMBER} ({short_repr(shown, 300)})")
-    current = (meta.get("format") or 0) >= META_FORMAT and "sb3" in meta
+    # "sb3": null is allowed by the field check (an absent section) but is no data-only section
+    current = (meta.get("format") or 0) >= META_FORMAT and isinstance(meta.get("sb3"), dict)
     if not current:
         reasons.append(
             f"no data-only {META_MEMBER} (format {META_FORMAT}); it is not a stressbot-gym model file"

@@ -124,7 +124,8 @@ def test_stressbot_evaluate_errors_are_one_line_under_its_own_name(venv: Path, t
 
 def test_stressbot_train_finds_its_hyperparameters_in_the_wheel(venv: Path, tmp_path: Path) -> None:
     done = _run(
-        [str(venv / "bin" / "stressbot-train"), "--dry-run", "--out", str(tmp_path / "run")], tmp_path
+        [str(venv / "bin" / "stressbot-train"), "--dry-run", "--n-envs", "4", "--out", str(tmp_path / "run")],
+        tmp_path,
     )
     assert done.returncode == 0, done.stdout + done.stderr
     # The settings are ppo.yml's entry for the rung: only the wheel's package data holds that file here.

@@ -62,7 +62,13 @@ from stressbot_gym.agents.registry import NAMES, REGISTRY
 from stressbot_gym.cli import UsageError, parse_key_values, parse_policy_options, report_usage_error
 from stressbot_gym.evaluation import protocol
 from stressbot_gym.evaluation import sweep as ev
-from stressbot_gym.evaluation.backends import Backend, BackendError, add_backend_arguments, make_backend
+from stressbot_gym.evaluation.backends import (
+    Backend,
+    BackendError,
+    add_backend_arguments,
+    check_backend_arguments,
+    make_backend,
+)
 from stressbot_gym.evaluation.stats import format_table
 from stressbot_gym.evaluation.video import FORMATS as VIDEO_FORMATS
 
@@ -155,26 +161,12 @@ def _check_video(args: argparse.Namespace, config: dict[str, Any]) -> None:
         raise UsageError(str(e)) from None
 
 
-def _check_backend_args(args: argparse.Namespace) -> None:
-    if args.workers is not None and args.workers < 1:
-        raise UsageError(f"--workers must be >= 1, got {args.workers}")
-    if args.ray_address and args.backend != "ray":
-        raise UsageError("--ray-address needs --backend ray")
-    if args.backend == "ray":
-        from stressbot_gym.evaluation.backends import import_ray
-
-        try:
-            import_ray()
-        except BackendError as e:
-            raise UsageError(str(e)) from None
-
-
 def _prepare(args: argparse.Namespace) -> tuple[dict[str, Any], list, list, Path, Any, Backend]:
     """Everything checked, the backend started, the folder claimed and locked.
 
     Returns ``(config, policies, skipped, out, lock, backend)``.
     """
-    _check_backend_args(args)
+    check_backend_arguments(args)
     if args.resume:
         fixed = [k for k in FIXED_BY_RESUME if getattr(args, k) is not None]
         if fixed or args.overwrite or args.out:

@@ -306,6 +306,22 @@ def add_backend_arguments(parser: Any, workers_help: str = "parallel worker proc
     )  # fmt: skip
 
 
+def check_backend_arguments(args: Any) -> None:
+    """The :func:`add_backend_arguments` options checked before anything starts (Ray importable where
+    asked for); a bad one is a :class:`stressbot_gym.cli.UsageError`."""
+    from stressbot_gym.cli import UsageError
+
+    if args.workers is not None and args.workers < 1:
+        raise UsageError(f"--workers must be >= 1, got {args.workers}")
+    if getattr(args, "ray_address", None) and args.backend != "ray":
+        raise UsageError("--ray-address needs --backend ray")
+    if args.backend == "ray":
+        try:
+            import_ray()
+        except BackendError as e:
+            raise UsageError(str(e)) from None
+
+
 def backend_from_args(args: Any) -> Backend:
     """The backend of parsed :func:`add_backend_arguments` options (``ValueError`` / ``BackendError``)."""
     return make_backend(args.backend, args.workers, args.ray_address)

@@ -60,7 +60,7 @@ import numpy as np
 
 from stressbot_gym.cli import UsageError, did_you_mean, folder_errors, one_line, report_usage_error
 from stressbot_gym.evaluation import sweep as ev
-from stressbot_gym.evaluation.backends import BackendError
+from stressbot_gym.evaluation.backends import BackendError, check_backend_arguments
 from stressbot_gym.evaluation.runner import make_env
 from stressbot_gym.evaluation.stats import (
     BOOTSTRAP_SAMPLES,
@@ -565,17 +565,7 @@ def _check_flags(args: argparse.Namespace) -> None:
     given = [text for key, text in NOT_WITH_PROTOCOL if getattr(args, key, None) not in (None, False, [], {})]
     if given:
         raise UsageError(f"--protocol does not take {', '.join(given)}")
-    if args.workers is not None and args.workers < 1:
-        raise UsageError(f"--workers must be >= 1, got {args.workers}")
-    if getattr(args, "ray_address", None) and args.backend != "ray":
-        raise UsageError("--ray-address needs --backend ray")
-    if args.backend == "ray":
-        from stressbot_gym.evaluation.backends import import_ray
-
-        try:
-            import_ray()
-        except BackendError as e:
-            raise UsageError(str(e)) from None
+    check_backend_arguments(args)
     if args.episodes is not None and args.episodes < 1:
         raise UsageError(f"--episodes must be >= 1, got {args.episodes}")
     if args.write_references and args.policies:

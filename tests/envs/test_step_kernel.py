@@ -16,21 +16,12 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import pytest
+from vector_harness import CROWDED
 
 from stressbot_gym.envs import StressBotEnv, encode_observation
 from stressbot_gym.registration import registered_ids
 from stressbot_gym.scenarios import REWARD_PARTS
 from stressbot_gym.sim.dynamics import TWO_PI
-
-CROWDED = {
-    "n_robots": 6,
-    "arena_size": (6.0, 6.0),
-    "obstacles": [(3.0, 4.5, 0.6)],
-    "polygons": [[(1.0, 1.0), (2.2, 1.2), (1.6, 2.3)]],
-    "turning_radius": 0.7,
-    "u_max": 2.0,
-    "sample_clearance": 0.05,
-}
 
 
 def reference_step(env: StressBotEnv, group: int, u: float, rng: np.random.Generator) -> dict[str, Any]:

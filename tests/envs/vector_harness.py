@@ -96,3 +96,15 @@ def run_side_by_side(
     finally:
         ours.close()
         ref.close()
+
+
+# A small, crowded arena: robots hit each other, the walls, a circle and a polygon within a few steps.
+CROWDED = {
+    "n_robots": 6,
+    "arena_size": (6.0, 6.0),
+    "obstacles": [(3.0, 4.5, 0.6)],
+    "polygons": [[(1.0, 1.0), (2.2, 1.2), (1.6, 2.3)]],
+    "turning_radius": 0.7,
+    "u_max": 2.0,
+    "sample_clearance": 0.05,
+}

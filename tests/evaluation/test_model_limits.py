@@ -565,3 +565,19 @@ def test_fuzzed_model_files_only_ever_raise_value_errors(valid, tmp_path_factory
         env.unwrapped.check_action(action)
     except (ValueError, FileNotFoundError):
         pass
+
+
+@pytest.mark.parametrize("section", [None, [], "x"])
+def test_a_metadata_sb3_section_that_is_no_object_is_a_value_error(valid, tmp_path, section):
+    # Found by the fuzz test above: "sb3": null passed the field check and then broke the loader.
+    members, _ = valid
+    meta = json.loads(members["stressbot.json"])
+    meta["sb3"] = section
+    path = tmp_path / "model.zip"
+    with zipfile.ZipFile(path, "w") as zf:
+        for name, data in {**members, "stressbot.json": json.dumps(meta).encode()}.items():
+            zf.writestr(name, data)
+    with pytest.raises(ValueError):
+        inspect_model(path)
+    with pytest.raises(ValueError):
+        SB3Policy(gym.make(ENV), path)
