@@ -7,8 +7,10 @@ and every test worker would compile all of them itself. The kernels fall in two 
 
     python scripts/warm_jit.py --part 1 & python scripts/warm_jit.py --part 2 & wait
 
-Part 1: the single env's step kernel and the NC solver's kernels. Part 2: the batched vector env and the
-RL options' live masks and path field. Nothing here is a test: a failure is left to the tests to report.
+Part 1: the single env's step kernel (every registered id and the option kinds that change the kernel's
+argument types) and the NC solver's kernels (relaxed, adjoint, NC-CA's clearance term) and the RL options'
+one-step masks. Part 2: the batched vector env on every id, the deep live mask and the path field. Nothing
+here is a test: a failure is left to the tests to report.
 """
 
 from __future__ import annotations
@@ -21,29 +23,81 @@ import numpy as np
 
 import stressbot_gym  # noqa: F401  (registers the ids)
 
+# A small arena with a polygon: robots hit each other, the walls and every kind of obstacle.
+CROWDED = {
+    "n_robots": 6,
+    "arena_size": (6.0, 6.0),
+    "obstacles": [(3.0, 4.5, 0.6)],
+    "polygons": [[(1.0, 1.0), (2.2, 1.2), (1.6, 2.3)]],
+    "turning_radius": 0.7,
+    "u_max": 2.0,
+    "sample_clearance": 0.05,
+}
+CONFIGS = (
+    {},
+    {"detailed_info": True},
+    {"collision": "pass"},
+    {"collision": "terminate"},
+    {"pfsm_error_rate": 0.2, "drive_noise": 0.2, "turn_noise": 0.2, "turning_radius_spread": 0.3},
+)
+
 
 def _steps(env: gym.Env | gym.vector.VectorEnv, n: int = 3) -> None:
     env.reset(seed=0)
     env.action_space.seed(0)
     for _ in range(n):
-        env.step(env.action_space.sample())
+        _, _, terminated, truncated, _ = env.step(env.action_space.sample())
+        if isinstance(env, gym.Env) and (terminated or truncated):
+            env.reset()
     env.close()
 
 
+def _native_ids() -> list[str]:
+    from stressbot_gym.registration import registered_ids
+
+    return [i for i in registered_ids() if i != "StressBot-v0"]
+
+
+def _masked(*masks: bool | str) -> None:
+    from stressbot_gym.structured import make_rl_env
+
+    for mask in masks:
+        env = make_rl_env(
+            "StressBot-ObstaclesEasy-v0", mask=mask, observation="egocentric", collision_aware="clip"
+        )
+        env.reset(seed=0)
+        for _ in range(3):
+            env.step(int(np.flatnonzero(env.get_wrapper_attr("action_masks")())[0]))
+
+
 def part_1() -> None:
+    from stressbot_gym.agents.ncca import NCCAPolicy
     from stressbot_gym.planning import solve_min_effort
+    from stressbot_gym.planning.nc import SCALE_OPTIONS
     from stressbot_gym.sim.groups import group_matrix
 
-    _steps(gym.make("StressBot-Random5-v0"))
+    for env_id in _native_ids():
+        _steps(gym.make(env_id))
+    for config in CONFIGS:
+        _steps(gym.make("StressBot-v0", **CROWDED, **config))
     starts = np.array([[0.0, 0.0], [0.0, 1.0], [0.0, 2.0]])
     goals = np.array([[3.0, 1.0], [3.0, 3.0], [2.0, 0.5]])
-    solve_min_effort(starts, np.zeros(3), goals, group_matrix(3, 3), n_steps=8, seed=0)
+    for options in ({}, SCALE_OPTIONS):
+        solve_min_effort(starts, np.zeros(3), goals, group_matrix(3, 3), n_steps=8, seed=0, **options)
+    env = gym.make("StressBot-ObstaclesA-v0")
+    obs, _ = env.reset(seed=0)
+    NCCAPolicy(env, seed=0).predict(obs)  # NC with the clearance term and its path gradients
+    _masked(True, "live")
 
 
 def part_2() -> None:
-    _steps(gym.make_vec("StressBot-Random5-v0", 2, vectorization_mode="vector_entry_point"))
-    _steps(gym.make("StressBot-Random5Easy-Live8Safe-v0"))
-    _steps(gym.make("StressBot-Random5Easy-PathSafe-v0"))
+    for env_id in _native_ids():
+        _steps(gym.make_vec(env_id, 2, vectorization_mode="vector_entry_point"))
+    for config in CONFIGS[2:4]:
+        _steps(gym.make_vec("StressBot-v0", 2, vectorization_mode="vector_entry_point", **CROWDED, **config))
+    _masked("steerable")
+    for env_id in ("StressBot-Random5Easy-Live8Safe-v0", "StressBot-Random5Easy-PathSafe-v0"):
+        _steps(gym.make(env_id))
 
 
 def main() -> None:
