@@ -11,7 +11,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from scipy.stats import trim_mean
-from stable_baselines3 import PPO
+from tiny_model import make_seed_group
 
 import evaluate
 import train
@@ -19,7 +19,6 @@ from stressbot_gym.evaluation import protocol as pr
 from stressbot_gym.evaluation import sweep
 from stressbot_gym.evaluation.stats import iqm, stratified_bootstrap_interval
 from stressbot_gym.integrations.common import TRAIN_SEED
-from stressbot_gym.model_files import save_model
 from stressbot_gym.training.config import EVAL_SEED_BASE, MAX_SEED, TRAIN_SEED_BASE
 from stressbot_gym.training.imitation import DEMO_SEED_BASE
 
@@ -147,15 +146,7 @@ def _refs(path: Path, random_score: float = 0.13, ncca: float = 1.0, episodes: i
 
 def _models(folder: Path) -> list[str]:
     """Two tiny OneRobot models alike but for the training seed (one seed group)."""
-    model = PPO("MlpPolicy", gym.make("StressBot-OneRobot-Discrete-v0"), n_steps=32, batch_size=32, seed=0)
-    meta = {"algo": "ppo", "env_id": TASK, "train_env_id": "StressBot-OneRobot-Discrete-v0",
-            "adapter": "discrete", "n_bins": 7, "env_kwargs": {}}  # fmt: skip
-    paths = []
-    for seed in (0, 1):
-        paths.append(folder / f"s{seed}" / "model.zip")
-        paths[-1].parent.mkdir(parents=True)
-        save_model(model, paths[-1], {**meta, "seed": seed})
-    return [str(p) for p in paths]
+    return [str(p) for p in make_seed_group(folder)[1]]
 
 
 def _lines(path: Path) -> int:

@@ -4,8 +4,7 @@ from __future__ import annotations
 
 import json
 
-import gymnasium as gym
-from stable_baselines3 import PPO
+from tiny_model import SEEDED_META, make_seed_group
 
 import evaluate
 from stressbot_gym.agents.registry import REGISTRY
@@ -16,14 +15,8 @@ ENV = "StressBot-OneRobot-v0"
 
 
 def test_models_alike_but_for_the_seed_are_one_group(tmp_path, capsys):
-    model = PPO("MlpPolicy", gym.make("StressBot-OneRobot-Discrete-v0"), n_steps=64, batch_size=32, seed=0)
-    meta = {"algo": "ppo", "env_id": ENV, "train_env_id": "StressBot-OneRobot-Discrete-v0",
-            "adapter": "discrete", "n_bins": 7, "env_kwargs": {}}  # fmt: skip
-    paths = []
-    for seed in (0, 1):
-        paths.append(tmp_path / f"s{seed}" / "model.zip")
-        paths[-1].parent.mkdir()
-        save_model(model, paths[-1], {**meta, "seed": seed})
+    model, paths = make_seed_group(tmp_path, n_steps=64)
+    meta = SEEDED_META
     alone = tmp_path / "other.zip"
     save_model(model, alone, {**meta, "algo": "a2c", "seed": 0})  # another algorithm: no group
     policies = [(str(p), REGISTRY.label(str(p))) for p in [*paths, alone]]
