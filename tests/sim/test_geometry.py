@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import ast
+import collections
 import copy
 import itertools
 import math
@@ -565,6 +566,10 @@ def test_stop_matches_event_driven_reference(seed: int, n: int, steps: int) -> N
         times = sorted(c.time for c in res.contacts)
         # The order of distinct but nearly equal event times is ill-posed in floating point.
         assume(all(b == a or b - a > 1e-9 for a, b in itertools.pairwise(times)))
+        # Nor has a robot that starts a step touching two others (a tie at t = 0 after a "stop"): the
+        # sweep reports both contacts, the event-driven reference only the one it pops first
+        # (seed=77166, n=6, steps=4; the same on the code before the compiled single env).
+        assume(max(collections.Counter((c.robot, c.time) for c in res.contacts).values(), default=1) == 1)
         frac, contacts = ref_stop(args, P, D)
         assert keys(res.contacts) == set(contacts)
         for c in res.contacts:
