@@ -69,7 +69,7 @@ from stressbot_gym.evaluation.stats import (
     summarize,
     write_csv,
 )
-from stressbot_gym.io import OutputDirError, read_json, write_json_atomic
+from stressbot_gym.io import OutputDirError, atomic_write_bytes, read_json, write_json_atomic
 from stressbot_gym.types import PolicySource
 
 PROTOCOL = "stressbot-protocol-v1"
@@ -702,8 +702,13 @@ def _resolve(args: argparse.Namespace, registry: PolicySource) -> _Plan:
                 raise UsageError(one_line(e)) from None
             if old.get("protocol") != PROTOCOL:
                 raise UsageError(f"{str(out)!r} holds a run of {old.get('protocol')!r}; choose another --out")
-        elif out.is_dir() and any(p.name not in TASKS for p in out.iterdir() if p.is_dir()):
-            raise UsageError(f"{str(out)!r} holds other folders than protocol tasks; choose another --out")
+        elif out.is_dir() and any(
+            p.is_symlink() or not p.is_dir() or p.name not in TASKS for p in out.iterdir()
+        ):
+            # The run writes scores.csv, leaderboard.md, ... beside its task folders: never over a user's.
+            raise UsageError(
+                f"{str(out)!r} holds files or folders that are not a protocol run's; choose another --out"
+            )
     for t in tasks:  # an existing task folder must hold this protocol's episodes
         cfg = out / t / "config.json"
         if cfg.is_file():
@@ -787,7 +792,7 @@ def _write_results(
             "scores": scores, "aggregates": aggregates, **extra}  # fmt: skip
     write_json_atomic(pl.out / "scores.json", data)
     md = leaderboard_markdown(scores, aggregates, pl.tasks)
-    (pl.out / "leaderboard.md").write_text(md + "\n")
+    atomic_write_bytes(pl.out / "leaderboard.md", (md + "\n").encode())
     return scores, aggregates
 
 

@@ -276,6 +276,26 @@ def test_missing_or_stale_references_refuse(tmp_path, capsys, refs, message):
     assert message in capsys.readouterr().err and not out.exists()
 
 
+@pytest.mark.parametrize("entry", ["scores.csv", "notes", "link"])
+def test_a_folder_of_the_users_is_refused_and_untouched(tmp_path, capsys, entry):
+    # A run writes scores.csv, leaderboard.md, ... beside its task folders: never into a user's folder.
+    out = tmp_path / "mine"
+    out.mkdir()
+    if entry == "link":
+        (tmp_path / "elsewhere").mkdir()
+        (out / TASK).symlink_to(tmp_path / "elsewhere")  # a task's name, but a link
+    elif entry == "notes":
+        (out / entry).mkdir()
+    else:
+        (out / entry).write_text("mine\n")
+    before = sorted(p.name for p in out.iterdir())
+    args = ["--protocol", "--env", TASK, "--references", str(_refs(tmp_path / "r.json")), "--out", str(out)]
+    assert evaluate.main([*args, "--policies", "random"]) == 2
+    assert "not a protocol run's" in capsys.readouterr().err
+    assert sorted(p.name for p in out.iterdir()) == before
+    assert entry != "scores.csv" or (out / entry).read_text() == "mine\n"
+
+
 def test_references_flag_goes_with_the_protocol(tmp_path, capsys):
     assert evaluate.main(["--references", str(tmp_path / "r.json"), "--out", str(tmp_path / "o")]) == 2
     assert "--references goes with --protocol" in capsys.readouterr().err
