@@ -23,16 +23,9 @@ import numpy as np
 
 import stressbot_gym  # noqa: F401  (registers the ids)
 
-# A small arena with a polygon: robots hit each other, the walls and every kind of obstacle.
-CROWDED = {
-    "n_robots": 6,
-    "arena_size": (6.0, 6.0),
-    "obstacles": [(3.0, 4.5, 0.6)],
-    "polygons": [[(1.0, 1.0), (2.2, 1.2), (1.6, 2.3)]],
-    "turning_radius": 0.7,
-    "u_max": 2.0,
-    "sample_clearance": 0.05,
-}
+# A circle and a polygon: the obstacle kinds that give the kernels other argument types (values do not).
+SHAPES = {"n_robots": 6, "arena_size": (10.0, 10.0), "obstacles": [(5.0, 7.0, 0.6)]}
+SHAPES["polygons"] = [[(1.0, 1.0), (2.2, 1.2), (1.6, 2.3)]]
 CONFIGS = (
     {},
     {"detailed_info": True},
@@ -79,7 +72,7 @@ def part_1() -> None:
     for env_id in _native_ids():
         _steps(gym.make(env_id))
     for config in CONFIGS:
-        _steps(gym.make("StressBot-v0", **CROWDED, **config))
+        _steps(gym.make("StressBot-v0", **SHAPES, **config))
     starts = np.array([[0.0, 0.0], [0.0, 1.0], [0.0, 2.0]])
     goals = np.array([[3.0, 1.0], [3.0, 3.0], [2.0, 0.5]])
     for options in ({}, SCALE_OPTIONS):
@@ -94,7 +87,7 @@ def part_2() -> None:
     for env_id in _native_ids():
         _steps(gym.make_vec(env_id, 2, vectorization_mode="vector_entry_point"))
     for config in CONFIGS[2:4]:
-        _steps(gym.make_vec("StressBot-v0", 2, vectorization_mode="vector_entry_point", **CROWDED, **config))
+        _steps(gym.make_vec("StressBot-v0", 2, vectorization_mode="vector_entry_point", **SHAPES, **config))
     _masked("steerable")
     for env_id in ("StressBot-Random5Easy-Live8Safe-v0", "StressBot-Random5Easy-PathSafe-v0"):
         _steps(gym.make(env_id))
