@@ -519,12 +519,13 @@ def _classify(
     mine_f: list[str] = []
     mine_d: list[str] = []
     foreign = list(links)
+    temps_of = {*listed[0], MARKER} if listed is not None else set()  # the marker is written atomically too
     for entries, is_dir, mine in ((files, False, mine_f), (dirs, True, mine_d)):
         for rel in entries:
             if rel in (MARKER, LOCK):
                 continue
             if listed is not None:
-                ok = rel in listed[is_dir] or (not is_dir and _temp_of(rel, listed[0]))
+                ok = rel in listed[is_dir] or (not is_dir and _temp_of(rel, temps_of))
             else:
                 ok = any(_matches(rel, is_dir, p) for p in owned)
             ok = ok or any(_matches(rel, is_dir, p) for p in others)
@@ -573,9 +574,12 @@ def claim_output_dir(
 
 
 def _check_claim(
-    path: Path, tool: str, overwrite: bool, owned: Sequence[str], others: Sequence[str]
+    path: Path, tool: str, overwrite: bool, owned: Sequence[str], others: Sequence[str], locked: bool = False
 ) -> tuple[list[str], list[str]]:
-    """``(files, folders)`` an overwrite would remove; raises if ``path`` may not be claimed by ``tool``."""
+    """``(files, folders)`` an overwrite would remove; raises if ``path`` may not be claimed by ``tool``.
+
+    ``locked``: this process holds the folder's lock already (so it does not probe it).
+    """
     try:
         st = os.lstat(path)
     except FileNotFoundError:
@@ -615,6 +619,10 @@ def _check_claim(
             f"--overwrite refused: {str(path)!r} was made by {marker['tool']}, not {tool}; "
             "nothing was deleted"
         )
+    # A running run writes into the folder while we look (its marker's atomic temporary file, its
+    # logs): say that it is in use, not that it holds files that are not the tool's.
+    if not locked:
+        DirLock(path).probe()
     mine_f, mine_d, foreign = _classify(path, tool, owned, others)
     if foreign:
         shown = ", ".join(foreign[:5]) + (", ..." if len(foreign) > 5 else "")
@@ -639,7 +647,7 @@ def claim_locked_output_dir(
     path.mkdir(parents=True, exist_ok=True)
     lock = DirLock(path).acquire()  # refuses while another process is using the folder
     try:
-        files, dirs = _check_claim(path, tool, overwrite, owned, others)  # again: it may have changed
+        files, dirs = _check_claim(path, tool, overwrite, owned, others, locked=True)  # it may have changed
         _remove_entries(path, files, dirs)
         _write_marker(path, tool)
     except BaseException:
@@ -735,6 +743,27 @@ class DirLock:
         os.write(fd, f"{os.getpid()}\n".encode())
         self._fd = fd
         return self
+
+    def probe(self) -> None:
+        """Raise the :meth:`acquire` refusal if another process holds the lock; create nothing."""
+        try:
+            fd = os.open(self.path / LOCK, os.O_RDONLY | os.O_NOFOLLOW | os.O_CLOEXEC)
+        except OSError:
+            return  # no lock file (or a link, which acquire reports): nobody holds it
+        try:
+            if not stat.S_ISREG(os.fstat(fd).st_mode):
+                return
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                holder = os.read(fd, 64).decode(errors="replace").strip() or "?"
+                raise OutputDirError(
+                    f"{str(self.path)!r} is in use by another run (pid {limits.short_repr(holder)}); "
+                    "wait for it to finish"
+                ) from None
+            fcntl.flock(fd, fcntl.LOCK_UN)
+        finally:
+            os.close(fd)
 
     def release(self) -> None:
         if self._fd is not None:

@@ -96,6 +96,36 @@ def test_overwrite_refused_while_locked(tmp_path: Path) -> None:
     assert (out / "a.csv").exists()
 
 
+def _try_overwrite(path: str, q: mp.Queue) -> None:
+    try:
+        claim_output_dir(path, "evaluate.py", overwrite=True, owned=["*.csv"])
+        q.put("claimed")
+    except OutputDirError as e:
+        q.put(str(e))
+
+
+def test_a_running_run_is_in_use_even_while_it_writes(tmp_path: Path) -> None:
+    """CI once saw a run's marker temp file, mid-write, reported as a file the tool did not make."""
+    out = claim_output_dir(tmp_path / "o", "evaluate.py", overwrite=False, owned=["*.csv"])
+    atomic_write_bytes(out / "a.csv", b"rows")
+    (out / f".{MARKER}.0123abcd.tmp").write_bytes(b"{")  # the running run's write, not renamed yet
+    (out / "user.txt").write_bytes(b"mine")
+    q: mp.Queue = mp.get_context("spawn").Queue()
+    with DirLock(out):
+        p = mp.get_context("spawn").Process(target=_try_overwrite, args=(str(out), q))
+        p.start()
+        p.join(60)
+        msg = q.get(timeout=5)
+        assert "in use by another run" in msg, msg
+    assert sorted(p.name for p in out.iterdir()) == sorted(
+        [MARKER, LOCK, "a.csv", f".{MARKER}.0123abcd.tmp", "user.txt"]
+    )
+    DirLock(out).probe()  # released: nobody holds it, and the probe made nothing
+    (out / "user.txt").unlink()
+    claim_output_dir(out, "evaluate.py", overwrite=True, owned=["*.csv"])  # the marker's temp is the tool's
+    assert sorted(p.name for p in out.iterdir()) == [MARKER, LOCK]
+
+
 def test_torn_jsonl_line_is_dropped_and_repaired(tmp_path: Path) -> None:
     log = tmp_path / "episodes.jsonl"
     log.write_text('{"policy": "a", "episode": 0}\n{"policy": "a", "epis')
