@@ -22,7 +22,8 @@ Sections (``--sections``, default all):
     Fig. 3 (composition RRT vs. Algorithm 1 on one case) and Fig. 4 (Algorithm 1 in the two obstacle
     environments) as PNG.
 
-Every NC-CA and RRT episode is re-checked by :func:`stressbot_gym.agents.replay.replay`, the independent fine
+Every NC-CA and RRT episode is re-checked by :func:`stressbot_gym.agents.recording.replay`, the independent
+fine
 sub-stepping replay of its actions (no use of the simulator's collision code); the tables count an
 episode as a success only if the replay finds it collision-free and at the goals.  A time-out is
 reported two ways: the policy's own (its step or time budget ran out, or it did not finish), and the
@@ -60,8 +61,8 @@ from tqdm import tqdm  # noqa: E402
 import stressbot_gym  # noqa: E402, F401  (registers the ids)
 from stressbot_gym.agents.ncca import NCCAPolicy  # noqa: E402
 from stressbot_gym.agents.open_loop import OpenLoopNCPolicy  # noqa: E402
-from stressbot_gym.agents.replay import EpisodeRecord, replay  # noqa: E402
-from stressbot_gym.agents.replay import record_episode as replay_record  # noqa: E402
+from stressbot_gym.agents.recording import EpisodeRecord, replay  # noqa: E402
+from stressbot_gym.agents.recording import record_episode as replay_record  # noqa: E402
 from stressbot_gym.agents.rrt import CompositionRRTPolicy  # noqa: E402
 from stressbot_gym.evaluation.backends import BackendError, add_backend_arguments, backend_from_args  # noqa: E402
 from stressbot_gym.io import append_csv_row  # noqa: E402

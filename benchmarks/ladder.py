@@ -54,11 +54,11 @@ if str(ROOT) not in sys.path:
 
 from stressbot_gym.agents import registry  # noqa: E402
 from stressbot_gym.agents.registry import REGISTRY, NoShippedModelError  # noqa: E402
-from stressbot_gym.cli import UsageError, report_usage_error  # noqa: E402
-from stressbot_gym.evaluation import sweep as ev  # noqa: E402
+from stressbot_gym.evaluation import comparison as ev  # noqa: E402
 from stressbot_gym.evaluation.stats import summarize, t_mean_half_width, write_csv  # noqa: E402
 from stressbot_gym.io import read_json, write_json_atomic  # noqa: E402
 from stressbot_gym.registration import RL_OPTIONS, SPECS, rl_option_id  # noqa: E402
+from stressbot_gym.usage import UsageError, report_usage_error  # noqa: E402
 
 FAMILIES: dict[str, list[str]] = {
     fam: [s.id for s in sorted(SPECS, key=lambda s: s.rung or 0) if s.rung is not None and s.family == fam]

@@ -55,7 +55,6 @@ from typing import Any  # noqa: E402
 import numpy as np  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
-from stressbot_gym.drawing import draw_trails  # noqa: E402
 from stressbot_gym.evaluation.backends import (  # noqa: E402
     Backend,
     BackendError,
@@ -64,6 +63,7 @@ from stressbot_gym.evaluation.backends import (  # noqa: E402
     backend_from_args,
 )
 from stressbot_gym.planning.nc import NCResult, random_sequence, solve_min_effort  # noqa: E402
+from stressbot_gym.render.scene import draw_trails  # noqa: E402
 from stressbot_gym.sim.constants import FOOTPRINT_RADIUS, TURNING_RADIUS, U_MAX  # noqa: E402
 from stressbot_gym.sim.groups import group_matrix  # noqa: E402
 from stressbot_gym.types import FloatArray  # noqa: E402

@@ -87,7 +87,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def replay_check(env_id: str, n: int, out: Path) -> int:
     """NC-CA on episodes ``0 .. n-1`` of ``env_id``, each re-checked by the independent replay."""
-    from stressbot_gym.agents.replay import record_episode, replay
+    from stressbot_gym.agents.recording import record_episode, replay
 
     env = gym.make(env_id)
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -20,8 +20,8 @@ import numpy as np
 from env_step import make_env  # the sibling benchmark (run as a script: benchmarks/ is on sys.path)
 
 from stressbot_gym.envs import StressBotEnv
-from stressbot_gym.raster import RasterRenderer
-from stressbot_gym.rendering import Renderer
+from stressbot_gym.render.figure import Renderer
+from stressbot_gym.render.raster import RasterRenderer
 
 SIZE_PX = 600
 GOAL_MS = {30: 5.0}

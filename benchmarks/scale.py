@@ -254,7 +254,7 @@ def run_ncca(
 ) -> dict[str, Any]:
     """One NC-CA episode on case ``case`` of size ``n``, replay-verified."""
     from stressbot_gym.agents.ncca import NCCAPolicy
-    from stressbot_gym.agents.replay import record_episode
+    from stressbot_gym.agents.recording import record_episode
 
     env = gym.make(env_id(n))
     opts = dict(options)

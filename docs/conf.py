@@ -33,7 +33,7 @@ exclude_patterns = ["_build", "Thumbs.db", ".DS_Store"]
 myst_enable_extensions = ["colon_fence", "dollarmath"]
 myst_heading_anchors = 4  # [text](page.md#a-heading) links, as GitHub writes them
 
-# members defined in each module only: the re-exports (stressbot_gym.agents.nc, stressbot_gym.verification,
+# members defined in each module only: the re-exports (stressbot_gym.planning.nc, stressbot_gym.verification,
 # ...) are
 # documented where they are defined
 autodoc_default_options = {"members": True, "show-inheritance": True, "ignore-module-all": True}

@@ -13,7 +13,7 @@ Four families, all registered by :func:`register_envs`:
 * adapter ids (:data:`ADAPTED`): for every native id ``StressBot-X-v0`` above,
   ``StressBot-X-Discrete-v0``, ``StressBot-X-MultiDiscrete-v0`` and
   ``StressBot-X-Box-v0`` expose the action through the adapters of
-  :mod:`stressbot_gym.wrappers`, so SB3 and rl-zoo3 can train on them as they are;
+  :mod:`stressbot_gym.envs.adapters`, so SB3 and rl-zoo3 can train on them as they are;
 * RL option ids (:data:`RL_OPTION_IDS`): for every native id ``StressBot-X-v0``, the ids of the RL
   options of :data:`RL_OPTIONS`, built by :func:`stressbot_gym.structured.make_rl_env` on the
   native id with the native time limit: ``StressBot-X-EgoSafe-v0`` = egocentric observation, the
@@ -42,13 +42,13 @@ from typing import Any, Literal
 import gymnasium as gym
 import numpy as np
 
+from stressbot_gym.envs.adapters import ID_SUFFIXES
 from stressbot_gym.scenarios import OBSTACLES_A, OBSTACLES_B, PAPER6, RANDOM5
 from stressbot_gym.sim.constants import TURNING_RADIUS, U_MAX
 from stressbot_gym.sim.groups import min_groups
-from stressbot_gym.wrappers import ID_SUFFIXES
 
 ENTRY_POINT = "stressbot_gym.envs.stressbot:StressBotEnv"
-ADAPTED_ENTRY_POINT = "stressbot_gym.wrappers:make_adapted"
+ADAPTED_ENTRY_POINT = "stressbot_gym.envs.adapters:make_adapted"
 VECTOR_ENTRY_POINT = "stressbot_gym.envs.vector:StressBotVectorEnv"
 """``gym.make_vec(id, N, vectorization_mode="vector_entry_point")`` of every id (native and adapter)."""
 

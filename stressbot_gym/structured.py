@@ -35,6 +35,7 @@ import numpy as np
 from gymnasium import spaces
 
 from stressbot_gym import features
+from stressbot_gym.envs.adapters import DEFAULT_N_BINS, _native_space, wrap
 from stressbot_gym.sim.geometry import _convex_hull_ccw
 from stressbot_gym.sim.paths import PathField
 from stressbot_gym.structured_core import (
@@ -46,7 +47,6 @@ from stressbot_gym.structured_core import (
     paper_effort,
     structured_input,
 )
-from stressbot_gym.wrappers import DEFAULT_N_BINS, _native_space, wrap
 
 __all__ = [
     "ACTION_FORMS",

@@ -2,7 +2,7 @@
 
 Owns the checks shared by the scenario builder (:func:`stressbot_gym.scenarios.build_scenario`),
 the env's action check (:meth:`stressbot_gym.envs.stressbot.StressBotEnv.check_action`), the
-action adapters (:mod:`stressbot_gym.wrappers`) and the options of the planners and policies
+action adapters (:mod:`stressbot_gym.envs.adapters`) and the options of the planners and policies
 (:func:`check_positive`).  No gymnasium here, so the simulator and planning layers may use it.
 
 The rules, everywhere:

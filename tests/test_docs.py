@@ -12,6 +12,8 @@ from __future__ import annotations
 import io
 import pkgutil
 import re
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -64,6 +66,14 @@ def test_every_public_module_is_in_the_api_reference():
     # The checkout's agents/ is an alias of stressbot_gym.agents, which is documented under its own name.
     missing = _public_modules("stressbot_gym") - documented
     assert not missing, f"add these modules to docs/api/: {sorted(missing)}"
+
+
+def test_the_api_pages_are_what_the_generator_writes():
+    # scripts/api_pages.py writes the module sections of docs/api/ from the package tree
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "scripts" / "api_pages.py"), "--check"], capture_output=True, text=True
+    )
+    assert proc.returncode == 0, proc.stdout + proc.stderr
 
 
 def test_the_gallery_gifs_are_small_and_each_comes_from_gallery_sh():

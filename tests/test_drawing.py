@@ -9,7 +9,7 @@ pytest.importorskip("matplotlib")
 
 from matplotlib.figure import Figure
 
-from stressbot_gym.drawing import draw_scene, draw_trails, pattern_colors
+from stressbot_gym.render.scene import draw_scene, draw_trails, pattern_colors
 from stressbot_gym.scenarios import OBSTACLES_A, ScenarioConfig, build_scenario
 
 

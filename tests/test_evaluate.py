@@ -525,7 +525,7 @@ def test_rows_name_their_sweep(tmp_path, capsys):
     out = tmp_path / "out"
     assert _main(capsys, [*FAST_EVAL, "--out", str(out), "--no-plots"]).returncode == 0
     rows = [json.loads(line) for line in (out / "episodes.jsonl").read_text().splitlines()]
-    from stressbot_gym.evaluation.sweep import run_key
+    from stressbot_gym.evaluation.comparison import run_key
 
     config = json.loads((out / "config.json").read_text())
     assert {r["env_id"] for r in rows} == {ENV} and {r["run"] for r in rows} == {run_key(config)}

@@ -362,8 +362,8 @@ def test_fuzz_jsonl_lines_never_raise(tmp_path: Path, lines: list[bytes]) -> Non
                            _json_values, max_size=10))  # fmt: skip
 def test_fuzz_resumed_rows_are_checked_or_refused(row: dict) -> None:
     """Any parsed row is either a whole row of this sweep or a one-line refusal, never a crash."""
-    from stressbot_gym.cli import UsageError
-    from stressbot_gym.evaluation.sweep import check_rows
+    from stressbot_gym.evaluation.comparison import check_rows
+    from stressbot_gym.usage import UsageError
 
     config = {
         "env_id": "StressBot-OneRobot-v0",

@@ -74,7 +74,9 @@ LOWER = ("sim", "planning", "verification")
 )
 def test_simulator_planning_and_checker_import_no_gymnasium_nor_env(path: Path) -> None:
     assert not _hits(path, ("gymnasium", "stressbot_gym.envs", "stressbot_gym.registration"))
-    assert not _hits(path, ("stressbot_gym.wrappers", "stressbot_gym.rendering", "stressbot_gym.scenarios"))
+    assert not _hits(
+        path, ("stressbot_gym.envs.adapters", "stressbot_gym.render.figure", "stressbot_gym.scenarios")
+    )
 
 
 @pytest.mark.parametrize("path", _modules(PKG / "sim"), ids=lambda p: str(p.relative_to(ROOT)))
@@ -147,8 +149,8 @@ def test_no_policy_imports_another_modules_private_helpers(path: Path) -> None:
 
 
 PUBLIC = [
-    ("stressbot_gym.agents.nc", "solve_min_effort"),
-    ("stressbot_gym.agents.nc", "NCResult"),
+    ("stressbot_gym.planning.nc", "solve_min_effort"),
+    ("stressbot_gym.planning.nc", "NCResult"),
     ("stressbot_gym.agents.ncca", "NCCAPolicy"),
     ("stressbot_gym.agents.ncca", "SweepChecker"),
     ("stressbot_gym.agents.rrt", "CompositionRRTPolicy"),
@@ -156,8 +158,8 @@ PUBLIC = [
     ("stressbot_gym.agents.open_loop", "ScriptedPolicy"),
     ("stressbot_gym.agents.scripted", "ScriptedPolicy"),
     ("stressbot_gym.agents.random_policy", "RandomPolicy"),
-    ("stressbot_gym.agents.replay", "replay"),
-    ("stressbot_gym.agents.replay", "record_episode"),
+    ("stressbot_gym.agents.recording", "replay"),
+    ("stressbot_gym.agents.recording", "record_episode"),
     ("agents", "NCCAPolicy"),
     ("agents", "ScriptedPolicy"),
     ("stressbot_gym.agents.ncca", "NCCAPolicy"),
@@ -174,7 +176,7 @@ PUBLIC = [
     ("stressbot_gym.sim.robot", "RobotModel"),
     ("stressbot_gym.envs.observation", "encode_observation"),
     ("stressbot_gym.envs.state", "EnvState"),
-    ("stressbot_gym.drawing", "draw_scene"),
+    ("stressbot_gym.render.scene", "draw_scene"),
 ]
 
 
@@ -184,17 +186,17 @@ def test_public_import_paths_work(module: str, name: str) -> None:
 
 
 def test_moved_names_are_the_same_objects() -> None:
-    import stressbot_gym.agents.nc
     import stressbot_gym.agents.ncca
     import stressbot_gym.agents.open_loop
-    import stressbot_gym.agents.replay
+    import stressbot_gym.agents.recording
     import stressbot_gym.agents.scripted
     import stressbot_gym.planning as planning
+    import stressbot_gym.planning.nc
     import stressbot_gym.verification as verification
 
-    assert stressbot_gym.agents.nc.solve_min_effort is planning.solve_min_effort
+    assert stressbot_gym.planning.nc.solve_min_effort is planning.solve_min_effort
     assert stressbot_gym.agents.ncca.SweepChecker is planning.SweepChecker
-    assert stressbot_gym.agents.replay.replay is verification.replay
+    assert stressbot_gym.agents.recording.replay is verification.replay
     assert stressbot_gym.agents.open_loop.ScriptedPolicy is stressbot_gym.agents.scripted.ScriptedPolicy
 
 

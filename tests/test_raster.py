@@ -11,9 +11,9 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from stressbot_gym import raster
 from stressbot_gym.envs import StressBotEnv
-from stressbot_gym.raster import RasterRenderer
+from stressbot_gym.render import raster
+from stressbot_gym.render.raster import RasterRenderer
 
 ROOT = Path(__file__).resolve().parents[1]
 

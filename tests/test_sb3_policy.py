@@ -16,8 +16,8 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 import stressbot_gym  # noqa: F401
 from stressbot_gym.agents import registry
 from stressbot_gym.agents.sb3_policy import SB3Policy
+from stressbot_gym.envs.adapters import unwrap_adapter
 from stressbot_gym.model_files import UnsafeModelError, algo_class, load_model, read_metadata, save_model
-from stressbot_gym.wrappers import unwrap_adapter
 
 ENV = "StressBot-OneRobot-v0"
 

@@ -8,6 +8,16 @@ import pytest
 from gymnasium import spaces
 
 import stressbot_gym
+from stressbot_gym.envs.adapters import (
+    ADAPTERS,
+    BoxAction,
+    DiscreteAction,
+    MultiDiscreteAction,
+    adapter_for_space,
+    make_adapted,
+    unwrap_adapter,
+    wrap,
+)
 from stressbot_gym.registration import (
     ADAPTED,
     LADDER,
@@ -19,16 +29,6 @@ from stressbot_gym.registration import (
     register_envs,
 )
 from stressbot_gym.scenarios import OBSTACLES_A, OBSTACLES_B, PAPER6, RANDOM5
-from stressbot_gym.wrappers import (
-    ADAPTERS,
-    BoxAction,
-    DiscreteAction,
-    MultiDiscreteAction,
-    adapter_for_space,
-    make_adapted,
-    unwrap_adapter,
-    wrap,
-)
 
 NATIVE = stressbot_gym.registered_ids()
 

@@ -203,7 +203,7 @@ class MPCPolicy(NCCAPolicy):
         )
         if solver is not None and not callable(solver):
             raise TypeError(
-                f"solver must be callable like stressbot_gym.agents.nc.solve_min_effort, got {solver!r}"
+                f"solver must be callable like stressbot_gym.planning.nc.solve_min_effort, got {solver!r}"
             )
         self._base_solver = solver if solver is not None else self.solver
         # The NC call of the base class passes the scenario's u_max: cap it for the fine plans here.

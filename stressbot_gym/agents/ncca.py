@@ -6,7 +6,7 @@ The policy alternates two phases until every robot is on its goal.
 :func:`stressbot_gym.planning.nc.solve_min_effort` and execute the plan one step per
 :meth:`~NCCAPolicy.predict`. Right after planning, the whole plan is swept with the environment's own
 swept-disc geometry (:meth:`stressbot_gym.sim.geometry.CollisionWorld.sweep`, footprints grown by
-``margin / 2``, see :class:`stressbot_gym.planning.sweep.SweepChecker`) from its predicted states, which
+``margin / 2``, see :class:`stressbot_gym.planning.collisions.SweepChecker`) from its predicted states, which
 equal the actual ones bit for bit: this predicts the first step that would collide with a robot, an
 obstacle or a wall (sweeping a whole 40-step plan costs about a millisecond, far less than one NC
 solve). The policy follows the plan until ``lookahead`` steps before that collision (line 6 of Algorithm
@@ -51,8 +51,8 @@ from typing import Any, ClassVar
 import numpy as np
 
 from stressbot_gym.agents.scripted import NCPolicyBase, check_positive
+from stressbot_gym.planning.collisions import SweepChecker, wall_room
 from stressbot_gym.planning.plan import NCPlan
-from stressbot_gym.planning.sweep import SweepChecker, wall_room
 from stressbot_gym.sim.geometry import CollisionWorld
 from stressbot_gym.sim.robot import RobotModel
 from stressbot_gym.types import FloatArray

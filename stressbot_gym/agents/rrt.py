@@ -12,7 +12,7 @@ Euclidean in the ``2n``-dimensional composite position space ``[0, w]^n x [0, h]
    input).  Of ``steer_candidates`` stratified draws of ``u`` the one is kept that best moves the
    members towards their sampled points and aims the others at theirs; it is shortened to stop
    ``buffer`` short of the first contact (swept with the environment's geometry, as in
-   :class:`stressbot_gym.planning.sweep.SweepChecker`).
+   :class:`stressbot_gym.planning.collisions.SweepChecker`).
 4. Add the new state as a child of the nearest node.  The search ends when a node has every robot
    within ``goal_tolerance`` of its goal.
 
@@ -36,8 +36,8 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from stressbot_gym.agents.scripted import ScriptedPolicy, check_positive, default_solver
+from stressbot_gym.planning.collisions import SweepChecker
 from stressbot_gym.planning.plan import state_matches
-from stressbot_gym.planning.sweep import SweepChecker
 from stressbot_gym.types import FloatArray
 
 __all__ = ["CompositionRRTPolicy"]

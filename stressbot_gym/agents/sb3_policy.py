@@ -1,7 +1,7 @@
 """A trained stable-baselines3 model behind the shared :class:`stressbot_gym.agents.base.Policy` interface.
 
 SB3 models act in an adapter's action space (``Discrete``, ``MultiDiscrete`` or
-``Box``, see :mod:`stressbot_gym.wrappers`); :class:`SB3Policy` feeds them the
+``Box``, see :mod:`stressbot_gym.envs.adapters`); :class:`SB3Policy` feeds them the
 env's observation (normalised with the training run's ``VecNormalize``
 statistics, when it used any) and decodes their action exactly to the native
 ``(group, u)`` action, so ``evaluate.py`` runs them on the native env beside the
@@ -39,6 +39,7 @@ import gymnasium as gym
 import numpy as np
 
 from stressbot_gym.agents.base import Policy
+from stressbot_gym.envs.adapters import DEFAULT_N_BINS, adapter_for_space, wrap
 from stressbot_gym.io import atomic_write_bytes
 from stressbot_gym.model_files import (
     ALGOS,
@@ -54,7 +55,6 @@ from stressbot_gym.model_files import (
 from stressbot_gym.registration import ADAPTED, RL_OPTION_IDS, RL_OPTIONS, native_id
 from stressbot_gym.structured import wrap_rl_env
 from stressbot_gym.types import Action
-from stressbot_gym.wrappers import DEFAULT_N_BINS, adapter_for_space, wrap
 
 __all__ = [  # the model-file names re-exported for older imports; they live in model_files
     "ALGOS",

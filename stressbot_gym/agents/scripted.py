@@ -268,7 +268,7 @@ class NCPolicyBase(ScriptedPolicy):
             raise TypeError(f"nc_options must be a mapping of solver keywords, got {nc_options!r}")
         if solver is not None and not callable(solver):
             raise TypeError(
-                f"solver must be callable like stressbot_gym.agents.nc.solve_min_effort, got {solver!r}"
+                f"solver must be callable like stressbot_gym.planning.nc.solve_min_effort, got {solver!r}"
             )
         self.n_steps = None if n_steps is None else int(n_steps)
         self.solver = solver if solver is not None else default_solver()

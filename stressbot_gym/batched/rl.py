@@ -43,6 +43,7 @@ from gymnasium.vector.utils import batch_space
 
 from stressbot_gym import features
 from stressbot_gym.batched import contact
+from stressbot_gym.envs.adapters import DEFAULT_N_BINS
 from stressbot_gym.envs.vector import StressBotVectorEnv
 from stressbot_gym.registration import ENTRY_POINT, RL_ENTRY_POINT
 from stressbot_gym.structured import (
@@ -52,7 +53,6 @@ from stressbot_gym.structured import (
     wrap_rl_env,
 )
 from stressbot_gym.types import FloatArray, IntArray
-from stressbot_gym.wrappers import DEFAULT_N_BINS
 
 __all__ = [
     "StressBotRLVectorEnv",

@@ -59,9 +59,8 @@ from pathlib import Path
 from typing import Any
 
 from stressbot_gym.agents.registry import NAMES, REGISTRY
-from stressbot_gym.cli import UsageError, parse_key_values, parse_policy_options, report_usage_error
+from stressbot_gym.evaluation import comparison as ev
 from stressbot_gym.evaluation import protocol
-from stressbot_gym.evaluation import sweep as ev
 from stressbot_gym.evaluation.backends import (
     Backend,
     BackendError,
@@ -71,6 +70,7 @@ from stressbot_gym.evaluation.backends import (
 )
 from stressbot_gym.evaluation.stats import format_table
 from stressbot_gym.evaluation.video import FORMATS as VIDEO_FORMATS
+from stressbot_gym.usage import UsageError, parse_key_values, parse_policy_options, report_usage_error
 
 DEFAULT_POLICIES, DEFAULT_ENV = ev.DEFAULT_POLICIES, ev.DEFAULT_ENV
 DEFAULT_EPISODES, DEFAULT_SEED = ev.DEFAULT_EPISODES, ev.DEFAULT_SEED

@@ -15,7 +15,7 @@ checkout it is ``python train.py``::
         --curriculum-steps 500000 -n 500000            # rung by rung, each from the last one's policy
 
 Algorithms ``ppo``, ``a2c``, ``dqn``, ``sac``, ``td3``, trained through an action adapter
-(:mod:`stressbot_gym.wrappers`; ``discrete`` for PPO/A2C/DQN, ``box`` for SAC/TD3 by default), and
+(:mod:`stressbot_gym.envs.adapters`; ``discrete`` for PPO/A2C/DQN, ``box`` for SAC/TD3 by default), and
 ``maskable_ppo`` (sb3-contrib's ``MaskablePPO``, extra ``contrib``), trained on an RL option id
 (``StressBot-X-EgoSafe-v0``; a native id stands for it) with its collision-free action masks::
 
@@ -43,7 +43,6 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from stressbot_gym.cli import ArgumentParser, UsageError, report_usage_error
 from stressbot_gym.training import multiseed
 from stressbot_gym.training.config import (
     DEFAULT_ALGO,
@@ -61,6 +60,7 @@ from stressbot_gym.training.config import (
 )
 from stressbot_gym.training.runs import default_run_dir
 from stressbot_gym.training.trainer import Trainer, dry_run, resume_run, start_run
+from stressbot_gym.usage import ArgumentParser, UsageError, report_usage_error
 
 PROG = "train.py"
 """The name errors and help give when run as ``python train.py``; ``stressbot-train`` gives its own."""

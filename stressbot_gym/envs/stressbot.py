@@ -202,7 +202,7 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
       ``detailed_info=True`` mode;
       unknown options raise Python's "unexpected keyword argument" wording;
       ``render_mode="rgb_array"`` draws with the fast numpy rasteriser of
-      :mod:`stressbot_gym.raster` (``"human"`` stays matplotlib).
+      :mod:`stressbot_gym.render.raster` (``"human"`` stays matplotlib).
     * v0 (issue 25, no change to any episode, observation, reward or info, bit
       for bit): a step after the action check is one compiled call
       (:func:`stressbot_gym.batched.contact.step_single`, the batched env's
@@ -330,11 +330,11 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
             raise RuntimeError("call reset() before render()")
         if self._renderer is None:
             if self.render_mode == "rgb_array":  # video frames: the numpy rasteriser (benchmarks/render.py)
-                from stressbot_gym.raster import RasterRenderer
+                from stressbot_gym.render.raster import RasterRenderer
 
                 self._renderer = RasterRenderer(self.scenario)
             else:
-                from stressbot_gym.rendering import Renderer
+                from stressbot_gym.render.figure import Renderer
 
                 self._renderer = Renderer(self.scenario, self.render_mode)
         return self._renderer.draw(

@@ -14,7 +14,7 @@ path on a batch axis with that sub-env's own generator (see :mod:`stressbot_gym.
 * Spaces: ``single_observation_space`` / ``single_action_space`` are the single env's (after the
   id's action adapter), the batched ones what ``SyncVectorEnv`` builds from them (``batch_space``).
 * Actions: native ids take ``(groups (N,) int, u (N,) or (N, 1) float)``; adapter ids the adapter's
-  batched space, decoded by the formulas of :mod:`stressbot_gym.wrappers`.  Wrong batch shape or dtype,
+  batched space, decoded by the formulas of :mod:`stressbot_gym.envs.adapters`.  Wrong batch shape or dtype,
   NaN or out-of-range entries raise one ``ValueError`` naming the first bad sub-env; no state changes.
 * Time limit: the id's ``max_episode_steps`` truncates (``make_vec`` passes it in).
 * Autoreset: ``NEXT_STEP`` (default, as ``SyncVectorEnv``) or ``SAME_STEP`` (``autoreset_mode=`` keyword,
@@ -42,10 +42,10 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from stressbot_gym.batched.core import BatchedSwarms
+from stressbot_gym.envs.adapters import ADAPTERS, DEFAULT_N_BINS, wrap
 from stressbot_gym.envs.stressbot import REWARD_INFO_KEYS, StressBotEnv
 from stressbot_gym.scenarios import REWARD_PARTS
 from stressbot_gym.types import FloatArray, IntArray
-from stressbot_gym.wrappers import ADAPTERS, DEFAULT_N_BINS, wrap
 
 __all__ = ["StressBotVectorEnv"]
 
@@ -240,7 +240,7 @@ class StressBotVectorEnv(VectorEnv):
         if not self._has_reset:
             raise RuntimeError("call reset() before render()")
         if self._renderer is None:
-            from stressbot_gym.rendering import Renderer
+            from stressbot_gym.render.figure import Renderer
 
             self._renderer = Renderer(self.scenario, self.render_mode)
         k, sim = self._render_env, self.sim

@@ -4,7 +4,7 @@
 
 - :mod:`~stressbot_gym.evaluation.runner`: :func:`run_episode`, THE episode loop (evaluate, training-time
   evaluation, the replay recorder and the benchmarks all play episodes through it);
-- :mod:`~stressbot_gym.evaluation.sweep`: every policy on the same seeded episodes, in a locked,
+- :mod:`~stressbot_gym.evaluation.comparison`: every policy on the same seeded episodes, in a locked,
   tool-owned, resumable run folder, optionally in worker processes;
 - :mod:`~stressbot_gym.evaluation.stats`: summaries with 95 % intervals, the printed table, CSV / JSONL;
 - :mod:`~stressbot_gym.evaluation.plots`: the metric bars and trajectory figures.

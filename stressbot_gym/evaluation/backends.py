@@ -308,8 +308,8 @@ def add_backend_arguments(parser: Any, workers_help: str = "parallel worker proc
 
 def check_backend_arguments(args: Any) -> None:
     """The :func:`add_backend_arguments` options checked before anything starts (Ray importable where
-    asked for); a bad one is a :class:`stressbot_gym.cli.UsageError`."""
-    from stressbot_gym.cli import UsageError
+    asked for); a bad one is a :class:`stressbot_gym.usage.UsageError`."""
+    from stressbot_gym.usage import UsageError
 
     if args.workers is not None and args.workers < 1:
         raise UsageError(f"--workers must be >= 1, got {args.workers}")

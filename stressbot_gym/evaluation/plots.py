@@ -74,7 +74,7 @@ def plot_trajectory(
     import matplotlib.pyplot as plt
     from matplotlib.patches import Circle
 
-    from stressbot_gym.drawing import draw_arena, draw_trails, pattern_colors
+    from stressbot_gym.render.scene import draw_arena, draw_trails, pattern_colors
 
     env = make_env(config)
     try:

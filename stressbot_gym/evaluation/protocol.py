@@ -25,7 +25,7 @@ What a paper cites as "the StressBot protocol, :data:`PROTOCOL`":
   the mean of the normalized scores over runs x tasks, with 95 % percentile intervals from the
   stratified bootstrap (:data:`BOOTSTRAP_SAMPLES` resamples, seeded :data:`BOOTSTRAP_SEED`): over
   training runs within each task when a policy has two or more (model files alike but for the training
-  seed, :func:`stressbot_gym.evaluation.sweep.seed_groups`), else over the episodes within each task
+  seed, :func:`stressbot_gym.evaluation.comparison.seed_groups`), else over the episodes within each task
   (one training run, or a scripted policy: the tables say "episodes"). The references are constants of
   the protocol; their own sampling error is not in the intervals.
 
@@ -58,8 +58,7 @@ from typing import Any
 
 import numpy as np
 
-from stressbot_gym.cli import UsageError, did_you_mean, folder_errors, one_line, report_usage_error
-from stressbot_gym.evaluation import sweep as ev
+from stressbot_gym.evaluation import comparison as ev
 from stressbot_gym.evaluation.backends import BackendError, check_backend_arguments
 from stressbot_gym.evaluation.runner import make_env
 from stressbot_gym.evaluation.stats import (
@@ -71,6 +70,7 @@ from stressbot_gym.evaluation.stats import (
 )
 from stressbot_gym.io import OutputDirError, atomic_write_bytes, read_json, write_json_atomic
 from stressbot_gym.types import PolicySource
+from stressbot_gym.usage import UsageError, did_you_mean, folder_errors, one_line, report_usage_error
 
 PROTOCOL = "stressbot-protocol-v1"
 """The protocol's name and version: what a paper cites, and what every file of a run records."""

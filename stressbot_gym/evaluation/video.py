@@ -5,7 +5,7 @@ resumed run or a finished folder makes the same video as the sweep itself would.
 through the one episode runner (:func:`stressbot_gym.evaluation.runner.run_episode`); a step hook
 keeps only the state (positions, headings, the action), which is small, and the frames are drawn
 while they are written, one per step, so memory does not grow with the episode. A panel is a frame of
-the fast numpy rasteriser (:class:`stressbot_gym.raster.RasterRenderer`: robots coloured by group
+the fast numpy rasteriser (:class:`stressbot_gym.render.raster.RasterRenderer`: robots coloured by group
 pattern, heading ticks, goals, trails) under a title bar with the policy, the step, the group it
 activates and ``u``, and at its end the outcome; a policy that finished early holds its last frame.
 A heading line on top names the env, the episode and its seed.
@@ -86,7 +86,7 @@ def replay(
     config: dict[str, Any], policies: Sequence[tuple[str, str]], episode: int, registry: PolicySource
 ) -> list[_Track]:
     """Every policy on episode ``episode`` of the sweep ``config`` (its seed), the states recorded."""
-    from stressbot_gym.evaluation.sweep import make_policy
+    from stressbot_gym.evaluation.comparison import make_policy
 
     tracks = []
     seed = config["seed"] + episode
@@ -120,7 +120,7 @@ def frames(tracks: Sequence[_Track], heading: str, panel_px: int = PANEL_PX) -> 
     """The video's frames, one per step of the longest episode: ``(H, W, 3)`` uint8 arrays."""
     from PIL import Image, ImageDraw
 
-    from stressbot_gym.raster import RasterRenderer
+    from stressbot_gym.render.raster import RasterRenderer
 
     cols = min(MAX_COLUMNS, len(tracks))
     rows = math.ceil(len(tracks) / cols)

@@ -1,7 +1,7 @@
 """Minimum-effort numerical control (NC), paper Sec. IV-A, eq. (8): the solver's public entry point.
 
 This module owns the NC solver's interface (options, validation, the multi-sequence search and the
-verdict); the numerics live in :mod:`stressbot_gym.planning._nc_core`.  ``stressbot_gym.agents.nc``
+verdict); the numerics live in :mod:`stressbot_gym.planning._nc_core`.  ``stressbot_gym.planning.nc``
 re-exports it.
 
 Given the swarm's start positions and headings, the goals, the group allocation and an activation

@@ -65,7 +65,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields
 from functools import lru_cache
-from typing import TYPE_CHECKING, Literal, TypeAlias
+from typing import Any, Literal, Protocol, TypeAlias, runtime_checkable
 
 import numpy as np
 
@@ -73,10 +73,15 @@ from stressbot_gym.sim import dynamics, pfsm
 from stressbot_gym.sim.groups import validate_groups
 from stressbot_gym.types import BoolArray, FloatArray, GroupMatrix
 
-if TYPE_CHECKING:  # robot.py imports this module: the runtime check below imports it lazily
-    from stressbot_gym.sim.robot import RobotModel
-
-__all__ = ["Actuation", "ActuationResult", "Control", "NoisyRollout", "lognormal_factors", "rollout"]
+__all__ = [
+    "Actuation",
+    "ActuationResult",
+    "Control",
+    "NoisyRollout",
+    "RobotLike",
+    "lognormal_factors",
+    "rollout",
+]
 
 Control: TypeAlias = Literal["abstract", "pfsm"]
 """How a step reaches the robots: the abstract ``(group, u)`` model of eq. (2), or
@@ -165,7 +170,7 @@ class Actuation:
     def sample_radii(
         self,
         rng: np.random.Generator,
-        nominal_r: float | FloatArray | RobotModel,
+        nominal_r: float | FloatArray | RobotLike,
         n_robots: int | None = None,
     ) -> FloatArray:
         """Per-episode ``(n,)`` turning radii: ``nominal_r`` times mean-one lognormal factors.
@@ -195,7 +200,7 @@ class Actuation:
         *,
         group: int | None = None,
         groups: GroupMatrix | None = None,
-        robot: RobotModel | None = None,
+        robot: RobotLike | None = None,
     ) -> ActuationResult:
         """One step: per-robot drive and turn when the selection asks ``members`` to drive ``u``.
 
@@ -272,13 +277,29 @@ class Actuation:
 
 
 def _is_robot(x: object) -> bool:
-    from stressbot_gym.sim.robot import RobotModel
-
-    return isinstance(x, RobotModel)
+    return isinstance(x, RobotLike)
 
 
 def _is_real(x: object) -> bool:
     return isinstance(x, (int, float, np.integer, np.floating)) and not isinstance(x, bool)
+
+
+@runtime_checkable
+class RobotLike(Protocol):
+    """What this module reads of a :class:`~stressbot_gym.sim.robot.RobotModel`.
+
+    The robot model holds an :class:`Actuation`, so it builds on this module; naming the robot by the
+    attributes used here keeps the dependency one way.
+    """
+
+    @property
+    def n_robots(self) -> int: ...
+
+    groups: GroupMatrix
+    turning_radius: FloatArray
+    actuation: Actuation
+
+    def check_loose(self, where: str, **loose: Any) -> None: ...
 
 
 @dataclass(frozen=True, eq=False)
@@ -296,7 +317,7 @@ class NoisyRollout:
 def rollout(
     positions: FloatArray,
     headings: FloatArray,
-    groups: GroupMatrix | RobotModel,
+    groups: GroupMatrix | RobotLike,
     sequence: np.ndarray,
     u: np.ndarray,
     turning_radius: float | FloatArray | None = None,

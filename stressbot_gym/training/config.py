@@ -18,9 +18,14 @@ from pathlib import Path
 from typing import Any
 
 from stressbot_gym import limits
-from stressbot_gym.cli import UsageError, did_you_mean, one_line, parse_key_values
 from stressbot_gym.limits import short_repr
-from stressbot_gym.training.hyperparams import check_hyperparams, check_rollout, load_hyperparams
+from stressbot_gym.training.hyperparams import (
+    check_hyperparams,
+    check_rollout,
+    load_hyperparams,
+    normalize_kwargs,
+)
+from stressbot_gym.usage import UsageError, did_you_mean, one_line, parse_key_values
 
 DEFAULT_ALGO = "ppo"
 DEFAULT_ENV = "StressBot-TwoRobots-v0"
@@ -69,7 +74,7 @@ class TrainConfig:
     env_id: str
     """The native StressBot id (``StressBot-TwoRobots-v0``); models are evaluated on it."""
     adapter: str
-    """Action adapter trained through: discrete | multidiscrete | box (:mod:`stressbot_gym.wrappers`)."""
+    """Action adapter trained through: discrete | multidiscrete | box (:mod:`stressbot_gym.envs.adapters`)."""
     n_bins: int
     """Levels of u in [0, u_max] for the discrete adapters [count]."""
     train_env_id: str
@@ -394,8 +399,6 @@ def build_config(
     if pretrain is not None or any(
         v is not None for v in (pretrain_episodes, pretrain_epochs, pretrain_execute, dagger_rounds)
     ):
-        from stressbot_gym.training.imitation import pretrain_settings
-
         config = config.replace(
             pretrain=pretrain_settings(
                 config, pretrain, pretrain_episodes, pretrain_epochs, pretrain_execute, dagger_rounds
@@ -465,3 +468,80 @@ def resume_changes(saved: TrainConfig, **given: Any) -> TrainConfig:
     config = config.replace(hyperparams=hyperparams, **numbers)
     check_device(config.device)
     return config
+
+
+# --------------------------------------------------------------------------- train.py's --pretrain
+EXECUTE_MODES = ("expert", "label")
+"""Which action the cached demonstrations execute (see the module docstring)."""
+EXPERTS = ("ncca",)
+"""Experts ``--pretrain`` knows."""
+DEFAULT_PRETRAIN = {
+    "expert": "ncca",
+    "episodes": 200,
+    "execute": "expert",
+    "epochs": 20,
+    "dagger_rounds": 0,
+    "dagger_episodes": 20,
+}
+"""``--pretrain ncca``'s settings unless given: 200 expert episodes, their own input executed, 20
+epochs of cloning, no DAgger (see docs/rl.md for what was measured)."""
+
+
+def pretrain_settings(
+    config: Any,
+    expert: str | None,
+    episodes: int | None = None,
+    epochs: int | None = None,
+    execute: str | None = None,
+    dagger_rounds: int | None = None,
+) -> dict[str, Any]:
+    """The checked ``TrainConfig.pretrain`` of ``train.py --pretrain``; ``UsageError`` if invalid."""
+    from gymnasium import spaces
+
+    from stressbot_gym.envs.adapters import discrete_adapter
+
+    if expert is None:
+        raise UsageError(
+            "--pretrain-episodes, --pretrain-epochs, --pretrain-execute and --dagger-rounds "
+            "need --pretrain ncca"
+        )
+    if expert not in EXPERTS:
+        raise UsageError(
+            f"unknown --pretrain expert {expert!r}{did_you_mean(expert, EXPERTS)}; "
+            f"use one of {', '.join(EXPERTS)}"
+        )
+    if config.algo in OFF_POLICY:
+        raise UsageError(
+            f"--pretrain clones into an actor-critic policy (ppo, a2c, maskable_ppo), not {config.algo}"
+        )
+    if normalize_kwargs(config.hyperparams) is not None:
+        raise UsageError("--pretrain does not support normalize (VecNormalize) hyperparameters yet")
+    if execute is not None and execute not in EXECUTE_MODES:
+        raise UsageError(f"--pretrain-execute must be one of {', '.join(EXECUTE_MODES)}, got {execute!r}")
+    out = dict(DEFAULT_PRETRAIN, expert=expert)
+    for name, value, low in (
+        ("episodes", episodes, 1),
+        ("epochs", epochs, 1),
+        ("dagger_rounds", dagger_rounds, 0),
+    ):
+        if value is not None:
+            if int(value) < low:
+                flag = "--dagger-rounds" if name == "dagger_rounds" else f"--pretrain-{name}"
+                raise UsageError(f"{flag} must be >= {low}, got {value}")
+            out[name] = int(value)
+    if execute is not None:
+        out["execute"] = execute
+    env = make_env(config)
+    try:
+        if not isinstance(env.action_space, spaces.Discrete):
+            raise UsageError(
+                f"--pretrain needs a Discrete action adapter (NC-CA's input is projected on its bins); "
+                f"{config.train_env_id} has {env.action_space}"
+            )
+        try:
+            discrete_adapter(env)
+        except TypeError as e:
+            raise UsageError(f"--pretrain on {config.train_env_id}: {e}") from None
+    finally:
+        env.close()
+    return out

@@ -84,8 +84,8 @@ def rung_dirs(final_dir: Path, configs: Sequence[Any]) -> list[Path]:
 
 def check_rungs(configs: Sequence[Any]) -> None:
     """``UsageError`` unless each rung's training env can take the policy of the rung before it."""
-    from stressbot_gym.cli import UsageError
     from stressbot_gym.training.config import make_env
+    from stressbot_gym.usage import UsageError
 
     found = []
     for cfg in configs:

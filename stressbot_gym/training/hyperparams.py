@@ -5,7 +5,7 @@ keyed by the
 adapter id trained on, falling back to ``default``) is data someone may have shared: it is read with
 :func:`stressbot_gym.limits.parse_yaml` (``yaml.safe_load`` bounded in bytes, alias expansion, depth and
 digits) and every value is checked here, by key, before anything is written or built
-(:func:`check_hyperparams`), so a bad value is one :class:`~stressbot_gym.cli.UsageError` naming the key
+(:func:`check_hyperparams`), so a bad value is one :class:`~stressbot_gym.usage.UsageError` naming the key
 and what it takes. The sizes a file may ask for (envs, rollout, buffers, batches, networks) are capped by
 the limits of :mod:`stressbot_gym.limits` before anything is allocated. :func:`build_model_kwargs` turns
 checked values into SB3 constructor keywords (schedules, ``policy_kwargs`` classes, action noise).
@@ -23,9 +23,9 @@ from typing import Any
 import numpy as np
 
 from stressbot_gym import limits
-from stressbot_gym.cli import UsageError, did_you_mean, one_line, within_limit
 from stressbot_gym.limits import short_repr
 from stressbot_gym.training.policy_kwargs import check_policy_kwargs, policy_kwargs_objects
+from stressbot_gym.usage import UsageError, did_you_mean, one_line, within_limit
 
 HYPERPARAMS_DIR = Path(__file__).resolve().parents[1] / "hyperparams"
 """``stressbot_gym/hyperparams/``, one rl-zoo3 file per algorithm (package data: an installed wheel

@@ -46,7 +46,15 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from stressbot_gym.training.config import EVAL_SEED_BASE, TRAIN_SEED_BASE
+from stressbot_gym.envs.adapters import discrete_adapter
+from stressbot_gym.io import write_json_atomic
+from stressbot_gym.training.config import (
+    EVAL_SEED_BASE,
+    EXECUTE_MODES,
+    TRAIN_SEED_BASE,
+    env_make_kwargs,
+    make_env,
+)
 
 __all__ = [
     "DEMO_SEED_BASE",
@@ -66,8 +74,6 @@ DEMO_SEED_BASE = 700_000_000
 ``0..`` and the training seeds ``TRAIN_SEED_BASE + 10_000 s + k``, below the periodic evaluation's
 ``EVAL_SEED_BASE + k``."""
 assert TRAIN_SEED_BASE + 10_000 * 10_000 < DEMO_SEED_BASE < EVAL_SEED_BASE - 10_000_000
-EXECUTE_MODES = ("expert", "label")
-"""Which action the cached demonstrations execute (see the module docstring)."""
 LABEL_RULE = "nearest-allowed-u-v1"
 """Names the projection of the expert's action (part of the cache key: a new rule, new files)."""
 _SAVE_EVERY = 10  # episodes between saves of a collection in progress
@@ -161,29 +167,11 @@ class Demos:
 
 
 # --------------------------------------------------------------------------- labels
-def _discrete_adapter(env: gym.Env) -> gym.ActionWrapper:
-    """The outermost ``Discrete`` action wrapper of ``env`` (decodes an index to the native action)."""
-    space = env.action_space
-    if not isinstance(space, spaces.Discrete):
-        raise TypeError(f"learning from NC-CA needs a Discrete action adapter, got the action space {space}")
-    e: Any = env
-    while e is not None:
-        if isinstance(e, gym.ActionWrapper) and e.action_space == space:
-            return e
-        if isinstance(e, gym.ObservationWrapper) and e is not env:
-            raise TypeError(
-                f"{type(e).__name__} sits outside the action adapter; demonstrations that execute the "
-                "expert's action would skip it (put observation wrappers inside the adapter)"
-            )
-        e = getattr(e, "env", None)
-    raise TypeError("no Discrete action adapter (wrappers.DiscreteAction or StructuredAction) in the env")
-
-
 class ExpertLabeler:
     """Projects a native expert action ``(g, u)`` on the allowed actions of a ``Discrete`` adapter."""
 
     def __init__(self, env: gym.Env) -> None:
-        self.adapter = _discrete_adapter(env)
+        self.adapter = discrete_adapter(env)
         decoded = [self.adapter.action(i) for i in range(int(env.action_space.n))]
         self.group = np.array([int(g) for g, _ in decoded])
         self.u = np.array([float(np.asarray(u).reshape(())) for _, u in decoded])
@@ -502,81 +490,8 @@ def dagger(
     return demos, history
 
 
-# --------------------------------------------------------------------------- train.py's --pretrain
-EXPERTS = ("ncca",)
-"""Experts ``--pretrain`` knows."""
-DEFAULT_PRETRAIN = {
-    "expert": "ncca",
-    "episodes": 200,
-    "execute": "expert",
-    "epochs": 20,
-    "dagger_rounds": 0,
-    "dagger_episodes": 20,
-}
-"""``--pretrain ncca``'s settings unless given: 200 expert episodes, their own input executed, 20
-epochs of cloning, no DAgger (see docs/rl.md for what was measured)."""
 DEMO_CACHE = Path("runs") / "demos"
 """Where ``train.py --pretrain`` caches demonstrations (beside ``runs/train``)."""
-
-
-def pretrain_settings(
-    config: Any,
-    expert: str | None,
-    episodes: int | None = None,
-    epochs: int | None = None,
-    execute: str | None = None,
-    dagger_rounds: int | None = None,
-) -> dict[str, Any]:
-    """The checked ``TrainConfig.pretrain`` of ``train.py --pretrain``; ``UsageError`` if invalid."""
-    from stressbot_gym.cli import UsageError, did_you_mean
-    from stressbot_gym.training.config import OFF_POLICY, make_env
-    from stressbot_gym.training.hyperparams import normalize_kwargs
-
-    if expert is None:
-        raise UsageError(
-            "--pretrain-episodes, --pretrain-epochs, --pretrain-execute and --dagger-rounds "
-            "need --pretrain ncca"
-        )
-    if expert not in EXPERTS:
-        raise UsageError(
-            f"unknown --pretrain expert {expert!r}{did_you_mean(expert, EXPERTS)}; "
-            f"use one of {', '.join(EXPERTS)}"
-        )
-    if config.algo in OFF_POLICY:
-        raise UsageError(
-            f"--pretrain clones into an actor-critic policy (ppo, a2c, maskable_ppo), not {config.algo}"
-        )
-    if normalize_kwargs(config.hyperparams) is not None:
-        raise UsageError("--pretrain does not support normalize (VecNormalize) hyperparameters yet")
-    if execute is not None and execute not in EXECUTE_MODES:
-        raise UsageError(f"--pretrain-execute must be one of {', '.join(EXECUTE_MODES)}, got {execute!r}")
-    out = dict(DEFAULT_PRETRAIN, expert=expert)
-    for name, value, low in (
-        ("episodes", episodes, 1),
-        ("epochs", epochs, 1),
-        ("dagger_rounds", dagger_rounds, 0),
-    ):
-        if value is not None:
-            if int(value) < low:
-                flag = "--dagger-rounds" if name == "dagger_rounds" else f"--pretrain-{name}"
-                raise UsageError(f"{flag} must be >= {low}, got {value}")
-            out[name] = int(value)
-    if execute is not None:
-        out["execute"] = execute
-    env = make_env(config)
-    try:
-        if not isinstance(env.action_space, spaces.Discrete):
-            raise UsageError(
-                f"--pretrain needs a Discrete action adapter (NC-CA's input is projected on its bins); "
-                f"{config.train_env_id} has {env.action_space}"
-            )
-        try:
-            _discrete_adapter(env)
-        except TypeError as e:
-            raise UsageError(f"--pretrain on {config.train_env_id}: {e}") from None
-    finally:
-        env.close()
-    return out
 
 
 def pretrain_trainer(
@@ -586,8 +501,6 @@ def pretrain_trainer(
     ``cache_dir``) of ``expert`` (the factory of ``pre["expert"]``), behaviour cloning (and DAgger rounds)
     into ``trainer.model``; writes
     ``pretrain.json`` into the run folder and a checkpoint at step 0, so a resume keeps the clone."""
-    from stressbot_gym.io import write_json_atomic
-    from stressbot_gym.training.config import env_make_kwargs, make_env
 
     cfg = trainer.config
     pre = cfg.pretrain

@@ -7,7 +7,7 @@ left: a seed whose run is complete is not trained again, a seed with a checkpoin
 settings differ from the command's is refused, not mixed in (``--overwrite`` starts every seed anew).
 
 After training, each seed's *final* model (``model.zip``) is evaluated on held-out episodes through the
-evaluation library (:mod:`stressbot_gym.evaluation.sweep`): episodes ``reset(seed=k)`` for
+evaluation library (:mod:`stressbot_gym.evaluation.comparison`): episodes ``reset(seed=k)`` for
 ``k < --heldout-episodes`` (evaluate.py's default seeds), disjoint from every training env's seeds
 (``>= TRAIN_SEED_BASE``), from the benchmark protocol's (``90000 ..``,
 :mod:`~stressbot_gym.evaluation.protocol`) and from the periodic evaluations' (``EVAL_SEED_BASE + k``); see
@@ -32,8 +32,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from stressbot_gym.cli import UsageError
-from stressbot_gym.evaluation import sweep as ev
+from stressbot_gym.evaluation import comparison as ev
 from stressbot_gym.evaluation.backends import BACKENDS, Backend, BackendError, make_backend
 from stressbot_gym.evaluation.protocol import SEED_BASE as PROTOCOL_SEED_BASE
 from stressbot_gym.evaluation.stats import across_seeds, format_across, write_csv
@@ -47,6 +46,7 @@ from stressbot_gym.training.config import (
     build_config,
 )
 from stressbot_gym.types import PolicySource
+from stressbot_gym.usage import UsageError
 
 DEFAULT_HELDOUT_EPISODES = 100
 CANCEL_GRACE_S = 120.0

@@ -12,7 +12,7 @@ so here it is parsed with :mod:`ast` and only these forms are accepted:
 Every key is checked against the policy class's constructor and :data:`KEY_KINDS` (what value each key
 takes), and the network a ``net_arch`` asks for is capped in width, depth and weights
 (:data:`~stressbot_gym.limits.NET_WIDTH`, ``NET_DEPTH``, ``NET_PARAMS``) before anything is built.
-Anything else is a :class:`~stressbot_gym.cli.UsageError` naming the key and the accepted forms. The
+Anything else is a :class:`~stressbot_gym.usage.UsageError` naming the key and the accepted forms. The
 checked value is plain data (class names as their canonical strings) that goes into
 ``config.json``; :func:`policy_kwargs_objects` turns the names into classes when the model is built.
 """
@@ -25,8 +25,8 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 from stressbot_gym import limits
-from stressbot_gym.cli import UsageError, did_you_mean, one_line, within_limit
 from stressbot_gym.limits import short_repr
+from stressbot_gym.usage import UsageError, did_you_mean, one_line, within_limit
 
 ACTIVATIONS = ("ReLU", "Tanh", "ELU", "LeakyReLU", "SiLU", "GELU", "Sigmoid", "Softplus", "Mish", "SELU")
 OPTIMIZERS = ("Adam", "AdamW", "RMSprop", "SGD")

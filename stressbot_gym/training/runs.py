@@ -23,7 +23,6 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
-from stressbot_gym.cli import UsageError, folder_errors
 from stressbot_gym.io import (
     DirLock,
     OutputDirError,
@@ -40,6 +39,7 @@ from stressbot_gym.io import (
     write_json_atomic,
 )
 from stressbot_gym.training.config import DEFAULT_RUNS, TrainConfig
+from stressbot_gym.usage import UsageError, folder_errors
 
 TOOL = "train.py"
 OWNED = (

@@ -26,7 +26,6 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
-from stressbot_gym.cli import UsageError, one_line
 from stressbot_gym.evaluation.runner import run_episode
 from stressbot_gym.io import DirLock
 from stressbot_gym.training import runs
@@ -41,6 +40,7 @@ from stressbot_gym.training.config import (
     resume_changes,
 )
 from stressbot_gym.training.hyperparams import build_model_kwargs, normalize_kwargs
+from stressbot_gym.usage import UsageError, one_line
 
 REPLAY_BUFFER = "replay_buffer.npz"
 """An off-policy checkpoint's replay buffer, as plain arrays (see ``model_files.save_replay_buffer``)."""

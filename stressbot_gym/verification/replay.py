@@ -3,7 +3,7 @@
 This module owns the project's independent check of planned episodes.  It lives in
 :mod:`stressbot_gym.verification`, apart from the simulator, and imports nothing from
 :mod:`stressbot_gym.sim`, :mod:`stressbot_gym.planning` or :mod:`stressbot_gym.envs` (a test
-enforces it); ``stressbot_gym.agents.replay`` re-exports :func:`replay`.
+enforces it); ``stressbot_gym.agents.recording`` re-exports :func:`replay`.
 
 The planners in :mod:`stressbot_gym.agents` predict collisions with the environment's own swept geometry
 (:meth:`stressbot_gym.sim.geometry.CollisionWorld.sweep`).  Trusting that prediction to certify
@@ -31,7 +31,7 @@ What it does
 So ``collision_free`` is a proof for the continuous motion (up to float rounding), not just a sampled
 test, and ``success`` is the environment's own goal test (every robot within ``goal_tolerance``).
 
-Typical use, with :func:`stressbot_gym.agents.replay.record_episode` running a policy and keeping its
+Typical use, with :func:`stressbot_gym.agents.recording.record_episode` running a policy and keeping its
 actions::
 
     rec = record_episode(env, policy, seed=3)

@@ -12,7 +12,7 @@ from benchmarks.robustness import read_rows
 from stressbot_gym.agents import registry
 from stressbot_gym.agents.mpc import MPCPolicy
 from stressbot_gym.agents.ncca import NCCAPolicy
-from stressbot_gym.agents.replay import record_episode
+from stressbot_gym.agents.recording import record_episode
 from stressbot_gym.planning.estimation import RobotEstimator
 
 # The robustness benchmark's level 0.05 (base imperfection 0.02 / 0.05 scaled by 0.05).

@@ -8,7 +8,7 @@ import pytest
 
 import stressbot_gym  # noqa: F401  (registers the ids)
 from stressbot_gym.agents.ncca import NCCAPolicy, SweepChecker
-from stressbot_gym.agents.replay import record_episode, replay
+from stressbot_gym.agents.recording import record_episode, replay
 
 
 def _check_episode(env_id: str, seed: int, **options):

@@ -15,7 +15,7 @@ from test_ncca import _check_episode  # tests/agents is on sys.path (pytest's ro
 import stressbot_gym  # noqa: F401  (registers the ids)
 from stressbot_gym.agents import OpenLoopNCPolicy, PurelyOpenLoopNCPolicy, ReplanningNCPolicy, registry
 from stressbot_gym.agents.ncca import PAPER_OPTIONS, NCCAPolicy, _GeodesicField, _spread_targets
-from stressbot_gym.agents.replay import record_episode, replay
+from stressbot_gym.agents.recording import record_episode, replay
 
 
 @pytest.mark.parametrize(

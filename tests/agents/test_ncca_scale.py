@@ -8,7 +8,7 @@ import pytest
 
 import stressbot_gym  # noqa: F401  (registers the ids)
 from stressbot_gym.agents.ncca import SCALE_OPTIONS, SUBGOAL_OPTIONS, NCCAPolicy, _spread_targets
-from stressbot_gym.agents.replay import record_episode, replay
+from stressbot_gym.agents.recording import record_episode, replay
 from stressbot_gym.planning.nc import solve_min_effort
 from stressbot_gym.planning.plan import NCPlan
 

@@ -9,7 +9,7 @@ import pytest
 import stressbot_gym  # noqa: F401  (registers the ids)
 from stressbot_gym.agents import CompositionRRTPolicy, NCCAPolicy, OpenLoopNCPolicy, RandomPolicy, registry
 from stressbot_gym.agents.base import Policy
-from stressbot_gym.agents.replay import record_episode, replay
+from stressbot_gym.agents.recording import record_episode, replay
 
 POLICIES = {
     "random": lambda env, seed: RandomPolicy(env, seed=seed),
@@ -210,7 +210,7 @@ def test_presets_expand_and_given_options_win():
 
 def test_ncca_takes_its_scale_preset_from_14_robots_unless_told_otherwise():
     from stressbot_gym.agents.ncca import SCALE_OPTIONS
-    from stressbot_gym.evaluation.sweep import make_policy
+    from stressbot_gym.evaluation.comparison import make_policy
 
     assert [registry.auto_preset("ncca", n) for n in (5, 13, 14, 254)] == [None, None, "scale", "scale"]
     assert registry.auto_preset("mpc", 13) is None and registry.auto_preset("nc", 30) is None

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import stressbot_gym  # noqa: F401  (registers the ids)
-from stressbot_gym.agents.replay import record_episode, replay
+from stressbot_gym.agents.recording import record_episode, replay
 from stressbot_gym.agents.rrt import CompositionRRTPolicy
 
 

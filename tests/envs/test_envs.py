@@ -8,8 +8,8 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import stressbot_gym
+from stressbot_gym.envs.adapters import BoxAction, DiscreteAction
 from stressbot_gym.registration import rl_option_ids
-from stressbot_gym.wrappers import BoxAction, DiscreteAction
 
 IDS = stressbot_gym.registered_ids()
 RL_IDS = rl_option_ids()

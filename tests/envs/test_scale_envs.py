@@ -32,7 +32,7 @@ def test_random30_steps_and_renders_without_labels():
 def test_random254_renders_with_matplotlib_thin_trails_and_no_labels():
     from matplotlib.figure import Figure
 
-    from stressbot_gym.drawing import draw_scene
+    from stressbot_gym.render.scene import draw_scene
 
     env = gym.make("StressBot-Random254-v0")
     _, info = env.reset(seed=0)

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from stressbot_gym.envs import StressBotEnv
+from stressbot_gym.envs.adapters import BoxAction, DiscreteAction, MultiDiscreteAction
 from stressbot_gym.scenarios import PAPER6
-from stressbot_gym.wrappers import BoxAction, DiscreteAction, MultiDiscreteAction
 
 
 def _paper6(**kw):

@@ -15,8 +15,8 @@ from tiny_model import make_seed_group
 
 import evaluate
 import train
+from stressbot_gym.evaluation import comparison
 from stressbot_gym.evaluation import protocol as pr
-from stressbot_gym.evaluation import sweep
 from stressbot_gym.evaluation.stats import iqm, stratified_bootstrap_interval
 from stressbot_gym.integrations.common import TRAIN_SEED
 from stressbot_gym.training.config import EVAL_SEED_BASE, MAX_SEED, TRAIN_SEED_BASE
@@ -117,7 +117,7 @@ def test_protocol_seeds_are_disjoint_from_every_training_seed():
     for base in (EVAL_SEED_BASE, DEMO_SEED_BASE, DEMO_SEED_BASE + 50_000_000, TRAIN_SEED):
         assert base >= hi
     # held-out evaluations (evaluate.py's and ladder.py's default seeds 0.., train.py --seeds) stay below
-    assert sweep.DEFAULT_SEED + sweep.DEFAULT_EPISODES <= lo
+    assert comparison.DEFAULT_SEED + comparison.DEFAULT_EPISODES <= lo
 
 
 def test_held_out_episodes_stop_below_the_protocol(tmp_path, capsys):

@@ -8,7 +8,7 @@ from tiny_model import SEEDED_META, make_seed_group
 
 import evaluate
 from stressbot_gym.agents.registry import REGISTRY
-from stressbot_gym.evaluation import sweep
+from stressbot_gym.evaluation import comparison
 from stressbot_gym.model_files import save_model
 
 ENV = "StressBot-OneRobot-v0"
@@ -20,7 +20,7 @@ def test_models_alike_but_for_the_seed_are_one_group(tmp_path, capsys):
     alone = tmp_path / "other.zip"
     save_model(model, alone, {**meta, "algo": "a2c", "seed": 0})  # another algorithm: no group
     policies = [(str(p), REGISTRY.label(str(p))) for p in [*paths, alone]]
-    groups = sweep.seed_groups([*policies, ("nc", "nc")], REGISTRY)
+    groups = comparison.seed_groups([*policies, ("nc", "nc")], REGISTRY)
     assert groups == {"ppo on StressBot-OneRobot-Discrete-v0": [policies[0][1], policies[1][1]]}
 
     out = tmp_path / "run"

@@ -1,4 +1,4 @@
-"""Tests of the minimum-effort NC solver (stressbot_gym/agents/nc.py, paper eq. 8)."""
+"""Tests of the minimum-effort NC solver (stressbot_gym/planning/nc.py, paper eq. 8)."""
 
 from __future__ import annotations
 

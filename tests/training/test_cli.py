@@ -1,4 +1,4 @@
-"""stressbot_gym.cli: key:value parsing as data, one-line errors, did-you-mean hints."""
+"""stressbot_gym.usage: key:value parsing as data, one-line errors, did-you-mean hints."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import io
 
 import pytest
 
-from stressbot_gym.cli import UsageError, did_you_mean, parse_key_values, report_usage_error
+from stressbot_gym.usage import UsageError, did_you_mean, parse_key_values, report_usage_error
 
 
 def test_parse_key_values_reads_yaml_values():

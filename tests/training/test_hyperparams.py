@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from stressbot_gym.cli import UsageError
 from stressbot_gym.training.hyperparams import build_model_kwargs, check_hyperparams, normalize_kwargs
+from stressbot_gym.usage import UsageError
 
 
 @pytest.mark.parametrize(

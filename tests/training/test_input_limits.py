@@ -19,12 +19,12 @@ from hypothesis import strategies as st
 
 import train
 from stressbot_gym import limits
-from stressbot_gym.cli import UsageError, parse_key_values
 from stressbot_gym.envs import StressBotEnv
 from stressbot_gym.limits import LimitError
 from stressbot_gym.scenarios import PAPER6
 from stressbot_gym.training.hyperparams import check_hyperparams
 from stressbot_gym.training.policy_kwargs import check_policy_kwargs
+from stressbot_gym.usage import UsageError, parse_key_values
 
 ENV = "StressBot-OneRobot-v0"
 

@@ -9,8 +9,8 @@ from stable_baselines3.dqn.policies import DQNPolicy
 from stable_baselines3.sac.policies import SACPolicy
 
 import train
-from stressbot_gym.cli import UsageError
 from stressbot_gym.training.policy_kwargs import check_policy_kwargs, policy_kwargs_objects
+from stressbot_gym.usage import UsageError
 
 PAYLOAD = "dict(net_arch=[64, 64]) if th.os.system('touch marker') == 0 else None"
 

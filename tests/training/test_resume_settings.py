@@ -16,7 +16,6 @@ from pathlib import Path
 import pytest
 
 import train
-from stressbot_gym.cli import UsageError
 from stressbot_gym.training.config import (
     DEFAULT_CHECKPOINT_FREQ,
     DEFAULT_DEVICE,
@@ -27,6 +26,7 @@ from stressbot_gym.training.config import (
     resume_changes,
 )
 from stressbot_gym.training.runs import read_config
+from stressbot_gym.usage import UsageError
 
 ENV = "StressBot-OneRobot-v0"
 TINY = ["--env", ENV, "--n-envs", "1", "--no-progress", "--hyperparams", "n_steps:32", "batch_size:32"]

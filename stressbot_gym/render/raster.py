@@ -1,11 +1,11 @@
 """Fast ``rgb_array`` frames of a swarm by direct numpy rasterisation (no plotting library per frame).
 
 The env uses :class:`RasterRenderer` for ``render_mode="rgb_array"`` (videos, ``RecordVideo``,
-rl-zoo3's ``record_video``); :mod:`stressbot_gym.rendering` (matplotlib) stays for ``"human"`` and
+rl-zoo3's ``record_video``); :mod:`stressbot_gym.render.figure` (matplotlib) stays for ``"human"`` and
 for figures with axes and labels.  A frame shows what the matplotlib one shows, without text: the
 arena (white, dark border) inside a grey margin, circular and polygonal obstacles, each robot's
 trail, its goal (an ``x``), its footprint (a disc) and a black heading tick, all coloured by group
-pattern (:func:`stressbot_gym.rendering.pattern_colors`, so both renderers agree on colours).
+pattern (:func:`stressbot_gym.render.figure.pattern_colors`, so both renderers agree on colours).
 
 Everything static (arena, obstacles) is drawn once into a background; a frame copies it and blends
 in trails, goals and robots with vectorised scatter writes, so the cost grows with the pixels the
@@ -21,7 +21,7 @@ from collections.abc import Iterable
 
 import numpy as np
 
-from stressbot_gym.rendering import pattern_colors
+from stressbot_gym.render.figure import pattern_colors
 from stressbot_gym.scenarios import Scenario
 from stressbot_gym.types import FloatArray
 

@@ -1,6 +1,6 @@
 """Rendering of a swarm with matplotlib (imported lazily; headless-safe): figures and frames.
 
-The scene is drawn by :mod:`stressbot_gym.drawing`, shared with the benchmark and evaluation figures.
+The scene is drawn by :mod:`stressbot_gym.render.scene`, shared with the benchmark and evaluation figures.
 
 ``rgb_array`` draws on an off-screen Agg canvas and returns an ``(H, W, 3)``
 uint8 array, so it works without a display and with
@@ -14,7 +14,7 @@ from collections.abc import Iterable
 
 import numpy as np
 
-from stressbot_gym.drawing import draw_scene, pattern_colors, require_matplotlib
+from stressbot_gym.render.scene import draw_scene, pattern_colors, require_matplotlib
 from stressbot_gym.scenarios import Scenario
 from stressbot_gym.types import FloatArray
 
@@ -22,7 +22,8 @@ from stressbot_gym.types import FloatArray
 class Renderer:
     """Draws arena, obstacles, robots (disc + heading tick, coloured by group pattern), goals and trails.
 
-    The scene itself is :func:`stressbot_gym.drawing.draw_scene`; this class owns the figure and the frames.
+    The scene itself is :func:`stressbot_gym.render.scene.draw_scene`; this class owns the figure and the
+    frames.
     """
 
     def __init__(self, scenario: Scenario, mode: str, size_px: int = 512) -> None:

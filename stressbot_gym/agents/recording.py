@@ -3,7 +3,7 @@
 :func:`record_episode` runs a policy on an environment and keeps what
 :func:`stressbot_gym.verification.replay.replay` needs to re-check the episode independently (its
 initial state and actions).  ``replay``, ``ReplayResult`` and ``ReplayCollision`` are re-exported
-here so that ``from stressbot_gym.agents.replay import record_episode, replay`` keeps working.
+here so that ``from stressbot_gym.agents.recording import record_episode, replay`` keeps working.
 
 Typical use::
 

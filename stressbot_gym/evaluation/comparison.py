@@ -4,7 +4,7 @@ Owns the run folder of ``evaluate.py`` and its rules:
 
 - everything is checked before the first byte is written (env id and kwargs by building the env and
   resetting it, every policy by constructing it, the output folder by :func:`stressbot_gym.io.
-  check_writable_dir`); bad input is a :class:`stressbot_gym.cli.UsageError` (one line, exit 2);
+  check_writable_dir`); bad input is a :class:`stressbot_gym.usage.UsageError` (one line, exit 2);
 - the folder carries evaluate.py's marker with the manifest of what it wrote; ``--overwrite`` removes
   exactly those entries, at any depth, of a folder evaluate.py made and refuses while anything else is
   there (:func:`stressbot_gym.io.claim_output_dir`), so a training run or a user's files are never
@@ -37,7 +37,6 @@ from typing import Any
 
 import numpy as np
 
-from stressbot_gym.cli import UsageError, did_you_mean, folder_errors, one_line
 from stressbot_gym.evaluation.backends import Backend, make_backend
 from stressbot_gym.evaluation.runner import ROW_FIELDS, make_env, run_episode
 from stressbot_gym.evaluation.stats import (
@@ -62,6 +61,7 @@ from stressbot_gym.io import (
 )
 from stressbot_gym.limits import short_repr
 from stressbot_gym.types import PolicySource
+from stressbot_gym.usage import UsageError, did_you_mean, folder_errors, one_line
 
 TOOL = "evaluate.py"
 DEFAULT_POLICIES = ("ncca", "nc", "random", "default-model")

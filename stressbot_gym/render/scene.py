@@ -1,7 +1,7 @@
 """Scene drawing, shared by the renderer and every figure: arena, obstacles, robots, goals, trails.
 
 Each function draws onto a matplotlib ``Axes`` that the caller owns (matplotlib is imported lazily,
-only for its patches), so :class:`stressbot_gym.rendering.Renderer`, the benchmark figures and the
+only for its patches), so :class:`stressbot_gym.render.figure.Renderer`, the benchmark figures and the
 evaluation plots draw scenes the same way.  :func:`draw_scene` composes the parts in the renderer's
 order; the parts can be used alone (e.g. trails and goals of a plan without an arena).
 """
