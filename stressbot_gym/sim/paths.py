@@ -23,7 +23,11 @@ A query at a pivot ``p`` with goal ``g``: if ``p`` sees ``g``, the answer is ``|
 grid fall back to the straight line.
 
 Per-goal tables are cached (least recently used first out), so an env pays one Dijkstra run per goal
-per episode and a batched env's ``N`` episodes share one field.  No gymnasium here.
+per episode and a batched env's ``N`` episodes share one field.
+
+:meth:`PathField.grid_distances` answers on the same grid without the shortening: the Dijkstra
+length along the 8-connected cells (the metric NC-CA's goal potential uses,
+:class:`stressbot_gym.agents.ncca.NCCAPolicy`).  No gymnasium here.
 """
 
 from __future__ import annotations
@@ -247,6 +251,7 @@ class PathField:
         self._dist = np.zeros((0, n))
         self._way = np.zeros((0, n), dtype=np.int32)
         self._pred = np.zeros((0, n), dtype=np.int32)
+        self._grid_tables: OrderedDict[bytes, FloatArray] = OrderedDict()
 
     @property
     def n_cached(self) -> int:
@@ -258,9 +263,7 @@ class PathField:
 
         sx, sy = self.step
         nx, ny = self.shape
-        src = _cell_of(float(goal[0]), float(goal[1]), sx, sy, nx, ny)
-        if not self.free[src]:
-            src = int(self.free_idx[np.argmin(np.hypot(*(self.cells[self.free_idx] - goal).T))])
+        src = self._free_cell(goal, _cell_of(float(goal[0]), float(goal[1]), sx, sy, nx, ny))
         _, pred = dijkstra(self._graph, directed=False, indices=src, return_predecessors=True)
         self._pred[slot] = pred
         self._way[slot] = _UNSET
@@ -269,6 +272,54 @@ class PathField:
             float(goal[0]) - self.cells[src, 0], float(goal[1]) - self.cells[src, 1]
         )
         self._goals[slot] = goal
+
+    def _free_cell(self, p: FloatArray, c: int) -> int:
+        """Cell ``c`` if it is free, else the free cell nearest to ``p``."""
+        if self.free[c]:
+            return int(c)
+        return int(self.free_idx[np.argmin(np.hypot(*(self.cells[self.free_idx] - p).T))])
+
+    def _rounded_cell(self, p: FloatArray) -> int:
+        """The free cell of :meth:`grid_distances`: the one ``p``'s coordinates round to (halves to
+        even, Python's ``round``), or the free cell nearest to ``p``."""
+        nx, ny = self.shape
+        i = min(max(round(float(p[0]) / self.step[0]), 0), nx - 1)
+        j = min(max(round(float(p[1]) / self.step[1]), 0), ny - 1)
+        return self._free_cell(p, i * ny + j)
+
+    def _grid_table(self, goal: FloatArray, keep: int) -> FloatArray:
+        """Dijkstra lengths from ``goal``'s cell to every cell (the ``keep`` most recently used kept)."""
+        from scipy.sparse.csgraph import dijkstra
+
+        key = np.ascontiguousarray(goal, dtype=np.float64).tobytes()
+        table = self._grid_tables.get(key)
+        if table is not None:
+            self._grid_tables.move_to_end(key)
+            return table
+        table = dijkstra(self._graph, directed=False, indices=self._rounded_cell(goal))
+        self._grid_tables[key] = table
+        while len(self._grid_tables) > keep:
+            self._grid_tables.popitem(last=False)
+        return table
+
+    def grid_distances(self, positions: FloatArray, goals: FloatArray) -> FloatArray:
+        """``(n,)`` grid path length [length units] from each pivot of ``positions (n, 2)`` to the goal of
+        the same row of ``goals (n, 2)``, without :meth:`query`'s shortening.
+
+        The length is the Dijkstra distance along the 8-connected free cells from the goal's cell to
+        the pivot's, plus the straight step from that cell to the pivot.  A point's cell is the one its
+        coordinates round to (halves to even), or the nearest free cell when that one is blocked.
+        """
+        P = np.asarray(positions, dtype=np.float64)
+        G = np.asarray(goals, dtype=np.float64)
+        if P.shape != G.shape or P.ndim != 2 or P.shape[1] != 2:
+            raise ValueError(f"positions and goals must share a shape (n, 2), got {P.shape} and {G.shape}")
+        keep = max(self.capacity, 2 * len(G))
+        out = np.empty(P.shape[0])
+        for k, p in enumerate(P):
+            c = self._rounded_cell(p)
+            out[k] = self._grid_table(G[k], keep)[c] + math.hypot(*(self.cells[c] - p))
+        return out
 
     def _slots_for(self, goals: FloatArray) -> np.ndarray:
         flat = np.ascontiguousarray(goals.reshape(-1, 2), dtype=np.float64)
