@@ -4,19 +4,17 @@ Under the robot imperfections of :mod:`stressbot_gym.sim.uncertainty` an open-lo
 with the paper's ``r = 0.05``: one unit of ``u`` turns a robot by 20 rad, so 0.25 % turn noise on a
 70 rad turn is 0.18 rad of heading error per step.  The controller, however, observes the exact state
 after every step.  :class:`MPCPolicy` is :class:`stressbot_gym.agents.ncca.NCCAPolicy` (Algorithm 1: NC
-plans, swept
-collision checks, group-based random walks) with three additions:
+plans, swept collision checks, group-based random walks) with three additions:
 
 *Feedback with warm-started re-plans.*  After every step whose outcome leaves ``replan_tolerance`` of
 the plan's prediction, the rest of the plan is corrected from the observed state: bounded Gauss-Newton
 (the NC solver's own polish, :func:`stressbot_gym.planning.nc.bounded_newton`) on the remaining activation
 sequence, started from the remaining inputs.  The min-norm correction stays close to the old plan, so
-the effort optimisation is kept; a warm re-plan cost 2.6-6.4 ms against 61-110 ms for a cold NC
-solve in ``benchmarks/robustness_mpc.py`` (columns ``warm_ms`` and ``cold_ms``, from
-``info["warm_time"] / info["n_warm_replans"]`` and ``nc_time / n_nc_calls``).  When the remaining
-sequence is too short (fewer inputs than the 2 n goal equations) the correction is a least-squares
-one.  A correction is accepted while its predicted final error is within ``plan_tolerance``;
-otherwise a cold NC solve replaces the plan.
+the effort optimisation is kept, and a warm re-plan costs a small fraction of a cold NC solve
+(``info["warm_time"] / info["n_warm_replans"]`` against ``nc_time / n_nc_calls``; the Robustness page,
+docs/robustness.md, has the figures).  When the remaining sequence is too short (fewer inputs than the
+2 n goal equations) the correction is a least-squares one.  A correction is accepted while its predicted
+final error is within ``plan_tolerance``; otherwise a cold NC solve replaces the plan.
 
 *Noise-shaped final approach.*  A step of input ``u`` turns a non-member by ``u / r`` with relative
 error ``s_t`` (turn noise) and the drive that follows moves its robot by up to ``u``, so the final
@@ -39,21 +37,31 @@ deviations.  A PFSM misfire (a robot driving when commanded to turn) is not cove
 
 Without imperfections (level 0) every step agrees with its prediction, no warm re-plan, fine plan
 or estimate is ever used, and the policy takes exactly NC-CA's actions for the same seed.
+
+The options are :class:`MPCOptions` (MPC's own, and the NC-CA options it plans with); their table is
+on the Planners page (docs/planners.md).
 """
 
 from __future__ import annotations
 
-import difflib
-import inspect
 import math
 import time
-from collections.abc import Callable, Mapping
+import warnings
+from collections.abc import Mapping
 from dataclasses import fields, replace
 from typing import Any, ClassVar
 
 import numpy as np
 
-from stressbot_gym.agents.ncca import PAPER_OPTIONS, NCCAPolicy
+from stressbot_gym.agents.ncca import NCCA_PAPER, NCCAOptions, NCCAPolicy
+from stressbot_gym.agents.registry import (
+    PolicyOptions,
+    as_options,
+    check_flag,
+    check_option_names,
+    option,
+    options_dataclass,
+)
 from stressbot_gym.planning.estimation import RobotEstimator
 from stressbot_gym.planning.nc import SwarmModel, bounded_newton
 from stressbot_gym.planning.plan import NCPlan
@@ -62,66 +70,148 @@ from stressbot_gym.sim.uncertainty import Actuation
 from stressbot_gym.types import FloatArray
 from stressbot_gym.validation import check_positive
 
-__all__ = ["MPC_NCCA_DEFAULTS", "MPCPolicy"]
+__all__ = ["MPC_NOISY_NCCA", "MPCOptions", "MPCPolicy"]
 
-MPC_NCCA_DEFAULTS: dict[str, Any] = {**PAPER_OPTIONS, "walk_candidates": 4}
-"""NC-CA options MPC uses unless given: NC-CA's defaults before issue 12 (one plan, followed to its first
-predicted collision, no tolerance cut, the walk of 4 draws).  Under noise every step deviates from
-its prediction, and MPC keeps the plan by a warm correction to the goals; the issue-12 plans (prefixes
-cut at the state of least goal potential, or where the tolerance is entered) do not end on the goals,
-so no correction could keep them and every step became a cold solve of up to 4 candidates (ObstaclesA
-at level 0.05: 30-97 s of planning per episode instead of about 9 s).  Any of them can be overridden.
-They apply only when the noise model has an imperfection: for exact robots nothing ever deviates, no
-correction is needed, and MPC plans with NC-CA's own defaults (so it travels what NC-CA travels)."""
+MPC_NOISY_NCCA = NCCA_PAPER.replace(walk_candidates=4)
+"""The NC-CA options MPC plans with when its noise model has an imperfection (and none are given): one
+plan, followed to its first predicted collision, no tolerance cut, walks of 4 draws.  Under noise every
+step deviates from its prediction and MPC keeps the plan by a warm correction to the goals; NC-CA's
+default plan prefixes (cut at the state of least goal potential, or where the tolerance is entered) do
+not end on the goals, so no correction could keep them and every step would be a cold solve
+(docs/robustness.md).  For exact robots nothing ever deviates, and MPC plans with NC-CA's own defaults."""
 
 _POLISH_TOL = 1e-10  # [length units] residual the Newton corrections aim for (the NC solver's own)
 # [rad] spread of the turns at u_max across the estimated radii beyond which coarse plans go per robot
 _PER_ROBOT_SPREAD = 1.0
-_NCCA_OPTIONS = frozenset(inspect.signature(NCCAPolicy.__init__).parameters) - {"self", "env", "seed"}
+
+
+def __getattr__(name: str) -> Any:
+    # The old name of MPC_NOISY_NCCA, as the keyword dict it was.
+    if name != "MPC_NCCA_DEFAULTS":
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    warnings.warn(
+        "stressbot_gym.agents.mpc.MPC_NCCA_DEFAULTS is deprecated: use MPC_NOISY_NCCA (an NCCAOptions; "
+        "MPC_NOISY_NCCA.changes() gives the keywords)",
+        DeprecationWarning,
+        stacklevel=2,
+    )
+    return MPC_NOISY_NCCA.changes()
+
+
+@options_dataclass
+class MPCOptions(PolicyOptions):
+    """Every option of :class:`MPCPolicy`, checked when made; the table is on the Planners page.
+
+    ``ncca`` holds the NC-CA options MPC plans with (``margin``, ``replan_tolerance``, ``solver`` and
+    the rest, with NC-CA's meaning); ``MPCPolicy(env, seed, d=0.5)`` takes NC-CA's fields as keywords
+    too, over the NC-CA options that apply (see ``ncca``).  Checks that need the scenario
+    (``fine_u_max <= u_max``) are the policy's.
+    """
+
+    margin_gain: float = option(
+        6.0,
+        "Growth of NC-CA's `margin` with the drive noise: the margin used is `margin + margin_gain * "
+        "drive_noise * u_max`, at most `max_margin` (6: both robots of a pair may overshoot a full drive "
+        "by 3 standard deviations).",
+    )
+    max_margin: float = option(
+        0.15,
+        "Cap of the grown margin (the goals of the registered scenarios are at least 0.2 apart, so they "
+        "stay reachable).",
+        "length units",
+    )
+    plan_tolerance: float = option(
+        0.25,
+        "Largest predicted final distance to a goal at which a warm-corrected plan is kept.",
+        "goal tolerances",
+    )
+    warm_iterations: int = option(20, "Gauss-Newton iterations of a warm re-plan.")
+    error_budget: float = option(
+        0.2, "Predicted final error one fine step may leave; sets `u_fine`.", "goal tolerances"
+    )
+    fine_u_max: float | None = option(
+        None,
+        "Fixed cap of the fine plans' inputs instead of the one derived from the noise model; at most "
+        "`u_max`.  `None`: derived.",
+        "length units",
+    )
+    fine_radius: float | None = option(
+        None,
+        "Distance to its goal within which every robot must be for cold plans to be fine ones; `None`: "
+        "`k * u_fine / (2 m)` (k plan steps, m groups: about half of what a fine plan can drive a robot).",
+        "length units",
+    )
+    noise_model: Actuation | None = option(
+        None,
+        "The imperfections the planner assumes: an `Actuation` or a mapping of its fields; `None`: the "
+        "env's own `scenario.actuation`.  The true radii stay hidden.",
+    )
+    estimate_radii: bool = option(
+        True,
+        "Estimate each robot's turning radius online and plan with the estimates (without radius spread "
+        "in the noise model the nominal radii are exact and are used).",
+    )
+    gate_sigmas: float = option(
+        4.0,
+        "Unwrapping gate of the radius filter (`stressbot_gym.planning.estimation.RobotEstimator`).",
+        "standard deviations",
+    )
+    ncca: NCCAOptions | None = option(
+        None,
+        "The NC-CA options (an `NCCAOptions` or a mapping of its fields).  `None`: `MPC_NOISY_NCCA` when "
+        "the noise model has an imperfection, else NC-CA's defaults; NC-CA fields given to `MPCPolicy` as "
+        "keywords go over whichever applies.",
+    )
+
+    def __post_init__(self) -> None:
+        for name in ("margin_gain", "max_margin"):
+            check_positive(name, getattr(self, name), allow_zero=True)
+            object.__setattr__(self, name, float(getattr(self, name)))
+        for name in ("plan_tolerance", "error_budget", "gate_sigmas"):
+            check_positive(name, getattr(self, name))
+            object.__setattr__(self, name, float(getattr(self, name)))
+        check_positive("warm_iterations", self.warm_iterations, integer=True)
+        object.__setattr__(self, "warm_iterations", int(self.warm_iterations))
+        for name in ("fine_u_max", "fine_radius"):
+            if getattr(self, name) is not None:
+                check_positive(name, getattr(self, name))
+                object.__setattr__(self, name, float(getattr(self, name)))
+        object.__setattr__(self, "estimate_radii", check_flag("estimate_radii", self.estimate_radii))
+        object.__setattr__(self, "noise_model", _noise_model(self.noise_model))
+        if self.ncca is not None:
+            object.__setattr__(self, "ncca", as_options(NCCAOptions, self.ncca))
+
+    @classmethod
+    def keyword_names(cls) -> list[str]:
+        """MPC's own data fields, then NC-CA's (the keywords ``MPCPolicy`` and ``--policy-options`` take)."""
+        own = [f.name for f in fields(cls) if f.name != "ncca"]
+        return [*own, *(n for n in NCCAOptions.keyword_names() if n not in own)]
+
+
+def _noise_model(noise_model: Any) -> Actuation | None:
+    if noise_model is None or isinstance(noise_model, Actuation):
+        return noise_model
+    if isinstance(noise_model, Mapping):
+        known = {f.name for f in fields(Actuation)}
+        unknown = sorted(set(noise_model) - known)
+        if unknown:
+            raise ValueError(f"noise_model has unknown key(s) {unknown}; known: {sorted(known)}")
+        return Actuation(**dict(noise_model))
+    raise ValueError(
+        f"noise_model must be an Actuation, a mapping of its fields or None, got {noise_model!r}"
+    )
 
 
 class MPCPolicy(NCCAPolicy):
     """Receding-horizon NC-CA with online radius estimation and misfire detection (registry ``mpc``).
 
-    Construct with the environment, ``MPCPolicy(env, seed=0, **options)``; every NC-CA option is
-    accepted with the same meaning (see :class:`stressbot_gym.agents.ncca.NCCAPolicy`: ``d``, ``d_wall``,
-    ``lookahead``, ``walk_u``, ``walk_buffer``, ``walk_tries``, ``walk_candidates``,
-    ``walk_min_steps``, ``nc_retries``, ``n_steps``, ``solver``, ``nc_options``, ``max_steps``,
-    ``time_budget``, ``check_values``, and issue 12's ``n_candidates``, ``follow``, ...), except the
-    ones below.  Where NC-CA's issue-12 planning options differ, MPC defaults to
-    :data:`MPC_NCCA_DEFAULTS` when its noise model has any imperfection (its measured configuration;
-    see there why), and to NC-CA's own defaults for exact robots.
-
-    Args:
-        env: a StressBot environment.
-        seed: seed of the policy's generator (NC seeds and the random walk).
-        margin: base safety gap kept by every executed step [length units] (default 0.01, as NC-CA);
-            the margin used is ``margin + margin_gain * drive_noise * u_max``, capped at
-            ``max_margin``.
-        margin_gain: growth of the margin with the drive noise [dimensionless] (default 6: both
-            robots of a pair may overshoot a full-length drive by 3 standard deviations).
-        max_margin: cap of the grown margin [length units] (default 0.15; the goals of the
-            registered scenarios are at least 0.2 apart, so they stay reachable).
-        replan_tolerance: deviation of the observed state from the plan's prediction that triggers a
-            warm re-plan [length units / rad] (default 1e-6: under noise, after every step).
-        plan_tolerance: largest predicted final distance to a goal at which a warm-corrected plan is
-            kept, as a fraction of the env's ``goal_tolerance`` (default 0.25).
-        warm_iterations: Gauss-Newton iterations of a warm re-plan (default 20).
-        error_budget: predicted final error one fine step may leave, as a fraction of
-            ``goal_tolerance`` (default 0.2); sets ``u_fine``.
-        fine_u_max: fixed cap of the fine plans' inputs [length units] instead of the one derived
-            from the noise model (``None``, the default); ``<= u_max``.
-        fine_radius: distance to its goal [length units] within which every robot must be for cold
-            plans to be fine ones; ``None`` (default) uses ``k * u_fine / (2 m)`` (k plan steps, m
-            groups: about half of what a fine plan can drive a robot).
-        noise_model: the imperfection model the planner assumes: an
-            :class:`stressbot_gym.sim.uncertainty.Actuation`, a mapping of its fields, or ``None``
-            (default) for the env's own ``scenario.actuation``.  The true radii stay hidden.
-        estimate_radii: estimate each robot's turning radius online and plan with the estimates
-            (default True; without radius spread in ``noise_model`` the nominal radii are exact and
-            are used).
-        gate_sigmas: unwrapping gate of the radius filter (default 4, see
-            :class:`stressbot_gym.planning.estimation.RobotEstimator`).
+    Construct with the environment and options, ``MPCPolicy(env, seed, options)`` (an
+    :class:`MPCOptions`), or with the fields of :class:`MPCOptions` and of
+    :class:`~stressbot_gym.agents.ncca.NCCAOptions` as keywords, ``MPCPolicy(env, seed=0,
+    error_budget=0.1, d=0.5)``.  The NC-CA options default to :data:`MPC_NOISY_NCCA` when the noise model
+    has any imperfection, and to NC-CA's own defaults for exact robots.  Every option is in the tables of
+    the Planners page (docs/planners.md).  The policy keeps its options as :attr:`mpc_options` and the
+    NC-CA options it runs with (the grown margin included) as :attr:`options`.
 
     ``info`` adds to NC-CA's: ``n_warm_replans`` (accepted warm corrections), ``n_warm_rejected``,
     ``warm_time`` [s], ``n_fine_plans`` (cold plans with the fine cap), ``n_per_robot_solves``
@@ -131,90 +221,52 @@ class MPCPolicy(NCCAPolicy):
     (``[step, robot]`` pairs, at most 100).
 
     Raises:
-        ValueError: an option out of range or of the wrong kind (the message names it).
+        ValueError: an option out of range, of the wrong kind or unknown (the message names it).
         TypeError: ``env`` is not a StressBot environment, or a non-callable ``solver``.
     """
 
     name = "mpc"
+    OPTIONS: ClassVar[type[MPCOptions]] = MPCOptions  # type: ignore[assignment]
+    """The options dataclass (:func:`stressbot_gym.agents.registry.option_names` lists its keywords)."""
     AUTO_PRESET: ClassVar[tuple[int, str] | None] = (14, "scale")
     """The preset ``evaluate.py`` (:func:`stressbot_gym.agents.registry.policy_options`) uses from 14 robots
-    on when none
-    is given: NC-CA's ``scale``, at NC-CA's threshold.  On held-out Random5 / Random14 / Random30 episodes
-    of exact robots ``mpc`` travelled exactly what NC-CA travels with either preset (it takes NC-CA's
-    actions there), and ``scale`` won from 14 robots on.  With noisy robots (level 0.05) neither preset
-    finished a Random14 episode in 120 s, and ``scale`` moved the swarm less (docs/presets.md): for noisy
-    large swarms the threshold is not measured."""
+    on when none is given: NC-CA's ``scale``, at NC-CA's threshold (measured on exact robots; for noisy
+    large swarms the threshold is open, docs/presets.md)."""
 
     def __init__(
-        self,
-        env: Any,
-        seed: int | None = None,
-        *,
-        margin: float = 0.01,
-        margin_gain: float = 6.0,
-        max_margin: float = 0.15,
-        replan_tolerance: float = 1e-6,
-        plan_tolerance: float = 0.25,
-        warm_iterations: int = 20,
-        error_budget: float = 0.2,
-        fine_u_max: float | None = None,
-        fine_radius: float | None = None,
-        noise_model: Actuation | Mapping[str, Any] | None = None,
-        estimate_radii: bool = True,
-        gate_sigmas: float = 4.0,
-        solver: Callable[..., Any] | None = None,
-        **ncca_options: Any,
+        self, env: Any, seed: int | None = None, options: MPCOptions | None = None, **overrides: Any
     ) -> None:
-        unknown = sorted(set(ncca_options) - _NCCA_OPTIONS)
-        if unknown:
-            close = difflib.get_close_matches(unknown[0], sorted(_NCCA_OPTIONS | _OWN_OPTIONS), n=1)
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
-            raise ValueError(
-                f"MPCPolicy got unknown option(s) {unknown}{hint}; known options: "
-                f"{sorted(_NCCA_OPTIONS | _OWN_OPTIONS)}"
-            )
+        own_names = MPCOptions.field_names()
+        own = {k: v for k, v in overrides.items() if k in own_names}
+        ncca_overrides = {k: v for k, v in overrides.items() if k not in own_names}
+        check_option_names("MPCPolicy", ncca_overrides, [*own_names, *NCCAOptions.field_names()])
+        opts = as_options(MPCOptions, options).replace(**own)
         sim = getattr(env, "unwrapped", env)
         sc = getattr(sim, "scenario", None)
-        check_positive("margin", margin, allow_zero=True)
-        check_positive("margin_gain", margin_gain, allow_zero=True)
-        check_positive("max_margin", max_margin, allow_zero=True)
-        check_positive("plan_tolerance", plan_tolerance)
-        check_positive("warm_iterations", warm_iterations, integer=True)
-        check_positive("error_budget", error_budget)
-        check_positive("gate_sigmas", gate_sigmas)
-        if fine_radius is not None:
-            check_positive("fine_radius", fine_radius)
-        if not isinstance(estimate_radii, bool):
-            raise ValueError(f"estimate_radii must be True or False, got {estimate_radii!r}")
-        noise = self._parse_noise_model(noise_model, sc)
+        noise = opts.noise_model
+        if noise is None:
+            act = getattr(sc, "actuation", None)
+            noise = act if isinstance(act, Actuation) else Actuation()
         u_max = float(sc.u_max) if sc is not None else math.inf
-        if fine_u_max is not None:
-            check_positive("fine_u_max", fine_u_max)
-            if fine_u_max > u_max:
-                raise ValueError(f"fine_u_max must be <= u_max = {u_max}, got {fine_u_max!r}")
-        grown = min(float(margin) + float(margin_gain) * noise.drive_noise * u_max, float(max_margin))
-        super().__init__(
-            env,
-            seed,
-            margin=max(float(margin), grown),
-            replan_tolerance=replan_tolerance,
-            solver=None,
-            **{**(MPC_NCCA_DEFAULTS if not noise.exact else {}), **ncca_options},
-        )
-        if solver is not None and not callable(solver):
-            raise TypeError(
-                f"solver must be callable like stressbot_gym.agents.nc.solve_min_effort, got {solver!r}"
-            )
-        self._base_solver = solver if solver is not None else self.solver
+        if opts.fine_u_max is not None and opts.fine_u_max > u_max:
+            raise ValueError(f"fine_u_max must be <= u_max = {u_max}, got {opts.fine_u_max!r}")
+        base = opts.ncca
+        if base is None:
+            base = MPC_NOISY_NCCA if not noise.exact else NCCAOptions()
+        ncca = base.replace(**ncca_overrides)
+        grown = min(ncca.margin + opts.margin_gain * noise.drive_noise * u_max, opts.max_margin)
+        super().__init__(env, seed, ncca.replace(margin=max(ncca.margin, grown)))
+        self.mpc_options = opts.replace(ncca=ncca, noise_model=noise)
+        self._base_solver = self.solver
         # The NC call of the base class passes the scenario's u_max: cap it for the fine plans here.
         self.solver = self._capped_solver
         self.noise_model = noise
-        self.plan_tolerance = float(plan_tolerance)
-        self.warm_iterations = int(warm_iterations)
-        self.error_budget = float(error_budget)
-        self.fine_u_max = None if fine_u_max is None else float(fine_u_max)
-        self.fine_radius = None if fine_radius is None else float(fine_radius)
-        self.estimate_radii = estimate_radii
+        self.plan_tolerance = opts.plan_tolerance
+        self.warm_iterations = opts.warm_iterations
+        self.error_budget = opts.error_budget
+        self.fine_u_max = opts.fine_u_max
+        self.fine_radius = opts.fine_radius
+        self.estimate_radii = opts.estimate_radii
         # self.robot is the model the policy plans and predicts with (the base classes read it): the
         # nominal one until the estimator has seen turns, then one with the estimated radii.
         self.nominal_robot: RobotModel = self.robot
@@ -224,31 +276,14 @@ class MPCPolicy(NCCAPolicy):
         self.estimator = RobotEstimator(
             self.nominal_robot.turning_radius.copy(),
             self.scenario.n_robots,
-            radius_spread=noise.turning_radius_spread if estimate_radii else 0.0,
+            radius_spread=noise.turning_radius_spread if opts.estimate_radii else 0.0,
             turn_noise=noise.turn_noise,
-            gate_sigmas=gate_sigmas,
+            gate_sigmas=opts.gate_sigmas,
         )
         self._u_cap = u_max
         self._plan_cap = u_max
         self._last: tuple[FloatArray, FloatArray, int, float] | None = None
         self._clear_info()
-
-    @staticmethod
-    def _parse_noise_model(noise_model: Any, scenario: Any) -> Actuation:
-        if noise_model is None:
-            act = getattr(scenario, "actuation", None)
-            return act if isinstance(act, Actuation) else Actuation()
-        if isinstance(noise_model, Actuation):
-            return noise_model
-        if isinstance(noise_model, Mapping):
-            known = {f.name for f in fields(Actuation)}
-            unknown = sorted(set(noise_model) - known)
-            if unknown:
-                raise ValueError(f"noise_model has unknown key(s) {unknown}; known: {sorted(known)}")
-            return Actuation(**dict(noise_model))
-        raise ValueError(
-            f"noise_model must be an Actuation, a mapping of its fields or None, got {noise_model!r}"
-        )
 
     # -- episode bookkeeping ---------------------------------------------------------------------------
 
@@ -394,9 +429,8 @@ class MPCPolicy(NCCAPolicy):
         if fixed.reaches_goals or not np.isscalar(self._solver_radius) or not far_apart:
             return fixed
         # Radii too far apart for a local correction (large spread): solve on the per-robot model.
-        # With small spreads a failed correction is better left to the next retry's new sequence: at
-        # level 0.05, re-solving after every failed correction raised evaluate.py's mean travel on
-        # Random5 from 111 to 141.
+        # With small spreads a failed correction is better left to the next retry's new sequence:
+        # re-solving after every failed correction costs travel.
         shared_r = self._solver_radius
         self._solver_radius = radii.copy()
         self.info["n_per_robot_solves"] += 1
@@ -451,11 +485,3 @@ class MPCPolicy(NCCAPolicy):
         seq = np.asarray(seq, dtype=np.int64)
         u = np.clip(np.asarray(u, dtype=np.float64), 0.0, float(self.scenario.u_max))
         return NCPlan.build(self.robot, P, H, G, seq, u, goal_tolerance=tolerance, solve_time=solve_time)
-
-
-_OWN_OPTIONS = frozenset(inspect.signature(MPCPolicy.__init__).parameters) - {
-    "self",
-    "env",
-    "seed",
-    "ncca_options",
-}

@@ -8,10 +8,9 @@ The policy alternates two phases until every robot is on its goal.
 swept-disc geometry (:meth:`stressbot_gym.sim.geometry.CollisionWorld.sweep`, footprints grown by
 ``margin / 2``, see :class:`stressbot_gym.planning.sweep.SweepChecker`) from its predicted states, which
 equal the actual ones bit for bit: this predicts the first step that would collide with a robot, an
-obstacle or a wall (sweeping a whole 40-step plan costs about a millisecond, far less than one NC
-solve). The policy follows the plan until ``lookahead`` steps before that collision (line 6 of Algorithm
-1: "future collision from q"), and also stops where a step would end within ``walk_buffer`` of a
-contact.
+obstacle or a wall (sweeping a whole plan costs far less than one NC solve). The policy follows the plan
+until ``lookahead`` steps before that collision (line 6 of Algorithm 1: "future collision from q"), and
+also stops where a step would end within ``walk_buffer`` of a contact.
 
 *Group-based random walk* (line 7).  Then it takes random steps, each itself swept collision-free
 before it is taken, until every robot is at least ``d`` from every other robot and obstacle (and
@@ -25,15 +24,18 @@ constraints put every robot on its goal to solver precision (1e-6), far inside t
 ``stop_in_tolerance`` (default) a plan is already final if every robot enters the tolerance before
 its first predicted collision, and it is cut there.
 
-*Defaults since issue 12.*  Each re-plan compares ``n_candidates`` NC plans and, with
-``follow="progress"``, follows the best one only to its predicted state closest to the goals (goal
-potential along shortest paths around obstacles), re-planning from there; the walk above starts only
-when no candidate makes progress, and its draws are scored by separation plus the groups' free room.
-NC aims at goals spread apart inside the tolerance (``goal_slack``), and progress plans keep clear
-of the walls (``wall_clearance``).  On the RL ladder's rungs (``r = u_max / 2 pi``, tolerance 1) the
-paper's version timed out on 75 % of Random5Easy: NC's plans there loop far outside the arena and
-collide within a few steps, and walks left robots pinned against walls.  :data:`PAPER_OPTIONS`
-restores Algorithm 1 as written.
+*The defaults.*  Each re-plan compares ``n_candidates`` NC plans and, with ``follow="progress"``,
+follows the best one only to its predicted state closest to the goals (goal potential along shortest
+paths around obstacles), re-planning from there; the walk starts only when no candidate makes
+progress, and its draws are scored by separation plus the groups' free room.  NC aims at goals spread
+apart inside the tolerance (``goal_slack``), and progress plans keep clear of the walls
+(``wall_clearance``).  On the RL ladder's rungs the paper's version as written (:data:`NCCA_PAPER`)
+times out where these succeed: the Planners page (docs/planners.md) explains why and holds the figures.
+
+The options are one frozen dataclass, :class:`NCCAOptions`, whose table (name, type, default, unit,
+meaning) is on the Planners page; the presets are instances of it: :data:`NCCA_PAPER`,
+:data:`NCCA_SUBGOAL` and :data:`NCCA_SCALE` (the large-swarm preset; not the solver's
+:data:`stressbot_gym.planning.nc.NC_SCALE_OPTIONS`).
 
 Every step the policy takes has been swept collision-free from the actual state, so no step
 collides; :mod:`stressbot_gym.verification.replay` re-checks whole episodes independently by fine
@@ -45,247 +47,346 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable, Mapping
+import warnings
+from collections.abc import Mapping
 from typing import Any, ClassVar
 
 import numpy as np
 
+from stressbot_gym.agents.open_loop import NCPlannerOptions
+from stressbot_gym.agents.registry import as_options, check_flag, option, options_dataclass
 from stressbot_gym.agents.scripted import NCPolicyBase, check_positive
 from stressbot_gym.planning.plan import NCPlan
 from stressbot_gym.planning.sweep import SweepChecker, wall_room
 from stressbot_gym.sim.geometry import CollisionWorld
+from stressbot_gym.sim.paths import PathField
 from stressbot_gym.sim.robot import RobotModel
 from stressbot_gym.types import FloatArray
 
 __all__ = [
     "DEFAULT_NC_OPTIONS",
     "FOLLOW_MODES",
-    "PAPER_OPTIONS",
-    "SCALE_OPTIONS",
-    "SUBGOAL_OPTIONS",
+    "NCCA_PAPER",
+    "NCCA_SCALE",
+    "NCCA_SUBGOAL",
+    "NCCAOptions",
     "NCCAPolicy",
     "SweepChecker",
 ]
 
 FOLLOW_MODES = ("collision", "progress")
-"""Values of :class:`NCCAPolicy`'s ``follow`` option."""
-
-PAPER_OPTIONS: dict[str, Any] = {
-    "follow": "collision",
-    "n_candidates": 1,
-    "stop_in_tolerance": False,
-    "goal_slack": 0.0,
-    "walk_candidates": 1,
-    "walk_room": 0.0,
-    "walk_stall": None,
-    "wall_clearance": 0.0,
-    "live_turn": 0.0,
-}
-"""``NCCAPolicy(env, **PAPER_OPTIONS)`` is the paper's Algorithm 1 as written: one NC plan followed up
-to its first predicted collision, then a pure group-based random walk.  (Until issue 12 the default
-was this with ``walk_candidates=4``.)"""
+"""Values of :class:`NCCAOptions`'s ``follow``."""
 
 DEFAULT_NC_OPTIONS: dict[str, Any] = {"max_iter": 20, "scale": False}
-"""Solver keywords NC-CA passes unless overridden (see ``nc_options``).  ``scale=False`` keeps NC's
-defaults at every swarm size: NC-CA's options (these, :data:`SUBGOAL_OPTIONS`, :data:`SCALE_OPTIONS`)
-were measured on them, and NC's own large-swarm settings (``lp_rounds``, ``lp_insert``, which it takes
-by itself from :data:`stressbot_gym.planning.nc.SCALE_FROM_N` robots on) re-allocate the drives by a
-linear programme that knows nothing of NC-CA's clearance term or capped leading drives."""
-
-
-def _subgoal_options() -> dict[str, Any]:
-    # NC's adjoint gradient (its compiled kernels: the same problem to round-off, a twentieth of the
-    # time per evaluation), not its steps_per_robot or lp_rounds: with those, 14-robot episodes ran to
-    # the step limit (two tried with both, one with steps_per_robot alone; the cause is not measured).
-    # Four candidates per re-plan instead of eight: at n = 30 the planning time is the NC solves, and
-    # eight solved no more of the first three 30-robot cases (2 of 3 each) with more solves per case
-    # (README, "Large swarms"; three cases do not rank them finely, the outcomes flip on round-off).
-    return {"subgoal": 3.0, "n_candidates": 4, "nc_options": {**DEFAULT_NC_OPTIONS, "adjoint": True}}
-
-
-SUBGOAL_OPTIONS: dict[str, Any] = _subgoal_options()
-"""``NCCAPolicy(env, **SUBGOAL_OPTIONS)``: the first large-swarm variant of issue 14 (until
-2026-12-23 :data:`SCALE_OPTIONS`): NC plans towards sub-goals at most ``subgoal`` ahead of every robot,
-with NC's adjoint gradient and four candidate plans per re-plan (README, "Large swarms")."""
-
+"""Solver keywords NC-CA passes under its ``nc_options``.  Most plans are left at a predicted collision,
+so a coarser effort optimisation (20 SLSQP iterations instead of 50) saves time for little travel.
+``scale=False`` keeps NC's defaults at every swarm size: NC-CA's options and presets were chosen on
+them, and NC's own large-swarm settings (``lp_rounds``, ``lp_insert``) re-allocate the drives by a
+linear programme that knows nothing of NC-CA's clearance term or capped leading drives
+(docs/presets.md)."""
 
 _WALL_SLACK = 0.05
 """How far beyond ``wall_clearance`` NC's clearance box keeps the pivots [length units]: the term is
 soft, so a box right at the cut line would be crossed by a hair and cut the plan there."""
 
 
-def _scale_options() -> dict[str, Any]:
-    # Measured on Random30 (README, "Large swarms"): with the clearance term NC-CA's first plan has
-    # no predicted collision instead of one at step 9, so each plan can be shorter (4 steps per
-    # robot instead of 8: more progress per step); the effort phase then needs its iterations (with
-    # 20 the relaxation is not yet feasible when it stops, and the term changes nothing).  Four
-    # candidates per re-plan solved the same ten 30-robot cases in about the same time as one.
-    # On Random62 (2026-12-24, README): plans are followed whole or hardly at all (the potential
-    # falls mostly in their last steps), so what counts is a collision-free plan.  Of eight first
-    # plans (benchmarks/nc_clearance.py --n 62 --cases 8) 6 are collision-free with these options,
-    # 2 with hops of 6 instead of 3, 4 without capped leading drives (lead_margin: robots that
-    # start facing a wall or a neighbour drive into it) and 3 without the repairs
-    # (clearance_repairs: the soft term leaves overlaps).  A second candidate is solved only when
-    # the first is not final, and then saves a random walk, which can undo a hop's progress.
-    nc = {
+@options_dataclass
+class NCCAOptions(NCPlannerOptions):
+    """Every option of :class:`NCCAPolicy`, checked when made (one clear ``ValueError`` per bad value).
+
+    ``NCCAPolicy(env, seed, options)`` takes one; ``NCCAPolicy(env, seed, d=0.5)`` makes one from the
+    defaults.  The table of the fields (type, default, unit, meaning) is on the Planners page
+    (docs/planners.md), rendered from the fields by :func:`stressbot_gym.agents.registry.options_table`.
+    :meth:`replace` gives a checked copy; an unknown name is an error naming the nearest option.
+    Checks that need the scenario (``walk_u <= u_max``, ``d`` and ``d_wall`` that fit the arena) are
+    :meth:`check_scenario`'s, which the policy calls.
+    """
+
+    nc_options: Mapping[str, Any] = option(
+        doc="Solver keywords, over `DEFAULT_NC_OPTIONS` (`max_iter=20`, `scale=False`).", factory=dict
+    )
+    time_budget: float = option(
+        120.0, "Wall-time budget of an episode's `predict` calls; when it is used up the policy holds.", "s"
+    )
+    d: float = option(
+        1.0,
+        "Separation that ends a random walk: every robot's surface gap to every other robot and obstacle "
+        "must be at least `d`.",
+        "length units",
+    )
+    d_wall: float = option(
+        0.0,
+        "Gap to the walls a walk must reach too (0: walls are not part of the paper's test).",
+        "length units",
+    )
+    lookahead: int | None = option(
+        1,
+        "A plan is left this many steps before its first predicted collision `c`: step `j` runs only if "
+        "`j <= c - lookahead`.  `None`: only plans with no predicted collision are followed.",
+        "steps",
+    )
+    walk_u: float | None = option(None, "Largest `u` of a random-walk step; `None`: `u_max`.", "length units")
+    walk_buffer: float = option(
+        0.25,
+        "A walk step, and a plan step outside the final phase, stops at least this short of the first "
+        "contact along the members' paths: robots driven right up to contacts can lock the swarm (a robot "
+        "turns only while another group drives).  Groups that cannot move this far sit the walk out; if "
+        "none can, the walk creeps (8 inputs per group, the one leaving the most room).",
+        "length units",
+    )
+    walk_tries: int = option(
+        50, "Draws per random-walk step (only rounding at a contact boundary makes a draw fail)."
+    )
+    walk_candidates: int = option(
+        16,
+        "Collision-free draws compared per walk step; the best score (separation, plus room with "
+        "`walk_room`) is taken.  1: the paper's pure random walk.",
+    )
+    walk_min_steps: int = option(
+        1, "Walk steps after every predicted collision before the separation test may end the walk.", "steps"
+    )
+    margin: float = option(
+        0.01,
+        "Extra gap every executed step keeps between robots, and `margin / 2` to obstacles and walls.",
+        "length units",
+    )
+    nc_retries: int = option(
+        3,
+        "NC solves tried (each with a new seed, so a new activation sequence) for one plan that reaches "
+        "the goals.",
+    )
+    n_candidates: int = option(
+        8,
+        "NC plans solved per re-plan.  The first final one (it enters the goal tolerance before its first "
+        "predicted collision, within the step budget) is taken, else the one left at the lowest goal "
+        "potential.  1: the paper's one plan.",
+    )
+    follow: str = option(
+        "progress",
+        "How far a plan that is not final is followed.  `collision` (the paper's): up to `lookahead` steps "
+        "before its first predicted collision, then a walk.  `progress`: up to its predicted state of "
+        "least goal potential (the robots' summed path distance to their goals' tolerance discs) before "
+        "that, then a re-plan; the walk starts only when no candidate gets `min_progress` closer.",
+    )
+    stop_in_tolerance: bool = option(
+        True,
+        "A plan is final, and cut, at the first step after which every robot is within the goal tolerance "
+        "(the env ends the episode there).  `False`: only plans with no predicted collision are final.",
+    )
+    min_progress: float = option(
+        0.05,
+        "With `follow=progress`, the least decrease of the goal potential a plan prefix must bring.",
+        "length units",
+    )
+    goal_slack: float = option(
+        0.5,
+        "NC aims at targets pushed apart by pairwise repulsion, each within `goal_slack * goal_tolerance` "
+        "of its goal (0: the goals), so that robots on close goals can be `d` apart; below 1.",
+        "goal tolerances",
+    )
+    walk_room: float = option(
+        1.0,
+        "Weight of the groups' room (their mean free drive after the step, as a fraction of `u_max`) in a "
+        "walk step's score: it rewards turning a robot away from what it faces.  0: separation only.",
+    )
+    walk_max_steps: int | None = option(
+        None,
+        "End a walk after this many steps even if the robots are not `d` apart; `None`: no limit.",
+        "steps",
+    )
+    potential_grid: float = option(
+        0.2,
+        "Cell size of the shortest-path grid of the goal potential when the scenario has obstacles "
+        "(`stressbot_gym.sim.paths.PathField.grid_distances`).",
+        "length units",
+    )
+    wall_clearance: float = option(
+        1.0,
+        "With `follow=progress`, a plan that is not final is cut before the first step that brings a pivot "
+        "closer than this to a wall (a robot already closer may only move away; with `plan_clearance`, it "
+        "may come as close as it starts or as the plan ends it): a robot left facing a wall turns only "
+        "while another group drives.  0: no cut.",
+        "length units",
+    )
+    walk_stall: float | None = option(
+        0.01,
+        "With `walk_candidates > 1`, take the first (uniform) draw instead of the best when the best "
+        "improves the walk's score by less than this: a greedy walk can stall, taking ever smaller "
+        "steps.  `None`: always the best.",
+    )
+    live_turn: float = option(
+        math.pi,
+        "A plan prefix that is not final, and a walk step, must leave the swarm live: some group can drive "
+        "`live_turn * r` (at most `u_max`), which turns every non-member by up to `live_turn`.  The walk "
+        "takes a draw that is not live only if it finds no other in `walk_tries`.  0: no test.",
+        "rad",
+    )
+    live_tries: int = option(
+        8, "How many of a progress plan's best states (by goal potential) are tested for liveness."
+    )
+    subgoal: float | None = option(
+        None,
+        "NC plans towards sub-goals: each robot's target moved onto the straight line to it, at most this "
+        "far ahead; short hops keep each plan of a large swarm local (docs/scale.md).  With "
+        "`plan_clearance` the sub-goals of robots still farther than this are pushed apart as the goals "
+        "are (by at most `subgoal / 4`).  `None`: the targets themselves.",
+        "length units",
+    )
+    plan_clearance: float | None = option(
+        None,
+        "NC plans keep the pivots `2 R + plan_clearance` apart, and `R + plan_clearance / 2` from the walls "
+        "(just beyond `wall_clearance` with `follow=progress`) and circular obstacles, by NC's soft "
+        "clearance term (`stressbot_gym.planning.nc.NCOptions`); plans that cross fewer paths are followed "
+        "further (docs/scale.md).  Polygons are left to the sweep.  `None`: NC ignores collisions.",
+        "length units",
+    )
+    lead_margin: float | None = option(
+        None,
+        "NC caps every robot's drives before its first turn (NC's `lead_room`) at how far it can drive "
+        "along its heading before it comes within `margin` of a robot, a circular obstacle or a wall, less "
+        "this: a robot that starts facing a contact otherwise drives into it (docs/scale.md).  `None`: no "
+        "caps.",
+        "length units",
+    )
+
+    def __post_init__(self) -> None:
+        NCPlannerOptions._check_planner(self)
+        for name in (
+            "d",
+            "d_wall",
+            "walk_buffer",
+            "margin",
+            "min_progress",
+            "goal_slack",
+            "walk_room",
+            "wall_clearance",
+            "live_turn",
+        ):
+            check_positive(name, getattr(self, name), allow_zero=True)
+            object.__setattr__(self, name, float(getattr(self, name)))
+        for name in ("walk_tries", "walk_candidates", "nc_retries", "n_candidates", "live_tries"):
+            check_positive(name, getattr(self, name), integer=True)
+            object.__setattr__(self, name, int(getattr(self, name)))
+        check_positive("walk_min_steps", self.walk_min_steps, allow_zero=True, integer=True)
+        object.__setattr__(self, "walk_min_steps", int(self.walk_min_steps))
+        check_positive("potential_grid", self.potential_grid)
+        object.__setattr__(self, "potential_grid", float(self.potential_grid))
+        for name in ("lookahead", "walk_max_steps"):
+            if getattr(self, name) is not None:
+                check_positive(name, getattr(self, name), integer=True)
+                object.__setattr__(self, name, int(getattr(self, name)))
+        for name in ("walk_u", "subgoal"):
+            if getattr(self, name) is not None:
+                check_positive(name, getattr(self, name))
+                object.__setattr__(self, name, float(getattr(self, name)))
+        for name in ("walk_stall", "plan_clearance", "lead_margin"):
+            if getattr(self, name) is not None:
+                check_positive(name, getattr(self, name), allow_zero=True)
+                object.__setattr__(self, name, float(getattr(self, name)))
+        if self.goal_slack >= 1.0:
+            raise ValueError(
+                f"goal_slack must be below 1 (a fraction of the goal tolerance), got {self.goal_slack!r}"
+            )
+        if self.follow not in FOLLOW_MODES:
+            raise ValueError(
+                f"follow must be one of {', '.join(map(repr, FOLLOW_MODES))}, got {self.follow!r}"
+            )
+        object.__setattr__(self, "stop_in_tolerance", check_flag("stop_in_tolerance", self.stop_in_tolerance))
+
+    def check_scenario(self, scenario: Any) -> None:
+        """``ValueError`` if an option cannot hold in ``scenario``: ``walk_u`` above ``u_max``, or a ``d``
+        or ``d_wall`` the robots cannot reach in its arena."""
+        sc = scenario
+        if self.walk_u is not None and self.walk_u > sc.u_max:
+            raise ValueError(f"walk_u must be <= u_max = {sc.u_max}, got {self.walk_u!r}")
+        w, h = sc.arena_size
+        if 2.0 * self.d_wall > min(w, h):
+            raise ValueError(f"d_wall = {self.d_wall} cannot be met in a {w} x {h} arena")
+        # A walk can only end if n discs of radius R + d/2 around the pivots fit, disjoint, into the
+        # arena grown by that radius (necessary, not sufficient): refuse separations that cannot.
+        rho = float(sc.robot_radius) + 0.5 * self.d
+        if sc.n_robots > 1 and sc.n_robots * math.pi * rho**2 > (w + 2 * rho) * (h + 2 * rho):
+            raise ValueError(
+                f"d = {self.d} cannot be met: {sc.n_robots} robots kept {self.d} apart do not fit in a "
+                f"{w} x {h} arena"
+            )
+
+
+_OWN_FIELDS = tuple(f for f in NCCAOptions.field_names() if f not in NCPlannerOptions.field_names())
+"""The fields NC-CA adds to every NC planner's (the policy keeps each as an attribute)."""
+
+NCCA_PAPER = NCCAOptions(
+    follow="collision",
+    n_candidates=1,
+    stop_in_tolerance=False,
+    goal_slack=0.0,
+    walk_candidates=1,
+    walk_room=0.0,
+    walk_stall=None,
+    wall_clearance=0.0,
+    live_turn=0.0,
+)
+"""Preset ``paper``: the paper's Algorithm 1 as written, one NC plan followed up to its first predicted
+collision, then a pure group-based random walk."""
+
+NCCA_SUBGOAL = NCCAOptions(subgoal=3.0, n_candidates=4, nc_options={"adjoint": True})
+"""Preset ``subgoal``: NC plans towards sub-goals at most ``subgoal`` ahead of every robot, with NC's
+adjoint gradient (its compiled kernels: the same problem to round-off, far less time per evaluation) and
+four candidate plans per re-plan.  The large-swarm preset before the clearance term (docs/scale.md)."""
+
+NCCA_SCALE = NCCAOptions(
+    subgoal=3.0,
+    n_candidates=2,
+    plan_clearance=0.6,
+    lead_margin=0.25,
+    nc_options={
         "adjoint": True,
         "max_iter": 100,
         "steps_per_robot": 4,
         "clearance_samples": 2,
         "clearance_weight": 100.0,
         "clearance_repairs": 3,
-    }
-    return {"subgoal": 3.0, "n_candidates": 2, "plan_clearance": 0.6, "lead_margin": 0.25, "nc_options": nc}
+    },
+)
+"""Preset ``scale``, the large-swarm one (``ncca`` takes it from 14 robots on): NC plans towards sub-goals
+at most ``subgoal`` ahead of every robot, keeps the robots ``plan_clearance`` apart along its paths
+(NC's clearance term, repaired where it leaves contacts, with the iterations its effort phase then
+needs and shorter plans) and caps the drives of robots that start facing a contact (``lead_margin``);
+a second candidate plan only when the first is not final.  Why each setting: docs/scale.md.  Not the
+solver's :data:`stressbot_gym.planning.nc.NC_SCALE_OPTIONS`."""
+
+_OLD_PRESET_NAMES = {
+    "PAPER_OPTIONS": "NCCA_PAPER",
+    "SUBGOAL_OPTIONS": "NCCA_SUBGOAL",
+    "SCALE_OPTIONS": "NCCA_SCALE",
+}
 
 
-SCALE_OPTIONS: dict[str, Any] = _scale_options()
-"""``NCCAPolicy(env, **SCALE_OPTIONS)``: the large-swarm variant of issue 14.  NC plans towards
-sub-goals at most ``subgoal`` ahead of every robot, keeps the robots ``plan_clearance`` apart along
-its paths (NC's clearance term, repaired where it leaves contacts) and caps the drives of robots
-that start facing a contact (``lead_margin``), a second candidate plan only when the first is not
-final; everything else is the default.  :data:`SUBGOAL_OPTIONS` is the variant before the clearance term."""
+def __getattr__(name: str) -> Any:
+    # The presets' old names, as the keyword dicts they were: NCCA_SCALE.changes() and so on.
+    new = _OLD_PRESET_NAMES.get(name)
+    if new is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    warnings.warn(
+        f"stressbot_gym.agents.ncca.{name} is deprecated: use {new} (an NCCAOptions; {new}.changes() gives "
+        "the keywords)",
+        DeprecationWarning,
+        stacklevel=2,
+    )
+    return globals()[new].changes()
 
 
 class NCCAPolicy(NCPolicyBase):
     """Algorithm 1 of the paper (NC-CA) as a :class:`stressbot_gym.agents.base.Policy`.
 
-    Construct with the environment, ``NCCAPolicy(env, seed=0, **options)``, then call
+    Construct with the environment and options, ``NCCAPolicy(env, seed, options)`` (an
+    :class:`NCCAOptions`, default ``NCCAOptions()``), or with option fields as keywords over them,
+    ``NCCAPolicy(env, seed=0, d=0.5)`` or ``NCCAPolicy(env, 0, NCCA_SCALE, time_budget=600)``.  Then call
     :meth:`predict` once per step; the policy reads the exact state from ``env.unwrapped.snapshot()``
-    each time and never modifies the environment.  ``info`` holds the episode's diagnostics (below).
-
-    Args:
-        env: a StressBot environment (any arena, obstacles, swarm size, collision mode).
-        seed: seed of the policy's generator: it draws NC's seeds (hence activation sequences) and
-            the random walk, so a seed fixes the policy's whole behaviour.
-        d: separation that ends a random walk [length units]: every robot's surface gap to every
-            other robot and obstacle must be at least ``d``.  Default 1.0 (a bit under two
-            footprint diameters; 0.5 and 1.5 were slower on the paper's cases, see the README).
-        d_wall: required gap to the walls at the end of a walk [length units] (default 0: walls
-            are not part of the paper's criterion; requiring 0.5-1 cut time-outs but doubled travel).
-        lookahead: how many steps before the plan's first predicted collision the policy leaves the
-            plan: it executes step ``j`` only if ``j <= c - lookahead`` for the first colliding
-            step ``c``.  ``None`` leaves any plan that collides anywhere at once (only collision-free
-            plans are executed).  Default 1: follow the plan up to the step before the collision;
-            the progress this keeps made NC-CA about twice as fast as ``None`` or 3.
-        walk_u: largest ``u`` of a random-walk step [length units]; default ``u_max``.
-        walk_buffer: a random-walk step, and a plan step that is not part of the final phase, stops
-            at least this far [length units] short of the first contact along the members' paths
-            (default 0.25, a bit under a footprint radius).  Driving robots right up to contacts
-            can deadlock the swarm: a robot turns only while another group drives, and if every
-            group has a member facing a contact nobody can move.  Groups that cannot move this far
-            are left out of the walk; if no group can, the walk *creeps*: it compares 8 inputs on
-            every group's free interval and takes the one after which the groups have the most
-            room.  If even that finds nothing the policy holds (``u = 0``) for the step.
-        walk_tries: draws per random-walk step (default 50; only rounding at a contact boundary
-            makes a draw fail).
-        walk_candidates: collision-free draws ``c`` compared per random-walk step (default 16; 4
-            until issue 12): the draw with the best score (separation, plus room with ``walk_room``)
-            is taken.  ``c = 1`` is the paper's pure random walk; with 4 the walk separates the
-            robots in fewer steps (on ObstaclesB: a third of the travel and no time-outs, see the
-            README).  Each draw has
-            ``(group, u)`` uniform over ``{groups} x [0, walk_u]`` conditioned on the step being
-            collision-free, sampled directly (group uniform among those that can move ``walk_buffer``,
-            ``u`` uniform on the group's free interval shortened by ``walk_buffer``).
-        walk_min_steps: random-walk steps taken after every predicted collision before the
-            separation test may end the walk (default 1).
-        margin: extra gap kept by every executed step, robots to robots, and ``margin / 2`` to
-            obstacles and walls [length units] (default 0.01: a buffer for a later noise model; the
-            goals of the registered scenarios are at least 0.2 apart, so they stay reachable).
-        nc_retries: NC solves tried in one re-plan before falling back to a random walk when none
-            reaches the goals (default 3; each draws a new seed, hence a new activation sequence).
-        n_candidates: NC plans solved per re-plan, each from a new seed (default 8; 4 before the
-            ObstaclesEasy fix of issue 12, where the slow episodes it left ran into the 300-step
-            limit; 1 is the paper's one plan).  The first *final* plan (it enters the goal
-            tolerance before its first predicted collision, within the step budget) ends the search
-            and is followed; else the candidate whose leaving state has the lowest goal potential
-            (see ``follow``).
-        follow: how far a plan that is not final is followed.  ``"collision"`` (the paper's,
-            :data:`PAPER_OPTIONS`): up to ``lookahead`` steps before its first predicted collision,
-            then a random walk.  ``"progress"`` (default): only up to the predicted state of least
-            goal potential before that point (the summed distance of the robots to their goals'
-            tolerance discs, along shortest paths around the obstacles), then re-plan at once; the
-            walk starts only when no candidate gets ``min_progress`` closer.  Greedy progress keeps
-            re-planning from states that NC-CA has already made better, instead of walking from
-            wherever the collision left the swarm.
-        stop_in_tolerance: a plan is final, and is cut, at the first step after which every robot
-            is within the goal tolerance, even if it would collide later (default ``True``: the
-            environment ends the episode there).  ``False``: only plans with no predicted
-            collision at all are final, as in the paper.
-        min_progress: with ``follow="progress"``, the least decrease of the goal potential [length
-            units] a plan prefix must bring (default 0.05).
-        goal_slack: NC plans to targets moved apart from the goals by pairwise repulsion, each at
-            most ``goal_slack * goal_tolerance`` from its goal (default 0.5; 0: the goals themselves).
-            Goals may be one footprint diameter plus 0.2 apart, so robots on them are never ``d``
-            apart, the walk cannot separate them and NC's last steps squeeze past each other; with
-            the ladder's tolerance 1.0, a slack of 0.5 puts them ``d`` apart.
-        walk_room: weight of the groups' room in the walk's choice among its ``walk_candidates``
-            (default 1; 0: separation only).  The room is the mean free drive of the groups after the
-            step, as a fraction of ``u_max``; it rewards turning a robot away from a wall or a
-            neighbour it faces, which the separation alone never does.
-        walk_max_steps: end a walk after this many steps even if the robots are not ``d`` apart
-            (default ``None``: only the separation ends it, as in the paper).
-        walk_stall: with ``walk_candidates > 1``, take the first (uniformly random) draw instead of
-            the best one when the best improves the walk's score by less than this (default
-            0.01; ``None``: always the best).  Without it a greedy walk can stall at a local maximum,
-            taking ever smaller steps.
-        wall_clearance: with ``follow="progress"``, a plan that is not final is cut before the first
-            step that brings a pivot closer than this to a wall [length units] (a robot already
-            closer may only move away; default 1; 0: no cut).  The plans of NC ignore the arena, and a
-            robot left facing a wall turns only while another group drives.  With
-            ``plan_clearance`` a robot may come as close as it starts or as the plan ends it.
-        live_turn: a plan prefix that is not final, and a walk step, must leave the swarm *live*:
-            some group can drive ``live_turn * r`` (capped at ``u_max``), which turns every
-            non-member by up to ``live_turn`` [rad] (default pi; 0 switches the test off).  A robot
-            facing a contact turns only while a group it is not in drives; if every group has such
-            a member, the walk and the creep take ever smaller steps for the rest of the episode.
-            Progress plans are cut at the best live state instead, and the walk prefers live draws
-            (drawing on, up to ``walk_tries``, until one is among its candidates).
-        live_tries: how many of a progress plan's best states (by goal potential) are tested for
-            liveness before the plan is given up (default 8).
-        potential_grid: cell size of the shortest-path grid of the goal potential when the scenario
-            has obstacles [length units] (default 0.2).
-        subgoal: NC plans towards sub-goals: every robot's target is moved onto the straight line
-            from the robot to its (spread) target, at most ``subgoal`` [length units] from the robot
-            (default ``None``: the targets themselves).  In a large swarm a plan to the far goals
-            crosses paths within its first few steps (at n = 14 the median NC plan has its first
-            overlap within the first 10 % of its steps, ``benchmarks/scale.py``), so NC-CA re-plans
-            almost every step; short hops keep each plan local.  With ``plan_clearance`` the
-            sub-goals of robots still more than ``subgoal`` from their targets are pushed apart
-            as the goals are (``2 R + d``, each by at most ``subgoal / 4``): straight-line sub-goals
-            can lie on top of each other, and a plan that must end there collides in its last steps.
-        plan_clearance: NC plans keep every pair of pivots ``2 R + plan_clearance`` apart, and
-            pivots ``R + plan_clearance / 2`` from the walls and circular obstacles, through a soft
-            term in NC's effort phase (:class:`~stressbot_gym.planning.nc.NCOptions`, ``clearance``)
-            [length units] (default ``None``: NC ignores collisions, the paper's).  Plans that cross
-            fewer paths are followed further before their first predicted collision: at n = 30 an
-            episode took a median of 11.5 NC solves with it and about 1,300 without (README,
-            "Large swarms").  Polygon obstacles are left to the sweep.  Needs the default solver's options.
-            The box keeps the pivots just beyond ``wall_clearance`` of the walls (where
-            ``follow="progress"`` cuts a plan), and NC's ``clearance_repairs`` (if set in
-            ``nc_options``) test the sweep's own limits: footprints ``margin`` apart, pivots inside
-            the arena.
-        lead_margin: NC caps every robot's drives before its first turn (NC's ``lead_room``) at how
-            far it can drive along its heading before it comes within ``margin`` of a robot, a
-            circular obstacle or a wall (the others standing), less ``lead_margin`` [length units]
-            (default ``None``: no caps).  A robot that starts facing a neighbour or a wall close by
-            otherwise drives into it in the plan's first steps: at n = 62, 4 of 8 first plans were
-            collision-free without the caps and 6 of 8 with them (README, "Large swarms").
-        n_steps: NC plan length k; ``None`` uses the solver's default (8 n).
-        solver: the NC solver, default :func:`stressbot_gym.planning.nc.solve_min_effort` (same signature).
-        nc_options: extra keywords for the solver, over the default ``{"max_iter": 20, "scale": False}``
-            (:data:`DEFAULT_NC_OPTIONS`): most plans are left at a predicted collision, so a coarser
-            effort optimisation (20 SLSQP iterations instead of 50) halves the time per case for
-            about 3% more travel; ``scale=False``: NC's defaults at every size (see there).
-        replan_tolerance: deviation of the state from the plan's prediction that triggers a
-            re-plan [length units / rad] (default 1e-6; without noise the two agree exactly).
-        max_steps: step budget of an episode; default the environment's ``max_episode_steps``
-            (else 10,000).  When it is used up the policy reports ``timed_out`` and holds.
-        time_budget: wall-time budget of an episode's ``predict`` calls [s] (default 120; 30 until
-            issue 12, about 40 times NC-CA's mean on the Table II cases; the paper's time-out is
-            "15 times the average").  The easy obstacle rung solves NC a few hundred times per
-            episode, and at a load of 9 on the 2-core machine 30 s cut half of its episodes short.
-            When it is used up the policy reports ``timed_out`` and holds.
-        check_values: see :class:`stressbot_gym.agents.scripted.ScriptedPolicy`.
+    each time and never modifies the environment.  ``seed`` seeds the policy's generator: it draws NC's
+    seeds (hence activation sequences) and the random walk, so a seed fixes the policy's whole behaviour.
+    Every option is in the table of the Planners page (docs/planners.md); the policy keeps the one it
+    runs with as :attr:`options` and each NC-CA field as an attribute of the same name.
 
     ``info`` after an episode: ``planning_time`` (s in ``predict``), ``timed_out``, ``status``
     (``"running" | "done" | "timed_out"``), ``timeout_reason``, ``n_steps``, ``n_replans``
@@ -299,144 +400,42 @@ class NCCAPolicy(NCPolicyBase):
     ``walk_stall``).
 
     Raises:
-        ValueError: an option out of range (negative ``d``, zero budget, ...).
-        TypeError: ``env`` is not a StressBot environment, or a non-callable ``solver``.
+        ValueError: an option out of range (negative ``d``, zero budget, ...) or unknown (the message
+            names the nearest option).
+        TypeError: ``env`` is not a StressBot environment, ``options`` is not an :class:`NCCAOptions`,
+            or a non-callable ``solver``.
     """
 
     name = "ncca"
-    PRESETS: ClassVar[dict[str, Mapping[str, Any]]] = {"scale": SCALE_OPTIONS, "subgoal": SUBGOAL_OPTIONS}
-    """Named option sets (``evaluate.py --policy-options ncca:preset=scale``): :data:`SCALE_OPTIONS`,
-    :data:`SUBGOAL_OPTIONS`."""
+    OPTIONS: ClassVar[type[NCCAOptions]] = NCCAOptions
+    """The options dataclass (:func:`stressbot_gym.agents.registry.option_names` lists its fields)."""
+    PRESETS: ClassVar[dict[str, NCCAOptions]] = {
+        "scale": NCCA_SCALE,
+        "subgoal": NCCA_SUBGOAL,
+        "paper": NCCA_PAPER,
+    }
+    """Named option sets (``evaluate.py --policy-options ncca:preset=scale``): :data:`NCCA_SCALE`,
+    :data:`NCCA_SUBGOAL`, :data:`NCCA_PAPER`."""
     AUTO_PRESET: ClassVar[tuple[int, str] | None] = (14, "scale")
     """The preset ``evaluate.py`` (:func:`stressbot_gym.agents.registry.policy_options`) uses from 14 robots
-    on when none
-    is given: on held-out Random14 episodes it was 3x faster than the defaults with less travel, on Random5
-    the defaults were faster and shorter (docs: the README's "Policy options")."""
+    on when none is given (why 14: docs/presets.md)."""
 
     def __init__(
-        self,
-        env: Any,
-        seed: int | None = None,
-        *,
-        d: float = 1.0,
-        d_wall: float = 0.0,
-        lookahead: int | None = 1,
-        walk_u: float | None = None,
-        walk_buffer: float = 0.25,
-        walk_tries: int = 50,
-        walk_candidates: int = 16,
-        walk_min_steps: int = 1,
-        margin: float = 0.01,
-        nc_retries: int = 3,
-        n_candidates: int = 8,
-        follow: str = "progress",
-        stop_in_tolerance: bool = True,
-        min_progress: float = 0.05,
-        goal_slack: float = 0.5,
-        walk_room: float = 1.0,
-        walk_max_steps: int | None = None,
-        potential_grid: float = 0.2,
-        wall_clearance: float = 1.0,
-        walk_stall: float | None = 0.01,
-        live_turn: float = math.pi,
-        live_tries: int = 8,
-        subgoal: float | None = None,
-        plan_clearance: float | None = None,
-        lead_margin: float | None = None,
-        n_steps: int | None = None,
-        solver: Callable[..., Any] | None = None,
-        nc_options: Mapping[str, Any] | None = None,
-        replan_tolerance: float = 1e-6,
-        max_steps: int | None = None,
-        time_budget: float = 120.0,
-        check_values: bool = True,
+        self, env: Any, seed: int | None = None, options: NCCAOptions | None = None, **overrides: Any
     ) -> None:
+        opts = as_options(NCCAOptions, options).replace(**overrides)
         super().__init__(
-            env,
-            seed,
-            n_steps=n_steps,
-            solver=solver,
-            nc_options={**DEFAULT_NC_OPTIONS, **dict(nc_options or {})},
-            replan_tolerance=replan_tolerance,
-            max_steps=max_steps,
-            time_budget=time_budget,
-            check_values=check_values,
+            env, seed, **{**opts.planner_kwargs(), "nc_options": {**DEFAULT_NC_OPTIONS, **opts.nc_options}}
         )
         sc = self.scenario
-        check_positive("d", d, allow_zero=True)
-        check_positive("d_wall", d_wall, allow_zero=True)
-        if lookahead is not None:
-            check_positive("lookahead", lookahead, integer=True)
-        check_positive("walk_buffer", walk_buffer, allow_zero=True)
-        check_positive("walk_tries", walk_tries, integer=True)
-        check_positive("walk_candidates", walk_candidates, integer=True)
-        check_positive("walk_min_steps", walk_min_steps, allow_zero=True, integer=True)
-        check_positive("nc_retries", nc_retries, integer=True)
-        check_positive("n_candidates", n_candidates, integer=True)
-        check_positive("min_progress", min_progress, allow_zero=True)
-        check_positive("goal_slack", goal_slack, allow_zero=True)
-        check_positive("walk_room", walk_room, allow_zero=True)
-        check_positive("potential_grid", potential_grid)
-        check_positive("wall_clearance", wall_clearance, allow_zero=True)
-        if walk_stall is not None:
-            check_positive("walk_stall", walk_stall, allow_zero=True)
-        check_positive("live_turn", live_turn, allow_zero=True)
-        check_positive("live_tries", live_tries, integer=True)
-        if walk_max_steps is not None:
-            check_positive("walk_max_steps", walk_max_steps, integer=True)
-        if subgoal is not None:
-            check_positive("subgoal", subgoal)
-        if goal_slack >= 1.0:
-            raise ValueError(
-                f"goal_slack must be below 1 (a fraction of the goal tolerance), got {goal_slack!r}"
-            )
-        if follow not in FOLLOW_MODES:
-            raise ValueError(f"follow must be one of {', '.join(map(repr, FOLLOW_MODES))}, got {follow!r}")
-        if walk_u is not None:
-            check_positive("walk_u", walk_u)
-            if walk_u > sc.u_max:
-                raise ValueError(f"walk_u must be <= u_max = {sc.u_max}, got {walk_u!r}")
-        w, h = sc.arena_size
-        if 2.0 * d_wall > min(w, h):
-            raise ValueError(f"d_wall = {d_wall} cannot be met in a {w} x {h} arena")
-        # A walk can only end if n discs of radius R + d/2 around the pivots fit, disjoint, into the
-        # arena grown by that radius (necessary, not sufficient): refuse separations that cannot.
-        rho = float(sc.robot_radius) + 0.5 * float(d)
-        if sc.n_robots > 1 and sc.n_robots * math.pi * rho**2 > (w + 2 * rho) * (h + 2 * rho):
-            raise ValueError(
-                f"d = {d} cannot be met: {sc.n_robots} robots kept {d} apart do not fit in a {w} x {h} arena"
-            )
-        self.d = float(d)
-        self.d_wall = float(d_wall)
-        self.lookahead = None if lookahead is None else int(lookahead)
-        self.walk_u = float(sc.u_max if walk_u is None else walk_u)
-        self.walk_buffer = float(walk_buffer)
-        self.walk_tries = int(walk_tries)
-        self.walk_candidates = int(walk_candidates)
-        self.walk_min_steps = int(walk_min_steps)
-        self.nc_retries = int(nc_retries)
-        self.n_candidates = int(n_candidates)
-        self.follow = str(follow)
-        self.stop_in_tolerance = bool(stop_in_tolerance)
-        self.min_progress = float(min_progress)
-        self.goal_slack = float(goal_slack)
-        self.walk_room = float(walk_room)
-        self.walk_max_steps = None if walk_max_steps is None else int(walk_max_steps)
+        opts.check_scenario(sc)
+        self.options = opts
+        for name in _OWN_FIELDS:
+            setattr(self, name, getattr(opts, name))
+        self.walk_u = float(sc.u_max if opts.walk_u is None else opts.walk_u)
         self._targets: tuple[bytes, FloatArray] | None = None
-        self._fields: tuple[bytes, _GeodesicField] | None = None
-        self.potential_grid = float(potential_grid)
-        self.wall_clearance = float(wall_clearance)
-        self.walk_stall = None if walk_stall is None else float(walk_stall)
-        self.live_turn = float(live_turn)
-        self.live_tries = int(live_tries)
-        self.subgoal = None if subgoal is None else float(subgoal)
-        if plan_clearance is not None:
-            check_positive("plan_clearance", plan_clearance, allow_zero=True)
-        self.plan_clearance = None if plan_clearance is None else float(plan_clearance)
-        if lead_margin is not None:
-            check_positive("lead_margin", lead_margin, allow_zero=True)
-        self.lead_margin = None if lead_margin is None else float(lead_margin)
-        self.checker = SweepChecker(sc, margin)
+        self._paths: PathField | None = None
+        self.checker = SweepChecker(sc, opts.margin)
         self.margin = self.checker.margin
         if self.plan_clearance is not None:
             self.nc_options.update(self._clearance_options(self.plan_clearance))
@@ -654,8 +653,7 @@ class NCCAPolicy(NCPolicyBase):
 
         A robot facing a contact turns only while a group it is not in drives; when every group has
         such a member the swarm is locked, and the walk and the creep take ever smaller steps for the
-        rest of the episode (on ObstaclesEasy, where progress plans herd robots behind the obstacles,
-        this was most of the time-outs).  A plan prefix that ends in a state where no group can drive
+        rest of the episode.  A plan prefix that ends in a state where no group can drive
         ``live_turn * r`` is not followed to there.
         """
         if self.live_turn <= 0.0:
@@ -760,14 +758,18 @@ class NCCAPolicy(NCPolicyBase):
         """Goal potential of a state: summed distance of the robots to their goals' tolerance discs.
 
         Distances are straight lines, or shortest paths around the obstacles (on a grid of
-        ``potential_grid``) when the scenario has obstacles: a straight-line potential has a local
+        ``potential_grid``, :meth:`stressbot_gym.sim.paths.PathField.grid_distances`) when the scenario
+        has obstacles: a straight-line potential has a local
         minimum behind every obstacle that stands between a robot and its goal.
         """
         if self._world.n_obstacles:
-            key = G.tobytes()
-            if self._fields is None or self._fields[0] != key:
-                self._fields = (key, _GeodesicField(self.scenario, G, self.potential_grid))
-            d = self._fields[1].distances(P)
+            if self._paths is None:
+                sc = self.scenario
+                polygons = getattr(sc, "polygons", ())
+                self._paths = PathField(
+                    sc.arena_size, sc.robot_radius, sc.obstacles, polygons, spacing=self.potential_grid
+                )
+            d = self._paths.grid_distances(P, G)
         else:
             d = np.hypot(*(P - G).T)
         return float(np.maximum(d - float(self.scenario.goal_tolerance), 0.0).sum())
@@ -910,69 +912,6 @@ class NCCAPolicy(NCPolicyBase):
 
     def _separated(self, P: FloatArray) -> bool:
         return self._separation(P) >= 0.0
-
-
-class _GeodesicField:
-    """Shortest-path distances from every robot's goal around the obstacles, on a square grid.
-
-    Cells whose centre keeps a pivot at least one footprint radius from every obstacle are free;
-    8-connected free cells are joined by their centre distance and one Dijkstra run per goal gives
-    the field.  A point's distance is its nearest free cell's plus the straight step to it.
-    """
-
-    def __init__(self, scenario: Any, goals: FloatArray, spacing: float) -> None:
-        from scipy.sparse import coo_matrix
-        from scipy.sparse.csgraph import dijkstra
-
-        w, h = (float(v) for v in scenario.arena_size)
-        nx, ny = max(math.ceil(w / spacing), 1) + 1, max(math.ceil(h / spacing), 1) + 1
-        xs, ys = np.linspace(0.0, w, nx), np.linspace(0.0, h, ny)
-        X, Y = np.meshgrid(xs, ys, indexing="ij")
-        C = np.stack((X.ravel(), Y.ravel()), axis=1)
-        world = CollisionWorld(
-            scenario.arena_size,
-            scenario.robot_radius,
-            obstacles=scenario.obstacles,
-            polygons=getattr(scenario, "polygons", ()),
-        )
-        free = np.ones(C.shape[0], dtype=bool)
-        if world.n_obstacles:
-            free = world.obstacle_gaps(C).min(axis=1) >= 0.0
-        idx = np.arange(C.shape[0]).reshape(nx, ny)
-        rows, cols, lens = [], [], []
-        for dx, dy in ((1, 0), (0, 1), (1, 1), (1, -1)):
-            a = idx[max(0, -dx) : nx - max(0, dx), max(0, -dy) : ny - max(0, dy)].ravel()
-            b = (idx + dx * ny + dy)[max(0, -dx) : nx - max(0, dx), max(0, -dy) : ny - max(0, dy)].ravel()
-            ok = free[a] & free[b]
-            rows.append(a[ok])
-            cols.append(b[ok])
-            lens.append(np.full(int(ok.sum()), math.hypot(dx * (xs[1] - xs[0]), dy * (ys[1] - ys[0]))))
-        n = C.shape[0]
-        graph = coo_matrix((np.concatenate(lens), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))
-        self.cells = C
-        self.free = free
-        self.free_idx = np.flatnonzero(free)
-        self.shape = (nx, ny)
-        self.step = (xs[1] - xs[0] if nx > 1 else 1.0, ys[1] - ys[0] if ny > 1 else 1.0)
-        self.goal_cells = np.array([self._nearest(g) for g in goals])
-        self.fields = dijkstra(graph.tocsr(), directed=False, indices=self.goal_cells)
-
-    def _nearest(self, p: FloatArray) -> int:
-        i = min(max(round(float(p[0]) / self.step[0]), 0), self.shape[0] - 1)
-        j = min(max(round(float(p[1]) / self.step[1]), 0), self.shape[1] - 1)
-        c = i * self.shape[1] + j
-        if self.free[c]:
-            return c
-        cand = self.free_idx
-        return int(cand[np.argmin(np.hypot(*(self.cells[cand] - p).T))])
-
-    def distances(self, P: FloatArray) -> FloatArray:
-        """``(n,)`` path distance of robot ``j`` at ``P[j]`` to its goal."""
-        out = np.empty(P.shape[0])
-        for j, p in enumerate(P):
-            c = self._nearest(p)
-            out[j] = self.fields[j, c] + math.hypot(*(self.cells[c] - p))
-        return out
 
 
 def _spread_targets(

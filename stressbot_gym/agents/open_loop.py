@@ -16,15 +16,107 @@ re-exported here for old imports.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
+from dataclasses import fields
 from typing import Any, ClassVar
 
+from stressbot_gym.agents.registry import PolicyOptions, as_options, check_flag, option, options_dataclass
 from stressbot_gym.agents.scripted import NCPolicyBase, ScriptedPolicy
-from stressbot_gym.planning.nc import SCALE_FROM_N
-from stressbot_gym.planning.nc import SCALE_OPTIONS as NC_SCALE_OPTIONS
+from stressbot_gym.planning.nc import NC_SCALE_OPTIONS, SCALE_FROM_N
 from stressbot_gym.planning.plan import NCPlan
 from stressbot_gym.types import FloatArray
+from stressbot_gym.validation import check_positive
 
-__all__ = ["NCPlan", "OpenLoopNCPolicy", "PurelyOpenLoopNCPolicy", "ReplanningNCPolicy", "ScriptedPolicy"]
+__all__ = [
+    "REPLANNING_NC_SCALE",
+    "NCPlan",
+    "NCPlannerOptions",
+    "OpenLoopNCPolicy",
+    "PurelyOpenLoopNCPolicy",
+    "ReplanningNCOptions",
+    "ReplanningNCPolicy",
+    "ScriptedPolicy",
+]
+
+
+@options_dataclass
+class NCPlannerOptions(PolicyOptions):
+    """The options every NC planner has (:class:`stressbot_gym.agents.scripted.NCPolicyBase`): plan
+    length, solver, budgets.  :class:`ReplanningNCOptions` and :class:`stressbot_gym.agents.ncca.NCCAOptions`
+    extend it; the tables of every field are on the Planners page (docs/planners.md)."""
+
+    n_steps: int | None = option(None, "NC plan length k; `None`: the solver's default (8 n).", "steps")
+    solver: Callable[..., Any] | None = option(
+        None, "The NC solver; `None`: `stressbot_gym.planning.nc.solve_min_effort` (same signature)."
+    )
+    nc_options: Mapping[str, Any] = option(doc="Extra keywords for the solver.", factory=dict)
+    replan_tolerance: float = option(
+        1e-6,
+        "Deviation of the state from the plan's prediction that triggers a re-plan (the plan is re-rolled "
+        "with the env's own dynamics, so without contacts or noise the two agree to the last bit).",
+        "length units / rad",
+    )
+    max_steps: int | None = option(
+        None, "Step budget of an episode; `None`: the env's `max_episode_steps` (else 10,000).", "steps"
+    )
+    time_budget: float = option(
+        30.0, "Wall-time budget of an episode's `predict` calls; when it is used up the policy holds.", "s"
+    )
+    check_values: bool = option(
+        True,
+        "Check that each observation's values are the env's current state "
+        "(see `stressbot_gym.agents.scripted.ScriptedPolicy`).",
+    )
+
+    def __post_init__(self) -> None:
+        NCPlannerOptions._check_planner(self)
+
+    def _check_planner(self) -> None:
+        if self.n_steps is not None:
+            check_positive("n_steps", self.n_steps, integer=True)
+            object.__setattr__(self, "n_steps", int(self.n_steps))
+        if self.solver is not None and not callable(self.solver):
+            raise TypeError(
+                "solver must be callable like stressbot_gym.planning.nc.solve_min_effort, "
+                f"got {self.solver!r}"
+            )
+        if not isinstance(self.nc_options, Mapping):
+            raise TypeError(f"nc_options must be a mapping of solver keywords, got {self.nc_options!r}")
+        object.__setattr__(self, "nc_options", dict(self.nc_options))
+        check_positive("replan_tolerance", self.replan_tolerance)
+        object.__setattr__(self, "replan_tolerance", float(self.replan_tolerance))
+        if self.max_steps is not None:
+            check_positive("max_steps", self.max_steps, integer=True)
+            object.__setattr__(self, "max_steps", int(self.max_steps))
+        check_positive("time_budget", self.time_budget)
+        object.__setattr__(self, "time_budget", float(self.time_budget))
+        object.__setattr__(self, "check_values", check_flag("check_values", self.check_values))
+
+    def planner_kwargs(self) -> dict[str, Any]:
+        """The :class:`NCPlannerOptions` fields as :class:`~stressbot_gym.agents.scripted.NCPolicyBase`'s
+        keywords."""
+        return {f.name: getattr(self, f.name) for f in fields(NCPlannerOptions)}
+
+
+@options_dataclass
+class ReplanningNCOptions(NCPlannerOptions):
+    """Options of :class:`ReplanningNCPolicy` and :class:`PurelyOpenLoopNCPolicy`."""
+
+    replan_on_deviation: bool = option(
+        True,
+        "Re-plan when the state deviates from the plan; `False` replays the plan blindly "
+        "(`PurelyOpenLoopNCPolicy`, whose default it is).",
+    )
+
+    def __post_init__(self) -> None:
+        NCPlannerOptions._check_planner(self)
+        object.__setattr__(
+            self, "replan_on_deviation", check_flag("replan_on_deviation", self.replan_on_deviation)
+        )
+
+
+REPLANNING_NC_SCALE = ReplanningNCOptions(nc_options=NC_SCALE_OPTIONS)
+"""Preset ``scale`` of ``nc`` and ``nc-open-loop``: the solver's large-swarm settings
+(:data:`stressbot_gym.planning.nc.NC_SCALE_OPTIONS`) as ``nc_options`` (docs/presets.md)."""
 
 
 class ReplanningNCPolicy(NCPolicyBase):
@@ -38,69 +130,39 @@ class ReplanningNCPolicy(NCPolicyBase):
     collision in ``"stop"`` mode, or noise) it re-plans from the actual state, as it does when a plan ends
     short of the goals. Once at the goals, or when a budget is used up, it holds (``u = 0``).
 
-    Args:
-        env: a StressBot environment.
-        seed: seed of the policy's generator (it seeds each NC solve).
-        n_steps: plan length k passed to the solver; ``None`` uses the solver's default.
-        solver: the NC solver, default :func:`stressbot_gym.planning.nc.solve_min_effort` (same signature).
-        nc_options: extra keywords for the solver.
-        replan_tolerance: largest position [length units] or heading [rad] deviation from the plan
-            tolerated before re-planning (default 1e-6: the plan is re-rolled with the environment's
-            own dynamics, so without collisions or noise the two agree to the last bit).
-        replan_on_deviation: re-plan when the state deviates (default ``True``); ``False`` replays
-            the original plan blindly, as a purely open-loop controller
-            (:class:`PurelyOpenLoopNCPolicy`).
-        max_steps: step budget; default the environment's ``max_episode_steps`` (else 10,000).
-        time_budget: wall-time budget of all ``predict`` calls of an episode [s] (default 30).
-        check_values: see :class:`stressbot_gym.agents.scripted.ScriptedPolicy`.
+    Construct with ``ReplanningNCPolicy(env, seed, options)`` (a :class:`ReplanningNCOptions`), or with
+    its fields as keywords over it, ``ReplanningNCPolicy(env, seed, time_budget=60)``; the options are
+    listed on the Planners page (docs/planners.md).
 
     ``info``: ``planning_time, timed_out, status, n_steps, n_replans, n_nc_calls, n_nc_failures,
     nc_time, plan_travel`` (travel of each plan), ``first_plan_travel``, ``nc_errors``.
     """
 
     name = "nc"
-    PRESETS: ClassVar[dict[str, Mapping[str, Any]]] = {"scale": {"nc_options": NC_SCALE_OPTIONS}}
-    """Named option sets (``evaluate.py --policy-options nc:preset=scale``): NC's large-swarm settings
-    (:data:`stressbot_gym.planning.nc.SCALE_OPTIONS`)."""
+    OPTIONS: ClassVar[type[ReplanningNCOptions]] = ReplanningNCOptions
+    """The options dataclass (:func:`stressbot_gym.agents.registry.option_names` lists its fields)."""
+    PRESETS: ClassVar[dict[str, ReplanningNCOptions]] = {"scale": REPLANNING_NC_SCALE}
+    """Named option sets (``evaluate.py --policy-options nc:preset=scale``): :data:`REPLANNING_NC_SCALE`."""
     AUTO_PRESET: ClassVar[tuple[int, str] | None] = (SCALE_FROM_N, "scale")
     """The preset ``evaluate.py`` (:func:`stressbot_gym.agents.registry.policy_options`) uses when none is
-    given: ``scale``
-    from the solver's own threshold :data:`stressbot_gym.planning.nc.SCALE_FROM_N` on, where
-    :func:`~stressbot_gym.planning.nc.solve_min_effort` takes those settings by itself anyway (so
-    ``preset=none`` there is the same solve; ``nc_options={"scale": False}`` asks for the old one).
-    On held-out episodes with ``collision="pass"`` (the paper's minimum-effort setting) ``scale`` lost at
-    14 and 30 robots (4 and 10 % shorter, but slower) and won at 62 (3 of 4 planned within the 30 s
-    budget, the defaults none).  On the registered ids (``collision="stop"``) it never won: the defaults
-    finished more Random5 episodes (``nc`` 3 against 1 of 4, ``nc-open-loop`` 4 against 2) and Random14
-    ones (``nc-open-loop`` 3 against 1, ``nc`` none with either), and neither finished a Random30 one
-    (docs/presets.md)."""
+    given: ``scale`` from the solver's own threshold :data:`stressbot_gym.planning.nc.SCALE_FROM_N` on,
+    where :func:`~stressbot_gym.planning.nc.solve_min_effort` takes those settings by itself anyway (so
+    ``preset=none`` there is the same solve; ``nc_options={"scale": False}`` asks for the old one).  Why
+    this threshold: docs/presets.md."""
 
     def __init__(
-        self,
-        env: Any,
-        seed: int | None = None,
-        *,
-        n_steps: int | None = None,
-        solver: Callable[..., Any] | None = None,
-        nc_options: Mapping[str, Any] | None = None,
-        replan_tolerance: float = 1e-6,
-        replan_on_deviation: bool = True,
-        max_steps: int | None = None,
-        time_budget: float = 30.0,
-        check_values: bool = True,
+        self, env: Any, seed: int | None = None, options: ReplanningNCOptions | None = None, **overrides: Any
     ) -> None:
-        super().__init__(
-            env,
-            seed,
-            n_steps=n_steps,
-            solver=solver,
-            nc_options=nc_options,
-            replan_tolerance=replan_tolerance,
-            max_steps=max_steps,
-            time_budget=time_budget,
-            check_values=check_values,
-        )
-        self.replan_on_deviation = bool(replan_on_deviation)
+        opts = (
+            self._default_options() if options is None else as_options(ReplanningNCOptions, options)
+        ).replace(**overrides)
+        super().__init__(env, seed, **opts.planner_kwargs())
+        self.options = opts
+        self.replan_on_deviation = opts.replan_on_deviation
+
+    @classmethod
+    def _default_options(cls) -> ReplanningNCOptions:
+        return ReplanningNCOptions()
 
     def _act(self, positions: FloatArray, headings: FloatArray, goals: FloatArray) -> tuple[int, float]:
         if self._at_goals(positions, goals):
@@ -138,6 +200,6 @@ class PurelyOpenLoopNCPolicy(ReplanningNCPolicy):
 
     name = "nc-open-loop"
 
-    def __init__(self, env: Any, seed: int | None = None, **options: Any) -> None:
-        options.setdefault("replan_on_deviation", False)
-        super().__init__(env, seed, **options)
+    @classmethod
+    def _default_options(cls) -> ReplanningNCOptions:
+        return ReplanningNCOptions(replan_on_deviation=False)

@@ -70,6 +70,7 @@ from stressbot_gym.sim.groups import validate_groups
 from stressbot_gym.types import FloatArray, GroupMatrix, IntArray
 
 __all__ = [
+    "NC_SCALE_OPTIONS",
     "SCALE_FROM_N",
     "SCALE_OPTIONS",
     "NCOptions",
@@ -192,9 +193,9 @@ class NCOptions:
             with ``lp_insert`` (inserted steps would drive the capped robots).  ``None``
             (default): no caps.
         scale: which settings the options not given take.  ``None`` (default): by swarm size, the
-            large-swarm settings :data:`SCALE_OPTIONS` from :data:`SCALE_FROM_N` robots on when the
+            large-swarm settings :data:`NC_SCALE_OPTIONS` from :data:`SCALE_FROM_N` robots on when the
             solver draws its own sequences (no ``sequence`` given), else the defaults above.
-            ``True``: :data:`SCALE_OPTIONS` at any size; ``False``: the defaults above at any size
+            ``True``: :data:`NC_SCALE_OPTIONS` at any size; ``False``: the defaults above at any size
             (the solver before issue 30).  Options given explicitly always win over either set; with
             ``lead_room`` the set's ``lp_insert`` is left out (the two cannot be combined).
     """
@@ -229,15 +230,18 @@ class NCOptions:
     scale: bool | None = None
 
 
-SCALE_OPTIONS: dict[str, Any] = {"adjoint": True, "steps_per_robot": 6, "lp_rounds": 20, "lp_insert": True}
-"""``solve_min_effort(..., **SCALE_OPTIONS)``: the large-swarm settings of issue 14 (see
-``docs/scale.md``).  With ``lp_insert`` the plan's sequence grows (9 to 20 steps per robot instead of 6 on
-the benchmark): execute ``result.sequence``.  Since issue 30 the solver takes them by itself from
-:data:`SCALE_FROM_N` robots on (``scale=None``, :class:`NCOptions`); ``scale=False`` keeps the defaults,
-the baseline of ``benchmarks/scale.py``."""
+NC_SCALE_OPTIONS: dict[str, Any] = {"adjoint": True, "steps_per_robot": 6, "lp_rounds": 20, "lp_insert": True}
+"""``solve_min_effort(..., **NC_SCALE_OPTIONS)``: the solver's large-swarm settings (``docs/scale.md``).
+With ``lp_insert`` the plan's sequence grows (9 to 20 steps per robot instead of 6 on the benchmark):
+execute ``result.sequence``.  The solver takes them by itself from :data:`SCALE_FROM_N` robots on
+(``scale=None``, :class:`NCOptions`); ``scale=False`` keeps the defaults, the baseline of
+``benchmarks/scale.py``.  Not NC-CA's preset :data:`stressbot_gym.agents.ncca.NCCA_SCALE`."""
+
+SCALE_OPTIONS = NC_SCALE_OPTIONS
+"""Old name of :data:`NC_SCALE_OPTIONS` (the same dict)."""
 
 SCALE_FROM_N: int = 38
-"""Swarm size from which :func:`solve_min_effort` takes :data:`SCALE_OPTIONS` unless told otherwise
+"""Swarm size from which :func:`solve_min_effort` takes :data:`NC_SCALE_OPTIONS` unless told otherwise
 (``scale``).  On held-out cases (``benchmarks/nc_auto_scale.py``, docs/presets.md) they always travelled
 less (4 % at n = 14, 20 % at 30, 26-34 % from 38 to 126), but were faster only from about 38 robots on:
 in 13 of the 15 cases at n = 38, 46, 54, 62 and 126 (median time 0.70-1.03 times the defaults'),
@@ -257,7 +261,7 @@ def _settings(options: dict[str, Any], n_robots: int, own_sequences: bool) -> di
         scale = own_sequences and n_robots >= SCALE_FROM_N
     if not scale:
         return options
-    base = dict(SCALE_OPTIONS)
+    base = dict(NC_SCALE_OPTIONS)
     if options.get("lead_room") is not None:
         base.pop("lp_insert")  # inserted steps would drive the capped robots: lead_room wins
     return {**base, **options}
@@ -1070,7 +1074,7 @@ def solve_min_effort(
             ``clearance_weight``, ``clearance_samples``, ``clearance_box``, ``clearance_circles``,
             ``clearance_repairs``, ``clearance_hard``, ``clearance_hard_box``, ``lead_room``,
             ``scale``).  From :data:`SCALE_FROM_N` robots on, the options not given take
-            :data:`SCALE_OPTIONS` (``scale=False``: the defaults at any size).
+            :data:`NC_SCALE_OPTIONS` (``scale=False``: the defaults at any size).
 
     Returns:
         An :class:`NCResult`.  ``success`` is judged on the replay through

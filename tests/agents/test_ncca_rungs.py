@@ -14,8 +14,9 @@ from test_ncca import _check_episode  # tests/agents is on sys.path (pytest's ro
 
 import stressbot_gym  # noqa: F401  (registers the ids)
 from stressbot_gym.agents import OpenLoopNCPolicy, PurelyOpenLoopNCPolicy, ReplanningNCPolicy, registry
-from stressbot_gym.agents.ncca import PAPER_OPTIONS, NCCAPolicy, _GeodesicField, _spread_targets
+from stressbot_gym.agents.ncca import NCCA_PAPER, NCCAPolicy, _spread_targets
 from stressbot_gym.agents.replay import record_episode, replay
+from stressbot_gym.sim.paths import PathField
 
 
 @pytest.mark.parametrize(
@@ -25,7 +26,7 @@ from stressbot_gym.agents.replay import record_episode, replay
         ("StressBot-TwoRobots-v0", 3),
         ("StressBot-ThreeRobots-v0", 1),
         ("StressBot-ThreeRobots-v0", 4),
-        # Seeds on which the paper's version (PAPER_OPTIONS) timed out at the 200-step limit.
+        # Seeds on which the paper's version (NCCA_PAPER) timed out at the 200-step limit.
         ("StressBot-Random5Easy-v0", 0),
         ("StressBot-Random5Easy-v0", 2),
         ("StressBot-Random5Easy-v0", 5),
@@ -81,7 +82,7 @@ def test_a_swarm_whose_every_group_faces_a_contact_is_not_live():
 
 def test_paper_options_select_algorithm_1():
     env = gym.make("StressBot-Random5-v0")
-    policy = NCCAPolicy(env, seed=0, **PAPER_OPTIONS)
+    policy = NCCAPolicy(env, 0, NCCA_PAPER)
     assert policy.follow == "collision" and policy.n_candidates == 1 and policy.walk_candidates == 1
     assert not policy.stop_in_tolerance and policy.goal_slack == 0.0 and policy.wall_clearance == 0.0
     rec = record_episode(env, policy, seed=0, policy_seed=0)
@@ -120,13 +121,18 @@ def test_goal_potential_goes_around_obstacles():
     env.reset(seed=0)
     sc = env.unwrapped.scenario
     goals = np.array([[15.0, 13.0]] * sc.n_robots)
-    field = _GeodesicField(sc, goals, 0.2)
+    field = PathField(sc.arena_size, sc.robot_radius, sc.obstacles, sc.polygons, spacing=0.2)
     behind = np.array([[6.5, 13.0]] * sc.n_robots)  # the obstacle of radius 2 at (10, 13) in between
     straight = np.hypot(*(behind - goals).T)
-    assert np.all(field.distances(behind) > straight + 0.5)
-    assert np.all(field.distances(goals) < 0.2)
+    assert np.all(field.grid_distances(behind, goals) > straight + 0.5)
+    assert np.all(field.grid_distances(goals, goals) < 0.2)
     clear = np.array([[15.0, 17.0]] * sc.n_robots)  # nothing in between: about the straight line
-    np.testing.assert_allclose(field.distances(clear), 4.0, atol=0.3)
+    np.testing.assert_allclose(field.grid_distances(clear, goals), 4.0, atol=0.3)
+    # The policy's potential is that field's: summed distance to the tolerance discs.
+    policy = NCCAPolicy(env, seed=0)
+    tol = float(sc.goal_tolerance)
+    expected = np.maximum(field.grid_distances(behind, goals) - tol, 0.0).sum()
+    assert policy._potential(behind, goals) == expected
 
 
 @pytest.mark.parametrize(
