@@ -113,7 +113,8 @@ def check_flag(name: str, value: Any) -> bool:
 
 def options_dataclass(cls: type[_O]) -> type[_O]:
     """Make ``cls`` (a :class:`PolicyOptions` subclass) a frozen, slotted dataclass whose constructor
-    refuses an unknown keyword with a ``ValueError`` naming the nearest option."""
+    refuses an unknown keyword with a ``ValueError`` naming the nearest option, and which refuses any
+    assignment with ``dataclasses.FrozenInstanceError``."""
     made = dataclasses.dataclass(frozen=True, slots=True)(cls)
     init = made.__init__
 
@@ -122,7 +123,14 @@ def options_dataclass(cls: type[_O]) -> type[_O]:
         check_option_names(made.__name__, kwargs, made.field_names())
         init(self, *args, **kwargs)
 
+    def __setattr__(self: Any, name: str, value: Any) -> None:
+        # The dataclass's own frozen __setattr__ reaches the class it replaced for non-fields (slots).
+        what = "field" if name in made.field_names() else "new attribute"
+        raise dataclasses.FrozenInstanceError(f"cannot assign to {what} {name!r} of a frozen {made.__name__}")
+
     made.__init__ = __init__  # type: ignore[method-assign]
+    made.__setattr__ = __setattr__  # type: ignore[method-assign,assignment]
+    made.__delattr__ = lambda self, name: __setattr__(self, name, None)  # type: ignore[method-assign,assignment]
     return made
 
 

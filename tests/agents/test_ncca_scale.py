@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import stressbot_gym  # noqa: F401  (registers the ids)
-from stressbot_gym.agents.ncca import SCALE_OPTIONS, SUBGOAL_OPTIONS, NCCAPolicy, _spread_targets
+from stressbot_gym.agents.ncca import NCCA_SCALE, NCCA_SUBGOAL, NCCAPolicy, _spread_targets
 from stressbot_gym.agents.replay import record_episode, replay
 from stressbot_gym.planning.nc import solve_min_effort
 from stressbot_gym.planning.plan import NCPlan
@@ -21,7 +21,7 @@ def test_subgoals_keep_every_target_within_reach_of_its_robot():
         return solve_min_effort(starts, headings, goals, groups, **kw)
 
     env = gym.make("StressBot-Random30-v0")
-    policy = NCCAPolicy(env, seed=0, solver=recording, **{**SCALE_OPTIONS, "subgoal": 2.0})
+    policy = NCCAPolicy(env, 0, NCCA_SCALE, solver=recording, subgoal=2.0)
     record_episode(env, policy, seed=0, policy_seed=0, max_steps=3)
     assert calls
     for P, T in calls:
@@ -38,7 +38,7 @@ def test_subgoal_must_be_positive():
 @pytest.mark.slow
 def test_scale_variant_on_random5_is_collision_free_and_reaches_the_goals():
     env = gym.make("StressBot-Random5-v0")
-    policy = NCCAPolicy(env, seed=1, **SCALE_OPTIONS)
+    policy = NCCAPolicy(env, 1, NCCA_SCALE)
     rec = record_episode(env, policy, seed=1, policy_seed=1)
     res = replay(env.unwrapped.scenario, rec.starts, rec.headings, rec.goals, rec.actions)
     assert res.collision_free and res.success and rec.terminated
@@ -49,7 +49,7 @@ def test_scale_variant_solves_a_14_robot_case_collision_free():
     # A large-swarm case in the suite (issue 14).  The budget is generous so that a loaded machine
     # cannot change the episode.
     env = gym.make("StressBot-Random14-v0")
-    policy = NCCAPolicy(env, seed=2, **{**SCALE_OPTIONS, "time_budget": 600.0})
+    policy = NCCAPolicy(env, 2, NCCA_SCALE, time_budget=600.0)
     rec = record_episode(env, policy, seed=2, policy_seed=2)
     res = replay(env.unwrapped.scenario, rec.starts, rec.headings, rec.goals, rec.actions)
     assert rec.terminated and res.success and res.collision_free
@@ -94,8 +94,8 @@ def test_clearance_plans_are_followed_further_than_plain_ones():
     # that cross fewer paths need fewer re-plans for the same number of steps.
     env = gym.make("StressBot-Random30-v0")
     steps, calls = {}, {}
-    for name, options in (("plain", {**SCALE_OPTIONS, "plan_clearance": None}), ("clear", SCALE_OPTIONS)):
-        policy = NCCAPolicy(env, seed=0, **{**options, "time_budget": 600.0})
+    for name, options in (("plain", NCCA_SCALE.replace(plan_clearance=None)), ("clear", NCCA_SCALE)):
+        policy = NCCAPolicy(env, 0, options, time_budget=600.0)
         rec = record_episode(env, policy, seed=0, policy_seed=0, max_steps=150)
         res = replay(env.unwrapped.scenario, rec.starts, rec.headings, rec.goals, rec.actions)
         assert res.collision_free
@@ -105,8 +105,8 @@ def test_clearance_plans_are_followed_further_than_plain_ones():
 
 
 def test_subgoal_options_stay_selectable():
-    assert SUBGOAL_OPTIONS["subgoal"] == 3.0 and "plan_clearance" not in SUBGOAL_OPTIONS
-    assert SCALE_OPTIONS["plan_clearance"] > 0
+    assert NCCA_SUBGOAL.subgoal == 3.0 and NCCA_SUBGOAL.plan_clearance is None
+    assert NCCA_SCALE.plan_clearance > 0
 
 
 def test_lead_room_is_the_free_drive_along_each_heading():
@@ -140,7 +140,7 @@ def test_lead_margin_passes_the_room_to_nc():
         return solve_min_effort(starts, headings, goals, groups, **kw)
 
     env = gym.make("StressBot-Random14-v0")
-    policy = NCCAPolicy(env, seed=0, solver=recording, **SCALE_OPTIONS)
+    policy = NCCAPolicy(env, 0, NCCA_SCALE, solver=recording)
     record_episode(env, policy, seed=0, policy_seed=0, max_steps=2)
     assert seen and all(r is not None and len(r) == 14 for r in seen)
     assert "lead_room" not in policy.nc_options  # per solve, never kept
@@ -153,7 +153,7 @@ def test_intermediate_subgoals_are_spread_apart():
     _, info = env.reset(seed=0)
     sc = env.unwrapped.scenario
     R = float(sc.robot_radius)
-    policy = NCCAPolicy(env, seed=0, **SCALE_OPTIONS)
+    policy = NCCAPolicy(env, 0, NCCA_SCALE)
     sub = policy.subgoal
     G = info["goals"]
     # Two robots whose straight-line sub-goals coincide, both far from their goals.

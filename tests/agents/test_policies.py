@@ -195,13 +195,14 @@ def test_option_names_are_the_constructors_data_options():
 
 
 def test_presets_expand_and_given_options_win():
-    from stressbot_gym.agents.ncca import SCALE_OPTIONS
+    from stressbot_gym.agents.ncca import NCCA_SCALE
 
+    SCALE_OPTIONS = NCCA_SCALE.changes()
     assert registry.policy_options("ncca", {"preset": "scale"}) == SCALE_OPTIONS
     assert registry.policy_options("ncca", {"preset": "scale", "subgoal": 2.0})["subgoal"] == 2.0
     assert registry.policy_options("mpc", {"preset": "scale"}) == SCALE_OPTIONS
     nc = registry.policy_options("nc", {"preset": "scale"})
-    from stressbot_gym.planning.nc import SCALE_OPTIONS as NC_SCALE
+    from stressbot_gym.planning.nc import NC_SCALE_OPTIONS as NC_SCALE
 
     assert nc == {"nc_options": NC_SCALE}
     with pytest.raises(ValueError, match="policy random has no preset 'scale'; its presets: none"):
@@ -209,8 +210,10 @@ def test_presets_expand_and_given_options_win():
 
 
 def test_ncca_takes_its_scale_preset_from_14_robots_unless_told_otherwise():
-    from stressbot_gym.agents.ncca import SCALE_OPTIONS
+    from stressbot_gym.agents.ncca import NCCA_SCALE
     from stressbot_gym.evaluation.sweep import make_policy
+
+    SCALE_OPTIONS = NCCA_SCALE.changes()
 
     assert [registry.auto_preset("ncca", n) for n in (5, 13, 14, 254)] == [None, None, "scale", "scale"]
     assert registry.auto_preset("mpc", 13) is None and registry.auto_preset("nc", 30) is None
@@ -229,8 +232,8 @@ def test_ncca_takes_its_scale_preset_from_14_robots_unless_told_otherwise():
 
 
 def test_nc_takes_its_scale_preset_where_the_solver_takes_its_scale_settings():
+    from stressbot_gym.planning.nc import NC_SCALE_OPTIONS as NC_SCALE
     from stressbot_gym.planning.nc import SCALE_FROM_N
-    from stressbot_gym.planning.nc import SCALE_OPTIONS as NC_SCALE
 
     for name in ("nc", "nc-open-loop"):
         assert registry.auto_preset(name, SCALE_FROM_N - 1) is None

@@ -134,3 +134,30 @@ def test_bad_arguments_are_refused(kwargs: dict, match: str) -> None:
 def test_query_shapes_must_agree(field: PathField) -> None:
     with pytest.raises(ValueError, match="share a shape"):
         field.query(np.zeros((3, 2)), np.zeros((2, 2)))
+
+
+def test_grid_distances_are_the_grids_dijkstra_lengths() -> None:
+    open_field = PathField((10.0, 10.0), R, spacing=1.0)
+    goal = np.array([[5.0, 5.0]])
+    assert open_field.grid_distances(np.array([[8.0, 5.0]]), goal)[0] == 3.0
+    assert open_field.grid_distances(np.array([[8.0, 8.0]]), goal)[0] == pytest.approx(3.0 * math.sqrt(2.0))
+    # No any-angle shortening: one diagonal and two straight steps, where query() has the straight line.
+    off = np.array([[8.0, 6.0]])
+    assert open_field.grid_distances(off, goal)[0] == pytest.approx(2.0 + math.sqrt(2.0))
+    assert open_field.query(off, goal)[0][0] == pytest.approx(math.hypot(3.0, 1.0))
+    # A point half-way between cells goes to the even one (x = 2), then straight to the point.
+    assert open_field.grid_distances(np.array([[2.5, 5.0]]), goal)[0] == 3.5
+    # One table per goal, cached: a second goal, and the first again, change nothing.
+    P = np.array([[1.0, 1.0], [9.0, 2.0]])
+    G = np.array([[5.0, 5.0], [1.0, 9.0]])
+    first = open_field.grid_distances(P, G)
+    np.testing.assert_array_equal(open_field.grid_distances(P[::-1], G[::-1]), first[::-1])
+
+
+def test_grid_distances_go_around_obstacles(field: PathField) -> None:
+    goal = np.array([[15.0, 13.0]])
+    behind = np.array([[5.0, 13.0]])  # the circle of radius 2 at (10, 13) in between
+    grid = field.grid_distances(behind, goal)[0]
+    assert grid > 10.0 + 0.5 and grid >= field.query(behind, goal)[0][0] - 1e-9
+    with pytest.raises(ValueError, match="share a shape"):
+        field.grid_distances(np.zeros((3, 2)), np.zeros((2, 2)))
