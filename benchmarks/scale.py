@@ -187,9 +187,7 @@ def parse_variant(text: str, kind: str = "nc") -> tuple[str, Method]:
             raise SystemExit(f"scale.py: error: {flag} item {item!r} is not key=value")
     if kind == "nc":
         return name, Method("nc", lambda: dict(options), f"NC with {options}")
-    import inspect
-
-    from stressbot_gym.agents.ncca import NCCAPolicy
+    from stressbot_gym.agents.ncca import NCCAOptions
     from stressbot_gym.planning.nc import NCOptions
 
     base_name = options.pop("base", "ncca-scale")
@@ -198,7 +196,7 @@ def parse_variant(text: str, kind: str = "nc") -> tuple[str, Method]:
         raise SystemExit(f"scale.py: error: {flag} {name}: base must be one of {ncca}, got {base_name!r}")
     base_options = METHODS[base_name].options
     nc = {k[3:]: options.pop(k) for k in [k for k in options if k.startswith("nc.")]}
-    known = set(inspect.signature(NCCAPolicy.__init__).parameters) - {"self", "env", "seed"}
+    known = set(NCCAOptions.field_names())
     unknown = sorted(set(options) - known) + sorted(
         f"nc.{k}" for k in set(nc) - set(NCOptions.__dataclass_fields__)
     )

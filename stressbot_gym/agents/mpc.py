@@ -230,7 +230,7 @@ class MPCPolicy(NCCAPolicy):
     """The options dataclass (:func:`stressbot_gym.agents.registry.option_names` lists its keywords)."""
     AUTO_PRESET: ClassVar[tuple[int, str] | None] = (14, "scale")
     """The preset ``evaluate.py`` (:func:`stressbot_gym.agents.registry.policy_options`) uses from 14 robots
-    on when none is given: NC-CA's ``scale``, at NC-CA's threshold (measured on exact robots; for noisy
+    on when none is given: NC-CA's ``scale``, at NC-CA's threshold (chosen on exact robots; for noisy
     large swarms the threshold is open, docs/presets.md)."""
 
     def __init__(
