@@ -224,3 +224,121 @@ def test_registered_ids_are_registered() -> None:
 
     for env_id in [*stressbot_gym.registered_ids(), *adapter_ids()]:
         assert gym.spec(env_id) is not None
+
+
+# --------------------------------------------------------------------------- every layer, every edge
+LAYERS: tuple[tuple[str, ...], ...] = (
+    ("types",),
+    ("limits",),
+    ("validation",),
+    ("io",),
+    ("usage",),
+    ("model_files",),
+    ("sim",),
+    ("planning",),
+    ("analysis",),
+    ("verification",),
+    ("scenarios",),
+    ("batched",),
+    ("render",),
+    ("envs", "wrappers"),
+    ("options", "structured", "features"),
+    ("registration", ""),
+    ("integrations",),
+    ("evaluation",),
+    ("training",),
+    ("agents",),
+    ("commands", "__main__"),
+)
+"""The package's units, bottom to top: a unit is a sub-package or a top-level module (``""`` is the
+package's own ``__init__``, which registers the ids).  A module may import its own unit and the units
+below it, never one above; docs/architecture.md draws the same stack."""
+RANK = {unit: rank for rank, units in enumerate(LAYERS) for unit in units}
+GYMNASIUM_FREE = (
+    "types", "limits", "validation", "io", "usage", "sim", "planning", "analysis",
+    "verification", "scenarios", "batched", "render",
+)  # fmt: skip
+
+
+def _name(path: Path) -> str:
+    parts = path.relative_to(ROOT).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+MODULES = {_name(p): p for p in _modules(PKG)}
+
+
+def _resolve(target: str) -> str | None:
+    """The package module ``target`` names (an attribute's module for ``pkg.attr``), or None if outside."""
+    while target and target not in MODULES:
+        if "." not in target:
+            return None
+        target = target.rsplit(".", 1)[0]
+    return target or None
+
+
+def _edges(path: Path) -> set[str]:
+    """The package modules ``path`` imports; ``from pkg import mod`` names ``pkg.mod``, not ``pkg``."""
+    targets: set[str] = set()
+    for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+        if isinstance(node, ast.Import):
+            targets.update(a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.module:
+            for a in node.names:
+                sub = f"{node.module}.{a.name}"
+                targets.add(sub if sub in MODULES else node.module)
+    return {m for m in (_resolve(t) for t in targets if t.startswith("stressbot_gym")) if m}
+
+
+def _unit(module: str) -> str:
+    parts = module.split(".")
+    return parts[1] if len(parts) > 1 else ""
+
+
+def test_every_module_has_a_layer() -> None:
+    assert not sorted(m for m in MODULES if _unit(m) not in RANK)
+
+
+@pytest.mark.parametrize("module", sorted(MODULES), ids=str)
+def test_imports_never_run_upward(module: str) -> None:
+    own = RANK[_unit(module)]
+    upward = sorted(t for t in _edges(MODULES[module]) if RANK[_unit(t)] > own)
+    assert not upward, f"{module} (layer {_unit(module) or 'stressbot_gym'}) imports {upward} from above it"
+
+
+def test_no_import_cycles() -> None:
+    # Every import counts, lazy ones inside functions too: a cycle hidden in a function is still one.
+    graph = {m: sorted(_edges(p) - {m}) for m, p in MODULES.items()}
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    cycles: list[list[str]] = []
+
+    def visit(v: str) -> None:  # Tarjan's strongly connected components
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        for w in graph[v]:
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                cycles.append(sorted(comp))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    assert not cycles, f"import cycles: {cycles}"
+
+
+@pytest.mark.parametrize("module", sorted(m for m in MODULES if _unit(m) in GYMNASIUM_FREE), ids=str)
+def test_the_simulation_layers_import_no_gymnasium(module: str) -> None:
+    assert not _hits(MODULES[module], ("gymnasium", "stable_baselines3", "sb3_contrib"))
