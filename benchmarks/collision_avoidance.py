@@ -1,9 +1,9 @@
 """Reproduce the paper's collision-avoidance results: Tables II and III, the composition RRT, Figs. 3-4.
 
-    .venv/bin/python benchmarks/collision_avoidance.py                 # full run (200 cases per table)
-    .venv/bin/python benchmarks/collision_avoidance.py --quick         # smoke run (a few minutes)
-    .venv/bin/python benchmarks/collision_avoidance.py --cases 50 --resume --workers 2
-    .venv/bin/python benchmarks/collision_avoidance.py --backend ray --ray-address auto   # on a Ray cluster
+    .venv/bin/python -m benchmarks.collision_avoidance                 # full run (200 cases per table)
+    .venv/bin/python -m benchmarks.collision_avoidance --quick         # smoke run (a few minutes)
+    .venv/bin/python -m benchmarks.collision_avoidance --cases 50 --resume --workers 2
+    .venv/bin/python -m benchmarks.collision_avoidance --backend ray --ray-address auto   # on a Ray cluster
 
 Sections (``--sections``, default all):
 
@@ -38,24 +38,21 @@ was once measured 8x slower per solve (0.56 s vs. 0.07 s); on an idle machine it
 
 from __future__ import annotations
 
-import os
+import argparse
+import math
+import sys
+import time
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
 
-for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(_var, "1")
+from benchmarks import harness
 
-import argparse  # noqa: E402
-import math  # noqa: E402
-import statistics  # noqa: E402
-import sys  # noqa: E402
-import time  # noqa: E402
-from collections.abc import Iterable, Sequence  # noqa: E402
-from dataclasses import dataclass  # noqa: E402
-from pathlib import Path  # noqa: E402
-from typing import Any  # noqa: E402
+harness.pin_blas_threads()
 
 import gymnasium as gym  # noqa: E402
 import numpy as np  # noqa: E402
-from tqdm import tqdm  # noqa: E402
 
 import stressbot_gym  # noqa: E402, F401  (registers the ids)
 from stressbot_gym.agents.ncca import NCCAPolicy  # noqa: E402
@@ -63,9 +60,6 @@ from stressbot_gym.agents.open_loop import OpenLoopNCPolicy  # noqa: E402
 from stressbot_gym.agents.replay import EpisodeRecord, replay  # noqa: E402
 from stressbot_gym.agents.replay import record_episode as replay_record  # noqa: E402
 from stressbot_gym.agents.rrt import CompositionRRTPolicy  # noqa: E402
-from stressbot_gym.evaluation.backends import BackendError, add_backend_arguments, backend_from_args  # noqa: E402
-from stressbot_gym.io import append_csv_row  # noqa: E402
-from stressbot_gym.io import read_csv_rows as read_rows  # noqa: E402
 
 RANDOM5 = "StressBot-Random5-v0"
 OBSTACLES = ("StressBot-ObstaclesA-v0", "StressBot-ObstaclesB-v0")
@@ -172,16 +166,9 @@ def run_task(task: Task) -> dict[str, Any]:
     }
 
 
-# -------------------------------------------------------------------------------------------- CSV
-
-
 def record_episode(env: Any, policy: Any, seed: int) -> EpisodeRecord:
     """One episode through the shared runner, with the policy reseeded by the episode's seed."""
     return replay_record(env, policy, seed=seed, policy_seed=seed)
-
-
-def append_row(path: Path, row: dict[str, Any]) -> None:
-    append_csv_row(path, row, FIELDS)
 
 
 # -------------------------------------------------------------------------------------------- tables
@@ -193,27 +180,23 @@ def _f(rows: Iterable[dict[str, str]], key: str) -> list[float]:
 
 def _stats(rows: Sequence[dict[str, str]]) -> dict[str, float]:
     t = _f(rows, "planning_time")
-    mean_t = statistics.fmean(t) if t else math.nan
+    mean_t = harness.mean(t) if t else math.nan
     trav = _f(rows, "travel")
     ok = [int(r["replay_ok"]) for r in rows]
     return {
         "n": len(rows),
-        "travel": statistics.fmean(trav) if trav else math.nan,
+        "travel": harness.mean(trav) if trav else math.nan,
         "min_travel": min(trav) if trav else math.nan,
         "time": mean_t,
-        "median_time": statistics.median(t) if t else math.nan,
-        "timeout": statistics.fmean([int(r["timed_out"]) for r in rows]) if rows else math.nan,
-        "timeout_15x": statistics.fmean([x > 15.0 * mean_t for x in t]) if t else math.nan,
-        "ok": statistics.fmean(ok) if ok else math.nan,
-        "collision_free": statistics.fmean([r["replay_collisions"] == "0" for r in rows])
-        if rows
-        else math.nan,
-        "collisions": statistics.fmean(_f(rows, "env_collisions")) if rows else math.nan,
-        "with_collisions": statistics.fmean([float(r["env_collisions"]) > 0 for r in rows])
-        if rows
-        else math.nan,
+        "median_time": harness.median(t) if t else math.nan,
+        "timeout": harness.mean([int(r["timed_out"]) for r in rows]) if rows else math.nan,
+        "timeout_15x": harness.mean([x > 15.0 * mean_t for x in t]) if t else math.nan,
+        "ok": harness.mean(ok) if ok else math.nan,
+        "collision_free": harness.mean([r["replay_collisions"] == "0" for r in rows]) if rows else math.nan,
+        "collisions": harness.mean(_f(rows, "env_collisions")) if rows else math.nan,
+        "with_collisions": harness.mean([float(r["env_collisions"]) > 0 for r in rows]) if rows else math.nan,
         "replay_collisions": sum(int(r["replay_collisions"]) for r in rows),
-        "steps": statistics.fmean(_f(rows, "n_steps")) if rows else math.nan,
+        "steps": harness.mean(_f(rows, "n_steps")) if rows else math.nan,
         "max_steps": max(_f(rows, "n_steps")) if rows else math.nan,
     }
 
@@ -314,7 +297,7 @@ def table_rrt(rows: list[dict[str, str]], budget: float) -> str:
             continue
         s = _stats(sel)
         succ = [r for r in sel if r["replay_ok"] == "1"]
-        trav = statistics.fmean(_f(succ, "travel")) if succ else math.nan
+        trav = harness.mean(_f(succ, "travel")) if succ else math.nan
         lines.append(f"{label:22}{s['n']:>7}{s['ok']:>9.2f}{trav:>10.1f}{s['time']:>10.2f}{s['steps']:>8.0f}")
     lines.append("(travel over the successful cases; time = planning wall time including time-outs)")
     return "\n".join(lines)
@@ -361,11 +344,7 @@ def _draw(ax: Any, scenario: Any, P: np.ndarray, goals: np.ndarray, title: str) 
 
 
 def figures(out: Path, rrt_budget: float, case: int = 0) -> list[Path]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = harness.pyplot()
     paths = []
     fig, axes = plt.subplots(1, 2, figsize=(9, 4.6))
     for ax, (name, label) in zip(
@@ -376,9 +355,7 @@ def figures(out: Path, rrt_budget: float, case: int = 0) -> list[Path]:
         _draw(ax, sc, P, rec.goals, f"({'ab'[name == 'ncca']}) {label}: travel {rec.travel:.1f}, {status}")
     fig.suptitle(f"Fig. 3: collision-free trajectories, {RANDOM5} case {case} (o start, * goal)", fontsize=10)
     fig.tight_layout()
-    paths.append(out / "fig3_rrt_vs_ncca.png")
-    fig.savefig(paths[-1], dpi=130)
-    plt.close(fig)
+    paths.append(harness.save_figure(fig, out / "fig3_rrt_vs_ncca.png", dpi=130))
 
     fig, axes = plt.subplots(1, 2, figsize=(9, 4.6))
     for ax, env_id, tag in zip(axes, OBSTACLES, "ab", strict=True):
@@ -386,9 +363,7 @@ def figures(out: Path, rrt_budget: float, case: int = 0) -> list[Path]:
         _draw(ax, sc, P, rec.goals, f"({tag}) {env_id}: travel {rec.travel:.1f}, {rec.n_steps} steps")
     fig.suptitle(f"Fig. 4: NC-CA in the obstacle environments, case {case}", fontsize=10)
     fig.tight_layout()
-    paths.append(out / "fig4_obstacles.png")
-    fig.savefig(paths[-1], dpi=130)
-    plt.close(fig)
+    paths.append(harness.save_figure(fig, out / "fig4_obstacles.png", dpi=130))
     return paths
 
 
@@ -414,7 +389,12 @@ def build_tasks(args: argparse.Namespace) -> list[Task]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = harness.parser(
+        __doc__,
+        full_doc=True,
+        quick="10 cases per table, 2 RRT cases of 10 s",
+        out="results/collision_avoidance",
+    )
     ap.add_argument("--cases", type=int, default=200, help="Table II cases (env seeds 0..N-1), default 200")
     ap.add_argument(
         "--obstacle-cases", type=int, default=None, help="Table III cases per environment (default --cases)"
@@ -422,10 +402,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--rrt-cases", type=int, default=5, help="Table II cases given to the composition RRT")
     ap.add_argument("--rrt-budget", type=float, default=120.0, help="RRT search budget per case [s]")
     ap.add_argument("--sections", nargs="+", choices=SECTIONS, default=list(SECTIONS))
-    ap.add_argument("--quick", action="store_true", help="10 cases per table, 2 RRT cases of 10 s")
-    ap.add_argument("--out", type=Path, default=Path("results/collision_avoidance"))
     ap.add_argument("--resume", action="store_true", help="skip cases already in <out>/cases.csv")
-    add_backend_arguments(ap, "processes (the machine is shared)")
+    harness.add_backend_arguments(ap, "processes (the machine is shared)")
     args = ap.parse_args(argv)
     if args.quick:
         args.cases, args.rrt_cases, args.rrt_budget = min(args.cases, 10), min(args.rrt_cases, 2), 10.0
@@ -433,23 +411,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         args.obstacle_cases = args.cases
     if min(args.cases, args.obstacle_cases, args.rrt_cases) < 0 or args.rrt_budget <= 0:
         ap.error("case counts must be >= 0 and --rrt-budget > 0")
-    try:
-        backend = backend_from_args(args)
-    except (ValueError, BackendError) as e:
-        ap.error(str(e))
-    args.out.mkdir(parents=True, exist_ok=True)
-    csv_path = args.out / "cases.csv"
-    if csv_path.exists() and not args.resume:
+    backend = harness.backend_or_exit(ap, args)
+    csv_path = harness.out_dir(args.out) / "cases.csv"
+    if csv_path.exists() and not args.resume:  # an earlier run's cases are kept aside, not overwritten
         csv_path.rename(csv_path.with_suffix(f".{time.strftime('%Y%m%d-%H%M%S')}.csv"))
-    done = {(r["section"], r["env_id"], r["case"], r["policy"]) for r in read_rows(csv_path)}
-    tasks = [t for t in build_tasks(args) if t.key not in done]
-    print(f"{len(tasks)} cases to run ({len(done)} already in {csv_path}); {backend.describe()}", flush=True)
+    log = harness.ResultRows(csv_path, lambda r: (r["section"], r["env_id"], r["case"], r["policy"]), FIELDS)
+    tasks = [t for t in build_tasks(args) if t.key not in log]
+    print(f"{len(tasks)} cases to run ({len(log)} already in {csv_path}); {backend.describe()}", flush=True)
     t0 = time.perf_counter()
-    with backend, tqdm(total=len(tasks), unit="case", dynamic_ncols=True) as bar:
-        for row in backend.map_unordered(run_task, [(t,) for t in tasks]):
-            append_row(csv_path, row)
-            bar.update()
-    rows = read_rows(csv_path)
+    with backend:
+        for row in harness.run_tasks(backend, run_task, [(t,) for t in tasks], unit="case"):
+            log.add(row)
+    rows = log.rows
     report = []
     if "table2" in args.sections:
         report.append(table2(rows))
@@ -460,13 +433,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     if "figures" in args.sections:
         paths = figures(args.out, args.rrt_budget)
         report.append("figures: " + ", ".join(str(p) for p in paths))
-    command = "python benchmarks/collision_avoidance.py " + " ".join(sys.argv[1:] if argv is None else argv)
+    command = "python -m benchmarks.collision_avoidance " + " ".join(sys.argv[1:] if argv is None else argv)
     report.append(f"command: {command}\nwall time of this run: {time.perf_counter() - t0:.0f} s")
     text = "\n\n".join(report)
     print("\n" + text)
-    (args.out / "tables.txt").write_text(text + "\n")
+    harness.write_text(args.out / "tables.txt", text + "\n")
     return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    raise SystemExit(main())

@@ -1,8 +1,8 @@
 """Steps per second of ``env.unwrapped.step`` with collisions on, and memory over 10^6 steps.
 
-    .venv/bin/python benchmarks/env_step.py            # full run (about 3 minutes)
-    .venv/bin/python benchmarks/env_step.py --ratio    # only the CartPole ratio (about 30 s)
-    .venv/bin/python benchmarks/env_step.py --quick    # smoke run
+    .venv/bin/python -m benchmarks.env_step            # full run (about 3 minutes)
+    .venv/bin/python -m benchmarks.env_step --ratio    # only the CartPole ratio (about 30 s)
+    .venv/bin/python -m benchmarks.env_step --quick    # smoke run
 
 First, the ratio to CartPole (issue #25, goal >= 0.2): ``StressBot-Random5-v0`` and ``CartPole-v1``
 (both ``gym.make(id).unwrapped``, random actions from their own seeded action spaces, reset on
@@ -19,15 +19,16 @@ machine, with flat memory.  Medians over repeats (the machines are noisy).
 
 from __future__ import annotations
 
-import argparse
 import resource
-import statistics
 import time
+from collections.abc import Sequence
 
 import gymnasium as gym
 import numpy as np
 
 import stressbot_gym  # noqa: F401  (registers the ids)
+from benchmarks import harness
+from benchmarks.harness import Column
 from stressbot_gym.envs import StressBotEnv
 
 
@@ -72,43 +73,56 @@ def cartpole_ratio(n_steps: int, repeats: int) -> None:
     cart = gym.make("CartPole-v1").unwrapped
     for env in (ours, cart):
         rate_of(env, min(n_steps, 2_000), seed=0)  # warm-up (and the kernels' first call)
-    pairs = [(rate_of(ours, n_steps, s), rate_of(cart, n_steps, s)) for s in range(repeats)]
-    ratios = [a / b for a, b in pairs]
-    print(f"{'env.unwrapped.step':<24} {'steps/s (median)':>17} {'min':>9} {'max':>9}")
-    for name, rates in zip(("StressBot-Random5-v0", "CartPole-v1"), zip(*pairs, strict=True), strict=True):
-        print(f"{name:<24} {statistics.median(rates):>17,.0f} {min(rates):>9,.0f} {max(rates):>9,.0f}")
-    print(
-        f"ratio Random5 / CartPole: {statistics.median(ratios):.3f} (median of {repeats}; "
-        f"{min(ratios):.3f} - {max(ratios):.3f}; goal >= 0.2)\n"
+    rates = harness.alternate(
+        {
+            "StressBot-Random5-v0": lambda s: rate_of(ours, n_steps, s),
+            "CartPole-v1": lambda s: rate_of(cart, n_steps, s),
+        },
+        repeats,
     )
+    ratios = [a / b for a, b in zip(*rates.values(), strict=True)]
+    table = harness.Columns(
+        Column("env.unwrapped.step", 24, align="<"),
+        Column("steps/s (median)", 17, ",.0f"),
+        Column("min", 9, ",.0f"),
+        Column("max", 9, ",.0f"),
+    )
+    table.print_header()
+    for name, rs in rates.items():
+        table.print_row(name, harness.median(rs), min(rs), max(rs))
+    note = f"median of {repeats}; {min(ratios):.3f} - {max(ratios):.3f}; goal >= 0.2"
+    print(harness.ratio_line("ratio Random5 / CartPole", harness.median(ratios), ".3f", note=note) + "\n")
 
 
 def rss_mib() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--quick", action="store_true", help="few steps, for a smoke run")
+def main(argv: Sequence[str] | None = None) -> int:
+    """Command-line entry point (see the module docstring); returns the exit status."""
+    ap = harness.parser(__doc__, full_doc=True, repeats=5, quick="few steps, for a smoke run")
     ap.add_argument("--ratio", action="store_true", help="only the ratio to CartPole")
-    ap.add_argument("--repeats", type=int, default=5)
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
     cartpole_ratio(1_000 if args.quick else 20_000, 1 if args.quick else max(args.repeats, 7))
     if args.ratio:
-        return
+        return 0
     sizes = (6, 30, 62, 254)
     goal = {6: 20_000, 254: 1_000}
-    print(f"{'n':>5} {'steps/s (median)':>17} {'min':>9} {'max':>9} {'goal':>8}")
+    table = harness.Columns(
+        Column("n", 5),
+        Column("steps/s (median)", 17, ",.0f"),
+        Column("min", 9, ",.0f"),
+        Column("max", 9, ",.0f"),
+        Column("goal", 8),
+    )
+    table.print_header()
     for n in sizes:
         env = make_env(n)
         steps = (200 if args.quick else 20_000) // max(1, n // 30)
         run(env, min(steps, 500), seed=0)  # warm-up
         rates = [run(env, steps, seed=s) for s in range(1 if args.quick else args.repeats)]
         g = goal.get(n)
-        print(
-            f"{n:>5} {statistics.median(rates):>17,.0f} {min(rates):>9,.0f} {max(rates):>9,.0f} "
-            f"{(f'>={g:,}' if g else '-'):>8}"
-        )
+        table.print_row(n, harness.median(rates), min(rates), max(rates), f">={g:,}" if g else "-")
     total = 10_000 if args.quick else 1_000_000
     env = make_env(6)
     checkpoints = {}
@@ -118,7 +132,8 @@ def main() -> None:
         checkpoints[(i + 1) * chunk] = rss_mib()
     first, last = checkpoints[chunk], checkpoints[total]
     print(f"\nmax RSS after {chunk:,} steps: {first:.1f} MiB; after {total:,} steps: {last:.1f} MiB (n = 6)")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

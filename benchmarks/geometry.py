@@ -5,18 +5,19 @@ Each call is one env-like step: a random group of about half the robots drives o
 20 x 20 and holds two circular obstacles (radii 2 and 1, as in the paper's Sec. V).  The state evolves
 with the sweep's own output, so later steps include robots resting in contact after a stop.
 
-Run: ``.venv/bin/python benchmarks/geometry.py [--repeats 5] [--calls 2000]``
+Run: ``.venv/bin/python -m benchmarks.geometry [--repeats 5] [--calls 2000]``
 """
 
 from __future__ import annotations
 
-import argparse
 import math
-import statistics
 import time
+from collections.abc import Sequence
 
 import numpy as np
 
+from benchmarks import harness
+from benchmarks.harness import Column
 from stressbot_gym.sim.constants import FOOTPRINT_RADIUS, U_MAX
 from stressbot_gym.sim.geometry import CollisionWorld
 from stressbot_gym.types import CollisionMode, FloatArray
@@ -68,22 +69,30 @@ def bench(n: int, mode: CollisionMode, calls: int, repeats: int, seed: int = 0) 
             if mode != "pass":
                 pos = res.positions
         medians.append(float(np.median(times)))
-    return statistics.median(medians) * 1e6, contacts / (calls * repeats)
+    return harness.median(medians) * 1e6, contacts / (calls * repeats)
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=5)
+def main(argv: Sequence[str] | None = None) -> int:
+    """Command-line entry point (see the module docstring); returns the exit status."""
+    parser = harness.parser(__doc__, repeats=5)
     parser.add_argument("--calls", type=int, default=2000)
     parser.add_argument("--sizes", type=int, nargs="*", default=[6, 30, 62, 254])
-    args = parser.parse_args()
-    print(f"{'n':>5} {'arena':>7} {'stop us':>9} {'pass us':>9} {'contacts/step':>14}")
+    args = parser.parse_args(argv)
+    table = harness.Columns(
+        Column("n", 5),
+        Column("arena", 7, ".1f"),
+        Column("stop us", 9, ".1f"),
+        Column("pass us", 9, ".1f"),
+        Column("contacts/step", 14, ".3f"),
+    )
+    table.print_header()
     for n in args.sizes:
         stop_us, rate = bench(n, "stop", args.calls, args.repeats)
         pass_us, _ = bench(n, "pass", args.calls, args.repeats)
         side = make_world(n).arena_size[0]
-        print(f"{n:>5} {side:>7.1f} {stop_us:>9.1f} {pass_us:>9.1f} {rate:>14.3f}")
+        table.print_row(n, side, stop_us, pass_us, rate)
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

@@ -18,8 +18,6 @@ The cases are the failures listed in issue 28 and their neighbours; the limits t
 
 from __future__ import annotations
 
-import argparse
-import csv
 import io
 import json
 import shutil
@@ -28,10 +26,12 @@ import sys
 import tempfile
 import time
 import zipfile
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+from benchmarks import harness
 
 ROOT = Path(__file__).resolve().parents[1]
 PY = sys.executable
@@ -437,16 +437,12 @@ def run_child(argv: list[str], tmp: Path) -> tuple[float, int, float, str, str]:
 def format_table(rows: list[dict[str, Any]]) -> str:
     cols = ("case", "item", "tool", "exit", "1 line", "kept", "s", "RSS MB", "holds")
     keys = ("case", "issue_item", "tool", "exit", "one_line", "check", "seconds", "peak_rss_mb", "holds")
-    cells = [[str(r[k]) for k in keys] for r in rows]
-    width = [max(len(c), *(len(row[i]) for row in cells)) for i, c in enumerate(cols)]
-    lines = ["  ".join(c.ljust(w) for c, w in zip(cols, width, strict=True))]
-    lines.append("  ".join("-" * w for w in width))
-    lines += ["  ".join(c.ljust(w) for c, w in zip(row, width, strict=True)) for row in cells]
-    return "\n".join(lines)
+    return "\n".join(harness.text_table(rows, keys, fmt=str, align="<", titles=cols, rule=True))
 
 
-def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+def main(argv: Sequence[str] | None = None) -> int:
+    """Command-line entry point (see the module docstring); returns 1 when a case does not hold."""
+    p = harness.parser(__doc__)
     p.add_argument("--cases", nargs="+", choices=[c.name for c in CASES], help="only these cases")
     p.add_argument("--csv", type=Path, help="also write the rows here")
     p.add_argument("--said", action="store_true", help="print what each tool said (its last stderr line)")
@@ -454,10 +450,10 @@ def main(argv: list[str] | None = None) -> int:
     cases = [c for c in CASES if args.cases is None or c.name in args.cases]
     rows = []
     for k, case in enumerate(cases):
-        print(f"[{k + 1}/{len(cases)}] {case.name} ...", file=sys.stderr, flush=True)
+        harness.say(f"[{k + 1}/{len(cases)}] {case.name} ...")
         rows.append(run_case(case))
         if args.csv is not None:
-            _write_csv(args.csv, rows)
+            harness.write_csv(args.csv, rows, FIELDS)
     print(format_table(rows))
     if args.said:
         print()
@@ -468,15 +464,5 @@ def main(argv: list[str] | None = None) -> int:
     return 1 if bad else 0
 
 
-def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
-    from stressbot_gym.io import atomic_write_bytes
-
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=list(FIELDS), lineterminator="\n")
-    w.writeheader()
-    w.writerows(rows)
-    atomic_write_bytes(path, buf.getvalue().encode())
-
-
 if __name__ == "__main__":
-    sys.exit(main())
+    raise SystemExit(main())

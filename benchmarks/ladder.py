@@ -1,10 +1,10 @@
 """Every rung of the RL ladder: NC-CA vs NC vs random vs the learned models, on the same held-out seeds.
 
-    nice -n 10 .venv/bin/python benchmarks/ladder.py                  # the five ladder rungs, 100 episodes
-    nice -n 10 .venv/bin/python benchmarks/ladder.py --paper          # ... and the paper's four scenarios
-    .venv/bin/python benchmarks/ladder.py --rungs StressBot-ThreeRobots-v0 --episodes 20 --seeds 0 1 2
-    .venv/bin/python benchmarks/ladder.py --rungs paper --baselines ncca nc --no-learned --episodes 3
-    .venv/bin/python benchmarks/ladder.py --hardest-shipped           # what scripts/run.sh reads
+    nice -n 10 .venv/bin/python -m benchmarks.ladder                  # the five ladder rungs, 100 episodes
+    nice -n 10 .venv/bin/python -m benchmarks.ladder --paper          # ... and the paper's four scenarios
+    .venv/bin/python -m benchmarks.ladder --rungs StressBot-ThreeRobots-v0 --episodes 20 --seeds 0 1 2
+    .venv/bin/python -m benchmarks.ladder --rungs paper --baselines ncca nc --no-learned --episodes 3
+    .venv/bin/python -m benchmarks.ladder --hardest-shipped           # what scripts/run.sh reads
 
 Per rung (``--rungs``: ids, or ``ladder`` / ``paper`` for the registration's families, default
 ``ladder``; ``--paper`` adds ``paper``) the policies are the baselines (``--baselines``, default NC-CA,
@@ -48,17 +48,16 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
+from benchmarks import harness
+from stressbot_gym.agents import registry
+from stressbot_gym.agents.registry import REGISTRY, NoShippedModelError
+from stressbot_gym.cli import UsageError, report_usage_error
+from stressbot_gym.evaluation import sweep as ev
+from stressbot_gym.evaluation.stats import summarize, t_mean_half_width
+from stressbot_gym.io import read_json
+from stressbot_gym.registration import RL_OPTIONS, SPECS, rl_option_id
 
-from stressbot_gym.agents import registry  # noqa: E402
-from stressbot_gym.agents.registry import REGISTRY, NoShippedModelError  # noqa: E402
-from stressbot_gym.cli import UsageError, report_usage_error  # noqa: E402
-from stressbot_gym.evaluation import sweep as ev  # noqa: E402
-from stressbot_gym.evaluation.stats import summarize, t_mean_half_width, write_csv  # noqa: E402
-from stressbot_gym.io import read_json, write_json_atomic  # noqa: E402
-from stressbot_gym.registration import RL_OPTIONS, SPECS, rl_option_id  # noqa: E402
+ROOT = harness.ROOT
 
 FAMILIES: dict[str, list[str]] = {
     fam: [s.id for s in sorted(SPECS, key=lambda s: s.rung or 0) if s.rung is not None and s.family == fam]
@@ -246,7 +245,8 @@ def learning_curves(rung: str, runs: dict[str, list[tuple[int, Path]]], path: Pa
     return bool(curves)
 
 
-def _fmt(row: dict[str, Any], key: str, pct: bool = False) -> str:
+def _value_pm(row: dict[str, Any], key: str, pct: bool = False) -> str:
+    """``row[key]`` with its ``± row[key_hw]`` where there is one (``-`` for none)."""
     v, hw = row.get(key, math.nan), row.get(f"{key}_hw", math.nan)
     if v is None or (isinstance(v, float) and math.isnan(v)):
         return "-"
@@ -256,15 +256,22 @@ def _fmt(row: dict[str, Any], key: str, pct: bool = False) -> str:
 
 def markdown(rows: Sequence[dict[str, Any]]) -> str:
     """The ladder table (``±``: 95 % t interval over training seeds)."""
-    lines = ["| rung | policy | episodes | success | collisions / ep | travel (successes) | travel / NC-CA |",
-             "|---|---|---|---|---|---|---|"]  # fmt: skip
-    for r in rows:
-        seeds = f" (seeds {r['seeds']})" if r["seeds"] else ""
-        lines.append(
-            f"| {r['rung']} | {r['policy']}{seeds} | {r['episodes']} | {_fmt(r, 'success', True)} "
-            f"| {_fmt(r, 'collisions')} | {_fmt(r, 'travel')} | {_fmt(r, 'travel_ratio')} |"
-        )
-    return "\n".join(lines)
+    header = [
+        "rung",
+        "policy",
+        "episodes",
+        "success",
+        "collisions / ep",
+        "travel (successes)",
+        "travel / NC-CA",
+    ]
+    body = [
+        [r["rung"], r["policy"] + (f" (seeds {r['seeds']})" if r["seeds"] else ""), r["episodes"],
+         _value_pm(r, "success", True), _value_pm(r, "collisions"), _value_pm(r, "travel"),
+         _value_pm(r, "travel_ratio")]
+        for r in rows
+    ]  # fmt: skip
+    return "\n".join(harness.markdown(body, header, fmt=str))
 
 
 def record_scores(
@@ -282,9 +289,9 @@ def record_scores(
         "episodes": row["episodes"],
         "seed": args.seed,
         "sha256": sha256(shipped),
-        "command": f"python benchmarks/ladder.py --rungs {rung} --episodes {args.episodes}",
+        "command": f"python -m benchmarks.ladder --rungs {rung} --episodes {args.episodes}",
     }
-    write_json_atomic(path, dict(sorted(scores.items())))
+    harness.write_json(path, dict(sorted(scores.items())))
 
 
 def hardest_shipped(scores_path: Path, threshold: float = SUCCESS_FOR_RUN_SH) -> str | None:
@@ -304,7 +311,7 @@ def hardest_shipped(scores_path: Path, threshold: float = SUCCESS_FOR_RUN_SH) ->
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = harness.parser(__doc__, full_doc=True)
     p.add_argument(
         "--rungs", nargs="+", default=["ladder"], help="rung ids, or ladder / paper (default ladder)"
     )
@@ -369,7 +376,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             rows, labels, interrupted = sweep_rung(rung, specs, args)
             rung_rows = summarise_rung(rung, rows, labels, shipped, runs)
             table += rung_rows
-            write_csv(Path(args.out) / "ladder.csv", table, FIELDS)
+            harness.write_csv(Path(args.out) / "ladder.csv", table, FIELDS)
             if learning_curves(rung, runs, Path(args.out) / rung / "learning_curves.png"):
                 print(f"learning curves: {Path(args.out) / rung / 'learning_curves.png'}")
             if interrupted:
@@ -392,4 +399,4 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    raise SystemExit(main())

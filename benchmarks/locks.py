@@ -23,10 +23,6 @@ Scenarios with an empty group never lock.  Progress goes to stderr; ``--csv`` wr
 
 from __future__ import annotations
 
-import argparse
-import csv
-import statistics
-import sys
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -35,6 +31,7 @@ import gymnasium as gym
 import numpy as np
 
 import stressbot_gym
+from benchmarks import harness
 from stressbot_gym.agents import registry
 from stressbot_gym.evaluation.runner import run_episode
 from stressbot_gym.structured import CollisionFreeMask, group_free_inputs
@@ -103,13 +100,13 @@ def summarize(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
         "failed_locked": (sum(r["first_lock"] != "" for r in failed) / len(failed))
         if failed
         else float("nan"),
-        "first_lock_median": statistics.median(firsts) if firsts else float("nan"),
+        "first_lock_median": harness.median(firsts),
     }
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Command-line entry point (see the module docstring); returns the exit status."""
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap = harness.parser(__doc__)
     ap.add_argument("--env", default="StressBot-ObstaclesEasy-v0", help="native env id")
     ap.add_argument("--policies", nargs="+", default=["ncca"], help="policy names or model .zip paths")
     ap.add_argument("--episodes", type=int, default=20)
@@ -138,28 +135,22 @@ def main(argv: Sequence[str] | None = None) -> int:
     ]
     rows: list[dict[str, Any]] = []
     for spec, la in runs:
-        for i in range(args.episodes):
+        for i in harness.progress(range(args.episodes), desc=_label(spec, la), unit="ep"):
             rows.append(play(spec, args.env, args.seed + i, la))
-            print(f"\r{_label(spec, la)}: {i + 1}/{args.episodes}", end="", file=sys.stderr, flush=True)
-        print(file=sys.stderr)
     if args.csv is not None:
-        with args.csv.open("w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=FIELDS)
-            w.writeheader()
-            w.writerows(rows)
+        harness.write_csv(args.csv, rows, FIELDS)
     print(f"{args.env}, episodes {args.seed}..{args.seed + args.episodes - 1}")
-    print(
-        "| policy | success | collisions / ep | episodes locked | failed ones locked | first lock (median) |"
-    )
-    print("|---|---|---|---|---|---|")
+    header = ["policy", "success", "collisions / ep", "episodes locked", "failed ones locked"]
+    body = []
     for spec, la in runs:
         label = _label(spec, la)
         s = summarize([r for r in rows if r["policy"] == label])
         failed = f"{s['failed_locked']:.0%} of {s['failed']}" if s["failed"] else "no failure"
-        print(
-            f"| {label} | {s['success']:.0%} | {s['collisions']:.2f} | {s['locked']:.0%} | {failed} | "
-            f"{s['first_lock_median']} |"
-        )
+        body.append(
+            [label, f"{s['success']:.0%}", f"{s['collisions']:.2f}", f"{s['locked']:.0%}", failed,
+             str(s["first_lock_median"])]
+        )  # fmt: skip
+    print("\n".join(harness.markdown(body, [*header, "first lock (median)"], fmt=str)))
     return 0
 
 

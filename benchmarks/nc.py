@@ -1,9 +1,9 @@
 """Reproduce the paper's numerical-control results (Sec. V-A, Fig. 1, Fig. 2, Table II) and scale NC up.
 
-    .venv/bin/python benchmarks/nc.py                  # everything (about 35 minutes on 2 cores)
-    .venv/bin/python benchmarks/nc.py --quick          # smoke run (about 3 minutes)
-    .venv/bin/python benchmarks/nc.py --sections paper,table2 --out /tmp/nc
-    .venv/bin/python benchmarks/nc.py --sections table2,scale --backend ray   # solves as Ray tasks
+    .venv/bin/python -m benchmarks.nc                  # everything (about 35 minutes on 2 cores)
+    .venv/bin/python -m benchmarks.nc --quick          # smoke run (about 3 minutes)
+    .venv/bin/python -m benchmarks.nc --sections paper,table2 --out /tmp/nc
+    .venv/bin/python -m benchmarks.nc --sections table2,scale --backend ray   # solves as Ray tasks
 
 Sections (``--sections``, comma separated, default all):
 
@@ -27,42 +27,21 @@ to 10x slower.  Timings are wall-clock and noisy; medians are quoted where the p
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import os
-import sys
+import pathlib
+import time
+from collections.abc import Callable, Iterator, Sequence
+from typing import Any
 
+from benchmarks import harness
 
-def _early_threads() -> None:
-    threads = "1"
-    for i, a in enumerate(sys.argv):
-        if a == "--threads" and i + 1 < len(sys.argv):
-            threads = sys.argv[i + 1]
-        elif a.startswith("--threads="):
-            threads = a.split("=", 1)[1]
-    for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ.setdefault(var, threads)
-
-
-_early_threads()
-
-import csv  # noqa: E402
-import importlib.util  # noqa: E402
-import pathlib  # noqa: E402
-import statistics  # noqa: E402
-import time  # noqa: E402
-from collections.abc import Callable, Iterable, Iterator, Sequence  # noqa: E402
-from typing import Any  # noqa: E402
+harness.pin_blas_threads("--threads")
 
 import numpy as np  # noqa: E402
-from tqdm import tqdm  # noqa: E402
 
 from stressbot_gym.drawing import draw_trails  # noqa: E402
-from stressbot_gym.evaluation.backends import (  # noqa: E402
-    Backend,
-    BackendError,
-    InProcess,
-    add_backend_arguments,
-    backend_from_args,
-)
+from stressbot_gym.evaluation.backends import Backend  # noqa: E402
 from stressbot_gym.planning.nc import NCResult, random_sequence, solve_min_effort  # noqa: E402
 from stressbot_gym.sim.constants import FOOTPRINT_RADIUS, TURNING_RADIUS, U_MAX  # noqa: E402
 from stressbot_gym.sim.groups import group_matrix  # noqa: E402
@@ -72,7 +51,7 @@ PAPER_STARTS = np.array([[0.0, float(j)] for j in range(6)])
 PAPER_GOALS = np.array([[7, 4], [7, 17], [7, 13], [7, 12], [7, 7], [7, 15]], dtype=float)
 PAPER_TRAVEL = {40: 133.34, 60: 142.79}
 TABLE2_PAPER = {"travel": 154.1513, "time_s": 9.7456}
-IN_PROCESS = InProcess()
+IN_PROCESS = harness.in_process()
 
 
 # ---------------------------------------------------------------------------------- cases
@@ -107,35 +86,14 @@ def density_side(n: int) -> float:
 
 
 # ---------------------------------------------------------------------------------- output
-class RunLog:
-    """Append-only CSV of raw rows, flushed after every row (an interrupted run keeps them)."""
-
-    def __init__(self, path: pathlib.Path, fields: Sequence[str]) -> None:
-        self.path = path
-        self.fields = list(fields)
-        self._fh = path.open("w", newline="")
-        self._w = csv.DictWriter(self._fh, fieldnames=self.fields, extrasaction="ignore")
-        self._w.writeheader()
-        self._fh.flush()
-
-    def add(self, row: dict[str, Any]) -> None:
-        self._w.writerow(row)
-        self._fh.flush()
-
-    def close(self) -> None:
-        self._fh.close()
+def run_log(path: pathlib.Path, fields: Sequence[str]) -> harness.ResultRows:
+    """A fresh CSV of raw per-solve rows, one appended as each solve finishes."""
+    return harness.ResultRows(path, lambda r: tuple(r.values()), fields, resume=False)
 
 
 def write_table(path: pathlib.Path, rows: list[dict[str, Any]]) -> None:
-    if not rows:
-        return
-    fields = list(rows[0])
-    for r in rows[1:]:
-        fields += [k for k in r if k not in fields]
-    with path.open("w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=fields)
-        w.writeheader()
-        w.writerows(rows)
+    if rows:
+        harness.write_csv(path, rows)
 
 
 def print_table(title: str, rows: list[dict[str, Any]]) -> None:
@@ -143,20 +101,7 @@ def print_table(title: str, rows: list[dict[str, Any]]) -> None:
     if not rows:
         print("(no rows)")
         return
-    cols = list(rows[0])
-    for r in rows[1:]:
-        cols += [k for k in r if k not in cols]
-
-    def fmt(v: Any) -> str:
-        if isinstance(v, float):
-            return f"{v:.4g}" if abs(v) < 1e4 else f"{v:.0f}"
-        return str(v)
-
-    cells = [[fmt(r.get(c, "")) for c in cols] for r in rows]
-    widths = [max(len(c), *(len(row[i]) for row in cells)) for i, c in enumerate(cols)]
-    print("  ".join(c.rjust(w) for c, w in zip(cols, widths, strict=True)))
-    for row in cells:
-        print("  ".join(v.rjust(w) for v, w in zip(row, widths, strict=True)))
+    print("\n".join(harness.text_table(rows, fmt=lambda v: harness.cell(v, big=1e4))))
 
 
 def result_row(res: NCResult, **extra: Any) -> dict[str, Any]:
@@ -171,16 +116,6 @@ def result_row(res: NCResult, **extra: Any) -> dict[str, Any]:
         "method": res.method,
         "solver": res.solver,
     }
-
-
-def _median(xs: Iterable[float]) -> float:
-    xs = list(xs)
-    return float(statistics.median(xs)) if xs else float("nan")
-
-
-def _mean(xs: Iterable[float]) -> float:
-    xs = list(xs)
-    return float(np.mean(xs)) if xs else float("nan")
 
 
 # ---------------------------------------------------------------------------------- sections
@@ -209,16 +144,13 @@ def solve_each(
     The one place this benchmark's sweeps solve: in this process, in ``--workers`` processes or as
     Ray tasks (``--backend ray``), with a progress bar; each section puts the results back in order.
     """
-    with tqdm(total=len(tasks), desc=desc, leave=False) as bar:
-        for key, res in backend.map_unordered(_keyed, tasks):
-            bar.update()
-            yield key, res
+    yield from harness.run_tasks(backend, _keyed, tasks, desc, leave=False)
 
 
 def section_paper(
     out: pathlib.Path, n_seq: int, store: dict[str, Any], backend: Backend = IN_PROCESS
 ) -> list[dict[str, Any]]:
-    log = RunLog(out / "paper_runs.csv", ["k", "seq", *result_row_fields()])
+    log = run_log(out / "paper_runs.csv", ["k", "seq", *result_row_fields()])
     table: list[dict[str, Any]] = []
     for k in (40, 60):
         runs: list[Any] = [None] * n_seq
@@ -235,16 +167,15 @@ def section_paper(
                 "sequences": n_seq,
                 "solved": len(ok),
                 "min_travel": best.travel if best else float("nan"),
-                "median_travel": _median(r.travel for r in ok),
+                "median_travel": harness.median(r.travel for r in ok),
                 "paper_travel": PAPER_TRAVEL[k],
-                "median_time_s": _median(r.solve_time for r in ok),
+                "median_time_s": harness.median(r.solve_time for r in ok),
                 "max_time_s": max((r.solve_time for r in ok), default=float("nan")),
                 "max_violation": max((r.violation for r in ok), default=float("nan")),
                 "paper_time": "seconds",
             }
         )
         write_table(out / "paper.csv", table)
-    log.close()
     print_table("Sec. V-A paper scenario (6 robots, r = 0.05, u_max = 3.5) vs paper", table)
     return table
 
@@ -256,7 +187,7 @@ def result_row_fields() -> list[str]:
 def section_fig2a(
     out: pathlib.Path, ks: Sequence[int], n_seq: int, backend: Backend = IN_PROCESS
 ) -> list[dict[str, Any]]:
-    log = RunLog(out / "fig2a_runs.csv", ["k", "seq", *result_row_fields()])
+    log = run_log(out / "fig2a_runs.csv", ["k", "seq", *result_row_fields()])
     table: list[dict[str, Any]] = []
     for k in ks:
         runs: list[Any] = [None] * n_seq
@@ -270,14 +201,13 @@ def section_fig2a(
             {
                 "k": k,
                 "solved": f"{len(ok)}/{n_seq}",
-                "mean_travel": _mean(r.travel for r in ok),
+                "mean_travel": harness.mean(r.travel for r in ok),
                 "min_travel": min((r.travel for r in ok), default=float("nan")),
-                "mean_time_s": _mean(r.solve_time for r in runs),
-                "median_time_s": _median(r.solve_time for r in runs),
+                "mean_time_s": harness.mean(r.solve_time for r in runs),
+                "median_time_s": harness.median(r.solve_time for r in runs),
             }
         )
         write_table(out / "fig2a.csv", table)
-    log.close()
     print_table(
         "Fig. 2a: travel and time vs k (paper: travel grows little with k, time drops markedly)", table
     )
@@ -288,7 +218,7 @@ def section_fig2a(
 def section_table2(
     out: pathlib.Path, n_cases: int, seed: int, n_sequences: int, backend: Backend = IN_PROCESS
 ) -> list[dict[str, Any]]:
-    log = RunLog(out / "table2_runs.csv", ["case", *result_row_fields(), "lower_bound"])
+    log = run_log(out / "table2_runs.csv", ["case", *result_row_fields(), "lower_bound"])
     rng = np.random.default_rng(seed)
     cases = [sample_random_case(rng) for _ in range(n_cases)]
     runs: list[Any] = [None] * n_cases
@@ -299,16 +229,15 @@ def section_table2(
         s, _, g = cases[i]
         runs[i] = res
         log.add(result_row(res, case=i, lower_bound=float(np.linalg.norm(g - s, axis=1).sum())))
-    log.close()
     ok = [r for r in runs if r.success]
     table = [
         {
             "method": f"min effort (ours, k=40, {n_sequences} seq.)",
             "cases": n_cases,
             "success_rate": len(ok) / n_cases,
-            "mean_travel": _mean(r.travel for r in ok),
-            "mean_time_s": _mean(r.solve_time for r in runs),
-            "median_time_s": _median(r.solve_time for r in runs),
+            "mean_travel": harness.mean(r.travel for r in ok),
+            "mean_time_s": harness.mean(r.solve_time for r in runs),
+            "median_time_s": harness.median(r.solve_time for r in runs),
             "time_out_rate": 1.0 - len(ok) / n_cases,
         },
         {
@@ -335,7 +264,7 @@ def section_scale(
     time_limit: float | None,
     backend: Backend = IN_PROCESS,
 ) -> list[dict[str, Any]]:
-    log = RunLog(out / "scale_runs.csv", ["n", "m", "r", "k", "case", *result_row_fields(), "lower_bound"])
+    log = run_log(out / "scale_runs.csv", ["n", "m", "r", "k", "case", *result_row_fields(), "lower_bound"])
     table: list[dict[str, Any]] = []
     goals_s = {(30, 1.0): 3.0, (62, 1.0): 15.0}
     for r in radii:
@@ -361,7 +290,7 @@ def section_scale(
                 log.add(result_row(res, n=n, m=G.shape[0], r=r, k=len(res.u), case=i, lower_bound=lb))
             ok = [x for x in runs if x.success]
             goal = goals_s.get((n, r))
-            med_t = _median(x.solve_time for x in runs)
+            med_t = harness.median(x.solve_time for x in runs)
             table.append(
                 {
                     "n": n,
@@ -372,7 +301,7 @@ def section_scale(
                     "success_rate": len(ok) / n_cases,
                     "median_time_s": med_t,
                     "max_time_s": max(x.solve_time for x in runs),
-                    "median_travel": _median(x.travel for x in ok),
+                    "median_travel": harness.median(x.travel for x in ok),
                     "method": runs[0].method,
                     "solver": runs[0].solver,
                     "goal": "" if goal is None else f"<= {goal:g} s, >= 90%",
@@ -382,7 +311,6 @@ def section_scale(
                 }
             )
             write_table(out / "scale.csv", table)
-    log.close()
     print_table("Scale: seeded random cases at the 5-robot density (k = 8n)", table)
     return table
 
@@ -394,7 +322,7 @@ def section_solvers(out: pathlib.Path, quick: bool, seed: int) -> list[dict[str,
         solvers.append("ipopt")
     n_paper = 5 if quick else 20
     n_rand = 10 if quick else 50
-    log = RunLog(out / "solvers_runs.csv", ["problem", "solver_choice", "case", *result_row_fields()])
+    log = run_log(out / "solvers_runs.csv", ["problem", "solver_choice", "case", *result_row_fields()])
     table: list[dict[str, Any]] = []
     rng = np.random.default_rng(seed)
     rand5 = [sample_random_case(rng) for _ in range(n_rand)]
@@ -430,7 +358,7 @@ def section_solvers(out: pathlib.Path, quick: bool, seed: int) -> list[dict[str,
     for name, fn, count in problems:
         for sv in solvers:
             runs = []
-            for i in tqdm(range(count), desc=f"{name} {sv}", leave=False):
+            for i in harness.progress(range(count), desc=f"{name} {sv}", leave=False):
                 res = fn(sv, i)
                 runs.append(res)
                 log.add(result_row(res, problem=name, solver_choice=sv, case=i))
@@ -441,13 +369,12 @@ def section_solvers(out: pathlib.Path, quick: bool, seed: int) -> list[dict[str,
                     "solver": sv,
                     "method": runs[0].method,
                     "solved": f"{len(ok)}/{count}",
-                    "mean_travel": _mean(r.travel for r in ok),
-                    "median_time_s": _median(r.solve_time for r in runs),
-                    "mean_time_s": _mean(r.solve_time for r in runs),
+                    "mean_travel": harness.mean(r.travel for r in ok),
+                    "median_time_s": harness.median(r.solve_time for r in runs),
+                    "mean_time_s": harness.mean(r.solve_time for r in runs),
                 }
             )
             write_table(out / "solvers.csv", table)
-    log.close()
     print_table("Effort-phase solver comparison (same cases and seeds)", table)
     return table
 
@@ -464,14 +391,14 @@ def section_baseline(out: pathlib.Path, n_seq: int) -> list[dict[str, Any]]:
     from stressbot_gym.sim.dynamics import as_radii, rollout
 
     G = group_matrix(6)
-    log = RunLog(
+    log = run_log(
         out / "baseline_runs.csv", ["solver", "u0", "seq", "success", "travel", "violation", "time_s"]
     )
     table: list[dict[str, Any]] = []
     for u0_hi in (1.0, U_MAX):
         for sv in ("SLSQP", "trust-constr"):
             ok_t, times = [], []
-            for i in tqdm(range(n_seq), desc=f"baseline {sv} u0~U[0,{u0_hi}]", leave=False):
+            for i in harness.progress(range(n_seq), desc=f"baseline {sv} u0~U[0,{u0_hi}]", leave=False):
                 seq = random_sequence(3, 40, np.random.default_rng([40, i]))
                 model = SwarmModel(
                     PAPER_STARTS, np.zeros(6), PAPER_GOALS, G, seq, U_MAX, as_radii(TURNING_RADIUS, 6)
@@ -511,27 +438,17 @@ def section_baseline(out: pathlib.Path, n_seq: int) -> list[dict[str, Any]]:
                     "u0": f"U[0, {u0_hi}]",
                     "solved": f"{len(ok_t)}/{n_seq}",
                     "min_travel": min(ok_t, default=float("nan")),
-                    "median_time_s": _median(times),
+                    "median_time_s": harness.median(times),
                 }
             )
             write_table(out / "baseline.csv", table)
-    log.close()
     print_table("Baseline: plain local solves of eq. (8) on u (paper scenario, k = 40, r = 0.05)", table)
     return table
 
 
 # ---------------------------------------------------------------------------------- figures
-def _plt() -> Any:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def _plot_fig2a(out: pathlib.Path, table: list[dict[str, Any]]) -> None:
-    plt = _plt()
+    plt = harness.pyplot()
     ks = [r["k"] for r in table]
     fig, ax = plt.subplots(figsize=(5, 3.4))
     ax.plot(ks, [r["mean_travel"] for r in table], "o-", color="C0")
@@ -542,8 +459,7 @@ def _plot_fig2a(out: pathlib.Path, table: list[dict[str, Any]]) -> None:
     ax2.set_ylabel("mean solve time [s]", color="C3")
     ax.set_title("Fig. 2a: 20 random sequences per k")
     fig.tight_layout()
-    fig.savefig(out / "fig2a_travel_vs_k.png", dpi=130)
-    plt.close(fig)
+    harness.save_figure(fig, out / "fig2a_travel_vs_k.png", dpi=130)
 
 
 def _plot_plan(ax: Any, P: FloatArray, goals: FloatArray | None, title: str) -> None:
@@ -561,7 +477,7 @@ def section_figures(out: pathlib.Path, store: dict[str, Any]) -> None:
         solve_primitive,
     )
 
-    plt = _plt()
+    plt = harness.pyplot()
     # Fig. 1: minimum-effort trajectories and inputs for k = 40 and 60.
     fig, axes = plt.subplots(2, 2, figsize=(9, 7.5))
     for col, k in enumerate((40, 60)):
@@ -574,8 +490,7 @@ def section_figures(out: pathlib.Path, store: dict[str, Any]) -> None:
         axes[1, col].set_title(f"inputs, k = {k}", fontsize=9)
     axes[0, 0].legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(out / "fig1_trajectories_inputs.png", dpi=130)
-    plt.close(fig)
+    harness.save_figure(fig, out / "fig1_trajectories_inputs.png", dpi=130)
 
     # Fig. 2b / 2c: a primitive moves robot 3 only; repeated, all robots sweep closed loops.
     G4 = group_matrix(4)
@@ -613,17 +528,14 @@ def section_figures(out: pathlib.Path, store: dict[str, Any]) -> None:
     )
     axes[0].legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(out / "fig2bcd_controllability.png", dpi=130)
-    plt.close(fig)
+    harness.save_figure(fig, out / "fig2bcd_controllability.png", dpi=130)
     write_table(out / "fig2bcd.csv", rows)
     print_table("Fig. 2b-2d: controllability primitives and the move behind the robots", rows)
 
 
 # ---------------------------------------------------------------------------------- main
 def main(argv: Sequence[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--out", type=pathlib.Path, default=pathlib.Path("results/nc"))
-    ap.add_argument("--quick", action="store_true", help="small counts for a smoke run")
+    ap = harness.parser(__doc__, out="results/nc", quick="small counts for a smoke run")
     ap.add_argument("--sections", default="paper,fig2a,table2,scale,solvers,baseline,figures")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--cases", type=int, default=None, help="Table II cases (default 200)")
@@ -633,18 +545,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--scale-cases", type=int, default=None, help="cases per size (default by size)")
     ap.add_argument("--scale-time-limit", type=float, default=300.0, help="per-solve budget [s]")
     ap.add_argument("--threads", default="1", help="BLAS threads (set before numpy loads)")
-    add_backend_arguments(ap, "processes for the paper, fig2a, table2 and scale solves")
+    harness.add_backend_arguments(ap, "processes for the paper, fig2a, table2 and scale solves")
     args = ap.parse_args(argv)
-    out: pathlib.Path = args.out
-    out.mkdir(parents=True, exist_ok=True)
+    out = harness.out_dir(args.out)
     sections = [s.strip() for s in args.sections.split(",") if s.strip()]
     unknown = set(sections) - {"paper", "fig2a", "table2", "scale", "solvers", "baseline", "figures"}
     if unknown:
         ap.error(f"unknown section(s) {sorted(unknown)}")
-    try:
-        backend = backend_from_args(args)
-    except (ValueError, BackendError) as e:
-        ap.error(str(e))
+    backend = harness.backend_or_exit(ap, args)
     with backend:
         return _run_sections(args, out, sections, backend)
 

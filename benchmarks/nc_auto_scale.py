@@ -1,13 +1,13 @@
 """Where ``solve_min_effort`` should switch to its large-swarm settings (issue 30): both, side by side.
 
-    python benchmarks/nc_auto_scale.py --n 14,30,46,62,126 --cases 3 --first-case 1000
+    python -m benchmarks.nc_auto_scale --n 14,30,46,62,126 --cases 3 --first-case 1000
 
 For every size ``n`` and case ``i`` (``reset(seed=i)`` of ``StressBot-Random<n>-v0``, or of
 ``StressBot-v0`` with :func:`stressbot_gym.registration.scale_kwargs` where no id has that size: the
 same arena, density, radius and tolerance), NC is solved twice from the same start with the same seed:
 ``scale=False`` (the solver's defaults before issue 30) and ``scale=True``
 (:data:`stressbot_gym.planning.nc.SCALE_OPTIONS`).  The two alternate which goes first, so both see
-the same machine load.  Held-out cases: ``benchmarks/scale.py`` tuned the settings on cases 0-2, so
+the same machine load.  Held-out cases: :mod:`benchmarks.scale` tuned the settings on cases 0-2, so
 the default ``--first-case`` is 1000.
 
 One row per case and setting goes to ``--out`` (default ``results/nc_auto_scale/runs.csv``, appended
@@ -20,25 +20,16 @@ quote the load.
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
+from typing import Any
 
-for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(_var, "1")  # small dense problems: BLAS threads only fight the other jobs
+from benchmarks import harness
 
-import argparse  # noqa: E402
-import statistics  # noqa: E402
-import sys  # noqa: E402
-from collections.abc import Sequence  # noqa: E402
-from pathlib import Path  # noqa: E402
-from typing import Any  # noqa: E402
-
-ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path:  # run as a script from anywhere
-    sys.path.insert(0, str(ROOT))
+harness.pin_blas_threads()
 
 import gymnasium as gym  # noqa: E402
 
 import stressbot_gym  # noqa: E402, F401  (registers the ids)
-from stressbot_gym.io import append_csv_row, read_csv_rows  # noqa: E402
 from stressbot_gym.planning.nc import solve_min_effort  # noqa: E402
 from stressbot_gym.registration import SCALE_SIZES, scale_kwargs  # noqa: E402
 
@@ -105,40 +96,40 @@ def table(rows: Sequence[dict[str, Any]]) -> list[str]:
                 for c in cases
             )
             solved = sum(int(r["success"]) for r in sel)
-            travel = statistics.median(float(r["travel"]) for r in sel) if sel else float("nan")
-            time_s = statistics.median(float(r["time_s"]) for r in sel) if sel else float("nan")
+            travel = harness.median(float(r["travel"]) for r in sel)
+            time_s = harness.median(float(r["time_s"]) for r in sel)
             k = len(sel)
             lines.append(f"| {n} | {bool(s)} | {solved} / {k} | {travel:,.0f} | {time_s:.2f} | {won} / {k} |")
     return lines
 
 
-def main(argv: Sequence[str] | None = None) -> None:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+def main(argv: Sequence[str] | None = None) -> int:
+    """Command-line entry point (see the module docstring); returns the exit status."""
+    p = harness.parser(__doc__)
     p.add_argument("--n", default="14,30,46,62", help="swarm sizes, comma separated")
     p.add_argument("--cases", type=int, default=3, help="cases per size")
     p.add_argument("--first-case", type=int, default=1000, help="first reset seed (held out: 1000)")
     p.add_argument("--out", default="results/nc_auto_scale/runs.csv", help="rows, appended (resumes)")
     args = p.parse_args(argv)
-    out = Path(args.out)
     sizes = [int(x) for x in args.n.split(",") if x.strip()]
-    out.parent.mkdir(parents=True, exist_ok=True)
-    done = {(int(r["n"]), int(r["case"]), int(r["scale"])) for r in read_csv_rows(out)}
+    rows = harness.ResultRows(args.out, lambda r: (int(r["n"]), int(r["case"]), int(r["scale"])), FIELDS)
     for n in sizes:
         for i in range(args.cases):
             case = args.first_case + i
             order = SETTINGS if i % 2 == 0 else SETTINGS[::-1]  # alternate: both see the same load
             for scale in order:
-                if (n, case, int(scale)) in done:
+                if (n, case, int(scale)) in rows:
                     continue
                 row = solve(n, case, scale)
-                append_csv_row(out, row, FIELDS)
+                rows.add(row)
                 print(
                     f"n={n} case={case} scale={scale}: success={row['success']} travel={row['travel']:.1f} "
                     f"time={row['time_s']:.2f}s load={row['load']:.1f}",
                     flush=True,
                 )
-    print("\n".join(table(read_csv_rows(out))))
+    print("\n".join(table(rows.rows)))
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

@@ -1,9 +1,9 @@
 """NC's clearance term (issue 14): how far NC-CA could follow a plan, with and without it.
 
-    python benchmarks/nc_clearance.py                       # n = 14, 30, 62; 3 cases each
-    python benchmarks/nc_clearance.py --n 30 --cases 5 --subgoal 6
-    python benchmarks/nc_clearance.py --n 62 --nc clearance_repairs=0   # NC-CA's nc_options changed
-    python benchmarks/nc_clearance.py --n 62 --set lead_margin=None     # another NCCAPolicy option
+    python -m benchmarks.nc_clearance                       # n = 14, 30, 62; 3 cases each
+    python -m benchmarks.nc_clearance --n 30 --cases 5 --subgoal 6
+    python -m benchmarks.nc_clearance --n 62 --nc clearance_repairs=0   # NC-CA's nc_options changed
+    python -m benchmarks.nc_clearance --n 62 --set lead_margin=None     # another NCCAPolicy option
 
 NC-CA (``stressbot_gym.agents.ncca.SCALE_OPTIONS``) plans towards sub-goals at most ``--subgoal`` ahead of
 every
@@ -20,20 +20,17 @@ overlapping at the ends of steps, summed over the plan), ``steps`` (plan length)
 
 from __future__ import annotations
 
-import os
+import ast
+import time
+from collections.abc import Sequence
+from typing import Any
 
-for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(_var, "1")
+from benchmarks import harness
 
-import argparse  # noqa: E402
-import ast  # noqa: E402
-import statistics  # noqa: E402
-import time  # noqa: E402
-from typing import Any  # noqa: E402
+harness.pin_blas_threads()
 
 import gymnasium as gym  # noqa: E402
 import numpy as np  # noqa: E402
-from tqdm import tqdm  # noqa: E402
 
 import stressbot_gym  # noqa: E402, F401  (registers the ids)
 
@@ -100,8 +97,9 @@ def _pairs(items: list[str], flag: str) -> dict[str, Any]:
     return out
 
 
-def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+def main(argv: Sequence[str] | None = None) -> int:
+    """Command-line entry point (see the module docstring); returns the exit status."""
+    p = harness.parser(__doc__, full_doc=True)
     p.add_argument("--n", default="14,30,62", help="sizes, comma separated, from 14, 30, 62, 126, 254")
     p.add_argument("--cases", type=int, default=3, help="cases per size (reset seeds 0 .. cases-1)")
     p.add_argument(
@@ -129,7 +127,7 @@ def main(argv: list[str] | None = None) -> int:
         raise SystemExit("nc_clearance.py: error: --subgoal must be > 0")
     jobs = [(n, i, c) for n in sizes for i in range(args.cases) for c in (False, True)]
     rows: dict[tuple[int, bool], list[dict[str, Any]]] = {}
-    for n, i, c in tqdm(jobs, disable=args.no_progress, desc="nc_clearance"):
+    for n, i, c in harness.progress(jobs, disable=args.no_progress or None, desc="nc_clearance"):
         rows.setdefault((n, c), []).append(first_plan(n, i, args.subgoal, c, nc, policy_options))
     cols = ("first_collision", "overlaps", "steps", "travel", "time_s")
     from stressbot_gym.agents.ncca import SCALE_OPTIONS
@@ -139,18 +137,14 @@ def main(argv: list[str] | None = None) -> int:
     )
     subgoal = SCALE_OPTIONS["subgoal"] if args.subgoal is None else args.subgoal
     print(f"\nNC-CA's first plan, sub-goals {subgoal} ahead, {args.cases} cases (medians){extra}\n")
-    print("| n | clearance | solved | collision-free | " + " | ".join(cols) + " |")
-    print("|---|---|---|---|" + "---|" * len(cols))
+    body = []
     for (n, c), rs in rows.items():
-        med = [statistics.median(r[k] for r in rs) for k in cols]
+        med = [harness.median(r[k] for r in rs) for k in cols]
         solved = sum(r["success"] for r in rs)
         free = sum(r["collision_free"] for r in rs)
-        cells = [f"{v:.3g}" if isinstance(v, float) else str(v) for v in med]
-        print(
-            f"| {n} | {'on' if c else 'off'} | {solved}/{len(rs)} | {free}/{len(rs)} | "
-            + " | ".join(cells)
-            + " |"
-        )
+        body.append([n, "on" if c else "off", f"{solved}/{len(rs)}", f"{free}/{len(rs)}", *med])
+    header = ["n", "clearance", "solved", "collision-free", *cols]
+    print("\n".join(harness.markdown(body, header, fmt=lambda v: harness.cell(v, digits=3))))
     return 0
 
 

@@ -8,26 +8,18 @@ and the gradient term ``J^T v``.  Today's solver (``solve_min_effort`` defaults)
 side by side, in one process, on the same random relaxed points of a density case (5 robots per
 20 x 20, k = 6n steps), and the table gives the median milliseconds per evaluation and their ratio.
 
-Run: ``.venv/bin/python benchmarks/nc_kernels.py [--n 14,62,126,254] [--repeats 7] [--calls 20]``
+Run: ``.venv/bin/python -m benchmarks.nc_kernels [--n 14,62,126,254] [--repeats 7] [--calls 20]``
 """
 
 from __future__ import annotations
 
-import os
+import time
+from collections.abc import Callable, Sequence
 
-for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(_var, "1")
+from benchmarks import harness
+from benchmarks.harness import Column
 
-import argparse  # noqa: E402
-import statistics  # noqa: E402
-import sys  # noqa: E402
-import time  # noqa: E402
-from collections.abc import Callable, Sequence  # noqa: E402
-from pathlib import Path  # noqa: E402
-
-ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path:  # run as a script from anywhere
-    sys.path.insert(0, str(ROOT))
+harness.pin_blas_threads()
 
 import numpy as np  # noqa: E402
 
@@ -85,9 +77,8 @@ def time_ms(
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Command-line entry point (see the module docstring); returns the exit status."""
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap = harness.parser(__doc__, repeats=7)
     ap.add_argument("--n", default="14,30,62,126,254", help="swarm sizes, comma separated")
-    ap.add_argument("--repeats", type=int, default=7, help="timed repeats per size (median quoted)")
     ap.add_argument("--calls", type=int, default=20, help="evaluations per repeat")
     args = ap.parse_args(argv)
     try:
@@ -96,17 +87,29 @@ def main(argv: Sequence[str] | None = None) -> int:
         ap.error(f"--n takes comma-separated integers, got {args.n!r}")
     if min(sizes) < 2 or args.repeats < 1 or args.calls < 1:
         ap.error("--n must be >= 2, --repeats and --calls >= 1")
-    print(f"{'n':>5} {'k':>6} {'numpy ms':>10} {'kernel ms':>10} {'ratio':>7} {'max |diff|':>11}")
+    table = harness.Columns(
+        Column("n", 5),
+        Column("k", 6),
+        Column("numpy ms", 10, ".3f"),
+        Column("kernel ms", 10, ".3f"),
+        Column("ratio", 7),
+        Column("max |diff|", 11, ".2e"),
+    )
+    table.print_header()
     for n in sizes:
         model, points, v = make_case(n)
         # Compile and warm both paths, and check they agree before timing them.
         diff = max(float(np.abs(numpy_eval(model, x, v) - kernel_eval(model, x, v)).max()) for x in points)
-        a, b = [], []
-        for _ in range(args.repeats):  # interleaved, so a load change hits both columns alike
-            a.append(time_ms(numpy_eval, model, points, v, max(1, args.calls // (1 + n // 64))))
-            b.append(time_ms(kernel_eval, model, points, v, args.calls))
-        ma, mb = statistics.median(a), statistics.median(b)
-        print(f"{n:>5} {model.k:>6} {ma:>10.3f} {mb:>10.3f} {ma / mb:>6.1f}x {diff:>11.2e}")
+        numpy_calls = max(1, args.calls // (1 + n // 64))
+        ms = harness.alternate(
+            {
+                "numpy": lambda _r: time_ms(numpy_eval, model, points, v, numpy_calls),  # noqa: B023
+                "kernel": lambda _r: time_ms(kernel_eval, model, points, v, args.calls),  # noqa: B023
+            },
+            args.repeats,
+        )
+        ma, mb = harness.median(ms["numpy"]), harness.median(ms["kernel"])
+        table.print_row(n, model.k, ma, mb, f"{ma / mb:.1f}x", diff)
     return 0
 
 

@@ -1,7 +1,7 @@
 """Why NC-CA's first plans fail on a rung: where NC's plans collide, leave the arena, enter the tolerance.
 
-    .venv/bin/python benchmarks/ncca_plans.py                                  # Random5Easy, 12 starts
-    .venv/bin/python benchmarks/ncca_plans.py --env StressBot-Random5-v0 --starts 12 --plans 4 --k 40
+    .venv/bin/python -m benchmarks.ncca_plans                                  # Random5Easy, 12 starts
+    .venv/bin/python -m benchmarks.ncca_plans --env StressBot-Random5-v0 --starts 12 --plans 4 --k 40
 
 For each start ``env.reset(seed=i)`` (i < ``--starts``) it solves ``--plans`` NC plans of ``--k`` steps
 (NC-CA's own solver call: :meth:`stressbot_gym.agents.ncca.NCCAPolicy._solve_reaching`) and prints, over all
@@ -21,23 +21,22 @@ environment's collision count and the episodes the checker finds a contact in (o
 
 from __future__ import annotations
 
-import argparse
-import csv
-import sys
+from collections.abc import Sequence
 from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
-from tqdm import tqdm
 
 import stressbot_gym  # noqa: F401  (registers the ids)
+from benchmarks import harness
 from stressbot_gym.agents.ncca import NCCAPolicy
 
 FIELDS = ("start", "plan", "reaches", "leaves_arena", "first_collision", "tolerance_step", "k", "travel")
 
 
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def main(argv: Sequence[str] | None = None) -> int:
+    """Command-line entry point (see the module docstring); returns the exit status."""
+    ap = harness.parser(__doc__)
     ap.add_argument("--env", default="StressBot-Random5Easy-v0")
     ap.add_argument("--starts", type=int, default=12)
     ap.add_argument("--plans", type=int, default=4)
@@ -48,32 +47,28 @@ def main(argv: list[str] | None = None) -> int:
     if args.replay:
         return replay_check(args.env, args.replay, args.out)
     env = gym.make(args.env)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
+    log = harness.ResultRows(args.out, lambda r: (r["start"], r["plan"]), FIELDS, resume=False)
     rows = []
-    with args.out.open("w", newline="") as fh:
-        writer = csv.DictWriter(fh, FIELDS)
-        writer.writeheader()
-        for start in tqdm(range(args.starts), desc=args.env):
-            env.reset(seed=start)
-            policy = NCCAPolicy(env, seed=start, n_steps=args.k)
-            snap = env.unwrapped.snapshot()
-            P, H, G = (np.array(a, dtype=np.float64) for a in (snap.positions, snap.headings, snap.goals))
-            w, h = policy.scenario.arena_size
-            for j in range(args.plans):
-                plan = policy._solve_reaching(P, H, G)
-                row = {"start": start, "plan": j, "reaches": plan is not None, "k": args.k}
-                if plan is not None:
-                    c = policy._first_collision(plan)
-                    x, y = plan.positions[..., 0], plan.positions[..., 1]
-                    row |= {
-                        "leaves_arena": bool(((x < 0) | (x > w) | (y < 0) | (y > h)).any()),
-                        "first_collision": len(plan.u) if c is None else c,
-                        "tolerance_step": policy._tolerance_index(plan, G),
-                        "travel": plan.travel,
-                    }
-                writer.writerow(row)
-                fh.flush()
-                rows.append(row)
+    for start in harness.progress(range(args.starts), desc=args.env):
+        env.reset(seed=start)
+        policy = NCCAPolicy(env, seed=start, n_steps=args.k)
+        snap = env.unwrapped.snapshot()
+        P, H, G = (np.array(a, dtype=np.float64) for a in (snap.positions, snap.headings, snap.goals))
+        w, h = policy.scenario.arena_size
+        for j in range(args.plans):
+            plan = policy._solve_reaching(P, H, G)
+            row = {"start": start, "plan": j, "reaches": plan is not None, "k": args.k}
+            if plan is not None:
+                c = policy._first_collision(plan)
+                x, y = plan.positions[..., 0], plan.positions[..., 1]
+                row |= {
+                    "leaves_arena": bool(((x < 0) | (x > w) | (y < 0) | (y > h)).any()),
+                    "first_collision": len(plan.u) if c is None else c,
+                    "tolerance_step": policy._tolerance_index(plan, G),
+                    "travel": plan.travel,
+                }
+            log.add(row)
+            rows.append(row)
     ok = [r for r in rows if r["reaches"]]
     print(f"{args.env}, k = {args.k}: {len(ok)} / {len(rows)} plans reach the goals")
     if ok:
@@ -90,28 +85,23 @@ def replay_check(env_id: str, n: int, out: Path) -> int:
     from stressbot_gym.agents.replay import record_episode, replay
 
     env = gym.make(env_id)
-    out.parent.mkdir(parents=True, exist_ok=True)
     fields = ("seed", "success", "steps", "env_collisions", "replay_collision_free", "replay_success")
-    fields = (*fields, "min_gap")
+    log = harness.ResultRows(out, lambda r: r["seed"], (*fields, "min_gap"), resume=False)
     rows = []
-    with out.open("w", newline="") as fh:
-        writer = csv.DictWriter(fh, fields)
-        writer.writeheader()
-        for seed in tqdm(range(n), desc=f"{env_id} replay"):
-            rec = record_episode(env, NCCAPolicy(env, seed=seed), seed=seed, policy_seed=seed)
-            res = replay(env.unwrapped.scenario, rec.starts, rec.headings, rec.goals, rec.actions)
-            row = {
-                "seed": seed,
-                "success": bool(rec.terminated and rec.is_success),
-                "steps": rec.n_steps,
-                "env_collisions": rec.env_collisions,
-                "replay_collision_free": res.collision_free,
-                "replay_success": res.success,
-                "min_gap": res.min_gap,
-            }
-            writer.writerow(row)
-            fh.flush()
-            rows.append(row)
+    for seed in harness.progress(range(n), desc=f"{env_id} replay"):
+        rec = record_episode(env, NCCAPolicy(env, seed=seed), seed=seed, policy_seed=seed)
+        res = replay(env.unwrapped.scenario, rec.starts, rec.headings, rec.goals, rec.actions)
+        row = {
+            "seed": seed,
+            "success": bool(rec.terminated and rec.is_success),
+            "steps": rec.n_steps,
+            "env_collisions": rec.env_collisions,
+            "replay_collision_free": res.collision_free,
+            "replay_success": res.success,
+            "min_gap": res.min_gap,
+        }
+        log.add(row)
+        rows.append(row)
     ok = sum(r["success"] for r in rows)
     print(
         f"{env_id}: {ok} / {n} successes, {sum(r['env_collisions'] for r in rows)} env collisions, "
@@ -124,4 +114,4 @@ def replay_check(env_id: str, n: int, out: Path) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    raise SystemExit(main())

@@ -1,7 +1,7 @@
 """Where NC-CA's steps go on one rung: plan steps, random walks, creeps and re-plans, per episode.
 
-    .venv/bin/python benchmarks/ncca_steps.py --env StressBot-ObstaclesEasy-v0 --seeds 0 12
-    .venv/bin/python benchmarks/ncca_steps.py --seeds 0 12 --options '{"live_turn": 0, "n_candidates": 4}'
+    .venv/bin/python -m benchmarks.ncca_steps --env StressBot-ObstaclesEasy-v0 --seeds 0 12
+    .venv/bin/python -m benchmarks.ncca_steps --seeds 0 12 --options '{"live_turn": 0, "n_candidates": 4}'
 
 Plays NC-CA (:class:`stressbot_gym.agents.ncca.NCCAPolicy`, options ``--options`` as JSON over its defaults)
 on
@@ -15,14 +15,13 @@ NC-CA's default before the ObstaclesEasy fix of issue 12 (action for action).
 
 from __future__ import annotations
 
-import argparse
 import json
-import statistics
 from collections.abc import Sequence
 
 import gymnasium as gym
 
 import stressbot_gym  # noqa: F401  (registers the ids)
+from benchmarks import harness
 from stressbot_gym.agents.ncca import NCCAPolicy
 from stressbot_gym.evaluation.runner import run_episode
 
@@ -40,7 +39,7 @@ COUNTS = (
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Command-line entry point (see the module docstring); returns the exit status."""
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap = harness.parser(__doc__)
     ap.add_argument("--env", default="StressBot-ObstaclesEasy-v0")
     ap.add_argument("--seeds", type=int, nargs=2, default=(0, 12), metavar=("A", "B"), help="seeds [A, B)")
     ap.add_argument("--options", type=json.loads, default={}, help="NCCAPolicy options as a JSON object")
@@ -64,7 +63,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         env.close()
     for ok, name in ((True, "successful"), (False, "failed")):
         xs = steps[ok]
-        med = statistics.median(xs) if xs else float("nan")
+        med = harness.median(xs)
         print(
             f"{name}: {len(xs)} episodes, median steps {med}, range {min(xs, default=0)}-{max(xs, default=0)}"
         )

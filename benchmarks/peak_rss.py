@@ -13,7 +13,10 @@ from __future__ import annotations
 import argparse
 import runpy
 import sys
+from collections.abc import Sequence
 from pathlib import Path
+
+from benchmarks import harness
 
 
 def peak_kb() -> int | None:
@@ -27,15 +30,17 @@ def peak_kb() -> int | None:
     return None
 
 
-def main() -> None:
-    p = argparse.ArgumentParser(
+def main(argv: Sequence[str] | None = None) -> int:
+    """Command-line entry point (see the module docstring); returns the exit status (SCRIPT's own
+    ``sys.exit`` passes through)."""
+    p = harness.parser(
+        "Run SCRIPT as `python SCRIPT ARGS...` would, then write its peak RSS [kB] to REPORT.",
         prog="python -m benchmarks.peak_rss",
-        description="Run SCRIPT as `python SCRIPT ARGS...` would, then write its peak RSS [kB] to REPORT.",
     )
     p.add_argument("report", metavar="REPORT", help="file to write the peak resident memory [kB] to")
     p.add_argument("script", metavar="SCRIPT", help="the Python script to run")
     p.add_argument("args", nargs=argparse.REMAINDER, metavar="ARGS", help="the script's own arguments")
-    ns = p.parse_args()
+    ns = p.parse_args(argv)
     sys.argv = [ns.script, *ns.args]
     sys.path[0] = str(Path(ns.script).resolve().parent)  # as `python SCRIPT` sets it
     try:
@@ -43,7 +48,8 @@ def main() -> None:
     finally:
         kb = peak_kb()
         Path(ns.report).write_text("" if kb is None else str(kb))
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

@@ -1,10 +1,10 @@
 """PFSM size and waveform length: group-based control vs individual addressing (paper Sec. I, III-A).
 
-    .venv/bin/python benchmarks/pfsm_scaling.py                  # n = 6, 14, 30, 62, 126, 254 (~5-8 min)
-    .venv/bin/python benchmarks/pfsm_scaling.py --quick          # n = 6, 14 (seconds)
-    .venv/bin/python benchmarks/pfsm_scaling.py --n 6 14         # a subset
-    .venv/bin/python benchmarks/pfsm_scaling.py -r 1             # the same tasks with r = 1
-    .venv/bin/python benchmarks/pfsm_scaling.py --plans DIR      # group-based plans solved elsewhere
+    .venv/bin/python -m benchmarks.pfsm_scaling                  # n = 6, 14, 30, 62, 126, 254 (~5-8 min)
+    .venv/bin/python -m benchmarks.pfsm_scaling --quick          # n = 6, 14 (seconds)
+    .venv/bin/python -m benchmarks.pfsm_scaling --n 6 14         # a subset
+    .venv/bin/python -m benchmarks.pfsm_scaling -r 1             # the same tasks with r = 1
+    .venv/bin/python -m benchmarks.pfsm_scaling --plans DIR      # group-based plans solved elsewhere
 
 Prints a table and a group-vs-individual summary and writes ``results/pfsm/scaling.csv``
 (``scaling_r{r}.csv`` for another ``-r``), the solved group plans ``plan_n{n}.npz`` (reusable
@@ -63,20 +63,17 @@ spinning OpenBLAS threads only slow the solver down).
 
 from __future__ import annotations
 
-import os
+import math
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
 
-for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(_var, "1")
+from benchmarks import harness
 
-import argparse  # noqa: E402
-import csv  # noqa: E402
-import math  # noqa: E402
-import sys  # noqa: E402
-import time  # noqa: E402
-from collections.abc import Callable  # noqa: E402
-from dataclasses import dataclass  # noqa: E402
-from pathlib import Path  # noqa: E402
-from typing import Any  # noqa: E402
+harness.pin_blas_threads()
 
 import numpy as np  # noqa: E402
 from scipy.optimize import brentq  # noqa: E402
@@ -423,35 +420,20 @@ def summary_rows(rows: list[dict[str, object]]) -> list[dict[str, object]]:
 
 def print_table(rows: list[dict[str, object]], file: Any = None) -> None:
     """Print ``rows`` (dicts with equal keys) as right-aligned columns."""
-    if not rows:
-        return
-    header = list(rows[0])
-    widths = [max(len(h), *(len(str(r[h])) for r in rows)) for h in header]
-    print("  ".join(h.rjust(w) for h, w in zip(header, widths, strict=True)), file=file)
-    for r in rows:
-        print("  ".join(str(r[h]).rjust(w) for h, w in zip(header, widths, strict=True)), file=file)
+    if rows:
+        print("\n".join(harness.text_table(rows, list(rows[0]), fmt=str)), file=file)
 
 
-def write_csv(path: Path, rows: list[dict[str, object]]) -> None:
-    """Write ``rows`` (dicts with equal keys) to ``path``."""
-    with open(path, "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
-
-
-def main(argv: list[str] | None = None) -> int:
+def main(argv: Sequence[str] | None = None) -> int:
     """Command-line entry point (see the module docstring); returns the exit status."""
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser = harness.parser(__doc__, quick=f"n = {QUICK_NS} only (seconds)", out=OUT)
     parser.add_argument("--n", type=int, nargs="+", default=None, help=f"swarm sizes (default {NS})")
-    parser.add_argument("--quick", action="store_true", help=f"n = {QUICK_NS} only (seconds)")
     parser.add_argument("-r", "--turning-radius", type=float, default=R, help=f"turning radius (default {R})")
     parser.add_argument("--plans", type=Path, default=None, help="directory of plan_n{n}.npz group plans")
     parser.add_argument("--seed", type=int, default=NC_SEED, help="seed of the NC solver")
     parser.add_argument(
         "--time-limit", type=float, default=NC_TIME_LIMIT, help="per-solve NC budget [s]; 0 = none"
     )
-    parser.add_argument("--out", type=Path, default=OUT)
     args = parser.parse_args(argv)
     if not (math.isfinite(args.turning_radius) and args.turning_radius > 0):
         parser.error(f"--turning-radius must be > 0, got {args.turning_radius}")
@@ -460,7 +442,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error("every --n must be >= 2 (the individual baseline places robots in pairs)")
     r = float(args.turning_radius)
     time_limit = args.time_limit if args.time_limit > 0 else None
-    args.out.mkdir(parents=True, exist_ok=True)
+    harness.out_dir(args.out)
     suffix = _suffix(r)
     csv_path = args.out / f"scaling{suffix}.csv"
     rows: list[dict[str, object]] = []
@@ -487,13 +469,13 @@ def main(argv: list[str] | None = None) -> int:
         print(f"n={n} r={r:g}: group plan {status}; individual plan in {ip.time:.2f} s", file=sys.stderr)
         if gp is not None and gp.status == "failed":
             print(f"  NC: {gp.note}", file=sys.stderr)
-        write_csv(csv_path, rows)  # after every n, so that an interrupted run keeps what it finished
+        harness.write_csv(csv_path, rows)  # after every n, so that an interrupted run keeps what it finished
     print_table(rows)
     summary = summary_rows(rows)
     if summary:
         print("\ngroup / individual (ratios: individual over group)")
         print_table(summary)
-        write_csv(args.out / f"summary{suffix}.csv", summary)
+        harness.write_csv(args.out / f"summary{suffix}.csv", summary)
     if any(row["plan"] == "none" for row in rows if row["scheme"] == "group"):
         print(
             "\ngroup-based plan columns are empty where no plan was found: no NC solution "

@@ -1,9 +1,9 @@
 """Milliseconds per ``rgb_array`` frame: the numpy rasteriser against the matplotlib renderer.
 
-    .venv/bin/python benchmarks/render.py            # full run (about a minute)
-    .venv/bin/python benchmarks/render.py --quick    # smoke run
+    .venv/bin/python -m benchmarks.render            # full run (about a minute)
+    .venv/bin/python -m benchmarks.render --quick    # smoke run
 
-Both draw the same 600 x 600 frames of the swarms of ``benchmarks/env_step.py`` (n = 6, 30, 254 in
+Both draw the same 600 x 600 frames of the swarms of :mod:`benchmarks.env_step` (n = 6, 30, 254 in
 arenas at the paper's density, two obstacles) with full trails: the env first takes
 ``trail_length`` random steps, then each frame follows one more random step (untimed), as when a
 video is recorded.  Only the draw call is timed.  Goal (issue 15): <= 5 ms a frame at n = 30 for
@@ -12,13 +12,14 @@ the rasteriser.  Medians over frames (the machines are noisy).
 
 from __future__ import annotations
 
-import argparse
-import statistics
 import time
+from collections.abc import Sequence
 
 import numpy as np
-from env_step import make_env  # the sibling benchmark (run as a script: benchmarks/ is on sys.path)
 
+from benchmarks import harness
+from benchmarks.env_step import make_env
+from benchmarks.harness import Column
 from stressbot_gym.envs import StressBotEnv
 from stressbot_gym.raster import RasterRenderer
 from stressbot_gym.rendering import Renderer
@@ -50,24 +51,32 @@ def time_frames(
     return out
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--quick", action="store_true", help="few frames, for a smoke run")
+def main(argv: Sequence[str] | None = None) -> int:
+    """Command-line entry point (see the module docstring); returns the exit status."""
+    ap = harness.parser(__doc__, full_doc=True, quick="few frames, for a smoke run")
     ap.add_argument("--sizes", type=int, nargs="+", default=[6, 30, 254])
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
     raster_frames, mpl_frames = (5, 2) if args.quick else (200, 20)
     print(f"{SIZE_PX} x {SIZE_PX} px, trail_length 200; medians over {raster_frames} / {mpl_frames} frames")
-    print(f"{'n':>5} {'raster ms':>10} {'matplotlib ms':>14} {'ratio':>7} {'goal':>8}")
+    table = harness.Columns(
+        Column("n", 5),
+        Column("raster ms", 10, ".2f"),
+        Column("matplotlib ms", 14, ".1f"),
+        Column("ratio", 7),
+        Column("goal", 8),
+    )
+    table.print_header()
     for n in args.sizes:
         env = make_env(n)
         raster = RasterRenderer(env.scenario, SIZE_PX)
         mpl = Renderer(env.scenario, "rgb_array", size_px=SIZE_PX)
-        r = statistics.median(time_frames(env, raster, raster_frames, seed=0))
-        m = statistics.median(time_frames(env, mpl, mpl_frames, seed=0))
+        r = harness.median(time_frames(env, raster, raster_frames, seed=0))
+        m = harness.median(time_frames(env, mpl, mpl_frames, seed=0))
         g = GOAL_MS.get(n)
-        print(f"{n:>5} {r:>10.2f} {m:>14.1f} {m / r:>6.0f}x {(f'<={g:g} ms' if g else '-'):>8}")
+        table.print_row(n, r, m, f"{m / r:.0f}x", f"<={g:g} ms" if g else "-")
         mpl.close()
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

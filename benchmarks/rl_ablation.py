@@ -1,9 +1,9 @@
 """Which RL options matter: SB3 PPO / DQN trained with combinations of the options of structured.py.
 
-    .venv/bin/python benchmarks/rl_ablation.py --quick                      # smoke: 2 configs, tiny runs
-    .venv/bin/python benchmarks/rl_ablation.py --env StressBot-ThreeRobots-v0 --configs ego-ca --seeds 0 1 2
-    .venv/bin/python benchmarks/rl_ablation.py --table                      # print the table, train nothing
-    .venv/bin/python benchmarks/rl_ablation.py --demos --env StressBot-ThreeRobots-v0 --demo-episodes 10
+    .venv/bin/python -m benchmarks.rl_ablation --quick                      # smoke: 2 configs, tiny runs
+    .venv/bin/python -m benchmarks.rl_ablation --env StressBot-ThreeRobots-v0 --configs ego-ca --seeds 0 1 2
+    .venv/bin/python -m benchmarks.rl_ablation --table                      # print the table, train nothing
+    .venv/bin/python -m benchmarks.rl_ablation --demos --env StressBot-ThreeRobots-v0 --demo-episodes 10
 
 Each (env, config, seed, steps) run trains one model with ``torch.set_num_threads(1)`` and 8 envs in
 one process (``DummyVecEnv``), training env k seeded ``100000 + 10000 seed + k`` (as train.py does),
@@ -18,14 +18,14 @@ only, read back with ``torch.load(weights_only=True)``, so a models folder someo
 
 from __future__ import annotations
 
-import argparse
-import csv
-import math
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-ROOT = Path(__file__).resolve().parent.parent  # results/ and runs/ go beside the package
+from benchmarks import harness
+
+ROOT = harness.ROOT
 TRAIN_SEED_BASE = 100_000  # train.py's: env k of seed s resets first with 100000 + 10000 s + k
 EVAL_SEEDS = range(100)
 
@@ -330,59 +330,36 @@ def train_one(
     return rows
 
 
+def run_key(row: dict[str, Any]) -> tuple[str, str, str, str]:
+    """The identity of a run: ``(env, config, seed, steps)`` as the CSV holds them."""
+    return (str(row["env"]), str(row["config"]), str(row["seed"]), str(row["steps"]))
+
+
+def results(path: Path) -> harness.ResultRows:
+    """The CSV of finished runs (resumable); a row without its finish time is not one, and is rerun."""
+    return harness.ResultRows(path, run_key, FIELDS, keep=lambda r: bool(r.get("finished_utc")))
+
+
+def read_rows(path: Path) -> list[dict[str, str]]:
+    """Every finished run's row of the CSV at ``path`` (``[]`` when there is none)."""
+    return [r for r in results(path).rows if r.get("finished_utc")]
+
+
 def reevaluate_sampled(path: Path, models: Path, eval_seeds: range) -> None:
     """Add a ``<config>@sampled`` row (actions sampled from the policy) for every trained run in the CSV
     whose model file is still there and that has no such row yet."""
-    rows = read_rows(path)
-    have = {(r["env"], r["config"], r["seed"], r["steps"]) for r in rows}
-    for r in rows:
+    log = results(path)
+    for r in list(log.done.values()):
         config = r["config"]
         key = (r["env"], f"{config}@sampled", r["seed"], r["steps"])
         file = models / f"{r['env']}_{config}_s{r['seed']}.pt"
-        if config not in CONFIGS or key in have or not file.exists():
+        if config not in CONFIGS or key in log or not file.exists():
             continue
         algo, options = CONFIGS[config]
         model = load_model(algo, options, r["env"], file)
         result = evaluate(model, r["env"], options, eval_seeds, deterministic=False)
-        append_row(path, {**r, "config": key[1], **{k: round(v, 4) for k, v in result.items()}})
+        log.add({**r, "config": key[1], **{k: round(v, 4) for k, v in result.items()}})
         print(key[1], result, flush=True)
-
-
-def read_rows(path: Path) -> list[dict[str, str]]:
-    if not path.exists():
-        return []
-    with path.open(newline="") as f:
-        # A torn last line (killed mid-write) lacks fields: skip it, the run will be redone.
-        return [r for r in csv.DictReader(f) if r.get("finished_utc")]
-
-
-def append_row(path: Path, row: dict[str, Any]) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    new = not path.exists() or path.stat().st_size == 0
-    with path.open("a", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=FIELDS)
-        if new:
-            w.writeheader()
-        w.writerow(row)
-        f.flush()
-
-
-def _t95(k: int) -> float:
-    # two-sided 95 % Student t quantiles for k - 1 degrees of freedom
-    table = {2: 12.706, 3: 4.303, 4: 3.182, 5: 2.776, 6: 2.571, 7: 2.447, 8: 2.365, 9: 2.306, 10: 2.262}
-    return table.get(k, 1.96)
-
-
-def summarise(values: list[float], pct: bool) -> str:
-    k = len(values)
-    mean = sum(values) / k
-    scale = 100.0 if pct else 1.0
-    fmt = "{:.0f}" if pct else "{:.2f}"
-    if k == 1:
-        return fmt.format(mean * scale)
-    sd = math.sqrt(sum((v - mean) ** 2 for v in values) / (k - 1))
-    half = _t95(k) * sd / math.sqrt(k)
-    return f"{fmt.format(mean * scale)} ± {fmt.format(half * scale)}"
 
 
 def table(rows: list[dict[str, str]]) -> str:
@@ -398,9 +375,9 @@ def table(rows: list[dict[str, str]]) -> str:
         col = {k: [float(r[k]) for r in rs] for k in FIELDS[5:12]}
         lines.append(
             f"| {env} | {config} | {int(steps):,} | {','.join(r['seed'] for r in rs)} "
-            f"| {summarise(col['success'], True)} | {summarise(col['cf_success'], True)} "
-            f"| {summarise(col['collisions'], False)} | {summarise(col['travel'], False)} "
-            f"| {summarise(col['ep_steps'], False)} | {summarise(col['train_wall_s'], False)} |"
+            f"| {harness.mean_pm(col['success'], True)} | {harness.mean_pm(col['cf_success'], True)} "
+            f"| {harness.mean_pm(col['collisions'])} | {harness.mean_pm(col['travel'])} "
+            f"| {harness.mean_pm(col['ep_steps'])} | {harness.mean_pm(col['train_wall_s'])} |"
         )
     return "\n".join(lines)
 
@@ -431,15 +408,15 @@ def demos_table(env_ids: list[str], episodes: int, cache: Path, config: str = "e
     return "\n".join(lines)
 
 
-def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+def main(argv: Sequence[str] | None = None) -> int:
+    """Command-line entry point (see the module docstring); returns the exit status."""
+    p = harness.parser(__doc__, full_doc=True, quick="smoke run: 2,048 steps, 5 eval episodes, 3 demos")
     p.add_argument("--env", nargs="+", default=["StressBot-ThreeRobots-v0"], help="native ids")
     p.add_argument("--configs", nargs="+", default=["ego-bin", "ego-bin-ca"], choices=sorted(CONFIGS))
     p.add_argument("--seeds", nargs="+", type=int, default=[0], help="training seeds")
     p.add_argument("--steps", type=int, default=1_500_000, help="env steps per training run")
     p.add_argument("--out", type=Path, default=ROOT / "results" / "rl_ablation.csv")
     p.add_argument("--models", type=Path, default=ROOT / "runs" / "rl_ablation", help="where models go")
-    p.add_argument("--quick", action="store_true", help="smoke run: 2,048 steps, 5 eval episodes, 3 demos")
     p.add_argument("--demo-episodes", type=int, help="NC-CA demonstrations of the -bc configs (default 100)")
     p.add_argument("--demo-cache", type=Path, default=ROOT / "runs" / "demos", help="demonstrations cache")
     p.add_argument("--force", action="store_true", help="re-run runs that are already in the CSV")
@@ -464,13 +441,13 @@ def main(argv: list[str] | None = None) -> int:
     if args.sampled:
         reevaluate_sampled(args.out, args.models, eval_seeds)
     elif not args.table:
-        done = {(r["env"], r["config"], r["seed"], r["steps"]) for r in read_rows(args.out)}
+        log = results(args.out)
         todo = [
             (e, c, s)
             for e in args.env
             for c in args.configs
             for s in args.seeds
-            if args.force or (e, c, str(s), str(args.steps)) not in done
+            if args.force or (e, c, str(s), str(args.steps)) not in log
         ]
         for i, (env_id, config, seed) in enumerate(todo, 1):
             print(f"[{i}/{len(todo)}] {env_id} {config} seed {seed}, {args.steps:,} steps", flush=True)
@@ -484,10 +461,10 @@ def main(argv: list[str] | None = None) -> int:
                 save,
                 args.demo_cache,
                 args.demo_episodes,
-                emit=lambda row: append_row(args.out, row),
+                emit=log.add,
             )
             for row in rows:
-                append_row(args.out, row)
+                log.add(row)
                 print(row["config"], {k: row[k] for k in FIELDS[5:12]}, flush=True)
     print(table(read_rows(args.out)))
     return 0

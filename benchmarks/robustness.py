@@ -1,11 +1,11 @@
 """Robustness of numerical control to imperfect robots (the paper's future work, Sec. VI).
 
-    .venv/bin/python benchmarks/robustness.py                    # combined sweep, 20 cases
-    .venv/bin/python benchmarks/robustness.py --quick            # 2 cases, levels 0 and 1 (about a minute)
-    .venv/bin/python benchmarks/robustness.py --sweeps misfire,drive,turn,radius --cases 5
-    .venv/bin/python benchmarks/robustness.py --levels 0 0.25 0.5 1 2
-    .venv/bin/python benchmarks/robustness.py --resume           # finish an interrupted run
-    .venv/bin/python benchmarks/robustness.py --backend ray      # episodes as Ray tasks (or --workers 2)
+    .venv/bin/python -m benchmarks.robustness                    # combined sweep, 20 cases
+    .venv/bin/python -m benchmarks.robustness --quick            # 2 cases, levels 0 and 1 (about a minute)
+    .venv/bin/python -m benchmarks.robustness --sweeps misfire,drive,turn,radius --cases 5
+    .venv/bin/python -m benchmarks.robustness --levels 0 0.25 0.5 1 2
+    .venv/bin/python -m benchmarks.robustness --resume           # finish an interrupted run
+    .venv/bin/python -m benchmarks.robustness --backend ray      # episodes as Ray tasks (or --workers 2)
 
 Every episode is a seeded ``StressBot-Random5-v0`` case (5 robots, 3 groups, 20 x 20, r = 0.05,
 goal tolerance 0.1, at most 1000 steps): case ``i`` is ``env.reset(seed=i)`` and the policy is reset
@@ -49,30 +49,22 @@ BLAS threads are pinned to 1 before numpy loads (small problems on a shared mach
 
 from __future__ import annotations
 
-import os
+import argparse
+import math
+import time
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+from typing import Any
 
-for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(_var, "1")
+from benchmarks import harness
 
-import argparse  # noqa: E402
-import csv  # noqa: E402
-import math  # noqa: E402
-import statistics  # noqa: E402
-import sys  # noqa: E402
-import time  # noqa: E402
-from collections.abc import Callable, Iterable, Sequence  # noqa: E402
-from dataclasses import asdict, dataclass, replace  # noqa: E402
-from pathlib import Path  # noqa: E402
-from typing import Any  # noqa: E402
+harness.pin_blas_threads()
 
 import gymnasium as gym  # noqa: E402
 import numpy as np  # noqa: E402
-from tqdm import tqdm  # noqa: E402
 
-from stressbot_gym.evaluation.backends import BackendError, add_backend_arguments, backend_from_args  # noqa: E402
-from stressbot_gym.evaluation.runner import run_episode as play_episode  # noqa: E402
-
-_ROOT = str(Path(__file__).resolve().parent.parent)  # whose sources code_version() hashes
+from stressbot_gym.evaluation.runner import run_episode  # noqa: E402
 from stressbot_gym.sim.uncertainty import Actuation  # noqa: E402
 
 ENV_ID = "stressbot_gym:StressBot-Random5-v0"
@@ -132,7 +124,7 @@ def code_version() -> str:
     import hashlib
 
     h = hashlib.sha1()
-    root = Path(_ROOT)
+    root = harness.ROOT
     for path in sorted([*root.glob("agents/**/*.py"), *root.glob("stressbot_gym/**/*.py")]):
         h.update(str(path.relative_to(root)).encode())
         h.update(path.read_bytes())
@@ -274,7 +266,7 @@ def play_case(
 
     try:
         policy = build(env, seed)
-        row, _ = play_episode(policy, env, seed, on_step=on_step, stop=stop or stop_on_timeout)
+        row, _ = run_episode(policy, env, seed, on_step=on_step, stop=stop or stop_on_timeout)
         end = f"error: {row['error']}" if row["error"] else row["end"]
     except Exception as e:  # one broken episode (here: the policy's constructor) must not end a long sweep
         end = f"error: {type(e).__name__}: {e}"
@@ -314,7 +306,7 @@ def stop_on_timeout(policy: Any, info: dict[str, Any]) -> str | None:
     return "timed_out" if getattr(policy, "info", {}).get("timed_out") else None
 
 
-def run_episode(
+def episode_row(
     spec: PolicySpec, job: Job, time_budget: float, replan_tolerance: float, code: str = ""
 ) -> dict[str, Any]:
     """Play one episode (:func:`play_case`) and return its :data:`EPISODE_FIELDS` row.
@@ -352,38 +344,10 @@ def _run_job(
     spec: PolicySpec, job: Job, budget: float, tolerance: float, code: str
 ) -> tuple[Job, dict[str, Any]]:
     """One episode with its job (the unit of work of every backend: results come back in any order)."""
-    return job, run_episode(spec, job, budget, tolerance, code)
+    return job, episode_row(spec, job, budget, tolerance, code)
 
 
-def read_rows(path: Path) -> list[dict[str, str]]:
-    """The episode rows of ``path`` (empty if it does not exist)."""
-    if not path.exists():
-        return []
-    with open(path, newline="") as f:
-        return list(csv.DictReader(f))
-
-
-def resumed_rows(
-    path: Path, fields: Sequence[str], resume: bool, error: Callable[[str], Any]
-) -> list[dict[str, str]]:
-    """The rows of ``path`` that ``--resume`` keeps (none without it); ``error`` if its columns differ."""
-    old = read_rows(path) if resume else []
-    if old and list(old[0]) != list(fields):
-        error(f"{path} has other columns than this version writes; use another --out or drop --resume")
-    return old
-
-
-def _median(xs: Iterable[float]) -> float:
-    v = [x for x in xs if math.isfinite(x)]
-    return statistics.median(v) if v else math.nan
-
-
-def _mean(xs: Iterable[float]) -> float:
-    v = [x for x in xs if math.isfinite(x)]
-    return statistics.fmean(v) if v else math.nan
-
-
-def summarise(
+def summary_rows(
     rows: Sequence[dict[str, Any]],
     policies: Sequence[str],
     sweeps: Sequence[str],
@@ -414,14 +378,20 @@ def summarise(
                         **{f: getattr(act, f) for f in SWEEPS[sweep]},
                         "policy": policy,
                         "episodes": len(eps),
-                        "success_rate": round(_mean(float(e["success"]) for e in eps), 3),
-                        "mean_error": round(_mean(err), 4),
-                        "median_error": round(_median(err), 4),
+                        "success_rate": round(
+                            harness.mean([float(e["success"]) for e in eps], finite=True), 3
+                        ),
+                        "mean_error": round(harness.mean(err, finite=True), 4),
+                        "median_error": round(harness.median(err, finite=True), 4),
                         "timeouts": sum(int(e["timed_out"]) for e in eps),
-                        "median_steps": _median(float(e["steps"]) for e in eps),
-                        "median_plan_s": round(_median(float(e["planning_time"]) for e in eps), 3),
-                        "median_nc_calls": _median(float(e["n_nc_calls"]) for e in eps),
-                        "mean_misfires": round(_mean(float(e["misfires"]) for e in eps), 1),
+                        "median_steps": harness.median([float(e["steps"]) for e in eps], finite=True),
+                        "median_plan_s": round(
+                            harness.median([float(e["planning_time"]) for e in eps], finite=True), 3
+                        ),
+                        "median_nc_calls": harness.median([float(e["n_nc_calls"]) for e in eps], finite=True),
+                        "mean_misfires": round(
+                            harness.mean([float(e["misfires"]) for e in eps], finite=True), 1
+                        ),
                     }
                 )
     return out
@@ -431,40 +401,13 @@ def print_summary(summary: Sequence[dict[str, Any]], file: Any = None) -> None:
     """Print the summary, one block per sweep (columns differ between sweeps)."""
     for sweep in dict.fromkeys(r["sweep"] for r in summary):
         block = [{k: v for k, v in r.items() if k != "sweep"} for r in summary if r["sweep"] == sweep]
-        header = list(block[0])
-        widths = [max(len(h), *(len(_fmt(r.get(h, ""))) for r in block)) for h in header]
         print(f"\n== sweep: {sweep}", file=file)
-        print("  ".join(h.rjust(w) for h, w in zip(header, widths, strict=True)), file=file)
-        for r in block:
-            print(
-                "  ".join(_fmt(r.get(h, "")).rjust(w) for h, w in zip(header, widths, strict=True)), file=file
-            )
-
-
-def _fmt(v: Any) -> str:
-    if isinstance(v, float):
-        return "nan" if math.isnan(v) else f"{v:.4g}"
-    return str(v)
-
-
-def write_summary(path: Path, summary: Sequence[dict[str, Any]]) -> None:
-    """Write the summary as CSV (the union of the sweeps' columns)."""
-    header: dict[str, None] = {}
-    for r in summary:
-        header.update(dict.fromkeys(r))
-    with open(path, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(header))
-        w.writeheader()
-        w.writerows(summary)
+        print("\n".join(harness.text_table(block, list(block[0]))), file=file)
 
 
 def plot(path: Path, summary: Sequence[dict[str, Any]], title: str | None = None) -> None:
     """Success rate and median final error against the level, one column per sweep (``title``: first line)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = harness.pyplot()
     sweeps = list(dict.fromkeys(r["sweep"] for r in summary))
     width = max(3.6 * len(sweeps), 6.5)
     fig, axes = plt.subplots(2, len(sweeps), figsize=(width, 6.5), squeeze=False, sharex=True)
@@ -505,8 +448,7 @@ def plot(path: Path, summary: Sequence[dict[str, Any]], title: str | None = None
         fontsize=9,
     )
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    harness.save_figure(fig, path, dpi=110)
 
 
 def _parse_list(text: str, known: Iterable[str], what: str) -> list[str]:
@@ -519,7 +461,7 @@ def _parse_list(text: str, known: Iterable[str], what: str) -> list[str]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Command-line entry point (see the module docstring); returns the exit status."""
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap = harness.parser(__doc__, out=OUT, quick="2 cases, levels 0 and 1, 5 s budget")
     ap.add_argument("--cases", type=int, default=None, help=f"seeded cases per level (default {CASES})")
     ap.add_argument("--levels", type=float, nargs="+", default=None, help=f"levels (default {LEVELS})")
     ap.add_argument(
@@ -539,11 +481,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     ap.add_argument("--time-budget", type=float, default=None, help=f"planning s per episode ({TIME_BUDGET})")
     ap.add_argument("--replan-tolerance", type=float, default=REPLAN_TOLERANCE, help="of ncca_tol")
-    ap.add_argument("--quick", action="store_true", help="2 cases, levels 0 and 1, 5 s budget")
     ap.add_argument("--resume", action="store_true", help="keep finished episodes of --out and run the rest")
-    ap.add_argument("--out", type=Path, default=OUT)
     ap.add_argument("--no-plot", action="store_true")
-    add_backend_arguments(ap, "processes")
+    harness.add_backend_arguments(ap, "processes")
     args = ap.parse_args(argv)
     cases = args.cases if args.cases is not None else (QUICK_CASES if args.quick else CASES)
     levels = args.levels if args.levels is not None else list(QUICK_LEVELS if args.quick else LEVELS)
@@ -558,48 +498,33 @@ def main(argv: Sequence[str] | None = None) -> int:
         ap.error("--levels must be finite and >= 0")
     if not budget > 0 or not args.replan_tolerance > 0:
         ap.error("--time-budget and --replan-tolerance must be > 0")
-    try:
-        backend = backend_from_args(args)
-    except (ValueError, BackendError) as e:
-        ap.error(str(e))
+    backend = harness.backend_or_exit(ap, args)
 
-    args.out.mkdir(parents=True, exist_ok=True)
-    path = args.out / "episodes.csv"
+    path = harness.out_dir(args.out) / "episodes.csv"
     code = code_version()
-    old = resumed_rows(path, EPISODE_FIELDS, args.resume, ap.error)
-    # Later rows of a key replace earlier ones; rows of other sources are rerun, never mixed in.
-    done = {_row_key(r): r for r in old if r["code"] == code}
-    stale = len({_row_key(r) for r in old} - set(done))
+    try:
+        # Later rows of a key replace earlier ones; rows of other sources are rerun, never mixed in.
+        log = harness.ResultRows(path, _row_key, EPISODE_FIELDS, args.resume, lambda r: r["code"] == code)
+    except ValueError as e:
+        ap.error(str(e))
     jobs = make_jobs(args.policies, args.sweeps, levels, cases, args.control)
-    todo = [j for j in jobs if j.key() not in done]
-    print(
+    todo = [j for j in jobs if j.key() not in log]
+    harness.say(
         f"{len(jobs)} episodes ({len(jobs) - len(todo)} already in {path}"
-        + (f", {stale} recorded with other sources are rerun" if stale else "")
-        + f"), code {code}, time budget {budget:g} s, ncca_tol replan_tolerance {args.replan_tolerance:g}",
-        file=sys.stderr,
+        + (f", {log.stale} recorded with other sources are rerun" if log.stale else "")
+        + f"), code {code}, time budget {budget:g} s, ncca_tol replan_tolerance {args.replan_tolerance:g}"
     )
-    mode = "a" if args.resume and path.exists() else "w"
-    with open(path, mode, newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(EPISODE_FIELDS))
-        if mode == "w":
-            writer.writeheader()
-        tasks = [(SPECS[job.policy], job, budget, args.replan_tolerance, code) for job in todo]
-        with backend, tqdm(total=len(todo), desc="episodes", unit="ep", disable=None) as bar:
-            for job, row in backend.map_unordered(_run_job, tasks):
-                writer.writerow(row)
-                f.flush()
-                done[job.key()] = {k: str(v) for k, v in row.items()}
-                bar.update()
-    rows = [done[j.key()] for j in jobs]
-    summary = summarise(rows, args.policies, args.sweeps, levels, args.control)
+    tasks = [(SPECS[job.policy], job, budget, args.replan_tolerance, code) for job in todo]
+    with backend:
+        for _job, row in harness.run_tasks(backend, _run_job, tasks, "episodes", "ep"):
+            log.add(row)
+    rows = [log.done[j.key()] for j in jobs]
+    summary = summary_rows(rows, args.policies, args.sweeps, levels, args.control)
     print_summary(summary)
-    write_summary(args.out / "summary.csv", summary)
+    harness.write_csv(args.out / "summary.csv", summary)
     if not args.no_plot:
         plot(args.out / "robustness.png", summary)
-    print(
-        f"\nwrote {path}, {args.out / 'summary.csv'}" + ("" if args.no_plot else ", robustness.png"),
-        file=sys.stderr,
-    )
+    harness.say(f"\nwrote {path}, {args.out / 'summary.csv'}" + ("" if args.no_plot else ", robustness.png"))
     return 0
 
 

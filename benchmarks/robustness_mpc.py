@@ -9,9 +9,7 @@
     .venv/bin/python -m benchmarks.robustness_mpc --resume      # finish an interrupted run
     .venv/bin/python -m benchmarks.robustness_mpc --resume --time-limit 0   # only the table and figure
 
-(from the repository root: ``-m`` puts it on ``sys.path``, so ``benchmarks.robustness`` imports).
-
-The extended robustness sweep of issue 13; ``benchmarks/robustness.py`` is its one-scenario
+The extended robustness sweep of issue 13; :mod:`benchmarks.robustness` is its one-scenario
 predecessor (open-loop NC on ``collision="pass"``) and owns what both share: the imperfection levels
 (its ``BASE`` scaled by the level, :func:`benchmarks.robustness.actuation`; ``--sweeps`` picks the
 combined sweep or one source at a time), the episode core (:func:`benchmarks.robustness.play_case`,
@@ -42,40 +40,28 @@ NC-CA's on the cases both ran at that level).
 
 from __future__ import annotations
 
-import os
+import argparse
+import math
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
 
-for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(_var, "1")
+from benchmarks import harness
 
-import argparse  # noqa: E402
-import csv  # noqa: E402
-import math  # noqa: E402
-import sys  # noqa: E402
-import time  # noqa: E402
-from collections.abc import Sequence  # noqa: E402
-from pathlib import Path  # noqa: E402
-from typing import Any  # noqa: E402
-
-ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path:  # run as a script too, not only with -m
-    sys.path.insert(0, str(ROOT))
+harness.pin_blas_threads()
 
 import numpy as np  # noqa: E402
-from tqdm import tqdm  # noqa: E402
 
 from benchmarks.robustness import (  # noqa: E402
     NOISE_FIELDS,
     SWEEPS,
-    _mean,
-    _median,
     _parse_list,
     actuation,
     code_version,
     play_case,
     plot,
     print_summary,
-    resumed_rows,
-    write_summary,
 )
 from stressbot_gym.agents.registry import MODELS_DIR, is_model_path, label  # noqa: E402
 from stressbot_gym.registration import native_id  # noqa: E402
@@ -183,7 +169,7 @@ def priority(env_id: str, policy: str, level: float) -> int:
     return 4 if policy in ("ncca", "nc") else 3
 
 
-def run_episode(
+def episode_row(
     env_id: str,
     policy: str,
     sweep: str,
@@ -230,11 +216,7 @@ def run_episode(
     return {f: row[f] if f in row else out[f] for f in FIELDS}
 
 
-def _finite(xs: Sequence[float]) -> list[float]:
-    return [x for x in xs if math.isfinite(x)]
-
-
-def summarise(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+def summary_rows(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     """Per scenario, sweep, level and policy (in the order first seen)."""
     groups: dict[tuple[str, str, float, str], list[dict[str, Any]]] = {}
     for r in rows:
@@ -253,8 +235,8 @@ def summarise(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
         def col(name: str, eps: list[dict[str, Any]] = eps) -> list[float]:
             return [float(e[name]) for e in eps]
 
-        warm, n_warm = sum(_finite(col("warm_time"))), sum(col("n_warm_replans"))
-        cold, n_cold = sum(_finite(col("nc_time"))), sum(col("n_nc_calls"))
+        warm, n_warm = sum(harness.finite(col("warm_time"))), sum(col("n_warm_replans"))
+        cold, n_cold = sum(harness.finite(col("nc_time"))), sum(col("n_nc_calls"))
         out.append(
             {
                 "env": env_id.removeprefix("StressBot-").removesuffix("-v0"),
@@ -262,17 +244,17 @@ def summarise(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
                 "level": level,
                 "policy": policy,
                 "episodes": len(eps),
-                "success_rate": round(_mean(col("success")), 3),
-                "mean_error": round(_mean(col("final_error")), 4),
-                "median_error": round(_median(col("final_error")), 4),
-                "collisions_per_ep": round(_mean(col("collisions")), 3),
-                "median_travel": round(_median(col("travel")), 1),
+                "success_rate": round(harness.mean(col("success"), finite=True), 3),
+                "mean_error": round(harness.mean(col("final_error"), finite=True), 4),
+                "median_error": round(harness.median(col("final_error"), finite=True), 4),
+                "collisions_per_ep": round(harness.mean(col("collisions"), finite=True), 3),
+                "median_travel": round(harness.median(col("travel"), finite=True), 1),
                 "travel_vs_ncca": round(ratio, 3),
                 "timeouts": int(sum(col("timed_out"))),
-                "median_plan_s": round(_median(col("planning_time")), 2),
+                "median_plan_s": round(harness.median(col("planning_time"), finite=True), 2),
                 "warm_ms": round(1e3 * warm / n_warm, 2) if n_warm else math.nan,
                 "cold_ms": round(1e3 * cold / n_cold, 1) if n_cold else math.nan,
-                "max_radius_err": round(max(_finite(col("radius_error")), default=math.nan), 5),
+                "max_radius_err": round(max(harness.finite(col("radius_error")), default=math.nan), 5),
             }
         )
     return out
@@ -287,7 +269,7 @@ def _ints(text: str) -> tuple[int, ...]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Command-line entry point (see the module docstring); returns the exit status."""
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap = harness.parser(__doc__, out=OUT, quick="2 cases each, levels 0 and 0.05")
     ap.add_argument("--cases", type=_ints, default=None, help="cases per scenario: R5,A,B (default 50,20,20)")
     ap.add_argument("--levels", type=float, nargs="+", default=None, help=f"levels (default {LEVELS})")
     ap.add_argument(
@@ -320,9 +302,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         metavar="MIN",
         help="start no episode after MIN minutes (the rest is left to --resume; 0: only summarise)",
     )
-    ap.add_argument("--quick", action="store_true", help="2 cases each, levels 0 and 0.05")
     ap.add_argument("--resume", action="store_true", help="keep finished episodes of --out, run the rest")
-    ap.add_argument("--out", type=Path, default=OUT)
     ap.add_argument("--no-plot", action="store_true")
     args = ap.parse_args(argv)
     cases = args.cases or (QUICK_CASES if args.quick else CASES)
@@ -334,16 +314,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.time_limit is not None and not args.time_limit >= 0:
         ap.error("--time-limit must be >= 0")
     t_start = time.monotonic()
-    args.out.mkdir(parents=True, exist_ok=True)
-    path = args.out / "episodes.csv"
+    path = harness.out_dir(args.out) / "episodes.csv"
     code = code_version()
-    old = resumed_rows(path, FIELDS, args.resume, ap.error)
-    done = {_key(r["env"], r["policy"], r["seed"], r): r for r in old if r["code"] == code}
+    try:
+        log = harness.ResultRows(
+            path, lambda r: _key(r["env"], r["policy"], r["seed"], r), FIELDS, args.resume,
+            lambda r: r["code"] == code,
+        )  # fmt: skip
+    except ValueError as e:
+        ap.error(str(e))
     specs = policy_specs(args.policies, args.model, args.models_dir)
     if "models" in args.policies:
         for env_id in SCENARIOS:
             if not any(is_model_path(spec) for _, spec in specs[env_id]):
-                print(f"no learned model applies to {env_id} (none in {args.models_dir})", file=sys.stderr)
+                harness.say(f"no learned model applies to {env_id} (none in {args.models_dir})")
     jobs: dict[tuple[str, ...], tuple[str, str, str, float, int, str]] = {}
     for level in levels:
         for sweep in args.sweeps:
@@ -355,38 +339,30 @@ def main(argv: Sequence[str] | None = None) -> int:
                         jobs.setdefault(key, (env_id, name, sweep, level, case, spec))
     # Most informative cells first (stable: within a rank, by level, scenario, case).
     order = sorted(jobs, key=lambda k: priority(jobs[k][0], jobs[k][1], jobs[k][3]))
-    todo = [k for k in order if k not in done]
-    print(f"{len(jobs)} episodes ({len(jobs) - len(todo)} already in {path}), code {code}", file=sys.stderr)
-    mode = "a" if args.resume and path.exists() else "w"
+    todo = [k for k in order if k not in log]
+    harness.say(f"{len(jobs)} episodes ({len(jobs) - len(todo)} already in {path}), code {code}")
     left = 0
-    with open(path, mode, newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(FIELDS))
-        if mode == "w":
-            writer.writeheader()
-        for n_run, k in enumerate(tqdm(todo, desc="episodes", unit="ep", disable=None)):
-            if args.time_limit is not None and time.monotonic() - t_start >= 60.0 * args.time_limit:
-                left = len(todo) - n_run
-                break
-            env_id, name, sweep, level, case, spec = jobs[k]
-            row = run_episode(env_id, name, sweep, level, case, args.seed, args.time_budget, code, spec)
-            writer.writerow(row)
-            f.flush()
-            done[k] = {c: str(v) for c, v in row.items()}
+    for n_run, k in enumerate(harness.progress(todo, desc="episodes", unit="ep")):
+        if args.time_limit is not None and time.monotonic() - t_start >= 60.0 * args.time_limit:
+            left = len(todo) - n_run
+            break
+        env_id, name, sweep, level, case, spec = jobs[k]
+        log.add(episode_row(env_id, name, sweep, level, case, args.seed, args.time_budget, code, spec))
     if left:
-        print(f"--time-limit reached: {left} episodes left for --resume", file=sys.stderr)
+        harness.say(f"--time-limit reached: {left} episodes left for --resume")
     # The sweep label of a shared level-0 episode is that of its first sweep.
-    rows = [{**done[k], "sweep": jobs[k][2]} for k in jobs if k in done]
-    summary = summarise(rows)
+    rows = [{**log.done[k], "sweep": jobs[k][2]} for k in jobs if k in log]
+    summary = summary_rows(rows)
     # robustness.py's table, CSV and figure, one block / column per scenario and sweep.
     panels = [
         {"sweep": f"{r['env']}, {r['sweep']}", **{k: v for k, v in r.items() if k not in ("env", "sweep")}}
         for r in summary
     ]
     print_summary(panels)
-    write_summary(args.out / "summary.csv", panels)
+    harness.write_csv(args.out / "summary.csv", panels)
     if not args.no_plot:
         plot(args.out / "robustness_mpc.png", panels, title="closed-loop control of imperfect robots")
-    print(f"wrote {path}, {args.out / 'summary.csv'}", file=sys.stderr)
+    harness.say(f"wrote {path}, {args.out / 'summary.csv'}")
     return 0
 
 

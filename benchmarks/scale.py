@@ -1,8 +1,8 @@
 """Large swarms (issue 14): NC and NC-CA from 5 to 254 robots at the paper's 5-robot density.
 
-    python benchmarks/scale.py                                  # every size and method (hours)
-    python benchmarks/scale.py --n 5,14,30 --methods nc,nc-scale --cases 5
-    python benchmarks/scale.py --n 62 --methods ncca,ncca-scale --cases 5 --out results/scale
+    python -m benchmarks.scale                                  # every size and method (hours)
+    python -m benchmarks.scale --n 5,14,30 --methods nc,nc-scale --cases 5
+    python -m benchmarks.scale --n 62 --methods ncca,ncca-scale --cases 5 --out results/scale
 
 Case ``i`` of size ``n`` is ``gym.make("StressBot-Random<n>-v0").reset(seed=i)`` (n = 5 is the
 paper's ``StressBot-Random5-v0``; the others are the large-swarm ids of family ``"scale"``: square
@@ -46,30 +46,24 @@ a shared machine; timings are wall-clock and the table quotes medians.
 
 from __future__ import annotations
 
+import argparse
+import ast
+import functools
 import os
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
 
-for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(_var, "1")  # small dense problems: BLAS threads only fight the other jobs
+from benchmarks import harness
 
-import argparse  # noqa: E402
-import ast  # noqa: E402
-import csv  # noqa: E402
-import functools  # noqa: E402
-import math  # noqa: E402
-import statistics  # noqa: E402
-import time  # noqa: E402
-from collections.abc import Callable, Sequence  # noqa: E402
-from dataclasses import dataclass  # noqa: E402
-from pathlib import Path  # noqa: E402
-from typing import Any  # noqa: E402
+harness.pin_blas_threads()
 
 import gymnasium as gym  # noqa: E402
 import numpy as np  # noqa: E402
-from tqdm import tqdm  # noqa: E402
 
 import stressbot_gym  # noqa: E402, F401  (registers the ids)
-from stressbot_gym.io import append_csv_row  # noqa: E402
-from stressbot_gym.io import read_csv_rows as read_rows  # noqa: E402
 from stressbot_gym.verification.replay import replay  # noqa: E402
 
 SIZES: tuple[int, ...] = (5, 14, 30, 62, 126, 254)
@@ -303,16 +297,7 @@ def group_bound_ratio(n: int, case: int) -> float:
     return group_drive_bound(env.unwrapped.scenario.groups, d)[0] / float(d.sum())
 
 
-# ---------------------------------------------------------------------------------- storage
-def append_row(path: Path, row: dict[str, Any]) -> None:
-    append_csv_row(path, row, FIELDS)
-
-
-def _median(xs: Sequence[float]) -> float:
-    return float(statistics.median(xs)) if xs else math.nan
-
-
-def summarise(rows: list[dict[str, str]]) -> list[dict[str, Any]]:
+def summary_table(rows: list[dict[str, str]]) -> list[dict[str, Any]]:
     """Medians per (n, method): success rate, collisions, travel ratio and planning time."""
     groups: dict[tuple[int, str], list[dict[str, str]]] = {}
     for r in rows:
@@ -329,43 +314,38 @@ def summarise(rows: list[dict[str, str]]) -> list[dict[str, Any]]:
                 "cases": len(rs),
                 "success_rate": len(ok) / len(rs),
                 "collision_free": sum(r["collisions"] == "0" for r in rs) / len(rs),
-                "median_travel_ratio": _median([float(r["travel_ratio"]) for r in ok]),
-                "group_bound_ratio": _median([group_bound_ratio(n, int(r["case"])) for r in rs]),
-                "median_time_s": _median([float(r["time_s"]) for r in rs]),
+                "median_travel_ratio": median([float(r["travel_ratio"]) for r in ok]),
+                "group_bound_ratio": median([group_bound_ratio(n, int(r["case"])) for r in rs]),
+                "median_time_s": median([float(r["time_s"]) for r in rs]),
                 "max_time_s": max(float(r["time_s"]) for r in rs),
-                "median_steps": _median([float(r["steps"]) for r in rs]),
-                "median_first_collision": _median(
+                "median_steps": median([float(r["steps"]) for r in rs]),
+                "median_first_collision": median(
                     [float(r["first_collision"]) for r in rs if r.get("first_collision")]
                 ),
-                "median_nc_calls": _median([float(r["nc_calls"]) for r in rs if r.get("nc_calls")]),
+                "median_nc_calls": median([float(r["nc_calls"]) for r in rs if r.get("nc_calls")]),
             }
         )
     return table
 
 
-def _fmt(v: Any) -> str:
-    if isinstance(v, float):
-        if math.isnan(v):
-            return "-"
-        return f"{v:.3g}" if abs(v) < 1000 else f"{v:.0f}"
-    return str(v)
+def median(xs: Sequence[float]) -> float:
+    """The median as a float (NaN for none)."""
+    return float(harness.median(xs))
+
+
+def cell(v: Any) -> str:
+    """A table cell: 3 significant digits, whole numbers from 1000, ``-`` for NaN."""
+    return harness.cell(v, digits=3, big=1000, nan="-")
 
 
 def markdown(table: list[dict[str, Any]]) -> str:
     if not table:
         return ""
-    cols = list(table[0])
-    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
-    lines += ["| " + " | ".join(_fmt(r[c]) for c in cols) + " |" for r in table]
-    return "\n".join(lines) + "\n"
+    return "\n".join(harness.markdown(table, fmt=cell)) + "\n"
 
 
 def plot(table: list[dict[str, Any]], path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = harness.pyplot()
     fig, (ax_t, ax_r) = plt.subplots(1, 2, figsize=(11, 4.5))
     for i, method in enumerate(dict.fromkeys(r["method"] for r in table)):
         rs = [r for r in table if r["method"] == method]
@@ -385,19 +365,15 @@ def plot(table: list[dict[str, Any]], path: Path) -> None:
         ax.legend(fontsize=7, ncol=2)
     fig.suptitle("NC and NC-CA at the 5-robot density (r = 0.05): solved cases only for travel")
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    harness.save_figure(fig, path, dpi=120)
 
 
 def write_outputs(out: Path, rows: list[dict[str, str]], plots: bool = True) -> list[dict[str, Any]]:
-    table = summarise(rows)
+    table = summary_table(rows)
     if not table:
         return table
-    with (out / "scale.csv").open("w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(table[0]))
-        w.writeheader()
-        w.writerows(table)
-    (out / "scale.md").write_text(markdown(table))
+    harness.write_csv(out / "scale.csv", table)
+    harness.write_text(out / "scale.md", markdown(table))
     if plots:
         plot(table, out / "scale.png")
     return table
@@ -414,7 +390,7 @@ def _ints(text: str, name: str) -> list[int]:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p = harness.parser(__doc__)
     p.add_argument(
         "--n", default=",".join(map(str, SIZES)), help="swarm sizes, from " + ",".join(map(str, SIZES))
     )
@@ -457,15 +433,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         what += f" methods {unknown} (choose from {list(known)})" if unknown else ""
         what += " --cases must be >= 1" if args.cases < 1 else ""
         raise SystemExit(f"scale.py: error: unknown{what}")
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = harness.out_dir(args.out)
     runs = out / "scale_runs.csv"
-    rows = read_rows(runs)
-    done = {(r["n"], r["method"], r["case"]) for r in rows}
+    log = harness.ResultRows(runs, lambda r: (r["n"], r["method"], r["case"]), FIELDS)
     cases = range(args.first_case, args.first_case + args.cases)
-    todo = [(n, m, i) for n in ns for m in methods for i in cases if (str(n), m, str(i)) not in done]
-    print(f"{len(done)} rows in {runs}; {len(todo)} to run ({os.getloadavg()[0]:.1f} load)")
-    for n, name, i in tqdm(todo, desc="scale", disable=args.no_progress):
+    todo = [(n, m, i) for n in ns for m in methods for i in cases if (str(n), m, str(i)) not in log]
+    print(f"{len(log)} rows in {runs}; {len(todo)} to run ({os.getloadavg()[0]:.1f} load)")
+    for n, name, i in harness.progress(todo, desc="scale", disable=args.no_progress):
         method = known[name]
         t0 = time.perf_counter()
         if method.kind == "nc":
@@ -475,10 +449,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         lb = lower_bound(n, i)
         row.update(n=n, method=name, case=i, lower_bound=lb, travel_ratio=row["travel"] / lb)
         row["note"] += f" wall={time.perf_counter() - t0:.1f}s load={os.getloadavg()[0]:.1f}"
-        append_row(runs, row)
-        rows.append({k: str(v) for k, v in row.items()})
-        write_outputs(out, rows, plots=False)
-    table = write_outputs(out, rows, plots=not args.no_plots)
+        log.add(row)
+        write_outputs(out, log.rows, plots=False)
+    table = write_outputs(out, log.rows, plots=not args.no_plots)
     print(markdown(table))
     return 0
 

@@ -1,10 +1,10 @@
 """Training throughput (env steps per second, rollouts and updates included) of train.py's setup.
 
-    .venv/bin/python benchmarks/train_throughput.py            # PPO, default rung: batched vs dummy
-    .venv/bin/python benchmarks/train_throughput.py --n-envs 8 --vec-env batched dummy subproc
-    .venv/bin/python benchmarks/train_throughput.py --quick     # smoke run
-    .venv/bin/python benchmarks/train_throughput.py --algo dqn --vec-env batched dummy --steps 20000
-    .venv/bin/python benchmarks/train_throughput.py --hyperparams n_envs:8 n_steps:256 batch_size:256
+    .venv/bin/python -m benchmarks.train_throughput            # PPO, default rung: batched vs dummy
+    .venv/bin/python -m benchmarks.train_throughput --n-envs 8 --vec-env batched dummy subproc
+    .venv/bin/python -m benchmarks.train_throughput --quick     # smoke run
+    .venv/bin/python -m benchmarks.train_throughput --algo dqn --vec-env batched dummy --steps 20000
+    .venv/bin/python -m benchmarks.train_throughput --hyperparams n_envs:8 n_steps:256 batch_size:256
 
 Each configuration builds the model exactly as ``python train.py`` would (the same library,
 :mod:`stressbot_gym.training`, the same hyperparameter file, adapter and torch threads; ``--n-envs`` and
@@ -19,32 +19,28 @@ written as CSV to ``results/benchmarks/``.
 The RL option stack (issue 12: egocentric observation, collision-aware clip, action mask), side by side
 in one run: the batched option env (:mod:`stressbot_gym.batched.rl` through ``make_sb3_vec_env``)
 against ``N`` wrapped single envs in a ``DummyVecEnv`` (``make_vec_env`` of ``gym.make(option id)``, as
-``benchmarks/rl_ablation.py`` trains), first env steps alone (each step asks for the masks, as
+``benchmarks.rl_ablation`` trains), first env steps alone (each step asks for the masks, as
 ``MaskablePPO``'s rollout does, and takes a random allowed action), then sb3-contrib ``MaskablePPO``
 training with rl_ablation's settings (``torch.set_num_threads(1)``); the two kinds alternate within
 every repeat::
 
-    .venv/bin/python benchmarks/train_throughput.py --option-stack           # ThreeRobots, N = 8
-    .venv/bin/python benchmarks/train_throughput.py --option-stack --option-n-envs 8 64 \
+    .venv/bin/python -m benchmarks.train_throughput --option-stack           # ThreeRobots, N = 8
+    .venv/bin/python -m benchmarks.train_throughput --option-stack --option-n-envs 8 64 \
         --env StressBot-Random5Easy-v0
 """
 
 from __future__ import annotations
 
-import argparse
-import csv
-import statistics
-import sys
 import tempfile
 import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from benchmarks import harness
+from benchmarks.harness import Column
 from stressbot_gym.training.config import DEFAULT_ENV, OFF_POLICY, VEC_ENVS, build_config
 from stressbot_gym.training.trainer import Trainer
-
-ROOT = Path(__file__).resolve().parent.parent
 
 
 def measure(
@@ -112,7 +108,8 @@ def option_env_rate(kind: str, env_id: str, n_envs: int, steps: int, seed: int =
 def option_train_rate(kind: str, env_id: str, n_envs: int, steps: int, seed: int = 0) -> float:
     """Env steps per second of ``MaskablePPO.learn`` (rl_ablation's settings) after one warm-up rollout."""
     import torch
-    from rl_ablation import build_model  # the sibling benchmark's model (run as a script)
+
+    from benchmarks.rl_ablation import build_model
 
     torch.set_num_threads(1)
     venv = _option_venv(kind, env_id, n_envs, seed)
@@ -136,35 +133,40 @@ def option_stack(env: str, n_envs: Sequence[int], env_steps: int, train_steps: i
     env_id = env if is_rl_id(env) else rl_option_id(env, "EgoSafe")
     load0 = os.getloadavg()
     print(f"option stack {env_id}: {repeats} repeats, kinds alternating; load {load0[0]:.2f} {load0[1]:.2f}")
-    print(f"{'measure':10} {'n_envs':>6} {'dummy steps/s':>14} {'batched steps/s':>16} {'ratio':>6}   runs")
+    table = harness.Columns(
+        Column("measure", 10, align="<"),
+        Column("n_envs", 6),
+        Column("dummy steps/s", 14, ",.0f"),
+        Column("batched steps/s", 16, ",.0f"),
+        Column("ratio", 6, ".2f"),
+        Column("runs", 0, align="<", gap="   "),
+    )
+    table.print_header()
     rows = []
     for n in n_envs:
         for what, fn, steps in (
             ("env", option_env_rate, env_steps),
             ("maskppo", option_train_rate, train_steps),
         ):
-            rates: dict[str, list[float]] = {"dummy": [], "batched": []}
             if what == "env":  # warm-up: the batched kernels compile (or load from numba's cache)
                 fn("batched", env_id, n, max(steps // n // 20, 1))
-            for _ in range(repeats):
-                for kind in ("dummy", "batched"):
-                    rates[kind].append(fn(kind, env_id, n, steps if what == "maskppo" else steps // n))
-            d, b = statistics.median(rates["dummy"]), statistics.median(rates["batched"])
+            count = steps if what == "maskppo" else steps // n
+            rates = harness.alternate(
+                {kind: lambda _r, kind=kind: fn(kind, env_id, n, count) for kind in ("dummy", "batched")},  # noqa: B023
+                repeats,
+            )
+            d, b = harness.median(rates["dummy"]), harness.median(rates["batched"])
             runs = " | ".join(" ".join(f"{r:,.0f}" for r in rates[k]) for k in ("dummy", "batched"))
-            print(f"{what:10} {n:>6} {d:>14,.0f} {b:>16,.0f} {b / d:>6.2f}   {runs}", flush=True)
+            table.print_row(what, n, d, b, b / d, runs)
             rows.append({"env": env_id, "measure": what, "n_envs": n, "dummy": round(d), "batched": round(b)})
     load1 = os.getloadavg()
     print(f"load at the end {load1[0]:.2f} {load1[1]:.2f} {load1[2]:.2f}")
-    out = ROOT / "results" / "benchmarks"
-    out.mkdir(parents=True, exist_ok=True)
-    with open(out / "train_throughput_option_stack.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+    harness.write_csv(harness.RESULTS / "train_throughput_option_stack.csv", rows)
 
 
-def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def main(argv: Sequence[str] | None = None) -> int:
+    """Command-line entry point (see the module docstring); returns the exit status."""
+    p = harness.parser(__doc__, repeats=3, quick="16,384 steps, 1 repeat")
     p.add_argument("--algo", default="ppo")
     p.add_argument("--env", default=None, help=f"env id (default: train.py's, {DEFAULT_ENV})")
     p.add_argument("--n-envs", type=int, default=None, help="parallel envs (default: the yml's n_envs)")
@@ -176,9 +178,12 @@ def main() -> None:
         help="kinds to compare (subproc starts one process per env: with PPO's 256, add --n-envs 8)",
     )
     p.add_argument("--hyperparams", nargs="*", metavar="KEY:VALUE", help="override, as in train.py")
-    p.add_argument("--steps", type=int, default=200_000)
-    p.add_argument("--repeats", type=int, default=3)
-    p.add_argument("--quick", action="store_true", help="16,384 steps, 1 repeat")
+    p.add_argument(
+        "--steps",
+        type=int,
+        default=None,
+        help="timed env steps (default 200,000; 20,480 with --option-stack)",
+    )
     p.add_argument(
         "--option-stack",
         action="store_true",
@@ -190,18 +195,28 @@ def main() -> None:
     p.add_argument(
         "--env-steps", type=int, default=40_000, help="--option-stack: env steps per env-rate repeat"
     )
-    args = p.parse_args()
+    args = p.parse_args(argv)
+    given_steps = args.steps
+    if args.steps is None:
+        args.steps = 200_000
     if args.quick:
         args.steps, args.repeats = 16_384, 1
     if args.option_stack:
-        steps = args.steps if "--steps" in sys.argv else 20_480
+        steps = args.steps if given_steps is not None else 20_480
         env_steps = 4_096 if args.quick else args.env_steps
         env = args.env or "StressBot-ThreeRobots-v0"
         option_stack(env, args.option_n_envs, env_steps, steps, args.repeats)
-        return
+        return 0
     env = args.env or DEFAULT_ENV
     print(f"{args.algo} on {env}, {args.steps:,} steps x {args.repeats} per row (median of the repeats)")
-    print(f"{'vec_env':8} {'n_envs':>6} {'median steps/s':>15} {'x dummy':>8}   runs")
+    table = harness.Columns(
+        Column("vec_env", 8, align="<"),
+        Column("n_envs", 6),
+        Column("median steps/s", 15, ",.0f"),
+        Column("x dummy", 8),
+        Column("runs", 0, align="<", gap="   "),
+    )
+    table.print_header()
     medians: dict[str, float] = {}
     rows = []
     # dummy first, so that every later row can print its ratio to it
@@ -209,20 +224,15 @@ def main() -> None:
         n_envs, rates = measure(
             args.algo, args.env, args.n_envs, vec, args.steps, args.repeats, args.hyperparams
         )
-        medians[vec] = med = statistics.median(rates)
+        medians[vec] = med = harness.median(rates)
         rows.append({"algo": args.algo, "env": env, "n_envs": n_envs, "vec_env": vec, "median": round(med)})
         ratio = f"{med / medians['dummy']:.2f}" if "dummy" in medians else "-"
-        runs = " ".join(f"{r:,.0f}" for r in rates)
-        print(f"{vec:8} {n_envs:>6} {med:>15,.0f} {ratio:>8}   {runs}", flush=True)
+        table.print_row(vec, n_envs, med, ratio, " ".join(f"{r:,.0f}" for r in rates))
     if "dummy" in medians and "batched" in medians:
-        print(f"batched / dummy: {medians['batched'] / medians['dummy']:.2f}x")
-    out = ROOT / "results" / "benchmarks"
-    out.mkdir(parents=True, exist_ok=True)
-    with open(out / f"train_throughput_{args.algo}.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+        print(harness.ratio_line("batched / dummy", medians["batched"] / medians["dummy"], ".2f", "x"))
+    harness.write_csv(harness.RESULTS / f"train_throughput_{args.algo}.csv", rows)
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

@@ -1,7 +1,7 @@
 """Env-steps per second of the batched vector env, beside CartPoleVectorEnv and the single env.
 
-    .venv/bin/python benchmarks/vector_step.py            # full run (a few minutes)
-    .venv/bin/python benchmarks/vector_step.py --quick    # smoke run
+    .venv/bin/python -m benchmarks.vector_step            # full run (a few minutes)
+    .venv/bin/python -m benchmarks.vector_step --quick    # smoke run
 
 Everything is measured in this one run, side by side, on one core: random actions are drawn up
 front so that only ``step`` is timed (autoresets included); each figure is the median over
@@ -10,7 +10,7 @@ front so that only ``step`` is timed (autoresets included); each figure is the m
 * ``ObstaclesA`` (5 robots, 2 obstacles, ``collision="stop"``) as ``StressBotVectorEnv`` at N = 1024
   (goal >= 1,000,000 env-steps/s), gymnasium's ``CartPoleVectorEnv`` at N = 1024 (goal: ratio >= 0.08)
   and the single ``StressBotEnv`` (goal: ratio >= 40);
-* N = 64 swarms of n = 254 robots (m = 8) with obstacles, the scenario of ``benchmarks/env_step.py``
+* N = 64 swarms of n = 254 robots (m = 8) with obstacles, the scenario of :mod:`benchmarks.env_step`
   (goal >= 20,000 env-steps/s);
 * memory of N = 65,536 Random5 swarms: the state arrays' bytes and the growth of the resident set
   (goal <= 1 GiB).
@@ -20,17 +20,17 @@ front so that only ``step`` is timed (autoresets included); each figure is the m
 
 from __future__ import annotations
 
-import argparse
-import json
-import statistics
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from env_step import make_env  # the sibling benchmark (run as a script: benchmarks/ is on sys.path)
 from gymnasium.envs.classic_control.cartpole import CartPoleVectorEnv
 
+from benchmarks import harness
+from benchmarks.env_step import make_env
+from benchmarks.harness import Column
 from stressbot_gym.envs import StressBotEnv
 from stressbot_gym.envs.vector import StressBotVectorEnv
 from stressbot_gym.registration import SCENARIOS
@@ -66,15 +66,14 @@ def rss_bytes() -> int:
 
 
 def median_rate(fn: Any, repeats: int) -> float:
-    return statistics.median(fn(seed) for seed in range(repeats))
+    return harness.median(fn(seed) for seed in range(repeats))
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--quick", action="store_true", help="few steps, for a smoke run")
-    ap.add_argument("--repeats", type=int, default=5)
+def main(argv: Sequence[str] | None = None) -> int:
+    """Command-line entry point (see the module docstring); returns the exit status."""
+    ap = harness.parser(__doc__, full_doc=True, repeats=5, quick="few steps, for a smoke run")
     ap.add_argument("--json", type=Path, default=None, help="also write the figures here")
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
     reps = 1 if args.quick else args.repeats
     k = 10 if args.quick else 200
     obstacles_a = dict(SCENARIOS["StressBot-ObstaclesA-v0"][0])
@@ -104,11 +103,19 @@ def main() -> None:
         "ObstaclesA, StressBotVectorEnv, N = 1024": ">= 1,000,000",
         "n = 254 (m = 8), obstacles, StressBotVectorEnv, N = 64": ">= 20,000",
     }
-    print(f"{'configuration':<56} {'env-steps/s (median)':>21} {'goal':>13}")
+    table = harness.Columns(
+        Column("configuration", 56, align="<"), Column("env-steps/s (median)", 21, ",.0f"), Column("goal", 13)
+    )
+    table.print_header()
     for key, r in rates.items():
-        print(f"{key:<56} {r:>21,.0f} {goals.get(key, '-'):>13}")
-    print(f"\nratio batched / CartPoleVectorEnv: {ours / cart:.3f} (goal >= 0.08)")
-    print(f"ratio batched / single env:        {ours / one:.1f}x (goal >= 40x)")
+        table.print_row(key, r, goals.get(key, "-"))
+    print(
+        "\n"
+        + harness.ratio_line(
+            "ratio batched / CartPoleVectorEnv", ours / cart, ".3f", note="goal >= 0.08", width=34
+        )
+    )
+    print(harness.ratio_line("ratio batched / single env", ours / one, ".1f", "x", "goal >= 40x", width=34))
 
     before = rss_bytes()
     mem = StressBotVectorEnv(65_536, **dict(SCENARIOS["StressBot-Random5-v0"][0]))
@@ -124,8 +131,9 @@ def main() -> None:
     if args.json is not None:
         out = {"rates": rates, "ratio_cartpole": ours / cart, "ratio_single": ours / one}
         out |= {"mem_arrays_bytes": arrays, "mem_rss_growth_bytes": grown}
-        args.json.write_text(json.dumps(out, indent=2))
+        harness.write_json(args.json, out)
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

@@ -15,7 +15,7 @@ if [ "$#" -gt 0 ]; then
 fi
 .venv/bin/python evaluate.py
 default_env="$(.venv/bin/python -c 'import evaluate; print(evaluate.DEFAULT_ENV)')"
-hardest="$(.venv/bin/python benchmarks/ladder.py --hardest-shipped || true)"
+hardest="$(.venv/bin/python -m benchmarks.ladder --hardest-shipped || true)"
 echo
 if [ -z "$hardest" ]; then
   echo "run.sh: no shipped learned model has a recorded score >= 80 % on any rung (stressbot_gym/models/scores.json)"
@@ -27,5 +27,5 @@ else
 fi
 echo
 echo "run.sh: the paper's scenarios, NC-CA vs NC (${PAPER_EPISODES:-3} episodes each)"
-.venv/bin/python benchmarks/ladder.py --rungs paper --baselines ncca nc --no-learned \
+.venv/bin/python -m benchmarks.ladder --rungs paper --baselines ncca nc --no-learned \
   --episodes "${PAPER_EPISODES:-3}" --out results/run_paper

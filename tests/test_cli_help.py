@@ -1,5 +1,6 @@
 """Every command-line script answers ``--help`` (argparse formats help strings only when asked, so a
-stray ``%`` in one breaks ``--help`` and nothing else)."""
+stray ``%`` in one breaks ``--help`` and nothing else). The benchmarks, run as ``python -m
+benchmarks.<name>``, are checked all in one process by tests/test_benchmarks_harness.py."""
 
 from __future__ import annotations
 
@@ -10,13 +11,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-SCRIPTS = sorted(
-    [
-        ROOT / "train.py",
-        ROOT / "evaluate.py",
-        *(p for p in (ROOT / "benchmarks").glob("*.py") if p.name != "__init__.py"),
-    ]
-)
+SCRIPTS = [ROOT / "evaluate.py", ROOT / "train.py"]
 
 
 @pytest.mark.parametrize("script", SCRIPTS, ids=lambda p: str(p.relative_to(ROOT)))

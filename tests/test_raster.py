@@ -149,7 +149,8 @@ def test_size_is_checked():
 def test_render_benchmark_quick_runs():
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     out = subprocess.run(
-        [sys.executable, str(ROOT / "benchmarks" / "render.py"), "--quick", "--sizes", "6"],
+        [sys.executable, "-m", "benchmarks.render", "--quick", "--sizes", "6"],
+        cwd=ROOT,
         capture_output=True,
         text=True,
         env=env,

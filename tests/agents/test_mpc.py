@@ -8,7 +8,7 @@ import pytest
 
 import stressbot_gym  # noqa: F401  (registers the ids)
 from benchmarks import robustness_mpc as bench
-from benchmarks.robustness import read_rows
+from benchmarks.harness import read_csv as read_rows
 from stressbot_gym.agents import registry
 from stressbot_gym.agents.mpc import MPCPolicy
 from stressbot_gym.agents.ncca import NCCAPolicy
