@@ -225,8 +225,6 @@ def summarise_rung(rung: str, rows: list[dict], labels: dict[str, str], shipped:
 
 def learning_curves(rung: str, runs: dict[str, list[tuple[int, Path]]], path: Path) -> bool:
     """Plot the runs' ``evaluations.csv`` success rates to ``path``; False when there is nothing to plot."""
-    import csv
-
     from stressbot_gym.evaluation.plots import plot_learning_curves
 
     curves = {}
@@ -234,8 +232,7 @@ def learning_curves(rung: str, runs: dict[str, list[tuple[int, Path]]], path: Pa
         for seed, model in found:
             log = model.parent / "evaluations.csv"
             if log.is_file():
-                with log.open() as f:
-                    rs = list(csv.DictReader(f))
+                rs = harness.read_csv(log)
                 curves[f"{fam} s{seed}"] = (
                     [int(r["step"]) for r in rs],
                     [float(r["success_rate"]) for r in rs],

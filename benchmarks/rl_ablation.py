@@ -214,11 +214,10 @@ def _row(env_id: str, name: str, algo: str, seed: int, steps: int, wall: float, 
 
 def _learn(model: Any, steps: int, desc: str) -> None:
     from stable_baselines3.common.callbacks import BaseCallback
-    from tqdm import tqdm
 
     class Bar(BaseCallback):
         def _on_training_start(self) -> None:
-            self.bar = tqdm(total=steps, desc=desc, unit="step", mininterval=5)
+            self.bar = harness.progress(total=steps, desc=desc, unit="step", mininterval=5)
 
         def _on_step(self) -> bool:
             self.bar.update(self.training_env.num_envs)
