@@ -180,23 +180,23 @@ def _f(rows: Iterable[dict[str, str]], key: str) -> list[float]:
 
 def _stats(rows: Sequence[dict[str, str]]) -> dict[str, float]:
     t = _f(rows, "planning_time")
-    mean_t = harness.mean(t) if t else math.nan
+    mean_t = harness.mean(t)
     trav = _f(rows, "travel")
     ok = [int(r["replay_ok"]) for r in rows]
     return {
         "n": len(rows),
-        "travel": harness.mean(trav) if trav else math.nan,
+        "travel": harness.mean(trav),
         "min_travel": min(trav) if trav else math.nan,
         "time": mean_t,
-        "median_time": harness.median(t) if t else math.nan,
-        "timeout": harness.mean([int(r["timed_out"]) for r in rows]) if rows else math.nan,
-        "timeout_15x": harness.mean([x > 15.0 * mean_t for x in t]) if t else math.nan,
-        "ok": harness.mean(ok) if ok else math.nan,
-        "collision_free": harness.mean([r["replay_collisions"] == "0" for r in rows]) if rows else math.nan,
-        "collisions": harness.mean(_f(rows, "env_collisions")) if rows else math.nan,
-        "with_collisions": harness.mean([float(r["env_collisions"]) > 0 for r in rows]) if rows else math.nan,
+        "median_time": harness.median(t),
+        "timeout": harness.mean([int(r["timed_out"]) for r in rows]),
+        "timeout_15x": harness.mean([x > 15.0 * mean_t for x in t]),
+        "ok": harness.mean(ok),
+        "collision_free": harness.mean([r["replay_collisions"] == "0" for r in rows]),
+        "collisions": harness.mean(_f(rows, "env_collisions")),
+        "with_collisions": harness.mean([float(r["env_collisions"]) > 0 for r in rows]),
         "replay_collisions": sum(int(r["replay_collisions"]) for r in rows),
-        "steps": harness.mean(_f(rows, "n_steps")) if rows else math.nan,
+        "steps": harness.mean(_f(rows, "n_steps")),
         "max_steps": max(_f(rows, "n_steps")) if rows else math.nan,
     }
 
@@ -297,7 +297,7 @@ def table_rrt(rows: list[dict[str, str]], budget: float) -> str:
             continue
         s = _stats(sel)
         succ = [r for r in sel if r["replay_ok"] == "1"]
-        trav = harness.mean(_f(succ, "travel")) if succ else math.nan
+        trav = harness.mean(_f(succ, "travel"))
         lines.append(f"{label:22}{s['n']:>7}{s['ok']:>9.2f}{trav:>10.1f}{s['time']:>10.2f}{s['steps']:>8.0f}")
     lines.append("(travel over the successful cases; time = planning wall time including time-outs)")
     return "\n".join(lines)

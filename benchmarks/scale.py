@@ -314,23 +314,18 @@ def summary_table(rows: list[dict[str, str]]) -> list[dict[str, Any]]:
                 "cases": len(rs),
                 "success_rate": len(ok) / len(rs),
                 "collision_free": sum(r["collisions"] == "0" for r in rs) / len(rs),
-                "median_travel_ratio": median([float(r["travel_ratio"]) for r in ok]),
-                "group_bound_ratio": median([group_bound_ratio(n, int(r["case"])) for r in rs]),
-                "median_time_s": median([float(r["time_s"]) for r in rs]),
+                "median_travel_ratio": harness.median([float(r["travel_ratio"]) for r in ok]),
+                "group_bound_ratio": harness.median([group_bound_ratio(n, int(r["case"])) for r in rs]),
+                "median_time_s": harness.median([float(r["time_s"]) for r in rs]),
                 "max_time_s": max(float(r["time_s"]) for r in rs),
-                "median_steps": median([float(r["steps"]) for r in rs]),
-                "median_first_collision": median(
+                "median_steps": harness.median([float(r["steps"]) for r in rs]),
+                "median_first_collision": harness.median(
                     [float(r["first_collision"]) for r in rs if r.get("first_collision")]
                 ),
-                "median_nc_calls": median([float(r["nc_calls"]) for r in rs if r.get("nc_calls")]),
+                "median_nc_calls": harness.median([float(r["nc_calls"]) for r in rs if r.get("nc_calls")]),
             }
         )
     return table
-
-
-def median(xs: Sequence[float]) -> float:
-    """The median as a float (NaN for none)."""
-    return float(harness.median(xs))
 
 
 def cell(v: Any) -> str:
