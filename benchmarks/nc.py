@@ -274,7 +274,7 @@ def section_scale(
             n_cases = cases_for(n)
             cases = [sample_random_case(rng, n, density_side(n)) for _ in range(n_cases)]
             # scale=False: this table is of the solver's defaults before issue 30 at every size (from
-            # SCALE_FROM_N robots on it would take SCALE_OPTIONS by itself).
+            # SCALE_FROM_N robots on it would take NC_SCALE_OPTIONS by itself).
             opts: dict[str, Any] = {"scale": False}
             if time_limit is not None:
                 opts["time_limit"] = time_limit

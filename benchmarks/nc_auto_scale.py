@@ -6,7 +6,7 @@ For every size ``n`` and case ``i`` (``reset(seed=i)`` of ``StressBot-Random<n>-
 ``StressBot-v0`` with :func:`stressbot_gym.registration.scale_kwargs` where no id has that size: the
 same arena, density, radius and tolerance), NC is solved twice from the same start with the same seed:
 ``scale=False`` (the solver's defaults before issue 30) and ``scale=True``
-(:data:`stressbot_gym.planning.nc.SCALE_OPTIONS`).  The two alternate which goes first, so both see
+(:data:`stressbot_gym.planning.nc.NC_SCALE_OPTIONS`).  The two alternate which goes first, so both see
 the same machine load.  Held-out cases: :mod:`benchmarks.scale` tuned the settings on cases 0-2, so
 the default ``--first-case`` is 1000.
 

@@ -5,7 +5,7 @@
     python -m benchmarks.nc_clearance --n 62 --nc clearance_repairs=0   # NC-CA's nc_options changed
     python -m benchmarks.nc_clearance --n 62 --set lead_margin=None     # another NCCAPolicy option
 
-NC-CA (``stressbot_gym.agents.ncca.SCALE_OPTIONS``) plans towards sub-goals at most ``--subgoal`` ahead of
+NC-CA (``stressbot_gym.agents.ncca.NCCA_SCALE``) plans towards sub-goals at most ``--subgoal`` ahead of
 every
 robot and leaves a plan at its first predicted collision.  For case ``i`` of ``StressBot-Random<n>-v0``
 (``reset(seed=i)``) this solves that first plan twice on the same seed, NC with NC-CA's solver options
@@ -46,18 +46,19 @@ def first_plan(
     """NC-CA's first NC plan on case ``case`` of size ``n`` (sub-goals), without or with the term.
 
     ``nc`` changes entries of NC-CA's ``nc_options`` and ``policy_options`` other options of
-    :data:`stressbot_gym.agents.ncca.SCALE_OPTIONS`; ``subgoal=None`` keeps its sub-goal distance.
+    :data:`stressbot_gym.agents.ncca.NCCA_SCALE`; ``subgoal=None`` keeps its sub-goal distance.
     """
-    from stressbot_gym.agents.ncca import SCALE_OPTIONS, NCCAPolicy
+    from stressbot_gym.agents.ncca import NCCA_SCALE, NCCAPolicy
     from stressbot_gym.planning.nc import solve_min_effort
 
     env = gym.make(f"StressBot-Random{n}-v0")
     _, info = env.reset(seed=case)
     sc = env.unwrapped.scenario
-    options = {**SCALE_OPTIONS, **(policy_options or {})}
+    scale = NCCA_SCALE.changes()
+    options = {**scale, **(policy_options or {})}
     if subgoal is not None:
         options["subgoal"] = subgoal
-    options["nc_options"] = {**SCALE_OPTIONS["nc_options"], **(nc or {})}
+    options["nc_options"] = {**scale["nc_options"], **(nc or {})}
     if not clearance:
         options["plan_clearance"] = None
     policy = NCCAPolicy(env, seed=case, **options)
@@ -106,7 +107,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--subgoal",
         type=float,
         default=None,
-        help="sub-goal distance [length units] (default SCALE_OPTIONS')",
+        help="sub-goal distance [length units] (default NCCA_SCALE's)",
     )
     p.add_argument(
         "--nc", action="append", default=[], metavar="KEY=VALUE", help="change one of NC-CA's nc_options"
@@ -130,12 +131,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     for n, i, c in harness.progress(jobs, disable=args.no_progress or None, desc="nc_clearance"):
         rows.setdefault((n, c), []).append(first_plan(n, i, args.subgoal, c, nc, policy_options))
     cols = ("first_collision", "overlaps", "steps", "travel", "time_s")
-    from stressbot_gym.agents.ncca import SCALE_OPTIONS
+    from stressbot_gym.agents.ncca import NCCA_SCALE
 
     extra = (f", nc_options changed: {nc}" if nc else "") + (
         f", options changed: {policy_options}" if policy_options else ""
     )
-    subgoal = SCALE_OPTIONS["subgoal"] if args.subgoal is None else args.subgoal
+    subgoal = NCCA_SCALE.subgoal if args.subgoal is None else args.subgoal
     print(f"\nNC-CA's first plan, sub-goals {subgoal} ahead, {args.cases} cases (medians){extra}\n")
     body = []
     for (n, c), rs in rows.items():

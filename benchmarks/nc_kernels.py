@@ -3,7 +3,7 @@
 The augmented Lagrangian of NC asks, thousands of times per solve, for the relaxed residual ``F``
 and the gradient term ``J^T v``.  Today's solver (``solve_min_effort`` defaults) forms the
 ``(2n, 2k)`` Jacobian with numpy (:meth:`SwarmModel.relaxed_residual_jacobian`) and multiplies;
-``SCALE_OPTIONS`` (``adjoint=True``) calls the compiled kernels of
+``NC_SCALE_OPTIONS`` (``adjoint=True``) calls the compiled kernels of
 ``stressbot_gym/planning/_nc_kernels.py`` (:meth:`SwarmModel.relaxed_residual_vjp`).  Both are timed
 side by side, in one process, on the same random relaxed points of a density case (5 robots per
 20 x 20, k = 6n steps), and the table gives the median milliseconds per evaluation and their ratio.

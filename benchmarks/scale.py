@@ -11,13 +11,13 @@ arena of side ``sqrt(80 n)``, r = 0.05, tolerance 0.1, the fewest groups of Tabl
 Methods (``--methods``, comma separated; see :data:`METHODS`):
 
 * ``nc``          NC's solver before issue 30 (``solve_min_effort(..., scale=False)``): the baseline;
-* ``nc-scale``    NC with :data:`stressbot_gym.planning.nc.SCALE_OPTIONS` (issue 14);
-* ``ncca-paper``  NC-CA as the paper's Algorithm 1 (:data:`stressbot_gym.agents.ncca.PAPER_OPTIONS`);
+* ``nc-scale``    NC with :data:`stressbot_gym.planning.nc.NC_SCALE_OPTIONS`;
+* ``ncca-paper``  NC-CA as the paper's Algorithm 1 (:data:`stressbot_gym.agents.ncca.NCCA_PAPER`);
 * ``ncca``        NC-CA with its defaults (issue 12);
-* ``ncca-subgoal`` NC-CA with :data:`stressbot_gym.agents.ncca.SUBGOAL_OPTIONS` (issue 14's sub-goals alone,
+* ``ncca-subgoal`` NC-CA with :data:`stressbot_gym.agents.ncca.NCCA_SUBGOAL` (sub-goals alone,
 the
   ``ncca-scale`` of the 2026-12-15 table);
-* ``ncca-scale``  NC-CA with :data:`stressbot_gym.agents.ncca.SCALE_OPTIONS` (issue 14: sub-goals, NC's
+* ``ncca-scale``  NC-CA with :data:`stressbot_gym.agents.ncca.NCCA_SCALE` (sub-goals, NC's
 clearance
   term with repairs, capped leading drives);
 * ``--variant NAME:key=value,...`` adds an NC method with those options (ablations), e.g.
@@ -101,38 +101,38 @@ class Method:
 
 
 def _nc_scale() -> dict[str, Any]:
-    from stressbot_gym.planning.nc import SCALE_OPTIONS
+    from stressbot_gym.planning.nc import NC_SCALE_OPTIONS
 
-    return dict(SCALE_OPTIONS)
+    return dict(NC_SCALE_OPTIONS)
 
 
 def _ncca_paper() -> dict[str, Any]:
-    from stressbot_gym.agents.ncca import PAPER_OPTIONS
+    from stressbot_gym.agents.ncca import NCCA_PAPER
 
-    return dict(PAPER_OPTIONS)
+    return NCCA_PAPER.changes()
 
 
 def _ncca_scale() -> dict[str, Any]:
-    from stressbot_gym.agents.ncca import SCALE_OPTIONS
+    from stressbot_gym.agents.ncca import NCCA_SCALE
 
-    return dict(SCALE_OPTIONS)
+    return NCCA_SCALE.changes()
 
 
 def _ncca_subgoal() -> dict[str, Any]:
-    from stressbot_gym.agents.ncca import SUBGOAL_OPTIONS
+    from stressbot_gym.agents.ncca import NCCA_SUBGOAL
 
-    return dict(SUBGOAL_OPTIONS)
+    return NCCA_SUBGOAL.changes()
 
 
 METHODS: dict[str, Method] = {
-    "nc": Method("nc", dict, "NC's solver before issue 30 (scale=False): the baseline"),
-    "nc-scale": Method("nc", _nc_scale, "NC with planning.nc.SCALE_OPTIONS"),
+    "nc": Method("nc", dict, "NC's first solver (scale=False): the baseline"),
+    "nc-scale": Method("nc", _nc_scale, "NC with planning.nc.NC_SCALE_OPTIONS"),
     "ncca-paper": Method("ncca", _ncca_paper, "NC-CA, the paper's Algorithm 1"),
     "ncca": Method("ncca", dict, "NC-CA with its defaults"),
     "ncca-subgoal": Method(
-        "ncca", _ncca_subgoal, "NC-CA with stressbot_gym.agents.ncca.SUBGOAL_OPTIONS (sub-goals only)"
+        "ncca", _ncca_subgoal, "NC-CA with stressbot_gym.agents.ncca.NCCA_SUBGOAL (sub-goals only)"
     ),
-    "ncca-scale": Method("ncca", _ncca_scale, "NC-CA with stressbot_gym.agents.ncca.SCALE_OPTIONS"),
+    "ncca-scale": Method("ncca", _ncca_scale, "NC-CA with stressbot_gym.agents.ncca.NCCA_SCALE"),
 }
 
 
@@ -160,7 +160,7 @@ def parse_variant(text: str, kind: str = "nc") -> tuple[str, Method]:
 
     ``kind="nc"`` (``--variant``): ``solve_min_effort`` options.  ``kind="ncca"``
     (``--ncca-variant``): :class:`stressbot_gym.agents.ncca.NCCAPolicy` keywords over ``ncca-scale``'s
-    (:data:`stressbot_gym.agents.ncca.SCALE_OPTIONS`), e.g. ``ncca-c8:n_candidates=8``; a key ``nc.NAME`` sets
+    (:data:`stressbot_gym.agents.ncca.NCCA_SCALE`), e.g. ``ncca-c8:n_candidates=8``; a key ``nc.NAME`` sets
     one of its ``nc_options`` (``ncca-w10:nc.clearance_weight=10.0``), and ``base=METHOD`` starts from
     another NC-CA method's options (``ncca-c8:base='ncca-subgoal',n_candidates=8``).  Values are
     Python literals read by :func:`ast.literal_eval` (numbers, booleans, strings, None), never
@@ -217,7 +217,7 @@ def run_nc(
     sc = env.unwrapped.scenario
     s, h, g = info["positions"], info["headings"], info["goals"]
     # Every NC method starts from the solver's defaults before issue 30 (scale=False), at every size:
-    # ``nc`` is that baseline and the variants are options over it (nc-scale gives SCALE_OPTIONS).
+    # ``nc`` is that baseline and the variants are options over it (nc-scale gives NC_SCALE_OPTIONS).
     opts = {"scale": False, **options}
     if time_limit is not None:
         opts.setdefault("time_limit", time_limit)

@@ -66,7 +66,7 @@ def _masked(*masks: bool | str) -> None:
 def part_1() -> None:
     from stressbot_gym.agents.ncca import NCCAPolicy
     from stressbot_gym.planning import solve_min_effort
-    from stressbot_gym.planning.nc import SCALE_OPTIONS
+    from stressbot_gym.planning.nc import NC_SCALE_OPTIONS
     from stressbot_gym.sim.groups import group_matrix
 
     for env_id in _native_ids():
@@ -75,7 +75,7 @@ def part_1() -> None:
         _steps(gym.make("StressBot-v0", **SHAPES, **config))
     starts = np.array([[0.0, 0.0], [0.0, 1.0], [0.0, 2.0]])
     goals = np.array([[3.0, 1.0], [3.0, 3.0], [2.0, 0.5]])
-    for options in ({}, SCALE_OPTIONS):
+    for options in ({}, NC_SCALE_OPTIONS):
         solve_min_effort(starts, np.zeros(3), goals, group_matrix(3, 3), n_steps=8, seed=0, **options)
     env = gym.make("StressBot-ObstaclesA-v0")
     obs, _ = env.reset(seed=0)

@@ -55,7 +55,9 @@ def test_variant_adds_an_nc_method_from_literals_only(tmp_path):
 
 
 def test_ncca_variant_changes_ncca_scale_options(tmp_path):
-    from stressbot_gym.agents.ncca import SCALE_OPTIONS
+    from stressbot_gym.agents.ncca import NCCA_SCALE, NCCA_SUBGOAL
+
+    SCALE_OPTIONS = NCCA_SCALE.changes()
 
     name, method = scale.parse_variant("ncca-c8:n_candidates=8", "ncca")
     assert name == "ncca-c8" and method.kind == "ncca"
@@ -73,10 +75,8 @@ def test_ncca_variant_changes_ncca_scale_options(tmp_path):
     opts = nested.options()
     assert opts["plan_clearance"] is None
     assert opts["nc_options"] == {**SCALE_OPTIONS["nc_options"], "clearance_weight": 10.0}
-    from stressbot_gym.agents.ncca import SUBGOAL_OPTIONS
-
     _, old = scale.parse_variant("ncca-c8:base='ncca-subgoal',n_candidates=8", "ncca")
-    assert old.options() == {**SUBGOAL_OPTIONS, "n_candidates": 8}
+    assert old.options() == {**NCCA_SUBGOAL.changes(), "n_candidates": 8}
     with pytest.raises(SystemExit, match="base must be"):
         scale.parse_variant("ncca-x:base='nc'", "ncca")
     with pytest.raises(SystemExit, match="literal"):

@@ -45,6 +45,7 @@ from __future__ import annotations
 import dataclasses
 import importlib.util
 import time
+import warnings
 from dataclasses import dataclass, field, fields
 from typing import Any, Literal
 
@@ -72,7 +73,6 @@ from stressbot_gym.types import FloatArray, GroupMatrix, IntArray
 __all__ = [
     "NC_SCALE_OPTIONS",
     "SCALE_FROM_N",
-    "SCALE_OPTIONS",
     "NCOptions",
     "NCResult",
     "SwarmModel",
@@ -237,8 +237,18 @@ execute ``result.sequence``.  The solver takes them by itself from :data:`SCALE_
 (``scale=None``, :class:`NCOptions`); ``scale=False`` keeps the defaults, the baseline of
 ``benchmarks/scale.py``.  Not NC-CA's preset :data:`stressbot_gym.agents.ncca.NCCA_SCALE`."""
 
-SCALE_OPTIONS = NC_SCALE_OPTIONS
-"""Old name of :data:`NC_SCALE_OPTIONS` (the same dict)."""
+
+def __getattr__(name: str) -> Any:
+    # The preset's first name, shared with NC-CA's policy preset until the two were told apart.
+    if name != "SCALE_OPTIONS":
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    warnings.warn(
+        "stressbot_gym.planning.nc.SCALE_OPTIONS is deprecated: use NC_SCALE_OPTIONS (the same dict)",
+        DeprecationWarning,
+        stacklevel=2,
+    )
+    return NC_SCALE_OPTIONS
+
 
 SCALE_FROM_N: int = 38
 """Swarm size from which :func:`solve_min_effort` takes :data:`NC_SCALE_OPTIONS` unless told otherwise

@@ -119,7 +119,8 @@ def test_old_preset_names_still_give_the_keywords():
         assert ncca.PAPER_OPTIONS == NCCA_PAPER.changes()
     with pytest.warns(DeprecationWarning, match="use MPC_NOISY_NCCA"):
         assert mpc.MPC_NCCA_DEFAULTS == MPC_NOISY_NCCA.changes()
-    assert nc.SCALE_OPTIONS is NC_SCALE_OPTIONS
+    with pytest.warns(DeprecationWarning, match="use NC_SCALE_OPTIONS"):
+        assert nc.SCALE_OPTIONS is NC_SCALE_OPTIONS
     with pytest.raises(AttributeError):
         ncca.NOT_A_NAME  # noqa: B018
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from stressbot_gym.planning import nc
-from stressbot_gym.planning.nc import SCALE_FROM_N, SCALE_OPTIONS, _settings, solve_min_effort
+from stressbot_gym.planning.nc import NC_SCALE_OPTIONS, SCALE_FROM_N, _settings, solve_min_effort
 from stressbot_gym.sim.groups import group_matrix
 
 
@@ -19,15 +19,15 @@ def _case(n: int, seed: int):
 def test_the_settings_follow_the_swarm_size_and_given_options_win():
     n = SCALE_FROM_N
     assert _settings({}, n - 1, True) == {}  # below the threshold: the options pass unchanged
-    assert _settings({"max_iter": 20}, n, True) == {**SCALE_OPTIONS, "max_iter": 20}
-    assert _settings({"steps_per_robot": 8}, n, True) == {**SCALE_OPTIONS, "steps_per_robot": 8}
+    assert _settings({"max_iter": 20}, n, True) == {**NC_SCALE_OPTIONS, "max_iter": 20}
+    assert _settings({"steps_per_robot": 8}, n, True) == {**NC_SCALE_OPTIONS, "steps_per_robot": 8}
     # An explicit sequence is the caller's: by size, nothing changes (lp_insert would grow it).
     assert _settings({}, n, False) == {}
-    assert _settings({"scale": True}, 5, False) == {**SCALE_OPTIONS, "scale": True}
+    assert _settings({"scale": True}, 5, False) == {**NC_SCALE_OPTIONS, "scale": True}
     assert _settings({"scale": False}, 10 * n, True) == {"scale": False}  # the old defaults
     # lead_room cannot be combined with lp_insert: the given option wins, the set's lp_insert goes.
     room = {"lead_room": (1.0,) * n}
-    expected = {k: v for k, v in SCALE_OPTIONS.items() if k != "lp_insert"}
+    expected = {k: v for k, v in NC_SCALE_OPTIONS.items() if k != "lp_insert"}
     assert _settings(room, n, True) == {**expected, **room}
     with pytest.raises(ValueError, match="scale must be True, False or None"):
         _settings({"scale": "yes"}, n, True)
@@ -45,12 +45,12 @@ def test_below_the_threshold_a_solve_is_the_one_before_scale_existed():
 
 def test_from_the_threshold_a_solve_takes_the_scale_options(monkeypatch):
     # A 3-robot case stands in for a large swarm (the threshold moved down to it): the default solve
-    # is the one with SCALE_OPTIONS, and scale=False is the solve below the threshold.  Two LP rounds
+    # is the one with NC_SCALE_OPTIONS, and scale=False is the solve below the threshold.  Two LP rounds
     # instead of 20 keep it short, and show that a given option wins over the set.
     s, h, g = _case(3, 0)
     G = group_matrix(3)
     below = solve_min_effort(s, h, g, G, seed=1, lp_rounds=2)
-    explicit = solve_min_effort(s, h, g, G, seed=1, **{**SCALE_OPTIONS, "lp_rounds": 2})
+    explicit = solve_min_effort(s, h, g, G, seed=1, **{**NC_SCALE_OPTIONS, "lp_rounds": 2})
     monkeypatch.setattr(nc, "SCALE_FROM_N", 3)
     auto = solve_min_effort(s, h, g, G, seed=1, lp_rounds=2)
     old = solve_min_effort(s, h, g, G, seed=1, lp_rounds=2, scale=False)

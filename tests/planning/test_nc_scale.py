@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from stressbot_gym.planning._nc_core import SwarmModel
-from stressbot_gym.planning.nc import SCALE_OPTIONS, group_drive_bound, random_sequence, solve_min_effort
+from stressbot_gym.planning.nc import NC_SCALE_OPTIONS, group_drive_bound, random_sequence, solve_min_effort
 from stressbot_gym.sim.dynamics import rollout
 from stressbot_gym.sim.groups import group_matrix
 
@@ -83,7 +83,7 @@ def test_every_plan_respects_the_group_drive_bound(n):
     # The bound's group drives give every robot at least its straight-line distance.
     assert np.all(G.T @ D >= d - 1e-7) and np.all(D >= -1e-12)
     assert bound >= d.sum() - 1e-9
-    for options in ({}, SCALE_OPTIONS):
+    for options in ({}, NC_SCALE_OPTIONS):
         res = solve_min_effort(s, h, g, G, seed=0, **options)
         assert res.success
         # Each robot's path length is the summed drive of its groups: never below its distance.
@@ -106,9 +106,9 @@ def test_scale_options_solve_a_30_robot_case_exactly():
     n = 30
     G = group_matrix(n)
     s, h, g = density_case(n, 3)
-    res = solve_min_effort(s, h, g, G, seed=0, **SCALE_OPTIONS)
+    res = solve_min_effort(s, h, g, G, seed=0, **NC_SCALE_OPTIONS)
     # lp_insert grows the sequence beyond the k = 6 n it starts from; the plan is for that sequence.
-    assert res.success and len(res.sequence) == len(res.u) >= SCALE_OPTIONS["steps_per_robot"] * n
+    assert res.success and len(res.sequence) == len(res.u) >= NC_SCALE_OPTIONS["steps_per_robot"] * n
     P, _ = rollout(s, h, G, res.sequence, res.u, 0.05)
     assert np.max(np.abs(P[-1] - g)) <= res.tol
 
@@ -241,17 +241,17 @@ def test_lp_insert_plans_replay_and_cost_less():
     n = 30
     G = group_matrix(n)
     s, h, g = density_case(n, 4)
-    assert SCALE_OPTIONS["lp_insert"]
-    base = solve_min_effort(s, h, g, G, seed=0, **{**SCALE_OPTIONS, "lp_insert": False})
-    res = solve_min_effort(s, h, g, G, seed=0, **SCALE_OPTIONS)
+    assert NC_SCALE_OPTIONS["lp_insert"]
+    base = solve_min_effort(s, h, g, G, seed=0, **{**NC_SCALE_OPTIONS, "lp_insert": False})
+    res = solve_min_effort(s, h, g, G, seed=0, **NC_SCALE_OPTIONS)
     assert base.success and res.success
     # The sequence grew by inserted steps and the plan's u are for that sequence.
-    assert len(base.sequence) == SCALE_OPTIONS["steps_per_robot"] * n
+    assert len(base.sequence) == NC_SCALE_OPTIONS["steps_per_robot"] * n
     assert len(res.sequence) == len(res.u) > len(base.sequence)
     P, _ = rollout(s, h, G, res.sequence, res.u, 0.05)
     assert np.max(np.abs(P[-1] - g)) <= res.tol
     assert np.all(res.u >= 0) and np.all(res.u <= 3.5 + 1e-12)
     assert res.travel < base.travel
-    again = solve_min_effort(s, h, g, G, seed=0, **SCALE_OPTIONS)
+    again = solve_min_effort(s, h, g, G, seed=0, **NC_SCALE_OPTIONS)
     np.testing.assert_array_equal(again.sequence, res.sequence)
     np.testing.assert_array_equal(again.u, res.u)
