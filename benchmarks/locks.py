@@ -5,16 +5,16 @@
                    runs/train/maskable_ppo_StressBot-ObstaclesEasy-LiveSafe-v0_s0/model.zip ncca
 
 A state is *locked* when every non-empty group has a member that cannot drive the smallest positive
-input of the 7-bin adapter (``u_max / 7``) without a contact (:func:`stressbot_gym.structured.
+input of the 7-bin adapter (``u_max / 7``) without a contact (:func:`stressbot_gym.options.wrappers.
 group_free_inputs`): nothing moves without a collision and a collision-aware policy is stuck (see
-:mod:`stressbot_gym.batched.live`).  Per policy, over episodes ``reset(seed=seed + i)`` (held out,
+:mod:`stressbot_gym.options.live`).  Per policy, over episodes ``reset(seed=seed + i)`` (held out,
 evaluate.py's default episodes) it prints success, collisions per episode, the share of episodes that
 were ever locked, the share of the *failed* episodes that were, and the median step of the first lock.
 Scenarios with an empty group never lock.  Progress goes to stderr; ``--csv`` writes one row per episode.
 
 ``--lookaheads live live8`` plays every model policy behind each of these masks instead of its own
 (``SB3Policy(lookahead=...)``: a model trained on LiveSafe, say, behind the 8-step search of
-:func:`stressbot_gym.batched.live.live_masks`), one row per model and mask; ``own`` keeps the model's.
+:func:`stressbot_gym.options.live.live_masks`), one row per model and mask; ``own`` keeps the model's.
 
     .venv/bin/python -m benchmarks.locks --env StressBot-ObstaclesEasy-v0 --episodes 100 \
         --policies runs/train/maskable_ppo_StressBot-ObstaclesEasy-LiveSafe-v0_s0/model.zip \
@@ -37,7 +37,7 @@ import numpy as np
 import stressbot_gym
 from stressbot_gym.agents import registry
 from stressbot_gym.evaluation.runner import run_episode
-from stressbot_gym.structured import CollisionFreeMask, group_free_inputs
+from stressbot_gym.options.wrappers import CollisionFreeMask, group_free_inputs
 from stressbot_gym.wrappers import DEFAULT_N_BINS
 
 FIELDS = ("policy", "seed", "success", "collisions", "steps", "locked_steps", "first_lock")

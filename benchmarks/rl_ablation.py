@@ -1,4 +1,4 @@
-"""Which RL options matter: SB3 PPO / DQN trained with combinations of the options of structured.py.
+"""Which RL options matter: SB3 PPO / DQN trained with combinations of the RL options (options/wrappers.py).
 
     .venv/bin/python benchmarks/rl_ablation.py --quick                      # smoke: 2 configs, tiny runs
     .venv/bin/python benchmarks/rl_ablation.py --env StressBot-ThreeRobots-v0 --configs ego-ca --seeds 0 1 2
@@ -140,7 +140,7 @@ def ncca_expert(env: Any, seed: int) -> Any:
 
 
 def make_env(env_id: str, options: dict[str, Any]) -> Any:
-    from stressbot_gym.structured import make_rl_env
+    from stressbot_gym.options.wrappers import make_rl_env
 
     return make_rl_env(env_id, **options)
 

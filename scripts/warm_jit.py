@@ -52,7 +52,7 @@ def _native_ids() -> list[str]:
 
 
 def _masked(*masks: bool | str) -> None:
-    from stressbot_gym.structured import make_rl_env
+    from stressbot_gym.options.wrappers import make_rl_env
 
     for mask in masks:
         env = make_rl_env(

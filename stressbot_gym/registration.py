@@ -15,7 +15,7 @@ Four families, all registered by :func:`register_envs`:
   ``StressBot-X-Box-v0`` expose the action through the adapters of
   :mod:`stressbot_gym.wrappers`, so SB3 and rl-zoo3 can train on them as they are;
 * RL option ids (:data:`RL_OPTION_IDS`): for every native id ``StressBot-X-v0``, the ids of the RL
-  options of :data:`RL_OPTIONS`, built by :func:`stressbot_gym.structured.make_rl_env` on the
+  options of :data:`RL_OPTIONS`, built by :func:`stressbot_gym.options.wrappers.make_rl_env` on the
   native id with the native time limit: ``StressBot-X-EgoSafe-v0`` = egocentric observation, the
   native 7-bin ``Discrete`` action, the collision-aware clip of ``u`` and the collision-free action
   mask (``action_masks()``, for sb3-contrib's ``MaskablePPO``), the configuration that learns
@@ -218,7 +218,7 @@ ADAPTED: dict[str, tuple[str, str]] = {
 }
 """Adapter id -> ``(native id, adapter name)``; same scenario kwargs and time limit as the native id."""
 
-RL_ENTRY_POINT = "stressbot_gym.structured:make_rl_env"
+RL_ENTRY_POINT = "stressbot_gym.options.wrappers:make_rl_env"
 RL_VECTOR_ENTRY_POINT = "stressbot_gym.batched.rl:StressBotRLVectorEnv"
 """``gym.make_vec(option id, N, vectorization_mode="vector_entry_point")``: the option stack batched
 (a string, so numba loads only when a vector env is made)."""
@@ -249,14 +249,14 @@ RL_OPTIONS: dict[str, dict[str, Any]] = {
         "mask": True,
     },
 }
-"""RL option name (the id suffix) -> keywords of :func:`stressbot_gym.structured.make_rl_env`.
+"""RL option name (the id suffix) -> keywords of :func:`stressbot_gym.options.wrappers.make_rl_env`.
 
 ``EgoSafe``: egocentric features (arena scale), the native ``Discrete(m * 7)`` adapter, ``u`` clipped
 to the activated group's collision-free input, and ``action_masks()`` allowing only collision-free
 actions; trained with ``train.py --algo maskable_ppo`` (docs/rl.md).
 
 ``LiveSafe``: EgoSafe whose mask also refuses the actions that lock the swarm one step ahead (every
-group with a member pressed against something: :mod:`stressbot_gym.batched.live`), the failure of
+group with a member pressed against something: :mod:`stressbot_gym.options.live`), the failure of
 every EgoSafe episode measured on ObstaclesEasy.
 
 ``Live8Safe``: LiveSafe whose look-ahead searches 8 steps deep (``mask="live8"``): it keeps the actions

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 import stressbot_gym  # noqa: F401  (registers the ids)
-from stressbot_gym import features
+from stressbot_gym.options import features
+from stressbot_gym.options.wrappers import EgocentricObservation
 from stressbot_gym.sim.geometry import CollisionWorld, _convex_hull_ccw
-from stressbot_gym.structured import EgocentricObservation
 
 MEMBERS = np.array([[0, 1], [1, 0]])  # robot 0 in G2, robot 1 in G1
 

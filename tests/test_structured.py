@@ -10,8 +10,8 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import stressbot_gym  # noqa: F401  (registers the ids)
-from stressbot_gym.sim.geometry import SKIN
-from stressbot_gym.structured import (
+from stressbot_gym.options.arithmetic import common_radius, free_input, max_turns, structured_input
+from stressbot_gym.options.wrappers import (
     CollisionAwareAction,
     EgocentricObservation,
     RewardOptions,
@@ -19,7 +19,7 @@ from stressbot_gym.structured import (
     group_free_inputs,
     make_rl_env,
 )
-from stressbot_gym.structured_core import common_radius, free_input, max_turns, structured_input
+from stressbot_gym.sim.geometry import SKIN
 
 TWO_PI = 2.0 * math.pi
 # r = 0.05 as in the paper (11 whole turns fit in u_max = 3.5) and the ladder's r = u_max / 2 pi (one turn).
@@ -229,7 +229,7 @@ def test_check_env_on_composed_ids(name):
     if env_id not in gym.registry:
         gym.register(
             env_id,
-            entry_point="stressbot_gym.structured:make_rl_env",
+            entry_point="stressbot_gym.options.wrappers:make_rl_env",
             kwargs={"env_id": "StressBot-ThreeRobots-v0", **COMBOS[name]},
         )
     env = gym.make(env_id)
@@ -355,7 +355,7 @@ def _locked(env, u_live: float) -> bool:
 
 def _successor(env, action: int) -> tuple[np.ndarray, np.ndarray]:
     """The nominal successor (positions, (cos, sin)) of ``action`` in ``env``'s state."""
-    from stressbot_gym.batched.live import nominal_successors
+    from stressbot_gym.options.live import nominal_successors
 
     base = env.unwrapped
     sc = base.scenario
@@ -415,7 +415,7 @@ def test_live_mask_keeps_the_swarm_unlocked_one_step_ahead():
 
 def test_steerable_mask_narrows_the_live_one_and_keeps_blocked_robots_turnable():
     from stressbot_gym.batched.contact import static_world
-    from stressbot_gym.batched.live import _free
+    from stressbot_gym.options.live import _free
 
     narrower = checked = 0
     walk = _lockstep("steerable", "live", range(3), 100, 2)
@@ -444,7 +444,7 @@ def _reference_chain(static, P, th, members, radius, group, u, u_live, depth):
     every action at every level (what live._ahead_kernel searches depth-first)."""
     import math
 
-    from stressbot_gym.batched.live import _free
+    from stressbot_gym.options.live import _free
 
     def cos_sin(t):
         return np.array([[[math.cos(x), math.sin(x)] for x in t]])
@@ -537,7 +537,7 @@ def test_live_mask_options_are_validated():
     with pytest.raises(ValueError, match="'live8'"):  # the message lists the depths there are
         make_rl_env("StressBot-ThreeRobots-v0", mask="live3")
     with pytest.raises(ValueError, match="lookahead must be"):
-        from stressbot_gym.structured import CollisionFreeMask
+        from stressbot_gym.options.wrappers import CollisionFreeMask
 
         CollisionFreeMask(make_rl_env("StressBot-ThreeRobots-v0"), lookahead="always")
     env = gym.make("StressBot-ThreeRobots-LiveSafe-v0")

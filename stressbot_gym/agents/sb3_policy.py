@@ -14,7 +14,7 @@ scripted planners::
 
 A model trained on an RL option id (``StressBot-X-EgoSafe-v0``, :data:`stressbot_gym.registration.
 RL_OPTIONS`) acts on the *native* env too: the policy wraps that very env instance in the option's
-wrapper stack (:func:`stressbot_gym.structured.wrap_rl_env`), feeds the model the stack's observation
+wrapper stack (:func:`stressbot_gym.options.wrappers.wrap_rl_env`), feeds the model the stack's observation
 (the egocentric features of the env's current state), passes ``action_masks`` to a masked model
 (``MaskablePPO``) and returns the action as the stack decodes it, collision-aware clip included, so
 the native env sees exactly the input the wrapped training env would have applied.
@@ -51,8 +51,8 @@ from stressbot_gym.model_files import (
     read_metadata,
     save_model,
 )
+from stressbot_gym.options.wrappers import wrap_rl_env
 from stressbot_gym.registration import ADAPTED, RL_OPTION_IDS, RL_OPTIONS, native_id
-from stressbot_gym.structured import wrap_rl_env
 from stressbot_gym.types import Action
 from stressbot_gym.wrappers import DEFAULT_N_BINS, adapter_for_space, wrap
 

@@ -28,9 +28,9 @@ import math
 import numba as nb
 import numpy as np
 
+from stressbot_gym.options.arithmetic import SHRINK_STEPS
 from stressbot_gym.sim._sort_kernels import insertion_sort_by
 from stressbot_gym.sim.geometry import HALT_GAP, SKIN, WALL, CollisionWorld
-from stressbot_gym.structured_core import SHRINK_STEPS
 from stressbot_gym.types import FloatArray
 
 __all__ = ["StaticWorld", "free_inputs", "static_world", "sweep_batch"]
@@ -681,7 +681,7 @@ def free_inputs(
     S: np.ndarray,
     out: FloatArray,
 ) -> None:
-    """:func:`stressbot_gym.structured_core.free_input` for many queries at once, the same doubles.
+    """:func:`stressbot_gym.options.arithmetic.free_input` for many queries at once, the same doubles.
 
     Query ``k`` drives the members of group ``row_group[k]`` (``members`` ``(m, n)`` bool) of swarm
     ``row_env[k]`` (``P``, ``cos_sin``: ``(N, n, 2)``) by ``u[k]`` and writes to ``out[k]`` the largest

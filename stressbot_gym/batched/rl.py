@@ -1,17 +1,17 @@
-"""The RL option stack of :mod:`stressbot_gym.structured`, batched: one vector env for ``N`` wrapped envs.
+"""The RL option stack of :mod:`stressbot_gym.options.wrappers`, batched: one vector env for ``N`` envs.
 
 :class:`StressBotRLVectorEnv` is what ``N`` copies of ``make_rl_env(env_id, ...)`` (the entry point of
 the option ids, e.g. the ``StressBot-X-EgoSafe-v0`` ids) give, stepped together on
 :class:`~stressbot_gym.batched.core.BatchedSwarms`:
 
-* the egocentric observation: :meth:`stressbot_gym.structured.EgocentricObservation.encode` (the
-  pure :func:`stressbot_gym.features.egocentric_features`) on the ``(N, n, 2)`` state arrays;
+* the egocentric observation: :meth:`stressbot_gym.options.wrappers.EgocentricObservation.encode` (the
+  pure :func:`stressbot_gym.options.features.egocentric_features`) on the ``(N, n, 2)`` state arrays;
 * the collision-aware clip: the activated group's largest contact-free ``u' <= u`` for every sub-env
   at once (:func:`stressbot_gym.batched.contact.free_inputs`, the compiled sweep of the single env's
-  :func:`stressbot_gym.structured_core.free_input`), with ``u_requested``, ``u_applied`` and
-  ``heading_kept`` in ``info`` as :class:`~stressbot_gym.structured.CollisionAwareAction` puts them;
+  :func:`stressbot_gym.options.arithmetic.free_input`), with ``u_requested``, ``u_applied`` and
+  ``heading_kept`` in ``info`` as :class:`~stressbot_gym.options.wrappers.CollisionAwareAction` puts them;
 * the action mask: :meth:`StressBotRLVectorEnv.action_masks` ``(N, n_actions)``, per sub-env what
-  :meth:`stressbot_gym.structured.CollisionFreeMask.action_masks` returns (one query per non-empty
+  :meth:`stressbot_gym.options.wrappers.CollisionFreeMask.action_masks` returns (one query per non-empty
   group and sub-env, all in one kernel call; the clip reuses it for ``u == u_max``).
 
 Equality contract: for the same seeds and actions it returns what ``N`` single envs
@@ -23,7 +23,7 @@ both ``TimeLimit`` s act).
 Supported options: ``observation`` ``"default"`` / ``"egocentric"`` / ``"egocentric-path"`` (any
 ``scale``), ``action`` ``"discrete"`` (the binned adapter), ``collision_aware`` ``None`` / ``"clip"``,
 ``mask`` ``False`` / ``True`` / ``"live"`` / ``"live2"`` / ``"live4"`` / ``"live8"`` / ``"steerable"``
-(the look-ahead masks are :func:`stressbot_gym.batched.live.live_masks`, the single env's very
+(the look-ahead masks are :func:`stressbot_gym.options.live.live_masks`, the single env's very
 function), no ``reward`` options.  Anything else raises ``NotImplementedError`` naming the option
 (callers fall back to single envs).
 
@@ -41,16 +41,16 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
-from stressbot_gym import features
 from stressbot_gym.batched import contact
 from stressbot_gym.envs.vector import StressBotVectorEnv
-from stressbot_gym.registration import ENTRY_POINT, RL_ENTRY_POINT
-from stressbot_gym.structured import (
+from stressbot_gym.options import features
+from stressbot_gym.options.wrappers import (
     DEFAULT_N_PHI,
     CollisionFreeMask,
     EgocentricObservation,
     wrap_rl_env,
 )
+from stressbot_gym.registration import ENTRY_POINT, RL_ENTRY_POINT
 from stressbot_gym.types import FloatArray, IntArray
 from stressbot_gym.wrappers import DEFAULT_N_BINS
 
@@ -95,7 +95,7 @@ class StressBotRLVectorEnv(StressBotVectorEnv):
     Args:
         num_envs: ``N``.
         env_id, observation, action, collision_aware, reward, scale, n_bins, n_phi, mask: as
-            :func:`stressbot_gym.structured.make_rl_env`; ``env_id`` must be a native id.
+            :func:`stressbot_gym.options.wrappers.make_rl_env`; ``env_id`` must be a native id.
         max_episode_steps: the option id's time limit (``None``: only the native id's).
         autoreset_mode, render_mode, jit: as :class:`~stressbot_gym.envs.vector.StressBotVectorEnv`.
         **env_kwargs: what ``make_rl_env`` passes to ``gym.make(env_id)`` (scenario options, and

@@ -15,7 +15,7 @@ observations equal ``DummyVecEnv``'s over ``gym.make(id)`` (tested).  ``VecNorma
 ``VecMonitor`` wrap it as any ``VecEnv``.
 
 Only adapter ids (``StressBot-X-Discrete-v0``, ``-MultiDiscrete-``, ``-Box-``) and option ids (entry
-point ``stressbot_gym.structured:make_rl_env``, e.g. ``StressBot-X-EgoSafe-v0``, batched by
+point ``stressbot_gym.options.wrappers:make_rl_env``, e.g. ``StressBot-X-EgoSafe-v0``, batched by
 :mod:`stressbot_gym.batched.rl`) fit SB3, which has no ``Tuple`` action space.  With the mask option,
 ``env_method("action_masks")`` gives each sub-env's mask, so sb3-contrib's ``MaskablePPO`` and
 ``get_action_masks(venv)`` work as with a ``DummyVecEnv``.  ``info_keys`` copies keys of the step's info

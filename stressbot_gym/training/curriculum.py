@@ -4,7 +4,8 @@ A policy network moves from one rung to the next only if both rungs have the sam
 action spaces (an MLP's input and output sizes).  The rungs ThreeRobots (3 robots), Random5Easy and
 ObstaclesEasy (5 robots) all have 3 groups, so the ``Discrete`` adapter (``3 n_bins`` actions) is the
 same and only the swarm size differs: the egocentric observation's ``pad_robots`` option
-(:class:`stressbot_gym.structured.EgocentricObservation`, :func:`stressbot_gym.features.pad_robots`)
+(:class:`stressbot_gym.options.wrappers.EgocentricObservation`,
+:func:`stressbot_gym.options.features.pad_robots`)
 pads every rung to one size with a presence bit, which makes them transferable.
 
 :func:`check_transferable` refuses, with one message naming the rungs and the spaces, a pair that is

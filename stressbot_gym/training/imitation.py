@@ -2,7 +2,7 @@
 
 The learner acts through a flat ``Discrete`` action adapter (``wrappers.DiscreteAction``, or a
 ``StructuredAction`` of form ``"discrete"``), possibly with the collision-aware option and the action
-mask of :mod:`stressbot_gym.structured`; NC-CA (:class:`stressbot_gym.agents.ncca.NCCAPolicy`) plans a
+mask of :mod:`stressbot_gym.options.wrappers`; NC-CA (:class:`stressbot_gym.agents.ncca.NCCAPolicy`) plans a
 continuous ``u``.  The label of a state is therefore a *projection* of the expert's action::
 
     label = argmin over the allowed actions i of  |u_i - u_expert| + (u_max + 1) [g_i != g_expert]

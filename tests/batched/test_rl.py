@@ -218,11 +218,11 @@ def test_maskable_ppo_trains_on_the_batched_env() -> None:
 
 @pytest.mark.parametrize("rung", ["StressBot-ObstaclesEasy-v0", "StressBot-Random5Easy-v0"])
 def test_free_inputs_kernel_equals_free_input(rung: str) -> None:
-    # contact.free_inputs against structured_core.free_input query by query, at inputs that end in
+    # contact.free_inputs against options.arithmetic.free_input query by query, at inputs that end in
     # a contact, just past one (the shortened sweep is then a few ulps long) and free ones
     from stressbot_gym.batched import contact
+    from stressbot_gym.options.arithmetic import free_input
     from stressbot_gym.sim.geometry import SKIN
-    from stressbot_gym.structured_core import free_input
 
     env = gym.make(rung).unwrapped
     sc, world = env.scenario, env.world

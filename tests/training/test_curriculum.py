@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 import train
-from stressbot_gym import features
-from stressbot_gym.structured import EgocentricObservation, make_rl_env
+from stressbot_gym.options import features
+from stressbot_gym.options.wrappers import EgocentricObservation, make_rl_env
 from stressbot_gym.training.curriculum import transfer_policy
 
 SAFE = {"observation": "egocentric", "action": "discrete", "collision_aware": "clip", "mask": True}

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import train
-from stressbot_gym.structured import make_rl_env
+from stressbot_gym.options.wrappers import make_rl_env
 from stressbot_gym.training import imitation
 from stressbot_gym.training.config import EVAL_SEED_BASE, TRAIN_SEED_BASE
 from stressbot_gym.training.imitation import (

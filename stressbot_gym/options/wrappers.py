@@ -4,7 +4,8 @@
   ``u = 2 pi r c + r phi`` (members drive ``u``, every other robot turns by exactly ``phi`` modulo
   ``2 pi``), as ``MultiDiscrete([m, n_c, n_phi])``, ``Discrete(m n_c n_phi)`` or ``Box``.
 * :class:`EgocentricObservation`: per robot, goal distance and bearing relative to its heading, its
-  heading, group bits and gaps to the nearest robot, obstacle and wall (:mod:`stressbot_gym.features`);
+  heading, group bits and gaps to the nearest robot, obstacle and wall
+  (:mod:`stressbot_gym.options.features`);
   ``scale="u_max"`` or ``"footprint"`` makes it invariant to the arena size; ``paths=True`` measures
   the goal along the shortest obstacle-avoiding path and adds the bearings of the nearest robot,
   obstacle and wall.
@@ -22,7 +23,7 @@ Order of composition (outermost first), as :func:`make_rl_env` builds it::
 
 The action wrappers and :class:`RewardOptions` take the *native* ``(group, u)`` action from the
 wrapper outside them; the observation wrapper may sit anywhere.  The arithmetic lives in
-:mod:`stressbot_gym.structured_core` and :mod:`stressbot_gym.features` (no gymnasium there).
+:mod:`stressbot_gym.options.arithmetic` and :mod:`stressbot_gym.options.features` (no gymnasium there).
 """
 
 from __future__ import annotations
@@ -34,10 +35,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from stressbot_gym import features
-from stressbot_gym.sim.geometry import _convex_hull_ccw
-from stressbot_gym.sim.paths import PathField
-from stressbot_gym.structured_core import (
+from stressbot_gym.options import features
+from stressbot_gym.options.arithmetic import (
     TWO_PI,
     common_radius,
     free_input,
@@ -46,6 +45,8 @@ from stressbot_gym.structured_core import (
     paper_effort,
     structured_input,
 )
+from stressbot_gym.sim.geometry import _convex_hull_ccw
+from stressbot_gym.sim.paths import PathField
 from stressbot_gym.wrappers import DEFAULT_N_BINS, _native_space, wrap
 
 __all__ = [
@@ -94,7 +95,7 @@ class StructuredAction(gym.ActionWrapper, gym.utils.RecordConstructorArgs):
         n_phi: heading-change bins of the discrete forms.
 
     A ``c`` that would push ``u`` above ``u_max`` (for a large ``phi``) is clipped to the most whole
-    turns that fit (:func:`~stressbot_gym.structured_core.structured_input`), so ``phi`` is always
+    turns that fit (:func:`~stressbot_gym.options.arithmetic.structured_input`), so ``phi`` is always
     exact.  Raises ``ValueError`` at construction for per-robot radii, or when some offered ``phi``
     needs ``r phi > u_max``.  ``info["structured"]`` reports the decoded ``group, c, phi, u``.
     """
@@ -185,7 +186,7 @@ class CollisionAwareAction(gym.ActionWrapper, gym.utils.RecordConstructorArgs):
     """Limit the native ``u`` to the activated group's collision-free input.
 
     Before each step the group's members' straight motion by ``u`` is swept through the env's own
-    collision world (:func:`~stressbot_gym.structured_core.free_input`); ``u`` becomes the largest
+    collision world (:func:`~stressbot_gym.options.arithmetic.free_input`); ``u`` becomes the largest
     contact-free ``u' <= u``.
 
     Args:
@@ -235,7 +236,7 @@ class CollisionAwareAction(gym.ActionWrapper, gym.utils.RecordConstructorArgs):
 
 def group_free_inputs(env: gym.Env) -> np.ndarray:
     """``(m,)``: each group's collision-free input at ``u_max`` in the current state
-    (:func:`~stressbot_gym.structured_core.free_input`); a group with no member gets ``u_max``."""
+    (:func:`~stressbot_gym.options.arithmetic.free_input`); a group with no member gets ``u_max``."""
     base = _base(env)
     sc = base.scenario
     cos_sin = np.stack((np.cos(base.headings), np.sin(base.headings)), axis=-1)
@@ -258,7 +259,7 @@ class CollisionFreeMask(gym.Wrapper, gym.utils.RecordConstructorArgs):
     Args:
         lookahead: ``None`` (default), ``"live"``: also refuse the collision-free actions after which
             the swarm is *locked* (every group blocked; one step of look-ahead,
-            :mod:`stressbot_gym.batched.live`), unless none is left; ``"live2"`` / ``"live4"`` /
+            :mod:`stressbot_gym.options.live`), unless none is left; ``"live2"`` / ``"live4"`` /
             ``"live8"``: keep the actions after which the longest chain of collision-free, unlocking
             steps that a depth-first search finds (up to 2, 4 or 8 steps in all) is longest;
             ``"steerable"``: the one-step test, and also refuse the actions after which some blocked
@@ -267,7 +268,7 @@ class CollisionFreeMask(gym.Wrapper, gym.utils.RecordConstructorArgs):
     """
 
     DEPTHS: ClassVar[dict[str, int]] = {"live": 1, "live2": 2, "live4": 4, "live8": 8, "steerable": 1}
-    """Steps of look-ahead of each ``lookahead`` (:func:`stressbot_gym.batched.live.live_masks`)."""
+    """Steps of look-ahead of each ``lookahead`` (:func:`stressbot_gym.options.live.live_masks`)."""
     LOOKAHEADS = (None, *DEPTHS)
 
     def __init__(self, env: gym.Env, lookahead: str | None = None) -> None:
@@ -312,7 +313,7 @@ class CollisionFreeMask(gym.Wrapper, gym.utils.RecordConstructorArgs):
             return np.where(mask.any(axis=-1, keepdims=True), mask, True)
         if positions is None or headings is None:
             raise ValueError("a look-ahead mask needs the states' positions and headings")
-        from stressbot_gym.batched.live import live_masks
+        from stressbot_gym.options.live import live_masks
 
         return live_masks(
             self._static, positions, headings, self._members, self._radius, self._group, self._u,
@@ -322,7 +323,7 @@ class CollisionFreeMask(gym.Wrapper, gym.utils.RecordConstructorArgs):
 
 
 class EgocentricObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArgs):
-    """Replace the observation by the egocentric features of :mod:`stressbot_gym.features`.
+    """Replace the observation by the egocentric features of :mod:`stressbot_gym.options.features`.
 
     ``Box(-1, 1, (n (8 + m),), float32)``, robot-major (``feature_names`` per robot); with ``paths``
     ``n (14 + m)``.
@@ -330,14 +331,14 @@ class EgocentricObservation(gym.ObservationWrapper, gym.utils.RecordConstructorA
     Args:
         scale: length unit: ``"arena"`` (the diagonal, default), ``"u_max"`` or ``"footprint"`` (both
             invariant to the arena size), or a number [length units].
-        cap: saturation in units of ``scale`` (default :data:`stressbot_gym.features.DEFAULT_CAP`,
+        cap: saturation in units of ``scale`` (default :data:`stressbot_gym.options.features.DEFAULT_CAP`,
             8 for a numeric scale).
         paths: goal distance and bearing along the shortest obstacle-avoiding path (the Euclidean ones
             when the straight line is clear) and the bearings of the nearest robot, obstacle and wall
             (:class:`stressbot_gym.sim.paths.PathField`; the ``"egocentric-path"`` observation).
         pad_robots: ``None`` (default) or a swarm size ``N >= n``: every row gains a presence bit
             (``present``) and the rows are padded with zeros to ``N`` robots
-            (:func:`stressbot_gym.features.pad_robots`), ``Box(-1, 1, (N (9 + m),))``: rungs with the
+            (:func:`stressbot_gym.options.features.pad_robots`), ``Box(-1, 1, (N (9 + m),))``: rungs with the
             same groups but fewer robots then share one observation space (a curriculum).
     """
 

@@ -1,4 +1,4 @@
-"""The arithmetic behind the RL options of :mod:`stressbot_gym.structured` (no gymnasium here).
+"""The arithmetic behind the RL options of :mod:`stressbot_gym.options.wrappers` (no gymnasium here).
 
 Owns three things, each a pure function so that a batched vector env or a planner can reuse them:
 

@@ -2,7 +2,7 @@
 
 Everything here works on plain float64 arrays with optional leading batch dimensions (``...``), so a
 batched vector env can call the same functions on ``(n_envs, n, 2)`` arrays that a single env calls
-on ``(n, 2)`` ones.  No gymnasium here: :class:`stressbot_gym.structured.EgocentricObservation` is
+on ``(n, 2)`` ones.  No gymnasium here: :class:`stressbot_gym.options.wrappers.EgocentricObservation` is
 the wrapper that uses these functions on one env.
 
 Per robot ``j`` the feature row is (see :func:`feature_names`):

@@ -32,7 +32,7 @@ collision-free ones.
 
 The free inputs of the successors are the compiled sweep
 :func:`stressbot_gym.batched.contact.free_inputs`, so the single env's
-:class:`~stressbot_gym.structured.CollisionFreeMask` (``lookahead="live"`` / ``"live8"`` / ...) and the
+:class:`~stressbot_gym.options.wrappers.CollisionFreeMask` (``lookahead="live"`` / ``"live8"`` / ...) and the
 batched option env call this same function and agree bit for bit.  No gymnasium here.
 """
 

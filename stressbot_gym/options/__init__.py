@@ -1,0 +1,1 @@
+"""The RL options of a StressBot env: wrappers, their arithmetic, the egocentric features, the live mask."""
