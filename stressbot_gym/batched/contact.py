@@ -28,9 +28,8 @@ import math
 import numba as nb
 import numpy as np
 
-from stressbot_gym.options.arithmetic import SHRINK_STEPS
 from stressbot_gym.sim._sort_kernels import insertion_sort_by
-from stressbot_gym.sim.geometry import HALT_GAP, SKIN, WALL, CollisionWorld
+from stressbot_gym.sim.geometry import HALT_GAP, SHRINK_STEPS, SKIN, WALL, CollisionWorld
 from stressbot_gym.types import FloatArray
 
 __all__ = ["StaticWorld", "free_inputs", "static_world", "sweep_batch"]

@@ -66,7 +66,7 @@ import pymunk
 
 from stressbot_gym.types import Circle, CollisionMode, FloatArray
 
-__all__ = ["SKIN", "WALL", "CollisionWorld", "Contact", "SweepResult", "obstacle_id"]
+__all__ = ["SHRINK_STEPS", "SKIN", "WALL", "CollisionWorld", "Contact", "SweepResult", "obstacle_id"]
 
 SKIN: float = 1e-7
 """Contact tolerance [length]: in ``"stop"`` mode robots halt ``SKIN / 2`` short of touching, and a
@@ -74,6 +74,11 @@ robot whose gap to something is below ``SKIN`` counts as being in contact with i
 
 WALL: int = -1
 """``Contact.other`` of a wall contact."""
+
+SHRINK_STEPS: int = 30
+"""Bisection steps of a group's collision-free input when the first estimate still touches (grazing
+contacts): :func:`stressbot_gym.options.arithmetic.free_input` and its compiled twin
+:func:`stressbot_gym.batched.contact.free_inputs` take the same, so they agree bit for bit."""
 
 _MODES = ("stop", "terminate", "pass")
 
