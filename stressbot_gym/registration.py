@@ -42,6 +42,7 @@ from typing import Any, Literal
 import gymnasium as gym
 import numpy as np
 
+from stressbot_gym.options.rl_options import RL_PRESETS, RLOptions
 from stressbot_gym.scenarios import OBSTACLES_A, OBSTACLES_B, PAPER6, RANDOM5
 from stressbot_gym.sim.constants import TURNING_RADIUS, U_MAX
 from stressbot_gym.sim.groups import min_groups
@@ -222,53 +223,11 @@ RL_ENTRY_POINT = "stressbot_gym.options.wrappers:make_rl_env"
 RL_VECTOR_ENTRY_POINT = "stressbot_gym.batched.rl:StressBotRLVectorEnv"
 """``gym.make_vec(option id, N, vectorization_mode="vector_entry_point")``: the option stack batched
 (a string, so numba loads only when a vector env is made)."""
-RL_OPTIONS: dict[str, dict[str, Any]] = {
-    "EgoSafe": {"observation": "egocentric", "action": "discrete", "collision_aware": "clip", "mask": True},
-    "LiveSafe": {
-        "observation": "egocentric",
-        "action": "discrete",
-        "collision_aware": "clip",
-        "mask": "live",
-    },
-    "Live8Safe": {
-        "observation": "egocentric",
-        "action": "discrete",
-        "collision_aware": "clip",
-        "mask": "live8",
-    },
-    "SteerSafe": {
-        "observation": "egocentric",
-        "action": "discrete",
-        "collision_aware": "clip",
-        "mask": "steerable",
-    },
-    "PathSafe": {
-        "observation": "egocentric-path",
-        "action": "discrete",
-        "collision_aware": "clip",
-        "mask": True,
-    },
-}
-"""RL option name (the id suffix) -> keywords of :func:`stressbot_gym.options.wrappers.make_rl_env`.
-
-``EgoSafe``: egocentric features (arena scale), the native ``Discrete(m * 7)`` adapter, ``u`` clipped
-to the activated group's collision-free input, and ``action_masks()`` allowing only collision-free
-actions; trained with ``train.py --algo maskable_ppo`` (docs/rl.md).
-
-``LiveSafe``: EgoSafe whose mask also refuses the actions that lock the swarm one step ahead (every
-group with a member pressed against something: :mod:`stressbot_gym.options.live`), the failure of
-every EgoSafe episode measured on ObstaclesEasy.
-
-``Live8Safe``: LiveSafe whose look-ahead searches 8 steps deep (``mask="live8"``): it keeps the actions
-whose successor starts the longest chain of collision-free, unlocking steps that a depth-first search
-finds; LiveSafe's models, put behind it unchanged, lock far less on ObstaclesEasy (docs/rl.md).
-
-``SteerSafe``: LiveSafe whose look-ahead also asks that every blocked robot can be turned at the next
-step (some free group leaves it out), where LiveSafe still locked 76 % of its ObstaclesEasy episodes.
-
-``PathSafe``: EgoSafe with the ``"egocentric-path"`` observation: goal distance and bearing along the
-shortest obstacle-avoiding path (:mod:`stressbot_gym.sim.paths`), plus the bearings of the nearest
-robot, obstacle and wall (the rungs with obstacles)."""
+RL_OPTIONS: dict[str, RLOptions] = RL_PRESETS
+"""RL option name (the id suffix) -> its :class:`~stressbot_gym.options.rl_options.RLOptions`
+(:data:`stressbot_gym.options.rl_options.RL_PRESETS`, where each preset says what it is: EgoSafe,
+LiveSafe, Live8Safe, SteerSafe, PathSafe).  An id registers ``{"env_id": native id, **options.kwargs()}``
+as the kwargs of :func:`stressbot_gym.options.wrappers.make_rl_env`."""
 
 
 def rl_option_id(env_id: str, option: str) -> str:
@@ -318,7 +277,7 @@ def register_envs() -> None:
         _register(env_id, SPEC_BY_ID[base], ADAPTED_ENTRY_POINT, {"adapter": adapter})
     for env_id, (base, option) in RL_OPTION_IDS.items():
         # make_rl_env builds the native id itself (its time limit inside); ours is the same limit.
-        options = {"env_id": base, **RL_OPTIONS[option]}
+        options = {"env_id": base, **RL_OPTIONS[option].kwargs()}
         _register(env_id, SPEC_BY_ID[base], RL_ENTRY_POINT, options, RL_VECTOR_ENTRY_POINT)
 
 

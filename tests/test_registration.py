@@ -51,6 +51,7 @@ def test_one_table_drives_registration():
 
 def test_rl_option_ids_are_the_contract():
     """``StressBot-X-EgoSafe-v0`` = make_rl_env(native id, egocentric, discrete, clip, mask), native limit."""
+    from stressbot_gym.options import RLOptions
     from stressbot_gym.registration import (
         ADAPTED,
         RL_ENTRY_POINT,
@@ -85,8 +86,11 @@ def test_rl_option_ids_are_the_contract():
             assert spec.entry_point == RL_ENTRY_POINT and spec.vector_entry_point == RL_VECTOR_ENTRY_POINT
             assert spec.max_episode_steps == s.max_episode_steps
             mask = {"LiveSafe": "live", "Live8Safe": "live8", "SteerSafe": "steerable"}.get(option, True)
-            assert spec.kwargs == {"env_id": s.id, "observation": observation, "action": "discrete",
+            # the preset's keywords that differ from the defaults (the action is the default "discrete")
+            assert spec.kwargs == {"env_id": s.id, "observation": observation,
                                    "collision_aware": "clip", "mask": mask, **s.kwargs}  # fmt: skip
+            assert RL_OPTIONS[option] == RLOptions(observation=observation, action="discrete",
+                                                   collision_aware="clip", mask=mask)  # fmt: skip
     env = gym.make("StressBot-ThreeRobots-EgoSafe-v0")
     env.reset(seed=0)
     assert env.get_wrapper_attr("action_masks")().dtype == bool

@@ -476,8 +476,8 @@ def _reference_chain(static, P, th, members, radius, group, u, u_live, depth):
 def test_deep_live_search_finds_the_longest_chain_that_trying_every_action_finds(monkeypatch):
     """The depth-first kernel (compiled and as Python) against exhaustive search, on the states of random
     play with the plain mask on ObstaclesEasy (which locks, so short chains occur), and its node cap."""
-    from stressbot_gym.batched import live
     from stressbot_gym.batched.contact import static_world
+    from stressbot_gym.options import live
 
     env = make_rl_env(
         "StressBot-ObstaclesEasy-v0", observation="egocentric", collision_aware="clip", mask=True

@@ -189,7 +189,7 @@ class SB3Policy(Policy):
         """The RL option wrappers of the model's training id around ``env`` (None: not an option id)."""
         trained = self.metadata.get("train_env_id")
         if self.lookahead is not None and not (
-            trained in RL_OPTION_IDS and RL_OPTIONS[RL_OPTION_IDS[trained][1]].get("mask")
+            trained in RL_OPTION_IDS and RL_OPTIONS[RL_OPTION_IDS[trained][1]].mask
         ):
             raise ValueError(
                 f"lookahead={self.lookahead!r} needs a model trained on a masked RL option id "
@@ -197,13 +197,14 @@ class SB3Policy(Policy):
             )
         if trained not in RL_OPTION_IDS:
             return None
-        options = dict(RL_OPTIONS[RL_OPTION_IDS[trained][1]])
+        options = RL_OPTIONS[RL_OPTION_IDS[trained][1]]
+        changes: dict[str, Any] = {}
         if self.lookahead is not None:
-            options["mask"] = self.lookahead
-        if options.get("action") in ("discrete", "multidiscrete"):
-            options["n_bins"] = int(self.metadata.get("n_bins") or DEFAULT_N_BINS)
+            changes["mask"] = self.lookahead
+        if options.action in ("discrete", "multidiscrete"):
+            changes["n_bins"] = int(self.metadata.get("n_bins") or DEFAULT_N_BINS)
         try:
-            return wrap_rl_env(env, **options)
+            return wrap_rl_env(env, options, **changes)
         except (TypeError, ValueError) as e:
             raise ValueError(
                 f"model {str(self.path)!r} was trained on {trained}, whose options do not fit this env ({e})"

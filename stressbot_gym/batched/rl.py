@@ -43,16 +43,10 @@ from gymnasium.vector.utils import batch_space
 
 from stressbot_gym.batched import contact
 from stressbot_gym.envs.vector import StressBotVectorEnv
-from stressbot_gym.options import features
-from stressbot_gym.options.wrappers import (
-    DEFAULT_N_PHI,
-    CollisionFreeMask,
-    EgocentricObservation,
-    wrap_rl_env,
-)
+from stressbot_gym.options.rl_options import RLOptions
+from stressbot_gym.options.wrappers import CollisionFreeMask, EgocentricObservation, wrap_rl_env
 from stressbot_gym.registration import ENTRY_POINT, RL_ENTRY_POINT
 from stressbot_gym.types import FloatArray, IntArray
-from stressbot_gym.wrappers import DEFAULT_N_BINS
 
 __all__ = [
     "StressBotRLVectorEnv",
@@ -94,38 +88,38 @@ class StressBotRLVectorEnv(StressBotVectorEnv):
 
     Args:
         num_envs: ``N``.
-        env_id, observation, action, collision_aware, reward, scale, n_bins, n_phi, mask: as
-            :func:`stressbot_gym.options.wrappers.make_rl_env`; ``env_id`` must be a native id.
+        env_id, options, kwargs: as :func:`stressbot_gym.options.wrappers.make_rl_env` (``options``
+            and the option keywords among ``kwargs`` make one
+            :class:`~stressbot_gym.options.rl_options.RLOptions`); ``env_id`` must be a native id,
+            and the other keywords are the ones ``make_rl_env`` passes to ``gym.make(env_id)``
+            (scenario options, and ``max_episode_steps`` for the native id's own time limit).
         max_episode_steps: the option id's time limit (``None``: only the native id's).
         autoreset_mode, render_mode, jit: as :class:`~stressbot_gym.envs.vector.StressBotVectorEnv`.
-        **env_kwargs: what ``make_rl_env`` passes to ``gym.make(env_id)`` (scenario options, and
-            ``max_episode_steps`` for the native id's own time limit).
     """
 
     def __init__(
         self,
         num_envs: int,
         env_id: str,
-        observation: str = "default",
-        action: str = "discrete",
-        collision_aware: str | None = None,
-        reward: dict[str, float] | None = None,
-        scale: str | float = features.ARENA,
-        n_bins: int = DEFAULT_N_BINS,
-        n_phi: int = DEFAULT_N_PHI,
-        mask: bool | str = False,
-        max_episode_steps: int | None = None,
+        options: RLOptions | None = None,
         *,
+        max_episode_steps: int | None = None,
         autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
         render_mode: str | None = None,
         jit: bool = True,
-        **env_kwargs: Any,
+        **kwargs: Any,
     ) -> None:
+        # What this env cannot batch is named before the options are checked: the caller falls back
+        # to single envs on NotImplementedError, whatever else those options say.
+        given = {**(options or RLOptions()).kwargs(), **kwargs}
+        action, aware, reward = (
+            given.get(k, getattr(RLOptions, k)) for k in ("action", "collision_aware", "reward")
+        )
         unsupported = []
         if action != "discrete":
             unsupported.append(f"action={action!r} (only 'discrete')")
-        if collision_aware not in (None, "clip"):
-            unsupported.append(f"collision_aware={collision_aware!r} (only None or 'clip')")
+        if aware not in (None, "clip"):
+            unsupported.append(f"collision_aware={aware!r} (only None or 'clip')")
         if reward:
             unsupported.append(f"reward={reward!r} (no reward options)")
         if unsupported:
@@ -133,6 +127,7 @@ class StressBotRLVectorEnv(StressBotVectorEnv):
                 "the batched option env does not support " + ", ".join(unsupported) + "; use single envs "
                 "(gym.make of the id in a DummyVecEnv / SyncVectorEnv) for these options"
             )
+        opts, env_kwargs = RLOptions.split(kwargs, options)
         native = gym.spec(env_id)
         if _entry_point_name(native.entry_point) != ENTRY_POINT:
             raise NotImplementedError(
@@ -150,16 +145,15 @@ class StressBotRLVectorEnv(StressBotVectorEnv):
             num_envs,
             limit,
             adapter="discrete",
-            n_bins=n_bins,
+            n_bins=opts.n_bins,
             autoreset_mode=autoreset_mode,
             render_mode=render_mode,
             jit=jit,
             **inner,
         )
         # The single env's own wrappers around the template: the same spaces, validation and tables.
-        stack = wrap_rl_env(
-            self._template, observation, action, collision_aware, reward, scale, n_bins, n_phi, mask
-        )
+        stack = wrap_rl_env(self._template, opts)
+        self.rl_options = opts
         self.env_id = env_id
         self.single_observation_space = stack.observation_space
         self.single_action_space = stack.action_space
@@ -167,7 +161,7 @@ class StressBotRLVectorEnv(StressBotVectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._encoder = _find(stack, EgocentricObservation)
         self._masker = _find(stack, CollisionFreeMask)
-        self._clip = collision_aware == "clip"
+        self._clip = opts.collision_aware == "clip"
         world = self._template.world
         self._static = contact.static_world(world)
         members = np.asarray(self.scenario.members, dtype=bool)

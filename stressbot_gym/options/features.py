@@ -59,12 +59,15 @@ as angle 0 (cos 1, sin 0) when the robot sits exactly on its goal.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from stressbot_gym.sim.geometry import polygon_signed_distance
-from stressbot_gym.sim.paths import PathField
 from stressbot_gym.types import Circle, FloatArray
+
+if TYPE_CHECKING:  # only a type here: the path tables (and numba with them) load where they are built
+    from stressbot_gym.sim.paths import PathField
 
 __all__ = [
     "ARENA",
@@ -72,6 +75,7 @@ __all__ = [
     "FOOTPRINT",
     "SCALES",
     "U_MAX",
+    "check_scale",
     "egocentric_features",
     "feature_names",
     "length_scale",
@@ -109,23 +113,33 @@ def n_features(n_groups: int, paths: bool = False) -> int:
     return 8 + n_groups + (len(_BEARING_FEATURES) if paths else 0)
 
 
+def check_scale(scale: str | float) -> str | float:
+    """``scale`` itself if it names a length unit: one of :data:`SCALES` or a finite number > 0.
+
+    Raises ``ValueError`` otherwise (a bool is not a number here).
+    """
+    if isinstance(scale, str):
+        if scale in SCALES:
+            return scale
+    elif isinstance(scale, int | float | np.integer | np.floating) and not isinstance(scale, bool):
+        if np.isfinite(scale) and scale > 0:
+            return scale
+    raise ValueError(f"length scale must be one of {SCALES} or a positive number, got {scale!r}")
+
+
 def length_scale(scale: str | float, arena_size: Sequence[float], u_max: float, robot_radius: float) -> float:
     """The length unit [length units] that ``scale`` names (a number is taken as the unit itself).
 
-    Raises ``ValueError`` for an unknown name or a non-positive number.
+    Raises ``ValueError`` for an unknown name or a non-positive number (:func:`check_scale`).
     """
-    if isinstance(scale, str):
-        if scale == ARENA:
-            return float(np.hypot(*arena_size))
-        if scale == U_MAX:
-            return float(u_max)
-        if scale == FOOTPRINT:
-            return float(robot_radius)
-        raise ValueError(f"length scale must be one of {SCALES} or a positive number, got {scale!r}")
-    value = float(scale)
-    if not (np.isfinite(value) and value > 0):
-        raise ValueError(f"length scale must be one of {SCALES} or a positive number, got {scale!r}")
-    return value
+    check_scale(scale)
+    if scale == ARENA:
+        return float(np.hypot(*arena_size))
+    if scale == U_MAX:
+        return float(u_max)
+    if scale == FOOTPRINT:
+        return float(robot_radius)
+    return float(scale)
 
 
 def nearest_gaps(

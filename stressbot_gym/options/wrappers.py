@@ -45,9 +45,19 @@ from stressbot_gym.options.arithmetic import (
     paper_effort,
     structured_input,
 )
+from stressbot_gym.options.rl_options import (
+    ACTION_FORMS,
+    COLLISION_AWARE_MODES,
+    DEFAULT_N_PHI,
+    LOOKAHEAD_DEPTHS,
+    OBSERVATIONS,
+    STRUCTURED_ACTIONS,
+    RLOptions,
+    check_reward_weights,
+)
 from stressbot_gym.sim.geometry import _convex_hull_ccw
 from stressbot_gym.sim.paths import PathField
-from stressbot_gym.wrappers import DEFAULT_N_BINS, _native_space, wrap
+from stressbot_gym.wrappers import _native_space, wrap
 
 __all__ = [
     "ACTION_FORMS",
@@ -55,22 +65,13 @@ __all__ = [
     "CollisionAwareAction",
     "CollisionFreeMask",
     "EgocentricObservation",
+    "RLOptions",
     "RewardOptions",
     "StructuredAction",
     "group_free_inputs",
     "make_rl_env",
     "wrap_rl_env",
 ]
-
-ACTION_FORMS = ("multidiscrete", "discrete", "box")
-"""Forms of :class:`StructuredAction`: ``MultiDiscrete`` (PPO, A2C), ``Discrete`` (DQN too), ``Box``."""
-
-OBSERVATIONS = ("default", "egocentric", "egocentric-path")
-"""Observation options of :func:`make_rl_env`: the env's own, :class:`EgocentricObservation`, and
-the same with ``paths=True``."""
-
-DEFAULT_N_PHI = 8
-"""Heading-change bins of the discrete structured forms: ``phi in {0, pi/4, ..., 7 pi/4}``."""
 
 
 def _base(env: gym.Env) -> Any:
@@ -199,7 +200,7 @@ class CollisionAwareAction(gym.ActionWrapper, gym.utils.RecordConstructorArgs):
     misreads) the realised motion can still collide.  ``info`` gains ``u_requested`` and ``u_applied``.
     """
 
-    MODES = ("clip", "turns")
+    MODES = COLLISION_AWARE_MODES
 
     def __init__(self, env: gym.Env, mode: str = "clip") -> None:
         gym.utils.RecordConstructorArgs.__init__(self, mode=mode)
@@ -267,7 +268,7 @@ class CollisionFreeMask(gym.Wrapper, gym.utils.RecordConstructorArgs):
             the same values.
     """
 
-    DEPTHS: ClassVar[dict[str, int]] = {"live": 1, "live2": 2, "live4": 4, "live8": 8, "steerable": 1}
+    DEPTHS: ClassVar[dict[str, int]] = LOOKAHEAD_DEPTHS
     """Steps of look-ahead of each ``lookahead`` (:func:`stressbot_gym.options.live.live_masks`)."""
     LOOKAHEADS = (None, *DEPTHS)
 
@@ -445,17 +446,17 @@ class RewardOptions(gym.Wrapper, gym.utils.RecordConstructorArgs):
         )
         super().__init__(env)
         _native_space(env)
-        self.weights = {
-            "shaping": float(shaping),
-            "paper_effort": float(paper_effort),
-            "contact": float(contact),
-        }
-        for k, w in self.weights.items():
-            if not math.isfinite(w):
-                raise ValueError(f"weight {k} must be finite, got {w!r}")
-        if not (0.0 < gamma <= 1.0) or not (unit > 0):
-            raise ValueError(f"need 0 < gamma <= 1 and unit > 0, got gamma={gamma!r}, unit={unit!r}")
-        self.gamma, self.unit = float(gamma), float(unit)
+        checked = check_reward_weights(
+            {
+                "shaping": shaping,
+                "paper_effort": paper_effort,
+                "contact": contact,
+                "gamma": gamma,
+                "unit": unit,
+            }
+        )
+        self.weights = {k: checked[k] for k in self.PARTS}
+        self.gamma, self.unit = checked["gamma"], checked["unit"]
         self._n_members = _base(env).scenario.members.sum(axis=1)
         self._phi = 0.0
 
@@ -484,112 +485,51 @@ class RewardOptions(gym.Wrapper, gym.utils.RecordConstructorArgs):
         return obs, float(reward) + sum(parts.values()), terminated, truncated, info
 
 
-def make_rl_env(
-    env_id: str,
-    observation: str = "default",
-    action: str = "discrete",
-    collision_aware: str | None = None,
-    reward: dict[str, float] | None = None,
-    scale: str | float = features.ARENA,
-    n_bins: int = DEFAULT_N_BINS,
-    n_phi: int = DEFAULT_N_PHI,
-    mask: bool | str = False,
-    pad_robots: int | None = None,
-    **env_kwargs: Any,
-) -> gym.Env:
-    """A native StressBot id with the options of this module, in the documented order.
+def make_rl_env(env_id: str, options: RLOptions | None = None, **kwargs: Any) -> gym.Env:
+    """A native StressBot id with the RL options, in the documented order.
 
     Args:
-        env_id: a native id (e.g. ``"StressBot-ThreeRobots-v0"``); ``env_kwargs`` go to ``gym.make``.
-        The options: see :func:`wrap_rl_env`, which wraps the env made here.
+        env_id: a native id (e.g. ``"StressBot-ThreeRobots-v0"``).
+        options: the options (default: :class:`RLOptions`' defaults); :func:`wrap_rl_env` says what
+            each does.
+        **kwargs: options by name (fields of :class:`RLOptions`, overriding ``options``: how
+            ``gym.make(option id, **kwargs)`` passes them); every other keyword goes to
+            ``gym.make(env_id)`` (scenario options, ``max_episode_steps``, ...).
+
+    The options are checked before the env is made.
     """
-    _check_rl_options(observation, action, mask)
-    return wrap_rl_env(
-        gym.make(env_id, **env_kwargs),
-        observation,
-        action,
-        collision_aware,
-        reward,
-        scale,
-        n_bins,
-        n_phi,
-        mask,
-        pad_robots,
-    )
+    opts, env_kwargs = RLOptions.split(kwargs, options)
+    return wrap_rl_env(gym.make(env_id, **env_kwargs), opts)
 
 
-_STRUCTURED_FORMS = {
-    "structured": "multidiscrete",
-    "structured-discrete": "discrete",
-    "structured-box": "box",
-}
-
-
-def _check_rl_options(observation: str, action: str, mask: bool | str) -> None:
-    if observation not in OBSERVATIONS:
-        raise ValueError(f"observation must be one of {', '.join(OBSERVATIONS)}; got {observation!r}")
-    if action not in (*_STRUCTURED_FORMS, "discrete", "multidiscrete", "box"):
-        raise ValueError(
-            f"action must be one of discrete, multidiscrete, box, {', '.join(_STRUCTURED_FORMS)}; "
-            f"got {action!r}"
-        )
-    if mask not in (False, True, *CollisionFreeMask.LOOKAHEADS[1:]) or not isinstance(mask, (bool, str)):
-        raise ValueError(
-            f"mask must be False, True or one of {', '.join(map(repr, CollisionFreeMask.LOOKAHEADS[1:]))}, "
-            f"got {mask!r}"
-        )
-    if mask and action not in ("discrete", "structured-discrete"):
-        raise ValueError(f"mask=True needs action 'discrete' or 'structured-discrete', got {action!r}")
-
-
-def wrap_rl_env(
-    env: gym.Env,
-    observation: str = "default",
-    action: str = "discrete",
-    collision_aware: str | None = None,
-    reward: dict[str, float] | None = None,
-    scale: str | float = features.ARENA,
-    n_bins: int = DEFAULT_N_BINS,
-    n_phi: int = DEFAULT_N_PHI,
-    mask: bool | str = False,
-    pad_robots: int | None = None,
-) -> gym.Env:
-    """Wrap an existing native StressBot env in the options of this module, in the documented order
-    (what :func:`make_rl_env` builds; ``stressbot_gym.agents.sb3_policy`` wraps the env it is evaluated on
+def wrap_rl_env(env: gym.Env, options: RLOptions | None = None, **changes: Any) -> gym.Env:
+    """Wrap an existing native StressBot env in the RL options, in the documented order (what
+    :func:`make_rl_env` builds; ``stressbot_gym.agents.sb3_policy`` wraps the env it is evaluated on
     alike).
 
     Args:
         env: a StressBot env with the native ``(group, u)`` action (possibly wrapped).
-        observation: ``"default"`` (the env's), ``"egocentric"`` (with ``scale``) or
-            ``"egocentric-path"`` (the egocentric features along obstacle-avoiding paths, with the
-            nearest bearings: :class:`EgocentricObservation` ``paths=True``).
-        action: ``"discrete"`` / ``"multidiscrete"`` / ``"box"`` (the adapters of ``wrappers.py``, with
-            ``n_bins``), or ``"structured"`` / ``"structured-discrete"`` / ``"structured-box"``
-            (:class:`StructuredAction` with ``n_phi``).
-        collision_aware: ``None``, ``"clip"`` or ``"turns"`` (:class:`CollisionAwareAction`).
-        reward: keyword weights of :class:`RewardOptions` (``shaping``, ``paper_effort``, ``contact``,
-            ``gamma``, ``unit``), or None for the env's reward.
-        mask: add :class:`CollisionFreeMask` (``action_masks()`` for ``MaskablePPO``): ``True``,
-            ``"live"``, ``"live2"``, ``"live4"``, ``"live8"`` or ``"steerable"`` (its ``lookahead``: no
-            action that locks the swarm one step ahead, or within 2, 4 or 8 steps as far as a search
-            sees, or that leaves a blocked robot unturnable); needs
-            ``action="discrete"`` or ``"structured-discrete"``.
-        pad_robots: pad the egocentric rows to this many robots with a presence bit
-            (:class:`EgocentricObservation`); needs an egocentric observation.
+        options: the options (:class:`RLOptions`; default: its defaults).
+        **changes: options by name, overriding ``options`` (:meth:`RLOptions.from_kwargs`: an unknown
+            name is a ``TypeError`` with the nearest one).
+
+    What the options put on: ``observation`` :class:`EgocentricObservation` (``scale``, ``pad_robots``,
+    ``paths`` for ``"egocentric-path"``); ``reward`` :class:`RewardOptions`; ``collision_aware``
+    :class:`CollisionAwareAction`; ``action`` the adapters of ``stressbot_gym.wrappers`` (``n_bins``)
+    or :class:`StructuredAction` (``n_phi``); ``mask`` :class:`CollisionFreeMask` (``True``: the plain
+    collision-free mask, a name: its ``lookahead``).
     """
-    _check_rl_options(observation, action, mask)
-    if pad_robots is not None and observation == "default":
-        raise ValueError(f"pad_robots needs an egocentric observation, got {observation!r}")
-    if observation != "default":
+    opts = RLOptions.from_kwargs(changes, options)
+    if opts.observation != "default":
         env = EgocentricObservation(
-            env, scale=scale, pad_robots=pad_robots, paths=observation == "egocentric-path"
+            env, scale=opts.scale, pad_robots=opts.pad_robots, paths=opts.observation == "egocentric-path"
         )
-    if reward:
-        env = RewardOptions(env, **reward)
-    if collision_aware is not None:
-        env = CollisionAwareAction(env, mode=collision_aware)
-    if action in _STRUCTURED_FORMS:
-        env = StructuredAction(env, form=_STRUCTURED_FORMS[action], n_phi=n_phi)
+    if opts.reward:
+        env = RewardOptions(env, **opts.reward_weights)
+    if opts.collision_aware is not None:
+        env = CollisionAwareAction(env, mode=opts.collision_aware)
+    if opts.action in STRUCTURED_ACTIONS:
+        env = StructuredAction(env, form=STRUCTURED_ACTIONS[opts.action], n_phi=opts.n_phi)
     else:
-        env = wrap(env, action, n_bins) if action != "box" else wrap(env, action)
-    return CollisionFreeMask(env, lookahead=None if mask is True else mask) if mask else env
+        env = wrap(env, opts.action, opts.n_bins) if opts.action != "box" else wrap(env, opts.action)
+    return CollisionFreeMask(env, lookahead=opts.lookahead) if opts.mask else env

@@ -177,10 +177,10 @@ def resolve_env(env_id: str, algo: str, adapter: str | None) -> tuple[str, str, 
         env_id = rl_option_id(env_id, DEFAULT_RL_OPTION)
     if env_id in RL_OPTION_IDS:
         native, option = RL_OPTION_IDS[env_id]
-        own = RL_OPTIONS[option]["action"]
+        own = RL_OPTIONS[option].action
         if adapter is not None and adapter.lower() != own:
             raise UsageError(f"--adapter {adapter} contradicts {env_id}, whose action is {short_repr(own)}")
-        if algo in MASKABLE_ALGOS and not RL_OPTIONS[option].get("mask"):
+        if algo in MASKABLE_ALGOS and not RL_OPTIONS[option].mask:
             raise UsageError(f"{algo} needs action masks, which {env_id} has not")
         if own not in ALLOWED_ADAPTERS[algo]:
             raise UsageError(f"{algo.upper()} cannot use the {short_repr(own)} action of {env_id}")

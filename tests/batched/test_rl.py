@@ -15,7 +15,7 @@ from stressbot_gym.batched.rl import StressBotRLVectorEnv, is_rl_id, make_rl_vec
 from stressbot_gym.batched.sb3 import make_sb3_vec_env
 from stressbot_gym.registration import RL_ENTRY_POINT, RL_OPTIONS, RL_VECTOR_ENTRY_POINT, SPECS, rl_option_id
 
-EGOSAFE_OPTIONS = RL_OPTIONS["EgoSafe"]
+EGOSAFE_OPTIONS = RL_OPTIONS["EgoSafe"].kwargs()
 
 
 def egosafe_id(env_id: str) -> str:
