@@ -185,7 +185,7 @@ class RLOptions:
         f"False, True or one of {_choices(LOOKAHEAD_DEPTHS)}",
         "``action_masks()`` for ``MaskablePPO`` (``CollisionFreeMask``): only collision-free actions, "
         "and with a look-ahead only those that do not lock the swarm 1, 2, 4 or 8 steps ahead, or "
-        f"leave a blocked robot unturnable; needs action {_choices(MASKED_ACTIONS)}",
+        f"leave a blocked robot unturnable; needs action {' or '.join(map(repr, MASKED_ACTIONS))}",
     )
     pad_robots: int | None = _option(
         None,
@@ -329,5 +329,6 @@ def rl_options_table() -> str:
     holds it between its ``rl-options-table`` markers."""
     rows = ["| Option | Default | Values | Meaning |", "|---|---|---|---|"]
     for f in dataclasses.fields(RLOptions):
-        rows.append(f"| `{f.name}` | `{f.default!r}` | {f.metadata['kind']} | {f.metadata['meaning']} |")
+        meaning = f.metadata["meaning"].replace("``", "`")  # Markdown's code spans
+        rows.append(f"| `{f.name}` | `{f.default!r}` | {f.metadata['kind']} | {meaning} |")
     return "\n".join(rows) + "\n"
