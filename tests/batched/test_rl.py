@@ -85,6 +85,13 @@ def test_equals_single_wrapped_envs_across_successes(option: str, mode: str) -> 
     assert counts["successes"] >= 10 and counts["ends"] > counts["successes"], counts
 
 
+def test_padded_rows_equal_single_wrapped_envs() -> None:
+    # pad_robots is an RLOptions field, so the batched stack takes it as the single one does
+    eid = egosafe_id("StressBot-ThreeRobots-v0")
+    _run_equal_to_singles(eid, "same_step", pad_robots=5)
+    assert make_rl_vector_env(eid, 2, pad_robots=5).single_observation_space.shape == (5 * (9 + 3),)
+
+
 def _run_equal_to_singles(eid: str, mode: str, **kwargs: Any) -> dict[str, int]:
     """Step the batched stack and 4 single envs on the same seeds and uniform actions, asserting equality
     every step; returns how many episodes ended, and how many of them were successes."""
