@@ -189,3 +189,16 @@ def test_import_stressbot_gym_stays_light() -> None:
     code = f"import sys, stressbot_gym; print(sorted(m for m in {heavy!r} if m in sys.modules))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT)
     assert out.stdout.strip() == "[]", out.stdout + out.stderr
+
+
+def test_ids_registered_with_the_old_entry_point_still_batch() -> None:
+    from stressbot_gym.batched.rl import is_rl_id, make_rl_vector_env
+
+    old = "StressBotTest-ThreeRobots-OldPath-v0"
+    if old not in gym.registry:
+        gym.register(old, entry_point="stressbot_gym.structured:make_rl_env",
+                     kwargs={"env_id": "StressBot-ThreeRobots-v0", **EGO_SAFE.kwargs()})  # fmt: skip
+    assert is_rl_id(old)
+    venv = make_rl_vector_env(old, 2)
+    obs, _ = venv.reset(seed=4)
+    np.testing.assert_array_equal(obs[0], gym.make(old).reset(seed=4)[0])

@@ -55,6 +55,11 @@ __all__ = [
 ]
 
 
+# Ids registered by users with the old path of make_rl_env (its re-export, stressbot_gym.structured)
+# are option ids too.
+_RL_ENTRY_POINTS = (RL_ENTRY_POINT, "stressbot_gym.structured:make_rl_env")
+
+
 def _entry_point_name(entry_point: Any) -> str:
     if isinstance(entry_point, str):
         return entry_point
@@ -63,7 +68,7 @@ def _entry_point_name(entry_point: Any) -> str:
 
 def is_rl_id(env_id: str) -> bool:
     """Whether ``env_id`` is registered with ``make_rl_env`` as its entry point (an option id)."""
-    return _entry_point_name(gym.spec(env_id).entry_point) == RL_ENTRY_POINT
+    return _entry_point_name(gym.spec(env_id).entry_point) in _RL_ENTRY_POINTS
 
 
 def make_rl_vector_env(env_id: str, num_envs: int, **kwargs: Any) -> StressBotRLVectorEnv:
@@ -73,7 +78,7 @@ def make_rl_vector_env(env_id: str, num_envs: int, **kwargs: Any) -> StressBotRL
     Raises ``ValueError`` for an id whose entry point is not ``make_rl_env``.
     """
     spec = gym.spec(env_id)
-    if _entry_point_name(spec.entry_point) != RL_ENTRY_POINT:
+    if _entry_point_name(spec.entry_point) not in _RL_ENTRY_POINTS:
         raise ValueError(
             f"{env_id!r} is not an option id (its entry point is {_entry_point_name(spec.entry_point)!r}, "
             f"expected {RL_ENTRY_POINT!r})"
