@@ -44,6 +44,8 @@ def test_frozen_and_hashable() -> None:
     ("kwargs", "match"),
     [
         ({"observation": "pixels"}, "observation must be one of default, egocentric, egocentric-path"),
+        ({"observation": np.zeros(2)}, "observation must be one of"),
+        ({"collision_aware": ["clip"]}, "collision_aware must be None or"),
         ({"action": "discrte"}, r"action must be one of .*; got 'discrte' \(did you mean 'discrete'\?\)"),
         ({"collision_aware": "maybe"}, "collision_aware must be None or a CollisionAwareAction mode"),
         ({"reward": {"shapin": 1.0}}, r"unknown reward key 'shapin' \(did you mean 'shaping'\?\)"),

@@ -195,16 +195,18 @@ class RLOptions:
     )
 
     def __post_init__(self) -> None:
-        if self.observation not in OBSERVATIONS or not isinstance(self.observation, str):
+        # isinstance first: `in` on an array would raise its own, less telling error
+        if not isinstance(self.observation, str) or self.observation not in OBSERVATIONS:
             raise ValueError(
                 f"observation must be one of {', '.join(OBSERVATIONS)}; got {self.observation!r}"
             )
-        if self.action not in ACTIONS or not isinstance(self.action, str):
+        if not isinstance(self.action, str) or self.action not in ACTIONS:
             raise ValueError(
                 f"action must be one of {', '.join(ACTIONS)}; got {self.action!r}"
                 f"{did_you_mean(self.action, ACTIONS)}"
             )
-        if self.collision_aware is not None and self.collision_aware not in COLLISION_AWARE_MODES:
+        aware = self.collision_aware
+        if aware is not None and (not isinstance(aware, str) or aware not in COLLISION_AWARE_MODES):
             raise ValueError(
                 f"collision_aware must be None or a CollisionAwareAction mode, one of "
                 f"{_choices(COLLISION_AWARE_MODES)}; got {self.collision_aware!r}"
