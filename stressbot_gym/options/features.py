@@ -63,7 +63,6 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from stressbot_gym.sim.geometry import polygon_signed_distance
 from stressbot_gym.types import Circle, FloatArray
 
 if TYPE_CHECKING:  # only a type here: the path tables (and numba with them) load where they are built
@@ -172,6 +171,9 @@ def nearest_gaps(
         diff = p[..., :, None, :] - circ[:, :2]
         dist = np.sqrt(np.einsum("...ck,...ck->...c", diff, diff)) - circ[:, 2]
         obstacle = dist.min(axis=-1) - robot_radius
+    if len(polygons):
+        # the collision geometry (and pymunk) loads here, not when the ids' registration reads SCALES
+        from stressbot_gym.sim.geometry import polygon_signed_distance
     for hull in polygons:
         flat = polygon_signed_distance(p.reshape(-1, 2), np.asarray(hull, dtype=np.float64))
         obstacle = np.minimum(obstacle, flat.reshape(p.shape[:-1]) - robot_radius)
