@@ -186,8 +186,8 @@ def test_the_options_layer_imports_nothing_above_it() -> None:
 
 
 def test_import_stressbot_gym_stays_light() -> None:
-    # registering the option ids makes RLOptions; the wrappers, path tables and numba load on use
-    heavy = ("numba", "scipy", "stressbot_gym.options.wrappers")
+    # registering the option ids makes RLOptions; the wrappers, geometry, path tables and numba load on use
+    heavy = ("numba", "pymunk", "scipy", "stressbot_gym.options.wrappers")
     code = f"import sys, stressbot_gym; print(sorted(m for m in {heavy!r} if m in sys.modules))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT)
     assert out.stdout.strip() == "[]", out.stdout + out.stderr
