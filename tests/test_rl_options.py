@@ -87,6 +87,8 @@ def test_unknown_keys_name_the_nearest_option() -> None:
         RLOptions.from_kwargs({"colision_aware": "clip"})
     with pytest.raises(TypeError, match="did you mean 'mask'"):
         wrap_rl_env(gym.make("StressBot-ThreeRobots-v0"), masks=True)
+    with pytest.raises(TypeError, match="options must be an RLOptions or None, got 'egocentric'"):
+        make_rl_env("StressBot-ThreeRobots-v0", "egocentric")  # the old positional form
     opts, rest = RLOptions.split({"mask": "live", "n_robots": 4}, EGO_SAFE)
     assert opts == LIVE_SAFE and rest == {"n_robots": 4}
 

@@ -277,6 +277,11 @@ class RLOptions:
 
         Raises ``TypeError`` for a key that is not an option, worded as Python words an unexpected
         keyword, with the nearest option name."""
+        if base is not None and not isinstance(base, RLOptions):
+            raise TypeError(
+                f"options must be an RLOptions or None, got {base!r}; the options by name are keywords "
+                f"(observation=..., mask=...)"
+            )
         names = cls.names()
         for key in kwargs:
             if key not in names:
