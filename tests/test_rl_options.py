@@ -168,6 +168,10 @@ def test_old_import_paths_still_work(old: str, new: str, names: list[str]) -> No
         assert getattr(a, name) is getattr(b, name), name
 
 
+ABOVE_OPTIONS = ("batched", "registration", "training", "evaluation", "integrations")
+"""What builds on the RL options (the batched option env, the option ids, training and evaluation)."""
+
+
 def test_the_options_layer_imports_nothing_above_it() -> None:
     # batched.contact is the compiled sweep's home (the kernels, not the batched env)
     import ast
@@ -181,9 +185,7 @@ def test_the_options_layer_imports_nothing_above_it() -> None:
             else:
                 continue
             for m in mods:
-                above = m.startswith(
-                    ("stressbot_gym.batched", "stressbot_gym.envs", "stressbot_gym.training")
-                )
+                above = m.startswith(tuple(f"stressbot_gym.{p}" for p in ABOVE_OPTIONS))
                 assert not above or m.startswith("stressbot_gym.batched.contact"), f"{path.name} imports {m}"
 
 
