@@ -5,16 +5,16 @@
                    runs/train/maskable_ppo_StressBot-ObstaclesEasy-LiveSafe-v0_s0/model.zip ncca
 
 A state is *locked* when every non-empty group has a member that cannot drive the smallest positive
-input of the 7-bin adapter (``u_max / 7``) without a contact (:func:`stressbot_gym.structured.
+input of the 7-bin adapter (``u_max / 7``) without a contact (:func:`stressbot_gym.options.wrappers.
 group_free_inputs`): nothing moves without a collision and a collision-aware policy is stuck (see
-:mod:`stressbot_gym.batched.live`).  Per policy, over episodes ``reset(seed=seed + i)`` (held out,
+:mod:`stressbot_gym.options.live`).  Per policy, over episodes ``reset(seed=seed + i)`` (held out,
 evaluate.py's default episodes) it prints success, collisions per episode, the share of episodes that
 were ever locked, the share of the *failed* episodes that were, and the median step of the first lock.
 Scenarios with an empty group never lock.  Progress goes to stderr; ``--csv`` writes one row per episode.
 
 ``--lookaheads live live8`` plays every model policy behind each of these masks instead of its own
 (``SB3Policy(lookahead=...)``: a model trained on LiveSafe, say, behind the 8-step search of
-:func:`stressbot_gym.batched.live.live_masks`), one row per model and mask; ``own`` keeps the model's.
+:func:`stressbot_gym.options.live.live_masks`), one row per model and mask; ``own`` keeps the model's.
 
     .venv/bin/python -m benchmarks.locks --env StressBot-ObstaclesEasy-v0 --episodes 100 \
         --policies runs/train/maskable_ppo_StressBot-ObstaclesEasy-LiveSafe-v0_s0/model.zip \
@@ -23,6 +23,10 @@ Scenarios with an empty group never lock.  Progress goes to stderr; ``--csv`` wr
 
 from __future__ import annotations
 
+import argparse
+import csv
+import statistics
+import sys
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -31,11 +35,10 @@ import gymnasium as gym
 import numpy as np
 
 import stressbot_gym
-from benchmarks import harness
 from stressbot_gym.agents import registry
-from stressbot_gym.envs.adapters import DEFAULT_N_BINS
 from stressbot_gym.evaluation.runner import run_episode
-from stressbot_gym.structured import CollisionFreeMask, group_free_inputs
+from stressbot_gym.options.wrappers import CollisionFreeMask, group_free_inputs
+from stressbot_gym.envs.adapters import DEFAULT_N_BINS
 
 FIELDS = ("policy", "seed", "success", "collisions", "steps", "locked_steps", "first_lock")
 OWN = "own"
@@ -100,13 +103,13 @@ def summarize(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
         "failed_locked": (sum(r["first_lock"] != "" for r in failed) / len(failed))
         if failed
         else float("nan"),
-        "first_lock_median": harness.median(firsts),
+        "first_lock_median": statistics.median(firsts) if firsts else float("nan"),
     }
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Command-line entry point (see the module docstring); returns the exit status."""
-    ap = harness.parser(__doc__)
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--env", default="StressBot-ObstaclesEasy-v0", help="native env id")
     ap.add_argument("--policies", nargs="+", default=["ncca"], help="policy names or model .zip paths")
     ap.add_argument("--episodes", type=int, default=20)
@@ -135,22 +138,28 @@ def main(argv: Sequence[str] | None = None) -> int:
     ]
     rows: list[dict[str, Any]] = []
     for spec, la in runs:
-        for i in harness.progress(range(args.episodes), desc=_label(spec, la), unit="ep"):
+        for i in range(args.episodes):
             rows.append(play(spec, args.env, args.seed + i, la))
+            print(f"\r{_label(spec, la)}: {i + 1}/{args.episodes}", end="", file=sys.stderr, flush=True)
+        print(file=sys.stderr)
     if args.csv is not None:
-        harness.write_csv(args.csv, rows, FIELDS)
+        with args.csv.open("w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=FIELDS)
+            w.writeheader()
+            w.writerows(rows)
     print(f"{args.env}, episodes {args.seed}..{args.seed + args.episodes - 1}")
-    header = ["policy", "success", "collisions / ep", "episodes locked", "failed ones locked"]
-    body = []
+    print(
+        "| policy | success | collisions / ep | episodes locked | failed ones locked | first lock (median) |"
+    )
+    print("|---|---|---|---|---|---|")
     for spec, la in runs:
         label = _label(spec, la)
         s = summarize([r for r in rows if r["policy"] == label])
         failed = f"{s['failed_locked']:.0%} of {s['failed']}" if s["failed"] else "no failure"
-        body.append(
-            [label, f"{s['success']:.0%}", f"{s['collisions']:.2f}", f"{s['locked']:.0%}", failed,
-             str(s["first_lock_median"])]
-        )  # fmt: skip
-    print("\n".join(harness.markdown(body, [*header, "first lock (median)"], fmt=str)))
+        print(
+            f"| {label} | {s['success']:.0%} | {s['collisions']:.2f} | {s['locked']:.0%} | {failed} | "
+            f"{s['first_lock_median']} |"
+        )
     return 0
 
 

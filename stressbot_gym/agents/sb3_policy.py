@@ -14,7 +14,7 @@ scripted planners::
 
 A model trained on an RL option id (``StressBot-X-EgoSafe-v0``, :data:`stressbot_gym.registration.
 RL_OPTIONS`) acts on the *native* env too: the policy wraps that very env instance in the option's
-wrapper stack (:func:`stressbot_gym.structured.wrap_rl_env`), feeds the model the stack's observation
+wrapper stack (:func:`stressbot_gym.options.wrappers.wrap_rl_env`), feeds the model the stack's observation
 (the egocentric features of the env's current state), passes ``action_masks`` to a masked model
 (``MaskablePPO``) and returns the action as the stack decodes it, collision-aware clip included, so
 the native env sees exactly the input the wrapped training env would have applied.
@@ -52,8 +52,8 @@ from stressbot_gym.model_files import (
     read_metadata,
     save_model,
 )
+from stressbot_gym.options.wrappers import wrap_rl_env
 from stressbot_gym.registration import ADAPTED, RL_OPTION_IDS, RL_OPTIONS, native_id
-from stressbot_gym.structured import wrap_rl_env
 from stressbot_gym.types import Action
 
 __all__ = [  # the model-file names re-exported for older imports; they live in model_files
@@ -189,7 +189,7 @@ class SB3Policy(Policy):
         """The RL option wrappers of the model's training id around ``env`` (None: not an option id)."""
         trained = self.metadata.get("train_env_id")
         if self.lookahead is not None and not (
-            trained in RL_OPTION_IDS and RL_OPTIONS[RL_OPTION_IDS[trained][1]].get("mask")
+            trained in RL_OPTION_IDS and RL_OPTIONS[RL_OPTION_IDS[trained][1]].mask
         ):
             raise ValueError(
                 f"lookahead={self.lookahead!r} needs a model trained on a masked RL option id "
@@ -197,13 +197,14 @@ class SB3Policy(Policy):
             )
         if trained not in RL_OPTION_IDS:
             return None
-        options = dict(RL_OPTIONS[RL_OPTION_IDS[trained][1]])
+        options = RL_OPTIONS[RL_OPTION_IDS[trained][1]]
+        changes: dict[str, Any] = {}
         if self.lookahead is not None:
-            options["mask"] = self.lookahead
-        if options.get("action") in ("discrete", "multidiscrete"):
-            options["n_bins"] = int(self.metadata.get("n_bins") or DEFAULT_N_BINS)
+            changes["mask"] = self.lookahead
+        if options.action in ("discrete", "multidiscrete"):
+            changes["n_bins"] = int(self.metadata.get("n_bins") or DEFAULT_N_BINS)
         try:
-            return wrap_rl_env(env, **options)
+            return wrap_rl_env(env, options, **changes)
         except (TypeError, ValueError) as e:
             raise ValueError(
                 f"model {str(self.path)!r} was trained on {trained}, whose options do not fit this env ({e})"

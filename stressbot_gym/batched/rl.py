@@ -1,17 +1,17 @@
-"""The RL option stack of :mod:`stressbot_gym.structured`, batched: one vector env for ``N`` wrapped envs.
+"""The RL option stack of :mod:`stressbot_gym.options.wrappers`, batched: one vector env for ``N`` envs.
 
 :class:`StressBotRLVectorEnv` is what ``N`` copies of ``make_rl_env(env_id, ...)`` (the entry point of
 the option ids, e.g. the ``StressBot-X-EgoSafe-v0`` ids) give, stepped together on
 :class:`~stressbot_gym.batched.core.BatchedSwarms`:
 
-* the egocentric observation: :meth:`stressbot_gym.structured.EgocentricObservation.encode` (the
-  pure :func:`stressbot_gym.features.egocentric_features`) on the ``(N, n, 2)`` state arrays;
+* the egocentric observation: :meth:`stressbot_gym.options.wrappers.EgocentricObservation.encode` (the
+  pure :func:`stressbot_gym.options.features.egocentric_features`) on the ``(N, n, 2)`` state arrays;
 * the collision-aware clip: the activated group's largest contact-free ``u' <= u`` for every sub-env
   at once (:func:`stressbot_gym.batched.contact.free_inputs`, the compiled sweep of the single env's
-  :func:`stressbot_gym.structured_core.free_input`), with ``u_requested``, ``u_applied`` and
-  ``heading_kept`` in ``info`` as :class:`~stressbot_gym.structured.CollisionAwareAction` puts them;
+  :func:`stressbot_gym.options.arithmetic.free_input`), with ``u_requested``, ``u_applied`` and
+  ``heading_kept`` in ``info`` as :class:`~stressbot_gym.options.wrappers.CollisionAwareAction` puts them;
 * the action mask: :meth:`StressBotRLVectorEnv.action_masks` ``(N, n_actions)``, per sub-env what
-  :meth:`stressbot_gym.structured.CollisionFreeMask.action_masks` returns (one query per non-empty
+  :meth:`stressbot_gym.options.wrappers.CollisionFreeMask.action_masks` returns (one query per non-empty
   group and sub-env, all in one kernel call; the clip reuses it for ``u == u_max``).
 
 Equality contract: for the same seeds and actions it returns what ``N`` single envs
@@ -23,7 +23,7 @@ both ``TimeLimit`` s act).
 Supported options: ``observation`` ``"default"`` / ``"egocentric"`` / ``"egocentric-path"`` (any
 ``scale``), ``action`` ``"discrete"`` (the binned adapter), ``collision_aware`` ``None`` / ``"clip"``,
 ``mask`` ``False`` / ``True`` / ``"live"`` / ``"live2"`` / ``"live4"`` / ``"live8"`` / ``"steerable"``
-(the look-ahead masks are :func:`stressbot_gym.batched.live.live_masks`, the single env's very
+(the look-ahead masks are :func:`stressbot_gym.options.live.live_masks`, the single env's very
 function), no ``reward`` options.  Anything else raises ``NotImplementedError`` naming the option
 (callers fall back to single envs).
 
@@ -41,17 +41,12 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
-from stressbot_gym import features
 from stressbot_gym.batched import contact
 from stressbot_gym.envs.adapters import DEFAULT_N_BINS
 from stressbot_gym.envs.vector import StressBotVectorEnv
+from stressbot_gym.options.rl_options import RLOptions
+from stressbot_gym.options.wrappers import CollisionFreeMask, EgocentricObservation, wrap_rl_env
 from stressbot_gym.registration import ENTRY_POINT, RL_ENTRY_POINT
-from stressbot_gym.structured import (
-    DEFAULT_N_PHI,
-    CollisionFreeMask,
-    EgocentricObservation,
-    wrap_rl_env,
-)
 from stressbot_gym.types import FloatArray, IntArray
 
 __all__ = [
@@ -59,6 +54,11 @@ __all__ = [
     "is_rl_id",
     "make_rl_vector_env",
 ]
+
+
+# Ids registered by users with the old path of make_rl_env (its re-export, stressbot_gym.structured)
+# are option ids too.
+_RL_ENTRY_POINTS = (RL_ENTRY_POINT, "stressbot_gym.structured:make_rl_env")
 
 
 def _entry_point_name(entry_point: Any) -> str:
@@ -69,7 +69,7 @@ def _entry_point_name(entry_point: Any) -> str:
 
 def is_rl_id(env_id: str) -> bool:
     """Whether ``env_id`` is registered with ``make_rl_env`` as its entry point (an option id)."""
-    return _entry_point_name(gym.spec(env_id).entry_point) == RL_ENTRY_POINT
+    return _entry_point_name(gym.spec(env_id).entry_point) in _RL_ENTRY_POINTS
 
 
 def make_rl_vector_env(env_id: str, num_envs: int, **kwargs: Any) -> StressBotRLVectorEnv:
@@ -79,7 +79,7 @@ def make_rl_vector_env(env_id: str, num_envs: int, **kwargs: Any) -> StressBotRL
     Raises ``ValueError`` for an id whose entry point is not ``make_rl_env``.
     """
     spec = gym.spec(env_id)
-    if _entry_point_name(spec.entry_point) != RL_ENTRY_POINT:
+    if _entry_point_name(spec.entry_point) not in _RL_ENTRY_POINTS:
         raise ValueError(
             f"{env_id!r} is not an option id (its entry point is {_entry_point_name(spec.entry_point)!r}, "
             f"expected {RL_ENTRY_POINT!r})"
@@ -94,38 +94,38 @@ class StressBotRLVectorEnv(StressBotVectorEnv):
 
     Args:
         num_envs: ``N``.
-        env_id, observation, action, collision_aware, reward, scale, n_bins, n_phi, mask: as
-            :func:`stressbot_gym.structured.make_rl_env`; ``env_id`` must be a native id.
+        env_id, options, kwargs: as :func:`stressbot_gym.options.wrappers.make_rl_env` (``options``
+            and the option keywords among ``kwargs`` make one
+            :class:`~stressbot_gym.options.rl_options.RLOptions`); ``env_id`` must be a native id,
+            and the other keywords are the ones ``make_rl_env`` passes to ``gym.make(env_id)``
+            (scenario options, and ``max_episode_steps`` for the native id's own time limit).
         max_episode_steps: the option id's time limit (``None``: only the native id's).
         autoreset_mode, render_mode, jit: as :class:`~stressbot_gym.envs.vector.StressBotVectorEnv`.
-        **env_kwargs: what ``make_rl_env`` passes to ``gym.make(env_id)`` (scenario options, and
-            ``max_episode_steps`` for the native id's own time limit).
     """
 
     def __init__(
         self,
         num_envs: int,
         env_id: str,
-        observation: str = "default",
-        action: str = "discrete",
-        collision_aware: str | None = None,
-        reward: dict[str, float] | None = None,
-        scale: str | float = features.ARENA,
-        n_bins: int = DEFAULT_N_BINS,
-        n_phi: int = DEFAULT_N_PHI,
-        mask: bool | str = False,
-        max_episode_steps: int | None = None,
+        options: RLOptions | None = None,
         *,
+        max_episode_steps: int | None = None,
         autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
         render_mode: str | None = None,
         jit: bool = True,
-        **env_kwargs: Any,
+        **kwargs: Any,
     ) -> None:
+        # What this env cannot batch is named before the options are checked: the caller falls back
+        # to single envs on NotImplementedError, whatever else those options say.
+        given = {**(options or RLOptions()).kwargs(), **kwargs}
+        action, aware, reward = (
+            given.get(k, getattr(RLOptions, k)) for k in ("action", "collision_aware", "reward")
+        )
         unsupported = []
         if action != "discrete":
             unsupported.append(f"action={action!r} (only 'discrete')")
-        if collision_aware not in (None, "clip"):
-            unsupported.append(f"collision_aware={collision_aware!r} (only None or 'clip')")
+        if aware not in (None, "clip"):
+            unsupported.append(f"collision_aware={aware!r} (only None or 'clip')")
         if reward:
             unsupported.append(f"reward={reward!r} (no reward options)")
         if unsupported:
@@ -133,6 +133,7 @@ class StressBotRLVectorEnv(StressBotVectorEnv):
                 "the batched option env does not support " + ", ".join(unsupported) + "; use single envs "
                 "(gym.make of the id in a DummyVecEnv / SyncVectorEnv) for these options"
             )
+        opts, env_kwargs = RLOptions.split(kwargs, options)
         native = gym.spec(env_id)
         if _entry_point_name(native.entry_point) != ENTRY_POINT:
             raise NotImplementedError(
@@ -150,16 +151,15 @@ class StressBotRLVectorEnv(StressBotVectorEnv):
             num_envs,
             limit,
             adapter="discrete",
-            n_bins=n_bins,
+            n_bins=opts.n_bins,
             autoreset_mode=autoreset_mode,
             render_mode=render_mode,
             jit=jit,
             **inner,
         )
         # The single env's own wrappers around the template: the same spaces, validation and tables.
-        stack = wrap_rl_env(
-            self._template, observation, action, collision_aware, reward, scale, n_bins, n_phi, mask
-        )
+        stack = wrap_rl_env(self._template, opts)
+        self.rl_options = opts
         self.env_id = env_id
         self.single_observation_space = stack.observation_space
         self.single_action_space = stack.action_space
@@ -167,7 +167,7 @@ class StressBotRLVectorEnv(StressBotVectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._encoder = _find(stack, EgocentricObservation)
         self._masker = _find(stack, CollisionFreeMask)
-        self._clip = collision_aware == "clip"
+        self._clip = opts.collision_aware == "clip"
         world = self._template.world
         self._static = contact.static_world(world)
         members = np.asarray(self.scenario.members, dtype=bool)

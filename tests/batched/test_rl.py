@@ -15,7 +15,7 @@ from stressbot_gym.batched.rl import StressBotRLVectorEnv, is_rl_id, make_rl_vec
 from stressbot_gym.batched.sb3 import make_sb3_vec_env
 from stressbot_gym.registration import RL_ENTRY_POINT, RL_OPTIONS, RL_VECTOR_ENTRY_POINT, SPECS, rl_option_id
 
-EGOSAFE_OPTIONS = RL_OPTIONS["EgoSafe"]
+EGOSAFE_OPTIONS = RL_OPTIONS["EgoSafe"].kwargs()
 
 
 def egosafe_id(env_id: str) -> str:
@@ -83,6 +83,13 @@ def test_equals_single_wrapped_envs_across_successes(option: str, mode: str) -> 
     eid = rl_option_id("StressBot-ThreeRobots-v0", option)
     counts = _run_equal_to_singles(eid, mode, goal_tolerance=6.0)
     assert counts["successes"] >= 10 and counts["ends"] > counts["successes"], counts
+
+
+def test_padded_rows_equal_single_wrapped_envs() -> None:
+    # pad_robots is an RLOptions field, so the batched stack takes it as the single one does
+    eid = egosafe_id("StressBot-ThreeRobots-v0")
+    _run_equal_to_singles(eid, "same_step", pad_robots=5)
+    assert make_rl_vector_env(eid, 2, pad_robots=5).single_observation_space.shape == (5 * (9 + 3),)
 
 
 def _run_equal_to_singles(eid: str, mode: str, **kwargs: Any) -> dict[str, int]:
@@ -218,11 +225,11 @@ def test_maskable_ppo_trains_on_the_batched_env() -> None:
 
 @pytest.mark.parametrize("rung", ["StressBot-ObstaclesEasy-v0", "StressBot-Random5Easy-v0"])
 def test_free_inputs_kernel_equals_free_input(rung: str) -> None:
-    # contact.free_inputs against structured_core.free_input query by query, at inputs that end in
+    # contact.free_inputs against options.arithmetic.free_input query by query, at inputs that end in
     # a contact, just past one (the shortened sweep is then a few ulps long) and free ones
     from stressbot_gym.batched import contact
+    from stressbot_gym.options.arithmetic import free_input
     from stressbot_gym.sim.geometry import SKIN
-    from stressbot_gym.structured_core import free_input
 
     env = gym.make(rung).unwrapped
     sc, world = env.scenario, env.world
