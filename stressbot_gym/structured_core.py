@@ -21,7 +21,7 @@ import math
 
 import numpy as np
 
-from stressbot_gym.sim.geometry import SKIN, CollisionWorld
+from stressbot_gym.sim.geometry import SHRINK_STEPS, SKIN, CollisionWorld
 from stressbot_gym.types import FloatArray
 
 __all__ = [
@@ -37,8 +37,6 @@ TWO_PI = 2.0 * math.pi
 # Relative slack when counting whole turns in u_max: r = u_max / (2 pi) must allow exactly one turn
 # although u_max / (2 pi r) rounds to 0.9999999999999999.
 _TURN_SLACK = 1e-12
-SHRINK_STEPS = 30
-"""Bisection steps of :func:`free_input` when the first estimate still touches (grazing contacts)."""
 
 
 def common_radius(turning_radius: FloatArray | float) -> float:

@@ -3,57 +3,45 @@
 :class:`BatchedSwarms` owns the state of ``N`` independent episodes of one
 :class:`~stressbot_gym.scenarios.Scenario` — ``(N, n, 2)`` positions and goals, ``(N, n)`` headings,
 step counts, travel, per-robot distances and ``at_goal``, the true turning radii — and advances all
-of them by eq. (2) with the batched swept collision detection of :mod:`stressbot_gym.batched.contact`.
+of them by eq. (2) with the batched swept collision detection of :mod:`stressbot_gym.sim.contact_kernels`
+and the step stages of :mod:`stressbot_gym.batched.step_kernels`.
 
 Equality contract: swarm ``i`` evolves exactly as one :class:`~stressbot_gym.envs.stressbot.StressBotEnv`
 whose ``np_random`` is ``rngs[i]``: the same float64 state (bit for bit), the same reward parts,
-the same random draws in the same order.  To get this, every quantity is computed with the same
-floating-point operations as the single env, in the same order (elementwise numpy over a leading
-batch axis gives the same doubles), the reward's sum of parts follows Python's ``sum``, and
-everything that draws random numbers (sampling an episode, the uncertainty options, the PFSM
-control path) calls the single env's own code per swarm with that swarm's generator.  The exact
-(``control="abstract"``, no uncertainty) path draws nothing and is fully vectorised.
+the same random draws in the same order.  To get this, both envs run the same code: every step
+stage is one kernel of :mod:`~stressbot_gym.batched.step_kernels` (the single env calls them on its
+one swarm), the reset's features are the same functions there, and everything that draws random
+numbers (sampling an episode, the uncertainty options, the PFSM control path) calls the single env's
+own code per swarm with that swarm's generator.  The exact (``control="abstract"``, no uncertainty)
+path draws nothing and is fully compiled.
 
 This module does not import gymnasium.
 """
 
 from __future__ import annotations
 
-import sys
 from dataclasses import dataclass
+from types import SimpleNamespace
 
 import numpy as np
 
-from stressbot_gym.batched import contact
+from stressbot_gym.batched import step_kernels
 from stressbot_gym.scenarios import REWARD_PARTS, Scenario
-from stressbot_gym.sim import dynamics
+from stressbot_gym.sim import contact_kernels
 from stressbot_gym.sim.geometry import CollisionWorld
 from stressbot_gym.types import BoolArray, FloatArray, IntArray
 
-__all__ = ["BatchStep", "BatchedSwarms", "python_sum"]
+__all__ = ["BatchStep", "BatchedSwarms"]
 
 N_FEATURES = 8  # per robot, as stressbot_gym.envs.stressbot.OBS_FEATURES
 
-_COMPENSATED_SUM = sys.version_info >= (3, 12)
 
-
-def python_sum(terms: list[FloatArray]) -> FloatArray:
-    """Elementwise ``sum(terms)`` exactly as Python's built-in ``sum`` of floats adds them.
-
-    Python 3.12 added Neumaier-compensated float summation to ``sum``; earlier versions add left to
-    right.  The single env's reward is ``sum(parts)``, so the batched reward follows the interpreter.
-    """
-    f = terms[0] + 0.0  # sum() starts from the int 0: 0 + x
-    if not _COMPENSATED_SUM:
-        for x in terms[1:]:
-            f = f + x
-        return f
-    c = np.zeros_like(f)
-    for x in terms[1:]:
-        t = f + x
-        c = c + np.where(np.abs(f) >= np.abs(x), (f - t) + x, (x - t) + f)
-        f = t
-    return np.where((c != 0.0) & np.isfinite(c), f + c, f)
+def _kernels(jit: bool) -> SimpleNamespace:
+    """The step's kernels, compiled or as their pure-python ``py_func`` (the reference path)."""
+    names = ("actuate_exact", "displace", "observe", "post_step", "row_sums", "rewards")
+    fns = {name: getattr(step_kernels, name) for name in names}
+    fns["sweep_batch"] = contact_kernels.sweep_batch
+    return SimpleNamespace(**{name: fn if jit else fn.py_func for name, fn in fns.items()})
 
 
 @dataclass(frozen=True, eq=False)
@@ -80,7 +68,7 @@ class BatchedSwarms:
         world: its collision world (the single env's ``world``; supplies obstacle clearances when
             sampling episodes and the static geometry of the sweep).
         num_envs: ``N``.
-        jit: run the contact kernel compiled by numba (default) or as plain python (the slow reference
+        jit: run the kernels compiled by numba (default) or as plain python (the slow reference
             path; both give identical results).
 
     ``rngs[i]`` is swarm ``i``'s generator; the owner sets it before :meth:`reset` (the vector env
@@ -106,11 +94,10 @@ class BatchedSwarms:
         self._clip_obs = sc.collision == "pass"
         self._scale = np.asarray(sc.arena_size, dtype=np.float64)
         self._obs_scale = 2.0 / self._scale
-        self._weights = tuple(float(sc.reward_weights[p]) for p in REWARD_PARTS)
-        self._weight_arr = np.array(self._weights)
-        self._static = contact.static_world(world)
+        self._weight_arr = np.array([float(sc.reward_weights[p]) for p in REWARD_PARTS])
+        self._static = contact_kernels.static_world(world)
         self._jit = bool(jit)
-        self._sweep = contact.sweep_batch if jit else contact.sweep_batch.py_func
+        self._k = _kernels(self._jit)
         self._no_record = (
             np.empty((0, 0)),
             np.empty((0, 0), dtype=np.int64),
@@ -159,17 +146,18 @@ class BatchedSwarms:
             # the single env's reset: the episode's layout first, then the true radii
             P[j], H[j], G[j] = sc.sample(rng, self.world)
             R[j] = sc.actuation.sample_radii(rng, sc.robot)
-        cs = np.empty((idx.size, n, 2))
-        self._set_cos_sin(H, cs)
+        cs = step_kernels.heading_cos_sin(H)
+        goal_obs = np.empty((idx.size, n, 2))
+        obs = np.empty((idx.size, n * N_FEATURES), dtype=np.float32)
+        self._k.observe(P, cs, G, self._obs_scale, self._scale, self._clip_obs, goal_obs, obs)
         self.positions = _put(self.positions, idx, P)
         self.headings = _put(self.headings, idx, H)
         self.cos_sin = _put(self.cos_sin, idx, cs)
         self.goals = _put(self.goals, idx, G)
-        goal_obs = G * self._obs_scale - 1.0
         self._goal_obs = _put(self._goal_obs, idx, goal_obs)
-        self._obs = _put(self._obs, idx, self._observe(P, cs, G, goal_obs))
+        self._obs = _put(self._obs, idx, obs)
         self.true_turning_radius = _put(self.true_turning_radius, idx, R)
-        dist = self._distances(P, G)
+        dist = step_kernels.goal_distances(P, G)
         self.distances = _put(self.distances, idx, dist)
         self.dist_sum = _put(self.dist_sum, idx, dist.sum(axis=1))
         self.at_goal = _put(self.at_goal, idx, dist <= sc.goal_tolerance)
@@ -197,22 +185,16 @@ class BatchedSwarms:
         N, n = self.num_envs, self.n_robots
         if live is not None:
             u = np.where(live, u, 0.0)
-        if self._exact and self._jit:
-            drive = np.empty((N, n))
-            dtheta = np.empty((N, n))
-            disp = np.empty((N, n, 2))
-            contact.actuate_exact(
-                group, u, self._drive_unit, self._turn_radius, self.cos_sin, drive, dtheta, disp
-            )
+        k = self._k
+        drive = np.empty((N, n))
+        dtheta = np.empty((N, n))
+        disp = np.empty((N, n, 2))
+        if self._exact:
+            k.actuate_exact(group, u, self._drive_unit, self._turn_radius, self.cos_sin, drive, dtheta, disp)
             misfire = self._no_misfire
-        elif self._exact:
-            drive = u[:, None] * self._drive_unit[group]
-            dtheta = u[:, None] / self._turn_radius[group]
-            misfire = self._no_misfire
-            disp = drive[:, :, None] * self.cos_sin
         else:
-            drive = np.zeros((N, n))
-            dtheta = np.zeros((N, n))
+            drive[:] = 0.0
+            dtheta[:] = 0.0
             misfire = np.zeros((N, n), dtype=bool)
             envs = range(N) if live is None else np.flatnonzero(live).tolist()
             for i in envs:
@@ -226,7 +208,7 @@ class BatchedSwarms:
                     robot=sc.robot,
                 )
                 drive[i], dtheta[i], misfire[i] = act.drive, act.dtheta, act.misfire
-            disp = drive[:, :, None] * self.cos_sin
+            k.displace(drive, self.cos_sin, disp)
         end = np.empty((N, n, 2))
         frac = np.empty((N, n))
         ncoll = np.empty(N, dtype=np.int64)
@@ -237,7 +219,7 @@ class BatchedSwarms:
         else:
             rec = self._no_record
         w, h, r, boxes, C, V, Nrm, S = self._static
-        self._sweep(
+        k.sweep_batch(
             self.positions,
             disp,
             self._stop,
@@ -256,28 +238,18 @@ class BatchedSwarms:
             self._order,
         )
         self.last_contacts = rec if record else None
-        if self._jit:
-            headings = np.empty((N, n))
-            cs = np.empty((N, n, 2))
-            realised = np.empty((N, n))
-            dist = np.empty((N, n))
-            obs = np.empty((N, n * N_FEATURES), dtype=np.float32)
-            contact.post_step(
-                end, frac, drive, dtheta, self.headings, self.cos_sin, self.goals, self._goal_obs,
-                self._obs_scale, self._scale, self._clip_obs, self.positions, self.distances,
-                headings, cs, realised, dist, obs,
-            )  # fmt: skip
-            step_travel = contact.row_sums(realised)
-            dist_sum = contact.row_sums(dist)
-        else:
-            headings = np.mod(self.headings + dtheta, dynamics.TWO_PI)
-            cs = np.empty((N, n, 2))
-            self._set_cos_sin(headings, cs)
-            realised = drive * frac
-            dist = self._distances(end, self.goals)
-            obs = self._observe(end, cs, self.goals, self._goal_obs)
-            step_travel = realised.sum(axis=1)
-            dist_sum = dist.sum(axis=1)
+        headings = np.empty((N, n))
+        cs = np.empty((N, n, 2))
+        realised = np.empty((N, n))
+        dist = np.empty((N, n))
+        obs = np.empty((N, n * N_FEATURES), dtype=np.float32)
+        k.post_step(
+            end, frac, drive, dtheta, self.headings, self.cos_sin, self.goals, self._goal_obs,
+            self._obs_scale, self._scale, self._clip_obs, self.positions, self.distances,
+            headings, cs, realised, dist, obs,
+        )  # fmt: skip
+        step_travel = k.row_sums(realised)
+        dist_sum = k.row_sums(dist)
         self.positions = end
         self.headings, self.cos_sin = headings, cs
         self.misfires = misfire
@@ -288,33 +260,21 @@ class BatchedSwarms:
         self.steps = self.steps + 1
         self.collisions = ncoll
         self._obs = obs
-        # reward parts, as StressBotEnv._reward_parts
         old_dist_sum = self.dist_sum
         self.distances, self.dist_sum = dist, dist_sum
-        if self._jit:
-            at_goal = np.empty((N, n), dtype=bool)
-            is_success = np.empty(N, dtype=bool)
-            parts = np.empty((len(REWARD_PARTS), N))
-            reward = np.empty(N)
-            terminated = np.empty(N, dtype=bool)
-            contact.rewards(
-                dist, sc.goal_tolerance, old_dist_sum, dist_sum, step_travel, ncoll, self._weight_arr,
-                _COMPENSATED_SUM, sc.collision == "terminate", at_goal, is_success, parts, reward, terminated,
-            )  # fmt: skip
-            self.at_goal, self.is_success = at_goal, is_success
-            self.parts = dict(zip(REWARD_PARTS, parts, strict=True))
-            return BatchStep(reward, self.parts, terminated, ncoll, step_travel)
-        progress = old_dist_sum - dist_sum
-        self.at_goal = dist <= sc.goal_tolerance
-        self.is_success = self.at_goal.all(axis=1)
-        success = self.is_success.astype(np.float64)
-        raw = (progress, -step_travel, -ncoll.astype(np.float64), success)
-        weighted = [wk * v for wk, v in zip(self._weights, raw, strict=True)]
-        self.parts = dict(zip(REWARD_PARTS, weighted, strict=True))
-        terminated = success > 0
-        if sc.collision == "terminate":
-            terminated |= ncoll > 0
-        return BatchStep(python_sum(weighted), self.parts, terminated, ncoll, step_travel)
+        at_goal = np.empty((N, n), dtype=bool)
+        is_success = np.empty(N, dtype=bool)
+        parts = np.empty((len(REWARD_PARTS), N))
+        reward = np.empty(N)
+        terminated = np.empty(N, dtype=bool)
+        k.rewards(
+            dist, sc.goal_tolerance, old_dist_sum, dist_sum, step_travel, ncoll, self._weight_arr,
+            step_kernels.COMPENSATED_SUM, sc.collision == "terminate", at_goal, is_success, parts, reward,
+            terminated,
+        )  # fmt: skip
+        self.at_goal, self.is_success = at_goal, is_success
+        self.parts = dict(zip(REWARD_PARTS, parts, strict=True))
+        return BatchStep(reward, self.parts, terminated, ncoll, step_travel)
 
     # ------------------------------------------------------------------ observation
     def observation(self) -> np.ndarray:
@@ -323,32 +283,6 @@ class BatchedSwarms:
         The array is new after every step and reset, so it may be handed out without a copy.
         """
         return self._obs
-
-    def _observe(self, P: FloatArray, cs: FloatArray, G: FloatArray, goal_obs: FloatArray) -> np.ndarray:
-        # StressBotEnv._observation over a leading batch axis, operation for operation
-        k, n = P.shape[0], self.n_robots
-        obs = np.empty((k, n, N_FEATURES))
-        obs[:, :, 0:2] = P
-        obs[:, :, 0:2] *= self._obs_scale
-        obs[:, :, 0:2] -= 1.0
-        obs[:, :, 2:4] = cs
-        obs[:, :, 4:6] = goal_obs
-        np.subtract(G, P, out=obs[:, :, 6:8])
-        obs[:, :, 6:8] /= self._scale
-        out = obs.reshape(k, -1).astype(np.float32)
-        return np.clip(out, -1.0, 1.0, out=out) if self._clip_obs else out
-
-    # ------------------------------------------------------------------ helpers
-    @staticmethod
-    def _set_cos_sin(headings: FloatArray, out: FloatArray) -> None:
-        # Written through strided views like StressBotEnv._set_headings, so numpy runs the same loops.
-        np.cos(headings, out=out[..., 0])
-        np.sin(headings, out=out[..., 1])
-
-    @staticmethod
-    def _distances(P: FloatArray, G: FloatArray) -> FloatArray:
-        d = G - P
-        return np.hypot(d[..., 0], d[..., 1])
 
     @property
     def nbytes(self) -> int:

@@ -31,7 +31,7 @@ turn it away from what blocks it.  Where no action gives that, the live actions 
 collision-free ones.
 
 The free inputs of the successors are the compiled sweep
-:func:`stressbot_gym.batched.contact.free_inputs`, so the single env's
+:func:`stressbot_gym.sim.contact_kernels.free_inputs`, so the single env's
 :class:`~stressbot_gym.structured.CollisionFreeMask` (``lookahead="live"`` / ``"live8"`` / ...) and the
 batched option env call this same function and agree bit for bit.  No gymnasium here.
 """
@@ -43,7 +43,7 @@ import math
 import numba as nb
 import numpy as np
 
-from stressbot_gym.batched import contact
+from stressbot_gym.sim import contact_kernels
 from stressbot_gym.types import FloatArray
 
 __all__ = ["live_masks", "nominal_successors"]
@@ -77,7 +77,7 @@ def nominal_successors(
 
 
 def live_masks(
-    static: contact.StaticWorld,
+    static: contact_kernels.StaticWorld,
     positions: FloatArray,
     headings: FloatArray,
     members: np.ndarray,
@@ -95,7 +95,7 @@ def live_masks(
     nothing keep ``free_masks``, rows where that is empty too allow every action.
 
     Args:
-        static: :func:`stressbot_gym.batched.contact.static_world` of the scenario's world.
+        static: :func:`stressbot_gym.sim.contact_kernels.static_world` of the scenario's world.
         positions, headings: ``(N, n, 2)`` and ``(N, n)`` states.
         members, turning_radius: the ``(m, n)`` group matrix and the nominal radii ``(n,)``.
         action_group, action_u: what each flat action decodes to, ``(A,)``.
@@ -155,7 +155,7 @@ deterministic cap: near a lock every chain fails and the search would otherwise 
 
 
 def _live_ahead(
-    static: contact.StaticWorld,
+    static: contact_kernels.StaticWorld,
     P: FloatArray,
     headings: FloatArray,
     members: np.ndarray,
@@ -270,11 +270,16 @@ def _group_free(
         cur[0, i, 1] = bufP[lvl, i, 1]
         cs[0, i, 0] = math.cos(bufth[lvl, i])
         cs[0, i, 1] = math.sin(bufth[lvl, i])
-    contact.free_inputs(cur, cs, members, row_env, row_group, uq, w, h, r, boxes, C, V, Nrm, S, got)
+    contact_kernels.free_inputs(cur, cs, members, row_env, row_group, uq, w, h, r, boxes, C, V, Nrm, S, got)
 
 
 def _free(
-    static: contact.StaticWorld, P: FloatArray, cs: FloatArray, members: np.ndarray, u: float, jit: bool
+    static: contact_kernels.StaticWorld,
+    P: FloatArray,
+    cs: FloatArray,
+    members: np.ndarray,
+    u: float,
+    jit: bool,
 ) -> FloatArray:
     """``(K, len(members))``: each row of ``members`` driven by ``u`` in each of the ``K`` states."""
     K, G = P.shape[0], members.shape[0]
@@ -282,7 +287,7 @@ def _free(
     row_group = np.tile(np.arange(G, dtype=np.int64), K)
     got = np.empty(row_env.size)
     w, h, r, boxes, C, V, Nrm, S = static
-    fn = contact.free_inputs if jit else contact.free_inputs.py_func
+    fn = contact_kernels.free_inputs if jit else contact_kernels.free_inputs.py_func
     fn(
         P, cs, np.ascontiguousarray(members), row_env, row_group, np.full(row_env.size, float(u)),
         w, h, r, boxes, C, V, Nrm, S, got,

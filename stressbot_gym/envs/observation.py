@@ -3,10 +3,11 @@
 :func:`encode_observation` (and :class:`ObservationEncoder`, which keeps the per-episode goal
 features) maps exact states to the ``Box(-1, 1, (8 n,), float32)`` observation of
 :class:`stressbot_gym.envs.StressBotEnv` (robot-major, features :data:`OBS_FEATURES`).  The
-environment encodes its observations with it, the scripted policies check observations against it,
-and it works over any leading batch dimensions (positions ``(..., n, 2)``, headings ``(..., n)``,
-goals ``(..., n, 2)``) so that a vectorised environment can encode all its copies in one call.
-No gymnasium here.
+environments write the same float32 bits inside their compiled step (the kernels
+:func:`~stressbot_gym.batched.step_kernels.observe` and ``post_step``, tested equal to this
+encoder), the scripted policies check observations against it, and it works over any leading batch
+dimensions (positions ``(..., n, 2)``, headings ``(..., n)``, goals ``(..., n, 2)``) so that a
+vectorised environment can encode all its copies in one call.  No gymnasium here.
 """
 
 from __future__ import annotations

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import sys
 from collections import deque
 from collections.abc import Mapping
 from typing import Any, SupportsFloat
@@ -12,11 +11,12 @@ import numpy as np
 from gymnasium import spaces
 
 from stressbot_gym import validation
-from stressbot_gym.batched import contact
+from stressbot_gym.batched import step_kernels
 from stressbot_gym.envs.observation import OBS_FEATURES, ObservationEncoder
 from stressbot_gym.envs.state import EnvState
 from stressbot_gym.limits import short_repr
 from stressbot_gym.scenarios import REWARD_PARTS, Scenario, ScenarioConfig, build_scenario
+from stressbot_gym.sim import contact_kernels
 from stressbot_gym.sim.geometry import CollisionWorld, Contact
 from stressbot_gym.types import FloatArray
 
@@ -25,8 +25,6 @@ __all__ = ["OBS_FEATURES", "REWARD_INFO_KEYS", "StressBotEnv", "make_world"]
 REWARD_INFO_KEYS = ("reward_progress", "reward_effort", "reward_collision", "reward_success")
 """``info`` keys of the weighted reward parts, ``"reward_" + part`` in the order of ``REWARD_PARTS``."""
 _COUNTS = tuple(np.int64(k) for k in range(64))  # info["collisions"] without a numpy call per step
-# Python 3.12's sum() of floats is compensated; the step kernel adds the reward parts as sum(parts) does.
-_COMPENSATED_SUM = sys.version_info >= (3, 12)
 
 
 def make_world(scenario: Scenario) -> CollisionWorld:
@@ -205,7 +203,7 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
       :mod:`stressbot_gym.raster` (``"human"`` stays matplotlib).
     * v0 (issue 25, no change to any episode, observation, reward or info, bit
       for bit): a step after the action check is one compiled call
-      (:func:`stressbot_gym.batched.contact.step_single`, the batched env's
+      (:func:`stressbot_gym.batched.step_kernels.step_single`, the batched env's
       kernels on one swarm, whose obstacle queries transcribe pymunk's), several
       times faster; the first step of a process loads numba.
     """
@@ -235,10 +233,10 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
         # Positions stay in the arena except in "pass" mode, so only then can features leave [-1, 1].
         self._encoder = ObservationEncoder(sc.arena_size, clip=sc.collision == "pass")
         self._cos_sin = np.zeros((n, 2))
-        # The step runs as one compiled call (contact.step_single: the batched env's kernels on one
-        # swarm, the same doubles as the numpy code they replace), so everything it needs that cannot
-        # change during the env's life is prepared once here.
-        self._static = contact.static_world(self.world)
+        # The step runs as one compiled call (step_kernels.step_single: the batched env's kernels on
+        # one swarm), so everything it needs that cannot change during the env's life is prepared
+        # once here.
+        self._static = contact_kernels.static_world(self.world)
         self._stop = sc.collision != "pass"
         self._terminate_on_contact = sc.collision == "terminate"
         self._weight_arr = np.array([float(sc.reward_weights[p]) for p in REWARD_PARTS])  # REWARD_PARTS order
@@ -285,8 +283,14 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
         self.positions, headings, self.goals = self.scenario.sample(self.np_random, self.world)
         self.positions.flags.writeable = False
         self._set_headings(headings)
-        self._encoder.set_goals(self.goals)
-        self._goal_obs = self.goals * self._encoder.obs_scale - 1.0  # the encoder's goal columns
+        n = self.scenario.n_robots
+        self._goal_obs = np.empty((n, 2))  # kept for the episode's steps
+        obs = np.empty(len(OBS_FEATURES) * n, dtype=np.float32)
+        enc = self._encoder
+        step_kernels.observe(
+            self.positions[None], self._cos_sin[None], self.goals[None], enc.obs_scale, enc.scale, enc.clip,
+            self._goal_obs[None], obs[None],
+        )  # fmt: skip
         # True radii are drawn after the episode's layout so that the layout of a seed does not
         # depend on the uncertainty options.
         self.true_turning_radius = self.scenario.actuation.sample_radii(self.np_random, self.scenario.robot)
@@ -305,7 +309,7 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
         info = self._info(0, (0.0,) * len(REWARD_PARTS))
         if self.render_mode == "human":
             self.render()
-        return self._observation(), info
+        return obs, info
 
     def step(self, action: Any) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict]:
         if self._terminated:
@@ -421,12 +425,13 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
         obs = np.empty(8 * n, dtype=np.float32)
         at_goal = np.empty(n, dtype=bool)
         rec_t, rec_a, rec_b = self._record
-        collisions, step_travel, dist_sum, p0, p1, p2, p3, reward, terminated, success = contact.step_single(
+        kernel = step_kernels.step_single
+        collisions, step_travel, dist_sum, p0, p1, p2, p3, reward, terminated, success = kernel(
             self._exact, group, u, self._drive_unit, self._turn_radius, drive, dtheta,
             self.positions, self.headings, self._cos_sin, self.goals, self._goal_obs, self._dist,
             self._dist_sum, self._stop, self._static, self._order, rec_t, rec_a, rec_b,
             self._encoder.obs_scale, self._encoder.scale, self._encoder.clip, sc.goal_tolerance,
-            self._weight_arr, _COMPENSATED_SUM, self._terminate_on_contact,
+            self._weight_arr, step_kernels.COMPENSATED_SUM, self._terminate_on_contact,
             disp, frac, positions, headings, cos_sin, realised, dist, obs, at_goal,
         )  # fmt: skip
         if self.detailed_info:  # the sweep's contacts in SweepResult's order: (time, robot, other)
@@ -446,13 +451,7 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
     def _set_headings(self, headings: FloatArray) -> None:
         headings.flags.writeable = False
         self.headings = headings
-        self._cos_sin = np.empty((headings.shape[0], 2))
-        np.cos(headings, out=self._cos_sin[:, 0])
-        np.sin(headings, out=self._cos_sin[:, 1])
-
-    def _observation(self) -> np.ndarray:
-        assert self.positions is not None and self.goals is not None
-        return self._encoder.encode(self.positions, cos_sin=self._cos_sin)
+        self._cos_sin = step_kernels.heading_cos_sin(headings)
 
     def _info(self, c: int, parts: tuple[float, ...], step_travel: float = 0.0) -> dict[str, Any]:
         assert self.positions is not None and self.headings is not None and self.goals is not None
@@ -489,8 +488,7 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
 
     def _distances(self) -> FloatArray:
         assert self.positions is not None and self.goals is not None
-        d = self.goals - self.positions
-        return np.hypot(d[:, 0], d[:, 1])
+        return step_kernels.goal_distances(self.positions, self.goals)
 
     # ------------------------------------------------------------------ pickling
     def __getstate__(self) -> dict[str, Any]:

@@ -1,12 +1,13 @@
-"""Batched swept collision detection: the contacts of ``N`` swarms' steps in one compiled pass.
+"""Compiled swept collision detection: the contacts of ``N`` swarms' steps in one pass, and free inputs.
 
-Semantics are exactly those of :meth:`stressbot_gym.sim.geometry.CollisionWorld.sweep` (read its module
-docstring): walls one footprint radius outside the arena, circle and convex-polygon obstacles,
-robot-robot times of impact, the ``"pass"`` / ``"stop"`` modes (``"terminate"`` moves like
-``"stop"``), the same event order in the stop loop (events pop by ``(time, mover, other,
-other_was_moving)``), contacts reported once per pair per step.
+The numba transcription of :mod:`stressbot_gym.sim.geometry`: semantics are exactly those of
+:meth:`~stressbot_gym.sim.geometry.CollisionWorld.sweep` (read that module's docstring): walls one
+footprint radius outside the arena, circle and convex-polygon obstacles, robot-robot times of impact,
+the ``"pass"`` / ``"stop"`` modes (``"terminate"`` moves like ``"stop"``), the same event order in the
+stop loop (events pop by ``(time, mover, other, other_was_moving)``), contacts reported once per pair
+per step.  :func:`free_inputs` answers many collision-free-input queries with these sweeps.
 
-Obstacle times of impact come, in the single env, from pymunk's ``segment_query`` / ``point_query``.
+Obstacle times of impact come, in ``CollisionWorld``, from pymunk's ``segment_query`` / ``point_query``.
 Here they are computed by a transcription of the Chipmunk2D routines pymunk calls
 (``cpShapeSegmentQuery``, ``CircleSegmentQuery``, ``cpPolyShapeSegmentQuery`` and the circle and
 polygon point queries, same operation order), so the answers agree bit for bit; the tests check this
@@ -16,9 +17,8 @@ against pymunk query by query.  Polygons use the vertices in the order pymunk st
 Only IEEE ``+ - * /`` and ``sqrt`` are used (no ``fastmath``, so no FMA contraction): the kernels give
 the same doubles as the python code of ``geometry.py``.  The same functions run uncompiled through
 ``.py_func`` (the pure-python reference path, ``jit=False`` in
-:class:`~stressbot_gym.batched.core.BatchedSwarms`).
-
-This module does not import gymnasium.
+:class:`~stressbot_gym.batched.core.BatchedSwarms`).  The step stages that follow the sweep are in
+:mod:`stressbot_gym.batched.step_kernels`.
 """
 
 from __future__ import annotations
@@ -29,8 +29,7 @@ import numba as nb
 import numpy as np
 
 from stressbot_gym.sim._sort_kernels import insertion_sort_by
-from stressbot_gym.sim.geometry import HALT_GAP, SKIN, WALL, CollisionWorld
-from stressbot_gym.structured_core import SHRINK_STEPS
+from stressbot_gym.sim.geometry import HALT_GAP, SHRINK_STEPS, SKIN, WALL, CollisionWorld
 from stressbot_gym.types import FloatArray
 
 __all__ = ["StaticWorld", "free_inputs", "static_world", "sweep_batch"]
@@ -762,300 +761,3 @@ def free_inputs(
             else:
                 lo = mid
         out[k] = lo
-
-
-@_jit
-def _pairwise_sum(a: FloatArray, lo: int, n: int) -> float:
-    """numpy's pairwise summation of ``a[lo:lo + n]`` (``np.add.reduce`` of a contiguous row)."""
-    if n < 8:
-        res = -0.0
-        for i in range(lo, lo + n):
-            res += a[i]
-        return res
-    if n <= 128:
-        r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
-        r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
-        i = 8
-        while i < n - (n % 8):
-            r0 += a[lo + i]
-            r1 += a[lo + i + 1]
-            r2 += a[lo + i + 2]
-            r3 += a[lo + i + 3]
-            r4 += a[lo + i + 4]
-            r5 += a[lo + i + 5]
-            r6 += a[lo + i + 6]
-            r7 += a[lo + i + 7]
-            i += 8
-        res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
-        while i < n:
-            res += a[lo + i]
-            i += 1
-        return res
-    n2 = n // 2
-    n2 -= n2 % 8
-    return _pairwise_sum(a, lo, n2) + _pairwise_sum(a, lo + n2, n - n2)
-
-
-@_jit
-def row_sums(a: FloatArray) -> FloatArray:
-    """``a.sum(axis=1)`` of a C-contiguous ``(N, n)`` array, the same doubles as numpy."""
-    out = np.empty(a.shape[0])
-    flat = a.reshape(-1)
-    n = a.shape[1]
-    for e in range(a.shape[0]):
-        out[e] = _pairwise_sum(flat, e * n, n)
-    return out
-
-
-@_jit
-def post_step(
-    end: FloatArray,
-    frac: FloatArray,
-    drive: FloatArray,
-    dtheta: FloatArray,
-    headings: FloatArray,
-    cos_sin: FloatArray,
-    goals: FloatArray,
-    goal_obs: FloatArray,
-    obs_scale: FloatArray,
-    scale: FloatArray,
-    clip: bool,
-    old_pos: FloatArray,
-    old_dist: FloatArray,
-    out_headings: FloatArray,
-    out_cos_sin: FloatArray,
-    out_drive: FloatArray,
-    out_dist: FloatArray,
-    out_obs: np.ndarray,
-) -> None:
-    """Everything of a step after the sweep that is per robot, fused (same doubles as the numpy path).
-
-    Headings ``mod(h + dtheta, 2 pi)`` (numba's float ``%`` is numpy's ``mod``) for every robot, as the
-    single env's ``np.mod``, and their cosines and sines, recomputed only where the heading changed;
-    realised drives, goal distances (``hypot``) and the float32 observation rows.
-    """
-    two_pi = 2.0 * np.pi
-    n_env, n = end.shape[0], end.shape[1]
-    sx, sy = obs_scale[0], obs_scale[1]
-    wx, wy = scale[0], scale[1]
-    for e in range(n_env):
-        for j in range(n):
-            h0 = headings[e, j]
-            # Always taken, also for dtheta = 0: a fixed heading of exactly 2 pi (np.mod(-1e-20, 2 pi))
-            # becomes 0.0 here as in the single env.
-            h = (h0 + dtheta[e, j]) % two_pi
-            if h == h0 and h != 0.0:
-                # the same double (0.0 excluded: 0.0 == -0.0, whose sine differs) has the same cos, sin
-                c = cos_sin[e, j, 0]
-                s = cos_sin[e, j, 1]
-            else:
-                c = math.cos(h)
-                s = math.sin(h)
-            out_headings[e, j] = h
-            out_cos_sin[e, j, 0] = c
-            out_cos_sin[e, j, 1] = s
-            out_drive[e, j] = drive[e, j] * frac[e, j]
-            px = end[e, j, 0]
-            py = end[e, j, 1]
-            gx = goals[e, j, 0] - px
-            gy = goals[e, j, 1] - py
-            if px == old_pos[e, j, 0] and py == old_pos[e, j, 1]:
-                out_dist[e, j] = old_dist[e, j]  # the same inputs give the same hypot
-            else:
-                out_dist[e, j] = math.hypot(gx, gy)
-            k = 8 * j
-            vals = (
-                px * sx - 1.0,
-                py * sy - 1.0,
-                c,
-                s,
-                goal_obs[e, j, 0],
-                goal_obs[e, j, 1],
-                gx / wx,
-                gy / wy,
-            )
-            for q in range(8):
-                v = np.float32(vals[q])
-                if clip:
-                    v = np.float32(-1.0) if v < -1.0 else v
-                    v = np.float32(1.0) if v > 1.0 else v
-                out_obs[e, k + q] = v
-
-
-@_jit
-def actuate_exact(
-    group: np.ndarray,
-    u: FloatArray,
-    drive_unit: FloatArray,
-    turn_radius: FloatArray,
-    cos_sin: FloatArray,
-    drive: FloatArray,
-    dtheta: FloatArray,
-    disp: FloatArray,
-) -> None:
-    """Eq. (2) of the exact path for every swarm, as ``StressBotEnv._simulate``: ``drive = u * unit[g]``,
-    ``dtheta = u / radius[g]`` (``u / inf == 0`` for members), ``disp = drive * (cos, sin)``."""
-    for e in range(u.shape[0]):
-        g = group[e]
-        ue = u[e]
-        for j in range(drive.shape[1]):
-            d = ue * drive_unit[g, j]
-            drive[e, j] = d
-            dtheta[e, j] = ue / turn_radius[g, j]
-            disp[e, j, 0] = d * cos_sin[e, j, 0]
-            disp[e, j, 1] = d * cos_sin[e, j, 1]
-
-
-@_jit
-def rewards(
-    dist: FloatArray,
-    tol: float,
-    old_dist_sum: FloatArray,
-    dist_sum: FloatArray,
-    step_travel: FloatArray,
-    ncoll: np.ndarray,
-    weights: FloatArray,
-    compensated: bool,
-    terminate_on_contact: bool,
-    at_goal: np.ndarray,
-    is_success: np.ndarray,
-    parts: FloatArray,
-    reward: FloatArray,
-    terminated: np.ndarray,
-) -> None:
-    """``StressBotEnv._reward_parts`` and ``sum(parts)`` for every swarm (``parts`` is ``(4, N)``).
-
-    ``compensated`` selects Python 3.12's Neumaier summation in ``sum`` (earlier: left to right).
-    """
-    for e in range(dist.shape[0]):
-        ok = True
-        for j in range(dist.shape[1]):
-            a = dist[e, j] <= tol
-            at_goal[e, j] = a
-            ok = ok and a
-        is_success[e] = ok
-        success = 1.0 if ok else 0.0
-        p0 = weights[0] * (old_dist_sum[e] - dist_sum[e])
-        p1 = weights[1] * (-step_travel[e])
-        p2 = weights[2] * (-float(ncoll[e]))
-        p3 = weights[3] * success
-        parts[0, e] = p0
-        parts[1, e] = p1
-        parts[2, e] = p2
-        parts[3, e] = p3
-        f = 0.0 + p0
-        if compensated:
-            c = 0.0
-            for x in (p1, p2, p3):
-                t = f + x
-                if abs(f) >= abs(x):
-                    c += (f - t) + x
-                else:
-                    c += (x - t) + f
-                f = t
-            if c != 0.0 and math.isfinite(c):
-                f += c
-        else:
-            f = ((f + p1) + p2) + p3
-        reward[e] = f
-        terminated[e] = success > 0.0 or (terminate_on_contact and ncoll[e] > 0)
-
-
-@_jit
-def step_single(
-    exact: bool,
-    group: int,
-    u: float,
-    drive_unit: FloatArray,
-    turn_radius: FloatArray,
-    drive: FloatArray,
-    dtheta: FloatArray,
-    P: FloatArray,
-    headings: FloatArray,
-    cos_sin: FloatArray,
-    goals: FloatArray,
-    goal_obs: FloatArray,
-    old_dist: FloatArray,
-    old_dist_sum: float,
-    stop: bool,
-    static: StaticWorld,
-    order: np.ndarray,
-    rec_t: FloatArray,
-    rec_a: np.ndarray,
-    rec_b: np.ndarray,
-    obs_scale: FloatArray,
-    scale: FloatArray,
-    clip: bool,
-    tol: float,
-    weights: FloatArray,
-    compensated: bool,
-    terminate_on_contact: bool,
-    disp: FloatArray,
-    frac: FloatArray,
-    end: FloatArray,
-    out_headings: FloatArray,
-    out_cos_sin: FloatArray,
-    out_drive: FloatArray,
-    out_dist: FloatArray,
-    out_obs: np.ndarray,
-    at_goal: np.ndarray,
-) -> tuple[int, float, float, float, float, float, float, float, bool, bool]:
-    """One :class:`~stressbot_gym.envs.stressbot.StressBotEnv` step after the action check, in one call.
-
-    The batched step of one swarm (the kernels above on 1-row views, so the doubles are the batched
-    env's, which the tests hold equal to the single env's numpy code): with ``exact``, eq. (2) writes
-    ``drive = u * drive_unit[group]`` and ``dtheta = u / turn_radius[group]``; otherwise ``drive`` and
-    ``dtheta`` hold the uncertainty path's actuation.  Then the sweep from ``P`` (``(n, 2)``) by
-    ``drive * cos_sin`` (contacts to ``rec_*[0]`` if they have a row), :func:`post_step`, the sums and
-    :func:`rewards`.  ``disp`` and ``frac`` are scratch; ``end`` .. ``at_goal`` receive the new state.
-
-    Returns ``(collisions, step_travel, dist_sum, part_0 .. part_3, reward, terminated, success)``,
-    the parts weighted in the order of ``REWARD_PARTS``; ``success``: every robot at its goal.
-    """
-    n = P.shape[0]
-    if exact:
-        for j in range(n):
-            drive[j] = u * drive_unit[group, j]
-            dtheta[j] = u / turn_radius[group, j]
-    for j in range(n):
-        disp[j, 0] = drive[j] * cos_sin[j, 0]
-        disp[j, 1] = drive[j] * cos_sin[j, 1]
-    w, h, r, boxes, C, V, Nrm, S = static
-    ncoll = np.empty(1, dtype=np.int64)
-    P1 = P.reshape((1, n, 2))
-    end1 = end.reshape((1, n, 2))
-    frac1 = frac.reshape((1, n))
-    sweep_batch(
-        P1, disp.reshape((1, n, 2)), stop, w, h, r, boxes, C, V, Nrm, S,
-        end1, frac1, ncoll, rec_t, rec_a, rec_b, order.reshape((1, n)),
-    )  # fmt: skip
-    post_step(
-        end1, frac1, drive.reshape((1, n)), dtheta.reshape((1, n)), headings.reshape((1, n)),
-        cos_sin.reshape((1, n, 2)), goals.reshape((1, n, 2)), goal_obs.reshape((1, n, 2)),
-        obs_scale, scale, clip, P1, old_dist.reshape((1, n)),
-        out_headings.reshape((1, n)), out_cos_sin.reshape((1, n, 2)), out_drive.reshape((1, n)),
-        out_dist.reshape((1, n)), out_obs.reshape((1, 8 * n)),
-    )  # fmt: skip
-    step_travel = row_sums(out_drive.reshape((1, n)))[0]
-    dist_sum = row_sums(out_dist.reshape((1, n)))[0]
-    parts = np.empty((4, 1))
-    reward = np.empty(1)
-    terminated = np.empty(1, dtype=np.bool_)
-    success = np.empty(1, dtype=np.bool_)
-    rewards(
-        out_dist.reshape((1, n)), tol, np.full(1, old_dist_sum), np.full(1, dist_sum),
-        np.full(1, step_travel), ncoll, weights, compensated, terminate_on_contact,
-        at_goal.reshape((1, n)), success, parts, reward, terminated,
-    )  # fmt: skip
-    return (
-        ncoll[0],
-        step_travel,
-        dist_sum,
-        parts[0, 0],
-        parts[1, 0],
-        parts[2, 0],
-        parts[3, 0],
-        reward[0],
-        terminated[0],
-        success[0],
-    )

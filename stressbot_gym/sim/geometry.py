@@ -66,7 +66,7 @@ import pymunk
 
 from stressbot_gym.types import Circle, CollisionMode, FloatArray
 
-__all__ = ["SKIN", "WALL", "CollisionWorld", "Contact", "SweepResult", "obstacle_id"]
+__all__ = ["SHRINK_STEPS", "SKIN", "WALL", "CollisionWorld", "Contact", "SweepResult", "obstacle_id"]
 
 SKIN: float = 1e-7
 """Contact tolerance [length]: in ``"stop"`` mode robots halt ``SKIN / 2`` short of touching, and a
@@ -74,6 +74,11 @@ robot whose gap to something is below ``SKIN`` counts as being in contact with i
 
 WALL: int = -1
 """``Contact.other`` of a wall contact."""
+
+SHRINK_STEPS: int = 30
+"""Bisection steps of the collision-free input search (:func:`stressbot_gym.structured_core.free_input`
+and its compiled batch, :func:`stressbot_gym.sim.contact_kernels.free_inputs`) when the first estimate
+still touches (grazing contacts)."""
 
 _MODES = ("stop", "terminate", "pass")
 

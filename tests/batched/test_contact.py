@@ -1,4 +1,5 @@
-"""The batched contact kernel against pymunk and CollisionWorld: query by query, event by event."""
+"""The compiled contact kernels against pymunk and CollisionWorld (query by query, event by event), and
+the step kernels' arithmetic against numpy and Python."""
 
 from __future__ import annotations
 
@@ -8,8 +9,8 @@ import sys
 import numpy as np
 import pytest
 
-from stressbot_gym.batched import contact
-from stressbot_gym.batched.core import python_sum
+from stressbot_gym.batched import contact, step_kernels
+from stressbot_gym.sim import contact_kernels
 from stressbot_gym.sim.geometry import SKIN, CollisionWorld
 
 POLYS = [[(3.0, 3.0), (5.0, 3.2), (4.4, 5.0), (3.1, 4.6)], [(7.0, 1.0), (8.5, 1.5), (7.5, 2.5)]]
@@ -22,7 +23,7 @@ def world() -> CollisionWorld:
 
 def test_chipmunk_queries_match_pymunk_bit_for_bit() -> None:
     w = world()
-    _w, _h, _r, _boxes, C, V, N, S = contact.static_world(w)
+    _w, _h, _r, _boxes, C, V, N, S = contact_kernels.static_world(w)
     rng = np.random.default_rng(0)
     hits = 0
     for k, shape in enumerate(w.obstacle_shapes):
@@ -32,11 +33,11 @@ def test_chipmunk_queries_match_pymunk_bit_for_bit() -> None:
             radius = float(rng.choice([0.3, 0.3 + SKIN, 0.3 + 0.5 * SKIN, rng.uniform(0.0, 1.0)]))
             ax, ay, bx, by = (float(v) for v in (*a, *b))
             ref = shape.segment_query((ax, ay), (bx, by), radius)
-            got = contact._shape_seg(k, C, V, N, S, ax, ay, bx, by, radius)
+            got = contact_kernels._shape_seg(k, C, V, N, S, ax, ay, bx, by, radius)
             assert (ref is None and got == -1.0) or (ref is not None and ref.alpha == got), (k, a, b, radius)
             hits += ref is not None
             info = shape.point_query((ax, ay))
-            d, gx, gy = contact._shape_point(k, C, V, N, S, ax, ay)
+            d, gx, gy = contact_kernels._shape_point(k, C, V, N, S, ax, ay)
             assert (info.distance, info.gradient.x, info.gradient.y) == (d, gx, gy)
     assert hits > 500
 
@@ -58,7 +59,7 @@ def _dense(rng: np.random.Generator, w: CollisionWorld, n: int) -> np.ndarray:
 @pytest.mark.parametrize("mode", ["stop", "pass"])
 def test_sweep_batch_matches_collision_world_event_by_event(n: int, mode: str) -> None:
     w = world()
-    s = contact.static_world(w)
+    s = contact_kernels.static_world(w)
     rng = np.random.default_rng(n)
     E = 12
     P = np.stack([_dense(rng, w, n) for _ in range(E)])
@@ -72,7 +73,7 @@ def test_sweep_batch_matches_collision_world_event_by_event(n: int, mode: str) -
         ncoll = np.empty(E, dtype=np.int64)
         cap = n * (n + len(CIRCLES) + len(POLYS) + 1) + n * n + 1
         rec = (np.empty((E, cap)), np.empty((E, cap), dtype=np.int64), np.empty((E, cap), dtype=np.int64))
-        contact.sweep_batch(P, D, mode != "pass", *s, end, frac, ncoll, *rec, order)
+        contact_kernels.sweep_batch(P, D, mode != "pass", *s, end, frac, ncoll, *rec, order)
         for e in range(E):
             ref = w.sweep(P[e], D[e], mode)
             np.testing.assert_array_equal(end[e], ref.positions)
@@ -94,12 +95,12 @@ def test_sweep_batch_matches_collision_world_event_by_event(n: int, mode: str) -
 
 def test_pure_python_reference_path_equals_compiled() -> None:
     w = world()
-    s = contact.static_world(w)
+    s = contact_kernels.static_world(w)
     rng = np.random.default_rng(5)
     P = np.stack([_dense(rng, w, 8) for _ in range(3)])
     D = rng.normal(0.0, 2.0, P.shape)
     outs = []
-    for fn in (contact.sweep_batch, contact.sweep_batch.py_func):
+    for fn in (contact_kernels.sweep_batch, contact_kernels.sweep_batch.py_func):
         end, frac, nc = np.empty_like(P), np.empty(P.shape[:2]), np.empty(3, dtype=np.int64)
         empty = (np.empty((0, 0)), np.empty((0, 0), dtype=np.int64), np.empty((0, 0), dtype=np.int64))
         fn(P, D, True, *s, end, frac, nc, *empty, np.tile(np.arange(8), (3, 1)))
@@ -113,17 +114,32 @@ def test_row_sums_equal_numpy(n: int) -> None:
     rng = np.random.default_rng(n)
     # mixed magnitudes make the association order visible in the last bits
     a = rng.normal(size=(50, n)) * 10.0 ** rng.integers(-8, 9, (50, n))
-    np.testing.assert_array_equal(contact.row_sums(a), a.sum(axis=1))
+    np.testing.assert_array_equal(step_kernels.row_sums(a), a.sum(axis=1))
     for row in a[:5]:
-        assert contact.row_sums(row[None])[0] == row.sum()
+        assert step_kernels.row_sums(row[None])[0] == row.sum()
 
 
-def test_python_sum_matches_builtin_sum() -> None:
+def test_reward_kernel_sum_is_builtin_sum() -> None:
+    # Weights chosen so that the four parts are the terms exactly (each a product with 1.0); the
+    # reward must then be Python's sum() of them on this interpreter.
     rng = np.random.default_rng(0)
-    terms = [rng.normal(size=2000) * 10.0 ** rng.integers(-12, 12, 2000) for _ in range(4)]
-    got = python_sum(terms)
-    want = [sum(float(t[i]) for t in terms) for i in range(2000)]
-    assert got.tolist() == want, sys.version_info
+    terms = rng.normal(size=(2000, 4)) * 10.0 ** rng.integers(-12, 12, (2000, 4))
+    at_goal, ok = np.empty((1, 1), dtype=bool), np.empty(1, dtype=bool)
+    parts, reward, term = np.empty((4, 1)), np.empty(1), np.empty(1, dtype=bool)
+    one, zero, minus_one = np.ones(1), np.zeros(1), -np.ones(1)
+    for row in terms:
+        step_kernels.rewards(
+            np.zeros((1, 1)), 1.0, one, zero, minus_one, np.array([-1]), row, step_kernels.COMPENSATED_SUM,
+            False, at_goal, ok, parts, reward, term,
+        )  # fmt: skip
+        assert parts[:, 0].tolist() == row.tolist()
+        assert reward[0] == sum(row.tolist()), sys.version_info
+
+
+def test_old_module_re_exports_the_same_kernels() -> None:
+    for name in contact.__all__:
+        home = step_kernels if hasattr(step_kernels, name) else contact_kernels
+        assert getattr(contact, name) is getattr(home, name), name
 
 
 def test_libm_functions_in_kernel_equal_numpy() -> None:
@@ -143,7 +159,7 @@ def test_libm_functions_in_kernel_equal_numpy() -> None:
         np.empty((N, n)),
         np.empty((N, 8 * n), dtype=np.float32),
     ]
-    contact.post_step(
+    step_kernels.post_step(
         end,
         np.ones((N, n)),
         np.ones((N, n)),
@@ -188,7 +204,7 @@ def test_reward_kernel_sums_parts_like_python(compensated: bool) -> None:
     weights = np.array([1.0, 0.1, 1.0, 10.0])
     at_goal, ok = np.empty((N, n), dtype=bool), np.empty(N, dtype=bool)
     parts, reward, term = np.empty((4, N)), np.empty(N), np.empty(N, dtype=bool)
-    contact.rewards(
+    step_kernels.rewards(
         dist, 1.0, old, new, travel, ncoll, weights, compensated, True, at_goal, ok, parts, reward, term
     )
     np.testing.assert_array_equal(at_goal, dist <= 1.0)

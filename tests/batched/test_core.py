@@ -74,6 +74,10 @@ def test_batched_swarms_equal_single_envs(kw: dict[str, Any], seed: int, jit: bo
             assert sim.travel[i] == info["travel"]
             for p in out.parts:  # every weighted reward part, reported flat in info
                 assert out.parts[p][i] == info[f"reward_{p}"]
+            assert out.step_travel[i] == info["step_travel"]
+            for key in ("goals", "distances", "at_goal", "is_success", "realised_drive", "realised_turn"):
+                a, b = np.asarray(getattr(sim, key)[i]), np.asarray(info[key])
+                assert a.dtype == b.dtype and a.tobytes() == b.tobytes(), key
         # restart swarms that ended, as the vector env does
         done = np.flatnonzero(out.terminated)
         sim.reset(done)
@@ -85,9 +89,10 @@ def test_batched_core_does_not_import_gymnasium() -> None:
     import ast
     from pathlib import Path
 
-    from stressbot_gym.batched import contact, core
+    from stressbot_gym.batched import contact, core, step_kernels
+    from stressbot_gym.sim import contact_kernels
 
-    for module in (core, contact):
+    for module in (core, contact, step_kernels, contact_kernels):
         tree = ast.parse(Path(module.__file__).read_text())
         names = [a.name for node in ast.walk(tree) if isinstance(node, ast.Import) for a in node.names]
         names += [node.module or "" for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)]
