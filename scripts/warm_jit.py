@@ -7,10 +7,12 @@ and every test worker would compile all of them itself. The kernels fall in two 
 
     python scripts/warm_jit.py --part 1 & python scripts/warm_jit.py --part 2 & wait
 
-Part 1: the single env's step kernel (every registered id and the option kinds that change the kernel's
-argument types) and the NC solver's kernels (relaxed, adjoint, NC-CA's clearance term) and the RL options'
-one-step masks. Part 2: the batched vector env on every id, the deep live mask and the path field. Nothing
-here is a test: a failure is left to the tests to report.
+Part 1: the single env's step and reset kernels (``batched/step_kernels.py`` on ``sim/contact_kernels.py``:
+every registered id and the option kinds that change the kernels' argument types) and the NC solver's
+kernels (relaxed, adjoint, NC-CA's clearance term) and the RL options' one-step masks (``free_inputs``).
+Part 2: the batched vector env's kernels on every id, in ``"pass"`` / ``"terminate"`` mode and with the
+uncertainty options (their actuation runs in python, then the ``displace`` kernel), the deep live mask and
+the path field. Nothing here is a test: a failure is left to the tests to report.
 """
 
 from __future__ import annotations
@@ -86,7 +88,7 @@ def part_1() -> None:
 def part_2() -> None:
     for env_id in _native_ids():
         _steps(gym.make_vec(env_id, 2, vectorization_mode="vector_entry_point"))
-    for config in CONFIGS[2:4]:
+    for config in CONFIGS[2:]:
         _steps(gym.make_vec("StressBot-v0", 2, vectorization_mode="vector_entry_point", **SHAPES, **config))
     _masked("steerable")
     for env_id in ("StressBot-Random5Easy-Live8Safe-v0", "StressBot-Random5Easy-PathSafe-v0"):
