@@ -8,27 +8,13 @@ per-robot pass and observation, sums, rewards, the single env's step) are in
 
 from __future__ import annotations
 
-from stressbot_gym.batched.step_kernels import (
-    actuate_exact,
-    displace,
-    goal_distances,
-    heading_cos_sin,
-    observe,
-    post_step,
-    rewards,
-    row_sums,
-    step_single,
-)
+from stressbot_gym.batched.step_kernels import actuate_exact, post_step, rewards, row_sums, step_single
 from stressbot_gym.sim.contact_kernels import StaticWorld, free_inputs, static_world, sweep_batch
 
 __all__ = [
     "StaticWorld",
     "actuate_exact",
-    "displace",
     "free_inputs",
-    "goal_distances",
-    "heading_cos_sin",
-    "observe",
     "post_step",
     "rewards",
     "row_sums",

@@ -86,9 +86,7 @@ class BatchedSwarms:
         n = sc.n_robots
         self.n_robots = n
         self._members = sc.members
-        # as StressBotEnv.__init__: eq. (2) per group is u * 1.0 / u * 0.0 and u / r / u / inf
-        self._drive_unit = self._members.astype(np.float64)
-        self._turn_radius = np.where(self._members, np.inf, sc.turning_radius)
+        self._drive_unit, self._turn_radius = step_kernels.actuation_tables(self._members, sc.turning_radius)
         self._exact = sc.actuation.exact and sc.actuation.control == "abstract"
         self._stop = sc.collision != "pass"
         self._clip_obs = sc.collision == "pass"
@@ -186,15 +184,15 @@ class BatchedSwarms:
         if live is not None:
             u = np.where(live, u, 0.0)
         k = self._k
-        drive = np.empty((N, n))
-        dtheta = np.empty((N, n))
         disp = np.empty((N, n, 2))
         if self._exact:
+            drive = np.empty((N, n))
+            dtheta = np.empty((N, n))
             k.actuate_exact(group, u, self._drive_unit, self._turn_radius, self.cos_sin, drive, dtheta, disp)
             misfire = self._no_misfire
         else:
-            drive[:] = 0.0
-            dtheta[:] = 0.0
+            drive = np.zeros((N, n))
+            dtheta = np.zeros((N, n))
             misfire = np.zeros((N, n), dtype=bool)
             envs = range(N) if live is None else np.flatnonzero(live).tolist()
             for i in envs:

@@ -13,11 +13,12 @@ a whole step in one call (:func:`step_single`).  The stages, in step order:
 * the sums over robots (:func:`row_sums`, numpy's pairwise summation) and the reward parts, their
   sum and the termination flags (:func:`rewards`).
 
-The reset's state features are the numpy functions :func:`heading_cos_sin` and
-:func:`goal_distances`, shared the same way.  Every kernel gives numpy's doubles (IEEE ``+ - * /``,
-libm's ``cos``, ``sin``, ``hypot``, numpy's ``mod`` and pairwise sums, Python's ``sum`` of the reward
-parts; no ``fastmath``); the independent numpy / pymunk reference step in ``tests/envs/test_step_kernel.py``
-checks this step by step.  ``.py_func`` of every kernel is the pure-python reference path
+The numpy functions :func:`actuation_tables` (eq. (2) per group, prepared once per env),
+:func:`heading_cos_sin` and :func:`goal_distances` (the reset's features) are shared the same way.
+Every kernel gives numpy's doubles (IEEE ``+ - * /``, libm's ``cos``, ``sin``, ``hypot``, numpy's
+``mod`` and pairwise sums, Python's ``sum`` of the reward parts; no ``fastmath``); the independent
+numpy / pymunk reference step in ``tests/envs/test_step_kernel.py`` checks this step by step.
+``.py_func`` of every kernel is the pure-python reference path
 (``jit=False`` in :class:`~stressbot_gym.batched.core.BatchedSwarms`).
 
 This module does not import gymnasium.
@@ -37,6 +38,7 @@ from stressbot_gym.types import FloatArray
 __all__ = [
     "COMPENSATED_SUM",
     "actuate_exact",
+    "actuation_tables",
     "displace",
     "goal_distances",
     "heading_cos_sin",
@@ -59,6 +61,18 @@ _inline = nb.njit(cache=True, nogil=True, inline="always", error_model="numpy")
 
 
 # ---------------------------------------------------------------------------------------- actuation
+def actuation_tables(members: np.ndarray, turning_radius: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """The ``(m, n)`` per-group tables of eq. (2) that :func:`actuate_exact` reads.
+
+    ``drive_unit`` is 1.0 for members and 0.0 for the others, ``turn_radius`` ``inf`` for members and
+    the robot's ``r`` for the others, so ``u * drive_unit[g]`` and ``u / turn_radius[g]`` are the
+    doubles of :func:`stressbot_gym.sim.dynamics.actuation` (``u * 0.0``, ``u / inf == 0.0``).
+    ``members`` is ``(m, n)`` bool, ``turning_radius`` ``(n,)``.
+    """
+    m = np.asarray(members, dtype=bool)
+    return m.astype(np.float64), np.where(m, np.inf, turning_radius)
+
+
 @_inline
 def _actuate(
     e: int, g: int, u: float, drive_unit: FloatArray, turn_radius: FloatArray, drive: FloatArray,
@@ -92,8 +106,7 @@ def actuate_exact(
     """Eq. (2) of the exact path for every swarm, as the single env's step: ``drive = u * unit[g]``,
     ``dtheta = u / radius[g]`` (``u / inf == 0`` for members), ``disp = drive * (cos, sin)``.
 
-    ``drive_unit`` and ``turn_radius`` are ``(m, n)``: per group, 1.0 / 0.0 for members / others and
-    ``inf`` / the turning radius."""
+    ``drive_unit`` and ``turn_radius``: :func:`actuation_tables`."""
     for e in range(u.shape[0]):
         _actuate(e, group[e], u[e], drive_unit, turn_radius, drive, dtheta)
         _displace(e, drive, cos_sin, disp)

@@ -226,10 +226,10 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
         n = sc.n_robots
         robot = sc.robot
         self._members = robot.members
-        # Exact eq. (2) per group, precomputed so a step is two array operations, bit for bit equal
-        # to dynamics.actuation: drive = u * 1.0 or u * 0.0, dtheta = u / r or u / inf = 0.0.
-        self._drive_unit = self._members.astype(np.float64)
-        self._turn_radius = np.where(self._members, np.inf, robot.turning_radius)
+        # Exact eq. (2) per group, precomputed (bit for bit dynamics.actuation)
+        self._drive_unit, self._turn_radius = step_kernels.actuation_tables(
+            self._members, robot.turning_radius
+        )
         # Positions stay in the arena except in "pass" mode, so only then can features leave [-1, 1].
         self._encoder = ObservationEncoder(sc.arena_size, clip=sc.collision == "pass")
         self._cos_sin = np.zeros((n, 2))
