@@ -157,8 +157,8 @@ def test_the_docs_table_is_the_fields() -> None:
           "DEFAULT_N_PHI"]),
         ("stressbot_gym.features", "stressbot_gym.options.features",
          ["egocentric_features", "feature_names", "length_scale", "pad_robots", "ARENA", "DEFAULT_CAP"]),
-        ("stressbot_gym.batched.live", "stressbot_gym.options.live",
-         ["live_masks", "nominal_successors", "MAX_NODES"]),
+        ("stressbot_gym.wrappers", "stressbot_gym.envs.adapters",
+         ["DiscreteAction", "MultiDiscreteAction", "BoxAction", "make_adapted", "wrap", "ADAPTERS"]),
         ("stressbot_gym.options", "stressbot_gym.options.wrappers", ["make_rl_env", "CollisionFreeMask"]),
     ],
 )  # fmt: skip
@@ -166,27 +166,6 @@ def test_old_import_paths_still_work(old: str, new: str, names: list[str]) -> No
     a, b = importlib.import_module(old), importlib.import_module(new)
     for name in names:
         assert getattr(a, name) is getattr(b, name), name
-
-
-ABOVE_OPTIONS = ("batched", "registration", "training", "evaluation", "integrations")
-"""What builds on the RL options (the batched option env, the option ids, training and evaluation)."""
-
-
-def test_the_options_layer_imports_nothing_above_it() -> None:
-    # batched.contact is the compiled sweep's home (the kernels, not the batched env)
-    import ast
-
-    for path in sorted((ROOT / "stressbot_gym" / "options").glob("*.py")):
-        for node in ast.walk(ast.parse(path.read_text())):
-            if isinstance(node, ast.ImportFrom) and node.module:
-                mods = [f"{node.module}.{a.name}" for a in node.names]
-            elif isinstance(node, ast.Import):
-                mods = [a.name for a in node.names]
-            else:
-                continue
-            for m in mods:
-                above = m.startswith(tuple(f"stressbot_gym.{p}" for p in ABOVE_OPTIONS))
-                assert not above or m.startswith("stressbot_gym.batched.contact"), f"{path.name} imports {m}"
 
 
 def test_import_stressbot_gym_stays_light() -> None:

@@ -76,9 +76,9 @@ WALL: int = -1
 """``Contact.other`` of a wall contact."""
 
 SHRINK_STEPS: int = 30
-"""Bisection steps of a group's collision-free input when the first estimate still touches (grazing
-contacts): :func:`stressbot_gym.options.arithmetic.free_input` and its compiled twin
-:func:`stressbot_gym.batched.contact.free_inputs` take the same, so they agree bit for bit."""
+"""Bisection steps of the collision-free input search (:func:`stressbot_gym.options.arithmetic.free_input`
+and its compiled batch, :func:`stressbot_gym.sim.contact_kernels.free_inputs`) when the first estimate
+still touches (grazing contacts); both take the same count, so they agree bit for bit."""
 
 _MODES = ("stop", "terminate", "pass")
 
