@@ -36,9 +36,9 @@ import numpy as np
 
 import stressbot_gym
 from stressbot_gym.agents import registry
+from stressbot_gym.envs.adapters import DEFAULT_N_BINS
 from stressbot_gym.evaluation.runner import run_episode
 from stressbot_gym.options.wrappers import CollisionFreeMask, group_free_inputs
-from stressbot_gym.envs.adapters import DEFAULT_N_BINS
 
 FIELDS = ("policy", "seed", "success", "collisions", "steps", "locked_steps", "first_lock")
 OWN = "own"

@@ -17,7 +17,7 @@ PPO with the default configuration >= 30,000 env steps/s batched, and >= 2.5x du
 written as CSV to ``results/benchmarks/``.
 
 The RL option stack (issue 12: egocentric observation, collision-aware clip, action mask), side by side
-in one run: the batched option env (:mod:`stressbot_gym.batched.rl` through ``make_sb3_vec_env``)
+in one run: the batched option env (:mod:`stressbot_gym.options.vector` through ``make_sb3_vec_env``)
 against ``N`` wrapped single envs in a ``DummyVecEnv`` (``make_vec_env`` of ``gym.make(option id)``, as
 ``benchmarks.rl_ablation`` trains), first env steps alone (each step asks for the masks, as
 ``MaskablePPO``'s rollout does, and takes a random allowed action), then sb3-contrib ``MaskablePPO``
@@ -76,7 +76,7 @@ def _option_venv(kind: str, env_id: str, n_envs: int, seed: int) -> Any:
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import VecMonitor
 
-    from stressbot_gym.batched.sb3 import make_sb3_vec_env
+    from stressbot_gym.integrations.sb3 import make_sb3_vec_env
 
     if kind == "dummy":
         return make_vec_env(lambda: gym.make(env_id), n_envs=n_envs, seed=seed)
@@ -127,7 +127,7 @@ def option_stack(env: str, n_envs: Sequence[int], env_steps: int, train_steps: i
     """The option-stack table (see the module docstring); also written to results/benchmarks/."""
     import os
 
-    from stressbot_gym.batched.rl import is_rl_id
+    from stressbot_gym.options.vector import is_rl_id
     from stressbot_gym.registration import rl_option_id
 
     env_id = env if is_rl_id(env) else rl_option_id(env, "EgoSafe")

@@ -42,16 +42,12 @@ from typing import Any, Literal
 import gymnasium as gym
 import numpy as np
 
+from stressbot_gym.envs import ADAPTED_ENTRY_POINT, ENTRY_POINT, VECTOR_ENTRY_POINT
 from stressbot_gym.envs.adapters import ID_SUFFIXES
-from stressbot_gym.options.rl_options import RL_PRESETS, RLOptions
+from stressbot_gym.options.rl_options import RL_ENTRY_POINT, RL_PRESETS, RL_VECTOR_ENTRY_POINT, RLOptions
 from stressbot_gym.scenarios import OBSTACLES_A, OBSTACLES_B, PAPER6, RANDOM5
 from stressbot_gym.sim.constants import TURNING_RADIUS, U_MAX
 from stressbot_gym.sim.groups import min_groups
-
-ENTRY_POINT = "stressbot_gym.envs.stressbot:StressBotEnv"
-ADAPTED_ENTRY_POINT = "stressbot_gym.envs.adapters:make_adapted"
-VECTOR_ENTRY_POINT = "stressbot_gym.envs.vector:StressBotVectorEnv"
-"""``gym.make_vec(id, N, vectorization_mode="vector_entry_point")`` of every id (native and adapter)."""
 
 LADDER_TURNING_RADIUS = U_MAX / (2.0 * np.pi)
 """r = u_max / (2 pi) ~ 0.557: the largest input turns a non-member exactly once around, so
@@ -219,10 +215,6 @@ ADAPTED: dict[str, tuple[str, str]] = {
 }
 """Adapter id -> ``(native id, adapter name)``; same scenario kwargs and time limit as the native id."""
 
-RL_ENTRY_POINT = "stressbot_gym.options.wrappers:make_rl_env"
-RL_VECTOR_ENTRY_POINT = "stressbot_gym.batched.rl:StressBotRLVectorEnv"
-"""``gym.make_vec(option id, N, vectorization_mode="vector_entry_point")``: the option stack batched
-(a string, so numba loads only when a vector env is made)."""
 RL_OPTIONS: dict[str, RLOptions] = RL_PRESETS
 """RL option name (the id suffix) -> its :class:`~stressbot_gym.options.rl_options.RLOptions`
 (:data:`stressbot_gym.options.rl_options.RL_PRESETS`, where each preset says what it is: EgoSafe,

@@ -157,7 +157,7 @@ def test_the_docs_table_is_the_fields() -> None:
           "DEFAULT_N_PHI"]),
         ("stressbot_gym.features", "stressbot_gym.options.features",
          ["egocentric_features", "feature_names", "length_scale", "pad_robots", "ARENA", "DEFAULT_CAP"]),
-        ("stressbot_gym.wrappers", "stressbot_gym.envs.adapters",
+        ("stressbot_gym.envs.adapters", "stressbot_gym.envs.adapters",
          ["DiscreteAction", "MultiDiscreteAction", "BoxAction", "make_adapted", "wrap", "ADAPTERS"]),
         ("stressbot_gym.options", "stressbot_gym.options.wrappers", ["make_rl_env", "CollisionFreeMask"]),
     ],
@@ -177,7 +177,7 @@ def test_import_stressbot_gym_stays_light() -> None:
 
 
 def test_ids_registered_with_the_old_entry_point_still_batch() -> None:
-    from stressbot_gym.batched.rl import is_rl_id, make_rl_vector_env
+    from stressbot_gym.options.vector import is_rl_id, make_rl_vector_env
 
     old = "StressBotTest-ThreeRobots-OldPath-v0"
     if old not in gym.registry:

@@ -414,8 +414,8 @@ def test_live_mask_keeps_the_swarm_unlocked_one_step_ahead():
 
 
 def test_steerable_mask_narrows_the_live_one_and_keeps_blocked_robots_turnable():
-    from stressbot_gym.batched.contact import static_world
     from stressbot_gym.options.live import _free
+    from stressbot_gym.sim.contact_kernels import static_world
 
     narrower = checked = 0
     walk = _lockstep("steerable", "live", range(3), 100, 2)
@@ -476,8 +476,8 @@ def _reference_chain(static, P, th, members, radius, group, u, u_live, depth):
 def test_deep_live_search_finds_the_longest_chain_that_trying_every_action_finds(monkeypatch):
     """The depth-first kernel (compiled and as Python) against exhaustive search, on the states of random
     play with the plain mask on ObstaclesEasy (which locks, so short chains occur), and its node cap."""
-    from stressbot_gym.batched.contact import static_world
     from stressbot_gym.options import live
+    from stressbot_gym.sim.contact_kernels import static_world
 
     env = make_rl_env(
         "StressBot-ObstaclesEasy-v0", observation="egocentric", collision_aware="clip", mask=True

@@ -2,9 +2,9 @@
 
 :class:`~stressbot_gym.batched.core.BatchedSwarms` steps ``N`` swarms of one scenario together with the
 compiled swept collision detection of :mod:`stressbot_gym.sim.contact_kernels` and the step stages of
-:mod:`stressbot_gym.batched.step_kernels` (which the single env runs on its one swarm).  The gymnasium face is
-:class:`stressbot_gym.envs.vector.StressBotVectorEnv`; :mod:`stressbot_gym.batched.sb3` (SB3's ``VecEnv``) and
-:mod:`stressbot_gym.batched.rl` (the RL option stack, batched) import gymnasium and are not imported here.
+:mod:`stressbot_gym.batched.step_kernels` (which the single env runs on its one swarm).  Its gymnasium
+faces live above it: :class:`stressbot_gym.envs.vector.StressBotVectorEnv`, the batched RL option stack
+:mod:`stressbot_gym.options.vector` and SB3's ``VecEnv`` in :mod:`stressbot_gym.integrations.sb3`.
 """
 
 from stressbot_gym.batched.core import BatchedSwarms, BatchStep

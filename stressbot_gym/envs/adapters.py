@@ -51,7 +51,6 @@ import numpy as np
 from gymnasium import spaces
 
 from stressbot_gym import validation
-from stressbot_gym.envs.stressbot import StressBotEnv
 
 DEFAULT_N_BINS = 7
 """Bins of ``u`` in the discrete adapters: ``u in {0.5, 1.0, ..., 3.5}`` at ``u_max = 3.5``."""
@@ -215,6 +214,10 @@ def make_adapted(adapter: str = "discrete", n_bins: int = DEFAULT_N_BINS, **kwar
     ``kwargs`` are the env's own keywords (every ``ScenarioConfig`` option and
     ``render_mode``); ``gym.make`` adds the id's time limit outside the adapter.
     """
+    # Imported here: the registration reads this module, and ``import stressbot_gym`` must not load
+    # the env's compiled kernels (numba) and pymunk.
+    from stressbot_gym.envs.stressbot import StressBotEnv
+
     key = str(adapter).lower()
     if key not in ADAPTERS:  # checked before the env is built, so the message names the real problem
         raise ValueError(f"unknown action adapter {adapter!r}; choose one of {sorted(ADAPTERS)}")

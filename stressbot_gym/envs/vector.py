@@ -279,7 +279,7 @@ class StressBotVectorEnv(VectorEnv):
 
     # ------------------------------------------------------------------ internals
     def _observation(self, previous: np.ndarray | None = None, rows: IntArray | None = None) -> np.ndarray:
-        """The batched observation; a subclass with its own encoder (``stressbot_gym.batched.rl``) may
+        """The batched observation; a subclass with its own encoder (``stressbot_gym.options.vector``) may
         recompute only ``rows`` of ``previous`` (the sub-envs reset since it was taken)."""
         return self.sim.observation()
 

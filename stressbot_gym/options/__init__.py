@@ -10,7 +10,7 @@
 * :mod:`stressbot_gym.options.features`: the egocentric observation features as pure array functions;
 * :mod:`stressbot_gym.options.live`: the live action masks (look-ahead over the collision-free actions).
 
-The batched option env (:mod:`stressbot_gym.batched.rl`) builds on these; nothing here imports it.
+The batched option env (:mod:`stressbot_gym.options.vector`) builds on these; nothing here imports it.
 The names below are importable from this package; the wrappers and the live mask load on first use
 (gymnasium's wrappers, the path tables and numba are not needed to make an :class:`RLOptions`, which
 the registration of the ids does at ``import stressbot_gym``).

@@ -274,7 +274,12 @@ def _group_free(
 
 
 def _free(
-    static: contact_kernels.StaticWorld, P: FloatArray, cs: FloatArray, members: np.ndarray, u: float, jit: bool
+    static: contact_kernels.StaticWorld,
+    P: FloatArray,
+    cs: FloatArray,
+    members: np.ndarray,
+    u: float,
+    jit: bool,
 ) -> FloatArray:
     """``(K, len(members))``: each row of ``members`` driven by ``u`` in each of the ``K`` states."""
     K, G = P.shape[0], members.shape[0]

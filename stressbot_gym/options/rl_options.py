@@ -1,7 +1,7 @@
 """The RL options of a StressBot env as one frozen, validated value: :class:`RLOptions` and its presets.
 
 :func:`~stressbot_gym.options.wrappers.make_rl_env`, :func:`~stressbot_gym.options.wrappers.wrap_rl_env`,
-the batched :class:`~stressbot_gym.batched.rl.StressBotRLVectorEnv` and the registered option ids
+the batched :class:`~stressbot_gym.options.vector.StressBotRLVectorEnv` and the registered option ids
 (:data:`stressbot_gym.registration.RL_OPTIONS`) all take their options as one :class:`RLOptions`; the
 keyword form (``gym.make(id, mask="live")``) is turned into one by :meth:`RLOptions.from_kwargs` /
 :meth:`RLOptions.split`, so the option names are written once, as the fields below.  Every value is
@@ -26,8 +26,8 @@ from typing import Any
 
 import numpy as np
 
-from stressbot_gym.options.features import ARENA, SCALES, check_scale
 from stressbot_gym.envs.adapters import ADAPTERS, DEFAULT_N_BINS
+from stressbot_gym.options.features import ARENA, SCALES, check_scale
 
 __all__ = [
     "ACTIONS",
@@ -42,13 +42,21 @@ __all__ = [
     "OBSERVATIONS",
     "PATH_SAFE",
     "REWARD_KEYS",
+    "RL_ENTRY_POINT",
     "RL_PRESETS",
+    "RL_VECTOR_ENTRY_POINT",
     "STEER_SAFE",
     "STRUCTURED_ACTIONS",
     "RLOptions",
     "check_reward_weights",
     "rl_options_table",
 ]
+
+RL_ENTRY_POINT = "stressbot_gym.options.wrappers:make_rl_env"
+"""``gym.make`` entry point of the option ids (a string: the wrappers load only when an env is made)."""
+RL_VECTOR_ENTRY_POINT = "stressbot_gym.options.vector:StressBotRLVectorEnv"
+"""``gym.make_vec(option id, N, vectorization_mode="vector_entry_point")``: the option stack batched
+(a string, so numba loads only when a vector env is made)."""
 
 OBSERVATIONS = ("default", "egocentric", "egocentric-path")
 """Observation options: the env's own, :class:`~stressbot_gym.options.wrappers.EgocentricObservation`,

@@ -35,6 +35,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from stressbot_gym.envs.adapters import _native_space, wrap
 from stressbot_gym.options import features
 from stressbot_gym.options.arithmetic import (
     TWO_PI,
@@ -57,7 +58,6 @@ from stressbot_gym.options.rl_options import (
 )
 from stressbot_gym.sim.geometry import _convex_hull_ccw
 from stressbot_gym.sim.paths import PathField
-from stressbot_gym.envs.adapters import _native_space, wrap
 
 __all__ = [
     "ACTION_FORMS",
@@ -286,7 +286,7 @@ class CollisionFreeMask(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self._u = np.array([float(np.asarray(u).reshape(())) for _, u in decoded])
         self.lookahead = lookahead
         if lookahead is not None:
-            from stressbot_gym.batched.contact import static_world
+            from stressbot_gym.sim.contact_kernels import static_world
 
             sc = base.scenario
             self._static = static_world(base.world)

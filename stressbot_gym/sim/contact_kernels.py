@@ -680,7 +680,7 @@ def free_inputs(
     S: np.ndarray,
     out: FloatArray,
 ) -> None:
-    """:func:`stressbot_gym.structured_core.free_input` for many queries at once, the same doubles.
+    """:func:`stressbot_gym.options.arithmetic.free_input` for many queries at once, the same doubles.
 
     Query ``k`` drives the members of group ``row_group[k]`` (``members`` ``(m, n)`` bool) of swarm
     ``row_env[k]`` (``P``, ``cos_sin``: ``(N, n, 2)``) by ``u[k]`` and writes to ``out[k]`` the largest

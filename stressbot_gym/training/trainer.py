@@ -196,7 +196,7 @@ class Trainer:
         import gymnasium as gym
         from stable_baselines3.common.vec_env import VecMonitor
 
-        from stressbot_gym.batched.sb3 import make_sb3_vec_env
+        from stressbot_gym.integrations.sb3 import make_sb3_vec_env
         from stressbot_gym.registration import RL_OPTION_IDS
 
         cfg = self.config

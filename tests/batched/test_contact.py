@@ -9,7 +9,7 @@ import sys
 import numpy as np
 import pytest
 
-from stressbot_gym.batched import contact, step_kernels
+from stressbot_gym.batched import step_kernels
 from stressbot_gym.sim import contact_kernels
 from stressbot_gym.sim.geometry import SKIN, CollisionWorld
 
@@ -134,12 +134,6 @@ def test_reward_kernel_sum_is_builtin_sum() -> None:
         )  # fmt: skip
         assert parts[:, 0].tolist() == row.tolist()
         assert reward[0] == sum(row.tolist()), sys.version_info
-
-
-def test_old_module_re_exports_the_same_kernels() -> None:
-    for name in contact.__all__:
-        home = step_kernels if hasattr(step_kernels, name) else contact_kernels
-        assert getattr(contact, name) is getattr(home, name), name
 
 
 def test_libm_functions_in_kernel_equal_numpy() -> None:

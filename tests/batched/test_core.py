@@ -89,10 +89,10 @@ def test_batched_core_does_not_import_gymnasium() -> None:
     import ast
     from pathlib import Path
 
-    from stressbot_gym.batched import contact, core, step_kernels
+    from stressbot_gym.batched import core, step_kernels
     from stressbot_gym.sim import contact_kernels
 
-    for module in (core, contact, step_kernels, contact_kernels):
+    for module in (core, step_kernels, contact_kernels):
         tree = ast.parse(Path(module.__file__).read_text())
         names = [a.name for node in ast.walk(tree) if isinstance(node, ast.Import) for a in node.names]
         names += [node.module or "" for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)]

@@ -75,7 +75,7 @@ def test_a_native_id_means_its_egosafe_id_and_adapter_ids_are_refused(capsys):
 
 
 def test_batched_falls_back_to_dummy_only_for_ids_it_cannot_build(monkeypatch, capsys):
-    from stressbot_gym.batched import sb3 as bsb3
+    from stressbot_gym.integrations import sb3 as bsb3
     from stressbot_gym.training.trainer import Trainer
 
     def refuse(env_id, n, **kw):

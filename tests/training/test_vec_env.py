@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from stressbot_gym.batched.sb3 import StressBotSB3VecEnv
+from stressbot_gym.integrations.sb3 import StressBotSB3VecEnv
 from stressbot_gym.training.config import build_config
 from stressbot_gym.training.trainer import Trainer
 

@@ -8,7 +8,7 @@ import pytest
 from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormalize
 
-from stressbot_gym.batched.sb3 import StressBotSB3VecEnv, make_sb3_vec_env
+from stressbot_gym.integrations.sb3 import StressBotSB3VecEnv, make_sb3_vec_env
 
 
 @pytest.mark.parametrize("env_id", ["StressBot-TwoRobots-Discrete-v0", "StressBot-Random5Easy-Box-v0"])

@@ -7,7 +7,7 @@ the option ids, e.g. the ``StressBot-X-EgoSafe-v0`` ids) give, stepped together 
 * the egocentric observation: :meth:`stressbot_gym.options.wrappers.EgocentricObservation.encode` (the
   pure :func:`stressbot_gym.options.features.egocentric_features`) on the ``(N, n, 2)`` state arrays;
 * the collision-aware clip: the activated group's largest contact-free ``u' <= u`` for every sub-env
-  at once (:func:`stressbot_gym.batched.contact.free_inputs`, the compiled sweep of the single env's
+  at once (:func:`stressbot_gym.sim.contact_kernels.free_inputs`, the compiled sweep of the single env's
   :func:`stressbot_gym.options.arithmetic.free_input`), with ``u_requested``, ``u_applied`` and
   ``heading_kept`` in ``info`` as :class:`~stressbot_gym.options.wrappers.CollisionAwareAction` puts them;
 * the action mask: :meth:`StressBotRLVectorEnv.action_masks` ``(N, n_actions)``, per sub-env what
@@ -29,7 +29,7 @@ function), no ``reward`` options.  Anything else raises ``NotImplementedError`` 
 
 The option ids (``StressBot-X-EgoSafe-v0``) are registered by :mod:`stressbot_gym.registration` with
 this class as their vector entry point.  Unlike the rest of
-:mod:`stressbot_gym.batched`, this module imports gymnasium (as :mod:`stressbot_gym.batched.sb3`).
+:mod:`stressbot_gym.batched`, this module imports gymnasium (as :mod:`stressbot_gym.integrations.sb3`).
 """
 
 from __future__ import annotations
@@ -41,12 +41,11 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
-from stressbot_gym.batched import contact
-from stressbot_gym.envs.adapters import DEFAULT_N_BINS
+from stressbot_gym.envs import ENTRY_POINT
 from stressbot_gym.envs.vector import StressBotVectorEnv
-from stressbot_gym.options.rl_options import RLOptions
+from stressbot_gym.options.rl_options import RL_ENTRY_POINT, RLOptions
 from stressbot_gym.options.wrappers import CollisionFreeMask, EgocentricObservation, wrap_rl_env
-from stressbot_gym.registration import ENTRY_POINT, RL_ENTRY_POINT
+from stressbot_gym.sim import contact_kernels
 from stressbot_gym.types import FloatArray, IntArray
 
 __all__ = [
@@ -169,7 +168,7 @@ class StressBotRLVectorEnv(StressBotVectorEnv):
         self._masker = _find(stack, CollisionFreeMask)
         self._clip = opts.collision_aware == "clip"
         world = self._template.world
-        self._static = contact.static_world(world)
+        self._static = contact_kernels.static_world(world)
         members = np.asarray(self.scenario.members, dtype=bool)
         self._members = members
         self._nonempty = np.flatnonzero(members.any(axis=1))
@@ -267,7 +266,7 @@ class StressBotRLVectorEnv(StressBotVectorEnv):
     def _free_inputs(self, row_env: IntArray, row_group: IntArray, u: FloatArray) -> FloatArray:
         out = np.empty(row_env.size)
         w, h, r, boxes, C, V, Nrm, S = self._static
-        fn = contact.free_inputs if self._jit else contact.free_inputs.py_func
+        fn = contact_kernels.free_inputs if self._jit else contact_kernels.free_inputs.py_func
         fn(
             self.sim.positions, self._cos_sin(), self._members, row_env.astype(np.int64),
             row_group.astype(np.int64), u.astype(np.float64), w, h, r, boxes, C, V, Nrm, S, out,

@@ -11,8 +11,8 @@ from sb3_contrib import MaskablePPO
 from sb3_contrib.common.maskable.utils import get_action_masks, is_masking_supported
 from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor
 
-from stressbot_gym.batched.rl import StressBotRLVectorEnv, is_rl_id, make_rl_vector_env
-from stressbot_gym.batched.sb3 import make_sb3_vec_env
+from stressbot_gym.integrations.sb3 import make_sb3_vec_env
+from stressbot_gym.options.vector import StressBotRLVectorEnv, is_rl_id, make_rl_vector_env
 from stressbot_gym.registration import RL_ENTRY_POINT, RL_OPTIONS, RL_VECTOR_ENTRY_POINT, SPECS, rl_option_id
 
 EGOSAFE_OPTIONS = RL_OPTIONS["EgoSafe"].kwargs()
@@ -225,15 +225,15 @@ def test_maskable_ppo_trains_on_the_batched_env() -> None:
 
 @pytest.mark.parametrize("rung", ["StressBot-ObstaclesEasy-v0", "StressBot-Random5Easy-v0"])
 def test_free_inputs_kernel_equals_free_input(rung: str) -> None:
-    # contact.free_inputs against options.arithmetic.free_input query by query, at inputs that end in
+    # contact_kernels.free_inputs against options.arithmetic.free_input query by query, at inputs that end in
     # a contact, just past one (the shortened sweep is then a few ulps long) and free ones
-    from stressbot_gym.batched import contact
     from stressbot_gym.options.arithmetic import free_input
+    from stressbot_gym.sim import contact_kernels
     from stressbot_gym.sim.geometry import SKIN
 
     env = gym.make(rung).unwrapped
     sc, world = env.scenario, env.world
-    static = contact.static_world(world)
+    static = contact_kernels.static_world(world)
     members = np.asarray(sc.members, dtype=bool)
     rng = np.random.default_rng(3)
     P, CS, rows = [], [], []
@@ -252,7 +252,7 @@ def test_free_inputs_kernel_equals_free_input(rung: str) -> None:
     row_group = np.array([r[1] for r in rows], dtype=np.int64)
     u = np.array([r[2] for r in rows])
     out = np.empty(len(rows))
-    contact.free_inputs(np.array(P), np.array(CS), members, row_env, row_group, u, *static, out)
+    contact_kernels.free_inputs(np.array(P), np.array(CS), members, row_env, row_group, u, *static, out)
     want = [free_input(world, P[e], CS[e], members[g], uu) for e, g, uu in rows]
     np.testing.assert_array_equal(out, want)
     assert (out < u).sum() > len(rows) // 10  # many queries really were cut
@@ -261,7 +261,7 @@ def test_free_inputs_kernel_equals_free_input(rung: str) -> None:
 def test_sweep_of_a_few_ulps_toward_an_obstacle() -> None:
     # Chipmunk's circle-segment query divides by the squared segment length, 0.0 here: C gives inf
     # (no hit); the compiled kernel must not raise ZeroDivisionError either, and agree with pymunk
-    from stressbot_gym.batched import contact
+    from stressbot_gym.sim import contact_kernels
     from stressbot_gym.sim.geometry import SKIN
 
     env = gym.make("StressBot-ObstaclesEasy-v0").unwrapped
@@ -275,6 +275,8 @@ def test_sweep_of_a_few_ulps_toward_an_obstacle() -> None:
     end, frac, ncoll = np.empty((1, n, 2)), np.empty((1, n)), np.empty(1, dtype=np.int64)
     rec = (np.empty((0, 0)), np.empty((0, 0), dtype=np.int64), np.empty((0, 0), dtype=np.int64))
     order = np.tile(np.arange(n), (1, 1))
-    contact.sweep_batch(P[None], D[None], True, *contact.static_world(world), end, frac, ncoll, *rec, order)
+    contact_kernels.sweep_batch(
+        P[None], D[None], True, *contact_kernels.static_world(world), end, frac, ncoll, *rec, order
+    )
     np.testing.assert_array_equal(end[0], want.positions)
     assert ncoll[0] == len(want.contacts)

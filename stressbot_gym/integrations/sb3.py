@@ -16,7 +16,7 @@ observations equal ``DummyVecEnv``'s over ``gym.make(id)`` (tested).  ``VecNorma
 
 Only adapter ids (``StressBot-X-Discrete-v0``, ``-MultiDiscrete-``, ``-Box-``) and option ids (entry
 point ``stressbot_gym.options.wrappers:make_rl_env``, e.g. ``StressBot-X-EgoSafe-v0``, batched by
-:mod:`stressbot_gym.batched.rl`) fit SB3, which has no ``Tuple`` action space.  With the mask option,
+:mod:`stressbot_gym.options.vector`) fit SB3, which has no ``Tuple`` action space.  With the mask option,
 ``env_method("action_masks")`` gives each sub-env's mask, so sb3-contrib's ``MaskablePPO`` and
 ``get_action_masks(venv)`` work as with a ``DummyVecEnv``.  ``info_keys`` copies keys of the step's info
 into every sub-env's dict each step (``"all"``: every key, as a ``DummyVecEnv`` of the single envs has).
@@ -32,8 +32,8 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
 
-from stressbot_gym.batched.rl import is_rl_id, make_rl_vector_env
 from stressbot_gym.envs.vector import StressBotVectorEnv
+from stressbot_gym.options.vector import is_rl_id, make_rl_vector_env
 
 __all__ = ["StressBotSB3VecEnv", "make_sb3_vec_env"]
 
