@@ -4,7 +4,7 @@ Four families, all registered by :func:`register_envs`:
 
 * the paper's scenarios (family ``"paper"``, unchanged since v0: Paper6, Random5,
   ObstaclesA/B and the generic ``StressBot-v0``);
-* large swarms (family ``"scale"``, issue 14): ``StressBot-Random{14,30,62,126,254}-v0``, the
+* large swarms (family ``"scale"``, docs/scale.md): ``StressBot-Random{14,30,62,126,254}-v0``, the
   paper's Random5 task at its 5-robot density (:func:`scale_kwargs`) with the fewest groups of
   Table I;
 * the RL ladder (family ``"ladder"``): easier tasks, from one robot up to the paper's

@@ -76,6 +76,16 @@ def test_the_api_pages_are_what_the_generator_writes():
     assert proc.returncode == 0, proc.stdout + proc.stderr
 
 
+def test_the_options_tables_are_what_the_fields_make():
+    # scripts/options_tables.py refills each <!-- options-table MODULE.CLASS --> block of docs/*.md
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "scripts" / "options_tables.py"), "--check"],
+        capture_output=True,
+        text=True,
+    )
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+
+
 def test_the_gallery_gifs_are_small_and_each_comes_from_gallery_sh():
     page = (DOCS / "gallery.md").read_text(encoding="utf-8")
     script = (ROOT / "scripts" / "gallery.sh").read_text(encoding="utf-8")

@@ -233,6 +233,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("validation",),
     ("io",),
     ("usage",),
+    ("fields",),
     ("model_files",),
     ("sim",),
     ("planning",),
@@ -255,7 +256,7 @@ package's own ``__init__``, which registers the ids).  A module may import its o
 below it, never one above; docs/architecture.md draws the same stack."""
 RANK = {unit: rank for rank, units in enumerate(LAYERS) for unit in units}
 GYMNASIUM_FREE = (
-    "types", "limits", "validation", "io", "usage", "sim", "planning", "analysis",
+    "types", "limits", "validation", "io", "usage", "fields", "sim", "planning", "analysis",
     "verification", "scenarios", "batched", "render",
 )  # fmt: skip
 

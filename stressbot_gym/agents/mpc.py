@@ -54,14 +54,8 @@ from typing import Any, ClassVar
 import numpy as np
 
 from stressbot_gym.agents.ncca import NCCA_PAPER, NCCAOptions, NCCAPolicy
-from stressbot_gym.agents.registry import (
-    PolicyOptions,
-    as_options,
-    check_flag,
-    check_option_names,
-    option,
-    options_dataclass,
-)
+from stressbot_gym.agents.registry import PolicyOptions
+from stressbot_gym.fields import as_options, check_flag, check_option_names, option, options_dataclass
 from stressbot_gym.planning.estimation import RobotEstimator
 from stressbot_gym.planning.nc import SwarmModel, bounded_newton
 from stressbot_gym.planning.plan import NCPlan

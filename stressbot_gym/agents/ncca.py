@@ -54,8 +54,8 @@ from typing import Any, ClassVar
 import numpy as np
 
 from stressbot_gym.agents.open_loop import NCPlannerOptions
-from stressbot_gym.agents.registry import as_options, check_flag, option, options_dataclass
 from stressbot_gym.agents.scripted import NCPolicyBase, check_positive
+from stressbot_gym.fields import as_options, check_flag, option, options_dataclass
 from stressbot_gym.planning.collisions import SweepChecker, wall_room
 from stressbot_gym.planning.plan import NCPlan
 from stressbot_gym.sim.geometry import CollisionWorld
@@ -96,7 +96,7 @@ class NCCAOptions(NCPlannerOptions):
 
     ``NCCAPolicy(env, seed, options)`` takes one; ``NCCAPolicy(env, seed, d=0.5)`` makes one from the
     defaults.  The table of the fields (type, default, unit, meaning) is on the Planners page
-    (docs/planners.md), rendered from the fields by :func:`stressbot_gym.agents.registry.options_table`.
+    (docs/planners.md), rendered from the fields by :func:`stressbot_gym.fields.options_table`.
     :meth:`replace` gives a checked copy; an unknown name is an error naming the nearest option.
     Checks that need the scenario (``walk_u <= u_max``, ``d`` and ``d_wall`` that fit the arena) are
     :meth:`check_scenario`'s, which the policy calls.

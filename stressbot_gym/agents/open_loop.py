@@ -19,8 +19,9 @@ from collections.abc import Callable, Mapping
 from dataclasses import fields
 from typing import Any, ClassVar
 
-from stressbot_gym.agents.registry import PolicyOptions, as_options, check_flag, option, options_dataclass
+from stressbot_gym.agents.registry import PolicyOptions
 from stressbot_gym.agents.scripted import NCPolicyBase, ScriptedPolicy
+from stressbot_gym.fields import as_options, check_flag, option, options_dataclass
 from stressbot_gym.planning.nc import NC_SCALE_OPTIONS, SCALE_FROM_N
 from stressbot_gym.planning.plan import NCPlan
 from stressbot_gym.types import FloatArray

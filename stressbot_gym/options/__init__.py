@@ -29,7 +29,6 @@ from stressbot_gym.options.rl_options import (
     RL_PRESETS,
     STEER_SAFE,
     RLOptions,
-    rl_options_table,
 )
 
 _LAZY = {
@@ -60,7 +59,6 @@ __all__ = [
     "group_free_inputs",
     "live_masks",
     "make_rl_env",
-    "rl_options_table",
     "wrap_rl_env",
 ]
 

@@ -5,7 +5,7 @@ blocks its whole group, and it turns away only while a group it is not in drives
 non-empty group has such a member the swarm is *locked*: no input moves anyone without a contact, the
 collision-aware clip cuts every ``u`` to (nearly) zero, and the episode runs out.  Measured on
 ObstaclesEasy, every episode a collision-masked MaskablePPO policy failed was locked this way, most of
-them within the first 80 steps (``docs/rl.md``, issue 12).
+them within the first 80 steps (``docs/rl.md``).
 
 :func:`live_masks` narrows a collision-free mask to the actions whose nominal successor state (eq. 2:
 members drive ``u`` along their headings, the others turn ``u / r_j``) is *live*: some non-empty group

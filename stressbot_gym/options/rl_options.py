@@ -7,8 +7,8 @@ keyword form (``gym.make(id, mask="live")``) is turned into one by :meth:`RLOpti
 :meth:`RLOptions.split`, so the option names are written once, as the fields below.  Every value is
 checked when the options are made, before any env is built, with a one-line error naming the option
 and what it accepts.  :data:`RL_PRESETS` names the combinations the option ids register
-(``StressBot-X-EgoSafe-v0``, ...); :func:`rl_options_table` renders the fields as the table of the docs
-(docs/rl.md, "The keywords").
+(``StressBot-X-EgoSafe-v0``, ...); :func:`stressbot_gym.fields.options_table` renders the fields as the
+table of the docs (docs/rl.md, "The keywords").
 
 The values each option accepts are owned here too (:data:`OBSERVATIONS`, :data:`ACTIONS`,
 :data:`COLLISION_AWARE_MODES`, :data:`LOOKAHEAD_DEPTHS`, :data:`REWARD_KEYS`), and the wrappers of
@@ -21,12 +21,13 @@ import dataclasses
 import math
 import numbers
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from stressbot_gym.envs.adapters import ADAPTERS, DEFAULT_N_BINS
+from stressbot_gym.fields import option
 from stressbot_gym.options.features import ARENA, SCALES, check_scale
 
 __all__ = [
@@ -49,7 +50,6 @@ __all__ = [
     "STRUCTURED_ACTIONS",
     "RLOptions",
     "check_reward_weights",
-    "rl_options_table",
 ]
 
 RL_ENTRY_POINT = "stressbot_gym.options.wrappers:make_rl_env"
@@ -136,11 +136,6 @@ def _choices(values: Any) -> str:
     return ", ".join(map(repr, values))
 
 
-def _option(default: Any, kind: str, meaning: str) -> Any:
-    # The docs table (rl_options_table) is rendered from these two strings.
-    return field(default=default, metadata={"kind": kind, "meaning": meaning})
-
-
 @dataclass(frozen=True)
 class RLOptions:
     """Which RL option wrappers :func:`~stressbot_gym.options.wrappers.wrap_rl_env` puts around a
@@ -152,59 +147,59 @@ class RLOptions:
     :attr:`reward_weights` give it back as a dict.
     """
 
-    observation: str = _option(
+    observation: str = option(
         "default",
-        f"one of {_choices(OBSERVATIONS)}",
         "the env's own observation, the egocentric features (``EgocentricObservation``), or those "
         "measured along obstacle-avoiding paths with the nearest bearings (``paths=True``)",
+        values=f"one of {_choices(OBSERVATIONS)}",
     )
-    action: str = _option(
+    action: str = option(
         "discrete",
-        f"one of {_choices(ACTIONS)}",
         "the binned adapters of ``stressbot_gym.envs.adapters`` (``n_bins``), or the structured action "
         "``(group, whole turns c, heading change phi)`` as ``MultiDiscrete`` / ``Discrete`` / ``Box`` "
         "(``StructuredAction``, ``n_phi``)",
+        values=f"one of {_choices(ACTIONS)}",
     )
-    collision_aware: str | None = _option(
+    collision_aware: str | None = option(
         None,
-        f"None or a mode, {_choices(COLLISION_AWARE_MODES)}",
         "limit ``u`` to the activated group's collision-free input (``CollisionAwareAction``): "
         "``clip`` to it, or take whole turns ``2 pi r`` off first so headings are kept",
+        values=f"None or a mode, {_choices(COLLISION_AWARE_MODES)}",
     )
-    reward: Mapping[str, float] | tuple[tuple[str, float], ...] | None = _option(
+    reward: Mapping[str, float] | tuple[tuple[str, float], ...] | None = option(
         None,
-        f"None or a mapping with keys from {_choices(REWARD_KEYS)}",
         "extra reward parts (``RewardOptions``): weights of potential-based shaping, eq. (8)'s effort "
         "and a per-contact penalty, the shaping's ``gamma`` and length ``unit`` [length units]",
+        values=f"None or a mapping with keys from {_choices(REWARD_KEYS)}",
     )
-    scale: str | float = _option(
+    scale: str | float = option(
         ARENA,
-        f"one of {_choices(SCALES)} or a number > 0 [length units]",
         "length unit of the egocentric features: the arena's diagonal, ``u_max`` or the footprint "
         "radius (both invariant to the arena size), or that length itself",
+        values=f"one of {_choices(SCALES)} or a number > 0 [length units]",
     )
-    n_bins: int = _option(
+    n_bins: int = option(
         DEFAULT_N_BINS,
-        "an integer >= 1",
         "bins of ``u`` of the binned adapters: ``u in {u_max / n_bins, ..., u_max}`` (not for ``box``)",
+        values="an integer >= 1",
     )
-    n_phi: int = _option(
+    n_phi: int = option(
         DEFAULT_N_PHI,
-        "an integer >= 1",
         "heading-change bins of the discrete structured forms: ``phi = 2 pi k / n_phi`` [rad]",
+        values="an integer >= 1",
     )
-    mask: bool | str = _option(
+    mask: bool | str = option(
         False,
-        f"False, True or one of {_choices(LOOKAHEAD_DEPTHS)}",
         "``action_masks()`` for ``MaskablePPO`` (``CollisionFreeMask``): only collision-free actions, "
         "and with a look-ahead only those that do not lock the swarm 1, 2, 4 or 8 steps ahead, or "
         f"leave a blocked robot unturnable; needs action {' or '.join(map(repr, MASKED_ACTIONS))}",
+        values=f"False, True or one of {_choices(LOOKAHEAD_DEPTHS)}",
     )
-    pad_robots: int | None = _option(
+    pad_robots: int | None = option(
         None,
-        "None or an integer >= the env's robots",
         "pad the egocentric rows to this many robots with a presence bit, so rungs of different swarm "
         "sizes share one observation space (a curriculum); needs an egocentric observation",
+        values="None or an integer >= the env's robots",
     )
 
     def __post_init__(self) -> None:
@@ -342,13 +337,3 @@ RL_PRESETS: dict[str, RLOptions] = {
     "PathSafe": PATH_SAFE,
 }
 """Preset name (the option ids' suffix, ``StressBot-X-EgoSafe-v0``) -> its options; no two alike."""
-
-
-def rl_options_table() -> str:
-    """The Markdown table of :class:`RLOptions`' fields (option, default, values, meaning), as docs/rl.md
-    holds it between its ``rl-options-table`` markers."""
-    rows = ["| Option | Default | Values | Meaning |", "|---|---|---|---|"]
-    for f in dataclasses.fields(RLOptions):
-        meaning = f.metadata["meaning"].replace("``", "`")  # Markdown's code spans
-        rows.append(f"| `{f.name}` | `{f.default!r}` | {f.metadata['kind']} | {meaning} |")
-    return "\n".join(rows) + "\n"

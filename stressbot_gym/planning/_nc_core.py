@@ -39,7 +39,7 @@ Penalty = Callable[[FloatArray], tuple[float, FloatArray]]
 
 @dataclass(frozen=True)
 class Clearance:
-    """A soft collision term for the effort phase of the lattice relaxation (issue 14).
+    """A soft collision term for the effort phase of the lattice relaxation (docs/scale.md).
 
     ``weight * sum (distance - |p_i - p_j|)^2`` over the pairs of pivots closer than ``distance``,
     at ``samples`` evenly spaced points of every step (pairs with at least one member of the step:

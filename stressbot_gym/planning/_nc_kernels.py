@@ -1,4 +1,4 @@
-"""Compiled evaluation of NC's lattice relaxation for the large-swarm (adjoint) path (issue 14).
+"""Compiled evaluation of NC's lattice relaxation for the large-swarm (adjoint) path (docs/scale.md).
 
 At n = 126 the augmented Lagrangian spends 80 % of a solve in about 5,600 evaluations of the
 relaxed residual and its vector-Jacobian product.  The numpy version makes a dozen passes over

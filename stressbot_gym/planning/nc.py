@@ -91,8 +91,7 @@ Method = Literal["auto", "lattice", "direct"]
 Solver = Literal["auto", "slsqp", "alm", "trust-constr", "ipopt"]
 
 # SLSQP's dense quasi-Newton QP costs O(N^3) per iteration; past this many variables the O(N k)
-# augmented Lagrangian is faster (n = 14: 0.65 s vs 0.99 s at 2% more travel; n = 30: 2.6 s where
-# SLSQP needs ~5 s), measured with benchmarks/nc.py --sections solvers,scale.
+# augmented Lagrangian is faster (the figures: docs/planners.md, "Solver").
 _SLSQP_MAX_VARS = 160
 _POLISH_TOL = 1e-10
 _ALM_REFINE_ROUNDS = 3
@@ -155,7 +154,7 @@ class NCOptions:
         clearance: lattice only: the effort phase also keeps every pair of pivots this far apart
             [length units], as a soft term ``clearance_weight * overlap^2`` sampled at
             ``clearance_samples`` points of every step (:class:`~stressbot_gym.planning._nc_core.Clearance`),
-            so that plans cross fewer paths.  NC-CA uses it (``stressbot_gym.agents.ncca``, issue 14).  The
+            so that plans cross fewer paths.  NC-CA uses it (``stressbot_gym.agents.ncca``, docs/scale.md).  The
             effort solver is then the augmented Lagrangian, and after rounding the heading changes
             are optimised once more with the term for the rounded whole turns (rounding moves a
             path by about a length unit at n = 30); the polish and the direct last resort ignore
@@ -189,14 +188,14 @@ class NCOptions:
             the soft clearance term cannot make the drives small enough once they are rounded to
             whole turns.  Each of robot ``i``'s ``f_i`` leading steps is capped at
             ``lead_room[i] / f_i``, in the relaxation, the rounding and the polish.  NC-CA sets it
-            from the free length along each robot's heading (``stressbot_gym.agents.ncca``, issue 14).  Not
+            from the free length along each robot's heading (``stressbot_gym.agents.ncca``, docs/scale.md).  Not
             with ``lp_insert`` (inserted steps would drive the capped robots).  ``None``
             (default): no caps.
         scale: which settings the options not given take.  ``None`` (default): by swarm size, the
             large-swarm settings :data:`NC_SCALE_OPTIONS` from :data:`SCALE_FROM_N` robots on when the
             solver draws its own sequences (no ``sequence`` given), else the defaults above.
             ``True``: :data:`NC_SCALE_OPTIONS` at any size; ``False``: the defaults above at any size
-            (the solver before issue 30).  Options given explicitly always win over either set; with
+            (the first solver).  Options given explicitly always win over either set; with
             ``lead_room`` the set's ``lp_insert`` is left out (the two cannot be combined).
     """
 

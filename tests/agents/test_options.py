@@ -19,6 +19,7 @@ from stressbot_gym.agents.open_loop import (
     ReplanningNCOptions,
     ReplanningNCPolicy,
 )
+from stressbot_gym.fields import options_table
 from stressbot_gym.planning.nc import NC_SCALE_OPTIONS
 from stressbot_gym.sim.uncertainty import Actuation
 from stressbot_gym.usage import parse_policy_options
@@ -172,9 +173,5 @@ def test_the_planners_page_shows_the_tables_the_fields_make():
     text = PLANNERS.read_text(encoding="utf-8")
     for cls in ("ncca.NCCAOptions", "mpc.MPCOptions", "open_loop.ReplanningNCOptions"):
         assert f"<!-- options-table stressbot_gym.agents.{cls} -->" in text
-    expected = registry.render_options_docs(text)
-    assert text == expected, (
-        "docs/planners.md is out of date with the options dataclasses: refill it with "
-        "stressbot_gym.agents.registry.render_options_docs"
-    )
-    assert "| `walk_buffer` | `float` | `0.25` | length units |" in registry.options_table(NCCAOptions)
+    # tests/test_docs.py checks that every generated table of the docs is current
+    assert "| `walk_buffer` | `float` | `0.25` | length units |" in options_table(NCCAOptions)
