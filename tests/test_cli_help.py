@@ -1,6 +1,6 @@
 """Every command-line script answers ``--help`` (argparse formats help strings only when asked, so a
 stray ``%`` in one breaks ``--help`` and nothing else). The benchmarks, run as ``python -m
-benchmarks.<name>``, are checked all in one process by tests/test_benchmarks_harness.py."""
+benchmarks.<name>``, are checked all in one process by tests/benchmarks/test_harness.py."""
 
 from __future__ import annotations
 

@@ -15,7 +15,7 @@ from stressbot_gym.envs import StressBotEnv
 from stressbot_gym.render import raster
 from stressbot_gym.render.raster import RasterRenderer
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def _env(**kw) -> StressBotEnv:

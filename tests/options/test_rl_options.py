@@ -27,7 +27,7 @@ from stressbot_gym.options import (
 )
 from stressbot_gym.registration import RL_OPTION_IDS, RL_OPTIONS
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_frozen_and_hashable() -> None:

@@ -7,7 +7,7 @@ from pathlib import Path
 from benchmarks import nc_auto_scale
 from stressbot_gym.io import read_csv_rows
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_table_counts_a_case_won_only_when_shorter_and_faster():

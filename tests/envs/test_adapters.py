@@ -269,7 +269,7 @@ def test_rl_zoo3_trains_on_an_adapter_id_with_the_repo_hyperparams(tmp_path):
 
     from stressbot_gym.agents.sb3_policy import SB3Policy
 
-    root = Path(__file__).resolve().parent.parent
+    root = Path(__file__).resolve().parents[2]
     env_id = "StressBot-OneRobot-Discrete-v0"
     cmd = [sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo", "--env", env_id]
     cmd += [

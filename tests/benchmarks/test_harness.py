@@ -16,7 +16,7 @@ import pytest
 from benchmarks import harness
 from benchmarks.harness import Column, ResultRows
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 SCRIPTS = sorted(p for p in (ROOT / "benchmarks").glob("*.py") if p.stem not in ("__init__", "harness"))
 HARNESS_NAMES = {"append_row", "summarise", "_median", "_mean", "_fmt", "run_episode"}
 """Definitions that belong to the harness (or, for ``run_episode``, to the library's episode runner)."""
