@@ -53,8 +53,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from stressbot_gym.agents.open_loop import NCPlannerOptions
-from stressbot_gym.agents.scripted import NCPolicyBase, check_positive
+from stressbot_gym.agents.scripted import NCPlannerOptions, NCPolicyBase
 from stressbot_gym.fields import as_options, check_flag, option, options_dataclass
 from stressbot_gym.planning.collisions import SweepChecker, wall_room
 from stressbot_gym.planning.plan import NCPlan
@@ -62,6 +61,7 @@ from stressbot_gym.sim.geometry import CollisionWorld
 from stressbot_gym.sim.paths import PathField
 from stressbot_gym.sim.robot import RobotModel
 from stressbot_gym.types import FloatArray
+from stressbot_gym.validation import check_positive
 
 __all__ = [
     "DEFAULT_NC_OPTIONS",
@@ -424,9 +424,7 @@ class NCCAPolicy(NCPolicyBase):
         self, env: Any, seed: int | None = None, options: NCCAOptions | None = None, **overrides: Any
     ) -> None:
         opts = as_options(NCCAOptions, options).replace(**overrides)
-        super().__init__(
-            env, seed, **{**opts.planner_kwargs(), "nc_options": {**DEFAULT_NC_OPTIONS, **opts.nc_options}}
-        )
+        super().__init__(env, seed, opts.replace(nc_options={**DEFAULT_NC_OPTIONS, **opts.nc_options}))
         sc = self.scenario
         opts.check_scenario(sc)
         self.options = opts

@@ -15,17 +15,13 @@ re-exported here for old imports.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
-from dataclasses import fields
 from typing import Any, ClassVar
 
-from stressbot_gym.agents.registry import PolicyOptions
-from stressbot_gym.agents.scripted import NCPolicyBase, ScriptedPolicy
+from stressbot_gym.agents.scripted import NCPlannerOptions, NCPolicyBase, ScriptedPolicy
 from stressbot_gym.fields import as_options, check_flag, option, options_dataclass
 from stressbot_gym.planning.nc import NC_SCALE_OPTIONS, SCALE_FROM_N
 from stressbot_gym.planning.plan import NCPlan
 from stressbot_gym.types import FloatArray
-from stressbot_gym.validation import check_positive
 
 __all__ = [
     "REPLANNING_NC_SCALE",
@@ -37,65 +33,6 @@ __all__ = [
     "ReplanningNCPolicy",
     "ScriptedPolicy",
 ]
-
-
-@options_dataclass
-class NCPlannerOptions(PolicyOptions):
-    """The options every NC planner has (:class:`stressbot_gym.agents.scripted.NCPolicyBase`): plan
-    length, solver, budgets.  :class:`ReplanningNCOptions` and :class:`stressbot_gym.agents.ncca.NCCAOptions`
-    extend it; the tables of every field are on the Planners page (docs/planners.md)."""
-
-    n_steps: int | None = option(None, "NC plan length k; `None`: the solver's default (8 n).", "steps")
-    solver: Callable[..., Any] | None = option(
-        None, "The NC solver; `None`: `stressbot_gym.planning.nc.solve_min_effort` (same signature)."
-    )
-    nc_options: Mapping[str, Any] = option(doc="Extra keywords for the solver.", factory=dict)
-    replan_tolerance: float = option(
-        1e-6,
-        "Deviation of the state from the plan's prediction that triggers a re-plan (the plan is re-rolled "
-        "with the env's own dynamics, so without contacts or noise the two agree to the last bit).",
-        "length units / rad",
-    )
-    max_steps: int | None = option(
-        None, "Step budget of an episode; `None`: the env's `max_episode_steps` (else 10,000).", "steps"
-    )
-    time_budget: float = option(
-        30.0, "Wall-time budget of an episode's `predict` calls; when it is used up the policy holds.", "s"
-    )
-    check_values: bool = option(
-        True,
-        "Check that each observation's values are the env's current state "
-        "(see `stressbot_gym.agents.scripted.ScriptedPolicy`).",
-    )
-
-    def __post_init__(self) -> None:
-        NCPlannerOptions._check_planner(self)
-
-    def _check_planner(self) -> None:
-        if self.n_steps is not None:
-            check_positive("n_steps", self.n_steps, integer=True)
-            object.__setattr__(self, "n_steps", int(self.n_steps))
-        if self.solver is not None and not callable(self.solver):
-            raise TypeError(
-                "solver must be callable like stressbot_gym.planning.nc.solve_min_effort, "
-                f"got {self.solver!r}"
-            )
-        if not isinstance(self.nc_options, Mapping):
-            raise TypeError(f"nc_options must be a mapping of solver keywords, got {self.nc_options!r}")
-        object.__setattr__(self, "nc_options", dict(self.nc_options))
-        check_positive("replan_tolerance", self.replan_tolerance)
-        object.__setattr__(self, "replan_tolerance", float(self.replan_tolerance))
-        if self.max_steps is not None:
-            check_positive("max_steps", self.max_steps, integer=True)
-            object.__setattr__(self, "max_steps", int(self.max_steps))
-        check_positive("time_budget", self.time_budget)
-        object.__setattr__(self, "time_budget", float(self.time_budget))
-        object.__setattr__(self, "check_values", check_flag("check_values", self.check_values))
-
-    def planner_kwargs(self) -> dict[str, Any]:
-        """The :class:`NCPlannerOptions` fields as :class:`~stressbot_gym.agents.scripted.NCPolicyBase`'s
-        keywords."""
-        return {f.name: getattr(self, f.name) for f in fields(NCPlannerOptions)}
 
 
 @options_dataclass
@@ -157,7 +94,7 @@ class ReplanningNCPolicy(NCPolicyBase):
         opts = (
             self._default_options() if options is None else as_options(ReplanningNCOptions, options)
         ).replace(**overrides)
-        super().__init__(env, seed, **opts.planner_kwargs())
+        super().__init__(env, seed, opts)
         self.options = opts
         self.replan_on_deviation = opts.replan_on_deviation
 

@@ -23,8 +23,10 @@ from typing import Any
 import numpy as np
 
 from stressbot_gym.agents.base import Policy
+from stressbot_gym.agents.registry import PolicyOptions
 from stressbot_gym.envs.observation import encode_observation
 from stressbot_gym.envs.state import EnvState
+from stressbot_gym.fields import check_flag, option, options_dataclass
 from stressbot_gym.planning.plan import NCPlan, at_goals, call_nc
 from stressbot_gym.types import Action, FloatArray
 from stressbot_gym.validation import check_positive
@@ -236,6 +238,61 @@ class ScriptedPolicy(Policy):
             self.info["timeout_reason"] = reason
 
 
+@options_dataclass
+class NCPlannerOptions(PolicyOptions):
+    """The options every NC planner has (:class:`NCPolicyBase`): plan length, solver, budgets.
+    :class:`~stressbot_gym.agents.open_loop.ReplanningNCOptions` and
+    :class:`~stressbot_gym.agents.ncca.NCCAOptions` extend it; the tables of every field are on the
+    Planners page (docs/planners.md)."""
+
+    n_steps: int | None = option(None, "NC plan length k; `None`: the solver's default (8 n).", "steps")
+    solver: Callable[..., Any] | None = option(
+        None, "The NC solver; `None`: `stressbot_gym.planning.nc.solve_min_effort` (same signature)."
+    )
+    nc_options: Mapping[str, Any] = option(doc="Extra keywords for the solver.", factory=dict)
+    replan_tolerance: float = option(
+        1e-6,
+        "Deviation of the state from the plan's prediction that triggers a re-plan (the plan is re-rolled "
+        "with the env's own dynamics, so without contacts or noise the two agree to the last bit).",
+        "length units / rad",
+    )
+    max_steps: int | None = option(
+        None, "Step budget of an episode; `None`: the env's `max_episode_steps` (else 10,000).", "steps"
+    )
+    time_budget: float = option(
+        30.0, "Wall-time budget of an episode's `predict` calls; when it is used up the policy holds.", "s"
+    )
+    check_values: bool = option(
+        True,
+        "Check that each observation's values are the env's current state "
+        "(see `stressbot_gym.agents.scripted.ScriptedPolicy`).",
+    )
+
+    def __post_init__(self) -> None:
+        NCPlannerOptions._check_planner(self)
+
+    def _check_planner(self) -> None:
+        if self.n_steps is not None:
+            check_positive("n_steps", self.n_steps, integer=True)
+            object.__setattr__(self, "n_steps", int(self.n_steps))
+        if self.solver is not None and not callable(self.solver):
+            raise TypeError(
+                "solver must be callable like stressbot_gym.planning.nc.solve_min_effort, "
+                f"got {self.solver!r}"
+            )
+        if not isinstance(self.nc_options, Mapping):
+            raise TypeError(f"nc_options must be a mapping of solver keywords, got {self.nc_options!r}")
+        object.__setattr__(self, "nc_options", dict(self.nc_options))
+        check_positive("replan_tolerance", self.replan_tolerance)
+        object.__setattr__(self, "replan_tolerance", float(self.replan_tolerance))
+        if self.max_steps is not None:
+            check_positive("max_steps", self.max_steps, integer=True)
+            object.__setattr__(self, "max_steps", int(self.max_steps))
+        check_positive("time_budget", self.time_budget)
+        object.__setattr__(self, "time_budget", float(self.time_budget))
+        object.__setattr__(self, "check_values", check_flag("check_values", self.check_values))
+
+
 class NCPolicyBase(ScriptedPolicy):
     """Plan with NC, execute step by step, re-plan on deviation or when the plan is used up.
 
@@ -244,39 +301,20 @@ class NCPolicyBase(ScriptedPolicy):
     (options as documented there).
     """
 
-    def __init__(
-        self,
-        env: Any,
-        seed: int | None = None,
-        *,
-        n_steps: int | None = None,
-        solver: Callable[..., Any] | None = None,
-        nc_options: Mapping[str, Any] | None = None,
-        replan_tolerance: float = 1e-6,
-        max_steps: int | None = None,
-        time_budget: float = 30.0,
-        check_values: bool = True,
-    ) -> None:
-        super().__init__(env, seed, check_values=check_values)
-        if n_steps is not None:
-            check_positive("n_steps", n_steps, integer=True)
-        check_positive("replan_tolerance", replan_tolerance)
-        check_positive("time_budget", time_budget)
-        if max_steps is not None:
-            check_positive("max_steps", max_steps, integer=True)
-        if nc_options is not None and not isinstance(nc_options, Mapping):
-            raise TypeError(f"nc_options must be a mapping of solver keywords, got {nc_options!r}")
-        if solver is not None and not callable(solver):
-            raise TypeError(
-                f"solver must be callable like stressbot_gym.planning.nc.solve_min_effort, got {solver!r}"
-            )
-        self.n_steps = None if n_steps is None else int(n_steps)
-        self.solver = solver if solver is not None else default_solver()
-        self.nc_options = dict(nc_options or {})
-        self.replan_tolerance = float(replan_tolerance)
+    def __init__(self, env: Any, seed: int | None = None, options: NCPlannerOptions | None = None) -> None:
+        opts = NCPlannerOptions() if options is None else options
+        if not isinstance(opts, NCPlannerOptions):
+            raise TypeError(f"options must be an NCPlannerOptions (or a subclass), got {opts!r}")
+        super().__init__(env, seed, check_values=opts.check_values)
+        self.n_steps = opts.n_steps
+        self.solver = opts.solver if opts.solver is not None else default_solver()
+        self.nc_options = dict(opts.nc_options)
+        self.replan_tolerance = opts.replan_tolerance
         limit = self.max_episode_steps
-        self.max_steps = int(max_steps) if max_steps is not None else (limit if limit is not None else 10_000)
-        self.time_budget = float(time_budget)
+        self.max_steps = (
+            opts.max_steps if opts.max_steps is not None else (limit if limit is not None else 10_000)
+        )
+        self.time_budget = opts.time_budget
         self.plan: NCPlan | None = None
 
     def _clear_info(self) -> None:

@@ -154,8 +154,9 @@ class NCOptions:
         clearance: lattice only: the effort phase also keeps every pair of pivots this far apart
             [length units], as a soft term ``clearance_weight * overlap^2`` sampled at
             ``clearance_samples`` points of every step (:class:`~stressbot_gym.planning._nc_core.Clearance`),
-            so that plans cross fewer paths.  NC-CA uses it (``stressbot_gym.agents.ncca``, docs/scale.md).  The
-            effort solver is then the augmented Lagrangian, and after rounding the heading changes
+            so that plans cross fewer paths.  NC-CA uses it (``stressbot_gym.agents.ncca``,
+            docs/scale.md).  The effort solver is then the augmented Lagrangian, and after rounding the
+            heading changes
             are optimised once more with the term for the rounded whole turns (rounding moves a
             path by about a length unit at n = 30); the polish and the direct last resort ignore
             it, so nothing here makes a plan collision-free.  0 (default): off, NC ignores
@@ -188,8 +189,8 @@ class NCOptions:
             the soft clearance term cannot make the drives small enough once they are rounded to
             whole turns.  Each of robot ``i``'s ``f_i`` leading steps is capped at
             ``lead_room[i] / f_i``, in the relaxation, the rounding and the polish.  NC-CA sets it
-            from the free length along each robot's heading (``stressbot_gym.agents.ncca``, docs/scale.md).  Not
-            with ``lp_insert`` (inserted steps would drive the capped robots).  ``None``
+            from the free length along each robot's heading (``stressbot_gym.agents.ncca``,
+            docs/scale.md).  Not with ``lp_insert`` (inserted steps would drive the capped robots).  ``None``
             (default): no caps.
         scale: which settings the options not given take.  ``None`` (default): by swarm size, the
             large-swarm settings :data:`NC_SCALE_OPTIONS` from :data:`SCALE_FROM_N` robots on when the
