@@ -156,9 +156,8 @@ class NCOptions:
             ``clearance_samples`` points of every step (:class:`~stressbot_gym.planning._nc_core.Clearance`),
             so that plans cross fewer paths.  NC-CA uses it (``stressbot_gym.agents.ncca``,
             docs/scale.md).  The effort solver is then the augmented Lagrangian, and after rounding the
-            heading changes
-            are optimised once more with the term for the rounded whole turns (rounding moves a
-            path by about a length unit at n = 30); the polish and the direct last resort ignore
+            heading changes are optimised once more with the term for the rounded whole turns (rounding
+            moves a path by about a length unit at n = 30); the polish and the direct last resort ignore
             it, so nothing here makes a plan collision-free.  0 (default): off, NC ignores
             collisions (the paper's).
         clearance_weight: weight of the clearance term [1 / length units]: travel per squared
