@@ -547,7 +547,7 @@ def _choose_method(opts: NCOptions, model: SwarmModel) -> str:
         if opts.method == "lattice" and not model.uniform_radius:
             raise ValueError("method='lattice' needs one turning radius shared by all robots")
         return opts.method
-    # Measured (benchmarks/nc.py): the lattice relaxation beats the direct method on travel as long as
+    # Measured (benchmarks/nc_paper.py): the lattice relaxation beats the direct method on travel as long as
     # a whole turn 2*pi*r fits into u_max (r <= 0.557 for u_max = 3.5) and ties at the edge.
     if model.uniform_radius and model.lattice <= model.u_max:
         return "lattice"

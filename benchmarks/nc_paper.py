@@ -1,9 +1,9 @@
 """Reproduce the paper's numerical-control results (Sec. V-A, Fig. 1, Fig. 2, Table II) and scale NC up.
 
-    .venv/bin/python -m benchmarks.nc                  # everything (about 35 minutes on 2 cores)
-    .venv/bin/python -m benchmarks.nc --quick          # smoke run (about 3 minutes)
-    .venv/bin/python -m benchmarks.nc --sections paper,table2 --out /tmp/nc
-    .venv/bin/python -m benchmarks.nc --sections table2,scale --backend ray   # solves as Ray tasks
+    .venv/bin/python -m benchmarks.nc_paper                  # everything (about 35 minutes on 2 cores)
+    .venv/bin/python -m benchmarks.nc_paper --quick          # smoke run (about 3 minutes)
+    .venv/bin/python -m benchmarks.nc_paper --sections paper,table2 --out /tmp/nc
+    .venv/bin/python -m benchmarks.nc_paper --sections table2,scale --backend ray   # solves as Ray tasks
 
 Sections (``--sections``, comma separated, default all):
 
