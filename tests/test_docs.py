@@ -86,6 +86,16 @@ def test_the_options_tables_are_what_the_fields_make():
     assert proc.returncode == 0, proc.stdout + proc.stderr
 
 
+def test_every_benchmark_command_in_the_docs_names_a_script():
+    scripts = {p.stem for p in (ROOT / "benchmarks").glob("*.py")}
+    pages = [README, *DOCS.glob("*.md")]
+    for page in pages:
+        text = page.read_text(encoding="utf-8")
+        named = set(re.findall(r"python -m benchmarks\.(\w+)", text)) - {"NAME"}
+        assert named <= scripts, f"{page.name} runs {sorted(named - scripts)}, not in benchmarks/"
+        assert not re.search(r"python benchmarks/\w+\.py", text), f"{page.name}: use python -m benchmarks.NAME"
+
+
 def test_the_gallery_gifs_are_small_and_each_comes_from_gallery_sh():
     page = (DOCS / "gallery.md").read_text(encoding="utf-8")
     script = (ROOT / "scripts" / "gallery.sh").read_text(encoding="utf-8")
