@@ -93,7 +93,7 @@ def test_every_benchmark_command_in_the_docs_names_a_script():
         text = page.read_text(encoding="utf-8")
         named = set(re.findall(r"python -m benchmarks\.(\w+)", text)) - {"NAME"}
         assert named <= scripts, f"{page.name} runs {sorted(named - scripts)}, not in benchmarks/"
-        assert not re.search(r"python benchmarks/\w+\.py", text), f"{page.name}: use python -m benchmarks.NAME"
+        assert not re.search(r"python benchmarks/\w+\.py", text), f"{page.name}: run python -m benchmarks.X"
 
 
 def test_the_gallery_gifs_are_small_and_each_comes_from_gallery_sh():
