@@ -9,7 +9,7 @@ from ``scripts/gallery.sh``, and the README stays an overview whose links resolv
 
 from __future__ import annotations
 
-import io
+import os
 import pkgutil
 import re
 import subprocess
@@ -25,26 +25,17 @@ GALLERY_BYTES = 300 * 1024
 
 
 @pytest.mark.slow
-@pytest.mark.filterwarnings("ignore::DeprecationWarning", "ignore::PendingDeprecationWarning")
 def test_the_docs_build_without_a_warning(tmp_path):
     import myst_parser  # noqa: F401  (the dev extra brings it: a missing one is a failure, not a skip)
-    from sphinx.application import Sphinx
 
-    warnings = io.StringIO()
-    app = Sphinx(
-        srcdir=DOCS,
-        confdir=DOCS,
-        outdir=tmp_path / "out",
-        doctreedir=tmp_path / "doctrees",
-        buildername="dummy",
-        status=None,
-        warning=warnings,
-        freshenv=True,
-        keep_going=True,
-    )
-    app.build()
-    assert app.statuscode == 0
-    assert warnings.getvalue() == "", "the docs build warned:\n" + warnings.getvalue()
+    # In a process of its own: autodoc_preserve_defaults rewrites the __defaults__ of every function it
+    # documents (to their source text), which would change the defaults of later tests in this worker.
+    out, doctrees = str(tmp_path / "out"), str(tmp_path / "doctrees")
+    cmd = [sys.executable, "-m", "sphinx", "-b", "dummy", "-E", "-q", "--keep-going", "-d", doctrees]
+    cmd += [str(DOCS), out]
+    proc = subprocess.run(cmd, capture_output=True, text=True, env={**os.environ, "PYTHONWARNINGS": "ignore"})
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert proc.stderr.strip() == "", "the docs build warned:\n" + proc.stderr
 
 
 def _documented_modules() -> set[str]:

@@ -17,7 +17,7 @@ ray = pytest.importorskip("ray")
 
 import evaluate  # noqa: E402
 import train  # noqa: E402
-from benchmarks import nc as nc_bench  # noqa: E402
+from benchmarks import nc_paper as nc_bench  # noqa: E402
 from stressbot_gym.evaluation.backends import RayBackend  # noqa: E402
 
 ENV = "StressBot-OneRobot-v0"
