@@ -1,4 +1,4 @@
-"""Large swarms (issue 14): NC and NC-CA from 5 to 254 robots at the paper's 5-robot density.
+"""Large swarms: NC and NC-CA from 5 to 254 robots at the paper's 5-robot density (docs/scale.md).
 
     python -m benchmarks.scale                                  # every size and method (hours)
     python -m benchmarks.scale --n 5,14,30 --methods nc,nc-scale --cases 5
@@ -10,15 +10,13 @@ arena of side ``sqrt(80 n)``, r = 0.05, tolerance 0.1, the fewest groups of Tabl
 
 Methods (``--methods``, comma separated; see :data:`METHODS`):
 
-* ``nc``          NC's solver before issue 30 (``solve_min_effort(..., scale=False)``): the baseline;
+* ``nc``          NC's first solver (``solve_min_effort(..., scale=False)``): the baseline;
 * ``nc-scale``    NC with :data:`stressbot_gym.planning.nc.NC_SCALE_OPTIONS`;
 * ``ncca-paper``  NC-CA as the paper's Algorithm 1 (:data:`stressbot_gym.agents.ncca.NCCA_PAPER`);
-* ``ncca``        NC-CA with its defaults (issue 12);
-* ``ncca-subgoal`` NC-CA with :data:`stressbot_gym.agents.ncca.NCCA_SUBGOAL` (sub-goals alone,
-the
+* ``ncca``        NC-CA with its defaults;
+* ``ncca-subgoal`` NC-CA with :data:`stressbot_gym.agents.ncca.NCCA_SUBGOAL` (sub-goals alone, the
   ``ncca-scale`` of the 2026-12-15 table);
-* ``ncca-scale``  NC-CA with :data:`stressbot_gym.agents.ncca.NCCA_SCALE` (sub-goals, NC's
-clearance
+* ``ncca-scale``  NC-CA with :data:`stressbot_gym.agents.ncca.NCCA_SCALE` (sub-goals, NC's clearance
   term with repairs, capped leading drives);
 * ``--variant NAME:key=value,...`` adds an NC method with those options (ablations), e.g.
   ``--variant nc-nolp:adjoint=True,steps_per_robot=6``;
@@ -216,7 +214,7 @@ def run_nc(
     _, info = env.reset(seed=case)
     sc = env.unwrapped.scenario
     s, h, g = info["positions"], info["headings"], info["goals"]
-    # Every NC method starts from the solver's defaults before issue 30 (scale=False), at every size:
+    # Every NC method starts from the solver's first defaults (scale=False), at every size:
     # ``nc`` is that baseline and the variants are options over it (nc-scale gives NC_SCALE_OPTIONS).
     opts = {"scale": False, **options}
     if time_limit is not None:
