@@ -11,8 +11,8 @@ Sections (``--sections``, default all):
     StressBot-Random5-v0, cases = env seeds 0 .. N-1 (5 robots / 3 groups, starts and goals
     sampled in [0, 20]^2).  Per case: the collision-unaware minimum-effort plan
     (:class:`stressbot_gym.agents.open_loop.OpenLoopNCPolicy` on ``collision="pass"``, so that its collisions
-    are
-    counted rather than prevented) and NC-CA (:class:`stressbot_gym.agents.ncca.NCCAPolicy`, default options).
+    are counted rather than prevented) and NC-CA (:class:`stressbot_gym.agents.ncca.NCCAPolicy`, default
+    options).
 ``table3``
     StressBot-ObstaclesA-v0 and -B-v0, the same two policies (min travel added).
 ``rrt``
@@ -23,8 +23,7 @@ Sections (``--sections``, default all):
     environments) as PNG.
 
 Every NC-CA and RRT episode is re-checked by :func:`stressbot_gym.agents.recording.replay`, the independent
-fine
-sub-stepping replay of its actions (no use of the simulator's collision code); the tables count an
+fine sub-stepping replay of its actions (no use of the simulator's collision code); the tables count an
 episode as a success only if the replay finds it collision-free and at the goals.  A time-out is
 reported two ways: the policy's own (its step or time budget ran out, or it did not finish), and the
 paper's ("an execution time longer than 15 times the average").

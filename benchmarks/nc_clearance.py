@@ -6,8 +6,7 @@
     python -m benchmarks.nc_clearance --n 62 --set lead_margin=None     # another NCCAPolicy option
 
 NC-CA (``stressbot_gym.agents.ncca.NCCA_SCALE``) plans towards sub-goals at most ``--subgoal`` ahead of
-every
-robot and leaves a plan at its first predicted collision.  For case ``i`` of ``StressBot-Random<n>-v0``
+every robot and leaves a plan at its first predicted collision.  For case ``i`` of ``StressBot-Random<n>-v0``
 (``reset(seed=i)``) this solves that first plan twice on the same seed, NC with NC-CA's solver options
 without and with the clearance term (``plan_clearance``, as :class:`stressbot_gym.agents.ncca.NCCAPolicy`
 sets it),

@@ -5,13 +5,11 @@
 
 For each start ``env.reset(seed=i)`` (i < ``--starts``) it solves ``--plans`` NC plans of ``--k`` steps
 (NC-CA's own solver call: :meth:`stressbot_gym.agents.ncca.NCCAPolicy._solve_reaching`) and prints, over all
-plans:
-how many reach the goals, how many leave the arena, the mean index of the first predicted collision
+plans: how many reach the goals, how many leave the arena, the mean index of the first predicted collision
 (:meth:`~stressbot_gym.agents.ncca.NCCAPolicy._first_collision`, the plan's end if none) and the mean step
-after which
-every robot is within the goal tolerance (:meth:`~stressbot_gym.agents.ncca.NCCAPolicy._tolerance_index`).
-One row
-per plan is written to ``--out`` (CSV) as it is solved.
+after which every robot is within the goal tolerance
+(:meth:`~stressbot_gym.agents.ncca.NCCAPolicy._tolerance_index`). One row per plan is written to ``--out``
+(CSV) as it is solved.
 
 ``--replay N`` instead runs NC-CA (its defaults) on episodes ``0 .. N-1`` and re-checks each with the
 independent checker :func:`stressbot_gym.verification.replay.replay`, printing successes, the

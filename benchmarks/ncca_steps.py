@@ -4,13 +4,13 @@
     .venv/bin/python -m benchmarks.ncca_steps --seeds 0 12 --options '{"live_turn": 0, "n_candidates": 4}'
 
 Plays NC-CA (:class:`stressbot_gym.agents.ncca.NCCAPolicy`, options ``--options`` as JSON over its defaults)
-on
-the seeds ``[a, b)`` of a rung with the one episode loop (:func:`stressbot_gym.evaluation.runner.run_episode`)
-and prints one line per episode: how it ended, its steps, the env's collisions, travel, and the
-policy's own counts (``n_plan_steps``, ``n_random_walk_steps``, ``n_walks``, ``n_creep_steps``,
-``n_replans``, ``n_nc_calls``, ``n_dead_ends``, ``n_walk_stalls``, planning time), then the median
-steps of the successful and of the failed episodes.  ``{"live_turn": 0, "n_candidates": 4}`` is
-NC-CA's default before the ObstaclesEasy fix of issue 12 (action for action).
+on the seeds ``[a, b)`` of a rung with the one episode loop
+(:func:`stressbot_gym.evaluation.runner.run_episode`) and prints one line per episode: how it ended, its
+steps, the env's collisions, travel, and the policy's own counts (``n_plan_steps``, ``n_random_walk_steps``,
+``n_walks``, ``n_creep_steps``, ``n_replans``, ``n_nc_calls``, ``n_dead_ends``, ``n_walk_stalls``, planning
+time), then the median steps of the successful and of the failed episodes.
+``{"live_turn": 0, "n_candidates": 4}`` is NC-CA's former default, before the ObstaclesEasy fix
+(action for action; docs/planners.md).
 """
 
 from __future__ import annotations

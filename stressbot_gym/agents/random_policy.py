@@ -14,8 +14,7 @@ class RandomPolicy(ScriptedPolicy):
     """Uniformly random native actions: group uniform over the groups, ``u`` uniform in ``[u_low, u_high]``.
 
     It ignores the state (and collisions), but is a full :class:`stressbot_gym.agents.base.Policy`: it checks
-    the
-    observation like every scripted policy, draws only from its own seeded generator, and fills
+    the observation like every scripted policy, draws only from its own seeded generator, and fills
     ``info`` (``planning_time``, ``n_steps``; ``timed_out`` is always ``False``).
 
     Args:

@@ -24,8 +24,7 @@ Algorithms ``ppo``, ``a2c``, ``dqn``, ``sac``, ``td3``, trained through an actio
 The training envs are one batched :class:`~stressbot_gym.envs.vector.StressBotVectorEnv` behind SB3's
 ``VecEnv`` interface (``--vec-env batched``, the default; bit-equal to ``dummy``'s single envs, so a run
 trains the same model either way). Hyperparameters come from ``stressbot_gym/hyperparams/<algo>.yml``
-(rl-zoo3's
-layout, read as data; see :mod:`stressbot_gym.training.hyperparams`), overridden by
+(rl-zoo3's layout, read as data; see :mod:`stressbot_gym.training.hyperparams`), overridden by
 ``--hyperparams key:value``. The run folder and what it holds: :mod:`stressbot_gym.training.runs`.
 ``--pretrain ncca`` clones NC-CA demonstrations into the policy before RL
 (:mod:`stressbot_gym.training.imitation`, demonstrations cached in ``runs/demos``); ``--curriculum ID ...``

@@ -132,8 +132,7 @@ def resolve_policies(
     options) is re-keyed by resolved spec, checked by building each policy with them, and labels that
     policy's rows (:func:`option_label`); options for a policy not among ``specs`` are an error.
     ``registry`` turns names into policies (``stressbot_gym.agents.registry.REGISTRY``; the library never
-    imports
-    the policies itself).
+    imports the policies itself).
     """
     env = make_env(config)
     out: list[tuple[str, str]] = []

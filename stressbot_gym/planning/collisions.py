@@ -2,8 +2,7 @@
 
 :class:`SweepChecker` answers "is this step ``(group, u)`` from this state collision-free, with a
 safety margin?" and "how far can this group drive?"; NC-CA (:mod:`stressbot_gym.agents.ncca`) sweeps whole
-plans
-with it and the composition RRT (:mod:`stressbot_gym.agents.rrt`) its extensions.  It composes
+plans with it and the composition RRT (:mod:`stressbot_gym.agents.rrt`) its extensions.  It composes
 :class:`stressbot_gym.sim.geometry.CollisionWorld` and the scenario's
 :class:`~stressbot_gym.sim.robot.RobotModel`; no gymnasium, no policies.
 """
