@@ -350,6 +350,12 @@ class StressBotEnv(gym.Env[np.ndarray, tuple[int, np.ndarray]]):
             self._renderer.close()
             self._renderer = None
 
+    @property
+    def static_world(self) -> contact_kernels.StaticWorld:
+        """The compiled kernels' arrays of this env's static geometry (arena, footprint, obstacles):
+        :func:`stressbot_gym.sim.contact_kernels.static_world` of :attr:`world`, made once."""
+        return self._static
+
     # ------------------------------------------------------------------ public helpers
     def check_action(self, action: Any) -> tuple[int, float]:
         """Validate a native action and return ``(group, u)``.

@@ -40,7 +40,6 @@ from stressbot_gym.options import features
 from stressbot_gym.options.arithmetic import (
     TWO_PI,
     common_radius,
-    free_input,
     goal_potential,
     max_turns,
     paper_effort,
@@ -56,6 +55,7 @@ from stressbot_gym.options.rl_options import (
     RLOptions,
     check_reward_weights,
 )
+from stressbot_gym.sim.contact_kernels import free_inputs_of
 from stressbot_gym.sim.geometry import _convex_hull_ccw
 from stressbot_gym.sim.paths import PathField
 
@@ -210,7 +210,8 @@ class CollisionAwareAction(gym.ActionWrapper, gym.utils.RecordConstructorArgs):
         _native_space(env)
         base = _base(env)
         self.mode = mode
-        self._members = base.scenario.members
+        self._members = np.asarray(base.scenario.members, dtype=bool)
+        self._nonempty = self._members.any(axis=1)
         self._turn = TWO_PI * common_radius(base.scenario.turning_radius) if mode == "turns" else 0.0
         self.last: dict[str, Any] = {}
 
@@ -219,7 +220,10 @@ class CollisionAwareAction(gym.ActionWrapper, gym.utils.RecordConstructorArgs):
         base = self.env.unwrapped
         g, u = base.check_action(action)
         cos_sin = np.stack((np.cos(base.headings), np.sin(base.headings)), axis=-1)
-        free = free_input(base.world, base.positions, cos_sin, self._members[g], u)
+        if u > 0.0 and self._nonempty[g]:
+            free = float(free_inputs_of(base.static_world, base.positions, cos_sin, self._members, [g], u)[0])
+        else:
+            free = max(u, 0.0)  # nothing drives: free_input's own answer
         applied, kept = free, free == u
         if self.mode == "turns" and free < u:
             k = math.ceil((u - free) / self._turn - 1e-12)
@@ -237,13 +241,17 @@ class CollisionAwareAction(gym.ActionWrapper, gym.utils.RecordConstructorArgs):
 
 def group_free_inputs(env: gym.Env) -> np.ndarray:
     """``(m,)``: each group's collision-free input at ``u_max`` in the current state
-    (:func:`~stressbot_gym.options.arithmetic.free_input`); a group with no member gets ``u_max``."""
+    (:func:`~stressbot_gym.options.arithmetic.free_input`, computed by the compiled
+    :func:`~stressbot_gym.sim.contact_kernels.free_inputs_of`); a group with no member gets ``u_max``."""
     base = _base(env)
     sc = base.scenario
     cos_sin = np.stack((np.cos(base.headings), np.sin(base.headings)), axis=-1)
-    return np.array(
-        [free_input(base.world, base.positions, cos_sin, members, sc.u_max) for members in sc.members]
-    )
+    members = np.asarray(sc.members, dtype=bool)
+    free = np.full(members.shape[0], float(sc.u_max))
+    groups = np.flatnonzero(members.any(axis=1))
+    if groups.size:
+        free[groups] = free_inputs_of(base.static_world, base.positions, cos_sin, members, groups, sc.u_max)
+    return free
 
 
 class CollisionFreeMask(gym.Wrapper, gym.utils.RecordConstructorArgs):

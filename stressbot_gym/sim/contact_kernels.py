@@ -32,7 +32,7 @@ from stressbot_gym.sim._sort_kernels import insertion_sort_by
 from stressbot_gym.sim.geometry import HALT_GAP, SHRINK_STEPS, SKIN, WALL, CollisionWorld
 from stressbot_gym.types import FloatArray
 
-__all__ = ["StaticWorld", "free_inputs", "static_world", "sweep_batch"]
+__all__ = ["StaticWorld", "free_inputs", "free_inputs_of", "static_world", "sweep_batch"]
 
 _MAGIC_EPSILON = 1e-5  # chipmunk_private.h MAGIC_EPSILON
 _DBL_MIN = 2.2250738585072014e-308  # CPFLOAT_MIN, added in cpvnormalize against division by zero
@@ -761,3 +761,32 @@ def free_inputs(
             else:
                 lo = mid
         out[k] = lo
+
+
+def free_inputs_of(
+    static: StaticWorld,
+    positions: FloatArray,
+    cos_sin: FloatArray,
+    members: np.ndarray,
+    groups: np.ndarray,
+    u: float,
+) -> FloatArray:
+    """:func:`free_inputs` of one swarm: ``(len(groups),)``, the collision-free input of each group
+    ``groups[k]`` (an index into ``members`` ``(m, n)``; each must have a member) driven by ``u``.
+
+    ``positions`` and ``cos_sin`` are ``(n, 2)``.  The same doubles as
+    :func:`stressbot_gym.options.arithmetic.free_input` of each group, at the compiled kernel's speed.
+    """
+    rows = np.asarray(groups, dtype=np.int64)
+    out = np.empty(rows.size)
+    free_inputs(
+        np.ascontiguousarray(positions, dtype=np.float64)[None],
+        np.ascontiguousarray(cos_sin, dtype=np.float64)[None],
+        np.ascontiguousarray(members, dtype=np.bool_),
+        np.zeros(rows.size, dtype=np.int64),
+        rows,
+        np.full(rows.size, float(u)),
+        *static,
+        out,
+    )
+    return out

@@ -549,3 +549,33 @@ def test_live_mask_options_are_validated():
     np.testing.assert_array_equal(
         env.get_wrapper_attr("action_masks")(), ego.get_wrapper_attr("action_masks")()
     )
+
+
+@pytest.mark.parametrize(
+    "rung", ["StressBot-ObstaclesEasy-v0", "StressBot-Random14-v0", "StressBot-ThreeRobots-v0"]
+)
+def test_the_single_env_free_inputs_are_free_input(rung: str) -> None:
+    # group_free_inputs and the clip run the compiled kernel; free_input (pymunk sweeps) is the reference,
+    # also for the empty group (ThreeRobots' G1) and where robots touch after wandering
+    from stressbot_gym.options.arithmetic import free_input
+
+    env = CollisionAwareAction(gym.make(rung).unwrapped)
+    base = env.unwrapped
+    sc = base.scenario
+    members = np.asarray(sc.members, dtype=bool)
+    rng = np.random.default_rng(5)
+    checked = cut = 0
+    for e in range(6):
+        base.reset(seed=e)
+        for _ in range(int(rng.integers(0, 25))):
+            base.step((int(rng.integers(sc.n_groups)), np.array([rng.uniform(0, sc.u_max)])))
+        cs = np.stack((np.cos(base.headings), np.sin(base.headings)), axis=-1)
+        want = [free_input(base.world, base.positions, cs, members[g], sc.u_max) for g in range(sc.n_groups)]
+        np.testing.assert_array_equal(group_free_inputs(env), want)
+        for g in range(sc.n_groups):
+            u = float(rng.uniform(0, sc.u_max))
+            _, applied = env.action((g, np.array([u])))
+            assert applied[0] == free_input(base.world, base.positions, cs, members[g], u)
+            checked += 1
+            cut += applied[0] < u
+    assert checked and cut  # some inputs really were cut
