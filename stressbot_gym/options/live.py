@@ -285,11 +285,6 @@ def _free(
     K, G = P.shape[0], members.shape[0]
     row_env = np.repeat(np.arange(K, dtype=np.int64), G)
     row_group = np.tile(np.arange(G, dtype=np.int64), K)
-    got = np.empty(row_env.size)
-    w, h, r, boxes, C, V, Nrm, S = static
-    fn = contact_kernels.free_inputs if jit else contact_kernels.free_inputs.py_func
-    fn(
-        P, cs, np.ascontiguousarray(members), row_env, row_group, np.full(row_env.size, float(u)),
-        w, h, r, boxes, C, V, Nrm, S, got,
-    )  # fmt: skip
+    u_rows = np.full(row_env.size, float(u))
+    got = contact_kernels.free_inputs_of(static, P, cs, members, row_env, row_group, u_rows, jit)
     return got.reshape(K, G)

@@ -167,8 +167,7 @@ class StressBotRLVectorEnv(StressBotVectorEnv):
         self._encoder = _find(stack, EgocentricObservation)
         self._masker = _find(stack, CollisionFreeMask)
         self._clip = opts.collision_aware == "clip"
-        world = self._template.world
-        self._static = contact_kernels.static_world(world)
+        self._static = self._template.static_world
         members = np.asarray(self.scenario.members, dtype=bool)
         self._members = members
         self._nonempty = np.flatnonzero(members.any(axis=1))
@@ -264,14 +263,9 @@ class StressBotRLVectorEnv(StressBotVectorEnv):
         return cs
 
     def _free_inputs(self, row_env: IntArray, row_group: IntArray, u: FloatArray) -> FloatArray:
-        out = np.empty(row_env.size)
-        w, h, r, boxes, C, V, Nrm, S = self._static
-        fn = contact_kernels.free_inputs if self._jit else contact_kernels.free_inputs.py_func
-        fn(
-            self.sim.positions, self._cos_sin(), self._members, row_env.astype(np.int64),
-            row_group.astype(np.int64), u.astype(np.float64), w, h, r, boxes, C, V, Nrm, S, out,
-        )  # fmt: skip
-        return out
+        return contact_kernels.free_inputs_of(
+            self._static, self.sim.positions, self._cos_sin(), self._members, row_env, row_group, u, self._jit
+        )
 
     @property
     def _jit(self) -> bool:

@@ -211,7 +211,6 @@ class CollisionAwareAction(gym.ActionWrapper, gym.utils.RecordConstructorArgs):
         base = _base(env)
         self.mode = mode
         self._members = np.asarray(base.scenario.members, dtype=bool)
-        self._nonempty = self._members.any(axis=1)
         self._turn = TWO_PI * common_radius(base.scenario.turning_radius) if mode == "turns" else 0.0
         self.last: dict[str, Any] = {}
 
@@ -220,10 +219,9 @@ class CollisionAwareAction(gym.ActionWrapper, gym.utils.RecordConstructorArgs):
         base = self.env.unwrapped
         g, u = base.check_action(action)
         cos_sin = np.stack((np.cos(base.headings), np.sin(base.headings)), axis=-1)
-        if u > 0.0 and self._nonempty[g]:
-            free = float(free_inputs_of(base.static_world, base.positions, cos_sin, self._members, [g], u)[0])
-        else:
-            free = max(u, 0.0)  # nothing drives: free_input's own answer
+        query = ([0], [g], [u])  # one swarm, one group: the batched option env's query for one row
+        P, cs = base.positions[None], cos_sin[None]
+        free = float(free_inputs_of(base.static_world, P, cs, self._members, *query)[0])
         applied, kept = free, free == u
         if self.mode == "turns" and free < u:
             k = math.ceil((u - free) / self._turn - 1e-12)
@@ -250,7 +248,8 @@ def group_free_inputs(env: gym.Env) -> np.ndarray:
     free = np.full(members.shape[0], float(sc.u_max))
     groups = np.flatnonzero(members.any(axis=1))
     if groups.size:
-        free[groups] = free_inputs_of(base.static_world, base.positions, cos_sin, members, groups, sc.u_max)
+        rows = (np.zeros(groups.size), groups, np.full(groups.size, sc.u_max))
+        free[groups] = free_inputs_of(base.static_world, base.positions[None], cos_sin[None], members, *rows)
     return free
 
 
@@ -294,10 +293,8 @@ class CollisionFreeMask(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self._u = np.array([float(np.asarray(u).reshape(())) for _, u in decoded])
         self.lookahead = lookahead
         if lookahead is not None:
-            from stressbot_gym.sim.contact_kernels import static_world
-
             sc = base.scenario
-            self._static = static_world(base.world)
+            self._static = base.static_world
             self._members = np.asarray(sc.members, dtype=bool)
             self._radius = np.broadcast_to(np.asarray(sc.turning_radius, dtype=np.float64), (sc.n_robots,))
             positive = self._u[self._u > 0.0]

@@ -765,27 +765,27 @@ def free_inputs(
 
 def free_inputs_of(
     static: StaticWorld,
-    positions: FloatArray,
+    P: FloatArray,
     cos_sin: FloatArray,
     members: np.ndarray,
-    groups: np.ndarray,
-    u: float,
+    row_env: np.ndarray,
+    row_group: np.ndarray,
+    u: FloatArray,
+    jit: bool = True,
 ) -> FloatArray:
-    """:func:`free_inputs` of one swarm: ``(len(groups),)``, the collision-free input of each group
-    ``groups[k]`` (an index into ``members`` ``(m, n)``; each must have a member) driven by ``u``.
-
-    ``positions`` and ``cos_sin`` are ``(n, 2)``.  The same doubles as
-    :func:`stressbot_gym.options.arithmetic.free_input` of each group, at the compiled kernel's speed.
-    """
-    rows = np.asarray(groups, dtype=np.int64)
-    out = np.empty(rows.size)
-    free_inputs(
-        np.ascontiguousarray(positions, dtype=np.float64)[None],
-        np.ascontiguousarray(cos_sin, dtype=np.float64)[None],
+    """:func:`free_inputs` of the queries ``(row_env[k], row_group[k], u[k])`` in the swarms ``P``,
+    ``cos_sin`` ``(N, n, 2)`` of one static world: the ``(R,)`` collision-free inputs, the same doubles
+    as :func:`stressbot_gym.options.arithmetic.free_input`.  ``jit=False`` runs the pure-Python kernel
+    (the reference path)."""
+    out = np.empty(len(row_env))
+    fn = free_inputs if jit else free_inputs.py_func
+    fn(
+        np.ascontiguousarray(P, dtype=np.float64),
+        np.ascontiguousarray(cos_sin, dtype=np.float64),
         np.ascontiguousarray(members, dtype=np.bool_),
-        np.zeros(rows.size, dtype=np.int64),
-        rows,
-        np.full(rows.size, float(u)),
+        np.asarray(row_env, dtype=np.int64),
+        np.asarray(row_group, dtype=np.int64),
+        np.asarray(u, dtype=np.float64),
         *static,
         out,
     )
