@@ -732,13 +732,9 @@ class DirLock:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
             try:
-                holder = os.read(fd, 64).decode(errors="replace").strip() or "?"
+                raise self._in_use(fd) from None
             finally:
                 os.close(fd)
-            raise OutputDirError(
-                f"{str(self.path)!r} is in use by another run (pid {limits.short_repr(holder)}); "
-                "wait for it to finish"
-            ) from None
         os.ftruncate(fd, 0)
         os.write(fd, f"{os.getpid()}\n".encode())
         self._fd = fd
@@ -756,14 +752,17 @@ class DirLock:
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except BlockingIOError:
-                holder = os.read(fd, 64).decode(errors="replace").strip() or "?"
-                raise OutputDirError(
-                    f"{str(self.path)!r} is in use by another run (pid {limits.short_repr(holder)}); "
-                    "wait for it to finish"
-                ) from None
+                raise self._in_use(fd) from None
             fcntl.flock(fd, fcntl.LOCK_UN)
         finally:
             os.close(fd)
+
+    def _in_use(self, fd: int) -> OutputDirError:
+        holder = os.read(fd, 64).decode(errors="replace").strip() or "?"
+        return OutputDirError(
+            f"{str(self.path)!r} is in use by another run (pid {limits.short_repr(holder)}); "
+            "wait for it to finish"
+        )
 
     def release(self) -> None:
         if self._fd is not None:

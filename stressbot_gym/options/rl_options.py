@@ -29,6 +29,7 @@ import numpy as np
 from stressbot_gym.envs.adapters import ADAPTERS, DEFAULT_N_BINS
 from stressbot_gym.fields import option
 from stressbot_gym.options.features import ARENA, SCALES, check_scale
+from stressbot_gym.usage import did_you_mean
 
 __all__ = [
     "ACTIONS",
@@ -103,7 +104,8 @@ def check_reward_weights(weights: Mapping[str, float]) -> dict[str, float]:
     for key, value in weights.items():
         if key not in REWARD_KEYS:
             raise ValueError(
-                f"unknown reward key {key!r}{_hint(key, REWARD_KEYS)}; the keys are {', '.join(REWARD_KEYS)}"
+                f"unknown reward key {key!r}{did_you_mean(key, REWARD_KEYS)}; "
+                f"the keys are {', '.join(REWARD_KEYS)}"
             )
         if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
             raise ValueError(f"reward {key} must be a finite number, got {value!r}")
@@ -114,13 +116,6 @@ def check_reward_weights(weights: Mapping[str, float]) -> dict[str, float]:
             f"unit={weights.get('unit')!r}"
         )
     return out
-
-
-def _hint(word: Any, options: Any) -> str:
-    # the command-line tools' did-you-mean, loaded only for an error (import stressbot_gym reads this)
-    from stressbot_gym.usage import did_you_mean
-
-    return did_you_mean(word, options)
 
 
 def _positive_int(name: str, value: Any, what: str, integral: bool = False) -> int:
@@ -211,7 +206,7 @@ class RLOptions:
         if not isinstance(self.action, str) or self.action not in ACTIONS:
             raise ValueError(
                 f"action must be one of {', '.join(ACTIONS)}; got {self.action!r}"
-                f"{_hint(self.action, ACTIONS)}"
+                f"{did_you_mean(self.action, ACTIONS)}"
             )
         aware = self.collision_aware
         if aware is not None and (not isinstance(aware, str) or aware not in COLLISION_AWARE_MODES):
@@ -289,7 +284,7 @@ class RLOptions:
         for key in kwargs:
             if key not in names:
                 raise TypeError(
-                    f"RLOptions got an unexpected keyword argument {key!r}{_hint(key, names)}; "
+                    f"RLOptions got an unexpected keyword argument {key!r}{did_you_mean(key, names)}; "
                     f"the options are {', '.join(names)}"
                 )
         return dataclasses.replace(base or cls(), **kwargs)
