@@ -59,20 +59,16 @@ def test_every_public_module_is_in_the_api_reference():
     assert not missing, f"add these modules to docs/api/: {sorted(missing)}"
 
 
-def test_the_api_pages_are_what_the_generator_writes():
-    # scripts/api_pages.py writes the module sections of docs/api/ from the package tree
+@pytest.mark.parametrize(
+    "script",
+    [
+        "api_pages.py",  # the module sections of docs/api/, from the package tree
+        "options_tables.py",  # each <!-- options-table MODULE.CLASS --> block, from the class's fields
+    ],
+)
+def test_the_generated_docs_are_current(script):
     proc = subprocess.run(
-        [sys.executable, str(ROOT / "scripts" / "api_pages.py"), "--check"], capture_output=True, text=True
-    )
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-
-
-def test_the_options_tables_are_what_the_fields_make():
-    # scripts/options_tables.py refills each <!-- options-table MODULE.CLASS --> block of docs/*.md
-    proc = subprocess.run(
-        [sys.executable, str(ROOT / "scripts" / "options_tables.py"), "--check"],
-        capture_output=True,
-        text=True,
+        [sys.executable, str(ROOT / "scripts" / script), "--check"], capture_output=True, text=True
     )
     assert proc.returncode == 0, proc.stdout + proc.stderr
 

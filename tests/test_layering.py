@@ -31,19 +31,23 @@ def _modules(folder: Path) -> list[Path]:
     return sorted(p for p in folder.rglob("*.py") if "__pycache__" not in p.parts)
 
 
-def _imports(path: Path) -> set[str]:
-    """Every module ``path`` imports, at any depth of its code (absolute names)."""
-    tree = ast.parse(path.read_text(), filename=str(path))
-    out: set[str] = set()
-    for node in ast.walk(tree):
+def _import_statements(path: Path) -> list[tuple[str, tuple[str, ...]]]:
+    """``(module, names)`` of every import in ``path``, at any depth of its code: ``import m`` is
+    ``("m", ())``, ``from m import a, b`` is ``("m", ("a", "b"))``."""
+    out: list[tuple[str, tuple[str, ...]]] = []
+    for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
         if isinstance(node, ast.Import):
-            out.update(a.name for a in node.names)
+            out.extend((a.name, ()) for a in node.names)
         elif isinstance(node, ast.ImportFrom):
             assert node.level == 0, f"{path}: relative import; use absolute imports"
             if node.module is not None:
-                out.add(node.module)
-                out.update(f"{node.module}.{a.name}" for a in node.names)
+                out.append((node.module, tuple(a.name for a in node.names)))
     return out
+
+
+def _imports(path: Path) -> set[str]:
+    """Every module ``path`` imports (absolute names; ``from m import a`` gives ``m`` and ``m.a``)."""
+    return {name for m, names in _import_statements(path) for name in (m, *(f"{m}.{a}" for a in names))}
 
 
 def _hits(path: Path, banned: tuple[str, ...]) -> list[str]:
@@ -281,13 +285,10 @@ def _resolve(target: str) -> str | None:
 def _edges(path: Path) -> set[str]:
     """The package modules ``path`` imports; ``from pkg import mod`` names ``pkg.mod``, not ``pkg``."""
     targets: set[str] = set()
-    for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
-        if isinstance(node, ast.Import):
-            targets.update(a.name for a in node.names)
-        elif isinstance(node, ast.ImportFrom) and node.module:
-            for a in node.names:
-                sub = f"{node.module}.{a.name}"
-                targets.add(sub if sub in MODULES else node.module)
+    for m, names in _import_statements(path):
+        if not names:
+            targets.add(m)
+        targets.update(f"{m}.{a}" if f"{m}.{a}" in MODULES else m for a in names)
     return {m for m in (_resolve(t) for t in targets if t.startswith("stressbot_gym")) if m}
 
 
