@@ -9,11 +9,13 @@
 Per rung (``--rungs``: ids, or ``ladder`` / ``paper`` for the registration's families, default
 ``ladder``; ``--paper`` adds ``paper``) the policies are the baselines (``--baselines``, default NC-CA,
 re-planning NC and random), the rung's shipped model (``default-model``, resolved per env as
-``evaluate.py`` does; :func:`stressbot_gym.agents.registry.default_model`) and, when present, the
+``evaluate.py`` does; :func:`stressbot_gym.agents.registry.default_model`), the shipped generalist
+(``generalist``, one model for every rung; its scores are recorded per rung) and, when present, the
 per-training-seed
 runs of train.py: ``runs/train/<algo>_<id>_s<seed>/model.zip``, the final model, as ``train.py --seeds``'s
 summary evaluates it (``--run-model best_model`` for the one its periodic evaluation picked), for the
-shipped model's ``<algo>_<id>`` and for ``maskable_ppo`` on each of the rung's RL option ids,
+shipped model's ``<algo>_<id>``, for ``maskable_ppo`` on each of the rung's RL option ids and for the
+generalist's runs on every mixture id (``maskable_ppo_StressBot-SmallSwarms-Generalist-v0_s<seed>``),
 ``--seeds`` choosing the training seeds (default: every one found).  Per-seed figures are summarised as
 the mean and the 95 % Student t interval over the seeds.  Every policy plays episodes
 ``reset(seed=seed + i)``, ``i < --episodes`` (held out: training uses seeds from 100000, its periodic
@@ -54,7 +56,7 @@ from stressbot_gym.agents.registry import REGISTRY, NoShippedModelError
 from stressbot_gym.evaluation import comparison as ev
 from stressbot_gym.evaluation.stats import summarize, t_mean_half_width
 from stressbot_gym.io import read_json
-from stressbot_gym.registration import RL_OPTIONS, SPECS, rl_option_id
+from stressbot_gym.registration import MIXTURES, RL_OPTIONS, SPECS, rl_option_id
 from stressbot_gym.usage import UsageError, report_usage_error
 
 ROOT = harness.ROOT
@@ -125,6 +127,7 @@ def learned(
     except NoShippedModelError:
         shipped = None
     families = [f"{LEARNER}_{rl_option_id(rung, option)}" for option in RL_OPTIONS]
+    families += [f"{LEARNER}_{mix}" for mix in MIXTURES]  # the generalist's runs play every rung
     if shipped is not None and model_family(shipped) not in families:
         families.insert(0, model_family(shipped))
     runs = {fam: seed_runs(fam, runs_dir, seeds, run_model) for fam in families}
@@ -209,6 +212,11 @@ def summarise_rung(rung: str, rows: list[dict], labels: dict[str, str], shipped:
     if shipped is not None:
         out.append({"rung": rung, "policy": f"{shipped.name} (shipped)", "kind": "shipped", "seeds": "",
                     **_metrics(rows, labels[str(shipped)], reference)})  # fmt: skip
+    general = str(registry.GENERALIST_MODEL)
+    if general in labels:
+        out.append({"rung": rung, "policy": f"{registry.GENERALIST_MODEL.name} (shipped generalist)",
+                    "kind": "generalist", "seeds": "",
+                    **_metrics(rows, labels[general], reference)})  # fmt: skip
     for fam, found in runs.items():
         per_seed = [_metrics(rows, labels[str(f)], reference) for _, f in found]
         row: dict[str, Any] = {"rung": rung, "policy": f"{fam} (per training seed)", "kind": "seeds",
@@ -278,7 +286,7 @@ def record_scores(
     the entries of models no longer shipped beside it are dropped."""
     scores = read_json(path, "scores") if path.is_file() else {}
     scores = {name: entry for name, entry in scores.items() if (shipped.parent / name).is_file()}
-    scores[shipped.name] = {
+    entry = {
         "env_id": rung,
         "success_rate": row["success"],
         "collisions_mean": row["collisions"],
@@ -288,6 +296,15 @@ def record_scores(
         "sha256": sha256(shipped),
         "command": f"python -m benchmarks.ladder --rungs {rung} --episodes {args.episodes}",
     }
+    if row["kind"] == "generalist":  # one file, a score per rung it played
+        old = scores.get(shipped.name) or {}
+        rungs = old.get("rungs", {}) if old.get("sha256") == entry["sha256"] else {}
+        scores[shipped.name] = {
+            "sha256": entry["sha256"],
+            "rungs": dict(sorted({**rungs, rung: entry}.items())),
+        }
+    else:
+        scores[shipped.name] = entry
     harness.write_json(path, dict(sorted(scores.items())))
 
 
@@ -366,6 +383,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             shipped, runs = (None, {}) if args.no_learned else learned(rung, Path(args.runs_dir), args.seeds,
                                                                        args.run_model)  # fmt: skip
             specs = [*args.baselines, *([str(shipped)] if shipped else [])]
+            if not args.no_learned and registry.GENERALIST_MODEL.is_file():
+                specs.append(str(registry.GENERALIST_MODEL))
             specs += [str(f) for found in runs.values() for _, f in found]
             print(
                 f"{rung}: {', '.join(Path(s).stem if s.endswith('.zip') else s for s in specs)}", flush=True
@@ -381,6 +400,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             for row in rung_rows:
                 if row["kind"] == "shipped" and shipped is not None:
                     record_scores(Path(args.scores), rung, shipped, row, args)
+                elif row["kind"] == "generalist":
+                    record_scores(Path(args.scores), rung, registry.GENERALIST_MODEL, row, args)
     except UsageError as e:
         return report_usage_error("ladder.py", e)
     except KeyboardInterrupt:

@@ -5,7 +5,9 @@
 #     recorded in stressbot_gym/models/scores.json for that very file, checked by its sha256), NC-CA beside it,
 #     RUN_EPISODES (default 30) held-out episodes; skipped when that rung is the default one;
 #  3. the paper-scenario comparison: NC-CA and NC on the paper's Random5, ObstaclesA/B and Paper6,
-#     PAPER_EPISODES (default 3) episodes each, so the whole job stays a few minutes.
+#     PAPER_EPISODES (default 3) episodes each, so the whole job stays a few minutes;
+#  4. when the generalist is shipped (stressbot_gym/models/maskable_ppo_generalist.zip): it and NC-CA on
+#     StressBot-Random14Easy-v0, a swarm size it never trained on, GENERALIST_EPISODES (default 3) episodes.
 # With arguments only step 1 runs, as evaluate.py "$@".
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -29,3 +31,9 @@ echo
 echo "run.sh: the paper's scenarios, NC-CA vs NC (${PAPER_EPISODES:-3} episodes each)"
 .venv/bin/python -m benchmarks.ladder --rungs paper --baselines ncca nc --no-learned \
   --episodes "${PAPER_EPISODES:-3}" --out results/run_paper
+if [ -f stressbot_gym/models/maskable_ppo_generalist.zip ]; then
+  echo
+  echo "run.sh: the generalist (trained on 2-6 robots) and NC-CA on 14 robots (${GENERALIST_EPISODES:-3} episodes)"
+  .venv/bin/python evaluate.py --env StressBot-Random14Easy-v0 --policies generalist ncca \
+    --episodes "${GENERALIST_EPISODES:-3}"
+fi

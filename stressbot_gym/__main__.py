@@ -12,7 +12,7 @@ import sys
 from collections.abc import Sequence
 
 from stressbot_gym import __version__
-from stressbot_gym.registration import SPECS, adapter_ids, rl_option_ids
+from stressbot_gym.registration import SPECS, adapter_ids, mixture_ids, rl_option_ids
 
 FAMILIES = {
     "paper": "the paper's scenarios",
@@ -36,8 +36,9 @@ def overview() -> str:
         lines += [f"  {s.id:<34} {s.description}" for s in specs]
         lines.append("")
     lines.append(
-        f"plus {len(adapter_ids())} adapter ids (actions SB3 accepts) and {len(rl_option_ids())} RL option "
-        "ids (python -m stressbot_gym --ids lists them all)"
+        f"plus {len(adapter_ids())} adapter ids (actions SB3 accepts), {len(rl_option_ids())} RL option "
+        f"ids and {len(mixture_ids())} mixture id(s) for the generalist (python -m stressbot_gym --ids "
+        "lists them all)"
     )
     lines += ["", "tools (each has --help; in a checkout also python train.py / python evaluate.py):"]
     lines += [f"  {name:<20} {what}" for name, what in TOOLS]
@@ -55,7 +56,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--version", action="version", version=f"stressbot-gym {__version__}")
     args = p.parse_args(argv)
     if args.ids:
-        print("\n".join([*(s.id for s in SPECS), *adapter_ids(), *rl_option_ids()]))
+        print("\n".join([*(s.id for s in SPECS), *adapter_ids(), *rl_option_ids(), *mixture_ids()]))
     else:
         print(overview())
     return 0

@@ -198,6 +198,23 @@ def algo_class(name: str) -> type:
     return getattr(sb3, key.upper())
 
 
+EXTRA_POLICIES: dict[str, dict[str, str]] = {"maskable_ppo": {"GeneralistPolicy": "GeneralistPolicy"}}
+"""Policy aliases beyond SB3's own, per algorithm: alias -> class name in :mod:`stressbot_gym.networks`
+(the only module such a name is looked up in)."""
+
+
+def policy_aliases(algo: str) -> dict[str, type]:
+    """Every policy alias a model file (and ``train.py``'s ``policy`` hyperparameter) may name for
+    ``algo``: SB3's ``policy_aliases`` and :data:`EXTRA_POLICIES` (``"GeneralistPolicy"``)."""
+    aliases = dict(algo_class(algo).policy_aliases)
+    extra = EXTRA_POLICIES.get(str(algo).lower(), {})
+    if extra:
+        from stressbot_gym import networks
+
+        aliases.update({alias: getattr(networks, name) for alias, name in extra.items()})
+    return aliases
+
+
 # --------------------------------------------------------------------------- data encodings
 def _allowed_classes() -> dict[str, type]:
     """The classes a model file may name (by ``module.Name``); nothing else is ever looked up."""
@@ -476,10 +493,21 @@ def vecnormalize_from_json(d: dict[str, Any]) -> Any:
 
 # --------------------------------------------------------------------------- saving
 def _policy_alias(model: Any) -> str:
-    for alias, cls in type(model).policy_aliases.items():
+    algo = next((name for name in ALGOS if type(model) is _algo_or_none(name)), None)
+    aliases = policy_aliases(algo) if algo is not None else type(model).policy_aliases
+    for alias, cls in aliases.items():
         if cls is model.policy_class:
             return alias
-    raise ValueError(f"cannot save policy class {model.policy_class!r} as data (use MlpPolicy/CnnPolicy)")
+    raise ValueError(
+        f"cannot save policy class {model.policy_class!r} as data (use {', '.join(aliases) or 'MlpPolicy'})"
+    )
+
+
+def _algo_or_none(name: str) -> type | None:
+    try:
+        return algo_class(name)
+    except ValueError:  # sb3-contrib missing: no model of its algorithms exists to save
+        return None
 
 
 def _sb3_section(model: Any, data: dict[str, Any]) -> dict[str, Any]:
@@ -1041,6 +1069,10 @@ def _check_sizes(data: dict[str, Any], kwargs: dict[str, Any], mf: ModelFile) ->
     # Each critic is a network of its own, and an extractor's width is a layer the net_arch omits.
     if _is_int(kwargs.get("n_critics")):
         check_limit(kwargs["n_critics"], N_CRITICS, f"n_critics of {where}", "N_CRITICS")
+    if "embed_dim" in kwargs:  # the generalist's width (networks.SwarmNet): every hidden layer is this wide
+        if not _is_int(kwargs["embed_dim"]) or kwargs["embed_dim"] < 1:
+            raise BadModelError(f"{where}: policy_kwargs embed_dim is {short_repr(kwargs['embed_dim'])}")
+        check_limit(kwargs["embed_dim"], NET_WIDTH, f"policy_kwargs embed_dim of {where}", "NET_WIDTH")
     extractor = kwargs.get("features_extractor_kwargs")
     for key, value in extractor.items() if isinstance(extractor, dict) else ():
         if _is_int(value):
@@ -1091,12 +1123,13 @@ def _build_safe(mf: ModelFile, device: str) -> tuple[Any, Any]:
     sec = mf.metadata["sb3"]
     cls = algo_class(mf.algo)
     policy = sec.get("policy")
-    if not isinstance(policy, str) or policy not in cls.policy_aliases:
+    aliases = policy_aliases(mf.algo)
+    if not isinstance(policy, str) or policy not in aliases:
         raise BadModelError(
             f"{where}: unknown policy {short_repr(policy)} for {mf.algo.upper()}; expected one of "
-            f"{', '.join(cls.policy_aliases)}"
+            f"{', '.join(aliases)}"
         )
-    model = cls(policy=policy, env=None, device=device, _init_setup_model=False)
+    model = cls(policy=aliases[policy], env=None, device=device, _init_setup_model=False)
     _check_data_keys(model, mf.data, mf)
     raw_kwargs = _expect(sec.get("policy_kwargs") or {}, dict, "policy_kwargs", "a JSON object", mf)
     policy_kwargs = _decode_kwargs(raw_kwargs, "policy_kwargs")

@@ -35,6 +35,7 @@ rl-zoo3's ``--gym-packages stressbot_gym`` simply imports the package).
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -44,7 +45,13 @@ import numpy as np
 
 from stressbot_gym.envs import ADAPTED_ENTRY_POINT, ENTRY_POINT, VECTOR_ENTRY_POINT
 from stressbot_gym.envs.adapters import ID_SUFFIXES
-from stressbot_gym.options.rl_options import RL_ENTRY_POINT, RL_PRESETS, RL_VECTOR_ENTRY_POINT, RLOptions
+from stressbot_gym.options.rl_options import (
+    GENERALIST,
+    RL_ENTRY_POINT,
+    RL_PRESETS,
+    RL_VECTOR_ENTRY_POINT,
+    RLOptions,
+)
 from stressbot_gym.scenarios import OBSTACLES_A, OBSTACLES_B, PAPER6, RANDOM5
 from stressbot_gym.sim.constants import TURNING_RADIUS, U_MAX
 from stressbot_gym.sim.groups import min_groups
@@ -261,8 +268,73 @@ def _register(
     )
 
 
+MIXTURE_ENTRY_POINT = "stressbot_gym.options.mixture:make_mixture_env"
+"""``gym.make`` entry point of the mixture ids (:class:`stressbot_gym.options.mixture.RungMixture`)."""
+
+
+def _random_easy(n_robots: int, n_groups: int, max_episode_steps: int) -> tuple[str, dict[str, Any]]:
+    # Random5Easy grown or shrunk to n robots at its density (arena side sqrt(80 n)).
+    side = float(np.sqrt(80.0 * n_robots))
+    over = {"n_robots": n_robots, "n_groups": n_groups, "arena_size": (side, side)}
+    return "StressBot-Random5Easy-v0", {**over, "max_episode_steps": max_episode_steps}
+
+
+@dataclass(frozen=True)
+class MixtureSpec:
+    """One registered mixture id (:class:`~stressbot_gym.options.mixture.RungMixture`): the rungs an
+    episode is drawn from, how often each, and the RL options they are all wrapped in.
+
+    Attributes:
+        id: the gymnasium id.
+        rungs: ``(native id, scenario overrides)`` pairs; each keeps its own time limit.
+        weights: relative frequency of each rung.
+        options: the RL options (they must give every rung the same spaces).
+        evaluate_on: the native id a model trained on the mixture is evaluated on where one id is
+            needed (``train.py --seeds``' held-out sweep, the run's ``env_id``).
+        description: what it is for, in one line.
+    """
+
+    id: str
+    rungs: tuple[tuple[str, Mapping[str, Any]], ...]
+    weights: tuple[float, ...]
+    options: RLOptions
+    evaluate_on: str
+    description: str = ""
+
+
+MIXTURES: dict[str, MixtureSpec] = {
+    m.id: m
+    for m in (
+        MixtureSpec(
+            "StressBot-SmallSwarms-Generalist-v0",
+            (
+                ("StressBot-TwoRobots-v0", {}),
+                ("StressBot-ThreeRobots-v0", {}),
+                _random_easy(4, 3, 200),
+                ("StressBot-Random5Easy-v0", {}),
+                _random_easy(6, 3, 250),
+                _random_easy(6, 4, 250),
+                ("StressBot-ObstaclesEasy-v0", {}),
+            ),
+            (1.0, 2.0, 2.0, 3.0, 2.0, 2.0, 3.0),
+            dataclasses.replace(GENERALIST, pad_robots=6),
+            "StressBot-Random5Easy-v0",
+            "the generalist's training swarms: 2 to 6 robots, 2 to 4 groups, with and without obstacles",
+        ),
+    )
+}
+"""Mixture id -> its :class:`MixtureSpec`: envs whose episodes are drawn from several rungs, for the
+size-agnostic generalist (docs/generalist.md); no time limit of their own (each rung keeps its own)."""
+
+
+def mixture_ids() -> list[str]:
+    """Every mixture id this package registers (see :data:`MIXTURES`)."""
+    return list(MIXTURES)
+
+
 def register_envs() -> None:
-    """Register every id of :data:`SPECS` with its adapter and RL option ids; again, a no-op."""
+    """Register every id of :data:`SPECS` with its adapter and RL option ids, and the mixture ids;
+    again, a no-op."""
     for spec in SPECS:
         _register(spec.id, spec, ENTRY_POINT, {})
     for env_id, (base, adapter) in ADAPTED.items():
@@ -271,6 +343,11 @@ def register_envs() -> None:
         # make_rl_env builds the native id itself (its time limit inside); ours is the same limit.
         options = {"env_id": base, **RL_OPTIONS[option].kwargs()}
         _register(env_id, SPEC_BY_ID[base], RL_ENTRY_POINT, options, RL_VECTOR_ENTRY_POINT)
+    for mix in MIXTURES.values():
+        if mix.id not in gym.registry:
+            rungs = [(rid, dict(over)) for rid, over in mix.rungs]
+            kwargs = {"rungs": rungs, "weights": list(mix.weights), **mix.options.kwargs()}
+            gym.register(id=mix.id, entry_point=MIXTURE_ENTRY_POINT, kwargs=kwargs, max_episode_steps=None)
 
 
 def registered_ids() -> list[str]:

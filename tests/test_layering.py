@@ -238,6 +238,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("io",),
     ("usage",),
     ("fields",),
+    ("networks",),
     ("model_files",),
     ("sim",),
     ("planning",),

@@ -8,12 +8,13 @@ import sys
 
 import stressbot_gym
 from stressbot_gym import __main__ as cli
-from stressbot_gym.registration import adapter_ids, registered_ids, rl_option_ids
+from stressbot_gym.registration import adapter_ids, mixture_ids, registered_ids, rl_option_ids
 
 
 def test_ids_lists_every_registered_id(capsys):
     assert cli.main(["--ids"]) == 0
-    assert capsys.readouterr().out.split() == [*registered_ids(), *adapter_ids(), *rl_option_ids()]
+    listed = capsys.readouterr().out.split()
+    assert listed == [*registered_ids(), *adapter_ids(), *rl_option_ids(), *mixture_ids()]
 
 
 def test_the_overview_names_every_native_id_and_the_tools(capsys):

@@ -29,6 +29,9 @@
    * - ``default-model``
      - the evaluated env's shipped model, :func:`default_model`
      - ``SB3Policy``
+   * - ``generalist``
+     - the shipped size-agnostic model (:data:`GENERALIST_MODEL`), on any swarm of <= 8 groups
+     - ``SB3Policy`` (``GeneralistPolicy``)
    * - ``PATH.zip``
      - a model file (rl-zoo3 / legacy: ``trust_model``)
      - ``sb3_policy.SB3Policy``
@@ -75,6 +78,9 @@ DEFAULT_MODEL = MODELS_DIR / "maskable_ppo_StressBot-TwoRobots-EgoSafe-v0.zip"
 the plain-PPO reference (:data:`PPO_MODEL`)."""
 PPO_MODEL = MODELS_DIR / "ppo_StressBot-TwoRobots-v0.zip"
 """The shipped model of ``python train.py`` on its defaults (PPO on ``StressBot-TwoRobots-Discrete-v0``)."""
+GENERALIST_MODEL = MODELS_DIR / "maskable_ppo_generalist.zip"
+"""The shipped generalist (``generalist``): one :class:`~stressbot_gym.networks.GeneralistPolicy` for every
+swarm size, trained on ``StressBot-SmallSwarms-Generalist-v0`` (docs/generalist.md)."""
 DEFAULT_MODEL_ALGOS: tuple[str, ...] = ("maskable_ppo", "ppo", "a2c", "dqn", "sac", "td3")
 """The order in which :func:`default_model` tries algorithms for one env id."""
 
@@ -140,7 +146,7 @@ SCRIPTED: dict[str, tuple[str, str]] = {
 }
 """Name -> (module, class) of the scripted policies, imported on first use."""
 
-NAMES: tuple[str, ...] = (*SCRIPTED, "default-model")
+NAMES: tuple[str, ...] = (*SCRIPTED, "default-model", "generalist")
 
 
 def is_model_path(spec: str) -> bool:
@@ -159,6 +165,13 @@ def resolve(spec: str, env_id: str | None = None) -> str:
     s = str(spec)
     if s == "default-model":
         s = str(DEFAULT_MODEL if env_id is None else default_model(env_id))
+    if s == "generalist":
+        if not GENERALIST_MODEL.is_file():
+            raise NoShippedModelError(
+                f"the generalist is not shipped ({MODELS_DIR.name}/{GENERALIST_MODEL.name} is missing); "
+                "train one (docs/generalist.md) and pass its model .zip path instead"
+            )
+        s = str(GENERALIST_MODEL)
     if is_model_path(s):
         if not Path(s).is_file():
             raise FileNotFoundError(f"model file {s!r} does not exist")

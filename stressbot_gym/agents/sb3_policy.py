@@ -53,7 +53,7 @@ from stressbot_gym.model_files import (
     save_model,
 )
 from stressbot_gym.options.wrappers import wrap_rl_env
-from stressbot_gym.registration import ADAPTED, RL_OPTION_IDS, RL_OPTIONS, native_id
+from stressbot_gym.registration import ADAPTED, MIXTURES, RL_OPTION_IDS, RL_OPTIONS, native_id
 from stressbot_gym.types import Action
 
 __all__ = [  # the model-file names re-exported for older imports; they live in model_files
@@ -133,7 +133,9 @@ class SB3Policy(Policy):
         checked = inspect_model(self.path, trust_model=trust_model)
         self.metadata = {**checked.metadata, "algo": checked.algo}
         self.algo = checked.algo
-        mismatch = self._env_mismatch(env)
+        # A generalist (networks.GeneralistPolicy) plays any swarm: its own rows, not its training shape.
+        self.generalist = (self.metadata.get("sb3") or {}).get("policy") == "GeneralistPolicy"
+        mismatch = None if self.generalist else self._env_mismatch(env)
         if mismatch is not None and not allow_env_mismatch:
             raise ValueError(
                 f"model {str(self.path)!r} was trained for another env: {mismatch}; pass "
@@ -185,9 +187,35 @@ class SB3Policy(Policy):
             return f"trained on {trained}, and is {used}"
         return None
 
+    def _generalist_stack(self, env: Any) -> gym.Wrapper:
+        """The generalist's options around ``env``, its rows padded to exactly the env's robots."""
+        trained = self.metadata.get("train_env_id")
+        if trained not in MIXTURES:
+            raise ValueError(
+                f"model {str(self.path)!r} is a generalist trained on {trained}, which is not a registered "
+                f"mixture id ({', '.join(MIXTURES)}): its options are unknown"
+            )
+        base = env.unwrapped
+        scenario = getattr(base, "scenario", None)
+        if scenario is None:
+            raise ValueError(f"the generalist plays StressBot envs, got {type(base).__name__}")
+        options = MIXTURES[trained].options
+        groups = options.pad_groups or 0
+        if scenario.n_groups > groups:
+            raise ValueError(
+                f"the generalist {str(self.path)!r} plays swarms of at most {groups} groups; this env has "
+                f"{scenario.n_groups}"
+            )
+        try:
+            return wrap_rl_env(env, options, pad_robots=scenario.n_robots)
+        except (TypeError, ValueError) as e:
+            raise ValueError(f"the generalist {str(self.path)!r} cannot play this env ({e})") from None
+
     def _option_stack(self, env: Any) -> gym.Wrapper | None:
         """The RL option wrappers of the model's training id around ``env`` (None: not an option id)."""
         trained = self.metadata.get("train_env_id")
+        if self.generalist and self.lookahead is None:
+            return self._generalist_stack(env)
         if self.lookahead is not None and not (
             trained in RL_OPTION_IDS and RL_OPTIONS[RL_OPTION_IDS[trained][1]].mask
         ):
@@ -221,6 +249,17 @@ class SB3Policy(Policy):
         return chain
 
     def _check_spaces(self, env: Any, obs_space: Any, space: Any) -> gym.Wrapper:
+        if self.generalist and self.stack is not None:  # any number of rows, the same features and action
+            from stressbot_gym.networks import TOKEN_FEATURES
+
+            rows = getattr(obs_space, "shape", (0,))[-1]
+            if rows % TOKEN_FEATURES or space != self.stack.action_space:
+                raise ValueError(
+                    f"model {str(self.path)!r} is a GeneralistPolicy but observes {obs_space} and acts in "
+                    f"{space}; the generalist's option gives rows of {TOKEN_FEATURES} features and "
+                    f"{self.stack.action_space}"
+                )
+            return self.stack
         if self.stack is not None:  # an RL option id's model: the stack is the env it was trained on
             if obs_space != self.stack.observation_space or space != self.stack.action_space:
                 raise ValueError(
@@ -281,9 +320,12 @@ class SB3Policy(Policy):
             obs = self.vecnormalize.normalize_obs(obs[None])[0].astype(np.float32)
         det = self.deterministic if deterministic is None else bool(deterministic)
         masks = {} if self._masks is None else {"action_masks": self._masks()}
-        raw, state = self.model.predict(
-            obs, state=state, episode_start=episode_start, deterministic=det, **masks
-        )
+        if self.generalist:  # SB3's predict would hold the rows to the training swarm's count
+            raw = self.model.policy.act(obs, masks.get("action_masks"), det)
+        else:
+            raw, state = self.model.predict(
+                obs, state=state, episode_start=episode_start, deterministic=det, **masks
+            )
         action = raw
         for w in self._chain:  # outer to inner, as the wrapped env's step would decode it
             if isinstance(w, gym.ActionWrapper):

@@ -86,3 +86,13 @@ StressBot-ObstaclesB-EgoSafe-v0:
 
 StressBot-Paper6-EgoSafe-v0:
   <<: *default
+
+# The generalist (stressbot_gym/networks.py, docs/generalist.md): one size-agnostic network trained on the
+# mixture of swarms of 2 to 6 robots; Live8Safe's settings (10 epochs) with the GeneralistPolicy
+# (H = 64 wide everywhere).
+StressBot-SmallSwarms-Generalist-v0:
+  <<: *default
+  n_timesteps: !!float 2e6
+  n_epochs: 10
+  policy: 'GeneralistPolicy'
+  policy_kwargs: "dict(embed_dim=64)"

@@ -37,6 +37,8 @@ __all__ = [
     "COLLISION_AWARE_MODES",
     "DEFAULT_N_PHI",
     "EGO_SAFE",
+    "GENERALIST",
+    "GENERALIST_GROUPS",
     "LIVE8_SAFE",
     "LIVE_SAFE",
     "LOOKAHEAD_DEPTHS",
@@ -196,6 +198,14 @@ class RLOptions:
         "sizes share one observation space (a curriculum); needs an egocentric observation",
         values="None or an integer >= the env's robots",
     )
+    pad_groups: int | None = option(
+        None,
+        "write the member bits for this many groups and offer the ``Discrete`` action (and its mask) "
+        "for them (``PadGroupsAction``; the groups the env lacks are never allowed), so envs of every "
+        "group count share one space (the generalist); needs an egocentric observation and action "
+        "``'discrete'``",
+        values="None or an integer >= the env's groups",
+    )
 
     def __post_init__(self) -> None:
         # isinstance first: `in` on an array would raise its own, less telling error
@@ -243,6 +253,14 @@ class RLOptions:
             object.__setattr__(self, "pad_robots", pad)
             if self.observation == "default":
                 raise ValueError(f"pad_robots needs an egocentric observation, got {self.observation!r}")
+        if self.pad_groups is not None:
+            pad = _positive_int("pad_groups", self.pad_groups, "the group count of the padded action", True)
+            object.__setattr__(self, "pad_groups", pad)
+            if self.observation == "default" or self.action != "discrete":
+                raise ValueError(
+                    "pad_groups needs an egocentric observation and action 'discrete', got "
+                    f"observation={self.observation!r}, action={self.action!r}"
+                )
 
     @property
     def reward_weights(self) -> dict[str, float] | None:
@@ -323,6 +341,22 @@ PATH_SAFE = dataclasses.replace(EGO_SAFE, observation="egocentric-path")
 """``PathSafe``: EgoSafe with the ``"egocentric-path"`` observation: goal distance and bearing along the
 shortest obstacle-avoiding path (:mod:`stressbot_gym.sim.paths`), plus the bearings of the nearest
 robot, obstacle and wall (the rungs with obstacles)."""
+
+GENERALIST_GROUPS = 8
+"""Groups the generalist's spaces are written for: Table I's largest ``m`` (254 robots)."""
+
+GENERALIST = RLOptions(
+    observation="egocentric",
+    scale="u_max",
+    action="discrete",
+    collision_aware="clip",
+    mask="live8",
+    pad_groups=GENERALIST_GROUPS,
+)
+"""``Generalist``: Live8Safe's action, clip and mask with lengths in units of ``u_max`` (features that
+do not grow with the arena) and the member bits and actions written for 8 groups; with ``pad_robots``
+(training on several sizes) or without it (one swarm of any size), what the size-agnostic network of
+:mod:`stressbot_gym.networks` plays (docs/generalist.md)."""
 
 RL_PRESETS: dict[str, RLOptions] = {
     "EgoSafe": EGO_SAFE,

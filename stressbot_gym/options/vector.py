@@ -24,8 +24,8 @@ Supported options: ``observation`` ``"default"`` / ``"egocentric"`` / ``"egocent
 ``scale``), ``action`` ``"discrete"`` (the binned adapter), ``collision_aware`` ``None`` / ``"clip"``,
 ``mask`` ``False`` / ``True`` / ``"live"`` / ``"live2"`` / ``"live4"`` / ``"live8"`` / ``"steerable"``
 (the look-ahead masks are :func:`stressbot_gym.options.live.live_masks`, the single env's very
-function), no ``reward`` options.  Anything else raises ``NotImplementedError`` naming the option
-(callers fall back to single envs).
+function), no ``reward`` options, no ``pad_groups``.  Anything else raises ``NotImplementedError``
+naming the option (callers fall back to single envs).
 
 The option ids (``StressBot-X-EgoSafe-v0``) are registered by :mod:`stressbot_gym.registration` with
 this class as their vector entry point.  Unlike the rest of
@@ -117,8 +117,8 @@ class StressBotRLVectorEnv(StressBotVectorEnv):
         # What this env cannot batch is named before the options are checked: the caller falls back
         # to single envs on NotImplementedError, whatever else those options say.
         given = {**(options or RLOptions()).kwargs(), **kwargs}
-        action, aware, reward = (
-            given.get(k, getattr(RLOptions, k)) for k in ("action", "collision_aware", "reward")
+        action, aware, reward, pad_groups = (
+            given.get(k, getattr(RLOptions, k)) for k in ("action", "collision_aware", "reward", "pad_groups")
         )
         unsupported = []
         if action != "discrete":
@@ -127,6 +127,8 @@ class StressBotRLVectorEnv(StressBotVectorEnv):
             unsupported.append(f"collision_aware={aware!r} (only None or 'clip')")
         if reward:
             unsupported.append(f"reward={reward!r} (no reward options)")
+        if pad_groups is not None:
+            unsupported.append(f"pad_groups={pad_groups!r} (no padded groups)")
         if unsupported:
             raise NotImplementedError(
                 "the batched option env does not support " + ", ".join(unsupported) + "; use single envs "

@@ -1,4 +1,4 @@
-"""RL options that expose the physics of a StressBot env: four composable Gymnasium wrappers.
+"""RL options that expose the physics of a StressBot env: composable Gymnasium wrappers.
 
 * :class:`StructuredAction`: ``(group, whole turns c, heading change phi)`` decoding exactly to
   ``u = 2 pi r c + r phi`` (members drive ``u``, every other robot turns by exactly ``phi`` modulo
@@ -13,13 +13,15 @@
   (the env's own swept geometry), so no commanded motion ends in a contact.
 * :class:`CollisionFreeMask`: ``action_masks()`` for sb3-contrib's ``MaskablePPO``: only the
   discrete actions whose ``u`` is collision-free are allowed (no commanded contact, no wasted step).
+* :class:`PadGroupsAction`: the binned ``Discrete(m * n_bins)`` action and its mask offered for
+  ``M >= m`` groups, so envs of every group count share one action space (the generalist).
 * :class:`RewardOptions`: adds named reward parts (``info["reward_<part>"]``): potential-based shaping
   ``gamma Phi(s') - Phi(s)``, the paper's effort (eq. 8) and an extra per-contact penalty.
 
 Order of composition (outermost first), as :func:`make_rl_env` builds it::
 
-    [CollisionFreeMask ->] StructuredAction | DiscreteAction -> CollisionAwareAction -> RewardOptions
-        -> EgocentricObservation -> gym.make(native id)
+    [PadGroupsAction ->] [CollisionFreeMask ->] StructuredAction | DiscreteAction
+        -> CollisionAwareAction -> RewardOptions -> EgocentricObservation -> gym.make(native id)
 
 The action wrappers and :class:`RewardOptions` take the *native* ``(group, u)`` action from the
 wrapper outside them; the observation wrapper may sit anywhere.  The arithmetic lives in
@@ -35,6 +37,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from stressbot_gym import validation
 from stressbot_gym.envs.adapters import _native_space, wrap
 from stressbot_gym.options import features
 from stressbot_gym.options.arithmetic import (
@@ -65,6 +68,7 @@ __all__ = [
     "CollisionAwareAction",
     "CollisionFreeMask",
     "EgocentricObservation",
+    "PadGroupsAction",
     "RLOptions",
     "RewardOptions",
     "StructuredAction",
@@ -328,6 +332,58 @@ class CollisionFreeMask(gym.Wrapper, gym.utils.RecordConstructorArgs):
         ).reshape(mask.shape)  # fmt: skip
 
 
+class PadGroupsAction(gym.Wrapper, gym.utils.RecordConstructorArgs):
+    """Offer the binned ``Discrete(m * n_bins)`` action (and its mask) as ``Discrete(M * n_bins)``.
+
+    Index ``i`` is group ``i // n_bins``, bin ``i % n_bins``, as :class:`~stressbot_gym.envs.adapters.
+    DiscreteAction` numbers them; the groups ``m .. M - 1`` the env does not have are never allowed by
+    :meth:`action_masks`, and stepping one raises ``ValueError``.  With
+    ``EgocentricObservation(pad_groups=M)`` every env of at most ``M`` groups then has the same action
+    space, which a policy that scores each group from its members (:mod:`stressbot_gym.networks`)
+    plays whatever the env's ``m``.
+
+    Args:
+        env: a ``Discrete(m * n_bins)`` binned adapter around a StressBot env, possibly under a
+            :class:`CollisionFreeMask` (whose ``action_masks()`` is padded).
+        n_groups: ``M >= m``.
+    """
+
+    def __init__(self, env: gym.Env, n_groups: int) -> None:
+        gym.utils.RecordConstructorArgs.__init__(self, n_groups=n_groups)
+        super().__init__(env)
+        m = int(_base(env).scenario.n_groups)
+        space = env.action_space
+        if not isinstance(space, spaces.Discrete) or int(space.n) % m:
+            raise TypeError(f"PadGroupsAction needs a Discrete(m * n_bins) action with m = {m}, got {space}")
+        if isinstance(n_groups, bool) or int(n_groups) != n_groups or n_groups < m:
+            raise ValueError(f"n_groups must be an integer >= the env's {m} groups, got {n_groups!r}")
+        self.env_groups = m
+        self.n_groups = int(n_groups)
+        self.n_bins = int(space.n) // m
+        self.action_space = spaces.Discrete(self.n_groups * self.n_bins)
+
+    def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
+        n = int(self.action_space.n)
+        i = int(validation.integer_array(action, f"a Discrete({n}) action", ()))
+        if not 0 <= i < n:
+            raise ValueError(f"expected an integer action in [0, {n}), got {i}")
+        group = i // self.n_bins
+        if group >= self.env_groups:
+            raise ValueError(
+                f"action {i} activates group {group}, but this env has {self.env_groups} groups (actions "
+                f"0 .. {self.env_groups * self.n_bins - 1}); action_masks() never allows it"
+            )
+        return self.env.step(i)
+
+    def action_masks(self) -> np.ndarray:
+        """``(M * n_bins,)`` bool: the wrapped env's mask (all True without one), then False."""
+        out = np.zeros(int(self.action_space.n), dtype=bool)
+        inner = getattr(self.env, "action_masks", None)
+        k = self.env_groups * self.n_bins
+        out[:k] = True if inner is None else np.asarray(inner(), dtype=bool)
+        return out
+
+
 class EgocentricObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArgs):
     """Replace the observation by the egocentric features of :mod:`stressbot_gym.options.features`.
 
@@ -346,6 +402,10 @@ class EgocentricObservation(gym.ObservationWrapper, gym.utils.RecordConstructorA
             (``present``) and the rows are padded with zeros to ``N`` robots
             (:func:`stressbot_gym.options.features.pad_robots`), ``Box(-1, 1, (N (9 + m),))``: rungs with the
             same groups but fewer robots then share one observation space (a curriculum).
+        pad_groups: ``None`` (default) or a group count ``M >= m``: the member bits are written for
+            ``M`` groups, those of the groups ``m .. M - 1`` that the env does not have all 0, so rows
+            have ``8 + M`` features whatever the env's ``m`` (with :class:`PadGroupsAction`, the
+            size-agnostic generalist's view).
     """
 
     def __init__(
@@ -355,9 +415,10 @@ class EgocentricObservation(gym.ObservationWrapper, gym.utils.RecordConstructorA
         cap: float | None = None,
         pad_robots: int | None = None,
         paths: bool = False,
+        pad_groups: int | None = None,
     ) -> None:
         gym.utils.RecordConstructorArgs.__init__(
-            self, scale=scale, cap=cap, pad_robots=pad_robots, paths=paths
+            self, scale=scale, cap=cap, pad_robots=pad_robots, paths=paths, pad_groups=pad_groups
         )
         super().__init__(env)
         sc = _base(env).scenario
@@ -370,7 +431,17 @@ class EgocentricObservation(gym.ObservationWrapper, gym.utils.RecordConstructorA
         if not isinstance(paths, bool):
             raise ValueError(f"paths must be True or False, got {paths!r}")
         self._paths = PathField(sc.arena_size, sc.robot_radius, sc.obstacles, sc.polygons) if paths else None
-        self.feature_names = features.feature_names(sc.n_groups, paths)
+        self._member_rows = np.asarray(sc.members, dtype=np.float64)
+        if pad_groups is not None:
+            if isinstance(pad_groups, bool) or int(pad_groups) != pad_groups or pad_groups < sc.n_groups:
+                raise ValueError(
+                    f"pad_groups must be an integer >= the env's {sc.n_groups} groups, got {pad_groups!r}"
+                )
+            # Groups the env does not have have no members: their bits read 0 in every row.
+            pad = np.zeros((int(pad_groups) - sc.n_groups, sc.n_robots))
+            self._member_rows = np.vstack((self._member_rows, pad))
+        self.pad_groups = None if pad_groups is None else int(pad_groups)
+        self.feature_names = features.feature_names(self._member_rows.shape[0], paths)
         self.pad_robots = None if pad_robots is None else int(pad_robots)
         if pad_robots is not None:
             if isinstance(pad_robots, bool) or self.pad_robots != pad_robots or self.pad_robots < sc.n_robots:
@@ -404,7 +475,7 @@ class EgocentricObservation(gym.ObservationWrapper, gym.utils.RecordConstructorA
             positions,
             headings,
             goals,
-            sc.members,
+            self._member_rows,
             sc.arena_size,
             sc.robot_radius,
             self.unit,
@@ -522,12 +593,17 @@ def wrap_rl_env(env: gym.Env, options: RLOptions | None = None, **changes: Any) 
     ``paths`` for ``"egocentric-path"``); ``reward`` :class:`RewardOptions`; ``collision_aware``
     :class:`CollisionAwareAction`; ``action`` the adapters of ``stressbot_gym.envs.adapters`` (``n_bins``)
     or :class:`StructuredAction` (``n_phi``); ``mask`` :class:`CollisionFreeMask` (``True``: the plain
-    collision-free mask, a name: its ``lookahead``).
+    collision-free mask, a name: its ``lookahead``); ``pad_groups`` :class:`PadGroupsAction` outermost
+    (and the member bits of ``EgocentricObservation``).
     """
     opts = RLOptions.from_kwargs(changes, options)
     if opts.observation != "default":
         env = EgocentricObservation(
-            env, scale=opts.scale, pad_robots=opts.pad_robots, paths=opts.observation == "egocentric-path"
+            env,
+            scale=opts.scale,
+            pad_robots=opts.pad_robots,
+            paths=opts.observation == "egocentric-path",
+            pad_groups=opts.pad_groups,
         )
     if opts.reward:
         env = RewardOptions(env, **opts.reward_weights)
@@ -537,4 +613,6 @@ def wrap_rl_env(env: gym.Env, options: RLOptions | None = None, **changes: Any) 
         env = StructuredAction(env, form=STRUCTURED_ACTIONS[opts.action], n_phi=opts.n_phi)
     else:
         env = wrap(env, opts.action, opts.n_bins) if opts.action != "box" else wrap(env, opts.action)
-    return CollisionFreeMask(env, lookahead=opts.lookahead) if opts.mask else env
+    if opts.mask:
+        env = CollisionFreeMask(env, lookahead=opts.lookahead)
+    return PadGroupsAction(env, opts.pad_groups) if opts.pad_groups is not None else env

@@ -163,6 +163,7 @@ def resolve_env(env_id: str, algo: str, adapter: str | None) -> tuple[str, str, 
     from stressbot_gym.model_files import MASKABLE_ALGOS
     from stressbot_gym.registration import (
         ADAPTED,
+        MIXTURES,
         RL_OPTION_IDS,
         RL_OPTIONS,
         adapter_id,
@@ -172,7 +173,14 @@ def resolve_env(env_id: str, algo: str, adapter: str | None) -> tuple[str, str, 
         rl_option_ids,
     )
 
-    known = registered_ids() + adapter_ids() + rl_option_ids()
+    known = registered_ids() + adapter_ids() + rl_option_ids() + list(MIXTURES)
+    if env_id in MIXTURES:  # several rungs behind one id: trained on as it is, through its own action
+        own = MIXTURES[env_id].options.action
+        if adapter is not None and adapter.lower() != own:
+            raise UsageError(f"--adapter {adapter} contradicts {env_id}, whose action is {short_repr(own)}")
+        if own not in ALLOWED_ADAPTERS[algo]:
+            raise UsageError(f"{algo.upper()} cannot use the {short_repr(own)} action of {env_id}")
+        return MIXTURES[env_id].evaluate_on, own, env_id
     if algo in MASKABLE_ALGOS and env_id in ADAPTED:
         raise UsageError(
             f"{algo} needs action masks, which the adapter id {env_id} has not: train it on "
@@ -355,7 +363,10 @@ def build_config(
     hp = check_hyperparams(name, hp, source)
     overrides = parse_key_values(hyperparams, "--hyperparams")
     if overrides:
-        hp.update(check_hyperparams(name, overrides, "--hyperparams"))
+        # checked with the file's policy (unless they name their own): its kwargs' keys are that policy's
+        own = {"policy": hp["policy"]} if "policy" in hp and "policy" not in overrides else {}
+        checked = check_hyperparams(name, {**own, **overrides}, "--hyperparams")
+        hp.update({k: v for k, v in checked.items() if k not in own})
         source += " + --hyperparams"
         hp = check_hyperparams(name, hp, source)  # together: an overridden policy changes its kwargs' keys
     options = parse_key_values(env_kwargs, "--env-kwargs")

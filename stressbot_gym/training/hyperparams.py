@@ -333,9 +333,9 @@ CHECKS: dict[str, Check] = {
 
 def policy_class(algo: str, name: Any) -> type:
     """The SB3 policy class of alias ``name`` (``MlpPolicy``...) for ``algo``; ``UsageError`` if unknown."""
-    from stressbot_gym.model_files import algo_class
+    from stressbot_gym.model_files import policy_aliases
 
-    aliases = algo_class(algo).policy_aliases
+    aliases = policy_aliases(algo)
     if not isinstance(name, str) or name not in aliases:
         raise UsageError(
             f"hyperparameter policy must be one of {', '.join(aliases)}, got {short_repr(name)}"

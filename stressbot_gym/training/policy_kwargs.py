@@ -143,6 +143,14 @@ def _n_critics(key: str, v: Any) -> int:
     raise UsageError(f"policy_kwargs {key} must be an integer >= 1, got {short_repr(v)}")
 
 
+def _embed_dim(key: str, v: Any) -> int:
+    if isinstance(v, int) and not isinstance(v, bool) and v >= 1:
+        # every hidden layer of the generalist (stressbot_gym.networks.SwarmNet) is this wide
+        within_limit(v, limits.NET_WIDTH, f"policy_kwargs {key}", "NET_WIDTH")
+        return v
+    raise UsageError(f"policy_kwargs {key} must be an integer >= 1, got {short_repr(v)}")
+
+
 def _layers(key: str, v: Any) -> list[int]:
     if not (
         isinstance(v, list) and all(isinstance(n, int) and not isinstance(n, bool) and n >= 1 for n in v)
@@ -214,6 +222,7 @@ KEY_KINDS: dict[str, Callable[[str, Any], Any]] = {
     "normalize_images": _bool,
     "clip_mean": _real,
     "n_critics": _n_critics,
+    "embed_dim": _embed_dim,
 }
 """What each accepted key takes (``use_sde`` is an algorithm hyperparameter, not set here)."""
 

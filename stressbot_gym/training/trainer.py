@@ -197,9 +197,13 @@ class Trainer:
         from stable_baselines3.common.vec_env import VecMonitor
 
         from stressbot_gym.integrations.sb3 import make_sb3_vec_env
-        from stressbot_gym.registration import RL_OPTION_IDS
+        from stressbot_gym.registration import MIXTURES, RL_OPTION_IDS
 
         cfg = self.config
+        if cfg.train_env_id in MIXTURES:  # a different scenario every episode: nothing to batch
+            print(f"train.py: note: {cfg.train_env_id} draws a rung per episode, which the batched env "
+                  "cannot; training on dummy envs", file=sys.stderr, flush=True)  # fmt: skip
+            return None
         try:
             # One vector env, bit-equal to the single envs; VecMonitor records what Monitor does there.
             return VecMonitor(make_sb3_vec_env(cfg.train_env_id, cfg.n_envs, **env_make_kwargs(cfg)))
@@ -237,7 +241,7 @@ class Trainer:
         import torch
         from stable_baselines3.common.utils import set_random_seed
 
-        from stressbot_gym.model_files import algo_class
+        from stressbot_gym.model_files import algo_class, policy_aliases
 
         cfg = self.config
         torch.set_num_threads(cfg.threads)
@@ -250,7 +254,7 @@ class Trainer:
         kwargs = build_model_kwargs(cfg.algo, hp, int(np.prod(self.venv.action_space.shape or (1,))))
         try:
             self.model = algo_class(cfg.algo)(
-                hp.get("policy", "MlpPolicy"),
+                policy_aliases(cfg.algo)[hp.get("policy", "MlpPolicy")],
                 self.venv,
                 seed=cfg.seed,
                 device=cfg.device,

@@ -21,12 +21,17 @@ import evaluate
 ROOT = Path(__file__).resolve().parents[2]
 SCORES = json.loads((ROOT / "stressbot_gym" / "models" / "scores.json").read_text())
 EPISODES = 10
+# (file, record): a rung model's one record, or one per rung for the generalist ("rungs")
+RECORDS = [
+    (name, record)
+    for name, entry in sorted(SCORES.items())
+    for record in (entry["rungs"].values() if "rungs" in entry else [entry])
+]
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", sorted(SCORES))
-def test_a_shipped_model_re_scores_within_its_record(name: str, tmp_path: Path, capsys) -> None:
-    record = SCORES[name]
+@pytest.mark.parametrize(("name", "record"), RECORDS, ids=[f"{n}-{r['env_id']}" for n, r in RECORDS])
+def test_a_shipped_model_re_scores_within_its_record(name: str, record: dict, tmp_path: Path, capsys) -> None:
     path = ROOT / "stressbot_gym" / "models" / name
     assert hashlib.sha256(path.read_bytes()).hexdigest() == record["sha256"], "the model file changed"
     out = tmp_path / "out"

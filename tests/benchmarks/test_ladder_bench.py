@@ -51,6 +51,8 @@ def tiny(tmp_path_factory) -> dict[str, Path]:
 
 def _main(tiny, monkeypatch, *extra: str) -> int:
     monkeypatch.setattr(registry, "MODELS_DIR", tiny["models"])
+    # the generalist of the tiny models folder (none unless a test puts one there)
+    monkeypatch.setattr(registry, "GENERALIST_MODEL", tiny["models"] / "maskable_ppo_generalist.zip")
     argv = [
         "--rungs",
         ONE,
@@ -123,3 +125,37 @@ def test_unknown_rung_is_one_error(capsys, tmp_path):
     assert err.startswith("ladder.py: error: unknown rung") and err.count("\n") == 1
     assert ladder.rungs_of(["paper", "ladder"])[:2] == ["StressBot-OneRobot-v0", "StressBot-TwoRobots-v0"]
     assert ladder.rungs_of(["paper"]) == ladder.FAMILIES["paper"] and len(ladder.FAMILIES["paper"]) == 4
+
+
+def test_the_generalist_plays_the_rung_and_is_scored_per_rung(tiny, monkeypatch, capsys):
+    from sb3_contrib import MaskablePPO
+
+    from stressbot_gym.networks import GeneralistPolicy
+
+    mix = "StressBot-SmallSwarms-Generalist-v0"
+    model = MaskablePPO(GeneralistPolicy, gym.make(mix), seed=0, policy_kwargs={"embed_dim": 8})
+    meta = {
+        "algo": "maskable_ppo",
+        "env_id": "StressBot-Random5Easy-v0",
+        "train_env_id": mix,
+        "adapter": "discrete",
+    }
+    general = tiny["models"] / "maskable_ppo_generalist.zip"
+    save_model(model, general, {**meta, "n_bins": 7})
+    out, scores = tiny["root"] / "gen_out", tiny["root"] / "gen_scores.json"
+    try:
+        argv = ["--out", str(out), "--scores", str(scores), "--seeds", "0"]
+        monkeypatch.setattr(registry, "MODELS_DIR", tiny["models"])
+        monkeypatch.setattr(registry, "GENERALIST_MODEL", general)
+        base = ["--rungs", ONE, "--episodes", "3", "--baselines", "random", "--runs-dir", str(tiny["runs"])]
+        assert ladder.main([*base, *argv, "--no-progress"]) == 0
+    finally:
+        general.unlink()
+    rows = _rows(out / "ladder.csv")
+    assert [r["kind"] for r in rows] == ["baseline", "shipped", "generalist", "seeds"]
+    assert (
+        rows[2]["policy"] == "maskable_ppo_generalist.zip (shipped generalist)" and rows[2]["episodes"] == "3"
+    )
+    entry = json.loads(scores.read_text())["maskable_ppo_generalist.zip"]
+    assert list(entry["rungs"]) == [ONE] and entry["rungs"][ONE]["episodes"] == 3
+    assert entry["sha256"] == entry["rungs"][ONE]["sha256"]
