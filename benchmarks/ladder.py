@@ -1,6 +1,6 @@
 """Every rung of the RL ladder: NC-CA vs NC vs random vs the learned models, on the same held-out seeds.
 
-    nice -n 10 .venv/bin/python -m benchmarks.ladder                  # the five ladder rungs, 100 episodes
+    nice -n 10 .venv/bin/python -m benchmarks.ladder                  # the seven ladder rungs, 100 episodes
     nice -n 10 .venv/bin/python -m benchmarks.ladder --paper          # ... and the paper's four scenarios
     .venv/bin/python -m benchmarks.ladder --rungs StressBot-ThreeRobots-v0 --episodes 20 --seeds 0 1 2
     .venv/bin/python -m benchmarks.ladder --rungs paper --baselines ncca nc --no-learned --episodes 3
@@ -34,7 +34,8 @@ prints the
 hardest rung whose shipped model scored >= 80 % there and is still the same file (scripts/run.sh).
 
 Costs: NC-CA plans for seconds per episode on the 5-robot rungs (about 5 s on Random5Easy, 20 s on
-ObstaclesEasy, 4-26 s on the paper's scenarios on the loaded 2-core machine); run it with ``nice -n 10``.
+ObstaclesEasy, 4-26 s on the paper's scenarios on the loaded 2-core machine; 15 s on Random14Easy and its
+whole 120 s budget on Random30Easy, docs/scale.md); run it with ``nice -n 10``.
 """
 
 from __future__ import annotations

@@ -9,7 +9,10 @@ Four families, all registered by :func:`register_envs`:
   Table I;
 * the RL ladder (family ``"ladder"``): easier tasks, from one robot up to the paper's
   Random5 and obstacle scenarios, with coarser goal tolerances, a turning radius
-  that makes one full turn cost ``u_max``, and short episodes;
+  that makes one full turn cost ``u_max``, and short episodes: OneRobot, TwoRobots, ThreeRobots,
+  Random5Easy, ObstaclesEasy, then the large rungs ``StressBot-Random{14,30}Easy-v0``
+  (:data:`EASY_SCALE_SIZES`: :func:`scale_kwargs` with the ladder's r and tolerance, i.e. Random5Easy's
+  density and the fewest groups, m = 4 and 5, with step limits measured on NC-CA, docs/scale.md);
 * adapter ids (:data:`ADAPTED`): for every native id ``StressBot-X-v0`` above,
   ``StressBot-X-Discrete-v0``, ``StressBot-X-MultiDiscrete-v0`` and
   ``StressBot-X-Box-v0`` expose the action through the adapters of
@@ -84,6 +87,18 @@ def scale_kwargs(n_robots: int) -> dict[str, Any]:
 _SCALE_STEPS: dict[int, int] = {14: 4000, 30: 8000, 62: 16000, 126: 32000, 254: 64000}
 
 
+EASY_SCALE_SIZES: tuple[int, ...] = (14, 30)
+"""Swarm sizes of the large ladder rungs ``StressBot-Random{14,30}Easy-v0``: the two smallest
+:data:`SCALE_SIZES` (the fewest groups, m = 4 and 5) at Random5Easy's density, with the ladder's r and
+tolerance."""
+
+# Step limits of the large ladder rungs (docs/scale.md, "The large ladder rungs"), about 107 steps per robot:
+# NC-CA (scale preset) took 456-929 steps on the 17 of 20 held-out Random14Easy episodes it solved (its 3
+# failures were locks, which no limit cures), so 1,500 leaves 1.6x the longest.  At n = 30 it solved none
+# of 6 within its 120 s budget, so no episode there measures a limit: 3,200 is the same 107 steps a robot.
+_EASY_SCALE_STEPS: dict[int, int] = {14: 1500, 30: 3200}
+
+
 @dataclass(frozen=True)
 class ScenarioSpec:
     """One registered native id: its scenario options, episode limit, family and place on the ladder.
@@ -112,12 +127,12 @@ class ScenarioSpec:
 SPECS: tuple[ScenarioSpec, ...] = (
     ScenarioSpec("StressBot-v0", {}, 1000, "paper", None, "generic: every option at its default"),
     ScenarioSpec(
-        "StressBot-Paper6-v0", PAPER6, 1000, "paper", 8, "Sec. V-A: 6 robots, fixed starts and goals"
+        "StressBot-Paper6-v0", PAPER6, 1000, "paper", 10, "Sec. V-A: 6 robots, fixed starts and goals"
     ),
-    ScenarioSpec("StressBot-Random5-v0", RANDOM5, 1000, "paper", 5, "Sec. V-B, Table II: 5 robots sampled"),
-    ScenarioSpec("StressBot-ObstaclesA-v0", OBSTACLES_A, 3000, "paper", 6, "Table III: obstacles mid-field"),
+    ScenarioSpec("StressBot-Random5-v0", RANDOM5, 1000, "paper", 7, "Sec. V-B, Table II: 5 robots sampled"),
+    ScenarioSpec("StressBot-ObstaclesA-v0", OBSTACLES_A, 3000, "paper", 8, "Table III: obstacles mid-field"),
     ScenarioSpec(
-        "StressBot-ObstaclesB-v0", OBSTACLES_B, 3000, "paper", 7, "Table III: obstacles by the goals"
+        "StressBot-ObstaclesB-v0", OBSTACLES_B, 3000, "paper", 9, "Table III: obstacles by the goals"
     ),
     ScenarioSpec(
         "StressBot-OneRobot-v0",
@@ -158,6 +173,17 @@ SPECS: tuple[ScenarioSpec, ...] = (
         "ladder",
         4,
         "ObstaclesA (two circular obstacles mid-field) with the ladder's r and tolerance",
+    ),
+    *(
+        ScenarioSpec(
+            f"StressBot-Random{n}Easy-v0",
+            {**scale_kwargs(n), **_EASY},
+            _EASY_SCALE_STEPS[n],
+            "ladder",
+            rung,
+            f"{n} robots, {min_groups(n)} groups at Random5Easy's density, the ladder's r and tolerance",
+        )
+        for rung, n in enumerate(EASY_SCALE_SIZES, start=5)
     ),
     *(
         ScenarioSpec(

@@ -112,3 +112,29 @@ def test_scale_ids_keep_the_paper_density_and_fewest_groups():
         assert n <= 2**sc.n_groups - 2 and n > 2 ** (sc.n_groups - 1) - 2
         assert sc.goal_tolerance == gym.make("StressBot-Random5-v0").unwrapped.scenario.goal_tolerance
         assert float(sc.turning_radius[0]) == 0.05
+
+
+def test_the_large_ladder_rungs_are_random5easy_at_scale():
+    """Random{14,30}Easy: the scale ids' arena and fewest groups (Random5's density, side sqrt(80 n)) with
+    the ladder's radius, tolerance and u_max, on the ladder after ObstaclesEasy, before the paper's."""
+    import math
+
+    from stressbot_gym.registration import EASY_SCALE_SIZES, LADDER, LADDER_ORDER, SPEC_BY_ID
+
+    assert EASY_SCALE_SIZES == (14, 30)
+    easy5 = gym.make("StressBot-Random5Easy-v0").unwrapped.scenario
+    for n, m in zip(EASY_SCALE_SIZES, (4, 5), strict=True):
+        env_id = f"StressBot-Random{n}Easy-v0"
+        assert env_id in LADDER and SPEC_BY_ID[env_id].family == "ladder"
+        sc = gym.make(env_id).unwrapped.scenario
+        big = gym.make(f"StressBot-Random{n}-v0").unwrapped.scenario
+        assert (sc.n_robots, sc.n_groups) == (n, m) == (big.n_robots, big.n_groups)
+        assert sc.arena_size == big.arena_size == pytest.approx((math.sqrt(80 * n),) * 2)
+        assert sc.n_robots / (sc.arena_size[0] * sc.arena_size[1]) == pytest.approx(
+            easy5.n_robots / (easy5.arena_size[0] * easy5.arena_size[1])
+        )
+        assert sc.goal_tolerance == easy5.goal_tolerance == 1.0 and sc.u_max == easy5.u_max
+        assert list(sc.turning_radius) == [easy5.turning_radius[0]] * n
+    i = LADDER_ORDER.index
+    assert i("StressBot-ObstaclesEasy-v0") < i("StressBot-Random14Easy-v0") < i("StressBot-Random30Easy-v0")
+    assert i("StressBot-Random30Easy-v0") < i("StressBot-Random5-v0")

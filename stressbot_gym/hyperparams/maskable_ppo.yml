@@ -49,6 +49,16 @@ StressBot-ObstaclesEasy-EgoSafe-v0:
   <<: *default
   n_timesteps: !!float 2e6
 
+# The large ladder rungs (14 and 30 robots at Random5Easy's density): the 5-robot rungs' settings, not
+# tuned there (issue 27 plays them zero-shot with a policy trained on at most 6 robots).
+StressBot-Random14Easy-EgoSafe-v0:
+  <<: *default
+  n_timesteps: !!float 2e6
+
+StressBot-Random30Easy-EgoSafe-v0:
+  <<: *default
+  n_timesteps: !!float 2e6
+
 # LiveSafe on the 5-robot rungs (no empty group there, so the swarm can lock; on ThreeRobots, whose G1 is
 # empty, LiveSafe is EgoSafe).
 StressBot-Random5Easy-LiveSafe-v0:

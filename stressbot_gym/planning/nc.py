@@ -20,7 +20,8 @@ sequence it draws seeded random ones and keeps the best plan.
 How it works (details in :mod:`stressbot_gym.planning._nc_core`):
 
 * ``method="lattice"`` (chosen automatically when the turning radius is uniform and a whole turn
-  ``2*pi*r`` fits into ``u_max``, as the paper's ``r = 0.05``): one extra whole turn ``2*pi*r`` of
+  ``2*pi*r`` fits into ``u_max`` with room, as the paper's ``r = 0.05``; at the edge ``2*pi*r = u_max``
+  only for the clearance term, :func:`whole_turn_fits`): one extra whole turn ``2*pi*r`` of
   ``u_k`` leaves every heading unchanged and only moves the step's members, exactly and linearly.
   Splitting ``u_k`` into a heading change and a (relaxed, real) number of whole turns gives a smooth
   problem that a local solver handles well; its solution is rounded back to whole turns by an exact
@@ -52,6 +53,7 @@ from typing import Any, Literal
 import numpy as np
 
 from stressbot_gym.planning._nc_core import (
+    TWO_PI,
     Clearance,
     EffortProblem,
     SwarmModel,
@@ -71,6 +73,7 @@ from stressbot_gym.sim.groups import validate_groups
 from stressbot_gym.types import FloatArray, GroupMatrix, IntArray
 
 __all__ = [
+    "LATTICE_SLACK",
     "NC_SCALE_OPTIONS",
     "SCALE_FROM_N",
     "NCOptions",
@@ -81,6 +84,7 @@ __all__ = [
     "group_drive_bound",
     "random_sequence",
     "solve_min_effort",
+    "whole_turn_fits",
 ]
 # SwarmModel (the fixed-sequence model and its Jacobian) and bounded_newton (the solver's polish) are
 # public here because closed-loop planners (stressbot_gym.agents.mpc) correct a remaining plan with the
@@ -95,6 +99,10 @@ Solver = Literal["auto", "slsqp", "alm", "trust-constr", "ipopt"]
 _SLSQP_MAX_VARS = 160
 _POLISH_TOL = 1e-10
 _ALM_REFINE_ROUNDS = 3
+LATTICE_SLACK = 1e-12
+"""Relative slack of :func:`whole_turn_fits` (as ``_TURN_SLACK`` in
+:mod:`stressbot_gym.options.arithmetic` when it counts whole turns): far above float64's round-off of
+``2 pi r`` (~1e-16), far below any radius a scenario means to put beyond the edge."""
 
 
 @dataclass(frozen=True)
@@ -103,7 +111,8 @@ class NCOptions:
 
     Attributes:
         method: ``"lattice"``, ``"direct"`` or ``"auto"`` (lattice when the turning radius is uniform
-            and a whole turn ``2*pi*r`` fits in ``u_max``, e.g. the paper's r = 0.05; direct for r = 1).
+            and a whole turn ``2*pi*r`` fits in ``u_max`` with room, e.g. the paper's r = 0.05; direct for
+            r = 1 and, unless ``clearance`` asks for the lattice, at the edge ``2*pi*r = u_max``).
         solver: effort-phase NLP solver: ``"slsqp"`` (SciPy), ``"alm"`` (augmented Lagrangian over
             SciPy's L-BFGS-B), ``"trust-constr"`` (SciPy), ``"ipopt"`` (CasADi, optional dependency)
             or ``"auto"`` (direct: SLSQP; lattice: SLSQP up to 160 variables, ALM beyond).
@@ -542,14 +551,39 @@ def _accept_tol(opts: NCOptions) -> float:
     return max(_polish_tol(opts), 1e-2 * opts.tol)
 
 
+def whole_turn_fits(r: float, u_max: float) -> bool:
+    """Whether one whole turn ``2 pi r`` [length units] fits into one step's ``u_max`` [length units].
+
+    The comparison allows a relative slack of :data:`LATTICE_SLACK`: the RL ladder's
+    ``r = u_max / (2 pi)`` (one whole turn costs exactly ``u_max``) gives ``2 pi r = 3.5000000000000004``
+    for ``u_max = 3.5`` in float64, and that round-off must not refuse NC's clearance term, which needs
+    the lattice method.
+    """
+    return bool(TWO_PI * float(r) <= float(u_max) * (1.0 + LATTICE_SLACK))
+
+
+def _room_for_whole_turns(r: float, u_max: float) -> bool:
+    """Whether ``2 pi r`` is below ``u_max`` beyond round-off, so the lattice's whole-turn count ``w`` has
+    room (``w_max > 0``); at the edge ``2 pi r = u_max`` (the RL ladder) it has none."""
+    return bool(TWO_PI * float(r) < float(u_max) * (1.0 - LATTICE_SLACK))
+
+
 def _choose_method(opts: NCOptions, model: SwarmModel) -> str:
     if opts.method != "auto":
         if opts.method == "lattice" and not model.uniform_radius:
             raise ValueError("method='lattice' needs one turning radius shared by all robots")
         return opts.method
+    if not model.uniform_radius:
+        return "direct"
     # Measured (benchmarks/nc_paper.py): the lattice relaxation beats the direct method on travel as long as
-    # a whole turn 2*pi*r fits into u_max (r <= 0.557 for u_max = 3.5) and ties at the edge.
-    if model.uniform_radius and model.lattice <= model.u_max:
+    # a whole turn 2*pi*r fits into u_max with room (r < 0.557 for u_max = 3.5).  At the edge, the RL
+    # ladder's r = u_max / (2 pi), it has no whole turn to use (w_max = 0) and the direct method measured
+    # better: NC-CA travelled 11-22 % more on the ladder's rungs with the lattice (docs/planners.md,
+    # "Method").  The clearance term exists only in the lattice's effort phase, so a plan that asks for it
+    # takes the lattice up to the edge (whole_turn_fits, whose slack absorbs 2 pi r's round-off).
+    if _room_for_whole_turns(model.r, model.u_max):
+        return "lattice"
+    if opts.clearance > 0 and whole_turn_fits(model.r, model.u_max):
         return "lattice"
     return "direct"
 
@@ -631,7 +665,9 @@ def _lattice_attempt(
         return None
     lam: FloatArray | None = None
     basis: _Basis | None = None
-    for r in range(opts.lp_rounds):
+    # At the edge 2 pi r = u_max (w_max = 0) there is no whole turn for the LP to allocate, and an inserted
+    # drive could not be split into steps of at most w_max turns.
+    for r in range(opts.lp_rounds if model.w_max > 0.0 else 0):
         if opts.lp_insert:
             if r > 0:
                 if deadline is not None and time.perf_counter() > deadline:
@@ -1188,8 +1224,8 @@ def _solve(
         method = _choose_method(opts, model)
         if clearance is not None and method != "lattice":
             raise ValueError(
-                "clearance needs the lattice method (one turning radius r with 2 pi r <= u_max); "
-                f"this problem uses {method!r}"
+                "clearance needs the lattice method (one turning radius r with 2 pi r <= u_max, "
+                f"whole_turn_fits); this problem uses {method!r}"
             )
         rng = np.random.default_rng(root.spawn(1)[0])
         cand, a, solver = _solve_sequence(model, rng, opts, method, deadline, warm)

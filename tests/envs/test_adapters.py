@@ -233,9 +233,12 @@ def test_ladder_rungs_are_registered_short_and_ordered():
     robots = []
     for env_id in LADDER:
         spec = gym.spec(env_id)
-        assert 50 <= spec.max_episode_steps <= 300
         env = gym.make(env_id)
         sc = env.unwrapped.scenario
+        if sc.n_robots <= 6:
+            assert 50 <= spec.max_episode_steps <= 300
+        else:  # the large rungs: shorter than the paper-r large swarm of the same size
+            assert spec.max_episode_steps < gym.spec(f"StressBot-Random{sc.n_robots}-v0").max_episode_steps
         assert sc.goal_tolerance >= 0.5
         assert sc.turning_radius[0] == pytest.approx(sc.u_max / (2 * np.pi))
         robots.append(sc.n_robots)

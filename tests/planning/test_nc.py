@@ -349,3 +349,46 @@ def test_ipopt_solver_when_casadi_is_installed() -> None:
     for r in (0.05, 1.0):
         res = solve_min_effort(s, h, g, groups, n_steps=40, seed=0, solver="ipopt", turning_radius=r)
         assert_replays(res, s, h, g, groups, 3.5, r)
+
+
+def test_a_whole_turn_of_exactly_u_max_fits_despite_round_off():
+    """r = u_max / (2 pi), the RL ladder's radius: 2 pi r rounds to 3.5000000000000004 > 3.5."""
+    from stressbot_gym.planning.nc import LATTICE_SLACK, whole_turn_fits
+
+    edge = 3.5 / (2.0 * np.pi)
+    assert 2.0 * np.pi * edge > 3.5  # the round-off the slack is there for
+    assert whole_turn_fits(edge, 3.5) and whole_turn_fits(0.05, 3.5)
+    # the slack is relative and tiny: a radius meant to lie beyond the edge stays beyond it
+    assert not whole_turn_fits(edge * (1.0 + 100.0 * LATTICE_SLACK), 3.5)
+    assert not whole_turn_fits(1.0, 3.5)
+
+
+def test_the_ladder_radius_keeps_direct_and_takes_the_clearance_term_on_the_lattice():
+    """At r = u_max / (2 pi) the lattice has no whole turn to use (w_max = 0): auto keeps the direct
+    method (better there, docs/planners.md), and NC's clearance term (NC-CA's scale preset) takes the
+    lattice instead of raising 'clearance needs the lattice method'; beyond the edge it still raises."""
+    rng = np.random.default_rng(3)
+    groups = group_matrix(5)
+    s, h, g = random_case(rng)
+    r = 3.5 / (2.0 * np.pi)
+    plain = solve_min_effort(s, h, g, groups, n_steps=40, turning_radius=r, seed=0)
+    assert plain.method == "direct"
+    assert_replays(plain, s, h, g, groups, 3.5, r)
+    box = (0.5, 19.5, 0.5, 19.5)
+    kept = solve_min_effort(
+        s, h, g, groups, n_steps=40, turning_radius=r, seed=0, clearance=1.2, clearance_box=box
+    )
+    assert kept.method == "lattice" and kept.solver == "alm"
+    assert_replays(kept, s, h, g, groups, 3.5, r)
+    # the large-swarm LP rounds (NC_SCALE_OPTIONS) have no whole turn to allocate at the edge: skipped
+    lp = solve_min_effort(
+        s, h, g, groups, n_steps=40, turning_radius=r, seed=0, clearance=1.2, clearance_box=box,
+        lp_rounds=3, lp_insert=True,
+    )  # fmt: skip
+    assert lp.method == "lattice"
+    assert_replays(lp, s, h, g, groups, 3.5, r)
+    # just inside the edge there is room for whole turns: the lattice without any clearance
+    inside = solve_min_effort(s, h, g, groups, n_steps=40, turning_radius=0.55, seed=0)
+    assert inside.method == "lattice"
+    with pytest.raises(ValueError, match="clearance needs the lattice method"):
+        solve_min_effort(s, h, g, groups, n_steps=40, turning_radius=0.6, seed=0, clearance=1.2)
