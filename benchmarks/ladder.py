@@ -1,13 +1,15 @@
 """Every rung of the RL ladder: NC-CA vs NC vs random vs the learned models, on the same held-out seeds.
 
-    nice -n 10 .venv/bin/python -m benchmarks.ladder                  # the seven ladder rungs, 100 episodes
+    nice -n 10 .venv/bin/python -m benchmarks.ladder                  # the five small rungs, 100 episodes
+    nice -n 10 .venv/bin/python -m benchmarks.ladder --rungs large --episodes 20   # 14 and 30 robots
     nice -n 10 .venv/bin/python -m benchmarks.ladder --paper          # ... and the paper's four scenarios
     .venv/bin/python -m benchmarks.ladder --rungs StressBot-ThreeRobots-v0 --episodes 20 --seeds 0 1 2
     .venv/bin/python -m benchmarks.ladder --rungs paper --baselines ncca nc --no-learned --episodes 3
     .venv/bin/python -m benchmarks.ladder --hardest-shipped           # what scripts/run.sh reads
 
-Per rung (``--rungs``: ids, or ``ladder`` / ``paper`` for the registration's families, default
-``ladder``; ``--paper`` adds ``paper``) the policies are the baselines (``--baselines``, default NC-CA,
+Per rung (``--rungs``: ids, or ``ladder`` / ``large`` / ``paper`` for the registration's families, default
+``ladder``, the rungs of up to 6 robots; ``large`` the ladder's 14- and 30-robot rungs; ``--paper`` adds
+``paper``) the policies are the baselines (``--baselines``, default NC-CA,
 re-planning NC and random), the rung's shipped model (``default-model``, resolved per env as
 ``evaluate.py`` does; :func:`stressbot_gym.agents.registry.default_model`), the shipped generalist
 (``generalist``, one model for every rung; its scores are recorded per rung) and, when present, the
@@ -62,12 +64,19 @@ from stressbot_gym.usage import UsageError, report_usage_error
 
 ROOT = harness.ROOT
 
+_RUNGS = {fam: [s for s in sorted(SPECS, key=lambda s: s.rung or 0) if s.rung is not None and s.family == fam]
+          for fam in ("ladder", "paper")}  # fmt: skip
+LARGE_FROM = 7
+"""Rungs of more robots than this are ``--rungs large``, not ``ladder``: NC-CA spends its whole budget per
+episode there (docs/scale.md), so the default run leaves them out."""
 FAMILIES: dict[str, list[str]] = {
-    fam: [s.id for s in sorted(SPECS, key=lambda s: s.rung or 0) if s.rung is not None and s.family == fam]
-    for fam in ("ladder", "paper")
+    "ladder": [s.id for s in _RUNGS["ladder"] if s.kwargs.get("n_robots", 0) < LARGE_FROM],
+    "large": [s.id for s in _RUNGS["ladder"] if s.kwargs.get("n_robots", 0) >= LARGE_FROM],
+    "paper": [s.id for s in _RUNGS["paper"]],
 }
-"""``--rungs ladder`` / ``paper``: the registered rungs of each family, easiest first."""
-ORDER = [*FAMILIES["ladder"], *FAMILIES["paper"]]
+"""``--rungs ladder`` / ``large`` / ``paper``: the registered rungs of each family, easiest first (``large``:
+the ladder's rungs of :data:`LARGE_FROM` robots or more)."""
+ORDER = [s.id for s in _RUNGS["ladder"]] + FAMILIES["paper"]
 BASELINES = ("ncca", "nc", "random")
 NAMES = {"ncca": "NC-CA", "nc": "NC (re-planning)", "random": "random", "nc-open-loop": "NC (open loop)"}
 LEARNER = "maskable_ppo"
@@ -92,7 +101,7 @@ def rungs_of(names: Sequence[str]) -> list[str]:
         new = FAMILIES.get(name, [name])
         for i in new:
             if i not in ORDER:
-                raise UsageError(f"unknown rung {i!r}; use ladder, paper or one of {', '.join(ORDER)}")
+                raise UsageError(f"unknown rung {i!r}; use ladder, large, paper or one of {', '.join(ORDER)}")
         ids += [i for i in new if i not in ids]
     return sorted(ids, key=ORDER.index)
 
@@ -328,7 +337,7 @@ def hardest_shipped(scores_path: Path, threshold: float = SUCCESS_FOR_RUN_SH) ->
 def build_parser() -> argparse.ArgumentParser:
     p = harness.parser(__doc__, full_doc=True)
     p.add_argument(
-        "--rungs", nargs="+", default=["ladder"], help="rung ids, or ladder / paper (default ladder)"
+        "--rungs", nargs="+", default=["ladder"], help="rung ids, or ladder / large / paper (default ladder)"
     )
     p.add_argument("--paper", action="store_true", help="add the paper's scenarios (= --rungs ... paper)")
     p.add_argument("--episodes", type=int, default=100, help="held-out episodes per policy and rung")

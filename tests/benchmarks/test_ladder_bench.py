@@ -125,6 +125,8 @@ def test_unknown_rung_is_one_error(capsys, tmp_path):
     assert err.startswith("ladder.py: error: unknown rung") and err.count("\n") == 1
     assert ladder.rungs_of(["paper", "ladder"])[:2] == ["StressBot-OneRobot-v0", "StressBot-TwoRobots-v0"]
     assert ladder.rungs_of(["paper"]) == ladder.FAMILIES["paper"] and len(ladder.FAMILIES["paper"]) == 4
+    assert len(ladder.FAMILIES["ladder"]) == 5  # the default leaves the 14- and 30-robot rungs out
+    assert ladder.rungs_of(["large"]) == ["StressBot-Random14Easy-v0", "StressBot-Random30Easy-v0"]
 
 
 def test_the_generalist_plays_the_rung_and_is_scored_per_rung(tiny, monkeypatch, capsys):

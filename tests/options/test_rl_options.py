@@ -142,7 +142,7 @@ def test_the_docs_table_is_the_fields() -> None:
     )
     table = options_table(RLOptions)
     names = [row.split("`")[1] for row in table.splitlines()[2:]]
-    assert names == list(RLOptions.names()) and len(names) == 9
+    assert names == list(RLOptions.names()) and len(names) == 10
     assert all(f.metadata["doc"] and f.metadata["values"] for f in dataclasses.fields(RLOptions))
 
 
