@@ -36,7 +36,6 @@ import numpy as np
 
 from benchmarks import harness
 from stressbot_gym.agents.registry import REGISTRY
-from stressbot_gym.evaluation import comparison as ev
 from stressbot_gym.evaluation.stats import t_mean_half_width
 from stressbot_gym.sim.groups import min_groups
 from stressbot_gym.usage import UsageError, report_usage_error
@@ -82,39 +81,11 @@ def size_task(n: int, known: dict[int, tuple[str, int]]) -> tuple[str, dict[str,
 
 
 def sweep_size(
-    n: int, specs: Sequence[str], args: argparse.Namespace, known: dict
-) -> tuple[list[dict], dict, bool]:
-    """Play the missing episodes of ``specs`` on size ``n`` in its evaluate.py folder."""
+    n: int, specs: Sequence[str], args: argparse.Namespace, known: dict[int, tuple[str, int]]
+) -> tuple[list[dict], dict[str, str], bool]:
+    """Play the missing episodes of ``specs`` on size ``n`` in its evaluate.py folder ``<out>/n<n>``."""
     env_id, kwargs, max_steps = size_task(n, known)
-    out = Path(args.out) / f"n{n}"
-    config: dict[str, Any] = {
-        "tool": ev.TOOL, "env_id": env_id, "env_kwargs": kwargs, "episodes": args.episodes, "seed": args.seed,
-        "max_steps": max_steps, "workers": args.workers, "plot_episode": 0,
-    }  # fmt: skip
-    ev.check_env(config)
-    policies = [tuple(p) for p in ev.resolve_policies(specs, True, config, REGISTRY)[0]]
-    if (out / "config.json").is_file():
-        saved, lock = ev.open_resume(out)
-        if saved["seed"] != args.seed or saved["env_kwargs"] != kwargs or saved["env_id"] != env_id:
-            lock.release()
-            raise UsageError(f"{out} holds episodes of another task or --seed; choose another --out")
-        known_labels = {lab for _, lab in saved["policies"]}
-        all_policies = [*saved["policies"], *([s, lab] for s, lab in policies if lab not in known_labels)]
-        episodes = max(int(saved["episodes"]), args.episodes)
-    else:
-        ev.check_out(out)
-        lock = ev.claim_folder(out, overwrite=False)
-        all_policies, episodes = [list(p) for p in policies], args.episodes
-    try:
-        ev.write_json_atomic(out / "config.json", ev.saved_config({**config, "episodes": episodes,
-                                                                    "policies": all_policies}))  # fmt: skip
-        rows, interrupted = ev.sweep({**config, "policies": policies}, policies, out, args.progress, REGISTRY)
-        labels = [lab for _, lab in policies]
-        rows = [r for r in rows if r["policy"] in labels and r["episode"] < args.episodes]
-        ev.write_outputs(out, config, labels, rows, False, {"interrupted": interrupted})
-    finally:
-        lock.release()
-    return rows, dict(policies), interrupted
+    return harness.sweep_folder(Path(args.out) / f"n{n}", env_id, specs, args, kwargs, max_steps)
 
 
 def _metrics(rows: list[dict], label: str) -> dict[str, float]:

@@ -171,6 +171,60 @@ def _union(rows: Sequence[Mapping[str, Any]]) -> list[str]:
     return list(fields)
 
 
+def sweep_folder(
+    out: Path,
+    env_id: str,
+    specs: Sequence[str],
+    args: argparse.Namespace,
+    env_kwargs: Mapping[str, Any] | None = None,
+    max_steps: int | None = None,
+    relabel: Callable[[str, str], str] | None = None,
+) -> tuple[list[dict], dict[str, str], bool]:
+    """Play the missing episodes of ``specs`` on one task in the resumable evaluate.py folder ``out``.
+
+    ``args`` gives ``episodes``, ``seed``, ``workers`` and ``progress``; ``relabel(spec, label)`` may rename
+    a policy's rows (the ladder keys a model's rows by its content).  A folder of another task or seed is
+    a ``UsageError``; a second run adds only the missing (policy, episode) pairs.  Returns ``(rows,
+    {spec: label}, interrupted)``, the rows of these specs' first ``args.episodes`` episodes.
+    """
+    from stressbot_gym.agents.registry import REGISTRY
+    from stressbot_gym.evaluation import comparison as ev
+    from stressbot_gym.usage import UsageError
+
+    kwargs = dict(env_kwargs or {})
+    config: dict[str, Any] = {
+        "tool": ev.TOOL, "env_id": env_id, "env_kwargs": kwargs, "episodes": args.episodes, "seed": args.seed,
+        "max_steps": max_steps, "workers": args.workers, "plot_episode": 0,
+    }  # fmt: skip
+    ev.check_env(config)
+    resolved = ev.resolve_policies(specs, True, config, REGISTRY)[0]
+    policies = [(s, relabel(s, lab) if relabel else lab) for s, lab in resolved]
+    if (out / "config.json").is_file():
+        saved, lock = ev.open_resume(out)
+        if saved["seed"] != args.seed or saved["env_kwargs"] != kwargs or saved["env_id"] != env_id:
+            lock.release()
+            raise UsageError(
+                f"{out} holds episodes of another task, env options or --seed; choose another --out"
+            )
+        known = {lab for _, lab in saved["policies"]}
+        all_policies = [*saved["policies"], *([s, lab] for s, lab in policies if lab not in known)]
+        episodes = max(int(saved["episodes"]), args.episodes)
+    else:
+        ev.check_out(out)
+        lock = ev.claim_folder(out, overwrite=False)
+        all_policies, episodes = [list(p) for p in policies], args.episodes
+    try:
+        ev.write_json_atomic(out / "config.json", ev.saved_config({**config, "episodes": episodes,
+                                                                    "policies": all_policies}))  # fmt: skip
+        rows, interrupted = ev.sweep({**config, "policies": policies}, policies, out, args.progress, REGISTRY)
+        labels = [lab for _, lab in policies]
+        rows = [r for r in rows if r["policy"] in labels and r["episode"] < args.episodes]
+        ev.write_outputs(out, config, labels, rows, False, {"interrupted": interrupted})
+    finally:
+        lock.release()
+    return rows, dict(policies), interrupted
+
+
 def write_csv(
     path: str | os.PathLike[str], rows: Sequence[Mapping[str, Any]], fields: Sequence[str] | None = None
 ) -> Path:

@@ -55,8 +55,7 @@ from typing import Any
 
 from benchmarks import harness
 from stressbot_gym.agents import registry
-from stressbot_gym.agents.registry import REGISTRY, NoShippedModelError
-from stressbot_gym.evaluation import comparison as ev
+from stressbot_gym.agents.registry import NoShippedModelError
 from stressbot_gym.evaluation.stats import summarize, t_mean_half_width
 from stressbot_gym.io import read_json
 from stressbot_gym.registration import MIXTURES, RL_OPTIONS, SPECS, rl_option_id
@@ -150,39 +149,10 @@ def _label(spec: str, label: str) -> str:
 
 
 def sweep_rung(rung: str, specs: Sequence[str], args: argparse.Namespace) -> tuple[list[dict], dict, bool]:
-    """Play the missing episodes of ``specs`` on ``rung`` in its evaluate.py folder.
-
-    Returns ``(rows, labels, interrupted)``; ``labels`` maps each spec to its row label.
+    """Play the missing episodes of ``specs`` on ``rung`` in its evaluate.py folder (a model's rows keyed
+    by its content).  Returns ``(rows, labels, interrupted)``; ``labels`` maps each spec to its row label.
     """
-    out = Path(args.out) / rung
-    config: dict[str, Any] = {
-        "tool": ev.TOOL, "env_id": rung, "env_kwargs": {}, "episodes": args.episodes, "seed": args.seed,
-        "max_steps": None, "workers": args.workers, "plot_episode": 0,
-    }  # fmt: skip
-    ev.check_env(config)
-    policies = [(s, _label(s, lab)) for s, lab in ev.resolve_policies(specs, True, config, REGISTRY)[0]]
-    if (out / "config.json").is_file():
-        saved, lock = ev.open_resume(out)
-        if saved["seed"] != args.seed or saved["env_kwargs"]:
-            lock.release()
-            raise UsageError(f"{out} holds episodes of another --seed or env options; choose another --out")
-        known = {lab for _, lab in saved["policies"]}
-        all_policies = [*saved["policies"], *([s, lab] for s, lab in policies if lab not in known)]
-        episodes = max(int(saved["episodes"]), args.episodes)
-    else:
-        ev.check_out(out)
-        lock = ev.claim_folder(out, overwrite=False)
-        all_policies, episodes = [list(p) for p in policies], args.episodes
-    try:
-        ev.write_json_atomic(out / "config.json", ev.saved_config({**config, "episodes": episodes,
-                                                                    "policies": all_policies}))  # fmt: skip
-        rows, interrupted = ev.sweep({**config, "policies": policies}, policies, out, args.progress, REGISTRY)
-        labels = [lab for _, lab in policies]
-        rows = [r for r in rows if r["policy"] in labels and r["episode"] < args.episodes]
-        ev.write_outputs(out, config, labels, rows, False, {"interrupted": interrupted})
-    finally:
-        lock.release()
-    return rows, dict(policies), interrupted
+    return harness.sweep_folder(Path(args.out) / rung, rung, specs, args, relabel=_label)
 
 
 def _travel_ratio(rows: list[dict], reference: dict[int, dict]) -> float:
