@@ -14,7 +14,9 @@ up front from a seeded generator).  Printed per step, medians over ``--repeats``
   ``--num-envs`` envs, per env-step, its masks included.
 
 The stacks: ``Ego`` (egocentric observation only), ``EgoSafe`` (the collision-aware clip and the
-collision-free mask), ``LiveSafe`` (one step of look-ahead) and ``Live8Safe`` (eight).  The figures
+collision-free mask), ``LiveSafe`` (one step of look-ahead), ``Live8Safe`` (eight) and ``Generalist``
+(Live8Safe padded to 8 groups, what the generalist plays: docs/generalist.md; single env only, the
+batched option env refuses ``pad_groups``, so its batched cell is ``-``).  The figures
 are in docs/performance.md.
 """
 
@@ -29,6 +31,7 @@ import stressbot_gym  # noqa: F401  (registers the ids)
 from benchmarks import harness
 from benchmarks.harness import Column
 from stressbot_gym.options import EGO_SAFE, LIVE8_SAFE, LIVE_SAFE, RLOptions, make_rl_env
+from stressbot_gym.options.rl_options import GENERALIST
 from stressbot_gym.options.vector import StressBotRLVectorEnv
 
 STACKS: dict[str, RLOptions] = {
@@ -36,6 +39,7 @@ STACKS: dict[str, RLOptions] = {
     "EgoSafe": EGO_SAFE,
     "LiveSafe": LIVE_SAFE,
     "Live8Safe": LIVE8_SAFE,
+    "Generalist": GENERALIST,
 }
 """The option stacks timed, by name."""
 
@@ -118,14 +122,16 @@ def main(argv: Sequence[str] | None = None) -> int:
             single(n, options, min(steps, 50), seed=0)  # warm-up: the kernels' first calls
             runs = [single(n, options, steps, seed=s) for s in range(repeats)]
             b_steps = 5 if args.quick else max(10, 400 // n)
-            batched(n, options, args.num_envs, 2, seed=0)  # warm-up
-            per_env = [batched(n, options, args.num_envs, b_steps, seed=s) for s in range(repeats)]
+            per_env: list[float] = []
+            if not options.pad_groups:
+                batched(n, options, args.num_envs, 2, seed=0)  # warm-up
+                per_env = [batched(n, options, args.num_envs, b_steps, seed=s) for s in range(repeats)]
             table.print_row(
                 n,
                 name,
                 harness.median([r[0] for r in runs]),
                 harness.median([r[1] for r in runs]),
-                harness.median(per_env),
+                harness.median(per_env) if per_env else "-",
             )
     return 0
 
