@@ -36,13 +36,17 @@ import numpy as np
 
 from benchmarks import harness
 from stressbot_gym.agents.registry import REGISTRY
-from stressbot_gym.evaluation.stats import t_mean_half_width
+from stressbot_gym.evaluation.stats import iqm, t_mean_half_width
 from stressbot_gym.sim.groups import min_groups
 from stressbot_gym.usage import UsageError, report_usage_error
 
 DEFAULT_SIZES = (1, 2, 3, 5, 8, 14, 20, 30)
 BASE = "StressBot-Random5Easy-v0"
 FIELDS = ("n", "env_id", "policy", "episodes", "success", "collisions", "steps", "time_s")
+OVER_FIELDS = ("n", "policy", "seeds", "success", "success_hw", "success_iqm", "collisions", "time_s")
+"""The columns of ``sizes_over_seeds.csv``: per size and group of seed models, the mean success, its 95 %
+t half-width and IQM over the seeds, the mean collisions per episode and the median of the seeds'
+median wall time per episode [s]."""
 
 
 def registered_sizes() -> dict[int, tuple[str, int]]:
@@ -122,7 +126,8 @@ def grouped(table: list[dict[str, Any]], groups: dict[str, list[str]]) -> list[d
             mean, half = t_mean_half_width([r["success"] for r in rows])
             col, _ = t_mean_half_width([r["collisions"] for r in rows])
             out.append({"n": n, "policy": name, "seeds": len(rows), "success": mean, "success_hw": half,
-                        "collisions": col})  # fmt: skip
+                        "success_iqm": iqm([r["success"] for r in rows]), "collisions": col,
+                        "time_s": float(np.median([r["time_s"] for r in rows]))})  # fmt: skip
     return out
 
 
@@ -214,8 +219,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 break
         label_groups = {name: [REGISTRY.label(m) for m in members] for name, members in groups.items()}
         over = grouped(table, label_groups)
-        harness.write_csv(Path(args.out) / "sizes_over_seeds.csv", over,
-                          ("n", "policy", "seeds", "success", "success_hw", "collisions"))  # fmt: skip
+        harness.write_csv(Path(args.out) / "sizes_over_seeds.csv", over, OVER_FIELDS)
     except UsageError as e:
         return report_usage_error("generalist_sizes.py", e)
     except KeyboardInterrupt:
@@ -225,7 +229,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(harness.markdown(table, ("n", "policy", "episodes", "success", "collisions", "steps", "time_s")))
     if over:
         print()
-        print(harness.markdown(over, ("n", "policy", "seeds", "success", "success_hw", "collisions")))
+        print(harness.markdown(over, OVER_FIELDS))
     if table and not interrupted:
         fig = plot([r for r in table if not any(r["policy"] in g for g in label_groups.values())], over,
                    Path(args.figure or Path(args.out) / "success_vs_n.png"))  # fmt: skip

@@ -56,7 +56,7 @@ from typing import Any
 from benchmarks import harness
 from stressbot_gym.agents import registry
 from stressbot_gym.agents.registry import NoShippedModelError
-from stressbot_gym.evaluation.stats import summarize, t_mean_half_width
+from stressbot_gym.evaluation.stats import iqm, summarize, t_mean_half_width
 from stressbot_gym.io import read_json
 from stressbot_gym.registration import MIXTURES, RL_OPTIONS, SPECS, rl_option_id
 from stressbot_gym.usage import UsageError, report_usage_error
@@ -83,8 +83,8 @@ LEARNER = "maskable_ppo"
 ids (every option of RL_OPTIONS: EgoSafe, LiveSafe, Live8Safe, SteerSafe, PathSafe)."""
 SUCCESS_FOR_RUN_SH = 0.8
 FIELDS = (
-    "rung", "policy", "kind", "seeds", "episodes", "success", "success_hw", "collisions", "collisions_hw",
-    "travel", "travel_hw", "travel_ratio", "travel_ratio_hw", "steps",
+    "rung", "policy", "kind", "seeds", "episodes", "success", "success_hw", "success_iqm", "collisions",
+    "collisions_hw", "travel", "travel_hw", "travel_ratio", "travel_ratio_hw", "steps",
 )  # fmt: skip
 
 
@@ -207,6 +207,7 @@ def summarise_rung(rung: str, rows: list[dict], labels: dict[str, str], shipped:
             row[key], half = t_mean_half_width(values) if values else (math.nan, math.nan)
             if key != "steps":
                 row[f"{key}_hw"] = half
+        row["success_iqm"] = iqm([m["success"] for m in per_seed])
         out.append(row)
     return out
 
@@ -249,11 +250,13 @@ def markdown(rows: Sequence[dict[str, Any]]) -> str:
         "collisions / ep",
         "travel (successes)",
         "travel / NC-CA",
+        "success IQM (seeds)",
     ]
     body = [
         [r["rung"], r["policy"] + (f" (seeds {r['seeds']})" if r["seeds"] else ""), r["episodes"],
          _value_pm(r, "success", True), _value_pm(r, "collisions"), _value_pm(r, "travel"),
-         _value_pm(r, "travel_ratio")]
+         _value_pm(r, "travel_ratio"),
+         f"{100 * r['success_iqm']:.1f} %" if r.get("success_iqm") is not None else ""]
         for r in rows
     ]  # fmt: skip
     return "\n".join(harness.markdown(body, header, fmt=str))

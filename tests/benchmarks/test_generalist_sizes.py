@@ -51,6 +51,9 @@ def test_tiny_sizes_run(tmp_path, capsys):
     with open(out / "sizes_over_seeds.csv", newline="") as f:
         over = list(csv.DictReader(f))
     assert [(r["n"], r["policy"], r["seeds"]) for r in over] == [("1", "tiny", "2"), ("2", "tiny", "2")]
+    for r in over:  # two seeds: the IQM cuts nothing, so it is their mean
+        assert float(r["success_iqm"]) == float(r["success"])
+        assert float(r["time_s"]) > 0
     assert (out / "success_vs_n.png").read_bytes()[:4] == b"\x89PNG"
     log = (out / "n2" / "episodes.jsonl").read_text()
     assert gs.main(argv) == 0  # a second run plays nothing again

@@ -81,6 +81,7 @@ def test_tiny_ladder_run(tiny, monkeypatch, capsys):
     seeds = rows[3]
     assert seeds["seeds"] == "0 1" and seeds["episodes"] == "3"  # --seeds chose two of the three runs
     assert float(seeds["collisions"]) == 0.0  # EgoSafe models act through the clip and mask
+    assert 0.0 <= float(seeds["success_iqm"]) <= 1.0 and rows[0]["success_iqm"] == ""  # seeds rows only
     png = (tiny["out"] / ONE / "learning_curves.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n"
     episodes = (tiny["out"] / ONE / "episodes.jsonl").read_text().splitlines()
