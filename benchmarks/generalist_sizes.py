@@ -226,10 +226,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         interrupted = True
     finally:
         signal.signal(signal.SIGTERM, previous)
-    print(harness.markdown(table, ("n", "policy", "episodes", "success", "collisions", "steps", "time_s")))
+    print("\n".join(harness.markdown(table, FIELDS[:1] + FIELDS[2:])))
     if over:
         print()
-        print(harness.markdown(over, OVER_FIELDS))
+        print("\n".join(harness.markdown(over, OVER_FIELDS)))
     if table and not interrupted:
         fig = plot([r for r in table if not any(r["policy"] in g for g in label_groups.values())], over,
                    Path(args.figure or Path(args.out) / "success_vs_n.png"))  # fmt: skip

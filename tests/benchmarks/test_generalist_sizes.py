@@ -55,6 +55,8 @@ def test_tiny_sizes_run(tmp_path, capsys):
         assert float(r["success_iqm"]) == float(r["success"])
         assert float(r["time_s"]) > 0
     assert (out / "success_vs_n.png").read_bytes()[:4] == b"\x89PNG"
+    printed = capsys.readouterr().out
+    assert "| n | policy | episodes | success | collisions | steps | time_s |" in printed.splitlines()
     log = (out / "n2" / "episodes.jsonl").read_text()
     assert gs.main(argv) == 0  # a second run plays nothing again
     assert (out / "n2" / "episodes.jsonl").read_text() == log
