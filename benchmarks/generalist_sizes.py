@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import signal
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -38,7 +37,7 @@ from benchmarks import harness
 from stressbot_gym.agents.registry import REGISTRY
 from stressbot_gym.evaluation.stats import iqm, t_mean_half_width
 from stressbot_gym.sim.groups import min_groups
-from stressbot_gym.usage import UsageError, report_usage_error
+from stressbot_gym.usage import UsageError, report_usage_error, sigterm_as_interrupt
 
 DEFAULT_SIZES = (1, 2, 3, 5, 8, 14, 20, 30)
 BASE = "StressBot-Random5Easy-v0"
@@ -191,41 +190,35 @@ def _groups(items: Sequence[str], specs: Sequence[str]) -> dict[str, list[str]]:
     return out
 
 
-def _raise_keyboard_interrupt(signum: int, frame: Any) -> None:
-    raise KeyboardInterrupt
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the benchmark; 0 done, 2 bad input, 130 interrupted."""
     args = build_parser().parse_args(argv)
     args.progress = not args.no_progress
     table: list[dict[str, Any]] = []
-    previous = signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)
     interrupted = False
     over: list[dict[str, Any]] = []
     label_groups: dict[str, list[str]] = {}
-    try:
-        if args.episodes < 1 or args.workers < 1 or any(not 1 <= n <= 254 for n in args.sizes):
-            raise UsageError("--episodes and --workers must be >= 1 and every size in 1..254")
-        groups = _groups(args.seed_groups, args.policies)
-        known = registered_sizes()
-        for n in sorted(set(args.sizes)):
-            rows, labels, interrupted = sweep_size(n, args.policies, args, known)
-            env_id, _, _ = size_task(n, known)
-            for label in labels.values():
-                table.append({"n": n, "env_id": env_id, "policy": label, **_metrics(rows, label)})
-            harness.write_csv(Path(args.out) / "sizes.csv", table, FIELDS)
-            if interrupted:
-                break
-        label_groups = {name: [REGISTRY.label(m) for m in members] for name, members in groups.items()}
-        over = grouped(table, label_groups)
-        harness.write_csv(Path(args.out) / "sizes_over_seeds.csv", over, OVER_FIELDS)
-    except UsageError as e:
-        return report_usage_error("generalist_sizes.py", e)
-    except KeyboardInterrupt:
-        interrupted = True
-    finally:
-        signal.signal(signal.SIGTERM, previous)
+    with sigterm_as_interrupt():
+        try:
+            if args.episodes < 1 or args.workers < 1 or any(not 1 <= n <= 254 for n in args.sizes):
+                raise UsageError("--episodes and --workers must be >= 1 and every size in 1..254")
+            groups = _groups(args.seed_groups, args.policies)
+            known = registered_sizes()
+            for n in sorted(set(args.sizes)):
+                rows, labels, interrupted = sweep_size(n, args.policies, args, known)
+                env_id, _, _ = size_task(n, known)
+                for label in labels.values():
+                    table.append({"n": n, "env_id": env_id, "policy": label, **_metrics(rows, label)})
+                harness.write_csv(Path(args.out) / "sizes.csv", table, FIELDS)
+                if interrupted:
+                    break
+            label_groups = {name: [REGISTRY.label(m) for m in members] for name, members in groups.items()}
+            over = grouped(table, label_groups)
+            harness.write_csv(Path(args.out) / "sizes_over_seeds.csv", over, OVER_FIELDS)
+        except UsageError as e:
+            return report_usage_error("generalist_sizes.py", e)
+        except KeyboardInterrupt:
+            interrupted = True
     print("\n".join(harness.markdown(table, FIELDS[:1] + FIELDS[2:])))
     if over:
         print()

@@ -47,7 +47,6 @@ from __future__ import annotations
 import argparse
 import hashlib
 import math
-import signal
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -59,7 +58,7 @@ from stressbot_gym.agents.registry import NoShippedModelError
 from stressbot_gym.evaluation.stats import iqm, summarize, t_mean_half_width
 from stressbot_gym.io import read_json
 from stressbot_gym.registration import MIXTURES, RL_OPTIONS, SPECS, rl_option_id
-from stressbot_gym.usage import UsageError, report_usage_error
+from stressbot_gym.usage import UsageError, report_usage_error, sigterm_as_interrupt
 
 ROOT = harness.ROOT
 
@@ -342,10 +341,6 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def _raise_keyboard_interrupt(signum: int, frame: Any) -> None:
-    raise KeyboardInterrupt
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the benchmark; 0 done, 2 bad input, 130 interrupted (``--hardest-shipped``: 1 when none)."""
     args = build_parser().parse_args(argv)
@@ -357,40 +352,41 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0 if rung else 1
     table: list[dict[str, Any]] = []
     interrupted = False
-    previous = signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)
-    try:
-        if args.episodes < 1 or args.workers < 1:
-            raise UsageError("--episodes and --workers must be >= 1")
-        rungs = rungs_of([*args.rungs, *(["paper"] if args.paper else [])])
-        for rung in rungs:
-            shipped, runs = (None, {}) if args.no_learned else learned(rung, Path(args.runs_dir), args.seeds,
-                                                                       args.run_model)  # fmt: skip
-            specs = [*args.baselines, *([str(shipped)] if shipped else [])]
-            if not args.no_learned and registry.GENERALIST_MODEL.is_file():
-                specs.append(str(registry.GENERALIST_MODEL))
-            specs += [str(f) for found in runs.values() for _, f in found]
-            print(
-                f"{rung}: {', '.join(Path(s).stem if s.endswith('.zip') else s for s in specs)}", flush=True
-            )
-            rows, labels, interrupted = sweep_rung(rung, specs, args)
-            rung_rows = summarise_rung(rung, rows, labels, shipped, runs)
-            table += rung_rows
-            harness.write_csv(Path(args.out) / "ladder.csv", table, FIELDS)
-            if learning_curves(rung, runs, Path(args.out) / rung / "learning_curves.png"):
-                print(f"learning curves: {Path(args.out) / rung / 'learning_curves.png'}")
-            if interrupted:
-                break
-            for row in rung_rows:
-                if row["kind"] == "shipped" and shipped is not None:
-                    record_scores(Path(args.scores), rung, shipped, row, args)
-                elif row["kind"] == "generalist":
-                    record_scores(Path(args.scores), rung, registry.GENERALIST_MODEL, row, args)
-    except UsageError as e:
-        return report_usage_error("ladder.py", e)
-    except KeyboardInterrupt:
-        interrupted = True
-    finally:
-        signal.signal(signal.SIGTERM, previous)
+    with sigterm_as_interrupt():
+        try:
+            if args.episodes < 1 or args.workers < 1:
+                raise UsageError("--episodes and --workers must be >= 1")
+            rungs = rungs_of([*args.rungs, *(["paper"] if args.paper else [])])
+            for rung in rungs:
+                shipped, runs = (
+                    (None, {}) if args.no_learned
+                    else learned(rung, Path(args.runs_dir), args.seeds, args.run_model)
+                )  # fmt: skip
+                specs = [*args.baselines, *([str(shipped)] if shipped else [])]
+                if not args.no_learned and registry.GENERALIST_MODEL.is_file():
+                    specs.append(str(registry.GENERALIST_MODEL))
+                specs += [str(f) for found in runs.values() for _, f in found]
+                print(
+                    f"{rung}: {', '.join(Path(s).stem if s.endswith('.zip') else s for s in specs)}",
+                    flush=True,
+                )
+                rows, labels, interrupted = sweep_rung(rung, specs, args)
+                rung_rows = summarise_rung(rung, rows, labels, shipped, runs)
+                table += rung_rows
+                harness.write_csv(Path(args.out) / "ladder.csv", table, FIELDS)
+                if learning_curves(rung, runs, Path(args.out) / rung / "learning_curves.png"):
+                    print(f"learning curves: {Path(args.out) / rung / 'learning_curves.png'}")
+                if interrupted:
+                    break
+                for row in rung_rows:
+                    if row["kind"] == "shipped" and shipped is not None:
+                        record_scores(Path(args.scores), rung, shipped, row, args)
+                    elif row["kind"] == "generalist":
+                        record_scores(Path(args.scores), rung, registry.GENERALIST_MODEL, row, args)
+        except UsageError as e:
+            return report_usage_error("ladder.py", e)
+        except KeyboardInterrupt:
+            interrupted = True
     print()
     print(markdown(table))
     if interrupted:

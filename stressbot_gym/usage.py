@@ -13,6 +13,7 @@ import argparse
 import contextlib
 import difflib
 import json
+import signal
 import sys
 from collections.abc import Iterable, Iterator, Sequence
 from typing import Any, TextIO
@@ -26,6 +27,22 @@ USAGE_EXIT = 2
 
 class UsageError(Exception):
     """Bad input: printed as one line, exit status 2, nothing written."""
+
+
+def _raise_keyboard_interrupt(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt
+
+
+@contextlib.contextmanager
+def sigterm_as_interrupt() -> Iterator[None]:
+    """Inside the block SIGTERM raises ``KeyboardInterrupt`` as Ctrl-C does, so a job stopped by a
+    scheduler saves what finished and exits 130 like an interrupted one; the previous handler comes back
+    on the way out."""
+    previous = signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def did_you_mean(word: str, options: Iterable[str]) -> str:

@@ -51,7 +51,6 @@ The logic lives in :mod:`stressbot_gym.evaluation`.
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 import time
 from collections.abc import Sequence
@@ -70,7 +69,13 @@ from stressbot_gym.evaluation.backends import (
 )
 from stressbot_gym.evaluation.stats import format_table
 from stressbot_gym.evaluation.video import FORMATS as VIDEO_FORMATS
-from stressbot_gym.usage import UsageError, parse_key_values, parse_policy_options, report_usage_error
+from stressbot_gym.usage import (
+    UsageError,
+    parse_key_values,
+    parse_policy_options,
+    report_usage_error,
+    sigterm_as_interrupt,
+)
 
 DEFAULT_POLICIES, DEFAULT_ENV = ev.DEFAULT_POLICIES, ev.DEFAULT_ENV
 DEFAULT_EPISODES, DEFAULT_SEED = ev.DEFAULT_EPISODES, ev.DEFAULT_SEED
@@ -214,10 +219,6 @@ def _prepare(args: argparse.Namespace) -> tuple[dict[str, Any], list, list, Path
     return config, policies, skipped, out, lock, backend
 
 
-def _raise_keyboard_interrupt(signum: int, frame: Any) -> None:
-    raise KeyboardInterrupt
-
-
 def main(argv: Sequence[str] | None = None, prog: str = PROG) -> int:
     """Run the CLI; returns the exit status (0 done, 2 bad input, 130 interrupted)."""
     args = build_parser(prog).parse_args(argv)
@@ -238,11 +239,10 @@ def main(argv: Sequence[str] | None = None, prog: str = PROG) -> int:
             flush=True,
         )
         t0 = time.perf_counter()
-        previous = signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)  # SIGTERM stops as Ctrl-C does
         try:
-            rows, interrupted = ev.sweep(config, policies, out, not args.no_progress, REGISTRY, backend)
+            with sigterm_as_interrupt():
+                rows, interrupted = ev.sweep(config, policies, out, not args.no_progress, REGISTRY, backend)
         finally:
-            signal.signal(signal.SIGTERM, previous)
             backend.close()
         extra: dict[str, Any] = {"skipped": skipped, "interrupted": interrupted}
         groups = ev.seed_groups(policies, REGISTRY)  # several seeds of one algorithm and env

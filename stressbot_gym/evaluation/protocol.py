@@ -46,7 +46,6 @@ import argparse
 import datetime as _dt
 import math
 import platform
-import signal
 import subprocess
 import sys
 import time
@@ -70,7 +69,14 @@ from stressbot_gym.evaluation.stats import (
 )
 from stressbot_gym.io import OutputDirError, atomic_write_bytes, read_json, write_json_atomic
 from stressbot_gym.types import PolicySource
-from stressbot_gym.usage import UsageError, did_you_mean, folder_errors, one_line, report_usage_error
+from stressbot_gym.usage import (
+    UsageError,
+    did_you_mean,
+    folder_errors,
+    one_line,
+    report_usage_error,
+    sigterm_as_interrupt,
+)
 
 PROTOCOL = "stressbot-protocol-v1"
 """The protocol's name and version: what a paper cites, and what every file of a run records."""
@@ -796,10 +802,6 @@ def _write_results(
     return scores, aggregates
 
 
-def _raise_keyboard_interrupt(signum: int, frame: Any) -> None:
-    raise KeyboardInterrupt
-
-
 def main(args: argparse.Namespace, registry: PolicySource, prog: str = "evaluate.py") -> int:
     """``evaluate.py --protocol`` / ``--write-references``: 0 done, 2 bad input, 130 interrupted (``prog``
     names the tool in error lines)."""
@@ -832,24 +834,24 @@ def main(args: argparse.Namespace, registry: PolicySource, prog: str = "evaluate
     rows_by_task: dict[str, list] = {}
     interrupted = False
     t0 = time.perf_counter()
-    previous = signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)
-    try:
-        for k, task in enumerate(pl.tasks):
-            shown = ", ".join(
-                lab + (" (transfer)" if fit == "transfer" else "") for _, lab, fit in pl.plan[task]
-            )
-            print(f"[{k + 1}/{len(pl.tasks)}] {task}: {pl.episodes[task]} episodes of {shown}", flush=True)
-            rows_by_task[task], interrupted = _sweep_task(task, pl, args, registry)
-            if interrupted:
-                break
-            if not args.write_references:
-                _write_results(pl, rows_by_task, references, registry, {"interrupted": False})
-    except KeyboardInterrupt:
-        interrupted = True
-    except UsageError as e:
-        return report_usage_error(prog, e)
-    finally:
-        signal.signal(signal.SIGTERM, previous)
+    with sigterm_as_interrupt():
+        try:
+            for k, task in enumerate(pl.tasks):
+                shown = ", ".join(
+                    lab + (" (transfer)" if fit == "transfer" else "") for _, lab, fit in pl.plan[task]
+                )
+                print(
+                    f"[{k + 1}/{len(pl.tasks)}] {task}: {pl.episodes[task]} episodes of {shown}", flush=True
+                )
+                rows_by_task[task], interrupted = _sweep_task(task, pl, args, registry)
+                if interrupted:
+                    break
+                if not args.write_references:
+                    _write_results(pl, rows_by_task, references, registry, {"interrupted": False})
+        except KeyboardInterrupt:
+            interrupted = True
+        except UsageError as e:
+            return report_usage_error(prog, e)
     if args.write_references:
         if interrupted:
             again = f"python evaluate.py --protocol --write-references --resume {pl.out}"

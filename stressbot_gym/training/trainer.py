@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import contextlib
 import datetime as _dt
-import signal
 import sys
 import time
 from collections.abc import Callable
@@ -40,7 +39,7 @@ from stressbot_gym.training.config import (
     resume_changes,
 )
 from stressbot_gym.training.hyperparams import build_model_kwargs, normalize_kwargs
-from stressbot_gym.usage import UsageError, one_line
+from stressbot_gym.usage import UsageError, one_line, sigterm_as_interrupt
 
 REPLAY_BUFFER = "replay_buffer.npz"
 """An off-policy checkpoint's replay buffer, as plain arrays (see ``model_files.save_replay_buffer``)."""
@@ -164,10 +163,6 @@ class RunCallback(BaseCallback):
     def _on_training_end(self) -> None:
         if self.pbar is not None:
             self.pbar.close()
-
-
-def _raise_keyboard_interrupt(signum: int, frame: Any) -> None:
-    raise KeyboardInterrupt
 
 
 # --------------------------------------------------------------------------- the trainer
@@ -355,23 +350,21 @@ class Trainer:
             return time_before + time.perf_counter() - t_start
 
         interrupted = False
-        previous = signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)
-        try:
-            if remaining > 0:
-                self.model.learn(
-                    total_timesteps=remaining,
-                    callback=RunCallback(self, start_step, elapsed),
-                    reset_num_timesteps=False,
-                    tb_log_name=cfg.algo.upper(),
-                    progress_bar=False,
-                )
-        except KeyboardInterrupt:
-            interrupted = True
-            if cfg.algo not in OFF_POLICY:
-                # The interrupted rollout is discarded, so its steps do not count as done.
-                self.model.num_timesteps = max(self.safe_step, start_step)
-        finally:
-            signal.signal(signal.SIGTERM, previous)
+        with sigterm_as_interrupt():
+            try:
+                if remaining > 0:
+                    self.model.learn(
+                        total_timesteps=remaining,
+                        callback=RunCallback(self, start_step, elapsed),
+                        reset_num_timesteps=False,
+                        tb_log_name=cfg.algo.upper(),
+                        progress_bar=False,
+                    )
+            except KeyboardInterrupt:
+                interrupted = True
+                if cfg.algo not in OFF_POLICY:
+                    # The interrupted rollout is discarded, so its steps do not count as done.
+                    self.model.num_timesteps = max(self.safe_step, start_step)
         if not interrupted and cfg.eval_episodes > 0:
             if self.state.get("last_eval_step") != int(self.model.num_timesteps):
                 self.periodic_eval(None, elapsed(), None)
